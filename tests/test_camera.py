@@ -1,0 +1,151 @@
+"""Camera model: round trips, agreement with OpenCV, shape errors."""
+
+import cv2
+import numpy as np
+import pytest
+
+from calib.camera import (
+    CameraModel,
+    distort_normalized,
+    distortion_jacobian,
+    project_points,
+    undistort_normalized,
+    undistort_points_px,
+    unproject_points_z1,
+)
+from calib.shapes import ShapeError
+
+W, H = 1280, 720
+
+CAMERAS = {
+    # the default telephoto rig: mild barrel distortion
+    "weak": CameraModel((W, H), 2950.0, 2951.5, 641.2, 357.8, (-0.12, 0.4, 2e-4, -3e-4, 0.0)),
+    # a wide lens with strong barrel distortion and decentering
+    "strong": CameraModel((W, H), 800.0, 802.0, 630.0, 370.0, (-0.32, 0.12, 1e-3, -8e-4, -0.02)),
+    # OpenCV's rational model
+    "rational": CameraModel((W, H), 900.0, 900.0, 640.0, 360.0, (0.4, -0.1, 5e-4, 2e-4, 0.01, 0.75, -0.05, 0.02)),
+    # thin prism terms as well
+    "prism": CameraModel((W, H), 1000.0, 1000.0, 640.0, 360.0,
+                         (-0.2, 0.05, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1e-3, -2e-4, 5e-4, 1e-4)),
+    "pinhole": CameraModel((W, H), 1500.0, 1500.0, 639.5, 359.5, ()),
+}
+
+
+def pixel_grid(step=8.0):
+    u, v = np.meshgrid(np.arange(-0.5, W, step), np.arange(-0.5, H, step))
+    return np.stack([u, v], axis=-1)  # covers the whole image, edges included
+
+
+@pytest.mark.parametrize("name", sorted(CAMERAS))
+def test_round_trip_project_unproject_over_whole_image(name):
+    cam = CAMERAS[name]
+    q = pixel_grid()
+    back = project_points(cam, unproject_points_z1(cam, q))
+    assert np.all(np.isfinite(back))
+    assert np.abs(back - q).max() < 1e-6
+
+
+@pytest.mark.parametrize("name", sorted(CAMERAS))
+def test_round_trip_unproject_project(name):
+    cam = CAMERAS[name]
+    rng = np.random.default_rng(1)
+    q = rng.uniform([0, 0], [W - 1, H - 1], size=(500, 2))
+    p = unproject_points_z1(cam, q) * rng.uniform(1, 100, size=(500, 1))
+    p2 = unproject_points_z1(cam, project_points(cam, p))
+    np.testing.assert_allclose(p2, p / p[:, 2:], atol=1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(CAMERAS))
+def test_project_matches_cv2_projectPoints(name):
+    cam = CAMERAS[name]
+    rng = np.random.default_rng(2)
+    p = rng.uniform([-4, -2, 5], [4, 2, 60], size=(300, 3))
+    ours = project_points(cam, p)
+    theirs, _ = cv2.projectPoints(p.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), cam.K, cam.dist_array)
+    np.testing.assert_allclose(ours, theirs.reshape(-1, 2), atol=1e-9)
+
+
+@pytest.mark.parametrize("name", sorted(CAMERAS))
+def test_undistort_matches_cv2_undistortPoints_iterated(name):
+    # OpenCV 5 folded undistortPointsIter into undistortPoints(..., criteria)
+    cam = CAMERAS[name]
+    q = pixel_grid(step=40.0).reshape(-1, 2)
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-14)
+    theirs = cv2.undistortPoints(q.reshape(-1, 1, 2), cam.K, cam.dist_array, P=cam.K, criteria=criteria)
+    ours = undistort_points_px(cam, q)
+    np.testing.assert_allclose(ours, theirs.reshape(-1, 2), atol=1e-4)
+
+
+def test_ours_is_more_exact_than_cv2_undistortPoints_default():
+    # OpenCV's default runs 5 fixed-point iterations: pixels off near the corners
+    cam = CAMERAS["strong"]
+    q = pixel_grid(step=40.0).reshape(-1, 2)
+    plain = cv2.undistortPoints(q.reshape(-1, 1, 2), cam.K, cam.dist_array).reshape(-1, 2)
+    err_cv2 = np.abs(project_points(cam, np.c_[plain, np.ones(len(q))]) - q).max()
+    err_ours = np.abs(project_points(cam, unproject_points_z1(cam, q)) - q).max()
+    assert err_ours < 1e-6 < err_cv2
+
+
+def test_jacobian_matches_finite_differences():
+    dist = CAMERAS["prism"].dist
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(-0.6, 0.6, size=(50, 2))
+    J = distortion_jacobian(dist, xy)
+    eps = 1e-7
+    for j in range(2):
+        d = np.zeros(2)
+        d[j] = eps
+        fd = (distort_normalized(dist, xy + d) - distort_normalized(dist, xy - d)) / (2 * eps)
+        np.testing.assert_allclose(J[..., :, j], fd, atol=1e-7)
+
+
+def test_broadcasting_keeps_leading_shape():
+    cam = CAMERAS["weak"]
+    q = np.zeros((3, 4, 5, 2)) + [100.0, 200.0]
+    assert unproject_points_z1(cam, q).shape == (3, 4, 5, 3)
+    assert project_points(cam, np.ones((2, 7, 3))).shape == (2, 7, 2)
+    assert undistort_normalized(cam.dist, np.zeros(2)).shape == (2,)
+
+
+def test_points_behind_camera_project_to_nan():
+    q = project_points(CAMERAS["weak"], [[0.0, 0.0, -1.0], [0.0, 0.0, 0.0], [0.1, 0.0, 1.0]])
+    assert np.isnan(q[:2]).all() and np.isfinite(q[2]).all()
+
+
+def test_non_convergence_is_nan_not_garbage():
+    # far outside any physical image the barrel model folds over: no inverse
+    dist = (-0.5, 0.0, 0.0, 0.0, 0.0)
+    xy = undistort_normalized(dist, [[5.0, 5.0], [0.1, 0.1]])
+    assert np.isnan(xy[0]).all() and np.isfinite(xy[1]).all()
+
+
+@pytest.mark.parametrize(
+    "call, expected, actual",
+    [
+        (lambda c: project_points(c, np.zeros((4, 2))), "(..., 3)", (4, 2)),
+        (lambda c: unproject_points_z1(c, np.zeros((4, 3))), "(..., 2)", (4, 3)),
+        (lambda c: undistort_points_px(c, 1.0), "(..., 2)", ()),
+    ],
+)
+def test_shape_errors_are_typed(call, expected, actual):
+    with pytest.raises(ShapeError) as exc:
+        call(CAMERAS["weak"])
+    assert exc.value.expected == expected
+    assert exc.value.actual == actual
+    assert isinstance(exc.value, ValueError)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(fx=-1.0), "fx, fy: focal lengths must be positive"),
+        (dict(dist=(0.1, 0.2, 0.3)), "dist: length must be one of"),
+        (dict(image_size_px=(0, 720)), "image_size_px: width and height must be positive"),
+        (dict(cx=float("nan")), "must be finite"),
+    ],
+)
+def test_camera_model_rejects_bad_parameters(kwargs, message):
+    base = dict(image_size_px=(W, H), fx=1000.0, fy=1000.0, cx=640.0, cy=360.0, dist=())
+    base.update(kwargs)
+    with pytest.raises(ValueError, match=message):
+        CameraModel(**base)
