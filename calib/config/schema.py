@@ -1,0 +1,290 @@
+"""The one place every config field is defined.
+
+Three kinds of file live in a fleet directory (docs/configuration.md):
+
+- ``rolling_stock/<stock_id>.yaml``: a ``RollingStock``;
+- ``trains/<train_id>.yaml``: a ``Train`` (its camera and mounting);
+- ``targets/<name>.yaml``: a calibration target in Kalibr's format
+  (``AprilGridTarget``, ``CheckerboardTarget``) or ``CharucoTarget``.
+
+Loader, writer, template, JSON Schema, reference docs and validation all derive
+from these declarations (``calib.config.fields``). Units are in the names
+(``_m``, ``_deg``, ``_px``) except in Kalibr's own target keys, kept as Kalibr
+writes them so users' files load unchanged.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+
+from calib.camera import DIST_LENGTHS
+from calib.config.fields import Model, spec_field
+
+__all__ = [
+    "SCHEMA_VERSION",
+    "ID_PATTERN",
+    "WriteRecord",
+    "RollingStock",
+    "CameraStd",
+    "Camera",
+    "Mounting",
+    "HistoryEntry",
+    "Train",
+    "AprilGridTarget",
+    "CheckerboardTarget",
+    "CharucoTarget",
+    "TARGET_TYPES",
+    "ARUCO_DICTIONARIES",
+    "MIGRATIONS",
+]
+
+#: Version of the file formats written by this code. Older files are migrated
+#: on load by the functions in ``MIGRATIONS``; newer ones are refused.
+SCHEMA_VERSION = 1
+
+ID_PATTERN = r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}"
+_ID_HELP = "must be 1-64 letters, digits, '_', '-' or '.', starting with a letter or digit"
+
+
+def _version_field():
+    return spec_field("file format version", default=SCHEMA_VERSION, ge=1)
+
+
+def _id_field(help: str):
+    return spec_field(help, pattern=ID_PATTERN, pattern_help=_ID_HELP)
+
+
+@dataclass(frozen=True, kw_only=True)
+class WriteRecord(Model):
+    """When and by which command a file was last written."""
+
+    at: str = spec_field("UTC time of the write", timestamp=True)
+    command: str = spec_field("the command line that wrote it")
+
+
+# ------------------------------------------------------------ rolling stock
+
+
+@dataclass(frozen=True, kw_only=True)
+class RollingStock(Model):
+    """One type of rolling stock: the window geometry ranging relies on."""
+
+    schema_version: int = _version_field()
+    stock_id: str = _id_field("stock id; must match the file name")
+    name: str = spec_field("human-readable name")
+    window_height_m: float = spec_field("height of a side window (the ranging scale)", unit="m", ge=0.2, le=2.5)
+    windows_per_car: int = spec_field("side windows per car on one side", default=9, ge=1, le=40)
+    window_bottom_above_rail_m: float | None = spec_field(
+        "height of the window's lower edge above the rail top", default=None, unit="m", ge=0.3, le=4.0)
+    window_width_m: float | None = spec_field("width of one side window", default=None, unit="m", gt=0.1, le=3.0)
+    window_pitch_m: float | None = spec_field(
+        "centre-to-centre spacing of neighbouring windows", default=None, unit="m", gt=0.1, le=5.0)
+    car_length_m: float | None = spec_field("length of one car over couplers", default=None, unit="m", ge=5.0, le=40.0)
+    source: str | None = spec_field("where the figures come from (drawing, paper, measurement)", default=None)
+    notes: str | None = spec_field("free text", default=None)
+    last_write: WriteRecord | None = spec_field("written by the tools", default=None, managed=True)
+
+    def check(self):
+        if self.window_width_m is not None and self.window_pitch_m is not None and self.window_pitch_m < self.window_width_m:
+            yield "window_pitch_m", f"must be at least window_width_m ({self.window_width_m} m), got {self.window_pitch_m}"
+        if self.window_pitch_m is not None and self.car_length_m is not None:
+            span = self.window_pitch_m * (self.windows_per_car - 1)
+            if span >= self.car_length_m:
+                yield "window_pitch_m", (f"{self.windows_per_car} windows at {self.window_pitch_m} m spacing "
+                                         f"span {span:.2f} m, longer than car_length_m ({self.car_length_m} m)")
+
+
+# ------------------------------------------------------------------ trains
+
+
+@dataclass(frozen=True, kw_only=True)
+class CameraStd(Model):
+    """One-sigma uncertainties of the intrinsics, as the calibration estimated them."""
+
+    fx: float = spec_field("std dev of fx", unit="px", ge=0.0)
+    fy: float = spec_field("std dev of fy", unit="px", ge=0.0)
+    cx: float = spec_field("std dev of cx", unit="px", ge=0.0)
+    cy: float = spec_field("std dev of cy", unit="px", ge=0.0)
+    dist: tuple[float, ...] = spec_field("std dev of each distortion coefficient", default=(), ge=0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Camera(Model):
+    """Intrinsics of the train's ranging camera and how they were calibrated."""
+
+    image_size: tuple[int, ...] = spec_field("image width, height", unit="px", lengths=(2,), gt=0)
+    fx: float = spec_field("focal length along x", unit="px", gt=0.0)
+    fy: float = spec_field("focal length along y", unit="px", gt=0.0)
+    cx: float = spec_field("principal point x (pixel 0 = centre of the first column)", unit="px")
+    cy: float = spec_field("principal point y (pixel 0 = centre of the first row)", unit="px")
+    dist: tuple[float, ...] = spec_field(
+        "OpenCV distortion k1 k2 p1 p2 [k3 [k4 k5 k6 [s1 s2 s3 s4]]]", default=(), lengths=DIST_LENGTHS)
+    rms_px: float | None = spec_field("reprojection RMS of the calibration", default=None, unit="px", ge=0.0)
+    views: int | None = spec_field("views used by the calibration", default=None, ge=0)
+    target: str | None = spec_field("calibration target (name in targets/ or a file)", default=None)
+    calibrated_at: str | None = spec_field("UTC time of the calibration", default=None, timestamp=True)
+    tool_version: str | None = spec_field("version of the tool that calibrated", default=None)
+    std: CameraStd | None = spec_field("per-parameter standard deviations", default=None)
+
+    def check(self):
+        w, h = self.image_size
+        for name, v, size in (("cx", self.cx, w), ("cy", self.cy, h)):
+            if not -0.5 <= v <= size - 0.5:
+                yield name, f"must lie inside the image (-0.5 to {size - 0.5} px), got {v}"
+        if self.std is not None and self.std.dist and len(self.std.dist) != len(self.dist):
+            yield "std.dist", f"must have one entry per distortion coefficient ({len(self.dist)}), got {len(self.std.dist)}"
+
+    @property
+    def intrinsics_id(self) -> str:
+        """A short fingerprint of the intrinsics (image size, K, distortion).
+
+        A pitch is only meaningful with the intrinsics it was measured with:
+        ``Mounting.intrinsics_id`` records this value, and any change of the
+        intrinsics, by a tool or by hand, changes it.
+        """
+        payload = json.dumps([list(self.image_size), self.fx, self.fy, self.cx, self.cy, list(self.dist)])
+        return hashlib.sha256(payload.encode()).hexdigest()[:12]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Mounting(Model):
+    """How the camera sits on the train: nominal and measured pitch and roll."""
+
+    nominal_pitch_deg: float = spec_field("design pitch, positive = optical axis below the horizon", default=8.0,
+                                          unit="deg", abs_lt=45.0)
+    pitch_tolerance_deg: float = spec_field("allowed |measured - nominal| pitch", default=0.5, unit="deg",
+                                            gt=0.0, le=10.0)
+    pitch_deg: float | None = spec_field("measured pitch", default=None, unit="deg", abs_lt=45.0)
+    pitch_std_deg: float | None = spec_field("std dev of the measured pitch", default=None, unit="deg", ge=0.0)
+    roll_deg: float | None = spec_field("measured roll, positive = image's right side down", default=None,
+                                        unit="deg", abs_lt=45.0)
+    roll_std_deg: float | None = spec_field("std dev of the measured roll", default=None, unit="deg", ge=0.0)
+    height_above_rail_m: float | None = spec_field("optical centre above the rail top", default=None, unit="m",
+                                                   ge=0.5, le=6.0)
+    method: str | None = spec_field("how pitch and roll were measured", default=None,
+                                    choices=("plumb", "level", "manual"))
+    measured_at: str | None = spec_field("UTC time of the pitch measurement", default=None, timestamp=True)
+    intrinsics_id: str | None = spec_field("camera.intrinsics_id the pitch was measured with", default=None)
+
+    def check(self):
+        if (self.pitch_deg is None) != (self.roll_deg is None):
+            yield ("roll_deg" if self.roll_deg is None else "pitch_deg"), "pitch_deg and roll_deg are measured together: set both or neither"
+
+    @property
+    def pitch_measured(self) -> bool:
+        return self.pitch_deg is not None
+
+    @property
+    def pitch_within_tolerance(self) -> bool | None:
+        if self.pitch_deg is None:
+            return None
+        return abs(self.pitch_deg - self.nominal_pitch_deg) <= self.pitch_tolerance_deg
+
+
+@dataclass(frozen=True, kw_only=True)
+class HistoryEntry(Model):
+    """A calibration the train had before, kept when it was replaced."""
+
+    replaced_at: str = spec_field("UTC time it was replaced", timestamp=True)
+    replaced_by: str = spec_field("the command that replaced it")
+    camera: Camera | None = spec_field("the intrinsics then (absent: uncalibrated)", default=None)
+    mounting: Mounting | None = spec_field("the mounting then", default=None)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Train(Model):
+    """One train's ranging camera: intrinsics, mounting, stocks it ranges against."""
+
+    schema_version: int = _version_field()
+    train_id: str = _id_field("train id; must match the file name")
+    stock: str = _id_field("this train's own stock (rolling_stock/<id>.yaml)")
+    target_stocks: tuple[str, ...] = spec_field("stocks this train may range against", min_items=1,
+                                                pattern=ID_PATTERN, pattern_help=_ID_HELP)
+    description: str | None = spec_field("free text", default=None)
+    camera: Camera | None = spec_field("intrinsics; absent until calibrated", default=None)
+    mounting: Mounting = spec_field("camera mounting", default_factory=Mounting)
+    history: tuple[HistoryEntry, ...] = spec_field("earlier calibrations, oldest first", default=(), managed=True)
+    last_write: WriteRecord | None = spec_field("written by the tools", default=None, managed=True)
+
+    def check(self):
+        if len(set(self.target_stocks)) != len(self.target_stocks):
+            yield "target_stocks", f"lists a stock twice: {list(self.target_stocks)}"
+
+    @property
+    def calibrated(self) -> bool:
+        return self.camera is not None
+
+    @property
+    def pitch_matches_intrinsics(self) -> bool | None:
+        """Whether the measured pitch belongs to the current intrinsics (None: nothing to compare)."""
+        if self.camera is None or self.mounting.pitch_deg is None:
+            return None
+        return self.mounting.intrinsics_id == self.camera.intrinsics_id
+
+
+# ----------------------------------------------------------------- targets
+
+ARUCO_DICTIONARIES = tuple(
+    f"DICT_{n}X{n}_{k}" for n in (4, 5, 6, 7) for k in (50, 100, 250, 1000)
+) + ("DICT_ARUCO_ORIGINAL", "DICT_APRILTAG_16h5", "DICT_APRILTAG_25h9", "DICT_APRILTAG_36h10", "DICT_APRILTAG_36h11")
+
+
+@dataclass(frozen=True, kw_only=True)
+class AprilGridTarget(Model):
+    """Kalibr AprilGrid (tag36h11): tag ids row-major from the bottom-left tag."""
+
+    target_type: str = spec_field("target family", choices=("aprilgrid",))
+    tagCols: int = spec_field("number of tags across", ge=1, le=100)
+    tagRows: int = spec_field("number of tags down", ge=1, le=100)
+    tagSize: float = spec_field("edge of one tag's black square", unit="m", gt=0.0, le=2.0)
+    tagSpacing: float = spec_field("gap between tags as a fraction of tagSize", gt=0.0, le=2.0)
+    tagBorderBits: int = spec_field("black border of each tag in bits (Kalibr prints 2, most tools 1)", default=2,
+                                    ge=1, le=4)
+    schema_version: int = _version_field()
+    notes: str | None = spec_field("free text", default=None)
+
+
+@dataclass(frozen=True, kw_only=True)
+class CheckerboardTarget(Model):
+    """Kalibr checkerboard: counts are INNER corners, not squares."""
+
+    target_type: str = spec_field("target family", choices=("checkerboard",))
+    targetCols: int = spec_field("inner corners across (squares across minus one)", ge=2, le=200)
+    targetRows: int = spec_field("inner corners down (squares down minus one)", ge=2, le=200)
+    rowSpacingMeters: float = spec_field("square size along a column", unit="m", gt=0.0, le=2.0)
+    colSpacingMeters: float = spec_field("square size along a row", unit="m", gt=0.0, le=2.0)
+    schema_version: int = _version_field()
+    notes: str | None = spec_field("free text", default=None)
+
+    def check(self):
+        if self.targetCols == self.targetRows:
+            yield "targetRows", ("equals targetCols: a square grid of corners has no defined orientation; "
+                                 "use a board with an odd/even pair of counts")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CharucoTarget(Model):
+    """ChArUco board (OpenCV): a checkerboard with ArUco markers in its white squares."""
+
+    target_type: str = spec_field("target family", choices=("charuco",))
+    squaresX: int = spec_field("squares across", ge=3, le=200)
+    squaresY: int = spec_field("squares down", ge=3, le=200)
+    squareSize: float = spec_field("edge of one square", unit="m", gt=0.0, le=2.0)
+    markerSize: float = spec_field("edge of one ArUco marker", unit="m", gt=0.0, le=2.0)
+    dictionary: str = spec_field("ArUco dictionary", choices=ARUCO_DICTIONARIES)
+    legacyPattern: bool = spec_field("OpenCV < 4.6 layout (even row counts start with a marker)", default=False)
+    schema_version: int = _version_field()
+    notes: str | None = spec_field("free text", default=None)
+
+    def check(self):
+        if self.markerSize >= self.squareSize:
+            yield "markerSize", f"must be smaller than squareSize ({self.squareSize} m), got {self.markerSize}"
+
+
+TARGET_TYPES = {"aprilgrid": AprilGridTarget, "checkerboard": CheckerboardTarget, "charuco": CharucoTarget}
+
+#: ``MIGRATIONS[kind][n]`` turns a version-n mapping node into version n+1
+#: (kind: "train", "rolling_stock", "target"). Empty while only version 1 exists.
+MIGRATIONS: dict[str, dict] = {"train": {}, "rolling_stock": {}, "target": {}}

@@ -1,0 +1,14 @@
+# Rolling stock: the window geometry that ranging relies on.
+# Schema version 1; field reference: docs/configuration.md.
+# Comments are regenerated from the schema on each write: keep notes in a notes/description field.
+schema_version: 1  # file format version
+stock_id: "mtr-m-train-twl"  # stock id; must match the file name
+name: "MTR M-Train, Tsuen Wan Line"  # human-readable name
+window_height_m: 0.793  # [m] height of a side window (the ranging scale)
+windows_per_car: 9  # side windows per car on one side
+window_bottom_above_rail_m: 1.85  # [m] height of the window's lower edge above the rail top
+car_length_m: 22.0  # [m] length of one car over couplers
+source: "window height and count: Hao, Tang & Gao, Sensors 2023, 23, 8778; window bottom height and car length: approximate, to be confirmed from the vehicle drawing"  # where the figures come from (drawing, paper, measurement)
+last_write:  # written by the tools
+  at: "2026-12-13T09:26:05Z"  # UTC time of the write
+  command: "fleet stock add (initial catalogue)"  # the command line that wrote it

@@ -1,0 +1,12 @@
+# Calibration target (Kalibr's target format).
+# Schema version 1; field reference: docs/configuration.md.
+# Comments are regenerated from the schema on each write: keep notes in a notes/description field.
+target_type: "charuco"  # target family
+squaresX: 10  # squares across
+squaresY: 7  # squares down
+squareSize: 0.1  # [m] edge of one square
+markerSize: 0.075  # [m] edge of one ArUco marker
+dictionary: "DICT_5X5_100"  # ArUco dictionary
+legacyPattern: false  # OpenCV < 4.6 layout (even row counts start with a marker)
+schema_version: 1  # file format version
+notes: "10 x 7 squares of 0.10 m, 0.075 m markers (1.0 x 0.7 m board)"  # free text

@@ -1,0 +1,10 @@
+# Calibration target (Kalibr's target format).
+# Schema version 1; field reference: docs/configuration.md.
+# Comments are regenerated from the schema on each write: keep notes in a notes/description field.
+target_type: "checkerboard"  # target family
+targetCols: 9  # inner corners across (squares across minus one)
+targetRows: 6  # inner corners down (squares down minus one)
+rowSpacingMeters: 0.1  # [m] square size along a column
+colSpacingMeters: 0.1  # [m] square size along a row
+schema_version: 1  # file format version
+notes: "9 x 6 INNER corners = 10 x 7 squares of 0.10 m (1.0 x 0.7 m board)"  # free text

@@ -1,0 +1,31 @@
+# Train camera config: intrinsics, mounting, stocks it ranges against.
+# Schema version 1; field reference: docs/configuration.md.
+# Comments are regenerated from the schema on each write: keep notes in a notes/description field.
+schema_version: 1  # file format version
+train_id: "TWL-EXAMPLE-A"  # train id; must match the file name
+stock: "mtr-m-train-twl"  # this train's own stock (rolling_stock/<id>.yaml)
+target_stocks: ["mtr-m-train-twl"]  # stocks this train may range against
+description: "example train: camera values are the synthetic default rig's nominal values, not a real calibration"  # free text
+camera:  # intrinsics; absent until calibrated
+  image_size: [1280, 720]  # [px] image width, height
+  fx: 2950.0  # [px] focal length along x
+  fy: 2950.0  # [px] focal length along y
+  cx: 639.5  # [px] principal point x (pixel 0 = centre of the first column)
+  cy: 359.5  # [px] principal point y (pixel 0 = centre of the first row)
+  dist: [-0.08, 0.0, 0.0, 0.0, 0.0]  # OpenCV distortion k1 k2 p1 p2 [k3 [k4 k5 k6 [s1 s2 s3 s4]]]
+  target: "aprilgrid-6x6"  # calibration target (name in targets/ or a file)
+  calibrated_at: "2026-12-01T10:00:00Z"  # UTC time of the calibration
+  tool_version: "0.1.0"  # version of the tool that calibrated
+mounting:  # camera mounting
+  nominal_pitch_deg: 8.0  # [deg] design pitch, positive = optical axis below the horizon
+  pitch_tolerance_deg: 0.5  # [deg] allowed |measured - nominal| pitch
+  pitch_deg: 8.0  # [deg] measured pitch
+  roll_deg: 0.0  # [deg] measured roll, positive = image's right side down
+  height_above_rail_m: 3.5  # [m] optical centre above the rail top
+  method: "manual"  # how pitch and roll were measured
+  measured_at: "2026-12-01T10:30:00Z"  # UTC time of the pitch measurement
+  intrinsics_id: "7de5df40ee0c"  # camera.intrinsics_id the pitch was measured with
+history: []  # earlier calibrations, oldest first
+last_write:  # written by the tools
+  at: "2026-12-13T09:26:05Z"  # UTC time of the write
+  command: "fleet new (example)"  # the command line that wrote it
