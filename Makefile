@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup test demo clean
+.PHONY: setup test demo docs clean
 
 setup: $(STAMP)
 
@@ -23,6 +23,10 @@ test: setup
 demo: setup
 	$(VENV)/bin/fleet validate
 	$(VENV)/bin/fleet list
+
+# Regenerate the docs that derive from code (checked by the test suite).
+docs: setup
+	$(VENV)/bin/fleet schema --markdown > docs/configuration-reference.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -71,9 +71,12 @@ def reporting(as_json: bool):
         fail(str(exc), EXIT_BAD_INPUT, as_json)
 
 
+_ARGV: list[str] | None = None  # set by run_app: the command line being run
+
+
 def command_line(prog: str) -> str:
     """The command as typed, recorded in the files a command writes."""
-    return shlex.join([prog, *sys.argv[1:]])
+    return shlex.join(_ARGV if _ARGV is not None else [prog, *sys.argv[1:]])
 
 
 def run_app(app: typer.Typer, prog: str, argv: list[str] | None = None) -> int:
@@ -82,7 +85,9 @@ def run_app(app: typer.Typer, prog: str, argv: list[str] | None = None) -> int:
     Usage errors exit 2 with typer's message on stderr; under ``--json`` one
     JSON object saying so goes to stdout as well.
     """
-    args = sys.argv[1:] if argv is None else argv
+    global _ARGV
+    args = sys.argv[1:] if argv is None else list(argv)
+    _ARGV = [prog, *args]
     try:
         app(args=args, prog_name=prog)
     except SystemExit as exc:
@@ -90,4 +95,6 @@ def run_app(app: typer.Typer, prog: str, argv: list[str] | None = None) -> int:
         if code == EXIT_USAGE and "--json" in args:
             emit_json({"ok": False, "exit_code": EXIT_USAGE, "error": "usage error (details on stderr)", "errors": []})
         return code
+    finally:
+        _ARGV = None
     return EXIT_OK

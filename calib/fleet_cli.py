@@ -5,6 +5,7 @@ Thin: parses arguments, calls ``calib.config``, formats. See docs/fleet.md.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from datetime import datetime, timezone
@@ -20,6 +21,7 @@ from calib.config.files import load_stock, load_target, load_train, read_config_
 from calib.config.fleet import (
     FleetDir,
     apply_assignments,
+    check_train_references,
     diff_models,
     resolve_fleet_dir,
     revert_train,
@@ -50,6 +52,15 @@ SCHEMA_KINDS = {"train": (Train, "Train file: trains/<train_id>.yaml"),
                 "aprilgrid": (AprilGridTarget, "Target: Kalibr AprilGrid"),
                 "checkerboard": (CheckerboardTarget, "Target: Kalibr checkerboard"),
                 "charuco": (CharucoTarget, "Target: ChArUco board")}
+
+
+REFERENCE_HEADER = """# Configuration reference
+
+Generated from `calib/config/schema.py` by `make docs` (`fleet schema --markdown`);
+do not edit by hand: a test checks that this file and the schema agree.
+The guide to these files is [configuration.md](configuration.md).
+
+"""
 
 
 def _fleet(option) -> tuple[FleetDir, str]:
@@ -258,7 +269,9 @@ def set_(
     with reporting(json_):
         fd, _ = _fleet(fleet)
         loaded = fd.load_train(train_id)
+        check_train_references(fd, loaded)
         new = apply_assignments(loaded, assignments)
+        check_train_references(fd, dataclasses.replace(loaded, model=new))
         changed = diff_models(loaded.model, new)
         if changed:
             new = save_train(loaded.path, new, command_line("fleet"), previous=loaded.model)
@@ -328,7 +341,8 @@ def schema(
     if any(k not in SCHEMA_KINDS for k in kinds):
         fail(f"schema: kind must be one of {', '.join(SCHEMA_KINDS)} or all, got {kind!r}", 2, json_)
     if markdown and not json_:
-        say("\n".join(markdown_reference(SCHEMA_KINDS[k][0], SCHEMA_KINDS[k][1]) for k in kinds))
+        body = "\n".join(markdown_reference(SCHEMA_KINDS[k][0], SCHEMA_KINDS[k][1]) for k in kinds)
+        say(REFERENCE_HEADER + body if kind == "all" else body)
         return
     schemas = {k: {"$schema": "https://json-schema.org/draft/2020-12/schema", **json_schema(SCHEMA_KINDS[k][0])} for k in kinds}
     emit_json(schemas[kinds[0]] if len(kinds) == 1 else {"ok": True, "schemas": schemas})

@@ -122,6 +122,14 @@ def model_fields(cls):
     return out
 
 
+def _expected(tp) -> str:
+    """The type with an article, for messages: 'a number', 'a list of text'."""
+    item = _item_type(tp)
+    if item is not None:
+        return f"a list of {_type_name(item)}"
+    return {str: "text", float: "a number", int: "a whole number", bool: "true or false"}.get(tp, "a mapping")
+
+
 def _type_name(tp) -> str:
     item = _item_type(tp)
     if item is not None:
@@ -271,7 +279,7 @@ def _describe(s: Scalar) -> str:
 
 def _scalar(tp, node: Node, path: str, ctx: _Ctx):
     if not isinstance(node, Scalar):
-        ctx.error(node.line, path, f"expected {_type_name(tp)}, got a {'list' if isinstance(node, Sequence) else 'mapping'}")
+        ctx.error(node.line, path, f"expected {_expected(tp)}, got a {'list' if isinstance(node, Sequence) else 'mapping'}")
         return MISSING
     kind, value = interpret_scalar(node)
     if tp is str:
@@ -285,7 +293,7 @@ def _scalar(tp, node: Node, path: str, ctx: _Ctx):
         return value
     if tp is bool and kind == "bool":
         return value
-    ctx.error(node.line, path, f"expected {_type_name(tp)}, got {_describe(node)}")
+    ctx.error(node.line, path, f"expected {_expected(tp)}, got {_describe(node)}")
     return MISSING
 
 
@@ -294,7 +302,7 @@ def _value(tp, node: Node, path: str, ctx: _Ctx):
     item = _item_type(tp)
     if item is not None:
         if not isinstance(node, Sequence):
-            ctx.error(node.line, path, f"expected {_type_name(tp)}, got {_describe(node) if isinstance(node, Scalar) else 'a mapping'}")
+            ctx.error(node.line, path, f"expected {_expected(tp)}, got {_describe(node) if isinstance(node, Scalar) else 'a mapping'}")
             return MISSING
         values = [_value(item, n, f"{path}[{i}]", ctx) for i, n in enumerate(node.items)]
         return MISSING if any(v is MISSING for v in values) else tuple(values)
@@ -316,9 +324,11 @@ def _model(cls, node: Node, path: str, ctx: _Ctx):
     fields = model_fields(cls)
     names = [f[0] for f in fields]
     n_errors = len(ctx.errors)
+    suggested = set()  # a misspelt field is reported once, as unknown, not also as missing
     for key in node.items:
         if key not in names:
             close = difflib.get_close_matches(key, names, n=1, cutoff=0.6)
+            suggested.update(c for c in close if c not in node.items)
             hint = f" (did you mean {close[0]!r}?)" if close else f" (known fields: {', '.join(names)})"
             ctx.error(node.key_lines.get(key), _join(path, key), f"unknown field{hint}")
     kwargs = {}
@@ -326,7 +336,7 @@ def _model(cls, node: Node, path: str, ctx: _Ctx):
         fpath = _join(path, name)
         sub = node.items.get(name)
         if sub is None or _is_null(sub):
-            if f.default is MISSING and f.default_factory is MISSING:
+            if f.default is MISSING and f.default_factory is MISSING and name not in suggested:
                 ctx.error(node.key_lines.get(name, node.line), fpath, "required field missing")
             continue
         ctx.present.add(fpath)
@@ -528,7 +538,7 @@ def markdown_reference(cls, title: str, _seen=None) -> str:
         if f.default is not MISSING:
             default = "—" if f.default is None else f"`{_yaml_scalar(f.default) if not isinstance(f.default, tuple) else list(f.default)}`"
         elif f.default_factory is not MISSING:
-            default = "`[]`"
+            default = "all defaults" if _is_model(tp) else "`[]`"
         else:
             default = "**required**"
         tname = _type_name(tp) + (" (optional)" if optional else "")

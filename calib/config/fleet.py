@@ -41,6 +41,7 @@ __all__ = [
     "resolve_fleet_dir",
     "fleet_dir_of_train_file",
     "validate_fleet",
+    "check_train_references",
     "attention_reasons",
     "train_row",
     "diff_models",
@@ -174,6 +175,7 @@ def validate_fleet(fleet: FleetDir) -> tuple[list[ConfigError], list[ConfigError
     errors: list[ConfigError] = []
     warnings: list[ConfigError] = []
     stocks: dict[str, Path] = {}
+    broken: set[str] = set()  # files that exist but do not load: reported once, not again per reference
     trains: list[Loaded] = []
     groups = ((fleet.stock_files(), load_stock), (fleet.train_files(), load_train), (fleet.target_files(), load_target))
     for files, loader in groups:
@@ -189,6 +191,7 @@ def validate_fleet(fleet: FleetDir) -> tuple[list[ConfigError], list[ConfigError
                 _check_id_matches_file(loaded)
             except (ConfigError, ConfigErrors) as exc:
                 errors.extend(_errors_of(exc))
+                broken.add(path.stem)
                 continue
             if isinstance(loaded.model, RollingStock):
                 stocks[loaded.model.stock_id] = path
@@ -201,21 +204,36 @@ def validate_fleet(fleet: FleetDir) -> tuple[list[ConfigError], list[ConfigError
                     warnings.append(ConfigError(str(p), None, None, "not a .yaml file: ignored"))
     targets = {p.stem for p in fleet.target_files()}
     for loaded in trains:
-        t: Train = loaded.model
-        file = str(loaded.path)
-        if t.stock not in stocks:
-            errors.append(ConfigError(file, loaded.lines.get("stock"), "stock", _missing_stock(t.stock, stocks)))
-        for i, s in enumerate(t.target_stocks):
-            if s not in stocks:
-                line = loaded.lines.get(f"target_stocks[{i}]") or loaded.lines.get("target_stocks")
-                errors.append(ConfigError(file, line, f"target_stocks[{i}]", _missing_stock(s, stocks)))
-        if t.camera is not None and t.camera.target and t.camera.target not in targets and not Path(t.camera.target).exists():
-            warnings.append(ConfigError(file, loaded.lines.get("camera.target"), "camera.target",
-                                        f"{t.camera.target!r} is neither in targets/ nor an existing file"))
+        e, w = _train_references(loaded, set(stocks), broken, targets)
+        errors.extend(e)
+        warnings.extend(w)
     return errors, warnings
 
 
-def _missing_stock(stock: str, stocks: dict) -> str:
+def _train_references(loaded: Loaded, stocks: set, broken: set, targets: set):
+    t: Train = loaded.model
+    file = str(loaded.path)
+    errors, warnings = [], []
+    if t.stock not in stocks and t.stock not in broken:
+        errors.append(ConfigError(file, loaded.lines.get("stock"), "stock", _missing_stock(t.stock, stocks)))
+    for i, s in enumerate(t.target_stocks):
+        if s not in stocks and s not in broken:
+            line = loaded.lines.get(f"target_stocks[{i}]") or loaded.lines.get("target_stocks")
+            errors.append(ConfigError(file, line, f"target_stocks[{i}]", _missing_stock(s, stocks)))
+    if t.camera is not None and t.camera.target and t.camera.target not in targets and not Path(t.camera.target).exists():
+        warnings.append(ConfigError(file, loaded.lines.get("camera.target"), "camera.target",
+                                    f"{t.camera.target!r} is neither in targets/ nor an existing file"))
+    return errors, warnings
+
+
+def check_train_references(fleet: FleetDir, loaded: Loaded) -> None:
+    """Raise the first broken reference of a train (its stocks must be in the catalogue)."""
+    errors, _ = _train_references(loaded, set(fleet.stock_ids()), set(), {p.stem for p in fleet.target_files()})
+    if errors:
+        raise ConfigErrors(errors)
+
+
+def _missing_stock(stock: str, stocks) -> str:
     close = difflib.get_close_matches(stock, list(stocks), n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     return f"names stock {stock!r}, which is not in rolling_stock/{hint}"

@@ -1,0 +1,215 @@
+"""The fleet CLI end to end on a private copy of the shipped fleet."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from calib.config.files import load_train
+from conftest import snapshot
+
+
+def test_validate_and_list_the_shipped_fleet(fleet):
+    out = fleet.json("validate")
+    assert out["ok"] is True and out["errors"] == [] and out["checked"] == {"rolling_stock": 1, "trains": 2, "targets": 3}
+    rows = {r["train_id"]: r for r in fleet.json("list")["trains"]}
+    assert rows["TWL-EXAMPLE-A"]["calibrated"] is True and rows["TWL-EXAMPLE-A"]["within_tolerance"] is True
+    assert rows["TWL-EXAMPLE-B"]["attention"] == ["uncalibrated", "pitch not measured"]
+    r = fleet("list")
+    assert r.exit_code == 0 and "TWL-EXAMPLE-B" in r.stdout and "uncalibrated" in r.stdout
+
+
+def test_validate_takes_a_directory_argument(fleet):
+    from calib.fleet_cli import app
+    from conftest import run_cli
+
+    r = run_cli(app, "fleet", ["validate", str(fleet.root)])
+    assert r.exit_code == 0 and "ok:" in r.stdout
+
+
+def test_fleet_dir_from_environment(fleet, monkeypatch):
+    monkeypatch.setenv("FLEET_CONFIGS", str(fleet.root))
+    from calib.fleet_cli import app
+    from conftest import run_cli
+
+    r = run_cli(app, "fleet", ["list", "--json"])
+    assert r.exit_code == 0 and json.loads(r.stdout)["fleet"] == str(fleet.root)
+
+
+def test_missing_fleet_dir_is_one_clear_line(tmp_path, fleet):
+    r = fleet("list", "--fleet", str(tmp_path / "nope"))
+    assert r.exit_code == 1
+    assert r.stderr.strip() == f"error: {tmp_path / 'nope'}: fleet directory not found (use --fleet DIR or set $FLEET_CONFIGS)"
+
+
+def test_new_show_and_json_has_the_yaml_structure(fleet):
+    out = fleet.json("new", "TWL-C201", "--stock", "mtr-m-train-twl", "--nominal-pitch-deg", "5", "--height-above-rail-m", "3.5")
+    assert out["train"]["mounting"]["nominal_pitch_deg"] == 5.0
+    shown = fleet.json("show", "TWL-C201")
+    text = (fleet.root / "trains" / "TWL-C201.yaml").read_text()
+    assert list(shown)[:4] == ["schema_version", "train_id", "stock", "target_stocks"]
+    assert shown["target_stocks"] == ["mtr-m-train-twl"] and "camera" not in shown
+    assert shown["last_write"]["command"].startswith("fleet new TWL-C201")
+    assert "# [deg] design pitch" in text  # the file describes itself
+
+
+def test_show_says_where_each_setting_came_from(fleet):
+    (fleet.root / "trains" / "HAND.yaml").write_text(
+        'train_id: "HAND"\nstock: "mtr-m-train-twl"\ntarget_stocks: ["mtr-m-train-twl"]\nmounting:\n  pitch_tolerance_deg: 0.3\n')
+    r = fleet("show", "HAND")
+    rows = {ln.split()[0]: ln.split()[-2:] for ln in r.stdout.splitlines()[2:] if ln.strip() and "  " in ln}
+    assert rows["mounting.pitch_tolerance_deg"] == ["train", "file"]
+    assert rows["mounting.nominal_pitch_deg"][-1] == "default"
+    assert rows["schema_version"][-1] == "default"
+
+
+def test_new_refuses_existing_train_and_unknown_stock(fleet):
+    before = snapshot(fleet.root)
+    r = fleet("new", "TWL-EXAMPLE-A", "--stock", "mtr-m-train-twl")
+    assert r.exit_code == 1 and "already exists" in r.stderr
+    r = fleet("new", "TWL-X", "--stock", "mtr-m-train-tw")
+    assert r.exit_code == 1 and "did you mean 'mtr-m-train-twl'" in r.stderr
+    r = fleet("new", "bad id", "--stock", "mtr-m-train-twl")
+    assert r.exit_code == 1 and "train_id: must be 1-64 letters" in r.stderr
+    assert snapshot(fleet.root) == before
+
+
+def test_show_unknown_train_suggests(fleet):
+    r = fleet("show", "TWL-EXAMPLE-Q")
+    assert r.exit_code == 1 and r.stderr.count("\n") == 1
+    assert "no train 'TWL-EXAMPLE-Q' in this fleet (did you mean 'TWL-EXAMPLE-" in r.stderr
+
+
+def test_set_changes_fields_atomically_and_records_the_command(fleet):
+    out = fleet.json("set", "TWL-EXAMPLE-B", "mounting.pitch_tolerance_deg=0.25", "description='spare cab, roof camera'")
+    assert {c["field"] for c in out["changed"]} == {"mounting.pitch_tolerance_deg", "description"}
+    t = load_train(fleet.root / "trains" / "TWL-EXAMPLE-B.yaml").model
+    assert t.mounting.pitch_tolerance_deg == 0.25 and t.description == "spare cab, roof camera"
+    assert t.last_write.command.startswith("fleet set TWL-EXAMPLE-B")
+    # flow lists and removing an optional field
+    fleet.json("set", "TWL-EXAMPLE-A", "camera.image_size=[1920, 1080]", "camera.cx=959.5", "camera.cy=539.5",
+               "camera.target=")
+    t = load_train(fleet.root / "trains" / "TWL-EXAMPLE-A.yaml").model
+    assert t.camera.image_size == (1920, 1080) and t.camera.target is None
+
+
+@pytest.mark.parametrize("assignment, message", [
+    ("camera.fx=-5", "camera.fx: must be > 0.0 px, got -5.0"),
+    ("camera.fx=fast", "camera.fx: expected a number, got the text 'fast'"),
+    ("camera.fxx=3000", "camera.fxx: unknown field (did you mean 'fx'?)"),
+    ("mounting.pitch_deg=NO", "mounting.pitch_deg: expected a number, got NO (YAML 1.1 reads it as a boolean)"),
+    ("mounting.pitch_deg=", "pitch_deg and roll_deg are measured together"),
+    ("stock=other", "stock: names stock 'other', which is not in rolling_stock/"),
+    ("target_stocks=[]", "target_stocks: must have at least 1 item(s), got 0"),
+    ("history=[]", "history: is managed by the tools and cannot be set by hand"),
+    ("train_id='X'", "train_id: is managed by the tools"),
+    ("camera.image_size=[1280]", "camera.image_size: must have 2 items, got 1"),
+    ("camera.cx=2000", "camera.cx: must lie inside the image"),
+    ("camera.fx", "expected key.path=value"),
+    ("camera.fx={a: 1}", "value must be a scalar or a flow list"),
+    ("camera.fx.deeper=1", "camera.fx: is a value, not a group of fields"),
+])
+def test_set_with_a_bad_value_changes_nothing(fleet, assignment, message):
+    before = snapshot(fleet.root)
+    r = fleet("set", "TWL-EXAMPLE-A", "mounting.pitch_tolerance_deg=0.3", assignment)
+    assert r.exit_code == 1, r.stdout
+    assert len(r.stderr.strip().splitlines()) == 1 and message in r.stderr, r.stderr
+    assert "TWL-EXAMPLE-A.yaml" in r.stderr
+    assert snapshot(fleet.root) == before
+
+
+def test_set_on_uncalibrated_train_cannot_half_create_a_camera(fleet):
+    before = snapshot(fleet.root)
+    r = fleet("set", "TWL-EXAMPLE-B", "camera.fx=2950")
+    assert r.exit_code == 1 and "camera.image_size: required field missing" in r.stderr
+    assert snapshot(fleet.root) == before
+
+
+def test_history_and_revert(fleet):
+    path = fleet.root / "trains" / "TWL-EXAMPLE-A.yaml"
+    original = load_train(path).model
+    fleet.json("set", "TWL-EXAMPLE-A", "camera.fx=2960.0", "camera.fy=2960.0")
+    changed = load_train(path).model
+    assert changed.camera.fx == 2960.0 and len(changed.history) == 1
+    assert changed.history[0].camera == original.camera
+    # the pitch was measured with the old intrinsics: list says so
+    rows = {r["train_id"]: r for r in fleet.json("list", "--stale-pitch")["trains"]}
+    assert list(rows) == ["TWL-EXAMPLE-A"]
+    assert "pitch measured with other intrinsics" in rows["TWL-EXAMPLE-A"]["attention"]
+
+    h = fleet.json("history", "TWL-EXAMPLE-A")
+    assert h["current"]["intrinsics_id"] == changed.camera.intrinsics_id
+    assert h["history"][0]["intrinsics_id"] == original.camera.intrinsics_id
+
+    fleet.json("revert", "TWL-EXAMPLE-A")
+    back = load_train(path).model
+    assert back.camera == original.camera and back.mounting == original.mounting
+    assert back.history[-1].camera == changed.camera  # the replaced one is kept
+    assert fleet.json("list", "--stale-pitch")["trains"] == []
+
+
+def test_revert_without_history_is_an_error(fleet):
+    before = snapshot(fleet.root)
+    r = fleet("revert", "TWL-EXAMPLE-B")
+    assert r.exit_code == 1 and "history: is empty: nothing to revert to" in r.stderr
+    assert snapshot(fleet.root) == before
+
+
+def test_list_filters(fleet):
+    fleet.json("set", "TWL-EXAMPLE-A", "mounting.pitch_deg=8.9", "mounting.roll_deg=0.1")
+    assert [r["train_id"] for r in fleet.json("list", "--out-of-tolerance")["trains"]] == ["TWL-EXAMPLE-A"]
+    assert [r["train_id"] for r in fleet.json("list", "--uncalibrated")["trains"]] == ["TWL-EXAMPLE-B"]
+    assert [r["train_id"] for r in fleet.json("list", "--attention")["trains"]] == ["TWL-EXAMPLE-A", "TWL-EXAMPLE-B"]
+    assert [r["train_id"] for r in fleet.json("list", "--older-than-days", "1")["trains"]] == ["TWL-EXAMPLE-A"]
+    assert fleet.json("list", "--older-than-days", "100000")["trains"] == []
+
+
+def test_diff_two_trains_and_two_files(fleet):
+    out = fleet.json("diff", "TWL-EXAMPLE-A", "TWL-EXAMPLE-B")
+    fields = {d["field"] for d in out["differences"]}
+    assert {"train_id", "camera.fx", "mounting.pitch_deg"} <= fields and "last_write.at" not in fields
+    a = fleet.root / "trains" / "TWL-EXAMPLE-A.yaml"
+    out = fleet.json("diff", str(a), str(a))
+    assert out["same"] is True
+    s = fleet.root / "rolling_stock" / "mtr-m-train-twl.yaml"
+    r = fleet("diff", str(a), str(s))
+    assert r.exit_code == 1 and "nothing to compare" in r.stderr
+    r = fleet("diff", "TWL-EXAMPLE-A", "TWL-EXAMPLE-B")
+    assert r.exit_code == 0 and "camera.fx" in r.stdout
+
+
+def test_stock_add_show_list(fleet):
+    out = fleet.json("stock", "add", "demo-b", "--name", "Demo stock B", "--window-height-m", "0.9",
+                     "--window-width-m", "1.1", "--window-pitch-m", "2.0", "--car-length-m", "20")
+    assert out["stock"]["window_height_m"] == 0.9
+    assert fleet.json("stock", "show", "demo-b")["window_pitch_m"] == 2.0
+    ids = [s["stock_id"] for s in fleet.json("stock", "list")["rolling_stock"]]
+    assert ids == ["demo-b", "mtr-m-train-twl"]
+    before = snapshot(fleet.root)
+    r = fleet("stock", "add", "demo-c", "--name", "x", "--window-height-m", "3")
+    assert r.exit_code == 1 and "window_height_m: must be >= 0.2 and <= 2.5 m, got 3.0" in r.stderr
+    assert snapshot(fleet.root) == before
+    # a train may now range against it
+    fleet.json("set", "TWL-EXAMPLE-A", "target_stocks=[mtr-m-train-twl, demo-b]")
+    assert fleet.json("validate")["ok"] is True
+
+
+def test_schema_export(fleet):
+    out = fleet.json("schema", "train")
+    assert out["title"] == "Train" and "camera" in out["properties"]
+    r = fleet("schema", "nonsense")
+    assert r.exit_code == 2
+
+
+def test_every_command_prints_one_json_object(fleet):
+    for args in (["validate"], ["list"], ["show", "TWL-EXAMPLE-A"], ["stock", "list"], ["history", "TWL-EXAMPLE-A"],
+                 ["diff", "TWL-EXAMPLE-A", "TWL-EXAMPLE-B"], ["schema"]):
+        fleet.json(*args)
+
+
+def test_usage_errors_exit_2_even_with_json(fleet):
+    r = subprocess.run([sys.executable, "-c", "from calib.fleet_cli import main; main()", "show", "--json",
+                        "--no-such-option"], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert json.loads(r.stdout)["exit_code"] == 2 and "Traceback" not in r.stderr
