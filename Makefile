@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup test demo docs clean
+.PHONY: setup test demo docs bench clean
 
 setup: $(STAMP)
 
@@ -23,6 +23,9 @@ test: setup
 demo: setup
 	$(VENV)/bin/fleet validate
 	$(VENV)/bin/fleet list
+
+bench: setup
+	$(PY) benchmarks/bench_camera.py
 
 # Regenerate the docs that derive from code (checked by the test suite).
 docs: setup

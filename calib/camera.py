@@ -103,6 +103,42 @@ def _coefficients(dist) -> np.ndarray:
     return out
 
 
+def _distort_parts(c: np.ndarray, x: np.ndarray, y: np.ndarray, jacobian: bool):
+    """Distorted (xd, yd), and with ``jacobian`` also (j00, j01, j10, j11, radial)."""
+    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = c
+    xx, yy, xy2 = x * x, y * y, 2.0 * x * y
+    r2 = xx + yy
+    num = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    rational = bool(k4 or k5 or k6)
+    den = 1 + r2 * (k4 + r2 * (k5 + r2 * k6)) if rational else 1.0
+    radial = num / den if rational else num
+    prism = bool(s1 or s2 or s3 or s4)
+    xd = x * radial + p1 * xy2 + p2 * (r2 + 2 * xx)
+    yd = y * radial + p1 * (r2 + 2 * yy) + p2 * xy2
+    if prism:
+        xd = xd + r2 * (s1 + s2 * r2)
+        yd = yd + r2 * (s3 + s4 * r2)
+    if not jacobian:
+        return xd, yd
+    dnum = k1 + r2 * (2 * k2 + 3 * k3 * r2)
+    if rational:
+        dden = k4 + r2 * (2 * k5 + 3 * k6 * r2)
+        dradial = (dnum * den - num * dden) / (den * den)  # d radial / d r2
+    else:
+        dradial = dnum
+    two_dr = 2.0 * dradial
+    cross = xy2 * dradial + 2 * (p1 * x + p2 * y)
+    j00 = radial + xx * two_dr + 2 * p1 * y + 6 * p2 * x
+    j11 = radial + yy * two_dr + 6 * p1 * y + 2 * p2 * x
+    j01 = cross
+    j10 = cross
+    if prism:
+        px, py = 2 * (s1 + 2 * s2 * r2), 2 * (s3 + 2 * s4 * r2)  # 2 d(s r2 + s' r2^2)/d r2
+        j00, j01 = j00 + x * px, j01 + y * px
+        j10, j11 = j10 + x * py, j11 + y * py
+    return xd, yd, j00, j01, j10, j11, radial
+
+
 def distort_normalized(dist, xy) -> np.ndarray:
     """Apply OpenCV distortion to normalized (z = 1) image points.
 
@@ -118,13 +154,8 @@ def distort_normalized(dist, xy) -> np.ndarray:
         Distorted normalized coordinates.
     """
     xy = as_points(xy, 2, "xy")
-    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = _coefficients(dist)
-    x, y = xy[..., 0], xy[..., 1]
-    r2 = x * x + y * y
-    radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
-    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r2 * r2
-    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + s3 * r2 + s4 * r2 * r2
-    return np.stack([xd, yd], axis=-1)
+    xd, yd = _distort_parts(_coefficients(dist), xy[..., 0], xy[..., 1], jacobian=False)
+    return np.stack(np.broadcast_arrays(xd, yd), axis=-1)
 
 
 def distortion_jacobian(dist, xy) -> np.ndarray:
@@ -141,31 +172,17 @@ def distortion_jacobian(dist, xy) -> np.ndarray:
         ``J[..., i, j] = d xy_d[i] / d xy[j]``.
     """
     xy = as_points(xy, 2, "xy")
-    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = _coefficients(dist)
-    x, y = xy[..., 0], xy[..., 1]
-    r2 = x * x + y * y
-    num = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    den = 1 + r2 * (k4 + r2 * (k5 + r2 * k6))
-    dnum = k1 + r2 * (2 * k2 + 3 * k3 * r2)
-    dden = k4 + r2 * (2 * k5 + 3 * k6 * r2)
-    radial = num / den
-    dradial = (dnum * den - num * dden) / (den * den)  # d radial / d r2
-    px = s1 + 2 * s2 * r2  # d(s1 r2 + s2 r2^2) / d r2
-    py = s3 + 2 * s4 * r2
-    J = np.empty(xy.shape[:-1] + (2, 2))
-    J[..., 0, 0] = radial + 2 * x * x * dradial + 2 * p1 * y + 6 * p2 * x + 2 * x * px
-    J[..., 0, 1] = 2 * x * y * dradial + 2 * p1 * x + 2 * p2 * y + 2 * y * px
-    J[..., 1, 0] = 2 * x * y * dradial + 2 * p1 * x + 2 * p2 * y + 2 * x * py
-    J[..., 1, 1] = radial + 2 * y * y * dradial + 6 * p1 * y + 2 * p2 * x + 2 * y * py
-    return J
+    _, _, j00, j01, j10, j11, _ = _distort_parts(_coefficients(dist), xy[..., 0], xy[..., 1], jacobian=True)
+    j00, j01, j10, j11 = np.broadcast_arrays(j00, j01, j10, j11)
+    return np.stack([np.stack([j00, j01], -1), np.stack([j10, j11], -1)], -2)
 
 
-def undistort_normalized(dist, xy_d, *, iterations: int = 30, tol: float = 1e-15) -> np.ndarray:
+def undistort_normalized(dist, xy_d, *, iterations: int = 30, tol: float = 1e-14) -> np.ndarray:
     """Invert ``distort_normalized`` by Newton's method.
 
     Converges to machine precision wherever the distortion map is locally
-    invertible (inside the image for any physical lens). Points where it does
-    not converge come back as NaN rather than as a wrong answer.
+    invertible (inside the image for any physical lens). Points with no
+    physical inverse come back as NaN rather than as a wrong answer.
 
     Parameters
     ----------
@@ -179,30 +196,32 @@ def undistort_normalized(dist, xy_d, *, iterations: int = 30, tol: float = 1e-15
         Undistorted normalized coordinates.
     """
     xy_d = as_points(xy_d, 2, "xy_d")
-    if not np.any(_coefficients(dist)):
+    c = _coefficients(dist)
+    if not np.any(c):
         return xy_d.copy()
-    xy = xy_d.copy()
-    for _ in range(iterations):
-        residual = distort_normalized(dist, xy) - xy_d
-        J = distortion_jacobian(dist, xy)
-        det = J[..., 0, 0] * J[..., 1, 1] - J[..., 0, 1] * J[..., 1, 0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            dx = (J[..., 1, 1] * residual[..., 0] - J[..., 0, 1] * residual[..., 1]) / det
-            dy = (J[..., 0, 0] * residual[..., 1] - J[..., 1, 0] * residual[..., 0]) / det
-        xy = xy - np.stack([dx, dy], axis=-1)
-        if np.nanmax(np.abs(residual), initial=0.0) < tol:
-            break
+    tx, ty = xy_d[..., 0], xy_d[..., 1]
+    x, y = tx.copy(), ty.copy()
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for _ in range(iterations):
+            xd, yd, j00, j01, j10, j11, radial = _distort_parts(c, x, y, jacobian=True)
+            rx, ry = xd - tx, yd - ty
+            det = j00 * j11 - j01 * j10
+            worst = np.nanmax(np.maximum(np.abs(rx), np.abs(ry)), initial=0.0)
+            if worst < tol:
+                break
+            x = x - (j11 * rx - j01 * ry) / det
+            y = y - (j00 * ry - j10 * rx) / det
+        else:
+            xd, yd, j00, j01, j10, j11, radial = _distort_parts(c, x, y, jacobian=True)
+            rx, ry = xd - tx, yd - ty
+            det = j00 * j11 - j01 * j10
     # A solution counts only on the lens's own sheet: the radial factor stays
     # positive and the map keeps its orientation (det J > 0). Beyond the fold
     # of a barrel lens a numerical "inverse" exists, but no light goes there.
-    final = np.abs(distort_normalized(dist, xy) - xy_d).max(axis=-1)
-    J = distortion_jacobian(dist, xy)
-    det = J[..., 0, 0] * J[..., 1, 1] - J[..., 0, 1] * J[..., 1, 0]
-    k1, k2, _, _, k3, k4, k5, k6 = _coefficients(dist)[:8]
-    r2 = np.sum(xy * xy, axis=-1)
-    radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
-    xy[~((final < 1e-10) & (det > 0) & (radial > 0))] = np.nan
-    return xy
+    good = (np.maximum(np.abs(rx), np.abs(ry)) < 1e-10) & (det > 0) & (radial > 0)
+    out = np.stack([x, y], axis=-1)
+    out[~good] = np.nan
+    return out
 
 
 def project_points(camera: CameraModel, p_cam) -> np.ndarray:

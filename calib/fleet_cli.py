@@ -17,10 +17,11 @@ import typer
 from calib.cli_support import EXIT_BAD_INPUT, command_line, emit_json, fail, reporting, run_app, say
 from calib.config.errors import ConfigError
 from calib.config.fields import flatten, json_schema, markdown_reference, to_plain
-from calib.config.files import load_stock, load_target, load_train, read_config_text, write_config
+from calib.config.files import load_stock, load_target, load_train, read_config_text
 from calib.config.fleet import (
     FleetDir,
     apply_assignments,
+    create_config,
     check_train_references,
     diff_models,
     resolve_fleet_dir,
@@ -77,6 +78,13 @@ def _table(rows: list[list[str]], header: list[str]) -> str:
     return "\n".join(lines)
 
 
+def _created(json_: bool, path: Path, key: str, model) -> None:
+    if json_:
+        emit_json({"ok": True, "file": str(path), key: to_plain(model)})
+    else:
+        say(f"created {path}")
+
+
 def _yesno(v) -> str:
     return "-" if v is None else ("yes" if v else "no")
 
@@ -99,25 +107,16 @@ def new(
     """Create an uncalibrated train config."""
     with reporting(json_):
         fd, _ = _fleet(fleet)
-        path = fd.train_path(train_id)
-        if path.exists():
-            raise ConfigError(str(path), None, "train_id", f"train {train_id!r} already exists")
         stocks = fd.stock_ids()
         for s in [stock, *(target_stock or [])]:
             if s not in stocks:
                 fd.load_stock(s)  # raises the "no such stock, did you mean" error
-        try:
-            train = Train(train_id=train_id, stock=stock, target_stocks=tuple(target_stock or [stock]),
-                          description=description,
-                          mounting=Mounting(nominal_pitch_deg=nominal_pitch_deg, pitch_tolerance_deg=pitch_tolerance_deg,
-                                            height_above_rail_m=height_above_rail_m))
-        except ValueError as exc:
-            raise ConfigError(str(path), None, None, str(exc)) from None
-        train = write_config(path, train, command_line("fleet"))
-    if json_:
-        emit_json({"ok": True, "file": str(path), "train": to_plain(train)})
-    else:
-        say(f"created {path}")
+        path = fd.train_path(train_id)
+        train = create_config(path, "train_id", lambda: Train(
+            train_id=train_id, stock=stock, target_stocks=tuple(target_stock or [stock]), description=description,
+            mounting=Mounting(nominal_pitch_deg=nominal_pitch_deg, pitch_tolerance_deg=pitch_tolerance_deg,
+                              height_above_rail_m=height_above_rail_m)), command_line("fleet"))
+    _created(json_, path, "train", train)
 
 
 @app.command()
@@ -369,20 +368,11 @@ def stock_add(
     with reporting(json_):
         fd, _ = _fleet(fleet)
         path = fd.stock_path(stock_id)
-        if path.exists():
-            raise ConfigError(str(path), None, "stock_id", f"stock {stock_id!r} already exists")
-        try:
-            stock = RollingStock(stock_id=stock_id, name=name, window_height_m=window_height_m,
-                                 windows_per_car=windows_per_car, window_bottom_above_rail_m=window_bottom_above_rail_m,
-                                 window_width_m=window_width_m, window_pitch_m=window_pitch_m,
-                                 car_length_m=car_length_m, source=source)
-        except ValueError as exc:
-            raise ConfigError(str(path), None, None, str(exc)) from None
-        stock = write_config(path, stock, command_line("fleet"))
-    if json_:
-        emit_json({"ok": True, "file": str(path), "stock": to_plain(stock)})
-    else:
-        say(f"created {path}")
+        stock = create_config(path, "stock_id", lambda: RollingStock(
+            stock_id=stock_id, name=name, window_height_m=window_height_m, windows_per_car=windows_per_car,
+            window_bottom_above_rail_m=window_bottom_above_rail_m, window_width_m=window_width_m,
+            window_pitch_m=window_pitch_m, car_length_m=car_length_m, source=source), command_line("fleet"))
+    _created(json_, path, "stock", stock)
 
 
 @stock_app.command("show")

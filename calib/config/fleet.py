@@ -21,7 +21,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from calib.config.errors import ConfigError, ConfigErrors
-from calib.config.fields import flatten, load_model, model_fields, to_plain, to_yaml
+from calib.config.fields import ModelInvalid, flatten, load_model, model_fields, to_plain, to_yaml
 from calib.config.files import (
     Loaded,
     load_stock,
@@ -46,6 +46,7 @@ __all__ = [
     "train_row",
     "diff_models",
     "apply_assignments",
+    "create_config",
     "save_train",
     "revert_train",
 ]
@@ -355,6 +356,22 @@ def apply_assignments(loaded: Loaded, assignments: list[str]) -> Train:
         e = exc.first
         raise ConfigError(file, None, e.field, e.message) from None
     return new
+
+
+def create_config(path: Path, id_field: str, build, command: str):
+    """Write a new config built by ``build()``; refuse to overwrite one that exists.
+
+    ``build`` raises ``ModelInvalid`` for bad values: they become one
+    ``ConfigError`` naming the file and the field.
+    """
+    if path.exists():
+        raise ConfigError(str(path), None, id_field, f"{path.stem!r} already exists")
+    try:
+        model = build()
+    except ModelInvalid as exc:
+        field, message = exc.problems[0]
+        raise ConfigError(str(path), None, field or None, message) from None
+    return write_config(path, model, command)
 
 
 def save_train(path: Path, new: Train, command: str, previous: Train | None = None) -> Train:

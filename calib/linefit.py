@@ -1,0 +1,120 @@
+"""Straight-line fits that minimize orthogonal distances (total least squares).
+
+Pure geometry (numpy only). Ordinary y-on-x regression is wrong for steep
+lines (window side edges are near-vertical); TLS treats both axes alike.
+A fit that cannot be made returns a falsy ``FitFailure`` with its reason.
+
+>>> fit = fit_line_tls([[0.0, 0.0], [0.0, 1.0], [0.0, 2.0]])
+>>> bool(fit), [round(abs(float(c)), 6) for c in fit.direction]
+(True, [0.0, 1.0])
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib.shapes import as_points
+
+__all__ = ["LineFit", "FitFailure", "fit_line_tls", "fit_line_robust"]
+
+
+@dataclass(frozen=True)
+class LineFit:
+    """A fitted 2-D line ``point + t * direction``.
+
+    Attributes
+    ----------
+    point : (2,) float
+        Weighted centroid of the inliers.
+    direction : (2,) float
+        Unit direction, sign chosen so the larger component is positive.
+    rms : float
+        RMS orthogonal distance of the inliers.
+    inliers : (N,) bool
+    """
+
+    point: np.ndarray
+    direction: np.ndarray
+    rms: float
+    inliers: np.ndarray
+
+    def __bool__(self) -> bool:
+        return True
+
+    @property
+    def normal(self) -> np.ndarray:
+        """(2,) unit normal (direction rotated by +90 degrees)."""
+        return np.array([-self.direction[1], self.direction[0]])
+
+    def distances(self, points) -> np.ndarray:
+        """Signed orthogonal distances of ``points (..., 2)`` from the line."""
+        p = as_points(points, 2, "points")
+        return (p - self.point) @ self.normal
+
+
+@dataclass(frozen=True)
+class FitFailure:
+    """No line could be fitted; ``reason`` says why. Falsy."""
+
+    reason: str
+
+    def __bool__(self) -> bool:
+        return False
+
+
+def fit_line_tls(points, weights=None) -> LineFit | FitFailure:
+    """Total-least-squares line through ``points (N, 2)``, optionally weighted ``(N,)``."""
+    p = as_points(points, 2, "points").reshape(-1, 2)
+    w = np.ones(len(p)) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
+    if w.shape != (len(p),):
+        raise ValueError(f"weights: expected {len(p)} values, got {w.shape}")
+    ok = np.isfinite(p).all(axis=1) & np.isfinite(w) & (w > 0)
+    if ok.sum() < 2:
+        return FitFailure(f"need at least 2 finite points, got {int(ok.sum())}")
+    pw, ww = p[ok], w[ok]
+    c = (pw * ww[:, None]).sum(axis=0) / ww.sum()
+    d = pw - c
+    cov = (d * ww[:, None]).T @ d / ww.sum()
+    evals, evecs = np.linalg.eigh(cov)
+    if evals[1] <= 1e-18 * max(1.0, abs(evals).max()) or np.allclose(d, 0):
+        return FitFailure("points coincide: no direction")
+    direction = evecs[:, 1]
+    if direction[np.argmax(np.abs(direction))] < 0:
+        direction = -direction
+    rms = float(np.sqrt(max(evals[0], 0.0)))
+    return LineFit(point=c, direction=direction, rms=rms, inliers=ok)
+
+
+def fit_line_robust(points, *, threshold_px: float | None = None, max_iterations: int = 10,
+                    min_inliers: int = 2, weights=None) -> LineFit | FitFailure:
+    """TLS line with iterative outlier rejection.
+
+    Points farther than ``threshold_px`` from the current fit (default: 3
+    robust sigmas, from the median absolute deviation, at least 0.05 px) are
+    dropped and the line refitted until the inlier set stops changing.
+    """
+    p = as_points(points, 2, "points").reshape(-1, 2)
+    w = np.ones(len(p)) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
+    keep = np.isfinite(p).all(axis=1)
+    fit: LineFit | FitFailure = FitFailure("no iterations")
+    for _ in range(max_iterations):
+        if keep.sum() < min_inliers:
+            return FitFailure(f"only {int(keep.sum())} inliers left, need {min_inliers}")
+        fit = fit_line_tls(p[keep], w[keep])
+        if not fit:
+            return fit
+        r = np.abs(np.where(np.isfinite(p).all(axis=1), (np.nan_to_num(p) - fit.point) @ fit.normal, np.inf))
+        if threshold_px is None:
+            mad = np.median(r[keep])
+            thr = max(3.0 * 1.4826 * mad, 0.05)
+        else:
+            thr = threshold_px
+        new_keep = r <= thr
+        if np.array_equal(new_keep, keep):
+            break
+        keep = new_keep
+    if keep.sum() < min_inliers:
+        return FitFailure(f"only {int(keep.sum())} inliers left, need {min_inliers}")
+    return LineFit(point=fit.point, direction=fit.direction, rms=fit.rms, inliers=keep)
