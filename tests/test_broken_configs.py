@@ -52,7 +52,7 @@ CASES = {
                            "camera.fyy", "unknown field (did you mean 'fy'?)"),
     "train naming a missing stock": ("trains/TWL-EXAMPLE-A.yaml",
                                      GOOD_TRAIN.replace('stock: "mtr-m-train-twl"', 'stock: "mtr-m-train-tw"'),
-                                     "stock", "names stock 'mtr-m-train-tw', which is not in rolling_stock/ (did you mean 'mtr-m-train-twl'?)"),
+                                     "stock", "names stock 'mtr-m-train-tw', which is not in the fleet's rolling_stock/ (did you mean 'mtr-m-train-twl'?)"),
     "id not matching file name": ("trains/TWL-EXAMPLE-A.yaml",
                                   GOOD_TRAIN.replace('train_id: "TWL-EXAMPLE-A"', 'train_id: "TWL-EXAMPLE-Z"'),
                                   "train_id", "is 'TWL-EXAMPLE-Z' but the file is named 'TWL-EXAMPLE-A.yaml'"),

@@ -100,7 +100,7 @@ def test_set_changes_fields_atomically_and_records_the_command(fleet):
     ("camera.fxx=3000", "camera.fxx: unknown field (did you mean 'fx'?)"),
     ("mounting.pitch_deg=NO", "mounting.pitch_deg: expected a number, got NO (YAML 1.1 reads it as a boolean)"),
     ("mounting.pitch_deg=", "pitch_deg and roll_deg are measured together"),
-    ("stock=other", "stock: names stock 'other', which is not in rolling_stock/"),
+    ("stock=other", "stock: names stock 'other', which is not in the fleet's rolling_stock/"),
     ("target_stocks=[]", "target_stocks: must have at least 1 item(s), got 0"),
     ("history=[]", "history: is managed by the tools and cannot be set by hand"),
     ("train_id='X'", "train_id: is managed by the tools"),
@@ -213,3 +213,23 @@ def test_usage_errors_exit_2_even_with_json(fleet):
                         "--no-such-option"], capture_output=True, text=True)
     assert r.returncode == 2
     assert json.loads(r.stdout)["exit_code"] == 2 and "Traceback" not in r.stderr
+
+
+def test_train_config_finds_its_fleet_and_requires_calibration(fleet, tmp_path):
+    from calib.config.errors import ConfigError
+    from calib.config.fleet import fleet_dir_of_train_file, open_train_config, require_camera
+
+    a = fleet.root / "trains" / "TWL-EXAMPLE-A.yaml"
+    assert fleet_dir_of_train_file(a) == fleet.root.resolve()
+    loaded, fd = open_train_config(a)
+    assert fd.root == fleet.root.resolve() and require_camera(loaded).fx > 0
+    loaded, _ = open_train_config(fleet.root / "trains" / "TWL-EXAMPLE-B.yaml")
+    with pytest.raises(ConfigError, match="train 'TWL-EXAMPLE-B' has no camera calibration yet: run `calib intrinsics`"):
+        require_camera(loaded)
+    # a train file outside a fleet: its stocks cannot be found unless --fleet says where
+    lone = tmp_path / "elsewhere" / "TWL-EXAMPLE-A.yaml"
+    lone.parent.mkdir()
+    lone.write_bytes(a.read_bytes())
+    with pytest.raises(ValueError, match="names stock 'mtr-m-train-twl', which is not in the fleet's rolling_stock/"):
+        open_train_config(lone)
+    assert open_train_config(lone, fleet.root)[0].model.train_id == "TWL-EXAMPLE-A"

@@ -40,6 +40,8 @@ __all__ = [
     "FleetDir",
     "resolve_fleet_dir",
     "fleet_dir_of_train_file",
+    "open_train_config",
+    "require_camera",
     "validate_fleet",
     "check_train_references",
     "attention_reasons",
@@ -68,6 +70,29 @@ def resolve_fleet_dir(option: str | os.PathLike | None) -> tuple[Path, str]:
 def fleet_dir_of_train_file(path: str | os.PathLike) -> Path:
     """``<fleet>/trains/<id>.yaml`` -> ``<fleet>``."""
     return Path(path).resolve().parent.parent
+
+
+def open_train_config(train_config: str | os.PathLike, fleet_option: str | os.PathLike | None = None):
+    """Load ``--train-config T.yaml`` with its fleet (the file's grandparent unless ``--fleet``).
+
+    Checks that the id matches the file name and that the stocks it names are
+    in the fleet's catalogue. Returns ``(loaded, fleet)``.
+    """
+    fleet = FleetDir(Path(fleet_option) if fleet_option else fleet_dir_of_train_file(train_config))
+    loaded = load_train(train_config)
+    _check_id_matches_file(loaded)
+    fleet.require()
+    check_train_references(fleet, loaded)
+    return loaded, fleet
+
+
+def require_camera(loaded: Loaded):
+    """The train's intrinsics, or one clear error saying it is not calibrated."""
+    train: Train = loaded.model
+    if train.camera is None:
+        raise ConfigError(str(loaded.path), None, "camera",
+                          f"train {train.train_id!r} has no camera calibration yet: run `calib intrinsics` first")
+    return train.camera
 
 
 @dataclass(frozen=True)
@@ -237,7 +262,7 @@ def check_train_references(fleet: FleetDir, loaded: Loaded) -> None:
 def _missing_stock(stock: str, stocks) -> str:
     close = difflib.get_close_matches(stock, list(stocks), n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
-    return f"names stock {stock!r}, which is not in rolling_stock/{hint}"
+    return f"names stock {stock!r}, which is not in the fleet's rolling_stock/{hint}"
 
 
 # ---------------------------------------------------------------- listing
