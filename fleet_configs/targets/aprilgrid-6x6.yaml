@@ -4,8 +4,8 @@
 target_type: "aprilgrid"  # target family
 tagCols: 6  # number of tags across
 tagRows: 6  # number of tags down
-tagSize: 0.12  # [m] edge of one tag's black square
+tagSize: 0.06  # [m] edge of one tag's black square
 tagSpacing: 0.3  # gap between tags as a fraction of tagSize
 tagBorderBits: 2  # black border of each tag in bits (Kalibr prints 2, most tools 1)
 schema_version: 1  # file format version
-notes: "Kalibr AprilGrid, tag36h11, 2-bit tag border; about 0.9 m square printed"  # free text
+notes: "Kalibr AprilGrid, tag36h11, 2-bit tag border; 0.06 m tags: about 0.49 m square printed"  # free text

@@ -4,7 +4,7 @@
 target_type: "checkerboard"  # target family
 targetCols: 9  # inner corners across (squares across minus one)
 targetRows: 6  # inner corners down (squares down minus one)
-rowSpacingMeters: 0.1  # [m] square size along a column
-colSpacingMeters: 0.1  # [m] square size along a row
+rowSpacingMeters: 0.05  # [m] square size along a column
+colSpacingMeters: 0.05  # [m] square size along a row
 schema_version: 1  # file format version
-notes: "9 x 6 INNER corners = 10 x 7 squares of 0.10 m (1.0 x 0.7 m board)"  # free text
+notes: "9 x 6 INNER corners = 10 x 7 squares of 0.05 m (0.5 x 0.35 m board), sized for a 25 mm telephoto at 2.5-4.5 m"  # free text
