@@ -2,7 +2,7 @@
 
 Order (each step optional): lens blur (defocus, Gaussian of ``defocus_sigma_px``),
 motion blur (a line kernel of ``motion_blur_px`` along ``motion_blur_deg``),
-vignetting (cos^4-like falloff), exposure, photon noise (Poisson on
+vignetting (cos^4-like falloff), exposure, photon noise (Gaussian-approximated Poisson on
 ``full_well_e`` electrons at white), read noise (Gaussian, electrons), gamma,
 8-bit quantization; JPEG is a writer option. Randomness comes from the ``rng``
 argument only.
@@ -82,9 +82,11 @@ def apply_sensor(radiance: np.ndarray, sensor: Sensor, rng: np.random.Generator)
         img = img * (v[..., None] if img.ndim == 3 else v)
     img = np.clip(img * sensor.exposure, 0.0, None)
     if sensor.noise:
-        electrons = rng.poisson(np.minimum(img, 4.0) * sensor.full_well_e).astype(np.float32)
-        electrons += rng.normal(0.0, sensor.read_noise_e, size=img.shape).astype(np.float32)
-        img = electrons / sensor.full_well_e
+        # photon (shot) noise and read noise; at these counts Poisson is Gaussian
+        # with variance equal to the mean, which is what is drawn (in float32: fast)
+        electrons = np.minimum(img, 4.0) * sensor.full_well_e
+        sigma = np.sqrt(electrons + sensor.read_noise_e**2)
+        img = (electrons + sigma * rng.standard_normal(img.shape, dtype=np.float32)) / sensor.full_well_e
     img = np.clip(img, 0.0, 1.0)
     img = np.power(img, sensor.gamma, dtype=np.float32)
     return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
