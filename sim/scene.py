@@ -125,6 +125,12 @@ class Scene:
             n = -n
         return c + n * self.geometry.body_width_m / 2, n
 
+    @property
+    def side_visible(self) -> bool:
+        """False when the camera stands within the train's body width of its track (head-on)."""
+        P, n = self.side_plane()
+        return bool(P @ n < 0)
+
     def car_spans(self) -> list[tuple[float, float]]:
         """Along-track [rear, front] of each car body, car 0 at the front."""
         g = self.geometry

@@ -112,7 +112,7 @@ def _train(scene: Scene, d: np.ndarray, cam_h: float, hits: _Hits, window_rng_se
     u = scene.track.direction
     c = np.array([scene.track.x_m, scene.track.z_m])
     dn = d[:, 0] * np.float32(n[0]) + d[:, 2] * np.float32(n[1])
-    idx = np.flatnonzero(dn < 0)
+    idx = np.flatnonzero(dn < 0) if scene.side_visible else np.zeros(0, np.int64)
     s = (np.float32(P @ n) / dn[idx]).astype(np.float32)
     h = cam_h - s * d[idx, 1]
     keep = (h >= g.body_bottom_above_rail_m) & (h <= g.body_top_above_rail_m)
@@ -226,7 +226,7 @@ def render_scene(rig: Rig, scene: Scene, rng: np.random.Generator, *, ss: int = 
     image = apply_sensor(radiance, s, rng)
     mask = np.zeros(image.shape[:2], np.uint8)
     instances = []
-    if scene.has_train:
+    if scene.has_train and scene.side_visible:
         for k in range(scene.n_cars):
             frac = downsample((hits.band == k).reshape(shape).astype(np.float32), ss)
             mask[frac >= 0.5] = k + 1

@@ -1,0 +1,120 @@
+"""Scene sequences: the seed paper's four turnout scenes, and a random sampler for training data.
+
+Presets (named after the seed's scenes; ranges follow the rig: about 15-45 m
+with the default 8 deg pitch, 45-100 m below 6.5 deg):
+- ``parallel``: the target on the adjacent parallel track, moving away, a
+  pillar between the tracks hiding part of it;
+- ``glare``: the target on the crossover (1:9), coming towards the camera
+  with its headlights on (the exposure drops);
+- ``windows-only``: body dark, only the lit windows and a red tail light;
+- ``single-car``: one carriage on the parallel track.
+- ``random``: ranges about 10-150 m, either side, headings, 1-4 cars, all
+  lighting cases, occluders, noise levels, and frames with no train at all
+  (tunnel lamps only, or a head-on train's lights far ahead).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from sim.rig import Rig
+from sim.scene import Lighting, Occluder, Scene, Track, TrainGeometry
+from sim.sensor import Sensor
+
+__all__ = ["PRESETS", "preset_sequence", "range_interval_m"]
+
+PRESETS = ("parallel", "glare", "windows-only", "single-car", "random")
+TURNOUT_1_IN_9_DEG = float(np.degrees(np.arctan(1 / 9)))
+TRACK_SPACING_M = 4.0
+FRAME_RATE_HZ = 25.0
+
+
+def range_interval_m(rig: Rig) -> tuple[float, float]:
+    """Where the rig sees an adjacent train's band (the issue's figures for its two pitches)."""
+    return (15.0, 45.0) if rig.pitch_deg >= 6.5 else (45.0, 100.0)
+
+
+def _front_for_band_range(geometry: TrainGeometry, track: Track, range_m: float, car: int = 0) -> float:
+    """Along-track position of the front end that puts car ``car``'s band centre at ``range_m``."""
+    u = track.direction
+    c = np.array([track.x_m, track.z_m])
+    # along-track coordinate a of the point at horizontal range r: |c + a u| = r
+    b = c @ u
+    root = np.sqrt(max(b * b - (c @ c - range_m**2), 0.0))
+    # of the two points at that range, the one ahead of the camera (larger Z)
+    a = max((-b + root, -b - root), key=lambda t: (c + t * u)[1])
+    return a + car * (geometry.car_length_m + geometry.car_gap_m) + geometry.car_length_m / 2
+
+
+def _sequence(geometry, track, lighting, n_frames, r0, r1, n_cars, occluders=(), seed=0, car=0):
+    fronts = [_front_for_band_range(geometry, track, r, car) for r in np.linspace(r0, r1, n_frames)]
+    return [Scene(geometry, track, front_m=f, n_cars=n_cars, lighting=lighting, occluders=occluders, seed=seed)
+            for f in fronts]
+
+
+def preset_sequence(name: str, rig: Rig, geometry: TrainGeometry, n_frames: int, rng: np.random.Generator):
+    """``n_frames`` scenes of a preset, with the sensor setting of each frame."""
+    if name not in PRESETS:
+        raise ValueError(f"preset: must be one of {', '.join(PRESETS)}, got {name!r}")
+    if n_frames < 1:
+        raise ValueError(f"frames: must be at least 1, got {n_frames}")
+    lo, hi = range_interval_m(rig)
+    seed = int(rng.integers(1 << 30))
+    if name == "parallel":
+        track = Track(TRACK_SPACING_M, 0.0, 0.0)
+        pillar = (Occluder(TRACK_SPACING_M / 2, (lo + hi) / 2, TRACK_SPACING_M / 2, (lo + hi) / 2 + 2.5),)
+        scenes = _sequence(geometry, track, Lighting(), n_frames, lo, hi, 3, pillar, seed)
+    elif name == "glare":
+        # on the crossover (1:9) towards our track, whose frog lies ahead at z_frog;
+        # the train comes towards the camera with its front end (headlights) facing us
+        z_frog = max(25.0, lo)
+        track = Track(0.0, z_frog, 180.0 + TURNOUT_1_IN_9_DEG)
+        light = Lighting(headlights=True, exposure=0.55, window=0.8)
+        scenes = _sequence(geometry, track, light, n_frames, hi, max(lo, z_frog + 8.0), 2, (), seed)
+    elif name == "windows-only":
+        track = Track(TRACK_SPACING_M, 0.0, 0.0)
+        light = Lighting(body=0.0005, tail_lights=True, own_headlights=False, wall_lamps=False, window=0.6)
+        scenes = _sequence(geometry, track, light, n_frames, lo, hi, 2, (), seed, car=1)
+    elif name == "single-car":
+        track = Track(TRACK_SPACING_M, 0.0, 0.0)
+        scenes = _sequence(geometry, track, Lighting(), n_frames, lo, hi, 1, (), seed)
+    else:
+        return [_random_frame(rig, geometry, rng) for _ in range(n_frames)]
+    return [(s, Sensor()) for s in scenes]
+
+
+def _random_frame(rig: Rig, geometry: TrainGeometry, rng: np.random.Generator):
+    sensor = Sensor(full_well_e=float(rng.uniform(2000, 12000)), read_noise_e=float(rng.uniform(2, 15)),
+                    lens_psf_sigma_px=float(rng.uniform(0.5, 1.2)),
+                    motion_blur_px=float(rng.choice([0.0, rng.uniform(1, 6)], p=[0.7, 0.3])),
+                    motion_blur_deg=float(rng.uniform(-10, 10)))
+    light = Lighting(window=float(rng.uniform(0.35, 1.0)), window_variation=float(rng.uniform(0.05, 0.35)),
+                     body=float(10 ** rng.uniform(-3.5, -1.5)), ambient=float(10 ** rng.uniform(-3.5, -2)),
+                     tunnel=bool(rng.uniform() < 0.85), wall_lamps=bool(rng.uniform() < 0.7),
+                     lamp_spacing_m=float(rng.uniform(10, 30)), tail_lights=bool(rng.uniform() < 0.3),
+                     third_train_light=float(rng.choice([0.0, rng.uniform(0.01, 0.1)], p=[0.8, 0.2])),
+                     own_headlights=bool(rng.uniform() < 0.6))
+    if rng.uniform() < 0.15:  # no train: lamps, perhaps a head-on train's lights far ahead
+        if rng.uniform() < 0.5:
+            # on our own track, facing us: only its front face shows, no side, no band
+            track = Track(float(rng.uniform(-0.3, 0.3)), float(rng.uniform(60, 150)), 180.0)
+            head_on = Scene(geometry, track, front_m=0.0, n_cars=1,
+                            lighting=replace(light, headlights=True, exposure=float(rng.uniform(0.4, 0.9))))
+            return head_on, sensor
+        return Scene(None, lighting=light), sensor
+    side = rng.choice([-1.0, 1.0])
+    heading = float(rng.uniform(-8, 8)) + (180.0 if rng.uniform() < 0.4 else 0.0)
+    track = Track(side * float(rng.uniform(3.4, 5.0)), float(rng.uniform(0, 40)), heading)
+    glare = heading > 90 and rng.uniform() < 0.5
+    light = replace(light, headlights=glare, exposure=float(rng.uniform(0.5, 0.8)) if glare else float(rng.uniform(0.8, 1.3)))
+    n_cars = int(rng.integers(1, 5))
+    r = float(rng.uniform(10, 150))
+    occ = ()
+    if rng.uniform() < 0.25:
+        z = float(rng.uniform(0.3, 0.9)) * r
+        occ = (Occluder(side * float(rng.uniform(1.6, 2.2)), z, side * float(rng.uniform(1.6, 2.2)), z + float(rng.uniform(0.5, 4))),)
+    front = _front_for_band_range(geometry, track, r, int(rng.integers(0, n_cars)))
+    return Scene(geometry, track, front_m=front, n_cars=n_cars, lighting=light, occluders=occ,
+                 seed=int(rng.integers(1 << 30))), sensor
