@@ -159,3 +159,48 @@ def test_corrupt_views_keep_exact_truth(rng, defects):
     moved = np.linalg.norm(truth["q_px"] - flat["q_px"], axis=-1)
     assert moved.max() > 0.3  # the defect is visible in the pixels
     assert rms(matched_errors(found, truth)) < 0.06
+
+
+def test_synth_calib_cli_writes_session_with_truth(tmp_path):
+    import json
+
+    from conftest import run_cli
+    from sim.cli import app
+
+    out = tmp_path / "plumb"
+    r = run_cli(app, "synth", ["calib", "--target", str(SHIPPED_FLEET / "targets" / "aprilgrid-6x6.yaml"),
+                               "--kind", "plumb", "--views", "2", "--out", str(out), "--json"])
+    assert r.exit_code == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["views"] == 2 and summary["target_type"] == "aprilgrid"
+    recs = [json.loads(ln) for ln in (out / "truth.jsonl").read_text().splitlines()]
+    assert [rec["file"] for rec in recs] == ["view_000.png", "view_001.png"]
+    assert all((out / rec["file"]).exists() for rec in recs)
+    R_level_board = np.array(recs[0]["pose"]["R_level_board"])
+    assert np.allclose(R_level_board[:, 1], [0, 1, 0], atol=1e-9)  # hung plumb
+    assert recs[0]["camera"]["pitch_deg"] == 8.0
+
+
+def test_make_target_png_and_pdf(tmp_path):
+    from PIL import Image
+
+    from calib.cli import app
+    from conftest import run_cli
+
+    png = tmp_path / "cb.png"
+    r = run_cli(app, "calib", ["make-target", str(SHIPPED_FLEET / "targets" / "checkerboard-9x6.yaml"),
+                               "--out", str(png), "--dpi", "200", "--margin-mm", "10", "--json"])
+    assert r.exit_code == 0, r.stderr
+    im = Image.open(png)
+    assert abs(im.info["dpi"][0] - 200) < 0.01
+    # 10 x 7 squares of 50 mm + 2 x 10 mm margin, at 200 dpi
+    assert im.size == (round(0.52 / 0.0254 * 200), round(0.37 / 0.0254 * 200))
+    a = np.asarray(im)
+    px = 200 / 25.4  # pixels per mm
+    assert a[int(15 * px), int(15 * px)] == 0 and a[int(15 * px), int(65 * px)] == 255  # top-left square black
+    r = run_cli(app, "calib", ["make-target", str(SHIPPED_FLEET / "targets" / "aprilgrid-6x6.yaml"),
+                               "--out", str(tmp_path / "ag.pdf")])
+    assert r.exit_code == 0 and (tmp_path / "ag.pdf").read_bytes()[:5] == b"%PDF-"
+    r = run_cli(app, "calib", ["make-target", str(SHIPPED_FLEET / "targets" / "aprilgrid-6x6.yaml"),
+                               "--out", str(tmp_path / "ag.tiff")])
+    assert r.exit_code == 1 and "--out must end in .png or .pdf" in r.stderr

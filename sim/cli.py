@@ -1,0 +1,139 @@
+"""`synth`: render calibration sessions and turnout scenes with exact ground truth.
+
+Thin: parses, calls ``sim``, formats. See docs/synthetic-data.md.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import numpy as np
+import typer
+
+from calib.cli_support import InputError, emit_json, reporting, run_app, say
+from calib.config.files import load_target
+from calib.config.fleet import FleetDir, open_train_config, resolve_fleet_dir
+from sim.calibration import SESSION_KINDS, write_session
+from sim.dataset import FORMATS, write_scene
+from sim.presets import PRESETS
+from sim.rig import default_rig, rig_from_train
+from sim.scene import TrainGeometry, train_geometry_from_stock
+
+app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+                  help="Render calibration sessions and turnout scenes with exact ground truth.")
+
+JsonOpt = Annotated[bool, typer.Option("--json", help="print exactly one JSON object on stdout")]
+TrainOpt = Annotated[Optional[Path], typer.Option("--train-config", help="render with this train's camera and pitch")]
+PitchOpt = Annotated[float, typer.Option("--pitch-deg", help="pitch of the default rig (without --train-config)")]
+SeedOpt = Annotated[int, typer.Option("--seed", help="random seed: the same seed renders the same data")]
+FleetOpt = Annotated[Optional[Path], typer.Option("--fleet", help="fleet directory (for --stock)")]
+
+
+def _progress(label: str):
+    start = time.perf_counter()
+
+    def report(done: int, total: int) -> None:
+        rate = done / max(time.perf_counter() - start, 1e-9)
+        sys.stderr.write(f"\r{label}: {done}/{total} ({rate:.1f}/s)")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return report
+
+
+def _rig(train_config: Path | None, pitch_deg: float, fleet: Path | None):
+    if train_config is None:
+        if not -45 < pitch_deg < 45:
+            raise InputError(f"--pitch-deg: must be between -45 and 45, got {pitch_deg}")
+        return default_rig(pitch_deg), None
+    loaded, fd = open_train_config(train_config, fleet)
+    if loaded.model.camera is None:
+        raise InputError(f"{train_config}: camera: the train has no calibration to render with")
+    return rig_from_train(loaded.model), (loaded, fd)
+
+
+@app.callback()
+def _group() -> None:
+    """Render calibration sessions and turnout scenes with exact ground truth."""
+
+
+@app.command()
+def calib(
+    target: Annotated[Path, typer.Option("--target", help="target YAML")],
+    kind: Annotated[str, typer.Option("--kind", help=f"{' | '.join(SESSION_KINDS)}")],
+    views: Annotated[int, typer.Option("--views", help="number of captures")],
+    out: Annotated[Path, typer.Option("--out", help="output directory")],
+    bad_views: Annotated[int, typer.Option(help="captures with a real session's faults (intrinsics only)")] = 0,
+    seed: SeedOpt = 0,
+    train_config: TrainOpt = None,
+    pitch_deg: PitchOpt = 8.0,
+    fleet: FleetOpt = None,
+    json_: JsonOpt = False,
+):
+    """A calibration session: PNG captures and truth.jsonl (camera, board poses, corners)."""
+    with reporting(json_):
+        if kind not in SESSION_KINDS:
+            raise InputError(f"--kind: must be one of {', '.join(SESSION_KINDS)}, got {kind!r}")
+        if not 1 <= views <= 10000:
+            raise InputError(f"--views: must be between 1 and 10000, got {views}")
+        if not 0 <= bad_views <= views:
+            raise InputError(f"--bad-views: must be between 0 and --views, got {bad_views}")
+        t = load_target(target).model
+        rig, _ = _rig(train_config, pitch_deg, fleet)
+        records = write_session(out, rig, t, kind, views, np.random.default_rng(seed), bad_views=bad_views,
+                                progress=_progress(f"rendering {kind} session"))
+    summary = {"ok": True, "out": str(out), "kind": kind, "views": len(records), "target_type": t.target_type,
+               "corrupt_views": [r["file"] for r in records if r["defects"]], "camera": rig.as_dict()}
+    if json_:
+        emit_json(summary)
+    else:
+        say(f"wrote {len(records)} {kind} views of {target.name} to {out}/ (truth in truth.jsonl)")
+
+
+@app.command()
+def scene(
+    preset: Annotated[str, typer.Option("--preset", help=f"{' | '.join(PRESETS)}")],
+    out: Annotated[Path, typer.Option("--out", help="output directory")],
+    frames: Annotated[int, typer.Option("--frames", help="number of frames")] = 40,
+    fmt: Annotated[str, typer.Option("--format", help=f"{' | '.join(FORMATS)}")] = "png",
+    stock: Annotated[Optional[str], typer.Option("--stock", help="target stock id from the fleet catalogue [default: the train's first target stock, else the seed paper's stock]")] = None,
+    supersampling: Annotated[int, typer.Option(help="samples per pixel along each axis")] = 2,
+    seed: SeedOpt = 0,
+    train_config: TrainOpt = None,
+    pitch_deg: PitchOpt = 8.0,
+    fleet: FleetOpt = None,
+    json_: JsonOpt = False,
+):
+    """A turnout sequence: frames, instance masks and truth.jsonl (or a YOLO dataset)."""
+    with reporting(json_):
+        if preset not in PRESETS:
+            raise InputError(f"--preset: must be one of {', '.join(PRESETS)}, got {preset!r}")
+        if fmt not in FORMATS:
+            raise InputError(f"--format: must be one of {', '.join(FORMATS)}, got {fmt!r}")
+        if not 1 <= frames <= 100000:
+            raise InputError(f"--frames: must be between 1 and 100000, got {frames}")
+        if not 1 <= supersampling <= 4:
+            raise InputError(f"--supersampling: must be between 1 and 4, got {supersampling}")
+        rig, opened = _rig(train_config, pitch_deg, fleet)
+        if stock is None and opened is not None:
+            stock = opened[0].model.target_stocks[0]
+        if stock is not None:
+            fd = opened[1] if opened is not None else FleetDir(resolve_fleet_dir(fleet)[0])
+            geometry = train_geometry_from_stock(fd.load_stock(stock).model)
+        else:
+            geometry = TrainGeometry(window_height_m=0.793)  # the seed paper's Tsuen Wan Line stock
+        summary = write_scene(out, rig, geometry, preset, frames, np.random.default_rng(seed), fmt=fmt,
+                              ss=supersampling, progress=_progress(f"rendering {preset}"))
+    summary.update({"ok": True, "preset": preset, "camera": rig.as_dict(), "window_height_m": geometry.window_height_m})
+    if json_:
+        emit_json(summary)
+    else:
+        say(f"wrote {frames} {preset} frames ({summary['instances']} band instances) to {out}/")
+
+
+def main() -> None:
+    sys.exit(run_app(app, "synth"))

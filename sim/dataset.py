@@ -1,0 +1,114 @@
+"""Writing rendered turnout sequences: frames, masks, ``truth.jsonl``; video; YOLO datasets.
+
+Layout of ``synth scene --out DIR``::
+
+    DIR/frame_0000.png ...        (or .jpg; or DIR/scene.mp4 with --format mp4)
+    DIR/masks/frame_0000.png      instance ids: 0 background, k + 1 the band of car k
+    DIR/truth.jsonl               one object per frame (docs/synthetic-data.md)
+
+``--format yolo`` writes an Ultralytics YOLO segmentation dataset instead:
+``images/{train,val,test}/``, ``labels/{train,val,test}/`` (one line per band:
+class 0 and the polygon normalized to [0, 1]), and ``data.yaml``; frames are
+split 6:2:2 as in the seed paper, shuffled with the seed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from sim.output import TruthWriter, write_image
+from sim.presets import preset_sequence
+from sim.rig import Rig
+from sim.scene import Scene, TrainGeometry
+from sim.turnout import render_scene
+
+__all__ = ["FORMATS", "write_scene", "frame_truth", "yolo_label_lines", "split_indices", "CLASS_NAME"]
+
+FORMATS = ("png", "jpg", "mp4", "yolo")
+CLASS_NAME = "window_band"
+SPLITS = (("train", 0.6), ("val", 0.2), ("test", 0.2))
+
+
+def frame_truth(rig: Rig, scene: Scene, preset: str, frame: int, file: str, instances: list, mask_file: str | None,
+                time_s: float) -> dict:
+    lighting = scene.lighting
+    info = {"preset": preset, "has_train": scene.has_train, "n_cars": scene.n_cars if scene.has_train else 0,
+            "lighting": lighting.__dict__, "occluders": len(scene.occluders)}
+    if scene.has_train:
+        info.update({"track": scene.track.__dict__, "front_m": scene.front_m, "window_height_m": scene.geometry.window_height_m})
+    return {"file": file, "frame": frame, "time_s": time_s, "camera": rig.as_dict(), "scene": info,
+            "mask": mask_file, "instances": instances}
+
+
+def split_indices(n: int, rng: np.random.Generator) -> dict[str, list[int]]:
+    """6:2:2 train/val/test split of n frames, shuffled."""
+    order = rng.permutation(n)
+    n_train = int(round(0.6 * n))
+    n_val = int(round(0.2 * n))
+    return {"train": sorted(order[:n_train].tolist()), "val": sorted(order[n_train:n_train + n_val].tolist()),
+            "test": sorted(order[n_train + n_val:].tolist())}
+
+
+def yolo_label_lines(instances: list, width: int, height: int) -> list[str]:
+    """Ultralytics segmentation labels: ``0 x1 y1 x2 y2 ...`` normalized, one line per polygon."""
+    lines = []
+    for inst in instances:
+        for poly in inst["polygons"]:
+            p = np.asarray(poly, dtype=np.float64)
+            p = np.clip((p + 0.5) / [width, height], 0.0, 1.0)  # pixel centres -> edges of the image
+            lines.append("0 " + " ".join(f"{x:.6f} {y:.6f}" for x, y in p))
+    return lines
+
+
+def write_scene(out_dir, rig: Rig, geometry: TrainGeometry, preset: str, n_frames: int, rng: np.random.Generator, *,
+                fmt: str = "png", ss: int = 2, progress=None) -> dict:
+    """Render a preset sequence into ``out_dir``; returns a summary."""
+    if fmt not in FORMATS:
+        raise ValueError(f"format: must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    seq = preset_sequence(preset, rig, geometry, n_frames, rng)
+    w, h = rig.camera.image_size_px
+    splits = split_indices(n_frames, rng) if fmt == "yolo" else None
+    split_of = {i: name for name, idx in (splits or {}).items() for i in idx}
+    video = None
+    if fmt == "mp4":
+        video = cv2.VideoWriter(str(out / "scene.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 25.0, (w, h))
+        if not video.isOpened():
+            raise OSError(f"{out / 'scene.mp4'}: no MP4 encoder available in this OpenCV build")
+    n_instances = 0
+    with TruthWriter(out / "truth.jsonl") as tw:
+        for i, (scene, sensor) in enumerate(seq):
+            frame = render_scene(rig, scene, rng, ss=ss, sensor=sensor)
+            stem = f"frame_{i:04d}"
+            if fmt == "yolo":
+                split = split_of[i]
+                file = f"images/{split}/{stem}.jpg"
+                write_image(out / file, frame.image, jpeg_quality=95)
+                label = out / "labels" / split / f"{stem}.txt"
+                label.parent.mkdir(parents=True, exist_ok=True)
+                label.write_text("\n".join(yolo_label_lines(frame.instances, w, h)) + ("\n" if frame.instances else ""))
+            elif fmt == "mp4":
+                file = f"scene.mp4#{i}"
+                video.write(frame.image)
+            else:
+                file = f"{stem}.{fmt}"
+                write_image(out / file, frame.image, jpeg_quality=92)
+            mask_file = f"masks/{stem}.png"
+            write_image(out / mask_file, frame.mask)
+            tw.write(frame_truth(rig, scene, preset, i, file, frame.instances, mask_file, i / 25.0))
+            n_instances += len(frame.instances)
+            if progress:
+                progress(i + 1, n_frames)
+    if video is not None:
+        video.release()
+    if fmt == "yolo":
+        (out / "data.yaml").write_text(
+            "# Ultralytics YOLO segmentation dataset written by `synth scene --format yolo`\n"
+            f"path: {out.resolve()}\ntrain: images/train\nval: images/val\ntest: images/test\n"
+            f"names:\n  0: {CLASS_NAME}\n")
+    return {"out": str(out), "frames": n_frames, "instances": n_instances, "format": fmt,
+            "splits": {k: len(v) for k, v in splits.items()} if splits else None}
