@@ -26,6 +26,7 @@ demo: setup
 
 bench: setup
 	$(PY) benchmarks/bench_camera.py
+	$(PY) benchmarks/bench_render.py
 
 # Regenerate the docs that derive from code (checked by the test suite).
 docs: setup

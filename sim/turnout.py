@@ -75,6 +75,15 @@ class _Hits:
         self.band[j] = -1 if band is None else band[closer]
 
 
+def _between_azimuths(d: np.ndarray, p0, p1, margin_rad: float = 2e-3) -> np.ndarray:
+    """Indices of rays whose azimuth lies between those of two ground points (X, Z) ahead."""
+    a0, a1 = sorted((np.arctan2(p0[0], p0[1]), np.arctan2(p1[0], p1[1])))
+    if a1 - a0 > 1.5 or min(p0[1], p1[1]) <= 0.5:  # wide or beside the camera: test them all
+        return np.arange(len(d))
+    ratio = d[:, 0] / np.maximum(d[:, 2], 1e-6)
+    return np.flatnonzero((d[:, 2] > 0) & (ratio >= np.tan(a0 - margin_rad)) & (ratio <= np.tan(a1 + margin_rad)))
+
+
 def _tunnel(scene: Scene, d: np.ndarray, cam_h: float, hits: _Hits) -> None:
     L = scene.lighting
     dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
@@ -162,10 +171,13 @@ def _end_faces(scene: Scene, d: np.ndarray, cam_h: float, hits: _Hits) -> None:
         faces.append((spans[-1][0], L.tail_lights, TAIL_BGR, 8.0))
     n_perp = np.array([u[1], -u[0]])
     for a_face, lit, colour, power in faces:
-        du = d[:, 0] * np.float32(u[0]) + d[:, 2] * np.float32(u[1])
-        num = np.float32((c + u * a_face) @ u)
-        idx = np.flatnonzero(du * np.sign(num) > 0)
-        s = (num / du[idx]).astype(np.float32)
+        mid = c + u * a_face
+        cand = _between_azimuths(d, mid - n_perp * g.body_width_m / 2, mid + n_perp * g.body_width_m / 2)
+        du = d[cand, 0] * np.float32(u[0]) + d[cand, 2] * np.float32(u[1])
+        num = np.float32(mid @ u)
+        keep = np.flatnonzero(du * np.sign(num) > 0)
+        idx = cand[keep]
+        s = (num / du[keep]).astype(np.float32)
         lat = (s * d[idx, 0] - c[0]) * n_perp[0] + (s * d[idx, 2] - c[1]) * n_perp[1]
         h = cam_h - s * d[idx, 1]
         face = (np.abs(lat) <= g.body_width_m / 2) & (h >= g.body_bottom_above_rail_m) & (h <= g.body_top_above_rail_m)
@@ -184,15 +196,18 @@ def _occluders(scene: Scene, d: np.ndarray, cam_h: float, hits: _Hits | None) ->
         p0 = np.array([o.x0_m, o.z0_m])
         e = np.array([o.x1_m - o.x0_m, o.z1_m - o.z0_m])
         # s * d_xz = p0 + t e, a 2x2 solve per ray
-        det = d[:, 2] * e[0] - d[:, 0] * e[1]
+        cand = _between_azimuths(d, (o.x0_m, o.z0_m), (o.x1_m, o.z1_m))  # only these can meet it
+        dc = d[cand]
+        det = dc[:, 2] * e[0] - dc[:, 0] * e[1]
         with np.errstate(divide="ignore", invalid="ignore"):
             s = (p0[1] * e[0] - p0[0] * e[1]) / det
-            t = (d[:, 0] * p0[1] - d[:, 2] * p0[0]) / det
-        h = cam_h - s * d[:, 1]
-        idx = np.flatnonzero((s > 0) & (t >= 0) & (t <= 1) & (h >= -0.5) & (h <= o.height_m))
+            t = (dc[:, 0] * p0[1] - dc[:, 2] * p0[0]) / det
+        h = cam_h - s * dc[:, 1]
+        sel = np.flatnonzero((s > 0) & (t >= 0) & (t <= 1) & (h >= -0.5) & (h <= o.height_m))
+        idx = cand[sel]
         if hits is not None:
-            hits.take(idx, s[idx].astype(np.float32), np.float32(o.radiance) * TUNNEL_BGR)
-        depth[idx] = np.minimum(depth[idx], s[idx])
+            hits.take(idx, s[sel].astype(np.float32), np.float32(o.radiance) * TUNNEL_BGR)
+        depth[idx] = np.minimum(depth[idx], s[sel])
     return depth
 
 
@@ -215,7 +230,15 @@ def render_scene(rig: Rig, scene: Scene, rng: np.random.Generator, *, ss: int = 
     d = grid.reshape(-1, 3)
     cam_h = rig.height_above_rail_m
     hits = _Hits(len(d))
-    _tunnel(scene, d, cam_h, hits)
+    # The tunnel is dark and smooth: trace it once per pixel, not per sample, and
+    # share that among the pixel's samples (the band and everything in front of
+    # it are traced per sample).
+    coarse = grid[ss // 2::ss, ss // 2::ss].reshape(-1, 3)
+    bg = _Hits(len(coarse))
+    _tunnel(scene, coarse, cam_h, bg)
+    h_px, w_px = shape[0] // ss, shape[1] // ss
+    hits.fill(np.repeat(np.repeat(bg.depth.reshape(h_px, w_px), ss, 0), ss, 1).ravel(),
+              np.repeat(np.repeat(bg.radiance.reshape(h_px, w_px, 3), ss, 0), ss, 1).reshape(-1, 3))
     if scene.has_train:
         _train(scene, d, cam_h, hits, scene.seed)
     _occluders(scene, d, cam_h, hits)
