@@ -31,6 +31,7 @@ bench: setup
 # Regenerate the docs that derive from code (checked by the test suite).
 docs: setup
 	$(VENV)/bin/fleet schema --markdown > docs/configuration-reference.md
+	$(PY) -m sim.gallery docs/img
 
 clean:
 	rm -rf $(VENV) build *.egg-info

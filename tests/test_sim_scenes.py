@@ -142,3 +142,18 @@ def test_synth_cli_bad_input_is_one_line(tmp_path):
                                "--out", str(tmp_path / "c")])
     assert r.exit_code == 1 and "none.yaml: file not found" in r.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_synth_scene_mp4_reads_back(tmp_path):
+    from sim.cli import app
+
+    r = run_cli(app, "synth", ["scene", "--preset", "single-car", "--frames", "3", "--format", "mp4",
+                               "--out", str(tmp_path / "v"), "--supersampling", "1", "--pitch-deg", "5", "--json"])
+    assert r.exit_code == 0, r.stderr
+    cap = cv2.VideoCapture(str(tmp_path / "v" / "scene.mp4"))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    assert n == 3
+    truth = [json.loads(ln) for ln in (tmp_path / "v" / "truth.jsonl").read_text().splitlines()]
+    assert [t["file"] for t in truth] == ["scene.mp4#0", "scene.mp4#1", "scene.mp4#2"]
