@@ -23,6 +23,8 @@ test: setup
 demo: setup
 	$(VENV)/bin/fleet validate
 	$(VENV)/bin/fleet list
+	$(VENV)/bin/synth scene --preset parallel --frames 3 --out out/demo/scene
+	$(VENV)/bin/synth calib --target fleet_configs/targets/checkerboard-9x6.yaml --kind plumb --views 2 --out out/demo/plumb
 
 bench: setup
 	$(PY) benchmarks/bench_camera.py

@@ -12,7 +12,7 @@ from typing import Annotated
 
 import typer
 
-from calib.cli_support import InputError, emit_json, reporting, run_app, say
+from calib.cli_support import InputError, emit_json, reporting, require_range, run_app, say
 from calib.config.files import load_target
 from calib.print_target import render_printable, save_printable
 
@@ -42,10 +42,8 @@ def make_target(
         t = load_target(target).model
         if out.suffix.lower() not in (".png", ".pdf"):
             raise InputError(f"{out}: --out must end in .png or .pdf")
-        if not 50 <= dpi <= 2400:
-            raise InputError(f"--dpi: must be between 50 and 2400, got {dpi}")
-        if not 0 <= margin_mm <= 500:
-            raise InputError(f"--margin-mm: must be between 0 and 500, got {margin_mm}")
+        require_range("--dpi", dpi, 50, 2400)
+        require_range("--margin-mm", margin_mm, 0, 500)
         printable = render_printable(t, dpi, margin_mm / 1000.0, caption=target.stem)
         save_printable(printable, out)
     info = {"ok": True, "file": str(out), "target_type": t.target_type, "dpi": dpi,

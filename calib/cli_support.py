@@ -18,7 +18,7 @@ import typer
 
 from calib.config.errors import ConfigError, ConfigErrors
 
-__all__ = ["EXIT_OK", "EXIT_BAD_INPUT", "EXIT_USAGE", "EXIT_CHECK_FAILED", "InputError", "emit_json", "say",
+__all__ = ["require_choice", "require_range", "EXIT_OK", "EXIT_BAD_INPUT", "EXIT_USAGE", "EXIT_CHECK_FAILED", "InputError", "emit_json", "say",
            "reporting", "fail", "command_line", "run_app"]
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_USAGE, EXIT_CHECK_FAILED = 0, 1, 2, 3
@@ -26,6 +26,18 @@ EXIT_OK, EXIT_BAD_INPUT, EXIT_USAGE, EXIT_CHECK_FAILED = 0, 1, 2, 3
 
 class InputError(ValueError):
     """Bad input that is not a config file (a missing image, a bad argument value)."""
+
+
+def require_choice(option: str, value, choices) -> None:
+    """Refuse a value outside ``choices`` with one line naming the option."""
+    if value not in choices:
+        raise InputError(f"{option}: must be one of {', '.join(map(str, choices))}, got {value!r}")
+
+
+def require_range(option: str, value, lo, hi) -> None:
+    """Refuse a value outside [lo, hi] with one line naming the option."""
+    if not lo <= value <= hi:
+        raise InputError(f"{option}: must be between {lo} and {hi}, got {value}")
 
 
 def _clean(obj):

@@ -13,7 +13,7 @@ from typing import Annotated, Optional
 import numpy as np
 import typer
 
-from calib.cli_support import InputError, emit_json, reporting, run_app, say
+from calib.cli_support import InputError, emit_json, reporting, require_choice, require_range, run_app, say
 from calib.config.files import load_target
 from calib.config.fleet import FleetDir, open_train_config, resolve_fleet_dir
 from sim.calibration import SESSION_KINDS, write_session
@@ -47,8 +47,7 @@ def _progress(label: str):
 
 def _rig(train_config: Path | None, pitch_deg: float, fleet: Path | None):
     if train_config is None:
-        if not -45 < pitch_deg < 45:
-            raise InputError(f"--pitch-deg: must be between -45 and 45, got {pitch_deg}")
+        require_range("--pitch-deg", pitch_deg, -44.9, 44.9)
         return default_rig(pitch_deg), None
     loaded, fd = open_train_config(train_config, fleet)
     if loaded.model.camera is None:
@@ -76,12 +75,9 @@ def calib(
 ):
     """A calibration session: PNG captures and truth.jsonl (camera, board poses, corners)."""
     with reporting(json_):
-        if kind not in SESSION_KINDS:
-            raise InputError(f"--kind: must be one of {', '.join(SESSION_KINDS)}, got {kind!r}")
-        if not 1 <= views <= 10000:
-            raise InputError(f"--views: must be between 1 and 10000, got {views}")
-        if not 0 <= bad_views <= views:
-            raise InputError(f"--bad-views: must be between 0 and --views, got {bad_views}")
+        require_choice("--kind", kind, SESSION_KINDS)
+        require_range("--views", views, 1, 10000)
+        require_range("--bad-views", bad_views, 0, views)
         t = load_target(target).model
         rig, _ = _rig(train_config, pitch_deg, fleet)
         records = write_session(out, rig, t, kind, views, np.random.default_rng(seed), bad_views=bad_views,
@@ -110,14 +106,10 @@ def scene(
 ):
     """A turnout sequence: frames, instance masks and truth.jsonl (or a YOLO dataset)."""
     with reporting(json_):
-        if preset not in PRESETS:
-            raise InputError(f"--preset: must be one of {', '.join(PRESETS)}, got {preset!r}")
-        if fmt not in FORMATS:
-            raise InputError(f"--format: must be one of {', '.join(FORMATS)}, got {fmt!r}")
-        if not 1 <= frames <= 100000:
-            raise InputError(f"--frames: must be between 1 and 100000, got {frames}")
-        if not 1 <= supersampling <= 4:
-            raise InputError(f"--supersampling: must be between 1 and 4, got {supersampling}")
+        require_choice("--preset", preset, PRESETS)
+        require_choice("--format", fmt, FORMATS)
+        require_range("--frames", frames, 1, 100000)
+        require_range("--supersampling", supersampling, 1, 4)
         rig, opened = _rig(train_config, pitch_deg, fleet)
         if stock is None and opened is not None:
             stock = opened[0].model.target_stocks[0]
