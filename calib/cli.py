@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Optional
 
 import typer
 
-from calib.cli_support import InputError, emit_json, reporting, require_range, run_app, say
+from calib.cli_support import InputError, command_line, emit_json, reporting, require_choice, require_range, run_app, say
 from calib.config.files import load_target
 from calib.print_target import render_printable, save_printable
 
@@ -54,6 +54,233 @@ def make_target(
     else:
         say(f"wrote {out}: {info['size_mm'][0]} x {info['size_mm'][1]} mm at {dpi:g} dpi "
             f"(print at 100 %, no scaling; edges within {info['max_edge_rounding_mm']} mm)")
+
+
+# ------------------------------------------------------------ commissioning
+
+TargetOpt = Annotated[Path, typer.Option("--target", help="target YAML (fleet_configs/targets/...)")]
+ImagesArg = Annotated[list[str], typer.Argument(help="image files, directories, globs or videos")]
+
+
+@app.command()
+def detect(
+    images: ImagesArg,
+    target: TargetOpt,
+    overlay: Annotated[Optional[Path], typer.Option("--overlay", help="write each image with its corners drawn here")] = None,
+    json_: JsonOpt = False,
+):
+    """Preview: how many target corners (and tags) each image shows."""
+    import cv2
+
+    from calib.captures import gather_captures
+    from calib.detect import detect_corners, to_gray8
+
+    rows = []
+    with reporting(json_):
+        t = load_target(target).model
+        for cap in gather_captures(images):
+            if cap.image is None:
+                rows.append({"file": cap.name, "corners": 0, "tags": 0, "size": None, "problem": cap.problem})
+                continue
+            d = detect_corners(cap.image, t)
+            rows.append({"file": cap.name, "corners": d.count, "tags": d.tags, "size": list(d.image_size)})
+            if overlay is not None:
+                overlay.mkdir(parents=True, exist_ok=True)
+                vis = cv2.cvtColor(to_gray8(cap.image), cv2.COLOR_GRAY2BGR)
+                for q in d.q_px:
+                    cv2.circle(vis, (int(round(q[0] * 4)), int(round(q[1] * 4))), 16, (0, 0, 255), 1, cv2.LINE_AA, shift=2)
+                name = Path(cap.name.replace("#", "_")).stem + "_corners.png"
+                cv2.imwrite(str(overlay / name), vis)
+    if json_:
+        emit_json({"ok": True, "images": rows})
+    else:
+        for r in rows:
+            say(f"{r['file']}: {r['corners']} corners, {r['tags']} tags" + (f" ({r['problem']})" if r.get("problem") else ""))
+
+
+@app.command()
+def intrinsics(
+    images: ImagesArg,
+    target: TargetOpt,
+    train_config: Annotated[Optional[Path], typer.Option("--train-config", help="write the result into this train")] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", help="or write it to this camera file")] = None,
+    lens_mm: Annotated[Optional[float], typer.Option(help="lens focal length, to seed the solve")] = None,
+    pixel_um: Annotated[Optional[float], typer.Option(help="pixel pitch, to seed the solve")] = None,
+    model: Annotated[Optional[str], typer.Option(help="distortion model [default: chosen from the data]")] = None,
+    every: Annotated[int, typer.Option(help="videos: use every Nth frame")] = 1,
+    max_views: Annotated[Optional[int], typer.Option(help="use at most this many images/frames")] = None,
+    fleet: Annotated[Optional[Path], typer.Option("--fleet", help="fleet directory")] = None,
+    json_: JsonOpt = False,
+):
+    """Focal length, principal point and distortion, with uncertainties and a verdict."""
+    from calib.commission import camera_config, intrinsics_report, run_intrinsics, seed_focal_px, write_camera_file
+    from calib.config.fleet import open_train_config, save_train
+    from calib.intrinsics import MODELS
+
+    with reporting(json_):
+        if (train_config is None) == (out is None):
+            raise InputError("give exactly one of --train-config T.yaml or --out camera.yaml")
+        if model is not None:
+            require_choice("--model", model, tuple(MODELS))
+        require_range("--every", every, 1, 100000)
+        loaded = open_train_config(train_config, fleet) if train_config is not None else None
+        t = load_target(target).model
+        result, skipped, _ = run_intrinsics(images, t, model=model, f_init_px=seed_focal_px(lens_mm, pixel_um),
+                                            every=every, max_count=max_views)
+        cam = camera_config(result, target.stem)
+        report = intrinsics_report(result, cam, skipped)
+        if loaded is not None:
+            import dataclasses
+
+            lt, _ = loaded
+            save_train(lt.path, dataclasses.replace(lt.model, camera=cam), command_line("calib"), previous=lt.model)
+            report["written_to"] = str(lt.path)
+        else:
+            write_camera_file(out, cam)
+            report["written_to"] = str(out)
+    if json_:
+        emit_json({"ok": True, **report})
+        return
+    c, s = report["camera"], report["std"]
+    say(f"fx {c['fx']:.2f} +- {s['fx']:.2f}  fy {c['fy']:.2f} +- {s['fy']:.2f}  cx {c['cx']:.2f} +- {s['cx']:.2f}  "
+        f"cy {c['cy']:.2f} +- {s['cy']:.2f} px; dist {[round(x, 5) for x in c['dist']]} ({report['model']})")
+    say(f"RMS {report['rms_px']:.3f} px over {len(report['views_used'])} views; rejected: "
+        + (", ".join(f"{r['view']} ({r['reason']})" for r in report["views_rejected"]) or "none"))
+    say(f"coverage {report['coverage']['covered_fraction']:.0%} of the image; verdict: "
+        + ("trustworthy" if report["trustworthy"] else "NOT trustworthy"))
+    for a in report["advice"]:
+        say(f"  - {a}")
+    say(f"written to {report['written_to']}")
+
+
+@app.command("check-pitch")
+def check_pitch(
+    images: ImagesArg,
+    target: TargetOpt,
+    train_config: Annotated[Path, typer.Option("--train-config", help="the train whose camera is checked")],
+    board: Annotated[str, typer.Option("--board", help="plumb | level")],
+    write: Annotated[bool, typer.Option("--write", help="store the measurement in the train file (also when it fails)")] = False,
+    fleet: Annotated[Optional[Path], typer.Option("--fleet", help="fleet directory")] = None,
+    json_: JsonOpt = False,
+):
+    """Pitch and roll from a board hung plumb or laid level; exit 3 when out of tolerance."""
+    import dataclasses
+
+    from calib.camera import CameraModel
+    from calib.captures import detect_views, gather_captures
+    from calib.config.files import utc_now_iso
+    from calib.config.fleet import open_train_config, require_camera, save_train
+    from calib.pitch import BOARDS, measure_pitch
+
+    with reporting(json_):
+        require_choice("--board", board, BOARDS)
+        loaded, _ = open_train_config(train_config, fleet)
+        cfg = require_camera(loaded)
+        t = load_target(target).model
+        cam = CameraModel(tuple(cfg.image_size), cfg.fx, cfg.fy, cfg.cx, cfg.cy, cfg.dist)
+        views, skipped, _, size, hint = detect_views(gather_captures(images), t)
+        if not views:
+            raise InputError(f"no board found in the images: {hint or 'check the target file, focus and exposure'}")
+        if size != cam.image_size_px:
+            raise InputError(f"images are {size[0]}x{size[1]} but {train_config} was calibrated at "
+                             f"{cam.image_size_px[0]}x{cam.image_size_px[1]}")
+        res = measure_pitch(views, cam, board, cy_std_px=cfg.std.cy if cfg.std else 0.0)
+        m = loaded.model.mounting
+        within = abs(res.pitch_deg - m.nominal_pitch_deg) <= m.pitch_tolerance_deg
+        if write:
+            mount = dataclasses.replace(m, pitch_deg=round(res.pitch_deg, 5), roll_deg=round(res.roll_deg, 5),
+                                        pitch_std_deg=round(res.pitch_std_deg, 5), roll_std_deg=round(res.roll_std_deg, 5),
+                                        method=board, measured_at=utc_now_iso(), intrinsics_id=cfg.intrinsics_id)
+            save_train(loaded.path, dataclasses.replace(loaded.model, mounting=mount), command_line("calib"),
+                       previous=loaded.model)
+    out = {"ok": True, "pitch_deg": res.pitch_deg, "roll_deg": res.roll_deg, "pitch_std_deg": res.pitch_std_deg,
+           "roll_std_deg": res.roll_std_deg, "views_used": res.views_used, "views_rejected": skipped + res.views_rejected,
+           "nominal_pitch_deg": m.nominal_pitch_deg, "pitch_tolerance_deg": m.pitch_tolerance_deg,
+           "within_tolerance": within, "horizon_row_px": res.horizon_row_px, "intrinsics_id": cfg.intrinsics_id,
+           "written": write}
+    if json_:
+        emit_json(out)
+    else:
+        say(f"pitch {res.pitch_deg:.3f} +- {res.pitch_std_deg:.3f} deg, roll {res.roll_deg:.3f} +- {res.roll_std_deg:.3f} deg "
+            f"from {len(res.views_used)} views; nominal {m.nominal_pitch_deg:g} +- {m.pitch_tolerance_deg:g}: "
+            + ("within tolerance" if within else "OUT OF TOLERANCE") + ("; written" if write else ""))
+    if not within:
+        raise typer.Exit(3)
+
+
+@app.command("check-telephoto")
+def check_telephoto(
+    train_config: Annotated[Path, typer.Option("--train-config", help="the train whose camera is checked")],
+    min_range_m: Annotated[float, typer.Option(help="nearest range of interest")] = 15.0,
+    max_range_m: Annotated[float, typer.Option(help="farthest range of interest")] = 150.0,
+    tolerance_m: Annotated[Optional[float], typer.Option(help="allowed worst error [default: a tenth of the 1.435 m gauge]")] = None,
+    plot: Annotated[Optional[Path], typer.Option("--plot", help="write an error map PNG")] = None,
+    fleet: Annotated[Optional[Path], typer.Option("--fleet", help="fleet directory")] = None,
+    json_: JsonOpt = False,
+):
+    """Error of the paper's D = H f / h against exact geometry; exit 3 when too coarse."""
+    import numpy as np
+
+    from calib.camera import CameraModel
+    from calib.config.fleet import open_train_config, require_camera
+    from calib.telephoto import DEFAULT_TOLERANCE_M, approximation_error
+
+    with reporting(json_):
+        loaded, fd = open_train_config(train_config, fleet)
+        cfg = require_camera(loaded)
+        require_range("--min-range-m", min_range_m, 0.5, 1000)
+        require_range("--max-range-m", max_range_m, min_range_m + 0.1, 2000)
+        tol = DEFAULT_TOLERANCE_M if tolerance_m is None else tolerance_m
+        train = loaded.model
+        m = train.mounting
+        bands = []
+        for sid in train.target_stocks:
+            st = fd.load_stock(sid).model
+            bands.append((st.window_bottom_above_rail_m if st.window_bottom_above_rail_m is not None else 1.85,
+                          st.window_height_m))
+        cam = CameraModel(tuple(cfg.image_size), cfg.fx, cfg.fy, cfg.cx, cfg.cy, cfg.dist)
+        pitch = m.pitch_deg if m.pitch_deg is not None else m.nominal_pitch_deg
+        roll = m.roll_deg or 0.0
+        try:
+            res = approximation_error(cam, np.radians(pitch), np.radians(roll),
+                                      m.height_above_rail_m if m.height_above_rail_m is not None else 3.5,
+                                      bands, min_range_m, max_range_m)
+        except ValueError as exc:
+            raise InputError(f"{train_config}: {exc}") from None
+        if plot is not None:
+            _plot_telephoto(res, cam, plot)
+    within = res.max_abs_error_m <= tol
+    out = {"ok": True, "max_abs_rel_error": res.max_abs_rel_error, "p95_abs_rel_error": res.p95_abs_rel_error,
+           "max_abs_error_m": res.max_abs_error_m, "worst_at": res.worst_at, "tolerance_m": tol,
+           "within_tolerance": within, "samples": res.samples, "pitch_deg": pitch,
+           "range_interval_m": [min_range_m, max_range_m]}
+    if json_:
+        emit_json(out)
+    else:
+        w = res.worst_at
+        say(f"D = H f / h against exact geometry, {min_range_m:g}-{max_range_m:g} m at {pitch:g} deg pitch: worst "
+            f"{res.max_abs_rel_error:.2%} ({res.max_abs_error_m:.3f} m at {w['range_m']:.1f} m, pixel "
+            f"({w['u_px']:.0f}, {w['v_px']:.0f})), p95 {res.p95_abs_rel_error:.2%}; tolerance {tol:.3f} m: "
+            + ("fine" if within else "TOO COARSE: range with exact geometry"))
+    if not within:
+        raise typer.Exit(3)
+
+
+def _plot_telephoto(res, cam, path: Path) -> None:
+    import cv2
+    import numpy as np
+
+    w, h = cam.image_size_px
+    img = np.zeros((h, w, 3), np.uint8)
+    scale = max(float(np.abs(res.rel_error).max()), 1e-6)
+    for (u, v), e in sorted(zip(res.q_centre_px, res.rel_error), key=lambda x: abs(x[1])):
+        x = abs(e) / scale
+        colour = (int(255 * (1 - x)), int(255 * (1 - abs(2 * x - 1))), int(255 * x))
+        cv2.circle(img, (int(u), int(v)), 3, colour, -1)
+    cv2.putText(img, f"|D approx - D| / D, max {scale:.2%} (red)", (20, 40), cv2.FONT_HERSHEY_SIMPLEX, 1.0,
+                (255, 255, 255), 2, cv2.LINE_AA)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), img)
 
 
 def main() -> None:

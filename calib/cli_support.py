@@ -17,15 +17,12 @@ from contextlib import contextmanager
 import typer
 
 from calib.config.errors import ConfigError, ConfigErrors
+from calib.errors import InputError
 
 __all__ = ["require_choice", "require_range", "EXIT_OK", "EXIT_BAD_INPUT", "EXIT_USAGE", "EXIT_CHECK_FAILED", "InputError", "emit_json", "say",
            "reporting", "fail", "command_line", "run_app"]
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_USAGE, EXIT_CHECK_FAILED = 0, 1, 2, 3
-
-
-class InputError(ValueError):
-    """Bad input that is not a config file (a missing image, a bad argument value)."""
 
 
 def require_choice(option: str, value, choices) -> None:

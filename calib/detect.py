@@ -1,0 +1,134 @@
+"""Finding a calibration target's corners in an image, refined to sub-pixel.
+
+One entry point, ``detect_corners``, for the three target types; it accepts
+8- and 16-bit, grey and colour images. Corner ids are those of
+``calib.targets`` (so ``target_geometry(t).corner(id)`` is the board point).
+
+- checkerboard: OpenCV's classic detector, then ``cornerSubPix`` with a window
+  sized to the squares; the order may come out rotated by 180 degrees for
+  boards whose corner counts allow it (ids are then relative to that start).
+- charuco: ``CharucoDetector`` (absolute ids from the markers), then ``cornerSubPix``.
+- aprilgrid: ArUco's AprilTag 36h11 detector with the target's tag border, tags
+  not on this grid ignored, every tag corner refined with ``cornerSubPix``:
+  OpenCV's tag corners sit about a pixel inside the true ones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from calib.config.schema import AprilGridTarget, CharucoTarget, CheckerboardTarget
+from calib.targets import APRILTAG_DICTIONARY, charuco_board
+
+__all__ = ["Detection", "detect_corners", "to_gray8", "spec_hint"]
+
+CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
+
+
+@dataclass(frozen=True)
+class Detection:
+    """Corners found in one image. ``ids`` (N,) int, ``q_px`` (N, 2) float."""
+
+    ids: np.ndarray
+    q_px: np.ndarray
+    tags: int  # markers found (charuco, aprilgrid); 0 for a checkerboard
+    image_size: tuple[int, int]
+
+    @property
+    def count(self) -> int:
+        return len(self.ids)
+
+
+def to_gray8(img: np.ndarray) -> np.ndarray:
+    """Any 8/16-bit grey or colour image as 8-bit grey (16-bit scaled by its own range)."""
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2GRAY if img.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
+    if img.dtype == np.uint8:
+        return img
+    f = img.astype(np.float32)
+    lo, hi = np.percentile(f, 0.5), np.percentile(f, 99.5)
+    return np.clip((f - lo) * 255.0 / max(hi - lo, 1e-6), 0, 255).astype(np.uint8)
+
+
+def _refine(gray: np.ndarray, q: np.ndarray, spacing_px: float) -> np.ndarray:
+    if len(q) == 0:
+        return q
+    half = int(np.clip(round(spacing_px / 8.0), 2, 6))
+    out = cv2.cornerSubPix(gray, q.reshape(-1, 1, 2).astype(np.float32), (half, half), (-1, -1), CRITERIA)
+    return out.reshape(-1, 2).astype(np.float64)
+
+
+def _spacing(q: np.ndarray) -> float:
+    if len(q) < 2:
+        return 20.0
+    d = np.linalg.norm(q[:, None] - q[None], axis=-1)
+    d[d == 0] = np.inf
+    return float(np.median(d.min(axis=1)))
+
+
+def _checkerboard(gray, t: CheckerboardTarget):
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    ok, c = cv2.findChessboardCorners(gray, (t.targetCols, t.targetRows), flags=flags)
+    if not ok:
+        return np.zeros(0, int), np.zeros((0, 2)), 0
+    q = c.reshape(-1, 2).astype(np.float64)
+    return np.arange(len(q)), _refine(gray, q, _spacing(q)), 0
+
+
+def _charuco(gray, t: CharucoTarget):
+    det = cv2.aruco.CharucoDetector(charuco_board(t))
+    corners, ids, _, marker_ids = det.detectBoard(gray)
+    tags = 0 if marker_ids is None else len(marker_ids)
+    if ids is None or len(ids) == 0:
+        return np.zeros(0, int), np.zeros((0, 2)), tags
+    q = corners.reshape(-1, 2).astype(np.float64)
+    return ids.ravel().astype(int), _refine(gray, q, _spacing(q)), tags
+
+
+def _aprilgrid(gray, t: AprilGridTarget):
+    params = cv2.aruco.DetectorParameters()
+    params.markerBorderBits = t.tagBorderBits
+    det = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(APRILTAG_DICTIONARY), params)
+    corners, ids, _ = det.detectMarkers(gray)
+    if ids is None:
+        return np.zeros(0, int), np.zeros((0, 2)), 0
+    keep = [i for i, k in enumerate(ids.ravel()) if 0 <= k < t.tagCols * t.tagRows]  # other boards' tags: ignored
+    if not keep:
+        return np.zeros(0, int), np.zeros((0, 2)), 0
+    q = np.concatenate([corners[i].reshape(4, 2) for i in keep]).astype(np.float64)
+    cid = np.concatenate([4 * int(ids.ravel()[i]) + np.arange(4) for i in keep])
+    side = np.median([np.linalg.norm(corners[i].reshape(4, 2)[0] - corners[i].reshape(4, 2)[1]) for i in keep])
+    spacing = side * t.tagSpacing * 2  # the corner's white gap and black square: keep the window inside them
+    return cid, _refine(gray, q, max(spacing, 16.0)), len(keep)
+
+
+def detect_corners(image: np.ndarray, target) -> Detection:
+    """Corners of ``target`` in ``image`` (any bit depth, grey or colour)."""
+    gray = to_gray8(image)
+    if isinstance(target, CheckerboardTarget):
+        ids, q, tags = _checkerboard(gray, target)
+    elif isinstance(target, CharucoTarget):
+        ids, q, tags = _charuco(gray, target)
+    elif isinstance(target, AprilGridTarget):
+        ids, q, tags = _aprilgrid(gray, target)
+    else:
+        raise TypeError(f"not a target: {type(target).__name__}")
+    h, w = gray.shape
+    return Detection(ids=ids, q_px=q, tags=tags, image_size=(w, h))
+
+
+def spec_hint(image: np.ndarray, target) -> str | None:
+    """When nothing is found, say whether the target file counts squares instead of inner corners."""
+    if not isinstance(target, CheckerboardTarget):
+        return None
+    gray = to_gray8(image)
+    c, r = target.targetCols, target.targetRows
+    for cc, rr in ((c - 1, r - 1), (c + 1, r + 1)):
+        if cc >= 2 and rr >= 2 and cv2.findChessboardCorners(gray, (cc, rr), flags=cv2.CALIB_CB_ADAPTIVE_THRESH)[0]:
+            what = "squares" if cc < c else "something smaller than inner corners"
+            return (f"found a {cc} x {rr} corner board, not {c} x {r}: targetCols/targetRows count INNER corners "
+                    f"(squares minus one); the file seems to count {what}")
+    return None

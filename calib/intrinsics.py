@@ -1,0 +1,262 @@
+"""Intrinsic calibration that says how far it can be trusted.
+
+On top of ``cv2.calibrateCamera``:
+- focal length seeded from the lens (``lens_mm / pixel_um * 1000``) when known;
+- iterative rejection of outlier corners and views, each with its reason;
+- per-parameter standard deviations (``calibrateCameraExtended``);
+- the distortion model chosen from the data: candidates compared on held-out
+  views (k-fold: intrinsics fitted on the other views, the held-out view's
+  pose fitted alone), the simplest one that predicts them as well as the best;
+- split-half cross-validation: the two halves' cameras compared across the
+  image after removing the rotation they may trade for a principal point
+  (what a telephoto lens hides from the RMS), and a verdict;
+- coverage of the image and of board tilts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from calib.camera import CameraModel, project_points, unproject_points_z1
+
+__all__ = ["View", "MODELS", "Solution", "CalibrationResult", "solve", "calibrate", "split_half", "coverage"]
+
+#: candidate distortion models, simplest first: (OpenCV flags, number of coefficients written)
+MODELS = {
+    "k1k2": (cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST, 5),
+    "k1k2p1p2": (cv2.CALIB_FIX_K3, 5),
+    "k1k2k3": (cv2.CALIB_ZERO_TANGENT_DIST, 5),
+    "k1k2p1p2k3": (0, 5),
+    "rational": (cv2.CALIB_RATIONAL_MODEL, 8),
+}
+_STD_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
+
+
+@dataclass
+class View:
+    """One image's observations: corner ids, their board points (N, 3) and pixels (N, 2)."""
+
+    name: str
+    ids: np.ndarray
+    p_board: np.ndarray
+    q_px: np.ndarray
+
+
+@dataclass
+class Solution:
+    camera: CameraModel
+    model: str
+    rms_px: float
+    std: dict  # parameter -> standard deviation
+    view_rms_px: list
+    rvecs: list
+    tvecs: list
+    residuals: list  # per view (N, 2) observed - projected
+
+
+@dataclass
+class CalibrationResult:
+    solution: Solution
+    views_used: list
+    views_rejected: list  # [{"view", "reason"}]
+    corners_rejected: int
+    model_scores: dict  # model -> held-out RMS px
+    split_half: dict
+    coverage: dict
+    warnings: list = field(default_factory=list)
+
+
+def _K0(image_size, f_px: float | None) -> np.ndarray:
+    w, h = image_size
+    f = f_px if f_px else 1.2 * max(w, h)
+    return np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1.0]])
+
+
+def solve(views: list[View], image_size, model: str, f_init_px: float | None = None) -> Solution:
+    """One OpenCV solve of ``views`` with ``model``; ``f_init_px`` seeds the focal length."""
+    flags, n = MODELS[model]
+    K = _K0(image_size, f_init_px)
+    flags |= cv2.CALIB_USE_INTRINSIC_GUESS
+    obj = [v.p_board.astype(np.float32) for v in views]
+    img = [v.q_px.astype(np.float32) for v in views]
+    crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
+    rms, K, dist, rvecs, tvecs, std_i, _, per_view = cv2.calibrateCameraExtended(
+        obj, img, tuple(image_size), K, np.zeros(n), flags=flags, criteria=crit)
+    dist = dist.ravel()[:n]
+    cam = CameraModel(tuple(image_size), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), tuple(dist))
+    std_i = std_i.ravel()
+    std = {name: float(std_i[i]) for i, name in enumerate(_STD_NAMES[: 4 + n]) if i < len(std_i)}
+    residuals = []
+    for v, r, t in zip(views, rvecs, tvecs):
+        R, _ = cv2.Rodrigues(r)
+        residuals.append(v.q_px - project_points(cam, v.p_board @ R.T + t.ravel()))
+    return Solution(cam, model, float(rms), std, [float(x) for x in per_view.ravel()], list(rvecs), list(tvecs), residuals)
+
+
+def _heldout_rms(train: list[View], test: list[View], image_size, model: str, f_init) -> float:
+    sol = solve(train, image_size, model, f_init)
+    sq, n = 0.0, 0
+    for v in test:
+        ok, r, t = cv2.solvePnP(v.p_board, v.q_px, sol.camera.K, sol.camera.dist_array)
+        if not ok:
+            continue
+        R, _ = cv2.Rodrigues(r)
+        e = v.q_px - project_points(sol.camera, v.p_board @ R.T + t.ravel())
+        sq += float((e**2).sum())
+        n += len(e)
+    return float(np.sqrt(sq / max(n, 1)))
+
+
+def choose_model(views: list[View], image_size, f_init, folds: int = 4, tolerance: float = 0.02):
+    """Held-out RMS of each candidate; the simplest within ``tolerance`` (relative) of the best."""
+    k = min(folds, len(views))
+    scores = {}
+    for model in MODELS:
+        sq = []
+        for i in range(k):
+            test = views[i::k]
+            train = [v for j, v in enumerate(views) if j % k != i]
+            sq.append(_heldout_rms(train, test, image_size, model, f_init) ** 2)
+        scores[model] = float(np.sqrt(np.mean(sq)))
+    best = min(scores.values())
+    chosen = next(m for m in MODELS if scores[m] <= best * (1 + tolerance))
+    return chosen, scores
+
+
+def _reject(sol: Solution, views: list[View]):
+    """Corners and views that do not fit: (kept views, rejected [{view, reason}], corners dropped)."""
+    all_r = np.concatenate([np.linalg.norm(r, axis=1) for r in sol.residuals])
+    sigma = 1.4826 * np.median(all_r) / 1.1774 + 1e-9  # robust per-axis sigma from the radial median
+    corner_thr = max(5.0 * sigma, 0.3)
+    med_view = float(np.median(sol.view_rms_px))
+    view_thr = max(2.5 * med_view, med_view + 0.15)
+    kept, rejected, dropped = [], [], 0
+    for v, r, vr in zip(views, sol.residuals, sol.view_rms_px):
+        if vr > view_thr:
+            rejected.append({"view": v.name, "reason": f"view RMS {vr:.3f} px, {vr / med_view:.1f} x the median "
+                                                       f"({med_view:.3f} px): bowed board, motion or rolling shutter?"})
+            continue
+        good = np.linalg.norm(r, axis=1) <= corner_thr
+        dropped += int((~good).sum())
+        kept.append(View(v.name, v.ids[good], v.p_board[good], v.q_px[good]))
+    return kept, rejected, dropped
+
+
+def coverage(views: list[View], image_size, rvecs=None, cells=(8, 6)) -> dict:
+    """Share of image cells with corners, and the spread of board tilts."""
+    w, h = image_size
+    grid = np.zeros((cells[1], cells[0]), int)
+    for v in views:
+        cx = np.clip((v.q_px[:, 0] / w * cells[0]).astype(int), 0, cells[0] - 1)
+        cy = np.clip((v.q_px[:, 1] / h * cells[1]).astype(int), 0, cells[1] - 1)
+        np.add.at(grid, (cy, cx), 1)
+    tilts = []
+    for r in rvecs or []:
+        R, _ = cv2.Rodrigues(r)
+        tilts.append(float(np.degrees(np.arccos(abs(R[2, 2])))))
+    return {"cells": list(cells), "corners_per_cell": grid.tolist(), "covered_fraction": float((grid > 0).mean()),
+            "tilt_deg_max": max(tilts) if tilts else None, "tilt_deg_median": float(np.median(tilts)) if tilts else None}
+
+
+def _rays_grid(cam: CameraModel, step: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    w, h = cam.image_size_px
+    u, v = np.meshgrid(np.arange(0, w, step, dtype=float), np.arange(0, h, step, dtype=float))
+    q = np.stack([u.ravel(), v.ravel()], -1)
+    p = unproject_points_z1(cam, q)
+    return q, p / np.linalg.norm(p, axis=1, keepdims=True)
+
+
+def split_half(views: list[View], image_size, model: str, f_init) -> dict:
+    """Solve on two halves of the views; compare the two cameras across the image.
+
+    ``raw_px``: where a pixel of camera A lands through camera B; ``after_rotation_px``:
+    the same once the best rotation between the two is removed (a principal point
+    that moved by trading against the rotation shows in the first, not the second).
+    """
+    if len(views) < 6:
+        return {"available": False, "reason": f"needs at least 6 views, got {len(views)}"}
+    a = solve(views[0::2], image_size, model, f_init).camera
+    b = solve(views[1::2], image_size, model, f_init).camera
+    q, ra = _rays_grid(a)
+    _, rb = _rays_grid(b)
+    raw = np.linalg.norm(project_points(b, ra) - q, axis=1)
+    U, _, Vt = np.linalg.svd(rb.T @ ra)  # Kabsch: R ra ~ rb
+    D = np.diag([1, 1, np.sign(np.linalg.det(U @ Vt))])
+    R = U @ D @ Vt
+    rot = np.linalg.norm(project_points(b, ra @ R.T) - q, axis=1)
+    angle = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+    return {"available": True, "fx_px": [a.fx, b.fx], "fy_px": [a.fy, b.fy], "cx_px": [a.cx, b.cx], "cy_px": [a.cy, b.cy],
+            "raw_px": {"rms": float(np.sqrt((raw**2).mean())), "max": float(raw.max())},
+            "after_rotation_px": {"rms": float(np.sqrt((rot**2).mean())), "max": float(rot.max())},
+            "rotation_deg": angle}
+
+
+def calibrate(views: list[View], image_size, *, model: str | None = None, f_init_px: float | None = None,
+              min_views: int = 4, max_rounds: int = 5) -> CalibrationResult:
+    """The whole procedure: reject, choose the model, solve, cross-validate, judge."""
+    if len(views) < min_views:
+        raise ValueError(f"views: need at least {min_views} usable views, got {len(views)}")
+    rejected, dropped = [], 0
+    current = list(views)
+    first = model or "k1k2p1p2k3"
+    for _ in range(max_rounds):
+        sol = solve(current, image_size, first, f_init_px)
+        kept, rej, drop = _reject(sol, current)
+        rejected += rej
+        dropped += drop
+        if not rej and drop == 0:
+            break
+        current = kept
+        if len(current) < min_views:
+            raise ValueError(f"views: only {len(current)} views survive outlier rejection, need {min_views}")
+    scores = {}
+    if model is None:
+        model, scores = choose_model(current, image_size, f_init_px)
+    sol = solve(current, image_size, model, f_init_px)
+    half = split_half(current, image_size, model, f_init_px)
+    cov = coverage(current, image_size, sol.rvecs)
+    warnings = []
+    if cov["covered_fraction"] < 0.6:
+        warnings.append(f"corners cover only {cov['covered_fraction']:.0%} of the image: add views near the "
+                        f"borders and corners")
+    if cov["tilt_deg_max"] is not None and cov["tilt_deg_max"] < 20:
+        warnings.append(f"boards tilt at most {cov['tilt_deg_max']:.0f} deg: focal length trades against distance; "
+                        "add views tilted 30-40 deg")
+    return CalibrationResult(sol, [v.name for v in current], rejected, dropped, scores, half, cov, warnings)
+
+
+def verdict(result: CalibrationResult, n_sigma: float = 3.0) -> tuple[bool, list[str]]:
+    """Trustworthy or not, and what to do about it.
+
+    The two halves of a session each have about sqrt(2) times the full
+    solution's standard deviation, so their difference about 2 times: a
+    difference beyond ``n_sigma`` of that says the reported uncertainty is not
+    to be believed (too few views, too little tilt, a bad view left in).
+    """
+    problems, notes = [], list(result.warnings)
+    sh = result.split_half
+    sol = result.solution
+    if not sh.get("available"):
+        problems.append(f"no split-half check ({sh.get('reason')}): add views")
+    else:
+        for name in ("fx", "fy", "cx", "cy"):
+            a, b = sh[f"{name}_px"]
+            limit = n_sigma * 2.0 * sol.std.get(name, 0.0)
+            if abs(a - b) > max(limit, 1e-9):
+                problems.append(f"{name} differs by {abs(a - b):.2f} px between the two halves of the session, more than "
+                                f"{n_sigma:g} x its expected spread ({limit:.2f} px): add views (more tilt, the whole image)")
+        raw, rot = sh["raw_px"]["rms"], sh["after_rotation_px"]["rms"]
+        if raw > 2 * rot + 0.2:
+            notes.append(f"the halves differ by {raw:.2f} px RMS as they are but {rot:.2f} px once a {sh['rotation_deg']:.3f} deg "
+                         "rotation is removed: the principal point trades against the camera's rotation (narrow field "
+                         "of view); measure the pitch with these same intrinsics")
+    if sol.rms_px > 0.5:
+        problems.append(f"reprojection RMS {sol.rms_px:.2f} px is high: check the target file, focus and exposure")
+    return not problems, problems + notes
+
+
+__all__.append("verdict")
+__all__.append("choose_model")
