@@ -126,23 +126,27 @@ def choose_model(views: list[View], image_size, f_init, folds: int = 4, toleranc
     return chosen, scores
 
 
-def _reject(sol: Solution, views: list[View]):
-    """Corners and views that do not fit: (kept views, rejected [{view, reason}], corners dropped)."""
+def _thresholds(sol: Solution) -> tuple[float, float, float]:
+    """(corner threshold px, view threshold px, median view RMS px) of a solution."""
     all_r = np.concatenate([np.linalg.norm(r, axis=1) for r in sol.residuals])
     sigma = 1.4826 * np.median(all_r) / 1.1774 + 1e-9  # robust per-axis sigma from the radial median
-    corner_thr = max(5.0 * sigma, 0.3)
     med_view = float(np.median(sol.view_rms_px))
-    view_thr = max(2.5 * med_view, med_view + 0.15)
-    kept, rejected, dropped = [], [], 0
-    for v, r, vr in zip(views, sol.residuals, sol.view_rms_px):
-        if vr > view_thr:
-            rejected.append({"view": v.name, "reason": f"view RMS {vr:.3f} px, {vr / med_view:.1f} x the median "
-                                                       f"({med_view:.3f} px): bowed board, motion or rolling shutter?"})
-            continue
-        good = np.linalg.norm(r, axis=1) <= corner_thr
-        dropped += int((~good).sum())
-        kept.append(View(v.name, v.ids[good], v.p_board[good], v.q_px[good]))
-    return kept, rejected, dropped
+    return max(5.0 * sigma, 0.3), max(2.5 * med_view, med_view + 0.1), med_view
+
+
+def _view_reason(rms: float, med: float, frac: float, corner_thr: float) -> str:
+    return (f"view RMS {rms:.3f} px ({rms / med:.1f} x the median {med:.3f} px), {frac:.0%} of its corners off by "
+            f"more than {corner_thr:.2f} px: a bowed board, motion or rolling shutter?")
+
+
+def _heldout_view_fit(sol: Solution, v: View, corner_thr: float) -> tuple[float, float]:
+    """RMS and share of corners beyond the threshold of a view fitted alone with the final intrinsics."""
+    ok, r, t = cv2.solvePnP(v.p_board, v.q_px, sol.camera.K, sol.camera.dist_array)
+    if not ok:
+        return float("inf"), 1.0
+    R, _ = cv2.Rodrigues(r)
+    e = np.linalg.norm(v.q_px - project_points(sol.camera, v.p_board @ R.T + t.ravel()), axis=1)
+    return float(np.sqrt((e**2).mean())), float((e > corner_thr).mean())
 
 
 def coverage(views: list[View], image_size, rvecs=None, cells=(8, 6)) -> dict:
@@ -199,19 +203,46 @@ def calibrate(views: list[View], image_size, *, model: str | None = None, f_init
     """The whole procedure: reject, choose the model, solve, cross-validate, judge."""
     if len(views) < min_views:
         raise ValueError(f"views: need at least {min_views} usable views, got {len(views)}")
-    rejected, dropped = [], 0
     current = list(views)
     first = model or "k1k2p1p2k3"
-    for _ in range(max_rounds):
+    held_out: list[View] = []
+    dropped = 0
+    # Corners that do not fit go first (a corner refined onto the wrong
+    # feature); then views, one at a time, the worst first, so that a few bad
+    # views cannot inflate the median and take good ones with them.
+    for _ in range(max(3, len(views))):
         sol = solve(current, image_size, first, f_init_px)
-        kept, rej, drop = _reject(sol, current)
-        rejected += rej
-        dropped += drop
-        if not rej and drop == 0:
+        corner_thr, view_thr, med = _thresholds(sol)
+        changed = False
+        off = [float((np.linalg.norm(r, axis=1) > corner_thr).mean()) for r in sol.residuals]
+        for i, (v, r) in enumerate(zip(current, sol.residuals)):
+            good = np.linalg.norm(r, axis=1) <= corner_thr
+            if good.all() or off[i] > 0.1:  # a view largely off is a bad view, not a few bad corners
+                continue
+            dropped += int((~good).sum())
+            current[i] = View(v.name, v.ids[good], v.p_board[good], v.q_px[good])
+            changed = True
+        if changed:
+            continue
+        if len(current) <= min_views:
             break
-        current = kept
-        if len(current) < min_views:
-            raise ValueError(f"views: only {len(current)} views survive outlier rejection, need {min_views}")
+        score = [max(vr / view_thr, f / 0.1) for vr, f in zip(sol.view_rms_px, off)]
+        worst = int(np.argmax(score))
+        if score[worst] <= 1.0:
+            break
+        held_out.append(current.pop(worst))
+    sol = solve(current, image_size, first, f_init_px)
+    _, view_thr, med = _thresholds(sol)
+    rejected = []
+    corner_thr, _, _ = _thresholds(sol)
+    for v in held_out:  # a second chance against the final intrinsics
+        rms, frac = _heldout_view_fit(sol, v, corner_thr)
+        if rms <= view_thr and frac <= 0.1:
+            current.append(v)
+        else:
+            rejected.append({"view": v.name, "reason": _view_reason(rms, med, frac, corner_thr)})
+    if len(current) < min_views:
+        raise ValueError(f"views: only {len(current)} views survive outlier rejection, need {min_views}")
     scores = {}
     if model is None:
         model, scores = choose_model(current, image_size, f_init_px)
