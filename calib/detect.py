@@ -43,14 +43,15 @@ class Detection:
 
 
 def to_gray8(img: np.ndarray) -> np.ndarray:
-    """Any 8/16-bit grey or colour image as 8-bit grey (16-bit scaled by its own range)."""
+    """Any 8/16-bit grey or colour image as 8-bit grey."""
     if img.ndim == 3:
         img = cv2.cvtColor(img, cv2.COLOR_BGRA2GRAY if img.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
     if img.dtype == np.uint8:
         return img
+    # 16-bit (often 10- or 12-bit data in a 16-bit file): scale by the largest value
+    # present, so the picture keeps its own contrast
     f = img.astype(np.float32)
-    lo, hi = np.percentile(f, 0.5), np.percentile(f, 99.5)
-    return np.clip((f - lo) * 255.0 / max(hi - lo, 1e-6), 0, 255).astype(np.uint8)
+    return np.clip(np.rint(f * (255.0 / max(float(f.max()), 1.0))), 0, 255).astype(np.uint8)
 
 
 def _refine(gray: np.ndarray, q: np.ndarray, spacing_px: float) -> np.ndarray:

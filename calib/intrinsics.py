@@ -69,16 +69,22 @@ class CalibrationResult:
     warnings: list = field(default_factory=list)
 
 
-def _K0(image_size, f_px: float | None) -> np.ndarray:
+def _K0(image_size, f_px: float | None, views: list[View] | None = None) -> np.ndarray:
+    """Initial camera matrix: the lens's focal length if known, else OpenCV's homography estimate."""
     w, h = image_size
-    f = f_px if f_px else 1.2 * max(w, h)
+    f = f_px
+    if not f and views:
+        K = cv2.initCameraMatrix2D([v.p_board.astype(np.float32) for v in views],
+                                   [v.q_px.astype(np.float32) for v in views], tuple(image_size))
+        f = float(np.sqrt(K[0, 0] * K[1, 1])) if np.isfinite(K).all() and K[0, 0] > 0 else None
+    f = f or 1.2 * max(w, h)
     return np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1.0]])
 
 
 def solve(views: list[View], image_size, model: str, f_init_px: float | None = None) -> Solution:
     """One OpenCV solve of ``views`` with ``model``; ``f_init_px`` seeds the focal length."""
     flags, n = MODELS[model]
-    K = _K0(image_size, f_init_px)
+    K = _K0(image_size, f_init_px, views)
     flags |= cv2.CALIB_USE_INTRINSIC_GUESS
     obj = [v.p_board.astype(np.float32) for v in views]
     img = [v.q_px.astype(np.float32) for v in views]

@@ -45,36 +45,94 @@ def gravity_from_pose(R_cam_board: np.ndarray, board: str) -> np.ndarray:
     return g if g[1] > 0 else -g  # a board's 180-degree ambiguity (checkerboards) flips its axes
 
 
+_FLIP = np.diag([-1.0, -1.0, 1.0])  # a board seen upside down: 180 degrees about its normal
+_LEVEL_BASE = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])  # columns: x, y = towards camera, z = down
+
+
+def _Ry(psi: float) -> np.ndarray:
+    c, s = np.cos(psi), np.sin(psi)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _pose_ippe(v: View, camera: CameraModel):
+    """The better of IPPE's two planar solutions, polished by Levenberg-Marquardt."""
+    n, rvecs, tvecs, errs = cv2.solvePnPGeneric(v.p_board, v.q_px, camera.K, camera.dist_array, flags=cv2.SOLVEPNP_IPPE)
+    if not n:
+        return None
+    i = int(np.argmin(np.asarray(errs).ravel()))
+    ok, r, t = cv2.solvePnP(v.p_board, v.q_px, camera.K, camera.dist_array, rvecs[i].copy(), tvecs[i].copy(),
+                            useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
+    return (cv2.Rodrigues(r)[0], t.ravel()) if ok else None
+
+
 def measure_pitch(views: list[View], camera: CameraModel, board: str, cy_std_px: float = 0.0) -> PitchResult:
+    """Pitch and roll solved jointly over all views, each board constrained plumb (or level).
+
+    Every view's board may turn about the vertical (its yaw) and sit anywhere,
+    but its y axis (plumb) or its normal (level) is gravity: 2 + 4 per view
+    unknowns, not 6 per view, which matters with a telephoto lens, where one
+    board's tilt is poorly seen. Views far from the others are dropped first.
+    """
+    from scipy.optimize import least_squares
+
+    from calib.camera import project_points
+    from calib.level import R_level_cam
+
     if board not in BOARDS:
         raise ValueError(f"board: must be one of {', '.join(BOARDS)}, got {board!r}")
-    rows = []
+    rows, inits = [], []
     for v in views:
-        ok, rvec, _ = cv2.solvePnP(v.p_board, v.q_px, camera.K, camera.dist_array, flags=cv2.SOLVEPNP_ITERATIVE)
-        if not ok:
+        pose = _pose_ippe(v, camera)
+        if pose is None:
             continue
-        R, _ = cv2.Rodrigues(rvec)
+        R, t = pose
         g = gravity_from_pose(R, board)
-        rows.append((v.name, float(np.degrees(np.arcsin(np.clip(g[2], -1, 1)))), float(np.degrees(np.arctan2(g[0], g[1])))))
+        rows.append((v, float(np.degrees(np.arcsin(np.clip(g[2], -1, 1)))), float(np.degrees(np.arctan2(g[0], g[1])))))
+        inits.append((R, t))
     if not rows:
         raise ValueError("views: no board pose could be solved")
-    pitch = np.array([r[1] for r in rows])
-    roll = np.array([r[2] for r in rows])
+    pitch0 = np.array([r[1] for r in rows])
+    roll0 = np.array([r[2] for r in rows])
     keep = np.ones(len(rows), bool)
-    for x in (pitch, roll):
+    for x in (pitch0, roll0):
         med = np.median(x)
         mad = 1.4826 * np.median(np.abs(x - med)) + 1e-6
-        keep &= np.abs(x - med) <= max(4 * mad, 0.02)
-    n = int(keep.sum())
-    se_p = float(np.std(pitch[keep], ddof=1) / np.sqrt(n)) if n > 1 else float("nan")
-    se_r = float(np.std(roll[keep], ddof=1) / np.sqrt(n)) if n > 1 else float("nan")
+        keep &= np.abs(x - med) <= max(5 * mad, 0.5)
+    used = [i for i in range(len(rows)) if keep[i]]
+    p0, r0 = np.radians(np.median(pitch0[keep])), np.radians(np.median(roll0[keep]))
+    R_lc0 = R_level_cam(p0, r0)
+    bases, x0 = [], [p0, r0]
+    for i in used:
+        R, t = inits[i]
+        if board == "plumb":
+            base = _FLIP if R[1, 1] < 0 else np.eye(3)
+        else:
+            base = _LEVEL_BASE
+        Rl = R_lc0 @ R @ base.T  # ~ Ry(psi)
+        bases.append(base)
+        x0 += [np.arctan2(Rl[0, 2], Rl[2, 2]), *t]
+
+    def residuals(x):
+        R_lc = R_level_cam(x[0], x[1])
+        out = []
+        for k, i in enumerate(used):
+            psi, t = x[2 + 4 * k], x[3 + 4 * k: 6 + 4 * k]
+            R_cb = R_lc.T @ _Ry(psi) @ bases[k]
+            v = rows[i][0]
+            out.append((project_points(camera, v.p_board @ R_cb.T + t) - v.q_px).ravel())
+        return np.concatenate(out)
+
+    sol = least_squares(residuals, np.array(x0), method="lm", x_scale="jac")
+    J = sol.jac
+    dof = max(len(sol.fun) - len(sol.x), 1)
+    s2 = float(sol.fun @ sol.fun / dof)
+    cov = np.linalg.pinv(J.T @ J) * s2
+    pitch, roll = float(np.degrees(sol.x[0])), float(np.degrees(sol.x[1]))
     # the principal point trades against the rotation: its uncertainty is the pitch's too
-    pitch_std = float(np.hypot(se_p if np.isfinite(se_p) else 0.0, np.degrees(cy_std_px / camera.fy)))
-    roll_std = float(se_r if np.isfinite(se_r) else 0.0)
-    p = float(np.mean(pitch[keep]))
-    r = float(np.mean(roll[keep]))
-    horizon = camera.cy - camera.fy * np.tan(np.radians(p))
-    return PitchResult(p, r, pitch_std, roll_std, [rows[i][0] for i in range(len(rows)) if keep[i]],
-                       [{"view": rows[i][0], "reason": f"pitch {pitch[i]:.3f} / roll {roll[i]:.3f} deg far from the others"}
-                        for i in range(len(rows)) if not keep[i]],
-                       [{"view": a, "pitch_deg": b, "roll_deg": c} for a, b, c in rows], float(horizon))
+    pitch_std = float(np.hypot(np.degrees(np.sqrt(cov[0, 0])), np.degrees(cy_std_px / camera.fy)))
+    roll_std = float(np.degrees(np.sqrt(cov[1, 1])))
+    horizon = camera.cy - camera.fy * np.tan(sol.x[0])
+    return PitchResult(pitch, roll, pitch_std, roll_std, [rows[i][0].name for i in used],
+                       [{"view": rows[i][0].name, "reason": f"alone it gives pitch {pitch0[i]:.2f} / roll {roll0[i]:.2f} deg, "
+                                                            "far from the other views"} for i in range(len(rows)) if not keep[i]],
+                       [{"view": r[0].name, "pitch_deg": r[1], "roll_deg": r[2]} for r in rows], float(horizon))

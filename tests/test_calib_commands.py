@@ -1,0 +1,150 @@
+"""`calib intrinsics`, `detect`, `check-pitch`, `check-telephoto` on rendered sessions with known truth."""
+
+import json
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+
+from calib.cli import app
+from calib.config.files import load_train
+from conftest import SHIPPED_FLEET, run_cli, snapshot
+from sim.calibration import write_session
+from sim.rig import default_rig
+from calib.config.files import load_target
+
+RIG = default_rig()
+APRIL = SHIPPED_FLEET / "targets" / "aprilgrid-6x6.yaml"
+
+
+@pytest.fixture(scope="module")
+def sessions(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sessions")
+    t = load_target(APRIL).model
+    intr = write_session(root / "intrinsics", RIG, t, "intrinsics", 14, np.random.default_rng(1), bad_views=2, ss=2)
+    write_session(root / "plumb", RIG, t, "plumb", 4, np.random.default_rng(2), ss=2)
+    bad = [r["file"] for r in intr if r["defects"] and r["defects"] != ["motion_blur"] and r["defects"] != ["defocus"]]
+    return root, bad
+
+
+@pytest.fixture
+def train(fleet):
+    r = fleet("new", "TWL-T9", "--stock", "mtr-m-train-twl", "--height-above-rail-m", "3.5")
+    assert r.exit_code == 0
+    return fleet.root / "trains" / "TWL-T9.yaml"
+
+
+def calib_cli(*args):
+    return run_cli(app, "calib", [str(a) for a in args])
+
+
+def test_intrinsics_recovers_truth_and_rejects_corrupt_views(sessions, train, fleet):
+    root, bad = sessions
+    r = calib_cli("intrinsics", root / "intrinsics", "--target", APRIL, "--train-config", train,
+                  "--lens-mm", "13.16", "--pixel-um", "4.46", "--json")
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    for key in ("camera", "std", "rms_px", "views_used", "views_rejected", "coverage"):
+        assert key in out
+    c, s = out["camera"], out["std"]
+    assert abs(c["fx"] / RIG.camera.fx - 1) < 1e-3 and abs(c["fy"] / RIG.camera.fy - 1) < 1e-3
+    assert abs(c["cx"] - RIG.camera.cx) < 2.0 and abs(c["cy"] - RIG.camera.cy) < 2.0
+    assert abs(c["fx"] - RIG.camera.fx) < 4 * s["fx"]  # the reported uncertainty is honest
+    rejected = {p["view"].split("/")[-1] for p in out["views_rejected"]}
+    assert set(bad) <= rejected, (bad, out["views_rejected"])
+    assert out["rms_px"] < 0.1
+    t = load_train(train).model
+    assert t.camera.fx == c["fx"] and t.camera.std.fx == s["fx"] and t.camera.target == "aprilgrid-6x6"
+    assert t.history and t.history[-1].camera is None  # the previous (uncalibrated) state is kept
+    assert out["intrinsics_id"] == t.camera.intrinsics_id
+
+
+def test_check_pitch_measures_and_writes(sessions, train):
+    root, _ = sessions
+    r = calib_cli("intrinsics", root / "intrinsics", "--target", APRIL, "--train-config", train, "--model", "k1k2")
+    assert r.exit_code == 0, r.stderr
+    r = calib_cli("check-pitch", root / "plumb", "--target", APRIL, "--train-config", train, "--board", "plumb",
+                  "--write", "--json")
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert abs(out["pitch_deg"] - RIG.pitch_deg) < 0.1 and abs(out["roll_deg"]) < 0.1
+    assert out["within_tolerance"] is True and out["pitch_std_deg"] > 0
+    t = load_train(train).model
+    assert t.mounting.pitch_deg == pytest.approx(out["pitch_deg"], abs=1e-4)
+    assert t.mounting.intrinsics_id == t.camera.intrinsics_id and t.mounting.method == "plumb"
+
+
+def test_check_pitch_out_of_tolerance_exits_3_and_still_records(sessions, train, fleet):
+    root, _ = sessions
+    assert calib_cli("intrinsics", root / "intrinsics", "--target", APRIL, "--train-config", train,
+                     "--model", "k1k2").exit_code == 0
+    assert fleet("set", "TWL-T9", "mounting.nominal_pitch_deg=5.0").exit_code == 0
+    r = calib_cli("check-pitch", root / "plumb", "--target", APRIL, "--train-config", train, "--board", "plumb", "--write")
+    assert r.exit_code == 3 and "OUT OF TOLERANCE" in r.stdout
+    assert load_train(train).model.mounting.pitch_deg is not None
+    rows = {x["train_id"]: x for x in fleet.json("list", "--out-of-tolerance")["trains"]}
+    assert "TWL-T9" in rows
+
+
+def test_check_pitch_needs_a_calibration(sessions, train):
+    root, _ = sessions
+    before = train.read_bytes()
+    r = calib_cli("check-pitch", root / "plumb", "--target", APRIL, "--train-config", train, "--board", "plumb", "--write")
+    assert r.exit_code == 1 and r.stderr.count("\n") == 1
+    assert "has no camera calibration yet: run `calib intrinsics` first" in r.stderr
+    assert train.read_bytes() == before
+
+
+def test_check_telephoto_fails_at_long_range_and_passes_near(fleet):
+    a = fleet.root / "trains" / "TWL-EXAMPLE-A.yaml"
+    r = calib_cli("check-telephoto", "--train-config", a, "--json")
+    assert r.exit_code == 3
+    out = json.loads(r.stdout)
+    assert out["within_tolerance"] is False and 0.01 < out["max_abs_rel_error"] < 0.1
+    r = calib_cli("check-telephoto", "--train-config", a, "--min-range-m", "15", "--max-range-m", "20", "--json")
+    near = json.loads(r.stdout)
+    assert near["max_abs_error_m"] < out["max_abs_error_m"]
+
+
+def test_bad_inputs_exit_1_with_one_line_and_write_nothing(tmp_path, train, fleet):
+    before = snapshot(fleet.root)
+    r = calib_cli("intrinsics", tmp_path / "empty_dir_missing", "--target", APRIL, "--train-config", train)
+    assert r.exit_code == 1 and r.stderr.startswith("error: ")
+    (tmp_path / "junk.png").write_bytes(b"not a png")
+    r = calib_cli("intrinsics", tmp_path / "junk.png", "--target", APRIL, "--train-config", train)
+    assert r.exit_code == 1 and "nothing to calibrate with" in r.stderr and r.stderr.count("\n") == 1
+    r = calib_cli("intrinsics", tmp_path / "junk.png", "--target", APRIL)
+    assert r.exit_code == 1 and "give exactly one of --train-config" in r.stderr
+    assert snapshot(fleet.root) == before
+
+
+def test_squares_for_inner_corners_is_explained(tmp_path):
+    from sim.calibration import BoardTexture, render_board_view, session_views
+
+    good = load_target(SHIPPED_FLEET / "targets" / "checkerboard-9x6.yaml").model
+    tex = BoardTexture(good)
+    view = session_views(RIG, tex.geometry, "plumb", 1, np.random.default_rng(0))[0]
+    img, _ = render_board_view(RIG, view, tex, np.random.default_rng(0), ss=1)
+    cv2.imwrite(str(tmp_path / "v.png"), img)
+    wrong = tmp_path / "squares.yaml"
+    wrong.write_text((SHIPPED_FLEET / "targets" / "checkerboard-9x6.yaml").read_text()
+                     .replace("targetCols: 9", "targetCols: 10").replace("targetRows: 6", "targetRows: 7"))
+    r = calib_cli("intrinsics", tmp_path / "v.png", "--target", wrong, "--out", tmp_path / "cam.yaml")
+    assert r.exit_code == 1 and "count INNER corners" in r.stderr
+    assert not (tmp_path / "cam.yaml").exists()
+
+
+def test_detect_reads_16_bit_and_colour(sessions, tmp_path):
+    root, _ = sessions
+    img = cv2.imread(str(root / "plumb" / "view_000.png"), cv2.IMREAD_UNCHANGED)
+    cv2.imwrite(str(tmp_path / "a16.png"), img.astype(np.uint16) * 257)
+    cv2.imwrite(str(tmp_path / "b.jpg"), cv2.cvtColor(img, cv2.COLOR_GRAY2BGR), [cv2.IMWRITE_JPEG_QUALITY, 95])
+    r = calib_cli("detect", tmp_path / "a16.png", tmp_path / "b.jpg", root / "plumb" / "view_000.png",
+                  "--target", APRIL, "--overlay", tmp_path / "ov", "--json")
+    assert r.exit_code == 0, r.stderr
+    rows = json.loads(r.stdout)["images"]
+    counts = [x["corners"] for x in rows]
+    assert counts[0] == counts[2] > 40 and abs(counts[1] - counts[2]) <= 8
+    assert rows[0]["tags"] > 10 and rows[0]["size"] == [1280, 720]
+    assert len(list((tmp_path / "ov").glob("*.png"))) == 3
