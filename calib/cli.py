@@ -109,6 +109,9 @@ def intrinsics(
     model: Annotated[Optional[str], typer.Option(help="distortion model [default: chosen from the data]")] = None,
     every: Annotated[int, typer.Option(help="videos: use every Nth frame")] = 1,
     max_views: Annotated[Optional[int], typer.Option(help="use at most this many images/frames")] = None,
+    report: Annotated[Optional[Path], typer.Option("--report", help="write coverage and residual pictures and per-view errors here")] = None,
+    export: Annotated[Optional[list[str]], typer.Option("--export", help="also write opencv | ros | kalibr (repeatable)")] = None,
+    export_dir: Annotated[Path, typer.Option(help="where --export writes camera_<format>.yaml")] = Path("."),
     fleet: Annotated[Optional[Path], typer.Option("--fleet", help="fleet directory")] = None,
     json_: JsonOpt = False,
 ):
@@ -123,12 +126,24 @@ def intrinsics(
         if model is not None:
             require_choice("--model", model, tuple(MODELS))
         require_range("--every", every, 1, 100000)
+        from calib.formats import EXPORT_FORMATS, export_camera
+
+        for fmt in export or []:
+            require_choice("--export", fmt, EXPORT_FORMATS)
         loaded = open_train_config(train_config, fleet) if train_config is not None else None
         t = load_target(target).model
-        result, skipped, _ = run_intrinsics(images, t, model=model, f_init_px=seed_focal_px(lens_mm, pixel_um),
-                                            every=every, max_count=max_views)
+        result, skipped, _, views = run_intrinsics(images, t, model=model, f_init_px=seed_focal_px(lens_mm, pixel_um),
+                                                   every=every, max_count=max_views)
         cam = camera_config(result, target.stem)
+        for fmt in export or []:  # before any write: an impossible export changes nothing
+            export_camera(cam, fmt, export_dir / f"camera_{fmt}.yaml",
+                          name=loaded[0].model.train_id if loaded is not None else "camera")
+        report_dir = report
         report = intrinsics_report(result, cam, skipped)
+        if report_dir is not None:
+            from calib.report import write_intrinsics_report
+
+            report["report_files"] = [str(p) for p in write_intrinsics_report(result, views, report_dir)]
         if loaded is not None:
             import dataclasses
 
@@ -151,6 +166,55 @@ def intrinsics(
     for a in report["advice"]:
         say(f"  - {a}")
     say(f"written to {report['written_to']}")
+
+
+@app.command("export")
+def export_cmd(
+    train_config: Annotated[Path, typer.Option("--train-config", help="the train whose intrinsics are exported")],
+    fmt: Annotated[str, typer.Option("--format", help="opencv | ros | kalibr")],
+    out: Annotated[Path, typer.Option("--out", help="output file")],
+    fleet: Annotated[Optional[Path], typer.Option("--fleet", help="fleet directory")] = None,
+    json_: JsonOpt = False,
+):
+    """Write a train's intrinsics as OpenCV FileStorage, ROS camera_info or Kalibr camchain YAML."""
+    from calib.config.fleet import open_train_config, require_camera
+    from calib.formats import EXPORT_FORMATS, export_camera
+
+    with reporting(json_):
+        require_choice("--format", fmt, EXPORT_FORMATS)
+        loaded, _ = open_train_config(train_config, fleet)
+        export_camera(require_camera(loaded), fmt, out, name=loaded.model.train_id)
+    if json_:
+        emit_json({"ok": True, "file": str(out), "format": fmt})
+    else:
+        say(f"wrote {out} ({fmt})")
+
+
+@app.command("import")
+def import_cmd(
+    file: Annotated[Path, typer.Argument(help="OpenCV, ROS camera_info or Kalibr camchain YAML")],
+    train_config: Annotated[Path, typer.Option("--train-config", help="the train to write the intrinsics into")],
+    fleet: Annotated[Optional[Path], typer.Option("--fleet", help="fleet directory")] = None,
+    json_: JsonOpt = False,
+):
+    """Take intrinsics calibrated elsewhere into a train (the previous ones go to its history)."""
+    import dataclasses
+
+    from calib.config.files import utc_now_iso
+    from calib.config.fleet import open_train_config, save_train
+    from calib.formats import import_camera
+
+    with reporting(json_):
+        loaded, _ = open_train_config(train_config, fleet)
+        cam, fmt = import_camera(file)
+        cam = dataclasses.replace(cam, tool_version=f"imported from {file.name} ({fmt})", calibrated_at=utc_now_iso())
+        save_train(loaded.path, dataclasses.replace(loaded.model, camera=cam), command_line("calib"), previous=loaded.model)
+    if json_:
+        emit_json({"ok": True, "format": fmt, "file": str(loaded.path), "intrinsics_id": cam.intrinsics_id,
+                   "camera": {"image_size": list(cam.image_size), "fx": cam.fx, "fy": cam.fy, "cx": cam.cx, "cy": cam.cy,
+                              "dist": list(cam.dist)}})
+    else:
+        say(f"imported {file} ({fmt}) into {loaded.path}; intrinsics_id {cam.intrinsics_id}")
 
 
 @app.command("check-pitch")

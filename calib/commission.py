@@ -34,7 +34,7 @@ def seed_focal_px(lens_mm: float | None, pixel_um: float | None) -> float | None
 
 def run_intrinsics(inputs: list[str], target, *, model: str | None, f_init_px: float | None,
                    every: int = 1, max_count: int | None = None, min_corners: int = 8):
-    """Read, detect, calibrate. Returns ``(result, skipped views, image size)``."""
+    """Read, detect, calibrate. Returns ``(result, skipped views, image size, views)``."""
     views, skipped, _, size, hint = detect_views(gather_captures(inputs, every, max_count), target, min_corners)
     if not views:
         reason = hint or "no view shows enough of the target: check the target file, focus and exposure"
@@ -57,7 +57,7 @@ def run_intrinsics(inputs: list[str], target, *, model: str | None, f_init_px: f
         result = calibrate(views, size, model=model, f_init_px=f_init_px)
     except ValueError as exc:
         raise InputError(f"{exc} ({len(skipped)} skipped: {', '.join(s['view'] + ': ' + s['reason'] for s in skipped[:3])})") from None
-    return result, skipped, size
+    return result, skipped, size, views
 
 
 def camera_config(result: CalibrationResult, target_name: str) -> Camera:

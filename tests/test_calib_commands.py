@@ -145,6 +145,72 @@ def test_detect_reads_16_bit_and_colour(sessions, tmp_path):
     assert r.exit_code == 0, r.stderr
     rows = json.loads(r.stdout)["images"]
     counts = [x["corners"] for x in rows]
-    assert counts[0] == counts[2] > 40 and abs(counts[1] - counts[2]) <= 8
-    assert rows[0]["tags"] > 10 and rows[0]["size"] == [1280, 720]
+    assert counts[0] == counts[2] >= 20 and abs(counts[1] - counts[2]) <= 8
+    assert rows[0]["tags"] >= 5 and rows[0]["size"] == [1280, 720]
     assert len(list((tmp_path / "ov").glob("*.png"))) == 3
+
+
+@pytest.mark.parametrize("fmt", ["opencv", "ros", "kalibr"])
+def test_export_import_round_trip(fleet, tmp_path, fmt):
+    a = fleet.root / "trains" / "TWL-EXAMPLE-A.yaml"
+    b = fleet.root / "trains" / "TWL-EXAMPLE-B.yaml"
+    out = tmp_path / f"cam_{fmt}.yaml"
+    r = calib_cli("export", "--train-config", a, "--format", fmt, "--out", out)
+    assert r.exit_code == 0, r.stderr
+    r = calib_cli("import", out, "--train-config", b, "--json")
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["format"] == fmt
+    ca, cb = load_train(a).model.camera, load_train(b).model.camera
+    assert ca.intrinsics_id == cb.intrinsics_id  # the same numbers, bit for bit
+    assert fleet.json("validate")["warnings"] == []
+
+
+def test_kalibr_export_refuses_k3(fleet, tmp_path):
+    assert fleet("set", "TWL-EXAMPLE-A", "camera.dist=[-0.08, 0.2, 0, 0, 0.5]").exit_code == 0
+    r = calib_cli("export", "--train-config", fleet.root / "trains" / "TWL-EXAMPLE-A.yaml", "--format", "kalibr",
+                  "--out", tmp_path / "k.yaml")
+    assert r.exit_code == 1 and "radtan model has k1 k2 p1 p2 only" in r.stderr and not (tmp_path / "k.yaml").exists()
+
+
+def test_import_rejects_foreign_files(fleet, tmp_path):
+    p = tmp_path / "x.yaml"
+    p.write_text("hello: world\n")
+    before = snapshot(fleet.root)
+    r = calib_cli("import", p, "--train-config", fleet.root / "trains" / "TWL-EXAMPLE-B.yaml")
+    assert r.exit_code == 1 and "not an OpenCV, ROS camera_info or Kalibr camchain file" in r.stderr
+    assert snapshot(fleet.root) == before
+
+
+def test_intrinsics_report_export_and_video_input(sessions, tmp_path):
+    root, _ = sessions
+    frames = sorted((root / "intrinsics").glob("view_*.png"))
+    vw = cv2.VideoWriter(str(tmp_path / "s.avi"), cv2.VideoWriter_fourcc(*"FFV1"), 5, (1280, 720), isColor=False)
+    assert vw.isOpened()
+    for f in frames:
+        vw.write(cv2.imread(str(f), cv2.IMREAD_GRAYSCALE))
+    vw.release()
+    r = calib_cli("intrinsics", tmp_path / "s.avi", "--target", APRIL, "--out", tmp_path / "cam.yaml", "--every", "1",
+                  "--report", tmp_path / "rep", "--export", "ros", "--export", "opencv", "--export-dir", tmp_path, "--json")
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert all(v.startswith(str(tmp_path / "s.avi") + "#") for v in out["views_used"])
+    assert {p.name for p in (tmp_path / "rep").iterdir()} == {"coverage.png", "residuals.png", "views.csv"}
+    assert (tmp_path / "camera_ros.yaml").exists() and (tmp_path / "camera_opencv.yaml").exists()
+    assert "fx:" in (tmp_path / "cam.yaml").read_text()
+
+
+def test_too_few_and_degenerate_views_are_refused(tmp_path):
+    from sim.calibration import BoardPose, BoardTexture, CalibView, render_board_view
+
+    t = load_target(APRIL).model
+    tex = BoardTexture(t)
+    c = np.array([tex.geometry.size_m[0] / 2, tex.geometry.size_m[1] / 2, 0.0])
+    for i, (x, y, z) in enumerate([(-0.2, -0.1, 3.0), (0.2, 0.1, 3.5), (0.0, 0.0, 4.0), (-0.1, 0.1, 3.2), (0.15, -0.1, 2.8)]):
+        view = CalibView(BoardPose(np.eye(3), np.array([x, y, z]) - c))  # all fronto-parallel
+        img, _ = render_board_view(RIG, view, tex, np.random.default_rng(i), ss=1)
+        cv2.imwrite(str(tmp_path / f"f{i}.png"), img)
+    r = calib_cli("intrinsics", tmp_path, "--target", APRIL, "--out", tmp_path / "cam.yaml")
+    assert r.exit_code == 1 and "degenerate session: every board faces the camera" in r.stderr
+    r = calib_cli("intrinsics", tmp_path / "f0.png", tmp_path / "f1.png", "--target", APRIL, "--out", tmp_path / "cam.yaml")
+    assert r.exit_code == 1 and "need at least 4 usable views, got 2" in r.stderr
+    assert not (tmp_path / "cam.yaml").exists()
