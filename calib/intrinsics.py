@@ -116,8 +116,19 @@ def _heldout_rms(train: list[View], test: list[View], image_size, model: str, f_
     return float(np.sqrt(sq / max(n, 1)))
 
 
-def choose_model(views: list[View], image_size, f_init, folds: int = 4, tolerance: float = 0.02):
-    """Held-out RMS of each candidate; the simplest within ``tolerance`` (relative) of the best."""
+_FIXED = {"k1k2": ("p1", "p2", "k3"), "k1k2p1p2": ("k3",), "k1k2k3": ("p1", "p2"), "k1k2p1p2k3": (), "rational": ()}
+
+
+def choose_model(views: list[View], image_size, f_init, folds: int = 4, tolerance: float = 0.02,
+                 n_sigma: float = 3.0):
+    """The simplest model that predicts held-out views as well as the best, fixing no term the data show.
+
+    Held-out RMS alone cannot see every term: with a narrow field of view a
+    little decentering (p1, p2) is absorbed by a principal point moved by
+    pixels, at no cost in RMS. So a model that fixes terms is only taken when
+    the full model finds those terms indistinguishable from zero (within
+    ``n_sigma`` of their standard deviation).
+    """
     k = min(folds, len(views))
     scores = {}
     for model in MODELS:
@@ -127,8 +138,11 @@ def choose_model(views: list[View], image_size, f_init, folds: int = 4, toleranc
             train = [v for j, v in enumerate(views) if j % k != i]
             sq.append(_heldout_rms(train, test, image_size, model, f_init) ** 2)
         scores[model] = float(np.sqrt(np.mean(sq)))
+    full = solve(views, image_size, "k1k2p1p2k3", f_init)
+    values = dict(zip(("k1", "k2", "p1", "p2", "k3"), full.camera.dist))
+    shown = {t for t in ("p1", "p2", "k3") if abs(values[t]) > n_sigma * max(full.std.get(t, 0.0), 1e-12)}
     best = min(scores.values())
-    chosen = next(m for m in MODELS if scores[m] <= best * (1 + tolerance))
+    chosen = next(m for m in MODELS if scores[m] <= best * (1 + tolerance) and not shown & set(_FIXED[m]))
     return chosen, scores
 
 
