@@ -20,11 +20,24 @@ $(STAMP): pyproject.toml
 test: setup
 	$(PY) -m pytest -q
 
+# The main job on an embedded default: render a commissioning session for a demo train,
+# calibrate it (intrinsics, pitch), and show what the paper's approximation would cost.
+# check-telephoto exits 3 on this rig: that is its finding, not a failure of the demo.
+DEMO   := out/demo
+TRAIN  := $(DEMO)/fleet/trains/DEMO-1.yaml
+APRIL  := fleet_configs/targets/aprilgrid-6x6.yaml
 demo: setup
 	$(VENV)/bin/fleet validate
 	$(VENV)/bin/fleet list
-	$(VENV)/bin/synth scene --preset parallel --frames 3 --out out/demo/scene
-	$(VENV)/bin/synth calib --target fleet_configs/targets/checkerboard-9x6.yaml --kind plumb --views 2 --out out/demo/plumb
+	rm -rf $(DEMO) && mkdir -p $(DEMO) && cp -r fleet_configs $(DEMO)/fleet
+	$(VENV)/bin/fleet new DEMO-1 --stock mtr-m-train-twl --height-above-rail-m 3.5 --fleet $(DEMO)/fleet
+	$(VENV)/bin/synth calib --target $(APRIL) --kind intrinsics --views 16 --bad-views 3 --seed 1 --out $(DEMO)/intrinsics
+	$(VENV)/bin/synth calib --target $(APRIL) --kind plumb --views 8 --seed 2 --out $(DEMO)/plumb
+	$(VENV)/bin/calib intrinsics $(DEMO)/intrinsics --target $(APRIL) --train-config $(TRAIN) --lens-mm 13.16 --pixel-um 4.46 --report $(DEMO)/report
+	$(VENV)/bin/calib check-pitch $(DEMO)/plumb --target $(APRIL) --train-config $(TRAIN) --board plumb --write
+	$(VENV)/bin/calib check-telephoto --train-config $(TRAIN) --plot $(DEMO)/telephoto.png || test $$? -eq 3
+	$(VENV)/bin/synth scene --preset parallel --frames 3 --train-config $(TRAIN) --out $(DEMO)/scene
+	$(VENV)/bin/fleet list --fleet $(DEMO)/fleet
 
 bench: setup
 	$(PY) benchmarks/bench_camera.py

@@ -13,7 +13,7 @@ import pytest
 from conftest import REPO
 
 PACKAGES = ("calib", "sim", "estimator")
-PURE_GEOMETRY = ("calib.shapes", "calib.camera", "calib.level", "calib.ranging", "calib.linefit")
+PURE_GEOMETRY = ("calib.shapes", "calib.camera", "calib.level", "calib.ranging", "calib.linefit", "calib.telephoto")
 PURE_ALLOWED = {"numpy", "scipy", "__future__", "dataclasses", "math", "typing", "enum", "functools"}
 FORBIDDEN = {"calib": {"sim", "estimator"}, "sim": {"estimator"}, "estimator": set()}
 
