@@ -32,6 +32,7 @@ __all__ = ["BoardPose", "Defects", "CalibView", "BoardTexture", "render_board_vi
            "SESSION_KINDS"]
 
 SESSION_KINDS = ("intrinsics", "plumb", "level")
+PLUMB_DISTANCE_M = (2.5, 4.5)  # close enough that the board's perspective shows its tilt
 
 
 @dataclass(frozen=True)
@@ -248,7 +249,7 @@ def _plumb_view(rig: Rig, geo: TargetGeometry, rng: np.random.Generator) -> Cali
 
     w, h = rig.camera.image_size_px
     ray = rays_level(rig.camera, [rng.uniform(0.3, 0.7) * w, rng.uniform(0.3, 0.7) * h], rig.pitch_rad, rig.roll_rad)
-    dist = rng.uniform(4.0, 7.0)
+    dist = rng.uniform(PLUMB_DISTANCE_M[0], PLUMB_DISTANCE_M[1])
     yaw = np.radians(rng.uniform(-12, 12))
     x_axis = np.array([np.cos(yaw), 0.0, -np.sin(yaw)])
     y_axis = np.array([0.0, 1.0, 0.0])

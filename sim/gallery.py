@@ -57,6 +57,19 @@ def make_gallery(out_dir: Path, fleet_dir: Path = Path("fleet_configs")) -> list
         path = out_dir / f"calib_{name}.png"
         cv2.imwrite(str(path), _small(img), [cv2.IMWRITE_PNG_COMPRESSION, 9])
         written.append(path)
+    # pitch sessions: a board hung plumb, and a large mat laid level on the track bed
+    from calib.config.schema import CheckerboardTarget
+
+    boards = (("plumb", load_target(fleet_dir / "targets" / "aprilgrid-6x6.yaml").model),
+              ("level", CheckerboardTarget(target_type="checkerboard", targetCols=7, targetRows=4,
+                                           rowSpacingMeters=0.3, colSpacingMeters=0.3)))
+    for kind, t in boards:
+        tex = BoardTexture(t, px_per_m=1500.0 if kind == "level" else 4000.0)
+        view = session_views(rig, tex.geometry, kind, 1, np.random.default_rng(1))[0]
+        img, _ = render_board_view(rig, view, tex, np.random.default_rng(0), sensor=Sensor(noise=False))
+        path = out_dir / f"pitch_{kind}.png"
+        cv2.imwrite(str(path), _small(img), [cv2.IMWRITE_PNG_COMPRESSION, 9])
+        written.append(path)
     return written
 
 

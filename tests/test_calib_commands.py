@@ -214,3 +214,18 @@ def test_too_few_and_degenerate_views_are_refused(tmp_path):
     r = calib_cli("intrinsics", tmp_path / "f0.png", tmp_path / "f1.png", "--target", APRIL, "--out", tmp_path / "cam.yaml")
     assert r.exit_code == 1 and "need at least 4 usable views, got 2" in r.stderr
     assert not (tmp_path / "cam.yaml").exists()
+
+
+def test_level_board_gives_the_pitch_too(tmp_path):
+    from calib.captures import detect_views, gather_captures
+    from calib.config.schema import CheckerboardTarget
+    from calib.pitch import measure_pitch
+
+    mat = CheckerboardTarget(target_type="checkerboard", targetCols=7, targetRows=4, rowSpacingMeters=0.3,
+                             colSpacingMeters=0.3)
+    write_session(tmp_path, RIG, mat, "level", 4, np.random.default_rng(3), ss=2)
+    views, skipped, _, _, _ = detect_views(gather_captures([str(tmp_path)]), mat)
+    assert len(views) >= 3, skipped
+    res = measure_pitch(views, RIG.camera, "level")
+    assert abs(res.pitch_deg - RIG.pitch_deg) < 0.05 and abs(res.roll_deg - RIG.roll_deg) < 0.05
+    assert abs(res.pitch_deg - RIG.pitch_deg) < 4 * res.pitch_std_deg + 0.005
