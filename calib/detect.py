@@ -71,7 +71,7 @@ def _spacing(q: np.ndarray) -> float:
 
 
 def _checkerboard(gray, t: CheckerboardTarget):
-    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH  # FAST_CHECK misses foreshortened (level) boards; NORMALIZE is slow
     ok, c = cv2.findChessboardCorners(gray, (t.targetCols, t.targetRows), flags=flags)
     if not ok:
         return np.zeros(0, int), np.zeros((0, 2)), 0

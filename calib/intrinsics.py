@@ -88,7 +88,7 @@ def solve(views: list[View], image_size, model: str, f_init_px: float | None = N
     flags |= cv2.CALIB_USE_INTRINSIC_GUESS
     obj = [v.p_board.astype(np.float32) for v in views]
     img = [v.q_px.astype(np.float32) for v in views]
-    crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
+    crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-10)
     rms, K, dist, rvecs, tvecs, std_i, _, per_view = cv2.calibrateCameraExtended(
         obj, img, tuple(image_size), K, np.zeros(n), flags=flags, criteria=crit)
     dist = dist.ravel()[:n]
@@ -119,7 +119,7 @@ def _heldout_rms(train: list[View], test: list[View], image_size, model: str, f_
 _FIXED = {"k1k2": ("p1", "p2", "k3"), "k1k2p1p2": ("k3",), "k1k2k3": ("p1", "p2"), "k1k2p1p2k3": (), "rational": ()}
 
 
-def choose_model(views: list[View], image_size, f_init, folds: int = 4, tolerance: float = 0.02,
+def choose_model(views: list[View], image_size, f_init, folds: int = 3, tolerance: float = 0.02,
                  n_sigma: float = 3.0):
     """The simplest model that predicts held-out views as well as the best, fixing no term the data show.
 
