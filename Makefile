@@ -42,6 +42,7 @@ demo: setup
 bench: setup
 	$(PY) benchmarks/bench_camera.py
 	$(PY) benchmarks/bench_render.py
+	$(PY) benchmarks/bench_calib.py
 
 # Regenerate the docs that derive from code (checked by the test suite).
 docs: setup

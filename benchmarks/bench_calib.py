@@ -9,7 +9,7 @@ re-rendered sessions (reported sigma vs empirical spread); pitch and roll from
 process on the same images, a plain OpenCV script (find corners, cornerSubPix,
 calibrateCamera with its default model) and both wall times.
 
-    .venv/bin/python benchmarks/bench_calib.py [--monte-carlo N] [--json]
+    .venv/bin/python benchmarks/bench_calib.py [--monte-carlo N (default 20; 0 skips it)] [--json]
 """
 
 from __future__ import annotations
@@ -118,13 +118,13 @@ def main() -> None:
         # Monte Carlo: the reported sigma against the spread over re-rendered sessions
         t = load_target(FLEET / "aprilgrid-6x6.yaml").model
         fx, cy, sfx, scy = [], [], [], []
-        for i in range(mc):
+        for i in range(mc if mc >= 2 else 0):
             d = tmp / f"mc{i}"
             write_session(d, RIG, t, "intrinsics", 24, np.random.default_rng(1000 + i))
             cam, std, _, _ = ours(sorted(d.glob("view_*.png")), t)
             fx.append(cam["fx"]), cy.append(cam["cy"]), sfx.append(std["fx"]), scy.append(std["cy"])
             print(f"monte carlo {i + 1}/{mc}", file=sys.stderr)
-        report["monte_carlo"] = {"sessions": mc, "fx_spread_px": float(np.std(fx, ddof=1)), "fx_sigma_reported_px": float(np.median(sfx)),
+        report["monte_carlo"] = None if mc < 2 else {"sessions": mc, "fx_spread_px": float(np.std(fx, ddof=1)), "fx_sigma_reported_px": float(np.median(sfx)),
                                  "cy_spread_px": float(np.std(cy, ddof=1)), "cy_sigma_reported_px": float(np.median(scy)),
                                  "fx_ratio": float(np.std(fx, ddof=1) / np.median(sfx)),
                                  "cy_ratio": float(np.std(cy, ddof=1) / np.median(scy)),
@@ -150,8 +150,9 @@ def main() -> None:
                 print(f"{name:18s} {kind:10s} {who[:7]:7s} {100 * e['fx_rel']:8.4f} {100 * e['fy_rel']:8.4f} {e['cx_px']:7.2f} "
                       f"{e['cy_px']:7.2f} {e['rms_px']:6.3f} {e['seconds']:6.1f}  {rej}")
     m = report["monte_carlo"]
-    print(f"Monte Carlo over {m['sessions']} sessions: fx spread {m['fx_spread_px']:.2f} px vs reported {m['fx_sigma_reported_px']:.2f} "
-          f"(ratio {m['fx_ratio']:.2f}); cy {m['cy_spread_px']:.2f} vs {m['cy_sigma_reported_px']:.2f} (ratio {m['cy_ratio']:.2f})")
+    if m:
+        print(f"Monte Carlo over {m['sessions']} sessions: fx spread {m['fx_spread_px']:.2f} px vs reported {m['fx_sigma_reported_px']:.2f} "
+              f"(ratio {m['fx_ratio']:.2f}); cy {m['cy_spread_px']:.2f} vs {m['cy_sigma_reported_px']:.2f} (ratio {m['cy_ratio']:.2f})")
     p = report["pitch"]
     print(f"pitch from {p['views_used']} plumb views: error {p['pitch_error_deg']:+.4f} deg (sigma {p['pitch_std_deg']:.4f}), "
           f"roll {p['roll_error_deg']:+.4f} deg, horizon row {p['horizon_error_px']:+.2f} px")

@@ -72,7 +72,7 @@ def _camera(file: Path, w, h, K, dist) -> Camera:
 
 
 def import_camera(path: Path) -> tuple[Camera, str]:
-    """Read intrinsics from an OpenCV, ROS or Kalibr file; returns (camera, format)."""
+    """Read intrinsics from an OpenCV, ROS or Kalibr file, or our own camera file; returns (camera, format)."""
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
@@ -90,6 +90,16 @@ def import_camera(path: Path) -> tuple[Camera, str]:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise InputError(f"{path}: not YAML ({str(exc).splitlines()[0]})") from None
+    if isinstance(doc, dict) and "fx" in doc and "image_size" in doc:  # our own camera file (calib intrinsics --out)
+        from calib.config.errors import ConfigError, ConfigErrors
+        from calib.config.fields import load_model
+        from calib.config.strict_yaml import parse_yaml
+
+        try:
+            cam, _, _ = load_model(Camera, parse_yaml(text, str(path)), str(path))
+        except (ConfigError, ConfigErrors) as exc:
+            raise InputError(str(exc)) from None
+        return cam, "camera"
     if isinstance(doc, dict) and "camera_matrix" in doc and "distortion_coefficients" in doc:
         try:
             return _camera(path, doc["image_width"], doc["image_height"], doc["camera_matrix"]["data"],
@@ -104,4 +114,4 @@ def import_camera(path: Path) -> tuple[Camera, str]:
         fu, fv, pu, pv = cam["intrinsics"]
         w, h = cam["resolution"]
         return _camera(path, w, h, [[fu, 0, pu], [0, fv, pv], [0, 0, 1]], list(cam.get("distortion_coeffs", [])) + [0.0]), "kalibr"
-    raise InputError(f"{path}: not an OpenCV, ROS camera_info or Kalibr camchain file")
+    raise InputError(f"{path}: not an OpenCV, ROS camera_info or Kalibr camchain file (nor a camera file of ours)")

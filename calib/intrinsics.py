@@ -151,7 +151,7 @@ def _thresholds(sol: Solution) -> tuple[float, float, float]:
     all_r = np.concatenate([np.linalg.norm(r, axis=1) for r in sol.residuals])
     sigma = 1.4826 * np.median(all_r) / 1.1774 + 1e-9  # robust per-axis sigma from the radial median
     med_view = float(np.median(sol.view_rms_px))
-    return max(5.0 * sigma, 0.3), max(2.5 * med_view, med_view + 0.1), med_view
+    return max(5.0 * sigma, 0.3), max(2.5 * med_view, med_view + 0.03), med_view
 
 
 def _view_reason(rms: float, med: float, frac: float, corner_thr: float) -> str:

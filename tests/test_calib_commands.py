@@ -229,3 +229,12 @@ def test_level_board_gives_the_pitch_too(tmp_path):
     res = measure_pitch(views, RIG.camera, "level")
     assert abs(res.pitch_deg - RIG.pitch_deg) < 0.05 and abs(res.roll_deg - RIG.roll_deg) < 0.05
     assert abs(res.pitch_deg - RIG.pitch_deg) < 4 * res.pitch_std_deg + 0.005
+
+
+def test_own_camera_file_imports(sessions, tmp_path, train):
+    root, _ = sessions
+    r = calib_cli("intrinsics", root / "intrinsics", "--target", APRIL, "--out", tmp_path / "cam.yaml", "--model", "k1k2")
+    assert r.exit_code == 0, r.stderr
+    r = calib_cli("import", tmp_path / "cam.yaml", "--train-config", train, "--json")
+    assert r.exit_code == 0 and json.loads(r.stdout)["format"] == "camera"
+    assert load_train(train).model.camera.fx > 0

@@ -204,3 +204,22 @@ def test_make_target_png_and_pdf(tmp_path):
     r = run_cli(app, "calib", ["make-target", str(SHIPPED_FLEET / "targets" / "aprilgrid-6x6.yaml"),
                                "--out", str(tmp_path / "ag.tiff")])
     assert r.exit_code == 1 and "--out must end in .png or .pdf" in r.stderr
+
+
+def test_one_bit_tag_borders_render_and_detect(rng):
+    """Targets printed by other tools than Kalibr carry a 1-bit tag border."""
+    import dataclasses
+
+    from calib.detect import detect_corners
+
+    t = dataclasses.replace(target("aprilgrid-6x6"), tagBorderBits=1)
+    tex = BoardTexture(t)
+    view = session_views(RIG, tex.geometry, "plumb", 1, rng)[0]
+    img, truth = render_board_view(RIG, view, tex, rng, ss=2)
+    d = detect_corners(img, t)
+    assert d.count >= 16
+    lut = {int(k): i for i, k in enumerate(truth["ids"])}
+    e = d.q_px - truth["q_px"][[lut[int(k)] for k in d.ids]]
+    assert rms(e) < 0.1
+    two = detect_corners(img, target("aprilgrid-6x6"))  # told the wrong border, it finds nothing
+    assert two.count < d.count
