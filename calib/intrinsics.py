@@ -102,15 +102,27 @@ def solve(views: list[View], image_size, model: str, f_init_px: float | None = N
     return Solution(cam, model, float(rms), std, [float(x) for x in per_view.ravel()], list(rvecs), list(tvecs), residuals)
 
 
+def _fit_K_dist(views: list[View], image_size, model: str, f_init) -> tuple[np.ndarray, np.ndarray]:
+    """Just K and the distortion (no uncertainties): the cheap solve cross-validation repeats."""
+    flags, n = MODELS[model]
+    crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-10)
+    _, K, dist, _, _ = cv2.calibrateCamera([v.p_board.astype(np.float32) for v in views],
+                                           [v.q_px.astype(np.float32) for v in views], tuple(image_size),
+                                           _K0(image_size, f_init, views), np.zeros(n),
+                                           flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS, criteria=crit)
+    return K, dist.ravel()[:n]
+
+
 def _heldout_rms(train: list[View], test: list[View], image_size, model: str, f_init) -> float:
-    sol = solve(train, image_size, model, f_init)
+    K, dist = _fit_K_dist(train, image_size, model, f_init)
+    cam = CameraModel(tuple(image_size), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), tuple(dist))
     sq, n = 0.0, 0
     for v in test:
-        ok, r, t = cv2.solvePnP(v.p_board, v.q_px, sol.camera.K, sol.camera.dist_array)
+        ok, r, t = cv2.solvePnP(v.p_board, v.q_px, cam.K, cam.dist_array)
         if not ok:
             continue
         R, _ = cv2.Rodrigues(r)
-        e = v.q_px - project_points(sol.camera, v.p_board @ R.T + t.ravel())
+        e = v.q_px - project_points(cam, v.p_board @ R.T + t.ravel())
         sq += float((e**2).sum())
         n += len(e)
     return float(np.sqrt(sq / max(n, 1)))
@@ -130,20 +142,29 @@ def choose_model(views: list[View], image_size, f_init, folds: int = 3, toleranc
     ``n_sigma`` of their standard deviation).
     """
     k = min(folds, len(views))
-    scores = {}
-    for model in MODELS:
+
+    def score(model: str) -> float:
         sq = []
         for i in range(k):
             test = views[i::k]
             train = [v for j, v in enumerate(views) if j % k != i]
             sq.append(_heldout_rms(train, test, image_size, model, f_init) ** 2)
-        scores[model] = float(np.sqrt(np.mean(sq)))
+        return float(np.sqrt(np.mean(sq)))
+
     full = solve(views, image_size, "k1k2p1p2k3", f_init)
     values = dict(zip(("k1", "k2", "p1", "p2", "k3"), full.camera.dist))
     shown = {t for t in ("p1", "p2", "k3") if abs(values[t]) > n_sigma * max(full.std.get(t, 0.0), 1e-12)}
+    # the two richest models set the bar; simpler ones are scored, simplest first, until one meets it
+    scores = {m: score(m) for m in ("k1k2p1p2k3", "rational")}
     best = min(scores.values())
-    chosen = next(m for m in MODELS if scores[m] <= best * (1 + tolerance) and not shown & set(_FIXED[m]))
-    return chosen, scores
+    for m in MODELS:
+        if shown & set(_FIXED[m]):
+            continue
+        if m not in scores:
+            scores[m] = score(m)
+        if scores[m] <= best * (1 + tolerance):
+            return m, scores
+    return "k1k2p1p2k3", scores
 
 
 def _thresholds(sol: Solution) -> tuple[float, float, float]:
@@ -202,8 +223,11 @@ def split_half(views: list[View], image_size, model: str, f_init) -> dict:
     """
     if len(views) < 6:
         return {"available": False, "reason": f"needs at least 6 views, got {len(views)}"}
-    a = solve(views[0::2], image_size, model, f_init).camera
-    b = solve(views[1::2], image_size, model, f_init).camera
+    def camera_of(half):
+        K, dist = _fit_K_dist(half, image_size, model, f_init)
+        return CameraModel(tuple(image_size), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), tuple(dist))
+
+    a, b = camera_of(views[0::2]), camera_of(views[1::2])
     q, ra = _rays_grid(a)
     _, rb = _rays_grid(b)
     raw = np.linalg.norm(project_points(b, ra) - q, axis=1)
@@ -230,6 +254,7 @@ def calibrate(views: list[View], image_size, *, model: str | None = None, f_init
     # Corners that do not fit go first (a corner refined onto the wrong
     # feature); then views, one at a time, the worst first, so that a few bad
     # views cannot inflate the median and take good ones with them.
+    sol = None
     for _ in range(max(3, len(views))):
         sol = solve(current, image_size, first, f_init_px)
         corner_thr, view_thr, med = _thresholds(sol)
@@ -243,6 +268,7 @@ def calibrate(views: list[View], image_size, *, model: str | None = None, f_init
             current[i] = View(v.name, v.ids[good], v.p_board[good], v.q_px[good])
             changed = True
         if changed:
+            sol = None
             continue
         if len(current) <= min_views:
             break
@@ -251,7 +277,9 @@ def calibrate(views: list[View], image_size, *, model: str | None = None, f_init
         if score[worst] <= 1.0:
             break
         held_out.append(current.pop(worst))
-    sol = solve(current, image_size, first, f_init_px)
+        sol = None  # the solution no longer matches the views
+    if sol is None:
+        sol = solve(current, image_size, first, f_init_px)
     _, view_thr, med = _thresholds(sol)
     rejected = []
     corner_thr, _, _ = _thresholds(sol)
