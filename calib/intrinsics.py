@@ -81,25 +81,35 @@ def _K0(image_size, f_px: float | None, views: list[View] | None = None) -> np.n
     return np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1.0]])
 
 
-def solve(views: list[View], image_size, model: str, f_init_px: float | None = None) -> Solution:
-    """One OpenCV solve of ``views`` with ``model``; ``f_init_px`` seeds the focal length."""
+def solve(views: list[View], image_size, model: str, f_init_px: float | None = None, *,
+          with_std: bool = True) -> Solution:
+    """One OpenCV solve of ``views`` with ``model``; ``f_init_px`` seeds the focal length.
+
+    ``with_std=False`` skips the parameter uncertainties (the rejection rounds do not need them).
+    """
     flags, n = MODELS[model]
     K = _K0(image_size, f_init_px, views)
     flags |= cv2.CALIB_USE_INTRINSIC_GUESS
     obj = [v.p_board.astype(np.float32) for v in views]
     img = [v.q_px.astype(np.float32) for v in views]
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-10)
-    rms, K, dist, rvecs, tvecs, std_i, _, per_view = cv2.calibrateCameraExtended(
-        obj, img, tuple(image_size), K, np.zeros(n), flags=flags, criteria=crit)
+    if with_std:
+        rms, K, dist, rvecs, tvecs, std_i, _, _ = cv2.calibrateCameraExtended(
+            obj, img, tuple(image_size), K, np.zeros(n), flags=flags, criteria=crit)
+        std_i = std_i.ravel()
+    else:
+        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, tuple(image_size), K, np.zeros(n), flags=flags,
+                                                         criteria=crit)
+        std_i = np.zeros(0)
     dist = dist.ravel()[:n]
     cam = CameraModel(tuple(image_size), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), tuple(dist))
-    std_i = std_i.ravel()
     std = {name: float(std_i[i]) for i, name in enumerate(_STD_NAMES[: 4 + n]) if i < len(std_i)}
     residuals = []
     for v, r, t in zip(views, rvecs, tvecs):
         R, _ = cv2.Rodrigues(r)
         residuals.append(v.q_px - project_points(cam, v.p_board @ R.T + t.ravel()))
-    return Solution(cam, model, float(rms), std, [float(x) for x in per_view.ravel()], list(rvecs), list(tvecs), residuals)
+    view_rms = [float(np.sqrt((e**2).sum(axis=1).mean())) for e in residuals]
+    return Solution(cam, model, float(rms), std, view_rms, list(rvecs), list(tvecs), residuals)
 
 
 def _fit_K_dist(views: list[View], image_size, model: str, f_init) -> tuple[np.ndarray, np.ndarray]:
@@ -256,7 +266,7 @@ def calibrate(views: list[View], image_size, *, model: str | None = None, f_init
     # views cannot inflate the median and take good ones with them.
     sol = None
     for _ in range(max(3, len(views))):
-        sol = solve(current, image_size, first, f_init_px)
+        sol = solve(current, image_size, first, f_init_px, with_std=False)
         corner_thr, view_thr, med = _thresholds(sol)
         changed = False
         off = [float((np.linalg.norm(r, axis=1) > corner_thr).mean()) for r in sol.residuals]
@@ -279,7 +289,7 @@ def calibrate(views: list[View], image_size, *, model: str | None = None, f_init
         held_out.append(current.pop(worst))
         sol = None  # the solution no longer matches the views
     if sol is None:
-        sol = solve(current, image_size, first, f_init_px)
+        sol = solve(current, image_size, first, f_init_px, with_std=False)
     _, view_thr, med = _thresholds(sol)
     rejected = []
     corner_thr, _, _ = _thresholds(sol)
