@@ -99,7 +99,7 @@ def main() -> None:
     report = {"rig": RIG.as_dict(), "targets": {}, "statistic": "per session; Monte Carlo: spread over sessions"}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        for name in ("checkerboard-9x6", "charuco-10x7", "aprilgrid-6x6"):
+        for name in ("checkerboard-9x6", "checkerboard-11x8", "charuco-10x7", "aprilgrid-6x6"):
             t = load_target(FLEET / f"{name}.yaml").model
             row = {}
             for kind, bad in (("clean", 0), ("hand-held", 5)):

@@ -123,8 +123,8 @@ def _fit_K_dist(views: list[View], image_size, model: str, f_init) -> tuple[np.n
     return K, dist.ravel()[:n]
 
 
-def _heldout_rms(train: list[View], test: list[View], image_size, model: str, f_init) -> float:
-    K, dist = _fit_K_dist(train, image_size, model, f_init)
+def _heldout_rms(train: list[View], test: list[View], image_size, model: str, f_init, fit=None) -> float:
+    K, dist = fit if fit is not None else _fit_K_dist(train, image_size, model, f_init)
     cam = CameraModel(tuple(image_size), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), tuple(dist))
     sq, n = 0.0, 0
     for v in test:
@@ -141,24 +141,28 @@ def _heldout_rms(train: list[View], test: list[View], image_size, model: str, f_
 _FIXED = {"k1k2": ("p1", "p2", "k3"), "k1k2p1p2": ("k3",), "k1k2k3": ("p1", "p2"), "k1k2p1p2k3": (), "rational": ()}
 
 
-def choose_model(views: list[View], image_size, f_init, folds: int = 3, tolerance: float = 0.02,
-                 n_sigma: float = 3.0):
+def choose_model(views: list[View], image_size, f_init, tolerance: float = 0.02, n_sigma: float = 3.0,
+                 fits: dict | None = None):
     """The simplest model that predicts held-out views as well as the best, fixing no term the data show.
 
+    Held-out RMS is two-fold: intrinsics fitted on the even views predict the
+    odd ones (each view's pose fitted alone) and the other way round; the two
+    fits are the split-half cameras too (``fits`` collects them by model).
     Held-out RMS alone cannot see every term: with a narrow field of view a
     little decentering (p1, p2) is absorbed by a principal point moved by
     pixels, at no cost in RMS. So a model that fixes terms is only taken when
     the full model finds those terms indistinguishable from zero (within
     ``n_sigma`` of their standard deviation).
     """
-    k = min(folds, len(views))
+    fits = {} if fits is None else fits
+    halves = (views[0::2], views[1::2])
 
     def score(model: str) -> float:
-        sq = []
-        for i in range(k):
-            test = views[i::k]
-            train = [v for j, v in enumerate(views) if j % k != i]
-            sq.append(_heldout_rms(train, test, image_size, model, f_init) ** 2)
+        for h, part in enumerate(halves):
+            if (model, h) not in fits:
+                fits[(model, h)] = _fit_K_dist(part, image_size, model, f_init)
+        sq = [_heldout_rms(halves[1 - h], halves[h], image_size, model, f_init, fits[(model, 1 - h)]) ** 2
+              for h in (0, 1)]
         return float(np.sqrt(np.mean(sq)))
 
     full = solve(views, image_size, "k1k2p1p2k3", f_init)
@@ -224,7 +228,7 @@ def _rays_grid(cam: CameraModel, step: int = 40) -> tuple[np.ndarray, np.ndarray
     return q, p / np.linalg.norm(p, axis=1, keepdims=True)
 
 
-def split_half(views: list[View], image_size, model: str, f_init) -> dict:
+def split_half(views: list[View], image_size, model: str, f_init, fits: dict | None = None) -> dict:
     """Solve on two halves of the views; compare the two cameras across the image.
 
     ``raw_px``: where a pixel of camera A lands through camera B; ``after_rotation_px``:
@@ -233,11 +237,12 @@ def split_half(views: list[View], image_size, model: str, f_init) -> dict:
     """
     if len(views) < 6:
         return {"available": False, "reason": f"needs at least 6 views, got {len(views)}"}
-    def camera_of(half):
-        K, dist = _fit_K_dist(half, image_size, model, f_init)
+    def camera_of(h):
+        fit = (fits or {}).get((model, h))
+        K, dist = fit if fit is not None else _fit_K_dist(views[h::2], image_size, model, f_init)
         return CameraModel(tuple(image_size), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), tuple(dist))
 
-    a, b = camera_of(views[0::2]), camera_of(views[1::2])
+    a, b = camera_of(0), camera_of(1)
     q, ra = _rays_grid(a)
     _, rb = _rays_grid(b)
     raw = np.linalg.norm(project_points(b, ra) - q, axis=1)
@@ -301,11 +306,11 @@ def calibrate(views: list[View], image_size, *, model: str | None = None, f_init
             rejected.append({"view": v.name, "reason": _view_reason(rms, med, frac, corner_thr)})
     if len(current) < min_views:
         raise ValueError(f"views: only {len(current)} views survive outlier rejection, need {min_views}")
-    scores = {}
+    scores, fits = {}, {}
     if model is None:
-        model, scores = choose_model(current, image_size, f_init_px)
+        model, scores = choose_model(current, image_size, f_init_px, fits=fits)
     sol = solve(current, image_size, model, f_init_px)
-    half = split_half(current, image_size, model, f_init_px)
+    half = split_half(current, image_size, model, f_init_px, fits)
     cov = coverage(current, image_size, sol.rvecs)
     warnings = []
     if cov["covered_fraction"] < 0.6:
