@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib.shapes import ShapeError, as_points
+from calib.shapes import as_points
 
 __all__ = [
     "DIST_LENGTHS",

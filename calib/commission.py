@@ -9,16 +9,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
+import cv2
 
 import calib
 from calib.captures import detect_views, gather_captures
 from calib.config.files import utc_now_iso
 from calib.config.schema import Camera, CameraStd
 from calib.errors import InputError
-from calib.intrinsics import CalibrationResult, calibrate, verdict
+from calib.intrinsics import CalibrationResult, calibrate, coverage, solve, verdict
 
-__all__ = ["run_intrinsics", "camera_config", "intrinsics_report", "seed_focal_px"]
+__all__ = ["run_intrinsics", "camera_config", "intrinsics_report", "seed_focal_px", "write_camera_file"]
 
 
 def seed_focal_px(lens_mm: float | None, pixel_um: float | None) -> float | None:
@@ -39,19 +39,15 @@ def run_intrinsics(inputs: list[str], target, *, model: str | None, f_init_px: f
     if not views:
         reason = hint or "no view shows enough of the target: check the target file, focus and exposure"
         raise InputError(f"nothing to calibrate with: {reason}")
-    tilts = []
+    tilt_max = None
     if len(views) >= 4:
-        import cv2
-
-        from calib.intrinsics import solve
-
         try:
-            sol = solve(views, size, "k1k2", f_init_px)
-            tilts = [float(np.degrees(np.arccos(abs(cv2.Rodrigues(r)[0][2, 2])))) for r in sol.rvecs]
+            sol = solve(views, size, "k1k2", f_init_px, with_std=False)
+            tilt_max = coverage(views, size, sol.rvecs)["tilt_deg_max"]
         except cv2.error:
-            tilts = []
-    if tilts and max(tilts) < 5.0:
-        raise InputError(f"degenerate session: every board faces the camera (tilt at most {max(tilts):.1f} deg), so "
+            tilt_max = None
+    if tilt_max is not None and tilt_max < 5.0:
+        raise InputError(f"degenerate session: every board faces the camera (tilt at most {tilt_max:.1f} deg), so "
                          "focal length cannot be told from distance: tilt the board 20-40 deg in some views")
     try:
         result = calibrate(views, size, model=model, f_init_px=f_init_px)
@@ -103,5 +99,3 @@ def write_camera_file(path: Path, camera: Camera) -> None:
     atomic_write_text(path, to_yaml(camera, header="Camera intrinsics written by `calib intrinsics` "
                                                     "(the `camera` block of a train file)."))
 
-
-__all__.append("write_camera_file")

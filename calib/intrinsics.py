@@ -22,7 +22,8 @@ import numpy as np
 
 from calib.camera import CameraModel, project_points, unproject_points_z1
 
-__all__ = ["View", "MODELS", "Solution", "CalibrationResult", "solve", "calibrate", "split_half", "coverage"]
+__all__ = ["View", "MODELS", "Solution", "CalibrationResult", "solve", "calibrate", "choose_model", "split_half",
+           "coverage", "verdict"]
 
 #: candidate distortion models, simplest first: (OpenCV flags, number of coefficients written)
 MODELS = {
@@ -351,6 +352,3 @@ def verdict(result: CalibrationResult, n_sigma: float = 3.0) -> tuple[bool, list
         problems.append(f"reprojection RMS {sol.rms_px:.2f} px is high: check the target file, focus and exposure")
     return not problems, problems + notes
 
-
-__all__.append("verdict")
-__all__.append("choose_model")

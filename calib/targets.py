@@ -28,8 +28,8 @@ import numpy as np
 
 from calib.config.schema import AprilGridTarget, CharucoTarget, CheckerboardTarget
 
-__all__ = ["TargetGeometry", "target_geometry", "draw_target", "aruco_dictionary", "charuco_board",
-           "APRILTAG_DICTIONARY"]
+__all__ = ["TargetGeometry", "target_geometry", "draw_target", "printable_scale", "aruco_dictionary",
+           "charuco_board", "APRILTAG_DICTIONARY"]
 
 APRILTAG_DICTIONARY = cv2.aruco.DICT_APRILTAG_36h11
 
@@ -175,6 +175,3 @@ def printable_scale(t: Target, px_per_m: float) -> float:
     scale = px_per_cell / cell
     # other lengths (a spacing, a non-square cell) round to the nearest pixel at this scale
     return scale if all(u * scale > 0.5 for u in units) else px_per_m
-
-
-__all__.append("printable_scale")

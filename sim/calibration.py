@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from calib.camera import project_points
-from calib.level import R_level_cam
+from calib.camera import project_points, unproject_points_z1
+from calib.level import R_level_cam, rays_level
 from calib.targets import TargetGeometry, draw_target, printable_scale, target_geometry
 from sim.rays import camera_rays_z1, downsample
 from sim.rig import Rig
@@ -208,8 +208,6 @@ def _pose_centred(R_cam_board: np.ndarray, centre_cam: np.ndarray, geo: TargetGe
 
 
 def _intrinsics_view(rig: Rig, geo: TargetGeometry, rng: np.random.Generator, partial: bool) -> CalibView:
-    from calib.camera import unproject_points_z1
-
     w, h = rig.camera.image_size_px
     m = -0.15 if partial else 0.2  # centre well inside, or beyond the border for partial views
     u = rng.uniform(m * w, (1 - m) * w) if not partial else rng.choice([rng.uniform(-0.1, 0.12), rng.uniform(0.88, 1.1)]) * w
@@ -219,8 +217,7 @@ def _intrinsics_view(rig: Rig, geo: TargetGeometry, rng: np.random.Generator, pa
     ray = ray / np.linalg.norm(ray)
     tilt = np.radians(rng.uniform(10, 35))
     az = rng.uniform(0, 2 * np.pi)
-    R = _rot("z", np.radians(rng.uniform(-15, 15))) if True else np.eye(3)
-    R = _rot("x", tilt * np.sin(az)) @ _rot("y", tilt * np.cos(az)) @ R
+    R = _rot("x", tilt * np.sin(az)) @ _rot("y", tilt * np.cos(az)) @ _rot("z", np.radians(rng.uniform(-15, 15)))
     return CalibView(_pose_centred(R, dist * ray, geo), light=rng.uniform(0.8, 1.15))
 
 
@@ -245,8 +242,6 @@ def _level_frame_view(rig: Rig, geo: TargetGeometry, R_level_board: np.ndarray, 
 
 def _plumb_view(rig: Rig, geo: TargetGeometry, rng: np.random.Generator) -> CalibView:
     """Board hung plumb facing the train: its y axis is gravity, its rows level."""
-    from calib.level import rays_level
-
     w, h = rig.camera.image_size_px
     ray = rays_level(rig.camera, [rng.uniform(0.3, 0.7) * w, rng.uniform(0.3, 0.7) * h], rig.pitch_rad, rig.roll_rad)
     dist = rng.uniform(PLUMB_DISTANCE_M[0], PLUMB_DISTANCE_M[1])
@@ -259,8 +254,6 @@ def _plumb_view(rig: Rig, geo: TargetGeometry, rng: np.random.Generator) -> Cali
 
 def _level_view(rig: Rig, geo: TargetGeometry, rng: np.random.Generator) -> CalibView:
     """Board lying on the track bed ahead (rail top level), its y axis pointing back to the camera."""
-    from calib.level import rays_level
-
     w, h = rig.camera.image_size_px
     ray = rays_level(rig.camera, [rng.uniform(0.3, 0.7) * w, rng.uniform(0.55, 0.85) * h], rig.pitch_rad, rig.roll_rad)
     ray = ray * (rig.height_above_rail_m / ray[1])  # onto the rail-top plane

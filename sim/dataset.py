@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from sim.output import TruthWriter, write_image
-from sim.presets import preset_sequence
+from sim.presets import FRAME_RATE_HZ, preset_sequence
 from sim.rig import Rig
 from sim.scene import Scene, TrainGeometry
 from sim.turnout import render_scene
@@ -29,7 +29,6 @@ __all__ = ["FORMATS", "write_scene", "frame_truth", "yolo_label_lines", "split_i
 
 FORMATS = ("png", "jpg", "mp4", "yolo")
 CLASS_NAME = "window_band"
-SPLITS = (("train", 0.6), ("val", 0.2), ("test", 0.2))
 
 
 def frame_truth(rig: Rig, scene: Scene, preset: str, frame: int, file: str, instances: list, mask_file: str | None,
@@ -76,7 +75,7 @@ def write_scene(out_dir, rig: Rig, geometry: TrainGeometry, preset: str, n_frame
     split_of = {i: name for name, idx in (splits or {}).items() for i in idx}
     video = None
     if fmt == "mp4":
-        video = cv2.VideoWriter(str(out / "scene.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 25.0, (w, h))
+        video = cv2.VideoWriter(str(out / "scene.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), FRAME_RATE_HZ, (w, h))
         if not video.isOpened():
             raise OSError(f"{out / 'scene.mp4'}: no MP4 encoder available in this OpenCV build")
     n_instances = 0
@@ -99,7 +98,7 @@ def write_scene(out_dir, rig: Rig, geometry: TrainGeometry, preset: str, n_frame
                 write_image(out / file, frame.image, jpeg_quality=92)
             mask_file = f"masks/{stem}.png"
             write_image(out / mask_file, frame.mask)
-            tw.write(frame_truth(rig, scene, preset, i, file, frame.instances, mask_file, i / 25.0))
+            tw.write(frame_truth(rig, scene, preset, i, file, frame.instances, mask_file, i / FRAME_RATE_HZ))
             n_instances += len(frame.instances)
             if progress:
                 progress(i + 1, n_frames)

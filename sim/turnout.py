@@ -268,9 +268,12 @@ def side_line(scene: Scene) -> dict:
     return {"x_m": float(nearest[0]), "z_m": float(nearest[1]), "heading_deg": float(heading)}
 
 
-def _side_hits(rig: Rig, scene: Scene, q_px: np.ndarray):
-    """Range, along-track coordinate, height above rail of rays through pixels hitting the side."""
-    v = rays_level(rig.camera, q_px, rig.pitch_rad, rig.roll_rad)
+def _rays(rig: Rig, q_px: np.ndarray) -> np.ndarray:
+    return rays_level(rig.camera, q_px, rig.pitch_rad, rig.roll_rad)
+
+
+def _side_hits(rig: Rig, scene: Scene, v: np.ndarray):
+    """Range, along-track coordinate, height above rail and depth of level-frame rays ``v`` meeting the side."""
     P, n = scene.side_plane()
     u = scene.track.direction
     c = np.array([scene.track.x_m, scene.track.z_m])
@@ -290,20 +293,20 @@ def _edge_rows(rig: Rig, scene: Scene, us: np.ndarray, height_m: float, iteratio
     hi = np.full(us.shape, 1.5 * H)
     for _ in range(iterations):
         mid = (lo + hi) / 2
-        _, _, h, s = _side_hits(rig, scene, np.stack([us, mid], -1))
+        _, _, h, _ = _side_hits(rig, scene, _rays(rig, np.stack([us, mid], -1)))
         above = np.isfinite(h) & (h > height_m)  # still above the edge: go down the image
         lo = np.where(above, mid, lo)
         hi = np.where(above, hi, mid)
     v = (lo + hi) / 2
-    _, _, h, _ = _side_hits(rig, scene, np.stack([us, v], -1))
+    _, _, h, _ = _side_hits(rig, scene, _rays(rig, np.stack([us, v], -1)))
     return np.where(np.abs(h - height_m) < 1e-6, v, np.nan)
 
 
-def _occluded(rig: Rig, scene: Scene, q_px: np.ndarray, s_side: np.ndarray) -> np.ndarray:
+def _occluded(rig: Rig, scene: Scene, v: np.ndarray, s_side: np.ndarray) -> np.ndarray:
+    """Whether an occluder stands in front of the side along rays ``v`` (..., 3)."""
     if not scene.occluders:
-        return np.zeros(q_px.shape[:-1], bool)
-    v = rays_level(rig.camera, q_px, rig.pitch_rad, rig.roll_rad).reshape(-1, 3)
-    depth = _occluders(scene, v, rig.height_above_rail_m, None).reshape(q_px.shape[:-1])
+        return np.zeros(v.shape[:-1], bool)
+    depth = _occluders(scene, v.reshape(-1, 3), rig.height_above_rail_m, None).reshape(v.shape[:-1])
     return depth < s_side
 
 
@@ -317,13 +320,11 @@ def band_truth(rig: Rig, scene: Scene, mask: np.ndarray) -> list[dict]:
     v_bot = _edge_rows(rig, scene, us, bottom_h)
     v_mid = (v_top + v_bot) / 2
     ok = np.isfinite(v_mid)
-    mid_q = np.stack([us, np.where(ok, v_mid, 0.0)], -1)
-    rng_m, a_mid, _, s_mid = _side_hits(rig, scene, mid_q)
-    top_q = np.stack([us, np.where(ok, v_top, 0.0)], -1)
-    bot_q = np.stack([us, np.where(ok, v_bot, 0.0)], -1)
-    _, a_top, _, s_top = _side_hits(rig, scene, top_q)
-    _, a_bot, _, s_bot = _side_hits(rig, scene, bot_q)
-    occ = _occluded(rig, scene, top_q, s_top) | _occluded(rig, scene, bot_q, s_bot)
+    rays_mid, rays_top, rays_bot = (_rays(rig, np.stack([us, np.where(ok, v, 0.0)], -1)) for v in (v_mid, v_top, v_bot))
+    rng_m, a_mid, _, _ = _side_hits(rig, scene, rays_mid)
+    _, a_top, _, s_top = _side_hits(rig, scene, rays_top)
+    _, a_bot, _, s_bot = _side_hits(rig, scene, rays_bot)
+    occ = _occluded(rig, scene, rays_top, s_top) | _occluded(rig, scene, rays_bot, s_bot)
     inside = ok & (v_top >= -0.5) & (v_bot <= H - 0.5)
     out = []
     for k, (b0, b1) in enumerate(scene.band_spans()):

@@ -332,7 +332,7 @@ def _model(cls, node: Node, path: str, ctx: _Ctx):
             hint = f" (did you mean {close[0]!r}?)" if close else f" (known fields: {', '.join(names)})"
             ctx.error(node.key_lines.get(key), _join(path, key), f"unknown field{hint}")
     kwargs = {}
-    for name, tp, optional, _, f in fields:
+    for name, tp, _, _, f in fields:
         fpath = _join(path, name)
         sub = node.items.get(name)
         if sub is None or _is_null(sub):

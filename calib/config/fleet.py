@@ -336,7 +336,7 @@ def diff_models(a, b, *, include_managed: bool = False) -> list[dict]:
 # ---------------------------------------------------------------- setting
 
 
-def _set_node(root: Mapping, parts: list[str], value, path: str, file: str) -> None:
+def _set_node(root: Mapping, parts: list[str], value, file: str) -> None:
     node = root
     for i, part in enumerate(parts[:-1]):
         sub = node.items.get(part)
@@ -374,7 +374,7 @@ def apply_assignments(loaded: Loaded, assignments: list[str]) -> Train:
             value = Scalar("", False, None)
         if isinstance(value, Mapping):
             raise ConfigError(file, None, key, "value must be a scalar or a flow list like [1, 2]")
-        _set_node(root, parts, value, key, file)
+        _set_node(root, parts, value, file)
     try:
         new, _, _ = load_model(cls, root, file)
     except ConfigErrors as exc:  # lines would point into regenerated text: drop them
