@@ -17,7 +17,7 @@ from calib.detect import Detection, detect_corners, spec_hint
 from calib.intrinsics import View
 from calib.targets import target_geometry
 
-__all__ = ["IMAGE_SUFFIXES", "VIDEO_SUFFIXES", "Capture", "gather_captures", "detect_views"]
+__all__ = ["IMAGE_SUFFIXES", "VIDEO_SUFFIXES", "Capture", "expand_inputs", "gather_captures", "detect_views"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".webm")
@@ -30,7 +30,8 @@ class Capture:
     problem: str | None = None
 
 
-def _expand(inputs: list[str]) -> list[Path]:
+def expand_inputs(inputs: list[str]) -> list[Path]:
+    """Image and video paths named by files, directories (sorted) and globs, in order."""
     paths: list[Path] = []
     for item in inputs:
         p = Path(item)
@@ -45,7 +46,7 @@ def _expand(inputs: list[str]) -> list[Path]:
 
 def gather_captures(inputs: list[str], every: int = 1, max_count: int | None = None):
     """Yield ``Capture`` for every image (and every ``every``-th video frame), in order."""
-    paths = _expand(inputs)
+    paths = expand_inputs(inputs)
     if not paths:
         raise InputError(f"no images found in {', '.join(inputs) or '(nothing given)'}")
     count = 0

@@ -127,6 +127,9 @@ class Camera(Model):
     calibrated_at: str | None = spec_field("UTC time of the calibration", default=None, timestamp=True)
     tool_version: str | None = spec_field("version of the tool that calibrated", default=None)
     std: CameraStd | None = spec_field("per-parameter standard deviations", default=None)
+    response_gamma: float = spec_field(
+        "tone curve of the camera's 8-bit output: linear intensity = (pixel / 255) ** response_gamma; "
+        "1 for a linear camera (sub-pixel edges are located on linear intensity)", default=2.2, gt=0.3, le=4.0)
 
     def check(self):
         w, h = self.image_size

@@ -1,0 +1,247 @@
+"""From a band's two edge lines to ranges per column, the side line, and their uncertainty.
+
+Pure geometry (numpy only). A window band's upper and lower edges are two
+horizontal world lines, ``height_m`` apart, on the target's vertical side. In
+the undistorted (ideal pinhole) image both are straight, so each is fitted
+there with a robust total-least-squares line (``calib.linefit``). Then, for
+every column u of the band:
+
+1. the top line's point on column u and, along the world-vertical through it
+   (towards the vertical vanishing point), the bottom line's point: the two
+   ends of one vertical segment of known height, whose range is
+   ``H / (tan a_bottom - tan a_top)`` (``calib.ranging``); its foot is a
+   point of the target's side in the ground plane;
+2. the side line is the robust TLS line through those ground points;
+3. the sample's range is where the ray through ``(u, (v_top + v_bottom) / 2)``
+   (docs/conventions.md) meets the side line.
+
+Sigmas: each edge line's fit covariance (per-point scatter / sqrt(N), slope
+from the lever arm) moves the band height at every column; the calibration's
+focal-length, pitch and roll standard deviations are propagated by finite
+differences through the same computation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib.camera import CameraModel, project_points, undistort_points_px
+from calib.level import R_level_cam, depression_tan, rays_level
+from calib.linefit import FitFailure, LineFit, fit_line_robust, fit_line_tls
+from calib.ranging import range_from_depression_tans
+
+__all__ = ["BandLines", "BandRanges", "Calibration", "fit_band_lines", "line_rows_at_columns", "band_ranges",
+           "side_line_of"]
+
+MIN_EDGE_POINTS = 6
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """What ranging needs of a train's camera, with one-sigma uncertainties (radians inside)."""
+
+    camera: CameraModel
+    pitch_rad: float
+    roll_rad: float
+    fx_std_px: float = 0.0
+    pitch_std_rad: float = 0.0
+    roll_std_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class BandLines:
+    """A band's upper and lower edge lines in ideal (undistorted) pixels, and their scatter.
+
+    ``top`` and ``bottom`` are ``calib.linefit.LineFit``; ``sigma_*_px`` the
+    inliers' RMS orthogonal residual (at least a floor), ``n_*`` their count,
+    ``spread_*_px`` their RMS distance from the centroid along the line.
+    """
+
+    top: LineFit
+    bottom: LineFit
+    sigma_top_px: float
+    sigma_bottom_px: float
+    n_top: int
+    n_bottom: int
+    spread_top_px: float  # RMS distance of the inliers from their centroid, along the line
+    spread_bottom_px: float
+
+
+def _ideal(cal: Calibration, q_px: np.ndarray) -> np.ndarray:
+    return undistort_points_px(cal.camera, q_px)
+
+
+def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: float = 0.02) -> BandLines | FitFailure:
+    """Robust TLS lines through a band's upper and lower edge points (distorted pixels, (N, 2))."""
+    fits = []
+    for name, q in (("top", q_top_px), ("bottom", q_bottom_px)):
+        q = np.asarray(q, np.float64).reshape(-1, 2)
+        if len(q) < MIN_EDGE_POINTS:
+            return FitFailure(f"{name} edge: {len(q)} points, need {MIN_EDGE_POINTS}")
+        qi = _ideal(cal, q)
+        fit = fit_line_robust(qi, min_inliers=MIN_EDGE_POINTS)
+        if not fit:
+            return FitFailure(f"{name} edge: {fit.reason}")
+        along = (qi[fit.inliers] - fit.point) @ fit.direction
+        fits.append((fit, float(np.sqrt(np.mean(along**2)))))
+    (t, st), (b, sb) = fits
+    return BandLines(t, b, max(t.rms, sigma_floor_px), max(b.rms, sigma_floor_px), int(t.inliers.sum()),
+                     int(b.inliers.sum()), st, sb)
+
+
+def line_rows_at_columns(cal: Calibration, line: LineFit, u_px: np.ndarray, *, margin_px: float = 4.0) -> np.ndarray:
+    """Distorted rows where the (ideal-image) line crosses distorted columns ``u_px`` (N,)."""
+    d = line.direction
+    if abs(d[0]) < 1e-6:
+        return np.full(len(u_px), np.nan)
+    # trace the ideal line densely, distort it, and read rows off the distorted curve
+    lo, hi = float(np.min(u_px)) - margin_px, float(np.max(u_px)) + margin_px
+    t0 = (lo - line.point[0]) / d[0]
+    t1 = (hi - line.point[0]) / d[0]
+    ts = np.linspace(min(t0, t1) - 20, max(t0, t1) + 20, max(int(abs(t1 - t0) * 2), 8) + 80)
+    ideal = line.point[None, :] + ts[:, None] * d[None, :]
+    cam = cal.camera
+    x = np.stack([(ideal[:, 0] - cam.cx) / cam.fx, (ideal[:, 1] - cam.cy) / cam.fy, np.ones(len(ts))], -1)
+    q = project_points(cam, x)
+    order = np.argsort(q[:, 0])
+    return np.interp(u_px, q[order, 0], q[order, 1], left=np.nan, right=np.nan)
+
+
+def _vertical_partner(cal: Calibration, pitch_rad: float, roll_rad: float, p_top_ideal: np.ndarray,
+                      bottom: LineFit) -> np.ndarray:
+    """Point of the bottom line on the world-vertical through each top point (ideal pixels)."""
+    cam = cal.camera
+    down = R_level_cam(pitch_rad, roll_rad).T @ np.array([0.0, 1.0, 0.0])
+    vp = np.array([cam.fx * down[0] + cam.cx * down[2], cam.fy * down[1] + cam.cy * down[2], down[2]])
+    P = np.concatenate([p_top_ideal, np.ones((len(p_top_ideal), 1))], axis=1)
+    vert = np.cross(P, vp[None, :])
+    n = bottom.normal
+    lb = np.array([n[0], n[1], -n @ bottom.point])
+    x = np.cross(vert, lb[None, :])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return x[:, :2] / x[:, 2:3]
+
+
+def _ideal_to_level(cal: Calibration, q_ideal: np.ndarray, pitch_rad: float, roll_rad: float,
+                    fx_scale: float = 1.0) -> np.ndarray:
+    cam = cal.camera
+    x = np.stack([(q_ideal[..., 0] - cam.cx) / (cam.fx * fx_scale), (q_ideal[..., 1] - cam.cy) / (cam.fy * fx_scale),
+                  np.ones(q_ideal.shape[:-1])], -1)
+    v = x @ R_level_cam(pitch_rad, roll_rad).T
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _ground_points(cal, lines: BandLines, top_ideal, height_m, pitch, roll, fx_scale=1.0):
+    bot_ideal = _vertical_partner(cal, pitch, roll, top_ideal, lines.bottom)
+    vt = _ideal_to_level(cal, top_ideal, pitch, roll, fx_scale)
+    vb = _ideal_to_level(cal, bot_ideal, pitch, roll, fx_scale)
+    D = range_from_depression_tans(depression_tan(vt), depression_tan(vb), height_m)
+    az = vt[:, [0, 2]] / np.linalg.norm(vt[:, [0, 2]], axis=1, keepdims=True)
+    return D[:, None] * az, D
+
+
+def side_line_of(ground_xz: np.ndarray):
+    """Robust TLS line through ground points (N, 2) [X, Z]: ``LineFit`` or ``FitFailure``."""
+    ok = np.isfinite(ground_xz).all(axis=1)
+    if ok.sum() < 2:
+        return FitFailure("fewer than 2 ground points")
+    fit = fit_line_robust(ground_xz[ok], min_inliers=2)
+    if not fit:
+        return fit
+    inl = np.zeros(len(ground_xz), bool)
+    inl[np.flatnonzero(ok)[fit.inliers]] = True
+    return LineFit(fit.point, fit.direction, fit.rms, inl)
+
+
+def _intersect(side: LineFit, az: np.ndarray) -> np.ndarray:
+    """Distance along horizontal unit directions az (N, 2) to the side line (NaN if parallel or behind)."""
+    d = side.direction
+    den = az[:, 0] * d[1] - az[:, 1] * d[0]
+    num = side.point[0] * d[1] - side.point[1] * d[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = num / den
+    return np.where(s > 0, s, np.nan)
+
+
+@dataclass(frozen=True)
+class BandRanges:
+    """Per-column samples of one band, and its side line (level frame).
+
+    Arrays are (N,) for N columns; ``p_xz_m`` (N, 2). ``side`` is the side
+    line through the ground points (X, Z).
+    """
+
+    u: np.ndarray
+    v_top: np.ndarray
+    v_bottom: np.ndarray
+    range_m: np.ndarray
+    range_sigma_m: np.ndarray
+    p_xz_m: np.ndarray
+    side: LineFit
+
+
+def _ranges(cal, lines: BandLines, top_ideal, mid_ideal, height_m, pitch, roll, fx_scale=1.0, fixed_inliers=None):
+    ground, _ = _ground_points(cal, lines, top_ideal, height_m, pitch, roll, fx_scale)
+    if fixed_inliers is None:
+        side = side_line_of(ground)
+    else:
+        side = fit_line_tls(ground[fixed_inliers]) if fixed_inliers.sum() >= 2 else FitFailure("too few")
+        if side:
+            side = LineFit(side.point, side.direction, side.rms, fixed_inliers)
+    if not side:
+        return None, side
+    vm = _ideal_to_level(cal, mid_ideal, pitch, roll, fx_scale)
+    az = vm[:, [0, 2]] / np.linalg.norm(vm[:, [0, 2]], axis=1, keepdims=True)
+    return _intersect(side, az)[:, None] * az, side
+
+
+def _row_sigma(line: LineFit, n: int, sigma_px: float, spread_px: float, q_ideal: np.ndarray) -> np.ndarray:
+    """Std dev of the fitted line's position at points ``q_ideal`` (N, 2): offset and slope terms."""
+    t = (q_ideal - line.point) @ line.direction
+    return sigma_px * np.sqrt(1.0 / max(n, 1) + t**2 / max(n * spread_px**2, 1e-9))
+
+
+def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: float) -> BandRanges | FitFailure:
+    """Samples at distorted columns ``u_px (N,)`` of a band whose edge lines are ``lines``.
+
+    ``range_sigma_m`` combines the edge lines' fit uncertainty at each column
+    (relative: the band height's) with the calibration's focal length, pitch
+    and roll (propagated by finite differences).
+    """
+    u_px = np.asarray(u_px, np.float64)
+    v_top = line_rows_at_columns(cal, lines.top, u_px)
+    v_bot = line_rows_at_columns(cal, lines.bottom, u_px)
+    ok = np.isfinite(v_top) & np.isfinite(v_bot) & (v_bot > v_top)
+    if ok.sum() < 2:
+        return FitFailure("the edge lines do not cover the band's columns")
+    u_px, v_top, v_bot = u_px[ok], v_top[ok], v_bot[ok]
+    ideal = _ideal(cal, np.stack([np.r_[u_px, u_px], np.r_[v_top, (v_top + v_bot) / 2]], -1))
+    top_ideal, mid_ideal = ideal[: len(u_px)], ideal[len(u_px):]
+    p, side = _ranges(cal, lines, top_ideal, mid_ideal, height_m, cal.pitch_rad, cal.roll_rad)
+    if p is None:
+        return side
+    rng = np.hypot(p[:, 0], p[:, 1])
+    # edge localization: the band's pixel height at each column, relative
+    h_ideal = np.linalg.norm(_vertical_partner(cal, cal.pitch_rad, cal.roll_rad, top_ideal, lines.bottom) - top_ideal,
+                             axis=1)
+    s_top = _row_sigma(lines.top, lines.n_top, lines.sigma_top_px, lines.spread_top_px, top_ideal)
+    s_bot = _row_sigma(lines.bottom, lines.n_bottom, lines.sigma_bottom_px, lines.spread_bottom_px, top_ideal)
+    var = (rng * np.hypot(s_top, s_bot) / h_ideal) ** 2
+    # calibration: the same computation with each parameter moved by its sigma
+    moves = []
+    if cal.fx_std_px > 0:
+        moves.append({"fx_scale": 1.0 + cal.fx_std_px / cal.camera.fx})
+    if cal.pitch_std_rad > 0:
+        moves.append({"pitch": cal.pitch_rad + cal.pitch_std_rad})
+    if cal.roll_std_rad > 0:
+        moves.append({"roll": cal.roll_rad + cal.roll_std_rad})
+    for m in moves:
+        q, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, m.get("pitch", cal.pitch_rad),
+                       m.get("roll", cal.roll_rad), m.get("fx_scale", 1.0), side.inliers)
+        if q is not None:
+            var += (np.hypot(q[:, 0], q[:, 1]) - rng) ** 2
+    good = np.isfinite(rng) & np.isfinite(var)
+    return BandRanges(u=u_px[good], v_top=v_top[good], v_bottom=v_bot[good], range_m=rng[good],
+                      range_sigma_m=np.sqrt(var[good]), p_xz_m=p[good], side=side)

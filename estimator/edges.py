@@ -1,0 +1,170 @@
+"""Sub-pixel window-band edges, located on the image along the world-vertical direction.
+
+For every image column of a band, the band's upper and lower edges are found
+near the rows the segmenter's mask gives (the mask only says where to look):
+the intensity profile is sampled at one-pixel steps along the analytic
+vertical direction through the coarse edge, linearized through the camera's
+tone curve, and fitted with a blurred step ``a + b Phi((k - c) / s)``. The
+step's centre ``c`` is the edge: for a symmetric blur (lens and pixel area)
+it is where the linear intensity is half way between the two sides, which a
+gradient maximum on gamma-encoded pixels is not (that is biased towards the
+dark side by a third of a pixel here).
+
+Columns whose profile is not a window edge are marked: too little contrast
+(the dark body between windows), saturated (glare), or off the image.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.special import ndtr
+
+__all__ = ["EdgeSamples", "linearize_lut", "band_columns", "locate_edges", "fit_steps"]
+
+HALF_WINDOW = 5  # profile samples each side of the coarse edge
+FIT_HALF_WIDTH = 3.5  # samples used by the step fit, each side of its centre
+SATURATED = 250  # 8-bit level at which a profile counts as clipped
+
+
+@dataclass(frozen=True)
+class EdgeSamples:
+    """Edges of one band along its columns (all arrays (N,) for N columns).
+
+    Attributes
+    ----------
+    u : float
+        Image column of the coarse edge (integer values).
+    v_top, v_bottom : float
+        Sub-pixel rows of the upper and lower edge on that column's vertical
+        line (distorted pixels); NaN where not found.
+    u_top, u_bottom : float
+        Columns of those edge points (the vertical direction is not exactly
+        an image column).
+    contrast_top, contrast_bottom : float
+        Linear step height of each edge (window minus body).
+    level_mid : float
+        Linear intensity at the band's mid-height (window or gap).
+    ok_top, ok_bottom : bool
+        The edge is a window edge: contrasted, unclipped, inside the image.
+    """
+
+    u: np.ndarray
+    v_top: np.ndarray
+    v_bottom: np.ndarray
+    u_top: np.ndarray
+    u_bottom: np.ndarray
+    contrast_top: np.ndarray
+    contrast_bottom: np.ndarray
+    level_mid: np.ndarray
+    ok_top: np.ndarray
+    ok_bottom: np.ndarray
+
+
+def linearize_lut(gamma: float) -> np.ndarray:
+    """(256,) float32 table: 8-bit pixel value -> linear intensity in [0, 1]."""
+    return ((np.arange(256, dtype=np.float64) / 255.0) ** gamma).astype(np.float32)
+
+
+def band_columns(mask: np.ndarray):
+    """Per column of a band mask (H, W) bool: columns with pixels, their first and last row."""
+    has = mask.any(axis=0)
+    cols = np.flatnonzero(has)
+    top = mask.argmax(axis=0)[cols]
+    bottom = mask.shape[0] - 1 - mask[::-1].argmax(axis=0)[cols]
+    return cols, top.astype(np.float64), bottom.astype(np.float64)
+
+
+def fit_steps(profiles: np.ndarray, c0: np.ndarray, *, iterations: int = 6):
+    """Fit ``a + b Phi((k - c) / s)`` to each row of ``profiles (N, K)`` (k = 0..K-1).
+
+    Only samples within ``FIT_HALF_WIDTH`` of the current centre count.
+    Returns ``(c, b, s, rms)`` each (N,); c NaN where the fit failed.
+    """
+    n, K = profiles.shape
+    k = np.arange(K, dtype=np.float64)[None, :]
+    p = profiles.astype(np.float64)
+    c = c0.astype(np.float64).copy()
+    s = np.full(n, 0.9)
+    lo = np.median(np.where(k < c[:, None] - 1.5, p, np.nan), axis=1)
+    hi = np.median(np.where(k > c[:, None] + 1.5, p, np.nan), axis=1)
+    a, b = np.nan_to_num(lo), np.nan_to_num(hi - lo)
+    for _ in range(iterations):
+        w = (np.abs(k - c[:, None]) <= FIT_HALF_WIDTH).astype(np.float64)
+        z = (k - c[:, None]) / s[:, None]
+        phi = np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi)
+        model = a[:, None] + b[:, None] * ndtr(z)
+        r = (p - model) * w
+        J = np.stack([np.ones_like(z), ndtr(z), -b[:, None] * phi / s[:, None], -b[:, None] * phi * z / s[:, None]],
+                     axis=-1) * w[..., None]
+        JtJ = np.einsum("nki,nkj->nij", J, J) + 1e-9 * np.eye(4)
+        Jtr = np.einsum("nki,nk->ni", J, r)
+        try:
+            step = np.linalg.solve(JtJ, Jtr[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            step = np.zeros((n, 4))
+        step[:, 2] = np.clip(step[:, 2], -1.0, 1.0)
+        a, b, c = a + step[:, 0], b + step[:, 1], c + step[:, 2]
+        s = np.clip(s + np.clip(step[:, 3], -0.3, 0.3), 0.35, 3.0)
+    w = (np.abs(k - c[:, None]) <= FIT_HALF_WIDTH)
+    model = a[:, None] + b[:, None] * ndtr((k - c[:, None]) / s[:, None])
+    rms = np.sqrt(np.sum(((p - model) * w) ** 2, axis=1) / np.maximum(w.sum(axis=1), 1))
+    bad = ~np.isfinite(c) | (c < 1.0) | (c > K - 2.0)
+    return np.where(bad, np.nan, c), b, s, rms
+
+
+def _profiles(lin: np.ndarray, u: np.ndarray, v0: np.ndarray, slope: np.ndarray):
+    """Profiles along lines ``(u + slope t, v0 + t)``, t = -HALF_WINDOW..HALF_WINDOW (bilinear)."""
+    t = np.arange(-HALF_WINDOW, HALF_WINDOW + 1, dtype=np.float32)[None, :]
+    map_v = (np.rint(v0)[:, None] + t).astype(np.float32)
+    map_u = (u[:, None] + slope[:, None] * (map_v - v0[:, None])).astype(np.float32)
+    prof = cv2.remap(lin, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
+    return prof, map_u, map_v
+
+
+def locate_edges(lin: np.ndarray, raw_max: np.ndarray, u, top, bottom, slope, *, min_contrast: float) -> EdgeSamples:
+    """Sub-pixel upper and lower edges of a band, one per column.
+
+    Parameters
+    ----------
+    lin : (H, W) float32
+        Linear intensity of the frame (or of a region of it: coordinates are
+        then that region's).
+    raw_max : (H, W) uint8
+        The brightest 8-bit channel, for the saturation test.
+    u, top, bottom : (N,) float
+        Columns and the coarse rows of the upper and lower edge on each.
+    slope : (N,) float
+        du/dv of the vertical direction at each column.
+    min_contrast : float
+        Linear step height below which a profile is not a window edge.
+    """
+    H, W = lin.shape
+    u = np.asarray(u, np.float64)
+    out = {}
+    for name, v0, sign in (("top", top, 1.0), ("bottom", bottom, -1.0)):
+        prof, mu, mv = _profiles(lin, u, np.asarray(v0, np.float64), slope)
+        finite = np.isfinite(prof).all(axis=1)
+        p = np.where(np.isfinite(prof), prof, 0.0)
+        if sign < 0:  # make every profile dark -> bright (outside -> inside the band)
+            p = p[:, ::-1]
+        mid = 0.5 * (np.median(p[:, :3], axis=1) + np.median(p[:, -3:], axis=1))
+        # the crossing of the half level nearest the centre starts the fit
+        above = p >= mid[:, None]
+        first = np.argmax(above, axis=1).astype(np.float64)
+        c0 = np.clip(first - 0.5, 1.0, p.shape[1] - 2.0)
+        c, b, s, rms = fit_steps(p, c0)
+        raw = cv2.remap(raw_max, mu, mv, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        clipped = raw.max(axis=1) >= SATURATED
+        t = (c - HALF_WINDOW) if sign > 0 else (HALF_WINDOW - c)
+        v = np.rint(np.asarray(v0, np.float64)) + t
+        ok = finite & np.isfinite(c) & (b >= min_contrast) & ~clipped & (s < 2.5) & (rms < 0.25 * np.maximum(b, 1e-6))
+        ok &= (v >= 1.0) & (v <= H - 2.0)
+        out[name] = (v, u + slope * (v - np.asarray(v0, np.float64)), np.where(np.isfinite(b), b, 0.0), ok)
+    vm = np.clip(np.rint((np.asarray(top) + np.asarray(bottom)) / 2), 0, H - 1).astype(int)
+    um = np.clip(np.rint(u), 0, W - 1).astype(int)
+    return EdgeSamples(u=u, v_top=out["top"][0], v_bottom=out["bottom"][0], u_top=out["top"][1],
+                       u_bottom=out["bottom"][1], contrast_top=out["top"][2], contrast_bottom=out["bottom"][2],
+                       level_mid=lin[vm, um], ok_top=out["top"][3], ok_bottom=out["bottom"][3])

@@ -1,0 +1,253 @@
+"""Scoring results against truth, as the seed paper scores (and more).
+
+Frames are joined by the source file's name (``frame_0007.jpg``, or
+``scene.mp4#7`` for a video's frame). Per scene (one truth file):
+
+- range: every reported sample against the true range of the same ray (the
+  ray through the sample's column at its mid-height, met with the truth's
+  side line); RMSE, median and p95 absolute error, bias, and the share of
+  samples whose error is within 2 reported sigmas;
+- coverage: the share of truth band columns whose upper and lower edges are
+  both window edges inside the image that got a sample;
+- instances: a truth band is found when a detection overlaps it with mask
+  IoU >= 0.3 (recall); a detection that matches no band and lies mostly off
+  every band is a false positive; one mostly on a band it does not match
+  (a car split by an occluder) is a fragment, and its samples are scored
+  against that band;
+- segmentation: MIoU and MPA over two classes (band, background) from one
+  confusion matrix over the scene's frames.
+
+Truth without a camera and masks (real footage): a side line per frame
+(``{"file": ..., "side_line": {"x_m", "z_m", "heading_deg"}}``, what the seed
+fitted from Lidar points) scores range along each sample's own ray direction
+(its ``x_m``, ``z_m``); a YOLO segmentation folder scores the masks.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from calib.camera import CameraModel
+from calib.errors import InputError
+from calib.level import rays_level
+from estimator.segment import rasterize
+
+__all__ = ["MATCH_IOU", "SceneScore", "score_scene", "frame_key", "read_jsonl", "segmentation_metrics",
+           "yolo_truth_frames"]
+
+MATCH_IOU = 0.3
+
+
+def frame_key(source: str) -> str:
+    """The join key of a frame: its file name (with ``#frame`` for a video's frame)."""
+    return Path(source.replace("\\", "/")).name
+
+
+def read_jsonl(path) -> list[dict]:
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: file not found")
+    out = []
+    for i, line in enumerate(p.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{p}:{i}: not a JSON object ({exc.msg})") from None
+    return out
+
+
+def segmentation_metrics(conf: np.ndarray) -> dict:
+    """MIoU and MPA of a 2x2 confusion matrix ``conf[truth, predicted]`` (0 background, 1 band)."""
+    tp = np.diag(conf).astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        iou = tp / (conf.sum(axis=0) + conf.sum(axis=1) - tp)
+        pa = tp / conf.sum(axis=1)
+    return {"miou": float(np.nanmean(iou)), "mpa": float(np.nanmean(pa)), "iou_band": float(iou[1]),
+            "iou_background": float(iou[0]), "pa_band": float(pa[1]), "pa_background": float(pa[0])}
+
+
+def _side_range(side: dict, az: np.ndarray) -> np.ndarray:
+    """Distance along horizontal unit directions ``az (N, 2)`` [X, Z] to a side line."""
+    h = np.radians(side["heading_deg"])
+    d = np.array([np.sin(h), np.cos(h)])
+    P = np.array([side["x_m"], side["z_m"]])
+    den = az[:, 0] * d[1] - az[:, 1] * d[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (P[0] * d[1] - P[1] * d[0]) / den
+    return np.where(s > 0, s, np.nan)
+
+
+def _camera_of(truth_frame: dict):
+    c = truth_frame.get("camera")
+    if not c:
+        return None
+    cam = CameraModel(tuple(c["image_size"]), c["fx"], c["fy"], c["cx"], c["cy"], tuple(c["dist"]))
+    return cam, np.radians(c["pitch_deg"]), np.radians(c.get("roll_deg", 0.0))
+
+
+def _true_ranges(truth_frame: dict, side: dict, samples: list[dict]) -> np.ndarray:
+    cam = _camera_of(truth_frame)
+    if cam is not None:
+        q = np.array([[s["u"], (s["v_top"] + s["v_bottom"]) / 2] for s in samples])
+        v = rays_level(cam[0], q, cam[1], cam[2])
+        az = v[:, [0, 2]]
+    else:
+        az = np.array([[s["x_m"], s["z_m"]] for s in samples])
+    az = az / np.linalg.norm(az, axis=1, keepdims=True)
+    return _side_range(side, az)
+
+
+@dataclass
+class SceneScore:
+    """Accumulates one scene's frames; ``summary()`` gives the metrics."""
+
+    name: str
+    errors: list = field(default_factory=list)
+    sigmas: list = field(default_factory=list)
+    truth_columns: int = 0
+    covered_columns: int = 0
+    truth_bands: int = 0
+    found_bands: int = 0
+    false_positives: int = 0
+    false_positives_empty_frames: int = 0
+    fragments: int = 0
+    frames: int = 0
+    empty_frames: int = 0
+    missing_frames: int = 0
+    confusion: np.ndarray = field(default_factory=lambda: np.zeros((2, 2), np.int64))
+    has_masks: bool = False
+
+    def add_frame(self, truth_frame: dict, result: dict | None, truth_dir: Path) -> None:
+        self.frames += 1
+        dets = result["detections"] if result else []
+        if result is None:
+            self.missing_frames += 1
+        instances = truth_frame.get("instances")
+        if instances is None:  # real footage: one side line per frame, no masks
+            side = truth_frame.get("side_line")
+            if side:
+                for d in dets:
+                    self._score_samples(truth_frame, side, d["samples"])
+            return
+        if not instances:
+            self.empty_frames += 1
+        mask = None
+        if truth_frame.get("mask"):
+            mask = cv2.imread(str(truth_dir / truth_frame["mask"]), cv2.IMREAD_UNCHANGED)
+        if mask is None:
+            raise InputError(f"{truth_dir / str(truth_frame.get('mask'))}: truth mask not readable")
+        self.has_masks = True
+        shape = mask.shape[:2]
+        det_masks = [rasterize(np.asarray(d["polygon"], np.float64), shape) for d in dets]
+        truth_masks = [mask == t["mask_id"] for t in instances]
+        pred = np.zeros(shape, bool)
+        for m in det_masks:
+            pred |= m
+        band = mask > 0
+        self.confusion += np.array([[np.sum(~band & ~pred), np.sum(~band & pred)],
+                                    [np.sum(band & ~pred), np.sum(band & pred)]])
+        iou = np.zeros((len(truth_masks), len(det_masks)))
+        on = np.zeros((len(truth_masks), len(det_masks)))
+        for i, tm in enumerate(truth_masks):
+            for j, dm in enumerate(det_masks):
+                inter = np.sum(tm & dm)
+                iou[i, j] = inter / max(np.sum(tm | dm), 1)
+                on[i, j] = inter / max(np.sum(dm), 1)
+        owner = {}  # detection -> truth band whose samples it scores against
+        matched_t = set()
+        for flat in np.argsort(-iou, axis=None):
+            i, j = np.unravel_index(flat, iou.shape)
+            if iou[i, j] < MATCH_IOU:
+                break
+            if i in matched_t or j in owner:
+                continue
+            matched_t.add(i)
+            owner[j] = i
+        for j in range(len(det_masks)):
+            if j in owner:
+                continue
+            if len(truth_masks) and on[:, j].max() >= 0.5:
+                owner[j] = int(np.argmax(on[:, j]))
+                self.fragments += 1
+            else:
+                self.false_positives += 1
+                if not instances:
+                    self.false_positives_empty_frames += 1
+        self.truth_bands += len(instances)
+        self.found_bands += len(matched_t)
+        for i, t in enumerate(instances):
+            cols = {int(c["u"]) for c in t["columns"] if c["edges_visible"]}
+            self.truth_columns += len(cols)
+            got = set()
+            for j, ti in owner.items():
+                if ti == i:
+                    got |= {int(round(s["u"])) for s in dets[j]["samples"]}
+            self.covered_columns += len(cols & got)
+        for j, i in owner.items():
+            self._score_samples(truth_frame, instances[i]["side_line"], dets[j]["samples"])
+
+    def _score_samples(self, truth_frame, side, samples) -> None:
+        if not samples:
+            return
+        true = _true_ranges(truth_frame, side, samples)
+        est = np.array([s["range_m"] for s in samples])
+        sig = np.array([s.get("range_sigma_m", np.nan) or np.nan for s in samples])
+        ok = np.isfinite(true)
+        self.errors.append(est[ok] - true[ok])
+        self.sigmas.append(sig[ok])
+
+    def summary(self) -> dict:
+        e = np.concatenate(self.errors) if self.errors else np.zeros(0)
+        sg = np.concatenate(self.sigmas) if self.sigmas else np.zeros(0)
+        out = {"scene": self.name, "frames": self.frames, "frames_without_results": self.missing_frames,
+               "samples": int(e.size)}
+        if e.size:
+            a = np.abs(e)
+            out.update({"rmse_m": float(np.sqrt(np.mean(e**2))), "median_abs_error_m": float(np.median(a)),
+                        "p95_abs_error_m": float(np.percentile(a, 95)), "bias_m": float(np.mean(e))})
+            has = np.isfinite(sg)
+            if has.any():
+                out["within_2_sigma"] = float(np.mean(a[has] < 2 * sg[has]))
+        if self.has_masks:
+            out.update({"coverage": self.covered_columns / self.truth_columns if self.truth_columns else None,
+                        "truth_bands": self.truth_bands, "found_bands": self.found_bands,
+                        "recall": self.found_bands / self.truth_bands if self.truth_bands else None,
+                        "false_positives": self.false_positives, "fragments": self.fragments,
+                        "empty_frames": self.empty_frames,
+                        "false_positives_in_empty_frames": self.false_positives_empty_frames})
+            out.update(segmentation_metrics(self.confusion))
+        return out
+
+
+def score_scene(truth_path, results: list[dict], name: str | None = None) -> dict:
+    """Score results (frame objects of ``estimate run``) against one truth file."""
+    truth_path = Path(truth_path)
+    truth = read_jsonl(truth_path)
+    by_key = {frame_key(r["source"]): r for r in results}
+    score = SceneScore(name or truth_path.parent.name)
+    for t in truth:
+        if "file" not in t:
+            raise InputError(f"{truth_path}: a frame has no 'file' field")
+        score.add_frame(t, by_key.get(frame_key(t["file"])), truth_path.parent)
+    return score.summary()
+
+
+def yolo_truth_frames(folder) -> list[tuple[str, list[np.ndarray]]]:
+    """(image file name, polygons in normalized coordinates) of a YOLO-seg folder's labels."""
+    folder = Path(folder)
+    out = []
+    for lab in sorted(folder.rglob("labels/**/*.txt")):
+        polys = []
+        for line in lab.read_text().splitlines():
+            parts = line.split()
+            if len(parts) >= 7:
+                polys.append(np.array(parts[1:], np.float64).reshape(-1, 2))
+        out.append((lab.stem, polys))
+    return out

@@ -1,0 +1,307 @@
+"""The estimator: a frame in, every visible carriage's range per column out.
+
+Per band instance from the segmenter (``estimator.segment``):
+
+1. region of interest: the instance's box plus a margin; only it is linearized
+   and sampled;
+2. vertical direction: analytic, from the calibration (vertical world lines
+   meet at the vertical vanishing point), checked against the image's
+   near-vertical window edges (``estimator.vertical``);
+3. sub-pixel upper and lower edges per column (``estimator.edges``), robust
+   TLS lines in the undistorted image (``estimator.bandgeometry``);
+4. window runs along the band: the columns between a car's windows keep
+   their samples (the edge lines span them), columns hidden by an occluder
+   (a gap far longer than the others) or clipped by the image border do not;
+5. ranges per column with sigmas, the side line, the median range;
+6. the stock, when the train may meet several (``estimator.stock``).
+
+``edge_method="seed"`` with ``range_model="approx"`` is the seed paper's
+method as written (mask-contour edge points, lines fitted in the distorted
+image, Hough vertical direction, ``D = H f / h``): the baseline of the benchmark.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from calib.level import rays_level
+from calib.linefit import LineFit, fit_line_tls
+from calib.ranging import range_approx_pinhole, vertical_direction_px
+from estimator.bandgeometry import BandRanges, Calibration, band_ranges, fit_band_lines, side_line_of
+from estimator.edges import band_columns, linearize_lut, locate_edges
+from estimator.segment import Instance, Segmenter
+from estimator.stock import DECISION_CONFIDENCE, BandEvidence, StockCandidate, choose_stock
+from estimator.vertical import vertical_angle_from_image
+
+__all__ = ["RANGE_MODELS", "EDGE_METHODS", "EstimatorSettings", "Estimator"]
+
+RANGE_MODELS = ("exact", "approx")
+EDGE_METHODS = ("subpixel", "seed")
+ROI_MARGIN_PX = 8
+VERTICAL_CHECK_DEG = 2.0  # warn when the image's verticals disagree with the calibration by more
+
+
+@dataclass(frozen=True)
+class EstimatorSettings:
+    calibration: Calibration
+    stocks: tuple[StockCandidate, ...]
+    response_gamma: float = 2.2
+    range_model: str = "exact"
+    edge_method: str = "subpixel"
+    min_contrast: float = 0.04  # linear step height of a window edge, as a fraction of full scale
+    check_vertical: bool = True
+
+    def __post_init__(self):
+        if self.range_model not in RANGE_MODELS:
+            raise ValueError(f"range_model: must be one of {', '.join(RANGE_MODELS)}, got {self.range_model!r}")
+        if self.edge_method not in EDGE_METHODS:
+            raise ValueError(f"edge_method: must be one of {', '.join(EDGE_METHODS)}, got {self.edge_method!r}")
+        if not self.stocks:
+            raise ValueError("stocks: at least one target stock is needed")
+
+
+def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
+    """[start, end) index ranges of the True runs of a 1-D bool array."""
+    d = np.diff(np.r_[0, flags.astype(np.int8), 0])
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+
+
+def _keep_columns(u: np.ndarray, window: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]], bool]:
+    """Which band columns get a sample: from the first window to the last, minus occluded gaps.
+
+    Returns the mask over ``u``, the window runs (index ranges) and whether a
+    gap was taken for an occlusion.
+    """
+    runs = _runs(window)
+    keep = np.zeros(len(u), bool)
+    if not runs:
+        return keep, runs, False
+    gaps = [b0 - a1 for (_, a1), (b0, _) in zip(runs, runs[1:])]
+    widths = [b - a for a, b in runs]
+    occluded = False
+    keep[runs[0][0]:runs[-1][1]] = True
+    if gaps:
+        typical_gap = float(np.median(gaps))
+        typical_width = float(np.median(widths))
+        for (_, a1), (b0, _), g in zip(runs, runs[1:], gaps):
+            if g >= 4 and g > max(3.0 * typical_gap, 2.0 * typical_width):
+                keep[a1:b0] = False
+                occluded = True
+    return keep, runs, occluded
+
+
+class Estimator:
+    """Ranges the bands of one camera's frames (see the module docstring)."""
+
+    def __init__(self, settings: EstimatorSettings, segmenter: Segmenter) -> None:
+        self.settings = settings
+        self.segmenter = segmenter
+        self._lut = linearize_lut(settings.response_gamma)
+        self._weights = np.float32([0.114, 0.587, 0.299])  # BGR luma weights, applied to linear values
+
+    # ------------------------------------------------------------ frame
+
+    def process(self, image_bgr: np.ndarray) -> tuple[list[dict], list[str]]:
+        """Detections (the JSON-ready objects of docs/estimator.md) and warnings for one frame."""
+        cam = self.settings.calibration.camera
+        h, w = image_bgr.shape[:2]
+        if (w, h) != tuple(cam.image_size_px):
+            raise ValueError(f"image size {w}x{h} differs from the calibration's {cam.image_size_px[0]}x{cam.image_size_px[1]}")
+        warnings: list[str] = []
+        detections = []
+        for inst in self.segmenter.segment(image_bgr):
+            det, warn = self._instance(image_bgr, inst)
+            warnings += warn
+            if det is not None:
+                det["id"] = len(detections)
+                detections.append(det)
+        return detections, warnings
+
+    # --------------------------------------------------------- instance
+
+    def _roi(self, image_bgr: np.ndarray, inst: Instance):
+        H, W = image_bgr.shape[:2]
+        u0, v0, u1, v1 = inst.box
+        a0, b0 = max(u0 - ROI_MARGIN_PX, 0), max(v0 - ROI_MARGIN_PX, 0)
+        a1, b1 = min(u1 + ROI_MARGIN_PX, W), min(v1 + ROI_MARGIN_PX, H)
+        roi = image_bgr[b0:b1, a0:a1]
+        mask = np.zeros(roi.shape[:2], bool)
+        mask[v0 - b0:v1 - b0, u0 - a0:u1 - a0] = inst.mask
+        return roi, mask, (a0, b0)
+
+    def _linear(self, roi: np.ndarray) -> np.ndarray:
+        lin = cv2.LUT(roi, self._lut) if roi.ndim == 2 else cv2.transform(cv2.LUT(roi, self._lut), self._weights[None, :])
+        return np.ascontiguousarray(lin.reshape(roi.shape[:2]), dtype=np.float32)
+
+    def _instance(self, image_bgr: np.ndarray, inst: Instance):
+        s = self.settings
+        cal = s.calibration
+        H_img = image_bgr.shape[0]
+        roi, mask, (ou, ov) = self._roi(image_bgr, inst)
+        cols, top, bottom = band_columns(mask)
+        if len(cols) < 2:
+            return None, []
+        u = cols + ou  # frame columns
+        # analytic vertical direction, at a few points along the band, interpolated
+        probe = np.linspace(0, len(u) - 1, min(len(u), 5)).astype(int)
+        d = vertical_direction_px(cal.camera, np.stack([u[probe], (top[probe] + bottom[probe]) / 2 + ov], -1),
+                                  cal.pitch_rad, cal.roll_rad)
+        slope = np.interp(np.arange(len(u)), probe, d[:, 0] / d[:, 1])
+        warnings = []
+        gray_roi = cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY) if roi.ndim == 3 else roi
+        seen_deg = None
+        if s.check_vertical or s.edge_method == "seed":
+            seen_deg, n_seg = vertical_angle_from_image(gray_roi, mask)
+            expected_deg = float(np.degrees(np.arctan(np.median(slope))))
+            if s.check_vertical and seen_deg is not None and n_seg >= 3 and abs(seen_deg - expected_deg) > VERTICAL_CHECK_DEG:
+                warnings.append(f"band at u={u[0]}..{u[-1]}: window edges lean {seen_deg:+.1f} deg, the calibration "
+                                f"says {expected_deg:+.1f} deg (check pitch and roll)")
+        if s.edge_method == "seed":
+            return self._seed(inst, u, top + ov, bottom + ov, seen_deg, slope, H_img), warnings
+        lin = self._linear(roi)
+        raw_max = roi.max(axis=2) if roi.ndim == 3 else roi
+        e = locate_edges(lin, raw_max, cols.astype(np.float64), top - 0.5, bottom + 0.5, slope, min_contrast=s.min_contrast)
+        q_top = np.stack([e.u_top + ou, e.v_top + ov], -1)[e.ok_top]
+        q_bot = np.stack([e.u_bottom + ou, e.v_bottom + ov], -1)[e.ok_bottom]
+        lines = fit_band_lines(cal, q_top, q_bot)
+        if not lines:
+            return None, warnings
+        window = e.ok_top | e.ok_bottom
+        keep, runs, occluded = _keep_columns(u, window)
+        if keep.sum() < 2:
+            return None, warnings
+        return self._ranged(inst, u, keep, runs, occluded, lines, H_img), warnings
+
+    # ------------------------------------------------------------ range
+
+    def _ranges_for(self, lines, u, height_m) -> BandRanges | None:
+        br = band_ranges(self.settings.calibration, lines, u, height_m)
+        return br if br else None
+
+    def _ranged(self, inst, u, keep, runs, occluded, lines, H_img):
+        s = self.settings
+        cal = s.calibration
+        us = u[keep].astype(np.float64)
+        # ranges scale with the window height: measure the band at 1 m, then pick the stock
+        unit = self._ranges_for(lines, us, 1.0)
+        if unit is None:
+            return None
+        evidence = self._evidence(unit, u, runs, occluded, H_img)
+        stock, confidence, scores = choose_stock(list(s.stocks), evidence)
+        height = stock.window_height_m
+        inside = (unit.v_top >= 0.0) & (unit.v_bottom <= H_img - 1.0)
+        if inside.sum() < 2:
+            return None
+        rng = unit.range_m[inside] * height
+        sig = unit.range_sigma_m[inside] * height
+        p = unit.p_xz_m[inside] * height
+        ut, vt, vb = unit.u[inside], unit.v_top[inside], unit.v_bottom[inside]
+        side = LineFit(unit.side.point * height, unit.side.direction, unit.side.rms * height, unit.side.inliers)
+        if s.range_model == "approx":
+            h_px = vb - vt
+            approx = range_approx_pinhole(height, cal.camera.fy, h_px)
+            sig = sig / np.maximum(rng, 1e-9) * approx
+            p = p / np.maximum(rng, 1e-9)[:, None] * approx[:, None]
+            rng = approx
+            side = side_line_of(p) or side
+        det = self._detection(inst, ut, vt, vb, rng, sig, p, side, stock.stock_id, confidence, height)
+        if len(s.stocks) > 1:
+            det["stock_confidence"] = round(confidence, 3)
+            if confidence < DECISION_CONFIDENCE:
+                det["candidates"] = [{"stock": c.stock_id, "range_m": round(float(np.median(rng) / height * c.window_height_m), 3),
+                                      "score": round(sc, 3)} for c, sc in zip(s.stocks, scores)]
+        return det
+
+    def _evidence(self, unit: BandRanges, u, runs, occluded: bool, H_img: int) -> BandEvidence:
+        """Window width, spacing and count in metres per metre of assumed window height."""
+        if len(self.settings.stocks) == 1 or not runs:
+            return BandEvidence(None, None, None)
+        col_to_p = {int(c): p for c, p in zip(unit.u, unit.p_xz_m)}
+        starts, widths = [], []
+        for i, (a, b) in enumerate(runs):
+            pa, pb = col_to_p.get(int(u[a])), col_to_p.get(int(u[b - 1]))
+            if pa is None or pb is None:
+                continue
+            starts.append(pa)
+            if 0 < i < len(runs) - 1 or len(runs) == 1:
+                widths.append(float(np.hypot(*(pb - pa))))
+        pitches = [float(np.hypot(*(b - a))) for a, b in zip(starts, starts[1:])]
+        gaps = [b0 - a1 for (_, a1), (b0, _) in zip(runs, runs[1:])]
+        whole = (not occluded and u[runs[0][0]] > 1 and u[runs[-1][1] - 1] < self.settings.calibration.camera.image_size_px[0] - 2
+                 and np.all(unit.v_top >= 0) and np.all(unit.v_bottom <= H_img - 1))
+        separated = bool(gaps) and float(np.median(gaps)) >= 2
+        return BandEvidence(float(np.median(widths)) if widths and separated else None,
+                            float(np.median(pitches)) if len(pitches) >= 2 and separated else None,
+                            len(runs) if whole and separated else None)
+
+    def _seed(self, inst, u, top, bottom, seen_deg, slope, H_img):
+        """The seed paper's method: mask-contour edges, distorted-image lines, Hough vertical, D = H f / h."""
+        s = self.settings
+        cal = s.calibration
+        ft = fit_line_tls(np.stack([u, top - 0.5], -1))
+        fb = fit_line_tls(np.stack([u, bottom + 0.5], -1))
+        if not ft or not fb:
+            return None
+        t = np.tan(np.radians(seen_deg)) if seen_deg is not None else 0.0  # du/dv of the verticals seen
+
+        def row(fit, uu):
+            d, p = fit.direction, fit.point
+            return p[1] + (uu - p[0]) * d[1] / d[0]
+
+        us = u.astype(np.float64)
+        vt = row(ft, us)
+        # walk from the upper line along the vertical direction to the lower line
+        slope_b = fb.direction[1] / fb.direction[0]
+        dv = (row(fb, us) - vt) / (1.0 - slope_b * t)
+        h_px = dv * np.sqrt(1.0 + t * t)
+        vb = vt + dv
+        stock = s.stocks[0]
+        height = stock.window_height_m
+        rng = range_approx_pinhole(height, cal.camera.fy, h_px)
+        ok = np.isfinite(rng) & (vt >= 0) & (vb <= H_img - 1)
+        if ok.sum() < 2:
+            return None
+        v = rays_level(cal.camera, np.stack([us[ok], (vt[ok] + vb[ok]) / 2], -1), cal.pitch_rad, cal.roll_rad)
+        az = v[:, [0, 2]] / np.linalg.norm(v[:, [0, 2]], axis=1, keepdims=True)
+        p = az * rng[ok, None]
+        side = side_line_of(p)
+        sig = np.full(int(ok.sum()), np.nan)
+        return self._detection(inst, us[ok], vt[ok], vb[ok], rng[ok], sig, p, side if side else None,
+                               stock.stock_id, 1.0, height)
+
+    @staticmethod
+    def _detection(inst, u, vt, vb, rng, sig, p, side, stock_id, confidence, height):
+        n = len(u)
+        step = max(1, n // 24)
+        idx = np.r_[np.arange(0, n, step), n - 1]
+        polygon = np.concatenate([np.stack([u[idx], vt[idx]], -1), np.stack([u[idx], vb[idx]], -1)[::-1]])
+        if side:
+            nearest = side.point - (side.point @ side.direction) * side.direction
+            dz = side.direction if side.direction[1] >= 0 else -side.direction
+            side_line = {"x_m": round(float(nearest[0]), 4), "z_m": round(float(nearest[1]), 4),
+                         "heading_deg": round(float(np.degrees(np.arctan2(dz[0], dz[1]))), 3)}
+        else:
+            side_line = None
+        good = np.isfinite(sig)
+        samples = [{"u": round(float(a), 2), "v_top": round(float(b), 3), "v_bottom": round(float(c), 3),
+                    "range_m": round(float(r), 4), "range_sigma_m": round(float(sg), 4) if np.isfinite(sg) else None,
+                    "x_m": round(float(x), 4), "z_m": round(float(z), 4)}
+                   for a, b, c, r, sg, (x, z) in zip(u, vt, vb, rng, sig, p)]
+        if not good.all():  # no sigma (the seed's method): leave the key out rather than write null
+            for smp in samples:
+                if smp["range_sigma_m"] is None:
+                    del smp["range_sigma_m"]
+        det = {"id": 0, "score": round(float(inst.score), 3),
+               "polygon": [[round(float(a), 1), round(float(b), 1)] for a, b in polygon],
+               "stock": stock_id, "window_height_m": height,
+               "range_m": round(float(np.median(rng)), 4),
+               "range_sigma_m": round(float(np.median(sig[good])), 4) if good.any() else None,
+               "side_line": side_line, "samples": samples}
+        if det["range_sigma_m"] is None:
+            del det["range_sigma_m"]
+        if det["side_line"] is None:
+            del det["side_line"]
+        return det

@@ -1,0 +1,244 @@
+"""Segmenters: a frame in, one instance per visible car's window band out.
+
+The interface every segmenter obeys (``Segmenter.segment``): a BGR uint8 frame
+-> a list of ``Instance`` (the band's mask inside its bounding box, its polygon,
+a score). The geometry downstream only uses the mask to know where to look.
+
+``ClassicalSegmenter``: lit windows are bright blobs on a dark tunnel. Blobs
+are thresholded, filtered (saturated blobs are lamps or headlights, not
+windows; tiny or ragged ones are noise), and chained into bands: a car's
+windows sit side by side with overlapping rows and similar heights, with gaps
+between them narrower than the windows; the gap to the next car is several
+window widths long, so a chain is cut there (one instance per car). A lone
+blob is kept when it is window-like (tall enough, filled, unclipped): the
+only window of a car in view, or a far car whose windows merged into one blob.
+Lamps, headlights and tail lights are rejected as saturated (in their
+brightest channel).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import cv2
+import numpy as np
+
+__all__ = ["Instance", "Segmenter", "ClassicalSegmenter", "SEGMENTERS", "make_segmenter", "rasterize"]
+
+
+@dataclass
+class Instance:
+    """One band.
+
+    Attributes
+    ----------
+    box : (u0, v0, u1, v1) int
+        Bounding box, end-exclusive, in frame pixels.
+    mask : (v1 - v0, u1 - u0) bool
+        The band inside ``box``.
+    polygon_px : (N, 2) float
+        Outline in frame pixels.
+    score : float
+        Confidence in [0, 1].
+    windows : int or None
+        Windows the segmenter counted (None if it does not count them).
+    """
+
+    box: tuple[int, int, int, int]
+    mask: np.ndarray
+    polygon_px: np.ndarray
+    score: float
+    windows: int | None = None
+    extra: dict = field(default_factory=dict)
+
+
+class Segmenter(Protocol):
+    name: str
+
+    def segment(self, image_bgr: np.ndarray) -> list[Instance]: ...
+
+
+def rasterize(polygon_px: np.ndarray, shape_hw: tuple[int, int]) -> np.ndarray:
+    """Fill a polygon (N, 2) into a bool image of ``shape_hw``."""
+    m = np.zeros(shape_hw, np.uint8)
+    cv2.fillPoly(m, [np.rint(polygon_px).astype(np.int32).reshape(-1, 1, 2)], 1)
+    return m.astype(bool)
+
+
+def instance_from_polygon(polygon_px: np.ndarray, shape_hw, score: float, windows: int | None = None) -> Instance | None:
+    p = np.asarray(polygon_px, np.float64).reshape(-1, 2)
+    H, W = shape_hw
+    u0, v0 = (int(max(np.floor(p[:, i].min()), 0)) for i in (0, 1))
+    u1, v1 = int(min(np.ceil(p[:, 0].max()) + 1, W)), int(min(np.ceil(p[:, 1].max()) + 1, H))
+    if u1 <= u0 or v1 <= v0:
+        return None
+    mask = rasterize(p - [u0, v0], (v1 - v0, u1 - u0))
+    if not mask.any():
+        return None
+    return Instance((u0, v0, u1, v1), mask, p, float(score), windows)
+
+
+@dataclass(frozen=True)
+class _Blob:
+    label: int
+    u0: int
+    v0: int
+    w: int
+    h: int
+    area: int
+
+    @property
+    def u1(self) -> int:
+        return self.u0 + self.w
+
+    @property
+    def v1(self) -> int:
+        return self.v0 + self.h
+
+
+class ClassicalSegmenter:
+    """Bright-window blobs chained into one band per car (see the module docstring).
+
+    Parameters
+    ----------
+    threshold : int or None
+        8-bit grey level for "lit"; None: Otsu's level on the frame, at least
+        ``min_threshold``.
+    min_height_px : int
+        Blobs shorter than this are noise (a band at 150 m is about 15 px).
+    """
+
+    name = "classical"
+
+    def __init__(self, *, threshold: int | None = None, min_threshold: int = 60, min_height_px: int = 6,
+                 min_lone_height_px: int = 8, saturated: int = 250, max_saturated_fraction: float = 0.2) -> None:
+        self.threshold = threshold
+        self.min_threshold = min_threshold
+        self.min_height_px = min_height_px
+        self.saturated = saturated
+        self.max_saturated_fraction = max_saturated_fraction
+        self.min_lone_height_px = min_lone_height_px
+
+    def _blobs(self, gray: np.ndarray, brightest: np.ndarray):
+        if self.threshold is None:
+            t, _ = cv2.threshold(gray, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+            t = max(int(t), self.min_threshold)
+        else:
+            t = self.threshold
+        binary = (gray > t).astype(np.uint8)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
+        blobs = []
+        for k in range(1, n):
+            u0, v0, w, h, area = (int(x) for x in stats[k])
+            if h < self.min_height_px or area < 0.4 * w * h or area < 8:
+                continue
+            blobs.append(_Blob(k, u0, v0, w, h, area))
+        sat = []
+        for b in blobs:
+            roi = brightest[b.v0:b.v1, b.u0:b.u1]
+            own = labels[b.v0:b.v1, b.u0:b.u1] == b.label
+            if roi.ndim == 3:
+                roi = roi.max(axis=2)
+            frac = float((roi[own] >= self.saturated).mean())
+            sat.append(frac)
+        blobs = [b for b, f in zip(blobs, sat) if f <= self.max_saturated_fraction]
+        return blobs, labels
+
+    @staticmethod
+    def _neighbours(a: _Blob, b: _Blob, height: int) -> bool:
+        """Could ``b`` (to the right of ``a``) be the next window of the same band?"""
+        overlap = min(a.v1, b.v1) - max(a.v0, b.v0)
+        if overlap < 0.6 * min(a.h, b.h):
+            return False
+        cut = min(a.v0, b.v0) <= 0 or max(a.v1, b.v1) >= height  # the image border shortens them
+        if not cut and not 0.6 <= b.h / a.h <= 1 / 0.6:
+            return False
+        gap = b.u0 - a.u1
+        return -0.5 * min(a.w, b.w) <= gap <= 1.5 * max(a.h, b.h)
+
+    @staticmethod
+    def _split(chain: list[_Blob]) -> list[list[_Blob]]:
+        """Cut a chain at the gap to the next car.
+
+        Within a car, gaps are narrower than the windows and alike from one to
+        the next (perspective changes them slowly); the gap between two cars
+        is several window widths long, or, where a far car's windows merge
+        into few blobs, still several times the neighbouring gaps.
+        """
+        gaps = [b.u0 - a.u1 for a, b in zip(chain, chain[1:])]
+        out, cur = [], [chain[0]]
+        for i, (a, b) in enumerate(zip(chain, chain[1:])):
+            g = gaps[i]
+            near = [gaps[j] for j in range(max(0, i - 2), min(len(gaps), i + 3)) if j != i]
+            local = float(np.median(near)) if near else None
+            # a far car's windows merge into wide blobs: then only the gap to the next car shows
+            merged = g >= 2 and min(a.w, b.w) > 4.0 * g
+            if merged or (g > 4 and (g > 2.0 * max(a.w, b.w) or (local is not None and g > 3.0 * max(local, 1.0)))):
+                out.append(cur)
+                cur = [b]
+            else:
+                cur.append(b)
+        out.append(cur)
+        return out
+
+    def _chains(self, blobs: list[_Blob], height: int) -> list[list[_Blob]]:
+        blobs = sorted(blobs, key=lambda b: b.u0)
+        used = [False] * len(blobs)
+        chains = []
+        for i, b in enumerate(blobs):
+            if used[i]:
+                continue
+            chain, used[i] = [b], True
+            while True:
+                last = chain[-1]
+                best, best_gap = None, None
+                for j in range(len(blobs)):
+                    if used[j] or blobs[j].u0 < last.u0 or not self._neighbours(last, blobs[j], height):
+                        continue
+                    gap = blobs[j].u0 - last.u1
+                    if best is None or gap < best_gap:
+                        best, best_gap = j, gap
+                if best is None:
+                    break
+                used[best] = True
+                chain.append(blobs[best])
+            chains += self._split(chain)
+        return chains
+
+    def segment(self, image_bgr: np.ndarray) -> list[Instance]:
+        if image_bgr.ndim == 2:
+            gray = brightest = image_bgr
+        else:
+            gray = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY)
+            brightest = image_bgr
+        H, W = gray.shape
+        blobs, labels = self._blobs(gray, brightest)
+        out = []
+        for chain in self._chains(blobs, H):
+            if len(chain) == 1 and (chain[0].h < self.min_lone_height_px or chain[0].area < 0.55 * chain[0].w * chain[0].h):
+                continue
+            pts = []
+            for b in chain:
+                own = labels[b.v0:b.v1, b.u0:b.u1] == b.label
+                cols = np.flatnonzero(own.any(axis=0))
+                top = own.argmax(axis=0)[cols]
+                bot = own.shape[0] - 1 - own[::-1].argmax(axis=0)[cols]
+                pts.append(np.stack([cols + b.u0, top + b.v0 - 0.5], -1))
+                pts.append(np.stack([cols + b.u0, bot + b.v0 + 0.5], -1))
+            pts = np.concatenate(pts).astype(np.float32)
+            hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
+            inst = instance_from_polygon(hull, (H, W), score=len(chain) / (len(chain) + 1.0), windows=len(chain))
+            if inst is not None:
+                out.append(inst)
+        return out
+
+
+SEGMENTERS = ("classical",)
+
+
+def make_segmenter(name: str) -> Segmenter:
+    """A segmenter by name (``classical``)."""
+    if name == "classical":
+        return ClassicalSegmenter()
+    raise ValueError(f"segmenter: must be one of {', '.join(SEGMENTERS)}, got {name!r}")

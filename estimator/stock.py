@@ -1,0 +1,68 @@
+"""Which rolling stock a band belongs to, when the train may meet several.
+
+Pure (numpy only). Range scales with the assumed window height, and so does
+every along-track length measured on the band: at the range a candidate's
+height implies, its windows must show that stock's width and spacing, and a
+whole band its window count. Each cue that both the band and the catalogue
+entry provide scores the candidate (Gaussian in the relative mismatch); the
+scores are normalized into a confidence. Candidates of (nearly) the same
+window height need no decision: the range is the same.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["StockCandidate", "BandEvidence", "choose_stock", "DECISION_CONFIDENCE"]
+
+DECISION_CONFIDENCE = 0.8  # below this the band is undecided and every candidate is listed
+_REL_TOL = 0.12  # relative mismatch of a length cue at one sigma
+_SAME_HEIGHT = 0.005  # relative: heights this close give the same range
+
+
+@dataclass(frozen=True)
+class StockCandidate:
+    stock_id: str
+    window_height_m: float
+    windows_per_car: int
+    window_width_m: float | None = None
+    window_pitch_m: float | None = None
+
+
+@dataclass(frozen=True)
+class BandEvidence:
+    """What the band shows, measured with an assumed window height of 1 m.
+
+    Lengths scale with the true height: a candidate of height H predicts
+    ``H * width_per_m`` etc. None: not measurable on this band.
+    """
+
+    window_width_per_m: float | None
+    window_pitch_per_m: float | None
+    windows: int | None  # counted on a band seen whole (not clipped), else None
+
+
+def choose_stock(candidates: list[StockCandidate], evidence: BandEvidence):
+    """``(best, confidence, scores)``: the chosen candidate, its confidence, all scores (sum 1)."""
+    if len(candidates) == 1:
+        return candidates[0], 1.0, [1.0]
+    heights = np.array([c.window_height_m for c in candidates])
+    if np.ptp(heights) <= _SAME_HEIGHT * heights.mean():
+        return candidates[0], 1.0, [1.0 / len(candidates)] * len(candidates)
+    logs = []
+    for c in candidates:
+        ll = 0.0
+        for measured, expected in ((evidence.window_width_per_m, c.window_width_m),
+                                   (evidence.window_pitch_per_m, c.window_pitch_m)):
+            if measured is not None and expected is not None:
+                ll += -0.5 * (np.log(measured * c.window_height_m / expected) / _REL_TOL) ** 2
+        if evidence.windows is not None:
+            ll += 0.0 if evidence.windows == c.windows_per_car else -0.5 * (abs(evidence.windows - c.windows_per_car) / 0.5) ** 2
+        logs.append(ll)
+    logs = np.array(logs)
+    p = np.exp(logs - logs.max())
+    p /= p.sum()
+    best = int(np.argmax(p))
+    return candidates[best], float(p[best]), p.tolist()
