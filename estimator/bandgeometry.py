@@ -203,6 +203,11 @@ def _row_sigma(line: LineFit, n: int, sigma_px: float, spread_px: float, q_ideal
     return sigma_px * np.sqrt(1.0 / max(n, 1) + t**2 / max(n * spread_px**2, 1e-9))
 
 
+#: Edge position error that averaging over columns does not remove (window corners, blur,
+#: texture), per edge, in pixels; measured on rendered bands (benchmarks/README.md).
+EDGE_SYSTEMATIC_PX = 0.06
+
+
 def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: float) -> BandRanges | FitFailure:
     """Samples at distorted columns ``u_px (N,)`` of a band whose edge lines are ``lines``.
 
@@ -228,6 +233,8 @@ def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: 
                              axis=1)
     s_top = _row_sigma(lines.top, lines.n_top, lines.sigma_top_px, lines.spread_top_px, top_ideal)
     s_bot = _row_sigma(lines.bottom, lines.n_bottom, lines.sigma_bottom_px, lines.spread_bottom_px, top_ideal)
+    s_top = np.hypot(s_top, EDGE_SYSTEMATIC_PX)
+    s_bot = np.hypot(s_bot, EDGE_SYSTEMATIC_PX)
     var = (rng * np.hypot(s_top, s_bot) / h_ideal) ** 2
     # calibration: the same computation with each parameter moved by its sigma
     moves = []

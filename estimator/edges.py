@@ -77,7 +77,7 @@ def band_columns(mask: np.ndarray):
     return cols, top.astype(np.float64), bottom.astype(np.float64)
 
 
-def fit_steps(profiles: np.ndarray, c0: np.ndarray, *, iterations: int = 6):
+def fit_steps(profiles: np.ndarray, c0: np.ndarray, *, iterations: int = 5):
     """Fit ``a + b Phi((k - c) / s)`` to each row of ``profiles (N, K)`` (k = 0..K-1).
 
     Only samples within ``FIT_HALF_WIDTH`` of the current centre count.
@@ -88,9 +88,8 @@ def fit_steps(profiles: np.ndarray, c0: np.ndarray, *, iterations: int = 6):
     p = profiles.astype(np.float64)
     c = c0.astype(np.float64).copy()
     s = np.full(n, 0.9)
-    lo = np.median(np.where(k < c[:, None] - 1.5, p, np.nan), axis=1)
-    hi = np.median(np.where(k > c[:, None] + 1.5, p, np.nan), axis=1)
-    a, b = np.nan_to_num(lo), np.nan_to_num(hi - lo)
+    a = p[:, :2].mean(axis=1)
+    b = p[:, -2:].mean(axis=1) - a
     for _ in range(iterations):
         w = (np.abs(k - c[:, None]) <= FIT_HALF_WIDTH).astype(np.float64)
         z = (k - c[:, None]) / s[:, None]
@@ -150,7 +149,7 @@ def locate_edges(lin: np.ndarray, raw_max: np.ndarray, u, top, bottom, slope, *,
         p = np.where(np.isfinite(prof), prof, 0.0)
         if sign < 0:  # make every profile dark -> bright (outside -> inside the band)
             p = p[:, ::-1]
-        mid = 0.5 * (np.median(p[:, :3], axis=1) + np.median(p[:, -3:], axis=1))
+        mid = 0.5 * (p[:, :3].mean(axis=1) + p[:, -3:].mean(axis=1))
         # the crossing of the half level nearest the centre starts the fit
         above = p >= mid[:, None]
         first = np.argmax(above, axis=1).astype(np.float64)

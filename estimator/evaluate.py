@@ -10,7 +10,8 @@ Frames are joined by the source file's name (``frame_0007.jpg``, or
 - coverage: the share of truth band columns whose upper and lower edges are
   both window edges inside the image that got a sample;
 - instances: a truth band is found when a detection overlaps it with mask
-  IoU >= 0.3 (recall); a detection that matches no band and lies mostly off
+  IoU >= 0.3 (recall, over the bands that can be ranged: at least two
+  columns with both edges in view); a detection that matches no band and lies mostly off
   every band is a false positive; one mostly on a band it does not match
   (a car split by an occluder) is a fragment, and its samples are scored
   against that band;
@@ -180,8 +181,10 @@ class SceneScore:
                 self.false_positives += 1
                 if not instances:
                     self.false_positives_empty_frames += 1
-        self.truth_bands += len(instances)
-        self.found_bands += len(matched_t)
+        # a band whose edges are nowhere both in view (and unoccluded) cannot be ranged: not counted
+        rangeable = {i for i, t in enumerate(instances) if sum(c["edges_visible"] for c in t["columns"]) >= 2}
+        self.truth_bands += len(rangeable)
+        self.found_bands += len(matched_t & rangeable)
         for i, t in enumerate(instances):
             cols = {int(c["u"]) for c in t["columns"] if c["edges_visible"]}
             self.truth_columns += len(cols)

@@ -69,8 +69,11 @@ def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
-def _keep_columns(u: np.ndarray, window: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]], bool]:
+def _keep_columns(u: np.ndarray, window: np.ndarray, width: int) -> tuple[np.ndarray, list[tuple[int, int]], bool]:
     """Which band columns get a sample: from the first window to the last, minus occluded gaps.
+
+    A band running out of the image keeps its columns up to the border: the
+    next window lies beyond it.
 
     Returns the mask over ``u``, the window runs (index ranges) and whether a
     gap was taken for an occlusion.
@@ -83,6 +86,10 @@ def _keep_columns(u: np.ndarray, window: np.ndarray) -> tuple[np.ndarray, list[t
     widths = [b - a for a, b in runs]
     occluded = False
     keep[runs[0][0]:runs[-1][1]] = True
+    if u[0] <= 0:
+        keep[:runs[0][0]] = True
+    if u[-1] >= width - 1:
+        keep[runs[-1][1]:] = True
     if gaps:
         typical_gap = float(np.median(gaps))
         typical_width = float(np.median(widths))
@@ -91,6 +98,29 @@ def _keep_columns(u: np.ndarray, window: np.ndarray) -> tuple[np.ndarray, list[t
                 keep[a1:b0] = False
                 occluded = True
     return keep, runs, occluded
+
+
+def _extend_to_border(u, keep, runs, width: int):
+    """Add the columns between the outermost window and the image border when the next window is beyond it.
+
+    That is when the stretch is no longer than the band's gaps between
+    windows: its edges are the band's, and the truth counts them.
+    """
+    gaps = [b0 - a1 for (_, a1), (b0, _) in zip(runs, runs[1:])]
+    if not gaps:
+        return u, keep
+    reach = 1.5 * float(np.median(gaps))
+    left = np.arange(0, u[0]) if 0 < u[0] <= reach and keep[0] else np.zeros(0, u.dtype)
+    last = u[runs[-1][1] - 1]
+    right = np.arange(u[-1] + 1, width) if width - 1 - last <= reach and keep[-1] or (
+        width - 1 - last <= reach and u[-1] < width - 1) else np.zeros(0, u.dtype)
+    if not len(left) and not len(right):
+        return u, keep
+    u2 = np.concatenate([left, u, right]).astype(u.dtype)
+    k2 = np.concatenate([np.ones(len(left), bool), keep, np.ones(len(right), bool)])
+    if len(right):
+        k2[len(left) + runs[-1][1]:] = True
+    return u2, k2
 
 
 class Estimator:
@@ -154,7 +184,7 @@ class Estimator:
         gray_roi = cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY) if roi.ndim == 3 else roi
         seen_deg = None
         if s.check_vertical or s.edge_method == "seed":
-            seen_deg, n_seg = vertical_angle_from_image(gray_roi, mask)
+            seen_deg, n_seg = vertical_angle_from_image(gray_roi, mask, inst.polygon_px - [ou, ov])
             expected_deg = float(np.degrees(np.arctan(np.median(slope))))
             if s.check_vertical and seen_deg is not None and n_seg >= 3 and abs(seen_deg - expected_deg) > VERTICAL_CHECK_DEG:
                 warnings.append(f"band at u={u[0]}..{u[-1]}: window edges lean {seen_deg:+.1f} deg, the calibration "
@@ -170,9 +200,12 @@ class Estimator:
         if not lines:
             return None, warnings
         window = e.ok_top | e.ok_bottom
-        keep, runs, occluded = _keep_columns(u, window)
+        if window.any():  # a window's side edge is where its light falls to half
+            window |= e.level_mid >= 0.5 * float(np.median(e.level_mid[window]))
+        keep, runs, occluded = _keep_columns(u, window, image_bgr.shape[1])
         if keep.sum() < 2:
             return None, warnings
+        u, keep = _extend_to_border(u, keep, runs, image_bgr.shape[1])
         return self._ranged(inst, u, keep, runs, occluded, lines, H_img), warnings
 
     # ------------------------------------------------------------ range

@@ -15,7 +15,8 @@ import numpy as np
 __all__ = ["vertical_angle_from_image"]
 
 
-def vertical_angle_from_image(gray_roi: np.ndarray, mask_roi: np.ndarray, *, max_tilt_deg: float = 25.0):
+def vertical_angle_from_image(gray_roi: np.ndarray, mask_roi: np.ndarray, outline_px=None, *,
+                              max_tilt_deg: float = 25.0):
     """Angle of the band's vertical edges from the image column, in degrees (+: bottom to the right).
 
     Parameters
@@ -23,6 +24,8 @@ def vertical_angle_from_image(gray_roi: np.ndarray, mask_roi: np.ndarray, *, max
     gray_roi : (H, W) uint8
     mask_roi : (H, W) bool
         The band in that region.
+    outline_px : (N, 2) float, optional
+        The band's outline in the region's pixels (faster than the mask's pixels).
 
     Returns
     -------
@@ -30,7 +33,7 @@ def vertical_angle_from_image(gray_roi: np.ndarray, mask_roi: np.ndarray, *, max
     """
     if gray_roi.size == 0 or not mask_roi.any():
         return None, 0
-    pts = np.column_stack(np.nonzero(mask_roi)[::-1]).astype(np.float32)
+    pts = (np.column_stack(np.nonzero(mask_roi)[::-1]) if outline_px is None else np.asarray(outline_px)).astype(np.float32)
     box = cv2.boxPoints(cv2.minAreaRect(pts))
     inside = np.zeros(mask_roi.shape, np.uint8)
     cv2.fillPoly(inside, [np.rint(box).astype(np.int32)], 1)

@@ -13,9 +13,10 @@ import pytest
 from conftest import REPO
 
 PACKAGES = ("calib", "sim", "estimator")
-PURE_GEOMETRY = ("calib.shapes", "calib.camera", "calib.level", "calib.ranging", "calib.linefit", "calib.telephoto")
+PURE_GEOMETRY = ("calib.shapes", "calib.camera", "calib.level", "calib.ranging", "calib.linefit", "calib.telephoto",
+                 "estimator.bandgeometry", "estimator.stock")
 PURE_ALLOWED = {"numpy", "scipy", "__future__", "dataclasses", "math", "typing", "enum", "functools"}
-FORBIDDEN = {"calib": {"sim", "estimator"}, "sim": {"estimator"}, "estimator": set()}
+FORBIDDEN = {"calib": {"sim", "estimator"}, "sim": {"estimator"}, "estimator": {"sim"}}
 
 
 def modules():

@@ -1,0 +1,70 @@
+"""Annotated frames: band outlines, fitted edges, ranges (a picture to look at, not read)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+__all__ = ["annotate_frame", "AnnotationWriter"]
+
+_COLOURS = [(60, 200, 255), (255, 160, 60), (120, 255, 120), (200, 120, 255), (60, 255, 255)]
+
+
+def annotate_frame(image_bgr: np.ndarray, detections: list[dict], warnings: list[str] = ()) -> np.ndarray:
+    """A copy of the frame with each detection's band, edges and range drawn on it."""
+    out = image_bgr.copy()
+    overlay = out.copy()
+    for k, d in enumerate(detections):
+        col = _COLOURS[k % len(_COLOURS)]
+        poly = np.rint(np.asarray(d["polygon"])).astype(np.int32).reshape(-1, 1, 2)
+        cv2.fillPoly(overlay, [poly], col)
+    cv2.addWeighted(overlay, 0.25, out, 0.75, 0, dst=out)
+    for k, d in enumerate(detections):
+        col = _COLOURS[k % len(_COLOURS)]
+        s = d["samples"]
+        if not s:
+            continue
+        for key in ("v_top", "v_bottom"):
+            pts = np.array([[x["u"], x[key]] for x in s]) * 4
+            cv2.polylines(out, [np.rint(pts).astype(np.int32).reshape(-1, 1, 2)], False, col, 1, cv2.LINE_AA, shift=2)
+        u = np.median([x["u"] for x in s])
+        v = min(x["v_top"] for x in s)
+        sigma = d.get("range_sigma_m")
+        text = f"{d['range_m']:.2f} m" + (f" +/- {sigma:.2f}" if sigma is not None else "")
+        org = (int(np.clip(u - 60, 2, out.shape[1] - 170)), int(np.clip(v - 8, 16, out.shape[0] - 4)))
+        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.55, col, 1, cv2.LINE_AA)
+    for i, w in enumerate(list(warnings)[:3]):
+        cv2.putText(out, w[:110], (6, out.shape[0] - 10 - 18 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (80, 80, 255), 1, cv2.LINE_AA)
+    return out
+
+
+class AnnotationWriter:
+    """Writes annotated frames into a directory (one picture per frame) or one MP4 file."""
+
+    def __init__(self, target: str, fps: float = 25.0) -> None:
+        self.target = target
+        self.fps = fps
+        self._video = None
+        self.written = 0
+        if not target.lower().endswith((".mp4", ".avi")):
+            Path(target).mkdir(parents=True, exist_ok=True)
+
+    def write(self, name: str, picture: np.ndarray) -> None:
+        if self.target.lower().endswith((".mp4", ".avi")):
+            if self._video is None:
+                Path(self.target).parent.mkdir(parents=True, exist_ok=True)
+                h, w = picture.shape[:2]
+                self._video = cv2.VideoWriter(self.target, cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
+            self._video.write(picture)
+        else:
+            stem = Path(name).stem if "#" not in name else Path(name).name.replace("#", "_")
+            cv2.imwrite(str(Path(self.target) / f"{stem}.jpg"), picture, [cv2.IMWRITE_JPEG_QUALITY, 90])
+        self.written += 1
+
+    def close(self) -> None:
+        if self._video is not None:
+            self._video.release()
+            self._video = None

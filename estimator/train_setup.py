@@ -1,0 +1,49 @@
+"""From a train's config to the estimator's settings (the I/O edge of ranging).
+
+Refuses, with one line naming the file and field, what cannot be ranged
+with: no intrinsics, no measured pitch, a pitch measured with other
+intrinsics, a target stock missing from the catalogue.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from calib.camera import CameraModel
+from calib.config.fleet import open_train_config, require_camera
+from calib.errors import InputError
+from estimator.bandgeometry import Calibration
+from estimator.pipeline import EstimatorSettings
+from estimator.stock import StockCandidate
+
+__all__ = ["calibration_of", "settings_from_train_config"]
+
+
+def calibration_of(train, file: str) -> Calibration:
+    """The ranging calibration of a loaded ``Train`` (refusing what is not calibrated)."""
+    c, m = train.camera, train.mounting
+    if m.pitch_deg is None:
+        raise InputError(f"{file}: mounting.pitch_deg: not measured; run `calib check-pitch --write` first")
+    if train.pitch_matches_intrinsics is False:
+        raise InputError(f"{file}: mounting.intrinsics_id: the pitch was measured with other intrinsics "
+                         f"({m.intrinsics_id}, now {c.intrinsics_id}); run `calib check-pitch --write` again")
+    cam = CameraModel(tuple(c.image_size), c.fx, c.fy, c.cx, c.cy, tuple(c.dist))
+    return Calibration(cam, float(np.radians(m.pitch_deg)), float(np.radians(m.roll_deg or 0.0)),
+                       fx_std_px=c.std.fx if c.std else 0.0,
+                       pitch_std_rad=float(np.radians(m.pitch_std_deg or 0.0)),
+                       roll_std_rad=float(np.radians(m.roll_std_deg or 0.0)))
+
+
+def settings_from_train_config(path, fleet_option=None, **options):
+    """``(settings, train)`` for ``estimate run`` from a train config file and its fleet's catalogue."""
+    loaded, fleet = open_train_config(path, fleet_option)
+    require_camera(loaded)
+    train = loaded.model
+    cal = calibration_of(train, str(path))
+    stocks = []
+    for sid in train.target_stocks:
+        st = fleet.load_stock(sid).model
+        stocks.append(StockCandidate(st.stock_id, st.window_height_m, st.windows_per_car, st.window_width_m,
+                                     st.window_pitch_m))
+    settings = EstimatorSettings(cal, tuple(stocks), response_gamma=train.camera.response_gamma, **options)
+    return settings, train

@@ -1,0 +1,98 @@
+"""Band geometry, edge location and stock choice: exact cases that must come out exact."""
+
+import numpy as np
+import pytest
+from scipy.special import ndtr
+
+from calib.camera import CameraModel
+from calib.level import project_level_points
+from estimator.bandgeometry import Calibration, band_ranges, fit_band_lines
+from estimator.edges import fit_steps
+from estimator.stock import BandEvidence, StockCandidate, choose_stock
+
+CAM = CameraModel((1280, 720), 2950.0, 2950.0, 639.5, 359.5, (-0.08, 0.25, 0.0, 0.0, 0.0))
+H = 0.793
+
+
+def _band_points(cal, x_side, heading_deg, z0, z1, top_y, n=400):
+    """Distorted pixels of a band's two edges on a vertical side plane, and the plane."""
+    h = np.radians(heading_deg)
+    d = np.array([np.sin(h), np.cos(h)])
+    t = np.linspace(0, (z1 - z0) / d[1], n)
+    xz = np.array([x_side, z0])[None] + t[:, None] * d[None]
+    top = np.stack([xz[:, 0], np.full(n, top_y), xz[:, 1]], -1)
+    bot = top + [0.0, H, 0.0]
+    q_t = project_level_points(cal.camera, top, cal.pitch_rad, cal.roll_rad)
+    q_b = project_level_points(cal.camera, bot, cal.pitch_rad, cal.roll_rad)
+    return q_t, q_b, np.array([x_side, z0]), d
+
+
+def _true_range(cal, br, P, d):
+    from calib.level import rays_level
+    v = rays_level(cal.camera, np.stack([br.u, (br.v_top + br.v_bottom) / 2], -1), cal.pitch_rad, cal.roll_rad)
+    az = v[:, [0, 2]] / np.linalg.norm(v[:, [0, 2]], axis=1, keepdims=True)
+    return (P[0] * d[1] - P[1] * d[0]) / (az[:, 0] * d[1] - az[:, 1] * d[0])
+
+
+@pytest.mark.parametrize("pitch_deg, roll_deg, x_side, heading", [(8.0, 0.0, 2.45, 0.0), (5.0, 0.4, -2.0, 3.0),
+                                                                   (8.0, -0.3, 1.2, -6.34)])
+def test_exact_edges_give_exact_ranges_and_side_line(pitch_deg, roll_deg, x_side, heading):
+    cal = Calibration(CAM, np.radians(pitch_deg), np.radians(roll_deg))
+    q_t, q_b, P, d = _band_points(cal, x_side, heading, 20.0, 40.0, -1.3)
+    inside = (q_t[:, 0] > 0) & (q_t[:, 0] < 1279) & (q_b[:, 0] > 0) & (q_b[:, 0] < 1279)
+    lines = fit_band_lines(cal, q_t[inside], q_b[inside])
+    assert lines, lines
+    u = np.arange(np.ceil(q_t[inside, 0].min()) + 2, np.floor(q_t[inside, 0].max()) - 2)
+    br = band_ranges(cal, lines, u, H)
+    assert br
+    np.testing.assert_allclose(br.range_m, _true_range(cal, br, P, d), rtol=1e-6)
+    assert abs(np.degrees(np.arctan2(br.side.direction[0], br.side.direction[1])) % 180 - heading % 180) < 1e-4
+    assert (br.range_sigma_m > 0).all()
+
+
+def test_calibration_sigmas_raise_the_range_sigma():
+    base = Calibration(CAM, np.radians(8.0), 0.0)
+    worse = Calibration(CAM, np.radians(8.0), 0.0, fx_std_px=3.0, pitch_std_rad=np.radians(0.05))
+    q_t, q_b, _, _ = _band_points(base, 2.45, 0.0, 25.0, 40.0, -1.3)
+    u = np.arange(np.ceil(q_t[:, 0].min()) + 2, min(np.floor(q_t[:, 0].max()) - 2, 1270))
+    s0 = band_ranges(base, fit_band_lines(base, q_t, q_b), u, H).range_sigma_m
+    s1 = band_ranges(worse, fit_band_lines(worse, q_t, q_b), u, H).range_sigma_m
+    assert (s1 > s0).all()
+    # a focal length off by 0.1 % moves a range by about 0.1 %: the sigma says so
+    rel = np.median(s1 / band_ranges(worse, fit_band_lines(worse, q_t, q_b), u, H).range_m)
+    assert rel > 3.0 / 2950.0 * 0.9
+
+
+def test_too_few_edge_points_is_a_failure_not_garbage():
+    cal = Calibration(CAM, np.radians(8.0), 0.0)
+    fit = fit_band_lines(cal, np.zeros((3, 2)), np.zeros((3, 2)))
+    assert not fit and "need" in fit.reason
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.17, 0.5, 0.83])
+def test_step_fit_finds_the_centre_at_any_subpixel_phase(offset):
+    # a pixel-integrated, blurred step sampled at integer positions
+    k = np.arange(11, dtype=np.float64)
+    c_true = 5.0 + offset
+    fine = np.linspace(-0.5, 0.5, 41)
+    prof = np.array([np.mean(0.05 + 0.6 * ndtr((kk + fine - c_true) / 0.7)) for kk in k])
+    c, b, s, rms = fit_steps(prof[None], np.array([c_true + 0.4]))
+    assert abs(c[0] - c_true) < 0.01
+    assert abs(b[0] - 0.6) < 0.02
+
+
+def test_one_stock_needs_no_decision():
+    one = StockCandidate("a", 0.793, 9)
+    assert choose_stock([one], BandEvidence(None, None, None))[:2] == (one, 1.0)
+
+
+def test_stock_is_chosen_from_window_geometry_and_undecided_without_it():
+    a = StockCandidate("a", 0.8, 9, window_width_m=1.2, window_pitch_m=2.1)
+    b = StockCandidate("b", 1.0, 8, window_width_m=1.0, window_pitch_m=2.4)
+    # measured at 1 m of assumed height: b's windows are 1.0 m wide at its height of 1.0 m
+    best, conf, _ = choose_stock([a, b], BandEvidence(1.0 / 1.0, 2.4 / 1.0, 8))
+    assert best.stock_id == "b" and conf > 0.9
+    best, conf, _ = choose_stock([a, b], BandEvidence(1.2 / 0.8, 2.1 / 0.8, None))
+    assert best.stock_id == "a" and conf > 0.9
+    _, conf, scores = choose_stock([a, b], BandEvidence(None, None, None))
+    assert conf < 0.8 and scores == [0.5, 0.5]

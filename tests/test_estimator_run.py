@@ -1,0 +1,154 @@
+"""The estimator end to end on rendered frames, and the `estimate` command."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from calib.config.files import load_train
+from conftest import run_cli
+from estimator.bandgeometry import Calibration
+from estimator.cli import app
+from estimator.evaluate import score_scene
+from estimator.pipeline import Estimator, EstimatorSettings
+from estimator.segment import ClassicalSegmenter
+from estimator.stock import StockCandidate
+from sim.dataset import write_scene
+from sim.presets import preset_sequence
+from sim.rig import default_rig
+from sim.scene import Lighting, Scene, TrainGeometry
+from sim.turnout import render_scene
+
+RIG = default_rig(8.0)
+GEOMETRY = TrainGeometry(window_height_m=0.793)
+CAL = Calibration(RIG.camera, RIG.pitch_rad, RIG.roll_rad)
+STOCK = (StockCandidate("mtr-m-train-twl", 0.793, 9),)
+
+
+def estimate(*args):
+    return run_cli(app, "estimate", [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def scene_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("single-car")
+    write_scene(out, RIG, GEOMETRY, "single-car", 3, np.random.default_rng(3), fmt="jpg")
+    return out
+
+
+@pytest.fixture
+def train(fleet, fleet_dir):
+    """A calibrated train whose camera is the renderer's default rig."""
+    r = fleet("set", "TWL-EXAMPLE-A", "camera.dist=[-0.08, 0.25, 0.0, 0.0, 0.0]")
+    assert r.exit_code == 0, r.stderr
+    path = fleet_dir / "trains" / "TWL-EXAMPLE-A.yaml"
+    new_id = load_train(path).model.camera.intrinsics_id
+    assert fleet("set", "TWL-EXAMPLE-A", f"mounting.intrinsics_id={new_id}").exit_code == 0
+    return path
+
+
+def test_ranges_of_a_rendered_car_are_within_centimetres(scene_dir):
+    est = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter())
+    results = []
+    for f in sorted(scene_dir.glob("frame_*.jpg")):
+        dets, _ = est.process(cv2.imread(str(f)))
+        assert len(dets) == 1
+        results.append({"source": str(f), "detections": dets})
+    s = score_scene(scene_dir / "truth.jsonl", results)
+    assert s["recall"] == 1.0 and s["false_positives"] == 0
+    assert s["coverage"] > 0.95
+    assert s["rmse_m"] < 0.15 and abs(s["bias_m"]) < 0.05
+    assert 0.8 < s["within_2_sigma"] <= 1.0
+
+
+def test_the_seed_method_is_far_worse_on_the_same_frames(scene_dir):
+    results = {}
+    for em, rm in (("subpixel", "exact"), ("seed", "approx")):
+        est = Estimator(EstimatorSettings(CAL, STOCK, edge_method=em, range_model=rm), ClassicalSegmenter())
+        res = [{"source": str(f), "detections": est.process(cv2.imread(str(f)))[0]}
+               for f in sorted(scene_dir.glob("frame_*.jpg"))]
+        results[em] = score_scene(scene_dir / "truth.jsonl", res)["rmse_m"]
+    assert results["seed"] > 5 * results["subpixel"]
+
+
+@pytest.mark.parametrize("kind", ["lamps only", "head-on lights"])
+def test_no_detections_without_a_side_in_view(kind):
+    light = Lighting(headlights=True, exposure=0.6)
+    if kind == "lamps only":
+        scene = Scene(None, lighting=Lighting())
+    else:
+        from sim.scene import Track
+        scene = Scene(GEOMETRY, Track(0.0, 80.0, 180.0), front_m=0.0, n_cars=1, lighting=light)
+    frame = render_scene(RIG, scene, np.random.default_rng(1), ss=1)
+    est = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter())
+    assert est.process(frame.image)[0] == []
+
+
+def test_adjacent_cars_are_one_instance_each():
+    seq = preset_sequence("parallel", RIG, GEOMETRY, 5, np.random.default_rng(2))
+    scene, sensor = seq[2]
+    frame = render_scene(RIG, scene, np.random.default_rng(2), ss=1, sensor=sensor)
+    dets, _ = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter()).process(frame.image)
+    assert len(dets) >= len([i for i in frame.instances if not i["clipped"]])
+    ranges = sorted(d["range_m"] for d in dets)
+    assert len(set(np.round(ranges))) == len(ranges)  # distinct cars, distinct ranges
+
+
+def test_run_writes_one_line_per_frame_and_skips_bad_frames(scene_dir, train, tmp_path):
+    bad = tmp_path / "broken.jpg"
+    bad.write_bytes(b"not a jpeg")
+    out = tmp_path / "results.jsonl"
+    r = estimate("run", scene_dir, bad, "--train-config", train, "--out", out, "--annotate", tmp_path / "ann", "--json")
+    assert r.exit_code == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["frames"] == 3 and summary["skipped_frames"] == 1 and summary["detections"] == 3
+    lines = out.read_text().splitlines()
+    assert len(lines) == 3
+    frame = json.loads(lines[0])
+    det = frame["detections"][0]
+    assert set(det) >= {"id", "score", "polygon", "stock", "range_m", "range_sigma_m", "side_line", "samples"}
+    assert set(det["samples"][0]) == {"u", "v_top", "v_bottom", "range_m", "range_sigma_m", "x_m", "z_m"}
+    assert "NaN" not in out.read_text() and "Infinity" not in out.read_text()
+    assert len(list((tmp_path / "ann").glob("*.jpg"))) == 3
+    ev = estimate("eval", out, "--truth", scene_dir / "truth.jsonl", "--json")
+    assert ev.exit_code == 0, ev.stderr
+    m = json.loads(ev.stdout)
+    assert m["recall"] == 1.0 and m["rmse_m"] < 0.15
+
+
+def test_approx_model_is_available_and_differs(scene_dir, train, tmp_path):
+    outs = {}
+    for model in ("exact", "approx"):
+        out = tmp_path / f"{model}.jsonl"
+        assert estimate("run", scene_dir, "--train-config", train, "--out", out, "--range-model", model).exit_code == 0
+        outs[model] = json.loads(out.read_text().splitlines()[0])["detections"][0]["range_m"]
+    assert outs["exact"] != outs["approx"]
+
+
+def test_uncalibrated_train_is_refused(scene_dir, fleet_dir, tmp_path):
+    out = tmp_path / "r.jsonl"
+    r = estimate("run", scene_dir, "--train-config", fleet_dir / "trains" / "TWL-EXAMPLE-B.yaml", "--out", out)
+    assert r.exit_code == 1 and "camera" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_pitch_measured_with_other_intrinsics_is_refused(scene_dir, fleet, fleet_dir, tmp_path):
+    assert fleet("set", "TWL-EXAMPLE-A", "camera.fx=2960.0").exit_code == 0
+    r = estimate("run", scene_dir, "--train-config", fleet_dir / "trains" / "TWL-EXAMPLE-A.yaml", "--out",
+                 tmp_path / "r.jsonl", "--json")
+    assert r.exit_code == 1 and "intrinsics_id" in r.stderr
+    assert json.loads(r.stdout)["ok"] is False
+
+
+def test_out_is_required_and_bad_choices_are_usage_or_input_errors(scene_dir, train, tmp_path):
+    assert estimate("run", scene_dir, "--train-config", train).exit_code == 2
+    r = estimate("run", scene_dir, "--train-config", train, "--out", tmp_path / "r.jsonl", "--range-model", "magic")
+    assert r.exit_code == 1 and "--range-model" in r.stderr
+
+
+def test_eval_refuses_a_file_that_is_not_results(scene_dir, tmp_path):
+    junk = tmp_path / "junk.jsonl"
+    junk.write_text('{"a": 1}\n')
+    r = estimate("eval", junk, "--truth", scene_dir / "truth.jsonl")
+    assert r.exit_code == 1 and "junk.jsonl:1" in r.stderr
