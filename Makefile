@@ -21,7 +21,8 @@ test: setup
 	$(PY) -m pytest -q
 
 # The main job on an embedded default: render a commissioning session for a demo train,
-# calibrate it (intrinsics, pitch), and show what the paper's approximation would cost.
+# calibrate it (intrinsics, pitch), show what the paper's approximation would cost, then
+# range a rendered turnout sequence with the calibrated train and score it against truth.
 # check-telephoto exits 3 on this rig: that is its finding, not a failure of the demo.
 DEMO   := out/demo
 TRAIN  := $(DEMO)/fleet/trains/DEMO-1.yaml
@@ -36,13 +37,17 @@ demo: setup
 	$(VENV)/bin/calib intrinsics $(DEMO)/intrinsics --target $(APRIL) --train-config $(TRAIN) --lens-mm 13.16 --pixel-um 4.46 --report $(DEMO)/report
 	$(VENV)/bin/calib check-pitch $(DEMO)/plumb --target $(APRIL) --train-config $(TRAIN) --board plumb --write
 	$(VENV)/bin/calib check-telephoto --train-config $(TRAIN) --plot $(DEMO)/telephoto.png || test $$? -eq 3
-	$(VENV)/bin/synth scene --preset parallel --frames 3 --train-config $(TRAIN) --out $(DEMO)/scene
+	$(VENV)/bin/synth scene --preset parallel --frames 10 --format jpg --train-config $(TRAIN) --out $(DEMO)/scene
+	$(VENV)/bin/estimate run $(DEMO)/scene --train-config $(TRAIN) --out $(DEMO)/results.jsonl --annotate $(DEMO)/annotated
+	$(VENV)/bin/estimate eval $(DEMO)/results.jsonl --truth $(DEMO)/scene/truth.jsonl
 	$(VENV)/bin/fleet list --fleet $(DEMO)/fleet
+	@echo "results: $(DEMO)/results.jsonl; annotated pictures: $(DEMO)/annotated/"
 
 bench: setup
 	$(PY) benchmarks/bench_camera.py
 	$(PY) benchmarks/bench_render.py
 	$(PY) benchmarks/bench_calib.py
+	$(PY) benchmarks/bench_estimator.py
 
 # Regenerate the docs that derive from code (checked by the test suite).
 docs: setup
