@@ -93,7 +93,7 @@ def main() -> None:
               f"| {b.get('rmse_m', float('nan')):.3f} / {b.get('bias_m', float('nan')):+.3f} | {b.get('median_abs_error_m', float('nan')):.3f} / {b.get('p95_abs_error_m', float('nan')):.3f} "
               f"| {b['coverage']:.3f} | {b['recall']:.3f} | {b['false_positives']} | {b.get('within_2_sigma', float('nan')):.3f} "
               f"| {b['miou']:.3f} / {b['mpa']:.3f} | {a['fps']:.1f} / {b['fps']:.1f} |")
-    mean = lambda m: float(np.mean([r[m]["rmse_m"] for r in rows if "rmse_m" in r[m]]))  # noqa: E731
+    mean = lambda m: float(np.mean([r[m]["rmse_m"] for r in rows if "rmse_m" in r[m]]))
     print(f"\nmean RMSE: paper {np.mean(list(PAPER_RMSE_M.values())):.3f} m (real data), seed method here {mean('seed'):.3f} m, ours {mean('ours'):.3f} m")
     print(f"frames/s (JPEG decode included, median over scenes): seed {np.median(speed['seed']):.1f}, ours {np.median(speed['ours']):.1f}")
     print(f"peak memory: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")

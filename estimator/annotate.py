@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-__all__ = ["annotate_frame", "AnnotationWriter"]
+__all__ = ["AnnotationWriter", "annotate_frame"]
 
 _COLOURS = [(60, 200, 255), (255, 160, 60), (120, 255, 120), (200, 120, 255), (60, 255, 255)]
 

@@ -28,12 +28,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib.camera import CameraModel, project_points, undistort_points_px
-from calib.level import R_level_cam, depression_tan, rays_level
+from calib.level import R_level_cam, depression_tan
 from calib.linefit import FitFailure, LineFit, fit_line_robust, fit_line_tls
 from calib.ranging import range_from_depression_tans
 
-__all__ = ["BandLines", "BandRanges", "Calibration", "fit_band_lines", "line_rows_at_columns", "band_ranges",
-           "side_line_of"]
+__all__ = [
+    "BandLines",
+    "BandRanges",
+    "Calibration",
+    "band_ranges",
+    "fit_band_lines",
+    "line_rows_at_columns",
+    "side_line_of",
+]
 
 MIN_EDGE_POINTS = 6
 

@@ -9,11 +9,18 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
-from calib.cli_support import InputError, emit_json, reporting, require_choice, run_app, say
+from calib.cli_support import (
+    InputError,
+    emit_json,
+    reporting,
+    require_choice,
+    run_app,
+    say,
+)
 from estimator.annotate import AnnotationWriter, annotate_frame
 from estimator.evaluate import read_jsonl, score_scene
 from estimator.pipeline import EDGE_METHODS, RANGE_MODELS, Estimator
@@ -51,12 +58,12 @@ def run(
     inputs: Annotated[list[str], typer.Argument(help="images, directories, globs, videos, a camera index or a stream URL")],
     train_config: Annotated[Path, typer.Option("--train-config", help="the train's YAML (calibrated)")],
     out: Annotated[Path, typer.Option("--out", help="results, one JSON object per frame (JSON lines)")],
-    annotate: Annotated[Optional[str], typer.Option("--annotate", help="write annotated frames to this directory, or to this .mp4")] = None,
+    annotate: Annotated[str | None, typer.Option("--annotate", help="write annotated frames to this directory, or to this .mp4")] = None,
     segmenter: Annotated[str, typer.Option("--segmenter", help=f"{' | '.join(SEGMENTERS)} (auto: the best available)")] = "auto",
     range_model: Annotated[str, typer.Option("--range-model", help="exact (level-frame geometry) | approx (the seed's D = H f / h)")] = "exact",
     edges: Annotated[str, typer.Option("--edges", help="subpixel | seed (the seed paper's mask-contour edges)")] = "subpixel",
-    max_frames: Annotated[Optional[int], typer.Option("--max-frames", help="stop after this many frames")] = None,
-    fleet: Annotated[Optional[Path], typer.Option("--fleet", help="fleet directory [default: the train file's]")] = None,
+    max_frames: Annotated[int | None, typer.Option("--max-frames", help="stop after this many frames")] = None,
+    fleet: Annotated[Path | None, typer.Option("--fleet", help="fleet directory [default: the train file's]")] = None,
     json_: JsonOpt = False,
 ):
     """Range every visible carriage in each frame; write results.jsonl (docs/estimator.md)."""

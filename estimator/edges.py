@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 from scipy.special import ndtr
 
-__all__ = ["EdgeSamples", "linearize_lut", "band_columns", "locate_edges", "fit_steps"]
+__all__ = ["EdgeSamples", "band_columns", "fit_steps", "linearize_lut", "locate_edges"]
 
 HALF_WINDOW = 5  # profile samples each side of the coarse edge
 FIT_HALF_WIDTH = 3.5  # samples used by the step fit, each side of its centre

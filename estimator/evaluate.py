@@ -38,8 +38,15 @@ from calib.errors import InputError
 from calib.level import rays_level
 from estimator.segment import rasterize
 
-__all__ = ["MATCH_IOU", "SceneScore", "score_scene", "frame_key", "read_jsonl", "segmentation_metrics",
-           "yolo_truth_frames"]
+__all__ = [
+    "MATCH_IOU",
+    "SceneScore",
+    "frame_key",
+    "read_jsonl",
+    "score_scene",
+    "segmentation_metrics",
+    "yolo_truth_frames",
+]
 
 MATCH_IOU = 0.3
 

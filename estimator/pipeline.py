@@ -30,13 +30,24 @@ import numpy as np
 from calib.level import rays_level
 from calib.linefit import LineFit, fit_line_tls
 from calib.ranging import range_approx_pinhole, vertical_direction_px
-from estimator.bandgeometry import BandRanges, Calibration, band_ranges, fit_band_lines, side_line_of
+from estimator.bandgeometry import (
+    BandRanges,
+    Calibration,
+    band_ranges,
+    fit_band_lines,
+    side_line_of,
+)
 from estimator.edges import band_columns, linearize_lut, locate_edges
 from estimator.segment import Instance, Segmenter
-from estimator.stock import DECISION_CONFIDENCE, BandEvidence, StockCandidate, choose_stock
+from estimator.stock import (
+    DECISION_CONFIDENCE,
+    BandEvidence,
+    StockCandidate,
+    choose_stock,
+)
 from estimator.vertical import vertical_angle_from_image
 
-__all__ = ["RANGE_MODELS", "EDGE_METHODS", "EstimatorSettings", "Estimator"]
+__all__ = ["EDGE_METHODS", "RANGE_MODELS", "Estimator", "EstimatorSettings"]
 
 RANGE_MODELS = ("exact", "approx")
 EDGE_METHODS = ("subpixel", "seed")
@@ -69,11 +80,8 @@ def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
-def _keep_columns(u: np.ndarray, window: np.ndarray, width: int) -> tuple[np.ndarray, list[tuple[int, int]], bool]:
+def _keep_columns(u: np.ndarray, window: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]], bool]:
     """Which band columns get a sample: from the first window to the last, minus occluded gaps.
-
-    A band running out of the image keeps its columns up to the border: the
-    next window lies beyond it.
 
     Returns the mask over ``u``, the window runs (index ranges) and whether a
     gap was taken for an occlusion.
@@ -86,10 +94,6 @@ def _keep_columns(u: np.ndarray, window: np.ndarray, width: int) -> tuple[np.nda
     widths = [b - a for a, b in runs]
     occluded = False
     keep[runs[0][0]:runs[-1][1]] = True
-    if u[0] <= 0:
-        keep[:runs[0][0]] = True
-    if u[-1] >= width - 1:
-        keep[runs[-1][1]:] = True
     if gaps:
         typical_gap = float(np.median(gaps))
         typical_width = float(np.median(widths))
@@ -110,17 +114,16 @@ def _extend_to_border(u, keep, runs, width: int):
     if not gaps:
         return u, keep
     reach = 1.5 * float(np.median(gaps))
-    left = np.arange(0, u[0]) if 0 < u[0] <= reach and keep[0] else np.zeros(0, u.dtype)
-    last = u[runs[-1][1] - 1]
-    right = np.arange(u[-1] + 1, width) if width - 1 - last <= reach and keep[-1] or (
-        width - 1 - last <= reach and u[-1] < width - 1) else np.zeros(0, u.dtype)
-    if not len(left) and not len(right):
-        return u, keep
-    u2 = np.concatenate([left, u, right]).astype(u.dtype)
-    k2 = np.concatenate([np.ones(len(left), bool), keep, np.ones(len(right), bool)])
-    if len(right):
-        k2[len(left) + runs[-1][1]:] = True
-    return u2, k2
+    keep = keep.copy()
+    left = right = np.zeros(0, u.dtype)
+    if u[runs[0][0]] <= reach:
+        keep[:runs[0][0]] = True
+        left = np.arange(0, u[0], dtype=u.dtype)
+    if width - 1 - u[runs[-1][1] - 1] <= reach:
+        keep[runs[-1][1]:] = True
+        right = np.arange(u[-1] + 1, width, dtype=u.dtype)
+    return (np.concatenate([left, u, right]),
+            np.concatenate([np.ones(len(left), bool), keep, np.ones(len(right), bool)]))
 
 
 class Estimator:
@@ -202,7 +205,7 @@ class Estimator:
         window = e.ok_top | e.ok_bottom
         if window.any():  # a window's side edge is where its light falls to half
             window |= e.level_mid >= 0.5 * float(np.median(e.level_mid[window]))
-        keep, runs, occluded = _keep_columns(u, window, image_bgr.shape[1])
+        keep, runs, occluded = _keep_columns(u, window)
         if keep.sum() < 2:
             return None, warnings
         u, keep = _extend_to_border(u, keep, runs, image_bgr.shape[1])

@@ -24,7 +24,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-__all__ = ["Instance", "Segmenter", "ClassicalSegmenter", "SEGMENTERS", "make_segmenter", "rasterize"]
+__all__ = ["SEGMENTERS", "ClassicalSegmenter", "Instance", "Segmenter", "make_segmenter", "rasterize"]
 
 
 @dataclass

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["StockCandidate", "BandEvidence", "choose_stock", "DECISION_CONFIDENCE"]
+__all__ = ["DECISION_CONFIDENCE", "BandEvidence", "StockCandidate", "choose_stock"]
 
 DECISION_CONFIDENCE = 0.8  # below this the band is undecided and every candidate is listed
 _REL_TOL = 0.12  # relative mismatch of a length cue at one sigma
