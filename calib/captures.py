@@ -28,6 +28,7 @@ class Capture:
     name: str
     image: np.ndarray | None  # None: could not be read
     problem: str | None = None
+    time_s: float | None = None  # a video frame's time in the file
 
 
 def expand_inputs(inputs: list[str]) -> list[Path]:
@@ -44,8 +45,13 @@ def expand_inputs(inputs: list[str]) -> list[Path]:
     return paths
 
 
-def gather_captures(inputs: list[str], every: int = 1, max_count: int | None = None):
-    """Yield ``Capture`` for every image (and every ``every``-th video frame), in order."""
+def gather_captures(inputs: list[str], every: int = 1, max_count: int | None = None,
+                    imread_flags: int = cv2.IMREAD_UNCHANGED):
+    """Yield ``Capture`` for every image (and every ``every``-th video frame), in order.
+
+    Images are read with ``imread_flags`` (default: as stored, 8 or 16 bit, grey
+    or colour); video frames are 8-bit BGR.
+    """
     paths = expand_inputs(inputs)
     if not paths:
         raise InputError(f"no images found in {', '.join(inputs) or '(nothing given)'}")
@@ -58,6 +64,7 @@ def gather_captures(inputs: list[str], every: int = 1, max_count: int | None = N
             if not cap.isOpened():
                 yield Capture(str(p), None, "cannot open video")
                 continue
+            fps = cap.get(cv2.CAP_PROP_FPS) or 0.0
             i = 0
             while max_count is None or count < max_count:
                 ok, frame = cap.read()
@@ -65,7 +72,7 @@ def gather_captures(inputs: list[str], every: int = 1, max_count: int | None = N
                     break
                 if i % every == 0:
                     count += 1
-                    yield Capture(f"{p}#{i}", frame)
+                    yield Capture(f"{p}#{i}", frame, time_s=i / fps if fps > 0 else None)
                 i += 1
             cap.release()
             continue
@@ -73,7 +80,7 @@ def gather_captures(inputs: list[str], every: int = 1, max_count: int | None = N
             count += 1
             yield Capture(str(p), None, "file not found")
             continue
-        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+        img = cv2.imread(str(p), imread_flags)
         count += 1
         yield Capture(str(p), img, None if img is not None else "not a readable image")
 

@@ -12,7 +12,17 @@ from typing import Annotated, Optional
 
 import typer
 
-from calib.cli_support import InputError, command_line, emit_json, reporting, require_choice, require_range, run_app, say
+from calib.cli_support import (
+    InputError,
+    JsonOpt,
+    command_line,
+    emit_json,
+    reporting,
+    require_choice,
+    require_range,
+    run_app,
+    say,
+)
 from calib.config.files import load_target
 from calib.print_target import render_printable, save_printable
 
@@ -26,7 +36,6 @@ def _group() -> None:
     """Commission a train's camera: targets, intrinsics, pitch, telephoto check."""
 
 
-JsonOpt = Annotated[bool, typer.Option("--json", help="print exactly one JSON object on stdout")]
 
 
 @app.command("make-target")
@@ -116,7 +125,13 @@ def intrinsics(
     json_: JsonOpt = False,
 ):
     """Focal length, principal point and distortion, with uncertainties and a verdict."""
-    from calib.commission import camera_config, intrinsics_report, run_intrinsics, seed_focal_px, write_camera_file
+    from calib.commission import (
+        camera_config,
+        intrinsics_report,
+        run_intrinsics,
+        seed_focal_px,
+        write_camera_file,
+    )
     from calib.config.fleet import open_train_config, save_train
     from calib.intrinsics import MODELS
 
@@ -230,7 +245,6 @@ def check_pitch(
     """Pitch and roll from a board hung plumb or laid level; exit 3 when out of tolerance."""
     import dataclasses
 
-    from calib.camera import CameraModel
     from calib.captures import detect_views, gather_captures
     from calib.config.files import utc_now_iso
     from calib.config.fleet import open_train_config, require_camera, save_train
@@ -241,7 +255,7 @@ def check_pitch(
         loaded, _ = open_train_config(train_config, fleet)
         cfg = require_camera(loaded)
         t = load_target(target).model
-        cam = CameraModel(tuple(cfg.image_size), cfg.fx, cfg.fy, cfg.cx, cfg.cy, cfg.dist)
+        cam = cfg.camera_model()
         views, skipped, _, size, hint = detect_views(gather_captures(images), t)
         if not views:
             raise InputError(f"no board found in the images: {hint or 'check the target file, focus and exposure'}")
@@ -285,7 +299,6 @@ def check_telephoto(
     """Error of the paper's D = H f / h against exact geometry; exit 3 when too coarse."""
     import numpy as np
 
-    from calib.camera import CameraModel
     from calib.config.fleet import open_train_config, require_camera
     from calib.telephoto import DEFAULT_TOLERANCE_M, approximation_error
 
@@ -302,7 +315,7 @@ def check_telephoto(
             st = fd.load_stock(sid).model
             bands.append((st.window_bottom_above_rail_m if st.window_bottom_above_rail_m is not None else 1.85,
                           st.window_height_m))
-        cam = CameraModel(tuple(cfg.image_size), cfg.fx, cfg.fy, cfg.cx, cfg.cy, cfg.dist)
+        cam = cfg.camera_model()
         pitch = m.pitch_deg if m.pitch_deg is not None else m.nominal_pitch_deg
         roll = m.roll_deg or 0.0
         try:

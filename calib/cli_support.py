@@ -13,16 +13,20 @@ import math
 import shlex
 import sys
 from contextlib import contextmanager
+from typing import Annotated
 
 import typer
 
 from calib.config.errors import ConfigError, ConfigErrors
 from calib.errors import InputError
 
-__all__ = ["require_choice", "require_range", "EXIT_OK", "EXIT_BAD_INPUT", "EXIT_USAGE", "EXIT_CHECK_FAILED", "InputError", "emit_json", "say",
+__all__ = ["JsonOpt", "require_choice", "require_range", "EXIT_OK", "EXIT_BAD_INPUT", "EXIT_USAGE", "EXIT_CHECK_FAILED", "InputError", "emit_json", "say",
            "reporting", "fail", "command_line", "run_app"]
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_USAGE, EXIT_CHECK_FAILED = 0, 1, 2, 3
+
+#: The ``--json`` option every command takes.
+JsonOpt = Annotated[bool, typer.Option("--json", help="print exactly one JSON object on stdout")]
 
 
 def require_choice(option: str, value, choices) -> None:

@@ -14,15 +14,24 @@ from typing import Annotated, Optional
 
 import typer
 
-from calib.cli_support import EXIT_BAD_INPUT, command_line, emit_json, fail, reporting, run_app, say
+from calib.cli_support import (
+    EXIT_BAD_INPUT,
+    JsonOpt,
+    command_line,
+    emit_json,
+    fail,
+    reporting,
+    run_app,
+    say,
+)
 from calib.config.errors import ConfigError
 from calib.config.fields import flatten, json_schema, markdown_reference, to_plain
 from calib.config.files import load_stock, load_target, load_train, read_config_text
 from calib.config.fleet import (
     FleetDir,
     apply_assignments,
-    create_config,
     check_train_references,
+    create_config,
     diff_models,
     resolve_fleet_dir,
     revert_train,
@@ -46,7 +55,6 @@ stock_app = typer.Typer(no_args_is_help=True, add_completion=False, help="The ro
 app.add_typer(stock_app, name="stock")
 
 FleetOpt = Annotated[Optional[Path], typer.Option("--fleet", help="fleet directory [default: $FLEET_CONFIGS or ./fleet_configs]")]
-JsonOpt = Annotated[bool, typer.Option("--json", help="print exactly one JSON object on stdout")]
 
 SCHEMA_KINDS = {"train": (Train, "Train file: trains/<train_id>.yaml"),
                 "rolling_stock": (RollingStock, "Rolling stock file: rolling_stock/<stock_id>.yaml"),

@@ -29,6 +29,7 @@ __all__ = [
     "range_from_edge_pixels",
     "range_approx_pinhole",
     "vertical_direction_px",
+    "vertical_vanishing_point_h",
     "vertical_vanishing_point_px",
 ]
 
@@ -89,6 +90,19 @@ def range_approx_pinhole(height_m, f_px, h_px) -> np.ndarray:
         return np.where(h > 0, np.asarray(height_m) * f_px / h, np.nan)
 
 
+def vertical_vanishing_point_h(camera: CameraModel, pitch_rad: float, roll_rad: float) -> np.ndarray:
+    """Where world-vertical lines meet in the undistorted image, homogeneous (finite when level too).
+
+    Returns
+    -------
+    q_h : (3,) float
+        ``(u w, v w, w)`` in ideal pinhole pixels; w = 0 for an exactly level camera.
+    """
+    down_cam = R_level_cam(pitch_rad, roll_rad).T @ np.array([0.0, 1.0, 0.0])
+    return np.array([camera.fx * down_cam[0] + camera.cx * down_cam[2],
+                     camera.fy * down_cam[1] + camera.cy * down_cam[2], down_cam[2]])
+
+
 def vertical_vanishing_point_px(camera: CameraModel, pitch_rad: float, roll_rad: float) -> np.ndarray:
     """Where world-vertical lines meet in the undistorted image (ideal pinhole pixels).
 
@@ -97,10 +111,9 @@ def vertical_vanishing_point_px(camera: CameraModel, pitch_rad: float, roll_rad:
     q_px : (2,) float
         Infinite (inf) components when the camera is exactly level.
     """
-    down_cam = R_level_cam(pitch_rad, roll_rad).T @ np.array([0.0, 1.0, 0.0])
+    q = vertical_vanishing_point_h(camera, pitch_rad, roll_rad)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.array([camera.fx * down_cam[0] / down_cam[2] + camera.cx,
-                         camera.fy * down_cam[1] / down_cam[2] + camera.cy])
+        return q[:2] / q[2]
 
 
 def vertical_direction_px(camera: CameraModel, q_px, pitch_rad: float, roll_rad: float,

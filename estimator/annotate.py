@@ -48,12 +48,13 @@ class AnnotationWriter:
         self.target = target
         self.fps = fps
         self._video = None
+        self._to_video = target.lower().endswith((".mp4", ".avi"))
         self.written = 0
-        if not target.lower().endswith((".mp4", ".avi")):
+        if not self._to_video:
             Path(target).mkdir(parents=True, exist_ok=True)
 
     def write(self, name: str, picture: np.ndarray) -> None:
-        if self.target.lower().endswith((".mp4", ".avi")):
+        if self._to_video:
             if self._video is None:
                 Path(self.target).parent.mkdir(parents=True, exist_ok=True)
                 h, w = picture.shape[:2]

@@ -23,20 +23,26 @@ differences through the same computation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from calib.camera import CameraModel, project_points, undistort_points_px
-from calib.level import R_level_cam, depression_tan
+from calib.camera import (
+    CameraModel,
+    project_points,
+    undistort_points_px,
+    unproject_points_z1,
+)
+from calib.level import depression_tan, rays_level
 from calib.linefit import FitFailure, LineFit, fit_line_robust, fit_line_tls
-from calib.ranging import range_from_depression_tans
+from calib.ranging import range_from_depression_tans, vertical_vanishing_point_h
 
 __all__ = [
     "BandLines",
     "BandRanges",
     "Calibration",
     "band_ranges",
+    "distance_to_line",
     "fit_band_lines",
     "line_rows_at_columns",
     "side_line_of",
@@ -98,6 +104,12 @@ def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: f
                      int(b.inliers.sum()), st, sb)
 
 
+def _pinhole(cal: Calibration, fx_scale: float = 1.0) -> CameraModel:
+    """The camera without distortion (its pixels are the ideal ones), focal lengths scaled."""
+    cam = cal.camera
+    return replace(cam, fx=cam.fx * fx_scale, fy=cam.fy * fx_scale, dist=())
+
+
 def line_rows_at_columns(cal: Calibration, line: LineFit, u_px: np.ndarray, *, margin_px: float = 4.0) -> np.ndarray:
     """Distorted rows where the (ideal-image) line crosses distorted columns ``u_px`` (N,)."""
     d = line.direction
@@ -109,9 +121,7 @@ def line_rows_at_columns(cal: Calibration, line: LineFit, u_px: np.ndarray, *, m
     t1 = (hi - line.point[0]) / d[0]
     ts = np.linspace(min(t0, t1) - 20, max(t0, t1) + 20, max(int(abs(t1 - t0) * 2), 8) + 80)
     ideal = line.point[None, :] + ts[:, None] * d[None, :]
-    cam = cal.camera
-    x = np.stack([(ideal[:, 0] - cam.cx) / cam.fx, (ideal[:, 1] - cam.cy) / cam.fy, np.ones(len(ts))], -1)
-    q = project_points(cam, x)
+    q = project_points(cal.camera, unproject_points_z1(_pinhole(cal), ideal))
     order = np.argsort(q[:, 0])
     return np.interp(u_px, q[order, 0], q[order, 1], left=np.nan, right=np.nan)
 
@@ -119,9 +129,7 @@ def line_rows_at_columns(cal: Calibration, line: LineFit, u_px: np.ndarray, *, m
 def _vertical_partner(cal: Calibration, pitch_rad: float, roll_rad: float, p_top_ideal: np.ndarray,
                       bottom: LineFit) -> np.ndarray:
     """Point of the bottom line on the world-vertical through each top point (ideal pixels)."""
-    cam = cal.camera
-    down = R_level_cam(pitch_rad, roll_rad).T @ np.array([0.0, 1.0, 0.0])
-    vp = np.array([cam.fx * down[0] + cam.cx * down[2], cam.fy * down[1] + cam.cy * down[2], down[2]])
+    vp = vertical_vanishing_point_h(cal.camera, pitch_rad, roll_rad)
     P = np.concatenate([p_top_ideal, np.ones((len(p_top_ideal), 1))], axis=1)
     vert = np.cross(P, vp[None, :])
     n = bottom.normal
@@ -131,22 +139,20 @@ def _vertical_partner(cal: Calibration, pitch_rad: float, roll_rad: float, p_top
         return x[:, :2] / x[:, 2:3]
 
 
-def _ideal_to_level(cal: Calibration, q_ideal: np.ndarray, pitch_rad: float, roll_rad: float,
-                    fx_scale: float = 1.0) -> np.ndarray:
-    cam = cal.camera
-    x = np.stack([(q_ideal[..., 0] - cam.cx) / (cam.fx * fx_scale), (q_ideal[..., 1] - cam.cy) / (cam.fy * fx_scale),
-                  np.ones(q_ideal.shape[:-1])], -1)
-    v = x @ R_level_cam(pitch_rad, roll_rad).T
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
-
-
 def _ground_points(cal, lines: BandLines, top_ideal, height_m, pitch, roll, fx_scale=1.0):
+    """Ground points (N, 2) of the vertical segments from each top point, and the bottom points."""
     bot_ideal = _vertical_partner(cal, pitch, roll, top_ideal, lines.bottom)
-    vt = _ideal_to_level(cal, top_ideal, pitch, roll, fx_scale)
-    vb = _ideal_to_level(cal, bot_ideal, pitch, roll, fx_scale)
+    cam = _pinhole(cal, fx_scale)
+    vt = rays_level(cam, top_ideal, pitch, roll)
+    vb = rays_level(cam, bot_ideal, pitch, roll)
     D = range_from_depression_tans(depression_tan(vt), depression_tan(vb), height_m)
-    az = vt[:, [0, 2]] / np.linalg.norm(vt[:, [0, 2]], axis=1, keepdims=True)
-    return D[:, None] * az, D
+    return D[:, None] * _azimuths(vt), bot_ideal
+
+
+def _azimuths(v_level: np.ndarray) -> np.ndarray:
+    """Horizontal unit directions (N, 2) [X, Z] of level-frame rays."""
+    xz = v_level[:, [0, 2]]
+    return xz / np.linalg.norm(xz, axis=1, keepdims=True)
 
 
 def side_line_of(ground_xz: np.ndarray):
@@ -162,13 +168,13 @@ def side_line_of(ground_xz: np.ndarray):
     return LineFit(fit.point, fit.direction, fit.rms, inl)
 
 
-def _intersect(side: LineFit, az: np.ndarray) -> np.ndarray:
-    """Distance along horizontal unit directions az (N, 2) to the side line (NaN if parallel or behind)."""
-    d = side.direction
+def distance_to_line(point_xz, direction_xz, az: np.ndarray) -> np.ndarray:
+    """Distance along horizontal unit directions ``az (N, 2)`` to a ground line (NaN if parallel or behind)."""
+    d = np.asarray(direction_xz, np.float64)
+    p = np.asarray(point_xz, np.float64)
     den = az[:, 0] * d[1] - az[:, 1] * d[0]
-    num = side.point[0] * d[1] - side.point[1] * d[0]
     with np.errstate(divide="ignore", invalid="ignore"):
-        s = num / den
+        s = (p[0] * d[1] - p[1] * d[0]) / den
     return np.where(s > 0, s, np.nan)
 
 
@@ -190,7 +196,8 @@ class BandRanges:
 
 
 def _ranges(cal, lines: BandLines, top_ideal, mid_ideal, height_m, pitch, roll, fx_scale=1.0, fixed_inliers=None):
-    ground, _ = _ground_points(cal, lines, top_ideal, height_m, pitch, roll, fx_scale)
+    """Sample points (N, 2), the side line and the bottom points; ``(None, failure, None)`` without a side line."""
+    ground, bot_ideal = _ground_points(cal, lines, top_ideal, height_m, pitch, roll, fx_scale)
     if fixed_inliers is None:
         side = side_line_of(ground)
     else:
@@ -198,10 +205,9 @@ def _ranges(cal, lines: BandLines, top_ideal, mid_ideal, height_m, pitch, roll, 
         if side:
             side = LineFit(side.point, side.direction, side.rms, fixed_inliers)
     if not side:
-        return None, side
-    vm = _ideal_to_level(cal, mid_ideal, pitch, roll, fx_scale)
-    az = vm[:, [0, 2]] / np.linalg.norm(vm[:, [0, 2]], axis=1, keepdims=True)
-    return _intersect(side, az)[:, None] * az, side
+        return None, side, None
+    az = _azimuths(rays_level(_pinhole(cal, fx_scale), mid_ideal, pitch, roll))
+    return distance_to_line(side.point, side.direction, az)[:, None] * az, side, bot_ideal
 
 
 def _row_sigma(line: LineFit, n: int, sigma_px: float, spread_px: float, q_ideal: np.ndarray) -> np.ndarray:
@@ -231,29 +237,25 @@ def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: 
     u_px, v_top, v_bot = u_px[ok], v_top[ok], v_bot[ok]
     ideal = _ideal(cal, np.stack([np.r_[u_px, u_px], np.r_[v_top, (v_top + v_bot) / 2]], -1))
     top_ideal, mid_ideal = ideal[: len(u_px)], ideal[len(u_px):]
-    p, side = _ranges(cal, lines, top_ideal, mid_ideal, height_m, cal.pitch_rad, cal.roll_rad)
+    p, side, bot_ideal = _ranges(cal, lines, top_ideal, mid_ideal, height_m, cal.pitch_rad, cal.roll_rad)
     if p is None:
         return side
     rng = np.hypot(p[:, 0], p[:, 1])
     # edge localization: the band's pixel height at each column, relative
-    h_ideal = np.linalg.norm(_vertical_partner(cal, cal.pitch_rad, cal.roll_rad, top_ideal, lines.bottom) - top_ideal,
-                             axis=1)
+    h_ideal = np.linalg.norm(bot_ideal - top_ideal, axis=1)
     s_top = _row_sigma(lines.top, lines.n_top, lines.sigma_top_px, lines.spread_top_px, top_ideal)
     s_bot = _row_sigma(lines.bottom, lines.n_bottom, lines.sigma_bottom_px, lines.spread_bottom_px, top_ideal)
     s_top = np.hypot(s_top, EDGE_SYSTEMATIC_PX)
     s_bot = np.hypot(s_bot, EDGE_SYSTEMATIC_PX)
     var = (rng * np.hypot(s_top, s_bot) / h_ideal) ** 2
     # calibration: the same computation with each parameter moved by its sigma
-    moves = []
-    if cal.fx_std_px > 0:
-        moves.append({"fx_scale": 1.0 + cal.fx_std_px / cal.camera.fx})
-    if cal.pitch_std_rad > 0:
-        moves.append({"pitch": cal.pitch_rad + cal.pitch_std_rad})
-    if cal.roll_std_rad > 0:
-        moves.append({"roll": cal.roll_rad + cal.roll_std_rad})
-    for m in moves:
-        q, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, m.get("pitch", cal.pitch_rad),
-                       m.get("roll", cal.roll_rad), m.get("fx_scale", 1.0), side.inliers)
+    moves = [(cal.pitch_rad, cal.roll_rad, 1.0 + cal.fx_std_px / cal.camera.fx),  # (pitch, roll, fx scale)
+             (cal.pitch_rad + cal.pitch_std_rad, cal.roll_rad, 1.0),
+             (cal.pitch_rad, cal.roll_rad + cal.roll_std_rad, 1.0)]
+    for sigma, (pitch, roll, fx_scale) in zip((cal.fx_std_px, cal.pitch_std_rad, cal.roll_std_rad), moves):
+        if sigma <= 0:
+            continue
+        q, _, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, pitch, roll, fx_scale, side.inliers)
         if q is not None:
             var += (np.hypot(q[:, 0], q[:, 1]) - rng) ** 2
     good = np.isfinite(rng) & np.isfinite(var)

@@ -43,8 +43,6 @@ class EdgeSamples:
     u_top, u_bottom : float
         Columns of those edge points (the vertical direction is not exactly
         an image column).
-    contrast_top, contrast_bottom : float
-        Linear step height of each edge (window minus body).
     level_mid : float
         Linear intensity at the band's mid-height (window or gap).
     ok_top, ok_bottom : bool
@@ -56,8 +54,6 @@ class EdgeSamples:
     v_bottom: np.ndarray
     u_top: np.ndarray
     u_bottom: np.ndarray
-    contrast_top: np.ndarray
-    contrast_bottom: np.ndarray
     level_mid: np.ndarray
     ok_top: np.ndarray
     ok_bottom: np.ndarray
@@ -161,9 +157,9 @@ def locate_edges(lin: np.ndarray, raw_max: np.ndarray, u, top, bottom, slope, *,
         v = np.rint(np.asarray(v0, np.float64)) + t
         ok = finite & np.isfinite(c) & (b >= min_contrast) & ~clipped & (s < 2.5) & (rms < 0.25 * np.maximum(b, 1e-6))
         ok &= (v >= 1.0) & (v <= H - 2.0)
-        out[name] = (v, u + slope * (v - np.asarray(v0, np.float64)), np.where(np.isfinite(b), b, 0.0), ok)
+        out[name] = (v, u + slope * (v - np.asarray(v0, np.float64)), ok)
     vm = np.clip(np.rint((np.asarray(top) + np.asarray(bottom)) / 2), 0, H - 1).astype(int)
     um = np.clip(np.rint(u), 0, W - 1).astype(int)
     return EdgeSamples(u=u, v_top=out["top"][0], v_bottom=out["bottom"][0], u_top=out["top"][1],
-                       u_bottom=out["bottom"][1], contrast_top=out["top"][2], contrast_bottom=out["bottom"][2],
-                       level_mid=lin[vm, um], ok_top=out["top"][3], ok_bottom=out["bottom"][3])
+                       u_bottom=out["bottom"][1], level_mid=lin[vm, um], ok_top=out["top"][2],
+                       ok_bottom=out["bottom"][2])

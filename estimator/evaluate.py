@@ -21,7 +21,8 @@ Frames are joined by the source file's name (``frame_0007.jpg``, or
 Truth without a camera and masks (real footage): a side line per frame
 (``{"file": ..., "side_line": {"x_m", "z_m", "heading_deg"}}``, what the seed
 fitted from Lidar points) scores range along each sample's own ray direction
-(its ``x_m``, ``z_m``); a YOLO segmentation folder scores the masks.
+(its ``x_m``, ``z_m``). Scoring masks from a YOLO segmentation folder is not
+done yet.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ import numpy as np
 from calib.camera import CameraModel
 from calib.errors import InputError
 from calib.level import rays_level
+from estimator.bandgeometry import distance_to_line
 from estimator.segment import rasterize
 
 __all__ = [
@@ -45,7 +47,6 @@ __all__ = [
     "read_jsonl",
     "score_scene",
     "segmentation_metrics",
-    "yolo_truth_frames",
 ]
 
 MATCH_IOU = 0.3
@@ -82,14 +83,9 @@ def segmentation_metrics(conf: np.ndarray) -> dict:
 
 
 def _side_range(side: dict, az: np.ndarray) -> np.ndarray:
-    """Distance along horizontal unit directions ``az (N, 2)`` [X, Z] to a side line."""
+    """Distance along horizontal unit directions ``az (N, 2)`` [X, Z] to a side line given as in results."""
     h = np.radians(side["heading_deg"])
-    d = np.array([np.sin(h), np.cos(h)])
-    P = np.array([side["x_m"], side["z_m"]])
-    den = az[:, 0] * d[1] - az[:, 1] * d[0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (P[0] * d[1] - P[1] * d[0]) / den
-    return np.where(s > 0, s, np.nan)
+    return distance_to_line((side["x_m"], side["z_m"]), (np.sin(h), np.cos(h)), az)
 
 
 def _camera_of(truth_frame: dict):
@@ -247,17 +243,3 @@ def score_scene(truth_path, results: list[dict], name: str | None = None) -> dic
             raise InputError(f"{truth_path}: a frame has no 'file' field")
         score.add_frame(t, by_key.get(frame_key(t["file"])), truth_path.parent)
     return score.summary()
-
-
-def yolo_truth_frames(folder) -> list[tuple[str, list[np.ndarray]]]:
-    """(image file name, polygons in normalized coordinates) of a YOLO-seg folder's labels."""
-    folder = Path(folder)
-    out = []
-    for lab in sorted(folder.rglob("labels/**/*.txt")):
-        polys = []
-        for line in lab.read_text().splitlines():
-            parts = line.split()
-            if len(parts) >= 7:
-                polys.append(np.array(parts[1:], np.float64).reshape(-1, 2))
-        out.append((lab.stem, polys))
-    return out

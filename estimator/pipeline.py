@@ -80,6 +80,11 @@ def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
+def _gaps(runs: list[tuple[int, int]]) -> list[int]:
+    """Lengths of the gaps between consecutive runs."""
+    return [b0 - a1 for (_, a1), (b0, _) in zip(runs, runs[1:])]
+
+
 def _keep_columns(u: np.ndarray, window: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]], bool]:
     """Which band columns get a sample: from the first window to the last, minus occluded gaps.
 
@@ -90,7 +95,7 @@ def _keep_columns(u: np.ndarray, window: np.ndarray) -> tuple[np.ndarray, list[t
     keep = np.zeros(len(u), bool)
     if not runs:
         return keep, runs, False
-    gaps = [b0 - a1 for (_, a1), (b0, _) in zip(runs, runs[1:])]
+    gaps = _gaps(runs)
     widths = [b - a for a, b in runs]
     occluded = False
     keep[runs[0][0]:runs[-1][1]] = True
@@ -110,7 +115,7 @@ def _extend_to_border(u, keep, runs, width: int):
     That is when the stretch is no longer than the band's gaps between
     windows: its edges are the band's, and the truth counts them.
     """
-    gaps = [b0 - a1 for (_, a1), (b0, _) in zip(runs, runs[1:])]
+    gaps = _gaps(runs)
     if not gaps:
         return u, keep
     reach = 1.5 * float(np.median(gaps))
@@ -213,17 +218,13 @@ class Estimator:
 
     # ------------------------------------------------------------ range
 
-    def _ranges_for(self, lines, u, height_m) -> BandRanges | None:
-        br = band_ranges(self.settings.calibration, lines, u, height_m)
-        return br if br else None
-
     def _ranged(self, inst, u, keep, runs, occluded, lines, H_img):
         s = self.settings
         cal = s.calibration
         us = u[keep].astype(np.float64)
         # ranges scale with the window height: measure the band at 1 m, then pick the stock
-        unit = self._ranges_for(lines, us, 1.0)
-        if unit is None:
+        unit = band_ranges(cal, lines, us, 1.0)
+        if not unit:
             return None
         evidence = self._evidence(unit, u, runs, occluded, H_img)
         stock, confidence, scores = choose_stock(list(s.stocks), evidence)
@@ -265,7 +266,7 @@ class Estimator:
             if 0 < i < len(runs) - 1 or len(runs) == 1:
                 widths.append(float(np.hypot(*(pb - pa))))
         pitches = [float(np.hypot(*(b - a))) for a, b in zip(starts, starts[1:])]
-        gaps = [b0 - a1 for (_, a1), (b0, _) in zip(runs, runs[1:])]
+        gaps = _gaps(runs)
         whole = (not occluded and u[runs[0][0]] > 1 and u[runs[-1][1] - 1] < self.settings.calibration.camera.image_size_px[0] - 2
                  and np.all(unit.v_top >= 0) and np.all(unit.v_bottom <= H_img - 1))
         separated = bool(gaps) and float(np.median(gaps)) >= 2

@@ -18,7 +18,7 @@ brightest channel).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import cv2
@@ -50,7 +50,6 @@ class Instance:
     polygon_px: np.ndarray
     score: float
     windows: int | None = None
-    extra: dict = field(default_factory=dict)
 
 
 class Segmenter(Protocol):

@@ -1,25 +1,27 @@
 """Frames to range: image files, directories, globs, videos, and live sources.
 
-A live source is a camera index (``0``) or a stream URL (``rtsp://``,
-``http://``...), read through OpenCV's VideoCapture; its frames carry the wall
-time since the start. Video frames carry their time in the file. A frame
-that cannot be read is yielded with ``image=None`` and the reason, never
-raised: one bad frame must not stop a run.
+Files and videos are read by ``calib.captures.gather_captures`` (images as
+8-bit BGR). A live source is a camera index (``0``) or a stream URL
+(``rtsp://``, ``http://``...), read through OpenCV's VideoCapture; its frames
+carry the wall time since the start. A frame that cannot be read is yielded
+with ``image=None`` and the reason, never raised: one bad frame must not
+stop a run.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import cv2
 import numpy as np
 
-from calib.captures import VIDEO_SUFFIXES, expand_inputs
+from calib.captures import gather_captures
 from calib.errors import InputError
 
 __all__ = ["Frame", "is_live", "iter_frames"]
+
+LIVE_RETRIES = 3  # consecutive missing frames a live source may have before the run ends
 
 
 @dataclass
@@ -37,67 +39,42 @@ def is_live(item: str) -> bool:
     return item.isdigit() or "://" in item
 
 
-def _video(cap, name: str, start: int, live: bool, max_frames: int | None):
-    fps = cap.get(cv2.CAP_PROP_FPS) or 0.0
+def _live(item: str, start: int, max_frames: int | None):
+    cap = cv2.VideoCapture(int(item) if item.isdigit() else item)
+    if not cap.isOpened():
+        raise InputError(f"{item}: cannot open the live source")
     t0 = time.perf_counter()
-    i = 0
-    misses = 0
-    while max_frames is None or i < max_frames:
-        ok, img = cap.read()
-        if not ok:
-            if live and misses < 3:  # a stream hiccup: report and try again
+    i = misses = 0
+    try:
+        while max_frames is None or i < max_frames:
+            ok, img = cap.read()
+            if not ok:
                 misses += 1
-                yield Frame(start + i, f"{name}#{i}", time.perf_counter() - t0, None, "no frame from the source")
-                i += 1
-                continue
-            return
-        misses = 0
-        t = time.perf_counter() - t0 if live else (i / fps if fps > 0 else None)
-        yield Frame(start + i, f"{name}#{i}", t, img, live=live)
-        i += 1
+                if misses > LIVE_RETRIES:
+                    return
+                yield Frame(start + i, f"{item}#{i}", time.perf_counter() - t0, None, "no frame from the source", True)
+            else:
+                misses = 0
+                yield Frame(start + i, f"{item}#{i}", time.perf_counter() - t0, img, live=True)
+            i += 1
+    finally:
+        cap.release()
 
 
 def iter_frames(inputs: list[str], max_frames: int | None = None):
     """Yield a ``Frame`` for every input frame, in order."""
-    items: list[tuple[str, object]] = []
-    files = []
-    for item in inputs:
-        if is_live(item):
-            items.append(("live", item))
-        else:
-            files.append(item)
-            items.append(("files", item))
-    if not items:
+    if not inputs:
         raise InputError("no input frames given")
     n = 0
-    for kind, item in items:
-        if kind == "live":
-            cap = cv2.VideoCapture(int(item) if item.isdigit() else item)
-            if not cap.isOpened():
-                raise InputError(f"{item}: cannot open the live source")
-            for fr in _video(cap, item, n, True, None if max_frames is None else max_frames - n):
-                n += 1
-                yield fr
-            cap.release()
-            continue
-        paths = expand_inputs([item])
-        if not paths:
-            raise InputError(f"{item}: no images or videos found")
-        for p in paths:
-            if max_frames is not None and n >= max_frames:
-                return
-            if p.suffix.lower() in VIDEO_SUFFIXES:
-                cap = cv2.VideoCapture(str(p))
-                if not cap.isOpened():
-                    yield Frame(n, str(p), None, None, "cannot open video")
-                    n += 1
-                    continue
-                for fr in _video(cap, str(p), n, False, None if max_frames is None else max_frames - n):
-                    n += 1
-                    yield fr
-                cap.release()
-                continue
-            img = cv2.imread(str(p), cv2.IMREAD_COLOR) if Path(p).exists() else None
-            problem = None if img is not None else ("file not found" if not Path(p).exists() else "not a readable image")
-            yield Frame(n, str(p), None, img, problem)
+    for item in inputs:
+        left = None if max_frames is None else max_frames - n
+        if left is not None and left <= 0:
+            return
+        if is_live(item):
+            frames = _live(item, n, left)
+        else:
+            frames = (Frame(n + k, c.name, c.time_s, c.image, c.problem)
+                      for k, c in enumerate(gather_captures([item], max_count=left, imread_flags=cv2.IMREAD_COLOR)))
+        for fr in frames:
             n += 1
+            yield fr

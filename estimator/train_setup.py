@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from calib.camera import CameraModel
 from calib.config.fleet import open_train_config, require_camera
 from calib.errors import InputError
 from estimator.bandgeometry import Calibration
@@ -27,8 +26,7 @@ def calibration_of(train, file: str) -> Calibration:
     if train.pitch_matches_intrinsics is False:
         raise InputError(f"{file}: mounting.intrinsics_id: the pitch was measured with other intrinsics "
                          f"({m.intrinsics_id}, now {c.intrinsics_id}); run `calib check-pitch --write` again")
-    cam = CameraModel(tuple(c.image_size), c.fx, c.fy, c.cx, c.cy, tuple(c.dist))
-    return Calibration(cam, float(np.radians(m.pitch_deg)), float(np.radians(m.roll_deg or 0.0)),
+    return Calibration(c.camera_model(), float(np.radians(m.pitch_deg)), float(np.radians(m.roll_deg or 0.0)),
                        fx_std_px=c.std.fx if c.std else 0.0,
                        pitch_std_rad=float(np.radians(m.pitch_std_deg or 0.0)),
                        roll_std_rad=float(np.radians(m.roll_std_deg or 0.0)))

@@ -13,7 +13,16 @@ from typing import Annotated, Optional
 import numpy as np
 import typer
 
-from calib.cli_support import InputError, emit_json, reporting, require_choice, require_range, run_app, say
+from calib.cli_support import (
+    InputError,
+    JsonOpt,
+    emit_json,
+    reporting,
+    require_choice,
+    require_range,
+    run_app,
+    say,
+)
 from calib.config.files import load_target
 from calib.config.fleet import FleetDir, open_train_config, resolve_fleet_dir
 from sim.calibration import SESSION_KINDS, write_session
@@ -25,7 +34,6 @@ from sim.scene import TrainGeometry, train_geometry_from_stock
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="Render calibration sessions and turnout scenes with exact ground truth.")
 
-JsonOpt = Annotated[bool, typer.Option("--json", help="print exactly one JSON object on stdout")]
 TrainOpt = Annotated[Optional[Path], typer.Option("--train-config", help="render with this train's camera and pitch")]
 PitchOpt = Annotated[float, typer.Option("--pitch-deg", help="pitch of the default rig (without --train-config)")]
 SeedOpt = Annotated[int, typer.Option("--seed", help="random seed: the same seed renders the same data")]

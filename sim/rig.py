@@ -55,8 +55,7 @@ def rig_from_train(train: Train) -> Rig:
     """The rig a train's config describes (its calibrated camera and measured or nominal pitch)."""
     if train.camera is None:
         raise ValueError(f"train {train.train_id!r} has no camera calibration")
-    c = train.camera
-    cam = CameraModel(tuple(c.image_size), c.fx, c.fy, c.cx, c.cy, c.dist)
+    cam = train.camera.camera_model()
     m = train.mounting
     pitch = m.pitch_deg if m.pitch_deg is not None else m.nominal_pitch_deg
     roll = m.roll_deg if m.roll_deg is not None else 0.0

@@ -1,18 +1,16 @@
 """`calib intrinsics`, `detect`, `check-pitch`, `check-telephoto` on rendered sessions with known truth."""
 
 import json
-import shutil
 
 import cv2
 import numpy as np
 import pytest
+from conftest import SHIPPED_FLEET, run_cli, snapshot
 
 from calib.cli import app
-from calib.config.files import load_train
-from conftest import SHIPPED_FLEET, run_cli, snapshot
+from calib.config.files import load_target, load_train
 from sim.calibration import write_session
 from sim.rig import default_rig
-from calib.config.files import load_target
 
 RIG = default_rig()
 APRIL = SHIPPED_FLEET / "targets" / "aprilgrid-6x6.yaml"

@@ -34,7 +34,7 @@ CAM = CameraModel((1280, 720), 2950.0, 2950.0, 641.0, 357.0, (-0.08, 0.25, 0.0, 
 
 
 def test_reported_sigmas_match_the_monte_carlo_spread():
-    fx, fy, cx, cy, sfx, scx, scy = [], [], [], [], [], [], []
+    fx, cx, cy, sfx, scx, scy = [], [], [], [], [], []
     for trial in range(16):
         rng = np.random.default_rng(100 + trial)
         sol = solve(_noisy(rng), CAM.image_size_px, "k1k2")

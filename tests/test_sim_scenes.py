@@ -8,7 +8,7 @@ import pytest
 
 from calib.level import rays_level
 from conftest import run_cli
-from sim.presets import PRESETS, preset_sequence
+from sim.presets import preset_sequence
 from sim.rig import default_rig
 from sim.scene import Lighting, Scene, TrainGeometry
 from sim.turnout import render_scene

@@ -19,7 +19,7 @@ import hashlib
 import json
 from dataclasses import dataclass
 
-from calib.camera import DIST_LENGTHS
+from calib.camera import DIST_LENGTHS, CameraModel
 from calib.config.fields import Model, spec_field
 
 __all__ = [
@@ -138,6 +138,10 @@ class Camera(Model):
                 yield name, f"must lie inside the image (-0.5 to {size - 0.5} px), got {v}"
         if self.std is not None and self.std.dist and len(self.std.dist) != len(self.dist):
             yield "std.dist", f"must have one entry per distortion coefficient ({len(self.dist)}), got {len(self.std.dist)}"
+
+    def camera_model(self) -> CameraModel:
+        """These intrinsics as the geometry's ``calib.camera.CameraModel``."""
+        return CameraModel(tuple(self.image_size), self.fx, self.fy, self.cx, self.cy, tuple(self.dist))
 
     @property
     def intrinsics_id(self) -> str:
