@@ -87,17 +87,65 @@ def fit_line_tls(points, weights=None) -> LineFit | FitFailure:
     return LineFit(point=c, direction=direction, rms=rms, inliers=ok)
 
 
+#: Below this many points the robust fit starts from all of them, not from a least-median start.
+LMEDS_MIN_POINTS = 5
+LMEDS_CANDIDATES = 96
+
+
+def _lmeds_inliers(p: np.ndarray, keep: np.ndarray, threshold_px: float | None) -> np.ndarray:
+    """Start set of the robust fit: the points near the least-median-of-squares line.
+
+    A least-squares start lets one far point at the end of a short run of
+    points tilt the line enough to hide itself (its residual inflates the
+    scale estimate). Candidate lines through pairs of points (the same pairs
+    every call: deterministic) are scored by their median absolute residual;
+    the best one's points within 3 robust sigmas start the refinement.
+    """
+    idx = np.flatnonzero(keep)
+    n = len(idx)
+    q = p[idx]
+    c = q.mean(axis=0)
+    axis = np.linalg.eigh(np.cov((q - c).T))[1][:, 1]
+    order = idx[np.argsort((q - c) @ axis)]
+    # pairs spread along the points (long baselines), then a fixed pseudo-random set
+    i = np.arange(n // 2)
+    pairs = [np.stack([order[i], order[i + n // 2]], -1)]
+    rng = np.random.default_rng(0)
+    pairs.append(rng.integers(0, n, size=(LMEDS_CANDIDATES, 2)))
+    pairs[1] = idx[pairs[1]]
+    pr = np.concatenate(pairs)
+    pr = pr[np.linspace(0, len(pr) - 1, min(len(pr), LMEDS_CANDIDATES)).astype(int)]
+    a, b = p[pr[:, 0]], p[pr[:, 1]]
+    d = b - a
+    ln = np.linalg.norm(d, axis=1)
+    ok = ln > 1e-9
+    if not ok.any():
+        return keep
+    a, nrm = a[ok], np.stack([-d[ok, 1], d[ok, 0]], -1) / ln[ok, None]
+    r = np.abs(np.einsum("kj,nj->kn", nrm, q) - np.einsum("kj,kj->k", nrm, a)[:, None])
+    med = np.median(r, axis=1)
+    best = int(np.argmin(med))
+    thr = threshold_px if threshold_px is not None else max(3.0 * 1.4826 * med[best], 0.05)
+    start = np.zeros_like(keep)
+    start[idx[r[best] <= thr]] = True
+    return start if start.sum() >= 2 else keep
+
+
 def fit_line_robust(points, *, threshold_px: float | None = None, max_iterations: int = 10,
                     min_inliers: int = 2, weights=None) -> LineFit | FitFailure:
     """TLS line with iterative outlier rejection.
 
-    Points farther than ``threshold_px`` from the current fit (default: 3
-    robust sigmas, from the median absolute deviation, at least 0.05 px) are
-    dropped and the line refitted until the inlier set stops changing.
+    Starts from the points near a least-median-of-squares line (from
+    ``LMEDS_MIN_POINTS`` points on). Points farther than ``threshold_px`` from
+    the current fit (default: 3 robust sigmas, from the median absolute
+    deviation, at least 0.05 px) are dropped and the line refitted until the
+    inlier set stops changing.
     """
     p = as_points(points, 2, "points").reshape(-1, 2)
     w = np.ones(len(p)) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
     keep = np.isfinite(p).all(axis=1)
+    if keep.sum() >= LMEDS_MIN_POINTS:
+        keep = _lmeds_inliers(p, keep, threshold_px)
     fit: LineFit | FitFailure = FitFailure("no iterations")
     for _ in range(max_iterations):
         if keep.sum() < min_inliers:

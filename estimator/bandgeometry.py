@@ -33,7 +33,7 @@ from calib.camera import (
     undistort_points_px,
     unproject_points_z1,
 )
-from calib.level import depression_tan, rays_level
+from calib.level import R_level_cam, depression_tan, rays_level
 from calib.linefit import FitFailure, LineFit, fit_line_robust, fit_line_tls
 from calib.ranging import range_from_depression_tans, vertical_vanishing_point_h
 
@@ -100,8 +100,90 @@ def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: f
         along = (qi[fit.inliers] - fit.point) @ fit.direction
         fits.append((fit, float(np.sqrt(np.mean(along**2)))))
     (t, st), (b, sb) = fits
+    joint = _common_vanishing_point_fit(cal, _ideal(cal, np.asarray(q_top_px, np.float64).reshape(-1, 2)),
+                                        _ideal(cal, np.asarray(q_bottom_px, np.float64).reshape(-1, 2)), t, b)
+    if joint is not None:
+        t, b = joint
     return BandLines(t, b, max(t.rms, sigma_floor_px), max(b.rms, sigma_floor_px), int(t.inliers.sum()),
                      int(b.inliers.sum()), st, sb)
+
+
+def _horizontal_vanishing_point(cal: Calibration, heading_rad: float) -> np.ndarray:
+    """Ideal-image point (homogeneous) where level-frame horizontal lines of this heading meet."""
+    d = R_level_cam(cal.pitch_rad, cal.roll_rad).T @ np.array([np.sin(heading_rad), 0.0, np.cos(heading_rad)])
+    cam = cal.camera
+    return np.array([cam.fx * d[0] + cam.cx * d[2], cam.fy * d[1] + cam.cy * d[2], d[2]])
+
+
+def _heading_of_image_point(cal: Calibration, x_h: np.ndarray) -> float:
+    """Heading (rad, from the level Z axis towards +X, within +-90 deg) of the ray through a homogeneous point."""
+    cam = cal.camera
+    ray = np.array([(x_h[0] - cam.cx * x_h[2]) / cam.fx, (x_h[1] - cam.cy * x_h[2]) / cam.fy, x_h[2]])
+    v = R_level_cam(cal.pitch_rad, cal.roll_rad) @ ray
+    if v[2] < 0:
+        v = -v
+    return float(np.arctan2(v[0], v[2]))
+
+
+def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bottom: LineFit,
+                                iterations: int = 8):
+    """Refit both edge lines through one vanishing point on the horizon (three parameters, not four).
+
+    The band's edges are parallel horizontal world lines, so their images meet
+    on the horizon, at the point of the side's heading. Sharing that point
+    lets the long, well-measured edge steady the other one (a short band's
+    lower edge alone tilts easily). Parameters: the heading, and the rows
+    where each line crosses the inliers' mean column. Returns the two
+    ``LineFit`` or None when the fit does not converge.
+    """
+    qt, qb = q_top[top.inliers], q_bot[bottom.inliers]
+    u_ref = float(np.mean(np.r_[qt[:, 0], qb[:, 0]]))
+
+    def row_at(line: LineFit) -> float:
+        d = line.direction
+        return float(line.point[1] + (u_ref - line.point[0]) * d[1] / d[0]) if abs(d[0]) > 1e-9 else np.nan
+
+    l_t = np.cross([*top.point, 1.0], [*(top.point + top.direction), 1.0])
+    l_b = np.cross([*bottom.point, 1.0], [*(bottom.point + bottom.direction), 1.0])
+    x = np.array([_heading_of_image_point(cal, np.cross(l_t, l_b)), row_at(top), row_at(bottom)])
+    if not np.all(np.isfinite(x)):
+        return None
+
+    def residuals(x):
+        vp = _horizontal_vanishing_point(cal, x[0])
+        out = []
+        for q, row in ((qt, x[1]), (qb, x[2])):
+            ln = np.cross(vp, [u_ref, row, 1.0])
+            out.append((q @ ln[:2] + ln[2]) / np.hypot(ln[0], ln[1]))
+        return np.concatenate(out)
+
+    steps = np.array([1e-5, 1e-3, 1e-3])
+    for _ in range(iterations):
+        r = residuals(x)
+        J = np.stack([(residuals(x + e) - residuals(x - e)) / (2 * e[k]) for k, e in enumerate(np.diag(steps))], -1)
+        try:
+            dx = np.linalg.lstsq(J, -r, rcond=None)[0]
+        except np.linalg.LinAlgError:
+            return None
+        x = x + dx
+        if np.all(np.abs(dx) < [1e-9, 1e-6, 1e-6]):
+            break
+    if not np.all(np.isfinite(x)) or abs(x[0]) >= np.pi / 2:
+        return None
+    vp = _horizontal_vanishing_point(cal, x[0])
+    fits = []
+    for q, row, old in ((qt, x[1], top), (qb, x[2], bottom)):
+        ln = np.cross(vp, [u_ref, row, 1.0])
+        n = ln[:2] / np.hypot(ln[0], ln[1])
+        d = np.array([n[1], -n[0]])
+        if d[np.argmax(np.abs(d))] < 0:
+            d = -d
+        c = q.mean(axis=0)
+        dist = (c @ ln[:2] + ln[2]) / np.hypot(ln[0], ln[1])
+        point = c - dist * n
+        rms = float(np.sqrt(np.mean(((q - point) @ n) ** 2)))
+        fits.append(LineFit(point, d, rms, old.inliers))
+    return tuple(fits)
 
 
 def _pinhole(cal: Calibration, fx_scale: float = 1.0) -> CameraModel:
