@@ -34,6 +34,7 @@ from sim.scene import TrainGeometry
 
 SCENES = ("parallel", "glare", "windows-only", "single-car")
 PAPER_RMSE_M = {"parallel": 0.7020, "glare": 1.0203, "windows-only": 1.2598, "single-car": 0.5239}
+GEOMETRY = TrainGeometry(window_height_m=0.793)  # the seed paper's stock; typical windows otherwise
 METHODS = {"seed": ("seed", "approx"), "ours": ("subpixel", "exact")}
 
 
@@ -44,7 +45,7 @@ def _render(root: Path, frames: int) -> None:
             if (out / "truth.jsonl").exists():
                 continue
             sys.stderr.write(f"rendering {s} at {pitch:g} deg ...\n")
-            write_scene(out, default_rig(pitch), TrainGeometry(window_height_m=0.793), s, frames,
+            write_scene(out, default_rig(pitch), GEOMETRY, s, frames,
                         np.random.default_rng(7), fmt="jpg")
 
 
@@ -66,7 +67,7 @@ def main() -> None:
     args = ap.parse_args()
     cv2.setNumThreads(2)
     _render(args.data, args.frames)
-    stock = (StockCandidate("mtr-m-train-twl", 0.793, 9),)
+    stock = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
     rows = []
     speed = {m: [] for m in METHODS}
     for pitch in (8.0, 5.0):

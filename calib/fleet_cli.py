@@ -367,6 +367,7 @@ def stock_add(
     window_bottom_above_rail_m: Annotated[Optional[float], typer.Option(help="window lower edge above rail")] = None,
     window_width_m: Annotated[Optional[float], typer.Option(help="width of one window")] = None,
     window_pitch_m: Annotated[Optional[float], typer.Option(help="centre-to-centre window spacing")] = None,
+    window_corner_radius_m: Annotated[Optional[float], typer.Option(help="radius of the window's corners")] = None,
     car_length_m: Annotated[Optional[float], typer.Option(help="car length")] = None,
     source: Annotated[Optional[str], typer.Option(help="where the figures come from")] = None,
     fleet: FleetOpt = None,
@@ -379,7 +380,8 @@ def stock_add(
         stock = create_config(path, "stock_id", lambda: RollingStock(
             stock_id=stock_id, name=name, window_height_m=window_height_m, windows_per_car=windows_per_car,
             window_bottom_above_rail_m=window_bottom_above_rail_m, window_width_m=window_width_m,
-            window_pitch_m=window_pitch_m, car_length_m=car_length_m, source=source), command_line("fleet"))
+            window_pitch_m=window_pitch_m, window_corner_radius_m=window_corner_radius_m, car_length_m=car_length_m,
+            source=source), command_line("fleet"))
     _created(json_, path, "stock", stock)
 
 

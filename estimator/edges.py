@@ -47,6 +47,8 @@ class EdgeSamples:
         Linear intensity at the band's mid-height (window or gap).
     ok_top, ok_bottom : bool
         The edge is a window edge: contrasted, unclipped, inside the image.
+    blur_top, blur_bottom : float
+        The fitted step's width (Gaussian sigma, pixels).
     """
 
     u: np.ndarray
@@ -57,6 +59,8 @@ class EdgeSamples:
     level_mid: np.ndarray
     ok_top: np.ndarray
     ok_bottom: np.ndarray
+    blur_top: np.ndarray
+    blur_bottom: np.ndarray
 
 
 def linearize_lut(gamma: float) -> np.ndarray:
@@ -157,9 +161,9 @@ def locate_edges(lin: np.ndarray, raw_max: np.ndarray, u, top, bottom, slope, *,
         v = np.rint(np.asarray(v0, np.float64)) + t
         ok = finite & np.isfinite(c) & (b >= min_contrast) & ~clipped & (s < 2.5) & (rms < 0.25 * np.maximum(b, 1e-6))
         ok &= (v >= 1.0) & (v <= H - 2.0)
-        out[name] = (v, u + slope * (v - np.asarray(v0, np.float64)), ok)
+        out[name] = (v, u + slope * (v - np.asarray(v0, np.float64)), ok, s)
     vm = np.clip(np.rint((np.asarray(top) + np.asarray(bottom)) / 2), 0, H - 1).astype(int)
     um = np.clip(np.rint(u), 0, W - 1).astype(int)
     return EdgeSamples(u=u, v_top=out["top"][0], v_bottom=out["bottom"][0], u_top=out["top"][1],
                        u_bottom=out["bottom"][1], level_mid=lin[vm, um], ok_top=out["top"][2],
-                       ok_bottom=out["bottom"][2])
+                       ok_bottom=out["bottom"][2], blur_top=out["top"][3], blur_bottom=out["bottom"][3])

@@ -31,12 +31,14 @@ from calib.level import rays_level
 from calib.linefit import LineFit, fit_line_tls
 from calib.ranging import range_approx_pinhole, vertical_direction_px
 from estimator.bandgeometry import (
+    BandLines,
     BandRanges,
     Calibration,
     band_ranges,
     fit_band_lines,
     side_line_of,
 )
+from estimator.corners import WindowLayout, edge_cut_m, window_phase_m
 from estimator.edges import band_columns, linearize_lut, locate_edges
 from estimator.segment import Instance, Segmenter
 from estimator.stock import (
@@ -52,6 +54,7 @@ __all__ = ["EDGE_METHODS", "RANGE_MODELS", "Estimator", "EstimatorSettings"]
 RANGE_MODELS = ("exact", "approx")
 EDGE_METHODS = ("subpixel", "seed")
 ROI_MARGIN_PX = 8
+CORNER_MODEL_REL_SIGMA = 0.3  # relative uncertainty of the corner correction
 VERTICAL_CHECK_DEG = 2.0  # warn when the image's verticals disagree with the calibration by more
 
 
@@ -72,6 +75,19 @@ class EstimatorSettings:
             raise ValueError(f"edge_method: must be one of {', '.join(EDGE_METHODS)}, got {self.edge_method!r}")
         if not self.stocks:
             raise ValueError("stocks: at least one target stock is needed")
+
+
+@dataclass(frozen=True)
+class _EdgeColumns:
+    """What the corner model needs of a band's edge samples (frame columns)."""
+
+    u: np.ndarray  # every sampled column
+    level: np.ndarray  # linear brightness at mid-height there
+    q_top: np.ndarray  # (N, 2) upper edge points (distorted pixels) the top line was fitted to
+    q_bottom: np.ndarray
+    slope_top: np.ndarray  # du/dv of the vertical there
+    slope_bottom: np.ndarray
+    blur_px: float  # a straight edge's blur (step fit sigma, lower quartile)
 
 
 def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
@@ -188,6 +204,7 @@ class Estimator:
         d = vertical_direction_px(cal.camera, np.stack([u[probe], (top[probe] + bottom[probe]) / 2 + ov], -1),
                                   cal.pitch_rad, cal.roll_rad)
         slope = np.interp(np.arange(len(u)), probe, d[:, 0] / d[:, 1])
+        u_cols = u
         warnings = []
         gray_roi = cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY) if roi.ndim == 3 else roi
         seen_deg = None
@@ -214,11 +231,52 @@ class Estimator:
         if keep.sum() < 2:
             return None, warnings
         u, keep = _extend_to_border(u, keep, runs, image_bgr.shape[1])
-        return self._ranged(inst, u, keep, runs, occluded, lines, H_img), warnings
+        slope_at = lambda cols: np.interp(cols, u_cols, slope)
+        edges = _EdgeColumns(e.u + ou, e.level_mid, q_top, q_bot, slope_at(q_top[:, 0]), slope_at(q_bot[:, 0]),
+                             float(np.percentile(np.r_[e.blur_top[e.ok_top], e.blur_bottom[e.ok_bottom]], 25)))
+        return self._ranged(inst, u, keep, runs, occluded, lines, edges, H_img), warnings
 
-    # ------------------------------------------------------------ range
+    def _corner_corrected(self, unit: BandRanges, stock: StockCandidate, edges: "_EdgeColumns", lines: BandLines):
+        """Edge lines refitted to edge points moved out by the rounded corners' pull, and that pull's sigma.
 
-    def _ranged(self, inst, u, keep, runs, occluded, lines, H_img):
+        Rounded window corners pull the height edges inwards (much, near a
+        window's side; a little everywhere where the windows are narrow in the
+        image; ``estimator.corners``). Each edge point is moved back along
+        the vertical by the predicted pull, then the lines are refitted (a
+        point the model gets wrong stays an outlier). The sigma is relative
+        (of the range). Needs the stock's window width, pitch and corner
+        radius; without them the lines are returned unchanged.
+        """
+        if not (stock.window_width_m and stock.window_pitch_m and stock.window_corner_radius_m):
+            return lines, 0.0
+        H = stock.window_height_m
+        s_m = (unit.p_xz_m - unit.p_xz_m[0]) @ unit.side.direction * H
+        if len(s_m) < 3 or not (np.all(np.diff(s_m) > 0) or np.all(np.diff(s_m) < 0)):
+            return lines, 0.0
+        layout = WindowLayout(stock.window_width_m, stock.window_pitch_m, stock.window_corner_radius_m)
+        m_per_px = np.abs(np.gradient(s_m, unit.u))
+        px_per_m = (unit.v_bottom - unit.v_top) / H
+        at = lambda cols, a: np.interp(cols, unit.u, a)
+        cols = edges.u[(edges.u >= unit.u[0]) & (edges.u <= unit.u[-1])]
+        if len(cols) < 3:
+            return lines, 0.0
+        phase = window_phase_m(at(cols, s_m), np.interp(cols, edges.u, edges.level), at(cols, m_per_px),
+                               edges.blur_px, layout)
+        moved, pull = [], []
+        for q, slope, sign, fit in ((edges.q_top, edges.slope_top, -1.0, lines.top),
+                                    (edges.q_bottom, edges.slope_bottom, 1.0, lines.bottom)):
+            c = q[:, 0]
+            cut_px = edge_cut_m(at(c, s_m), at(c, m_per_px), at(c, px_per_m), edges.blur_px, layout, phase) * at(c, px_per_m)
+            cut_px = np.where(np.isfinite(cut_px), cut_px, 0.0)
+            dv = sign * cut_px  # the top edge moves up, the bottom one down
+            moved.append(np.stack([c + slope * dv, q[:, 1] + dv], -1))
+            pull.append(float(np.mean(cut_px[fit.inliers] / at(c[fit.inliers], px_per_m))))
+        refit = fit_band_lines(self.settings.calibration, moved[0], moved[1])
+        if not refit:
+            return lines, 0.0
+        return refit, CORNER_MODEL_REL_SIGMA * sum(pull) / H
+
+    def _ranged(self, inst, u, keep, runs, occluded, lines, edges, H_img):
         s = self.settings
         cal = s.calibration
         us = u[keep].astype(np.float64)
@@ -229,11 +287,14 @@ class Estimator:
         evidence = self._evidence(unit, u, runs, occluded, H_img)
         stock, confidence, scores = choose_stock(list(s.stocks), evidence)
         height = stock.window_height_m
+        lines, corner_rel_sigma = self._corner_corrected(unit, stock, edges, lines)
+        if corner_rel_sigma:
+            unit = band_ranges(cal, lines, us, 1.0) or unit
         inside = (unit.v_top >= 0.0) & (unit.v_bottom <= H_img - 1.0)
         if inside.sum() < 2:
             return None
         rng = unit.range_m[inside] * height
-        sig = unit.range_sigma_m[inside] * height
+        sig = np.hypot(unit.range_sigma_m[inside] * height, rng * corner_rel_sigma)
         p = unit.p_xz_m[inside] * height
         ut, vt, vb = unit.u[inside], unit.v_top[inside], unit.v_bottom[inside]
         side = LineFit(unit.side.point * height, unit.side.direction, unit.side.rms * height, unit.side.inliers)

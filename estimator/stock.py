@@ -11,7 +11,7 @@ window height need no decision: the range is the same.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -29,6 +29,12 @@ class StockCandidate:
     windows_per_car: int
     window_width_m: float | None = None
     window_pitch_m: float | None = None
+    window_corner_radius_m: float | None = None
+
+    @classmethod
+    def of(cls, stock_id: str, geometry) -> StockCandidate:
+        """The candidate from any object with the catalogue's window fields (a ``RollingStock``, a rendered train)."""
+        return cls(stock_id, **{f.name: getattr(geometry, f.name, None) for f in fields(cls) if f.name != "stock_id"})
 
 
 @dataclass(frozen=True)

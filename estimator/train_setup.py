@@ -41,7 +41,6 @@ def settings_from_train_config(path, fleet_option=None, **options):
     stocks = []
     for sid in train.target_stocks:
         st = fleet.load_stock(sid).model
-        stocks.append(StockCandidate(st.stock_id, st.window_height_m, st.windows_per_car, st.window_width_m,
-                                     st.window_pitch_m))
+        stocks.append(StockCandidate.of(st.stock_id, st))
     settings = EstimatorSettings(cal, tuple(stocks), response_gamma=train.camera.response_gamma, **options)
     return settings, train

@@ -45,7 +45,8 @@ def train_geometry_from_stock(stock: RollingStock) -> TrainGeometry:
     """Window geometry from the catalogue; what it leaves out takes typical values."""
     g = TrainGeometry(window_height_m=stock.window_height_m, windows_per_car=stock.windows_per_car)
     kw = {}
-    for name in ("window_bottom_above_rail_m", "window_width_m", "window_pitch_m", "car_length_m"):
+    for name in ("window_bottom_above_rail_m", "window_width_m", "window_pitch_m", "window_corner_radius_m",
+                 "car_length_m"):
         v = getattr(stock, name)
         if v is not None:
             kw[name] = v

@@ -9,6 +9,7 @@ from calib.level import project_level_points
 from estimator.bandgeometry import Calibration, band_ranges, fit_band_lines
 from estimator.edges import fit_steps
 from estimator.stock import BandEvidence, StockCandidate, choose_stock
+from estimator.corners import WindowLayout, corner_cut_m, edge_cut_m, window_phase_m
 
 CAM = CameraModel((1280, 720), 2950.0, 2950.0, 639.5, 359.5, (-0.08, 0.25, 0.0, 0.0, 0.0))
 H = 0.793
@@ -96,3 +97,38 @@ def test_stock_is_chosen_from_window_geometry_and_undecided_without_it():
     assert best.stock_id == "a" and conf > 0.9
     _, conf, scores = choose_stock([a, b], BandEvidence(None, None, None))
     assert conf < 0.8 and scores == [0.5, 0.5]
+
+
+# ------------------------------------------------------------ window corners
+
+
+def test_corner_cut_is_the_radius_at_the_side_and_zero_past_the_corner():
+    r = 0.12
+    cut = corner_cut_m(np.array([0.0, r / 2, r, 2 * r]), r)
+    assert cut[0] == pytest.approx(r) and cut[2] == 0.0 and cut[3] == 0.0
+    assert cut[1] == pytest.approx(r - np.sqrt(r**2 - (r / 2) ** 2))
+
+
+def test_edge_cut_vanishes_mid_window_and_tends_to_corner_area_over_width_when_unresolved():
+    layout = WindowLayout(width_m=1.2, pitch_m=2.1, corner_radius_m=0.12)
+    # a window 60 px wide: its middle column sees a straight edge
+    mid = edge_cut_m(np.array([0.6]), np.array([0.02]), np.array([60.0]), 0.75, layout, 0.0)
+    assert abs(mid[0]) < 1e-3 * 0.12
+    # windows a fraction of a pixel wide: every column averages whole windows, corners included
+    s = np.linspace(0.0, 2.1, 16, endpoint=False)
+    far = edge_cut_m(s, np.full(16, 2.5), np.full(16, 20.0), 0.75, layout, 0.0)
+    area_over_width = 2 * (1 - np.pi / 4) * 0.12**2 / 1.2
+    assert np.nanmean(far) == pytest.approx(area_over_width, rel=0.35)
+    assert np.all(np.isfinite(far)) and np.all(far > 0)
+    # sharp corners pull nothing
+    sharp = WindowLayout(1.2, 2.1, 0.0)
+    assert np.all(edge_cut_m(s, np.full(16, 2.5), np.full(16, 20.0), 0.75, sharp, 0.0) == 0)
+
+
+def test_window_phase_is_found_from_the_columns_brightness():
+    layout = WindowLayout(width_m=1.2, pitch_m=2.1, corner_radius_m=0.12)
+    s = np.arange(0.0, 17.0, 0.1)
+    true_phase = 0.7
+    lit = (np.mod(s - true_phase, 2.1) < 1.2).astype(float)
+    phase = window_phase_m(s, lit, np.full(len(s), 0.1), 0.75, layout)
+    assert abs((phase - true_phase + 1.05) % 2.1 - 1.05) < 0.1

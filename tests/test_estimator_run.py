@@ -23,7 +23,7 @@ from sim.turnout import render_scene
 RIG = default_rig(8.0)
 GEOMETRY = TrainGeometry(window_height_m=0.793)
 CAL = Calibration(RIG.camera, RIG.pitch_rad, RIG.roll_rad)
-STOCK = (StockCandidate("mtr-m-train-twl", 0.793, 9),)
+STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
 
 
 def estimate(*args):
@@ -152,3 +152,18 @@ def test_eval_refuses_a_file_that_is_not_results(scene_dir, tmp_path):
     junk.write_text('{"a": 1}\n')
     r = estimate("eval", junk, "--truth", scene_dir / "truth.jsonl")
     assert r.exit_code == 1 and "junk.jsonl:1" in r.stderr
+
+
+def test_rounded_corners_are_corrected_at_far_range(tmp_path):
+    """At 45-100 m the windows are a pixel or two wide: uncorrected, corners make every range long."""
+    rig = default_rig(5.0)
+    write_scene(tmp_path, rig, GEOMETRY, "single-car", 4, np.random.default_rng(5), fmt="jpg")
+    cal = Calibration(rig.camera, rig.pitch_rad, rig.roll_rad)
+    bias = {}
+    for name, stock in (("corrected", STOCK[0]), ("sharp", StockCandidate("sharp", 0.793, 9))):
+        est = Estimator(EstimatorSettings(cal, (stock,)), ClassicalSegmenter())
+        res = [{"source": str(f), "detections": est.process(cv2.imread(str(f)))[0]}
+               for f in sorted(tmp_path.glob("frame_*.jpg"))]
+        bias[name] = score_scene(tmp_path / "truth.jsonl", res)["bias_m"]
+    assert abs(bias["corrected"]) < 0.15
+    assert bias["sharp"] > bias["corrected"] + 0.15

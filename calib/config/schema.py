@@ -81,12 +81,20 @@ class RollingStock(Model):
     window_width_m: float | None = spec_field("width of one side window", default=None, unit="m", gt=0.1, le=3.0)
     window_pitch_m: float | None = spec_field(
         "centre-to-centre spacing of neighbouring windows", default=None, unit="m", gt=0.1, le=5.0)
+    window_corner_radius_m: float | None = spec_field(
+        "radius of the window's rounded corners (ranging corrects the edges they pull in)", default=None, unit="m",
+        ge=0.0, le=0.5)
     car_length_m: float | None = spec_field("length of one car over couplers", default=None, unit="m", ge=5.0, le=40.0)
     source: str | None = spec_field("where the figures come from (drawing, paper, measurement)", default=None)
     notes: str | None = spec_field("free text", default=None)
     last_write: WriteRecord | None = spec_field("written by the tools", default=None, managed=True)
 
     def check(self):
+        if (self.window_corner_radius_m is not None and self.window_width_m is not None
+                and 2 * self.window_corner_radius_m > min(self.window_width_m, self.window_height_m)):
+            yield "window_corner_radius_m", (f"must be at most half the window's width and height "
+                                             f"({min(self.window_width_m, self.window_height_m) / 2:g} m), "
+                                             f"got {self.window_corner_radius_m}")
         if self.window_width_m is not None and self.window_pitch_m is not None and self.window_pitch_m < self.window_width_m:
             yield "window_pitch_m", f"must be at least window_width_m ({self.window_width_m} m), got {self.window_pitch_m}"
         if self.window_pitch_m is not None and self.car_length_m is not None:

@@ -7,8 +7,11 @@ name: "MTR M-Train, Tsuen Wan Line"  # human-readable name
 window_height_m: 0.793  # [m] height of a side window (the ranging scale)
 windows_per_car: 9  # side windows per car on one side
 window_bottom_above_rail_m: 1.85  # [m] height of the window's lower edge above the rail top
+window_width_m: 1.2  # [m] width of one side window
+window_pitch_m: 2.1  # [m] centre-to-centre spacing of neighbouring windows
+window_corner_radius_m: 0.12  # [m] radius of the window's rounded corners (ranging corrects the edges they pull in)
 car_length_m: 22.0  # [m] length of one car over couplers
-source: "window height and count: Hao, Tang & Gao, Sensors 2023, 23, 8778; window bottom height and car length: approximate, to be confirmed from the vehicle drawing"  # where the figures come from (drawing, paper, measurement)
+source: "window height and count: Hao, Tang & Gao, Sensors 2023, 23, 8778; window bottom height, width, pitch, corner radius and car length: typical values, to be confirmed from the vehicle drawing"  # where the figures come from (drawing, paper, measurement)
 last_write:  # written by the tools
-  at: "2026-12-13T09:26:05Z"  # UTC time of the write
-  command: "fleet stock add (initial catalogue)"  # the command line that wrote it
+  at: "2026-12-13T12:27:55Z"  # UTC time of the write
+  command: "catalogue edit: window width, pitch and corner radius (typical values)"  # the command line that wrote it
