@@ -80,6 +80,20 @@ class BandLines:
     n_bottom: int
     spread_top_px: float  # RMS distance of the inliers from their centroid, along the line
     spread_bottom_px: float
+    joint: JointFit | None = None  # the common-vanishing-point fit the lines come from, when it converged
+
+
+@dataclass(frozen=True)
+class JointFit:
+    """Both edge lines through one horizon point: heading, and each line's row at column ``u_ref_px``.
+
+    ``cov`` is the 3x3 covariance of ``x = (heading_rad, row_top_px, row_bottom_px)``
+    (ideal pixels), from the fit's Jacobian and residual scatter.
+    """
+
+    u_ref_px: float
+    x: np.ndarray
+    cov: np.ndarray
 
 
 def _ideal(cal: Calibration, q_px: np.ndarray) -> np.ndarray:
@@ -101,11 +115,13 @@ def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: f
         fits.append((fit, float(np.sqrt(np.mean(along**2)))))
     (t, st), (b, sb) = fits
     joint = _common_vanishing_point_fit(cal, _ideal(cal, np.asarray(q_top_px, np.float64).reshape(-1, 2)),
-                                        _ideal(cal, np.asarray(q_bottom_px, np.float64).reshape(-1, 2)), t, b)
+                                        _ideal(cal, np.asarray(q_bottom_px, np.float64).reshape(-1, 2)), t, b,
+                                        sigma_floor_px=sigma_floor_px)
+    jf = None
     if joint is not None:
-        t, b = joint
+        t, b, jf = joint
     return BandLines(t, b, max(t.rms, sigma_floor_px), max(b.rms, sigma_floor_px), int(t.inliers.sum()),
-                     int(b.inliers.sum()), st, sb)
+                     int(b.inliers.sum()), st, sb, jf)
 
 
 def _horizontal_vanishing_point(cal: Calibration, heading_rad: float) -> np.ndarray:
@@ -125,8 +141,32 @@ def _heading_of_image_point(cal: Calibration, x_h: np.ndarray) -> float:
     return float(np.arctan2(v[0], v[2]))
 
 
+def _joint_rows(cal: Calibration, jf_x: np.ndarray, u_ref: float, u_ideal: np.ndarray) -> np.ndarray:
+    """Rows (2, N) of the top and bottom lines of joint parameters ``jf_x`` at ideal columns ``u_ideal``."""
+    vp = _horizontal_vanishing_point(cal, jf_x[0])
+    rows = []
+    for row in jf_x[1:]:
+        ln = np.cross(vp, [u_ref, row, 1.0])
+        rows.append(-(ln[0] * u_ideal + ln[2]) / ln[1])
+    return np.array(rows)
+
+
+def _joint_height_sigma(cal: Calibration, jf: JointFit, u_ideal: np.ndarray) -> np.ndarray:
+    """Std dev (N,) of the band's pixel height (bottom row minus top row) at ideal columns, from the joint fit."""
+    steps = np.array([1e-6, 1e-3, 1e-3])
+    g = []
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = steps[k]
+        hp = np.diff(_joint_rows(cal, jf.x + e, jf.u_ref_px, u_ideal), axis=0)[0]
+        hm = np.diff(_joint_rows(cal, jf.x - e, jf.u_ref_px, u_ideal), axis=0)[0]
+        g.append((hp - hm) / (2 * steps[k]))
+    g = np.stack(g, -1)
+    return np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", g, jf.cov, g), 0.0))
+
+
 def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bottom: LineFit,
-                                iterations: int = 8):
+                                iterations: int = 8, sigma_floor_px: float = 0.02):
     """Refit both edge lines through one vanishing point on the horizon (three parameters, not four).
 
     The band's edges are parallel horizontal world lines, so their images meet
@@ -170,6 +210,14 @@ def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bo
             break
     if not np.all(np.isfinite(x)) or abs(x[0]) >= np.pi / 2:
         return None
+    r = residuals(x)
+    J = np.stack([(residuals(x + e) - residuals(x - e)) / (2 * e[k]) for k, e in enumerate(np.diag(steps))], -1)
+    dof = max(len(r) - 3, 1)
+    s2 = max(float(r @ r) / dof, sigma_floor_px**2)
+    try:
+        cov = s2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        return None
     vp = _horizontal_vanishing_point(cal, x[0])
     fits = []
     for q, row, old in ((qt, x[1], top), (qb, x[2], bottom)):
@@ -183,7 +231,7 @@ def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bo
         point = c - dist * n
         rms = float(np.sqrt(np.mean(((q - point) @ n) ** 2)))
         fits.append(LineFit(point, d, rms, old.inliers))
-    return tuple(fits)
+    return fits[0], fits[1], JointFit(u_ref, x, cov)
 
 
 def _pinhole(cal: Calibration, fx_scale: float = 1.0) -> CameraModel:
@@ -298,9 +346,10 @@ def _row_sigma(line: LineFit, n: int, sigma_px: float, spread_px: float, q_ideal
     return sigma_px * np.sqrt(1.0 / max(n, 1) + t**2 / max(n * spread_px**2, 1e-9))
 
 
-#: Edge position error that averaging over columns does not remove (window corners, blur,
-#: texture), per edge, in pixels; measured on rendered bands (benchmarks/README.md).
-EDGE_SYSTEMATIC_PX = 0.06
+#: Edge position error that averaging over columns does not remove (texture, JPEG, what the
+#: corner model leaves), per edge, in pixels; chosen on the rendered benchmark scenes so that
+#: 90-98 % of samples fall within 2 sigma (benchmarks/README.md).
+EDGE_SYSTEMATIC_PX = 0.005
 
 
 def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: float) -> BandRanges | FitFailure:
@@ -325,11 +374,13 @@ def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: 
     rng = np.hypot(p[:, 0], p[:, 1])
     # edge localization: the band's pixel height at each column, relative
     h_ideal = np.linalg.norm(bot_ideal - top_ideal, axis=1)
-    s_top = _row_sigma(lines.top, lines.n_top, lines.sigma_top_px, lines.spread_top_px, top_ideal)
-    s_bot = _row_sigma(lines.bottom, lines.n_bottom, lines.sigma_bottom_px, lines.spread_bottom_px, top_ideal)
-    s_top = np.hypot(s_top, EDGE_SYSTEMATIC_PX)
-    s_bot = np.hypot(s_bot, EDGE_SYSTEMATIC_PX)
-    var = (rng * np.hypot(s_top, s_bot) / h_ideal) ** 2
+    if lines.joint is not None:
+        s_h = _joint_height_sigma(cal, lines.joint, top_ideal[:, 0])
+    else:
+        s_top = _row_sigma(lines.top, lines.n_top, lines.sigma_top_px, lines.spread_top_px, top_ideal)
+        s_bot = _row_sigma(lines.bottom, lines.n_bottom, lines.sigma_bottom_px, lines.spread_bottom_px, top_ideal)
+        s_h = np.hypot(s_top, s_bot)
+    var = (rng * np.hypot(s_h, np.sqrt(2.0) * EDGE_SYSTEMATIC_PX) / h_ideal) ** 2
     # calibration: the same computation with each parameter moved by its sigma
     moves = [(cal.pitch_rad, cal.roll_rad, 1.0 + cal.fx_std_px / cal.camera.fx),  # (pitch, roll, fx scale)
              (cal.pitch_rad + cal.pitch_std_rad, cal.roll_rad, 1.0),

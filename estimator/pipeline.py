@@ -54,7 +54,8 @@ __all__ = ["EDGE_METHODS", "RANGE_MODELS", "Estimator", "EstimatorSettings"]
 RANGE_MODELS = ("exact", "approx")
 EDGE_METHODS = ("subpixel", "seed")
 ROI_MARGIN_PX = 8
-CORNER_MODEL_REL_SIGMA = 0.3  # relative uncertainty of the corner correction
+CORNER_BLUR_REL_SIGMA = 0.2  # relative error of the blur the corner model assumes
+CORNER_PHASE_SIGMA_PX = 0.5  # error of where it puts the windows, in columns
 VERTICAL_CHECK_DEG = 2.0  # warn when the image's verticals disagree with the calibration by more
 
 
@@ -262,19 +263,28 @@ class Estimator:
             return lines, 0.0
         phase = window_phase_m(at(cols, s_m), np.interp(cols, edges.u, edges.level), at(cols, m_per_px),
                                edges.blur_px, layout)
-        moved, pull = [], []
-        for q, slope, sign, fit in ((edges.q_top, edges.slope_top, -1.0, lines.top),
-                                    (edges.q_bottom, edges.slope_bottom, 1.0, lines.bottom)):
+        def cut_px(q, blur, ph):
             c = q[:, 0]
-            cut_px = edge_cut_m(at(c, s_m), at(c, m_per_px), at(c, px_per_m), edges.blur_px, layout, phase) * at(c, px_per_m)
-            cut_px = np.where(np.isfinite(cut_px), cut_px, 0.0)
-            dv = sign * cut_px  # the top edge moves up, the bottom one down
-            moved.append(np.stack([c + slope * dv, q[:, 1] + dv], -1))
-            pull.append(float(np.mean(cut_px[fit.inliers] / at(c[fit.inliers], px_per_m))))
+            k = edge_cut_m(at(c, s_m), at(c, m_per_px), at(c, px_per_m), blur, layout, ph) * at(c, px_per_m)
+            return np.where(np.isfinite(k), k, 0.0)
+
+        moved = []
+        for q, slope, sign in ((edges.q_top, edges.slope_top, -1.0), (edges.q_bottom, edges.slope_bottom, 1.0)):
+            dv = sign * cut_px(q, edges.blur_px, phase)  # the top edge moves up, the bottom one down
+            moved.append(np.stack([q[:, 0] + slope * dv, q[:, 1] + dv], -1))
         refit = fit_band_lines(self.settings.calibration, moved[0], moved[1])
         if not refit:
             return lines, 0.0
-        return refit, CORNER_MODEL_REL_SIGMA * sum(pull) / H
+
+        def pull_m(blur, ph):  # mean pull of the points the refitted lines kept, both edges, metres
+            return sum(float(np.mean(cut_px(q, blur, ph)[f.inliers] / at(q[f.inliers, 0], px_per_m)))
+                       for q, f in ((edges.q_top, refit.top), (edges.q_bottom, refit.bottom)))
+
+        # the model's uncertainty: what the blur's and the phase's own errors move the pull by
+        base = pull_m(edges.blur_px, phase)
+        d_blur = pull_m(edges.blur_px * (1 + CORNER_BLUR_REL_SIGMA), phase) - base
+        d_phase = pull_m(edges.blur_px, phase + CORNER_PHASE_SIGMA_PX * float(np.median(m_per_px))) - base
+        return refit, float(np.hypot(d_blur, d_phase)) / H
 
     def _ranged(self, inst, u, keep, runs, occluded, lines, edges, H_img):
         s = self.settings
@@ -287,9 +297,9 @@ class Estimator:
         evidence = self._evidence(unit, u, runs, occluded, H_img)
         stock, confidence, scores = choose_stock(list(s.stocks), evidence)
         height = stock.window_height_m
-        lines, corner_rel_sigma = self._corner_corrected(unit, stock, edges, lines)
-        if corner_rel_sigma:
-            unit = band_ranges(cal, lines, us, 1.0) or unit
+        corrected, corner_rel_sigma = self._corner_corrected(unit, stock, edges, lines)
+        if corrected is not lines:
+            unit = band_ranges(cal, corrected, us, 1.0) or unit
         inside = (unit.v_top >= 0.0) & (unit.v_bottom <= H_img - 1.0)
         if inside.sum() < 2:
             return None
