@@ -49,6 +49,7 @@ __all__ = [
 ]
 
 MIN_EDGE_POINTS = 6
+MIN_PARTNER_POINTS = 3  # an edge's points, when the other edge's line gives it its vanishing point
 
 
 @dataclass(frozen=True)
@@ -101,27 +102,74 @@ def _ideal(cal: Calibration, q_px: np.ndarray) -> np.ndarray:
 
 
 def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: float = 0.02) -> BandLines | FitFailure:
-    """Robust TLS lines through a band's upper and lower edge points (distorted pixels, (N, 2))."""
-    fits = []
-    for name, q in (("top", q_top_px), ("bottom", q_bottom_px)):
-        q = np.asarray(q, np.float64).reshape(-1, 2)
-        if len(q) < MIN_EDGE_POINTS:
-            return FitFailure(f"{name} edge: {len(q)} points, need {MIN_EDGE_POINTS}")
-        qi = _ideal(cal, q)
+    """Robust TLS lines through a band's upper and lower edge points (distorted pixels, (N, 2)).
+
+    Both lines are then refitted through one vanishing point on the horizon.
+    An edge with fewer than ``MIN_EDGE_POINTS`` points (a band whose top is
+    cut by the image border) still gets its line when the other edge has
+    enough: it shares that edge's vanishing point, so ``MIN_PARTNER_POINTS``
+    fix it.
+    """
+    q = {name: _ideal(cal, np.asarray(p, np.float64).reshape(-1, 2)) for name, p in (("top", q_top_px), ("bottom", q_bottom_px))}
+    fits, reasons = {}, {}
+    for name, qi in q.items():
+        if len(qi) < MIN_EDGE_POINTS:
+            reasons[name] = f"{len(qi)} points, need {MIN_EDGE_POINTS}"
+            continue
         fit = fit_line_robust(qi, min_inliers=MIN_EDGE_POINTS)
-        if not fit:
-            return FitFailure(f"{name} edge: {fit.reason}")
-        along = (qi[fit.inliers] - fit.point) @ fit.direction
-        fits.append((fit, float(np.sqrt(np.mean(along**2)))))
-    (t, st), (b, sb) = fits
-    joint = _common_vanishing_point_fit(cal, _ideal(cal, np.asarray(q_top_px, np.float64).reshape(-1, 2)),
-                                        _ideal(cal, np.asarray(q_bottom_px, np.float64).reshape(-1, 2)), t, b,
-                                        sigma_floor_px=sigma_floor_px)
+        if fit:
+            fits[name] = fit
+        else:
+            reasons[name] = fit.reason
+    if len(fits) == 1:
+        (strong, fit), = fits.items()
+        weak = "bottom" if strong == "top" else "top"
+        if len(q[weak]) < MIN_PARTNER_POINTS:
+            return FitFailure(f"{weak} edge: {len(q[weak])} points, need {MIN_PARTNER_POINTS} (or {MIN_EDGE_POINTS} alone)")
+        partner = _partner_line(cal, fit, q[weak])
+        if partner is None:
+            return FitFailure(f"{weak} edge: its points do not line up with the {strong} edge's vanishing point")
+        fits[weak] = partner
+    elif not fits:
+        return FitFailure(f"top edge: {reasons['top']}; bottom edge: {reasons['bottom']}")
+    t, b = fits["top"], fits["bottom"]
+    joint = _common_vanishing_point_fit(cal, q["top"], q["bottom"], t, b, sigma_floor_px=sigma_floor_px)
     jf = None
     if joint is not None:
         t, b, jf = joint
+    elif min(t.inliers.sum(), b.inliers.sum()) < MIN_EDGE_POINTS:
+        return FitFailure("the edges do not meet on the horizon")
+
+    def spread(fit, qi):
+        along = (qi[fit.inliers] - fit.point) @ fit.direction
+        return float(np.sqrt(np.mean(along**2)))
+
     return BandLines(t, b, max(t.rms, sigma_floor_px), max(b.rms, sigma_floor_px), int(t.inliers.sum()),
-                     int(b.inliers.sum()), st, sb, jf)
+                     int(b.inliers.sum()), spread(t, q["top"]), spread(b, q["bottom"]), jf)
+
+
+def _partner_line(cal: Calibration, fit: LineFit, q: np.ndarray, tol_px: float = 1.0) -> LineFit | None:
+    """A line through few points ``q (N, 2)`` and the point where ``fit`` meets the horizon."""
+    horizon = np.cross(_horizontal_vanishing_point(cal, -0.5), _horizontal_vanishing_point(cal, 0.5))
+    line = np.cross([*fit.point, 1.0], [*(fit.point + fit.direction), 1.0])
+    vp = _horizontal_vanishing_point(cal, _heading_of_image_point(cal, np.cross(line, horizon)))
+    # each point's own line through the vanishing point; their median is the partner, points near it its inliers
+    ln = np.cross(vp[None, :], np.c_[q, np.ones(len(q))])
+    u_ref = float(np.median(q[:, 0]))
+    rows = -(ln[:, 0] * u_ref + ln[:, 2]) / ln[:, 1]
+    row = float(np.median(rows))
+    best = np.cross(vp, [u_ref, row, 1.0])
+    n = best[:2] / np.hypot(best[0], best[1])
+    dist = (q @ best[:2] + best[2]) / np.hypot(best[0], best[1])
+    inl = np.abs(dist) <= tol_px
+    if inl.sum() < MIN_PARTNER_POINTS:
+        return None
+    d = np.array([n[1], -n[0]])
+    if d[np.argmax(np.abs(d))] < 0:
+        d = -d
+    c = q[inl].mean(axis=0)
+    point = c - ((c @ best[:2] + best[2]) / np.hypot(best[0], best[1])) * n
+    return LineFit(point, d, float(np.sqrt(np.mean(dist[inl] ** 2))), inl)
 
 
 def _horizontal_vanishing_point(cal: Calibration, heading_rad: float) -> np.ndarray:

@@ -77,21 +77,26 @@ def band_columns(mask: np.ndarray):
     return cols, top.astype(np.float64), bottom.astype(np.float64)
 
 
-def fit_steps(profiles: np.ndarray, c0: np.ndarray, *, iterations: int = 5):
+def fit_steps(profiles: np.ndarray, c0: np.ndarray, *, iterations: int = 5, valid: np.ndarray | None = None):
     """Fit ``a + b Phi((k - c) / s)`` to each row of ``profiles (N, K)`` (k = 0..K-1).
 
-    Only samples within ``FIT_HALF_WIDTH`` of the current centre count.
+    Only samples within ``FIT_HALF_WIDTH`` of the current centre count, and
+    only ``valid (N, K)`` ones when given (samples off the image).
     Returns ``(c, b, s, rms)`` each (N,); c NaN where the fit failed.
     """
     n, K = profiles.shape
     k = np.arange(K, dtype=np.float64)[None, :]
-    p = profiles.astype(np.float64)
+    ok = np.ones((n, K), bool) if valid is None else np.asarray(valid, bool)
+    p = np.where(ok, profiles.astype(np.float64), 0.0)
     c = c0.astype(np.float64).copy()
     s = np.full(n, 0.9)
-    a = p[:, :2].mean(axis=1)
-    b = p[:, -2:].mean(axis=1) - a
+    lo = np.argmax(ok, axis=1)  # first and last valid samples start the levels
+    hi = K - 1 - np.argmax(ok[:, ::-1], axis=1)
+    rows = np.arange(n)
+    a = 0.5 * (p[rows, lo] + p[rows, np.minimum(lo + 1, hi)])
+    b = 0.5 * (p[rows, hi] + p[rows, np.maximum(hi - 1, lo)]) - a
     for _ in range(iterations):
-        w = (np.abs(k - c[:, None]) <= FIT_HALF_WIDTH).astype(np.float64)
+        w = ((np.abs(k - c[:, None]) <= FIT_HALF_WIDTH) & ok).astype(np.float64)
         z = (k - c[:, None]) / s[:, None]
         phi = np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi)
         model = a[:, None] + b[:, None] * ndtr(z)
@@ -107,10 +112,13 @@ def fit_steps(profiles: np.ndarray, c0: np.ndarray, *, iterations: int = 5):
         step[:, 2] = np.clip(step[:, 2], -1.0, 1.0)
         a, b, c = a + step[:, 0], b + step[:, 1], c + step[:, 2]
         s = np.clip(s + np.clip(step[:, 3], -0.3, 0.3), 0.35, 3.0)
-    w = (np.abs(k - c[:, None]) <= FIT_HALF_WIDTH)
+    w = (np.abs(k - c[:, None]) <= FIT_HALF_WIDTH) & ok
     model = a[:, None] + b[:, None] * ndtr((k - c[:, None]) / s[:, None])
     rms = np.sqrt(np.sum(((p - model) * w) ** 2, axis=1) / np.maximum(w.sum(axis=1), 1))
-    bad = ~np.isfinite(c) | (c < 1.0) | (c > K - 2.0)
+    # an edge needs two samples each side of it
+    dark = np.sum(ok & (k < c[:, None]) & (k >= c[:, None] - FIT_HALF_WIDTH), axis=1)
+    bright = np.sum(ok & (k > c[:, None]) & (k <= c[:, None] + FIT_HALF_WIDTH), axis=1)
+    bad = ~np.isfinite(c) | (c < 1.0) | (c > K - 2.0) | (dark < 2) | (bright < 2)
     return np.where(bad, np.nan, c), b, s, rms
 
 
@@ -145,16 +153,19 @@ def locate_edges(lin: np.ndarray, raw_max: np.ndarray, u, top, bottom, slope, *,
     out = {}
     for name, v0, sign in (("top", top, 1.0), ("bottom", bottom, -1.0)):
         prof, mu, mv = _profiles(lin, u, np.asarray(v0, np.float64), slope)
-        finite = np.isfinite(prof).all(axis=1)
-        p = np.where(np.isfinite(prof), prof, 0.0)
+        valid = np.isfinite(prof)
+        p = np.where(valid, prof, 0.0)
         if sign < 0:  # make every profile dark -> bright (outside -> inside the band)
-            p = p[:, ::-1]
-        mid = 0.5 * (p[:, :3].mean(axis=1) + p[:, -3:].mean(axis=1))
+            p, valid = p[:, ::-1], valid[:, ::-1]
+        finite = valid[:, HALF_WINDOW:].all(axis=1) & (valid.sum(axis=1) >= HALF_WINDOW + 3)  # off-image only outside
+        lo = np.argmax(valid, axis=1)  # the first on-image sample
+        dark_idx = np.minimum(lo[:, None] + np.arange(3)[None, :], p.shape[1] - 1)
+        mid = 0.5 * (np.take_along_axis(p, dark_idx, axis=1).mean(axis=1) + p[:, -3:].mean(axis=1))
         # the crossing of the half level nearest the centre starts the fit
-        above = p >= mid[:, None]
+        above = (p >= mid[:, None]) & valid
         first = np.argmax(above, axis=1).astype(np.float64)
         c0 = np.clip(first - 0.5, 1.0, p.shape[1] - 2.0)
-        c, b, s, rms = fit_steps(p, c0)
+        c, b, s, rms = fit_steps(p, c0, valid=valid)
         raw = cv2.remap(raw_max, mu, mv, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         clipped = raw.max(axis=1) >= SATURATED
         t = (c - HALF_WINDOW) if sign > 0 else (HALF_WINDOW - c)
