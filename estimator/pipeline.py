@@ -40,7 +40,7 @@ from estimator.bandgeometry import (
 )
 from estimator.corners import WindowLayout, edge_cut_m, window_phase_m
 from estimator.edges import band_columns, linearize_lut, locate_edges
-from estimator.segment import Instance, Segmenter
+from estimator.segment import Instance, Segmenter, merge_instances, split_instance
 from estimator.stock import (
     DECISION_CONFIDENCE,
     BandEvidence,
@@ -56,6 +56,10 @@ EDGE_METHODS = ("subpixel", "seed")
 ROI_MARGIN_PX = 8
 CORNER_BLUR_REL_SIGMA = 0.2  # relative error of the blur the corner model assumes
 CORNER_PHASE_SIGMA_PX = 0.5  # error of where it puts the windows, in columns
+CAR_LENGTH_TOL = 0.15  # a band this much longer than the stock's holds more than one car
+CAR_GAP_MIN_M = 1.5  # the dark stretch between two cars' bands is longer (about 4 m on metro stock)
+FRAGMENT_OFFSET_M = 0.5  # two pieces of one car lie on one side line within this
+MAX_CAR_SPLITS = 3
 VERTICAL_CHECK_DEG = 2.0  # warn when the image's verticals disagree with the calibration by more
 
 
@@ -79,11 +83,19 @@ class EstimatorSettings:
 
 
 @dataclass(frozen=True)
+class _CarGap:
+    """The band holds two cars: cut it at frame column ``u``."""
+
+    u: int
+
+
+@dataclass(frozen=True)
 class _EdgeColumns:
     """What the corner model needs of a band's edge samples (frame columns)."""
 
     u: np.ndarray  # every sampled column
     level: np.ndarray  # linear brightness at mid-height there
+    lit: np.ndarray  # a window there (not a gap between windows)
     q_top: np.ndarray  # (N, 2) upper edge points (distorted pixels) the top line was fitted to
     q_bottom: np.ndarray
     slope_top: np.ndarray  # du/dv of the vertical there
@@ -166,14 +178,83 @@ class Estimator:
         if (w, h) != tuple(cam.image_size_px):
             raise ValueError(f"image size {w}x{h} differs from the calibration's {cam.image_size_px[0]}x{cam.image_size_px[1]}")
         warnings: list[str] = []
-        detections = []
+        found = []
         for inst in self.segmenter.segment(image_bgr):
-            det, warn = self._instance(image_bgr, inst)
+            got, warn = self._instance(image_bgr, inst, MAX_CAR_SPLITS)
             warnings += warn
-            if det is not None:
-                det["id"] = len(detections)
-                detections.append(det)
+            found += got
+        found = self._merge_fragments(image_bgr, found)
+        detections = []
+        for det, _ in found:
+            det["id"] = len(detections)
+            detections.append(det)
         return detections, warnings
+
+    # ------------------------------------------------- cars and pieces
+
+    def _stock_by_id(self, stock_id: str) -> StockCandidate:
+        return next(c for c in self.settings.stocks if c.stock_id == stock_id)
+
+    def _merge_fragments(self, image_bgr, found: list):
+        """Join neighbouring detections that are pieces of one car (split by a pillar or a dark window).
+
+        Two pieces are one car when their ground points lie on one side line
+        and together span no more than the stock's band length.
+        """
+        found = sorted(found, key=lambda x: x[0]["samples"][0]["u"])
+        i = 0
+        while i < len(found) - 1:
+            (da, ia), (db, ib) = found[i], found[i + 1]
+            if self._one_car(da, db):
+                union = merge_instances(ia, ib, image_bgr.shape[:2])
+                got = self._instance(image_bgr, union, 0)[0] if union is not None else []
+                if len(got) == 1:
+                    found[i:i + 2] = got
+                    continue
+            i += 1
+        return found
+
+    def _one_car(self, da: dict, db: dict) -> bool:
+        if da["stock"] != db["stock"] or "side_line" not in da:
+            return False
+        length = self._stock_by_id(da["stock"]).band_length_m
+        if length is None:
+            return False
+        h = np.radians(da["side_line"]["heading_deg"])
+        d = np.array([np.sin(h), np.cos(h)])
+        p0 = np.array([da["side_line"]["x_m"], da["side_line"]["z_m"]])
+        pts = np.array([[s["x_m"], s["z_m"]] for s in da["samples"] + db["samples"]])
+        along = (pts - p0) @ d
+        off_b = np.abs((np.array([[s["x_m"], s["z_m"]] for s in db["samples"]]) - p0) @ np.array([-d[1], d[0]]))
+        return bool(np.ptp(along) <= (1.0 + CAR_LENGTH_TOL) * length and np.median(off_b) <= FRAGMENT_OFFSET_M)
+
+    def _car_gap(self, unit: BandRanges, stock: StockCandidate, edges: _EdgeColumns, height: float) -> int | None:
+        """Frame column of the gap between two cars when one band holds two (far cars whose blobs merged).
+
+        A band longer than the stock's band length is cut at its longest
+        dark stretch, if that stretch is longer than a gap between windows.
+        """
+        length = stock.band_length_m
+        if length is None or len(unit.u) < 4:
+            return None
+        s_m = (unit.p_xz_m - unit.p_xz_m[0]) @ unit.side.direction * height
+        if not (np.all(np.diff(s_m) > 0) or np.all(np.diff(s_m) < 0)):
+            return None
+        s_m = np.abs(s_m)
+        inside = (edges.u >= unit.u[0]) & (edges.u <= unit.u[-1])
+        cols, lit = edges.u[inside], edges.lit[inside]
+        runs = _runs(lit)
+        if len(runs) < 2:
+            return None
+        at = lambda c: float(np.interp(c, unit.u, s_m))
+        if at(cols[runs[-1][1] - 1]) - at(cols[runs[0][0]]) <= (1.0 + CAR_LENGTH_TOL) * length:
+            return None
+        gaps = [(at(cols[b0]) - at(cols[a1 - 1]), a1, b0) for (_, a1), (b0, _) in zip(runs, runs[1:])]
+        g, a1, b0 = max(gaps)
+        window_gap = (stock.window_pitch_m or 0.0) - (stock.window_width_m or 0.0)
+        if g < max(CAR_GAP_MIN_M, 2.0 * window_gap):
+            return None
+        return int(round((cols[a1 - 1] + cols[b0]) / 2))
 
     # --------------------------------------------------------- instance
 
@@ -191,7 +272,20 @@ class Estimator:
         lin = cv2.LUT(roi, self._lut) if roi.ndim == 2 else cv2.transform(cv2.LUT(roi, self._lut), self._weights[None, :])
         return np.ascontiguousarray(lin.reshape(roi.shape[:2]), dtype=np.float32)
 
-    def _instance(self, image_bgr: np.ndarray, inst: Instance):
+    def _instance(self, image_bgr: np.ndarray, inst: Instance, splits: int):
+        """``([(detection, instance), ...], warnings)``: usually one, two or more when the band holds several cars."""
+        got, warnings = self._instance_once(image_bgr, inst, splits > 0)
+        if isinstance(got, _CarGap):
+            out = []
+            for part in split_instance(inst, got.u, image_bgr.shape[:2]):
+                if part is not None:
+                    more, warn = self._instance(image_bgr, part, splits - 1)
+                    out += more
+                    warnings += warn
+            return out, warnings
+        return ([(got, inst)] if got is not None else []), warnings
+
+    def _instance_once(self, image_bgr: np.ndarray, inst: Instance, may_split: bool):
         s = self.settings
         cal = s.calibration
         H_img = image_bgr.shape[0]
@@ -233,9 +327,9 @@ class Estimator:
             return None, warnings
         u, keep = _extend_to_border(u, keep, runs, image_bgr.shape[1])
         slope_at = lambda cols: np.interp(cols, u_cols, slope)
-        edges = _EdgeColumns(e.u + ou, e.level_mid, q_top, q_bot, slope_at(q_top[:, 0]), slope_at(q_bot[:, 0]),
+        edges = _EdgeColumns(e.u + ou, e.level_mid, window, q_top, q_bot, slope_at(q_top[:, 0]), slope_at(q_bot[:, 0]),
                              float(np.percentile(np.r_[e.blur_top[e.ok_top], e.blur_bottom[e.ok_bottom]], 25)))
-        return self._ranged(inst, u, keep, runs, occluded, lines, edges, H_img), warnings
+        return self._ranged(inst, u, keep, runs, occluded, lines, edges, H_img, may_split), warnings
 
     def _corner_corrected(self, unit: BandRanges, stock: StockCandidate, edges: "_EdgeColumns", lines: BandLines):
         """Edge lines refitted to edge points moved out by the rounded corners' pull, and that pull's sigma.
@@ -286,7 +380,7 @@ class Estimator:
         d_phase = pull_m(edges.blur_px, phase + CORNER_PHASE_SIGMA_PX * float(np.median(m_per_px))) - base
         return refit, float(np.hypot(d_blur, d_phase)) / H
 
-    def _ranged(self, inst, u, keep, runs, occluded, lines, edges, H_img):
+    def _ranged(self, inst, u, keep, runs, occluded, lines, edges, H_img, may_split=False):
         s = self.settings
         cal = s.calibration
         us = u[keep].astype(np.float64)
@@ -300,6 +394,10 @@ class Estimator:
         corrected, corner_rel_sigma = self._corner_corrected(unit, stock, edges, lines)
         if corrected is not lines:
             unit = band_ranges(cal, corrected, us, 1.0) or unit
+        if may_split:
+            gap = self._car_gap(unit, stock, edges, height)
+            if gap is not None:
+                return _CarGap(gap)
         inside = (unit.v_top >= 0.0) & (unit.v_bottom <= H_img - 1.0)
         if inside.sum() < 2:
             return None

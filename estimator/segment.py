@@ -24,7 +24,8 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-__all__ = ["SEGMENTERS", "ClassicalSegmenter", "Instance", "Segmenter", "make_segmenter", "rasterize"]
+__all__ = ["SEGMENTERS", "ClassicalSegmenter", "Instance", "Segmenter", "make_segmenter", "merge_instances",
+           "rasterize", "split_instance"]
 
 
 @dataclass
@@ -76,6 +77,39 @@ def instance_from_polygon(polygon_px: np.ndarray, shape_hw, score: float, window
     if not mask.any():
         return None
     return Instance((u0, v0, u1, v1), mask, p, float(score), windows)
+
+
+def _instance_from_mask(mask: np.ndarray, origin: tuple[int, int], shape_hw, score: float,
+                        windows: int | None) -> Instance | None:
+    """An instance from a bool mask whose top-left pixel is at ``origin`` (u, v) in the frame."""
+    vs, us = np.nonzero(mask)
+    if len(us) < 3:
+        return None
+    pts = np.stack([us + origin[0], vs + origin[1]], -1).astype(np.float32)
+    hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
+    u0, v0 = int(us.min()) + origin[0], int(vs.min()) + origin[1]
+    u1, v1 = int(us.max()) + origin[0] + 1, int(vs.max()) + origin[1] + 1
+    sub = mask[v0 - origin[1]:v1 - origin[1], u0 - origin[0]:u1 - origin[0]]
+    return Instance((u0, v0, u1, v1), sub.copy(), hull, float(score), windows)
+
+
+def split_instance(inst: Instance, u_cut: int, shape_hw) -> tuple[Instance | None, Instance | None]:
+    """The parts of an instance left of frame column ``u_cut`` and from it on."""
+    u0, v0 = inst.box[:2]
+    k = int(np.clip(u_cut - u0, 0, inst.mask.shape[1]))
+    left, right = inst.mask.copy(), inst.mask.copy()
+    left[:, k:] = False
+    right[:, :k] = False
+    return (_instance_from_mask(left, (u0, v0), shape_hw, inst.score, None),
+            _instance_from_mask(right, (u0, v0), shape_hw, inst.score, None))
+
+
+def merge_instances(a: Instance, b: Instance, shape_hw) -> Instance | None:
+    """One instance covering both (the convex hull of their polygons)."""
+    pts = np.concatenate([a.polygon_px, b.polygon_px]).astype(np.float32)
+    hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
+    windows = a.windows + b.windows if a.windows is not None and b.windows is not None else None
+    return instance_from_polygon(hull, shape_hw, max(a.score, b.score), windows)
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,13 @@ class StockCandidate:
     window_pitch_m: float | None = None
     window_corner_radius_m: float | None = None
 
+    @property
+    def band_length_m(self) -> float | None:
+        """From the first window's outer edge to the last's (None without width and pitch)."""
+        if self.window_width_m is None or self.window_pitch_m is None:
+            return None
+        return (self.windows_per_car - 1) * self.window_pitch_m + self.window_width_m
+
     @classmethod
     def of(cls, stock_id: str, geometry) -> StockCandidate:
         """The candidate from any object with the catalogue's window fields (a ``RollingStock``, a rendered train)."""
