@@ -1,9 +1,11 @@
 """Estimator benchmark: the seed paper's Table 3 beside ours, and frames per second.
 
 Renders the four preset scenes (40 frames each, JPEG) at the default rig's 8 deg
-pitch (15-45 m) and at 5 deg (45-100 m), ranges them with the true intrinsics
-twice in the same run: the seed's method as written (mask-contour edges, approx
-model) and ours (sub-pixel edges, exact model), and scores both.
+pitch (15-45 m) and at 5 deg (45-100 m), commissions a train for each rig with
+the tools (``synth calib``, ``calib intrinsics``, ``calib check-pitch``: the
+demo's steps), and ranges every scene in the same run: the seed's method as
+written (mask-contour edges, approx model) and ours (sub-pixel edges, exact
+model) with the true intrinsics, and ours with the commissioned calibration.
 
     .venv/bin/python benchmarks/bench_estimator.py [--frames 40] [--data DIR]
 
@@ -16,6 +18,8 @@ from __future__ import annotations
 import argparse
 import glob
 import resource
+import shutil
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -23,11 +27,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from calib.config.files import load_train
 from estimator.bandgeometry import Calibration
 from estimator.evaluate import score_scene
 from estimator.pipeline import Estimator, EstimatorSettings
 from estimator.segment import ClassicalSegmenter
 from estimator.stock import StockCandidate
+from estimator.train_setup import calibration_of
 from sim.dataset import write_scene
 from sim.rig import default_rig
 from sim.scene import TrainGeometry
@@ -49,6 +55,31 @@ def _render(root: Path, frames: int) -> None:
                         np.random.default_rng(7), fmt="jpg")
 
 
+def _calibrated(root: Path, pitch: float) -> Calibration:
+    """Commission a train for the rig at this pitch with the tools, as an operator would (demo's steps)."""
+    work = root / f"calib-pitch{pitch:g}"
+    train = work / "fleet" / "trains" / "BENCH-1.yaml"
+    if not train.exists():
+        shutil.rmtree(work, ignore_errors=True)
+        work.mkdir(parents=True)
+        shutil.copytree("fleet_configs", work / "fleet")
+        april = "fleet_configs/targets/aprilgrid-6x6.yaml"
+        bin_ = Path(sys.executable).parent
+        for cmd in (
+            ["fleet", "new", "BENCH-1", "--stock", "mtr-m-train-twl", "--height-above-rail-m", "3.5", "--fleet", work / "fleet"],
+            ["synth", "calib", "--target", april, "--kind", "intrinsics", "--views", "16", "--bad-views", "3", "--seed", "1",
+             "--pitch-deg", pitch, "--out", work / "intrinsics"],
+            ["synth", "calib", "--target", april, "--kind", "plumb", "--views", "8", "--seed", "2", "--pitch-deg", pitch,
+             "--out", work / "plumb"],
+            ["calib", "intrinsics", work / "intrinsics", "--target", april, "--train-config", train, "--lens-mm", "13.16",
+             "--pixel-um", "4.46"],
+            ["calib", "check-pitch", work / "plumb", "--target", april, "--train-config", train, "--board", "plumb", "--write"],
+        ):
+            sys.stderr.write(f"commissioning at {pitch:g} deg: {cmd[0]} {cmd[1]} ...\n")
+            subprocess.run([str(bin_ / cmd[0]), *map(str, cmd[1:])], check=True, stdout=subprocess.DEVNULL)
+    return calibration_of(load_train(train).model, str(train))
+
+
 def _run(est: Estimator, files: list[str]):
     results, times = [], []
     for f in files:
@@ -60,44 +91,61 @@ def _run(est: Estimator, files: list[str]):
     return results, times
 
 
+def _row_text(r: dict) -> str:
+    a, b, c = r["seed"], r["ours"], r["ours-calib"]
+    f = lambda d, k, fmt: format(d[k], fmt) if d.get(k) is not None else "-"
+    return (f"| {r['scene']} | {r['pitch_deg']:g} | {PAPER_RMSE_M[r['scene']]:.3f} | {f(a, 'rmse_m', '.3f')} / {f(a, 'bias_m', '+.3f')} "
+            f"| {f(b, 'rmse_m', '.3f')} / {f(b, 'bias_m', '+.3f')} | {f(b, 'median_abs_error_m', '.3f')} / {f(b, 'p95_abs_error_m', '.3f')} "
+            f"| {f(c, 'rmse_m', '.3f')} / {f(c, 'bias_m', '+.3f')} "
+            f"| {b['coverage']:.3f} | {b['recall']:.3f} | {b['false_positives']} | {f(b, 'within_2_sigma', '.3f')} / {f(c, 'within_2_sigma', '.3f')} "
+            f"| {b['miou']:.3f} / {b['mpa']:.3f} | {a['fps']:.1f} / {b['fps']:.1f} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--data", type=Path, default=Path("out/bench-estimator"))
+    ap.add_argument("--prepare-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.prepare_only:  # rendering and commissioning, in a process of their own (peak memory below is ranging's)
+        _render(args.data, args.frames)
+        for pitch in (8.0, 5.0):
+            _calibrated(args.data, pitch)
+        return
+    subprocess.run([sys.executable, __file__, "--prepare-only", "--frames", str(args.frames), "--data", str(args.data)],
+                   check=True)
     cv2.setNumThreads(2)
-    _render(args.data, args.frames)
     stock = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
     rows = []
     speed = {m: [] for m in METHODS}
     for pitch in (8.0, 5.0):
         rig = default_rig(pitch)
-        cal = Calibration(rig.camera, rig.pitch_rad, rig.roll_rad)
+        cals = {"true": Calibration(rig.camera, rig.pitch_rad, rig.roll_rad), "calib": _calibrated(args.data, pitch)}
         for s in SCENES:
             d = args.data / f"pitch{pitch:g}" / s
             files = sorted(glob.glob(str(d / "frame_*.jpg")))
             row = {"scene": s, "pitch_deg": pitch}
             for name, (edges, model) in METHODS.items():
-                est = Estimator(EstimatorSettings(cal, stock, edge_method=edges, range_model=model), ClassicalSegmenter())
+                est = Estimator(EstimatorSettings(cals["true"], stock, edge_method=edges, range_model=model), ClassicalSegmenter())
                 passes = [_run(est, files) for _ in range(3)]
-                res = passes[0][0]
                 fps = [len(files) / sum(t) for _, t in passes]
                 speed[name].append(float(np.median(fps)))
-                row[name] = score_scene(d / "truth.jsonl", res)
+                row[name] = score_scene(d / "truth.jsonl", passes[0][0])
                 row[name]["fps"] = float(np.median(fps))
+            est = Estimator(EstimatorSettings(cals["calib"], stock), ClassicalSegmenter())
+            row["ours-calib"] = score_scene(d / "truth.jsonl", _run(est, files)[0])
             rows.append(row)
-    print("| scene | pitch | paper RMSE (real data) | seed method RMSE / bias | ours RMSE / bias | ours median / p95 abs | coverage | recall | FP | within 2 sigma | MIoU / MPA | fps seed / ours |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| scene | pitch | paper RMSE (real data) | seed method RMSE / bias | ours RMSE / bias | ours median / p95 abs "
+          "| ours, calibrated with `calib`: RMSE / bias | coverage | recall | FP | within 2 sigma (true / calib) "
+          "| MIoU / MPA | fps seed / ours |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        a, b = r["seed"], r["ours"]
-        print(f"| {r['scene']} | {r['pitch_deg']:g} | {PAPER_RMSE_M[r['scene']]:.3f} | {a.get('rmse_m', float('nan')):.3f} / {a.get('bias_m', float('nan')):+.3f} "
-              f"| {b.get('rmse_m', float('nan')):.3f} / {b.get('bias_m', float('nan')):+.3f} | {b.get('median_abs_error_m', float('nan')):.3f} / {b.get('p95_abs_error_m', float('nan')):.3f} "
-              f"| {b['coverage']:.3f} | {b['recall']:.3f} | {b['false_positives']} | {b.get('within_2_sigma', float('nan')):.3f} "
-              f"| {b['miou']:.3f} / {b['mpa']:.3f} | {a['fps']:.1f} / {b['fps']:.1f} |")
+        print(_row_text(r))
     mean = lambda m: float(np.mean([r[m]["rmse_m"] for r in rows if "rmse_m" in r[m]]))
-    print(f"\nmean RMSE: paper {np.mean(list(PAPER_RMSE_M.values())):.3f} m (real data), seed method here {mean('seed'):.3f} m, ours {mean('ours'):.3f} m")
+    print(f"\nmean RMSE: paper {np.mean(list(PAPER_RMSE_M.values())):.3f} m (real data), seed method here {mean('seed'):.3f} m, "
+          f"ours {mean('ours'):.3f} m (true intrinsics), {mean('ours-calib'):.3f} m (calibrated with calib)")
     print(f"frames/s (JPEG decode included, median over scenes): seed {np.median(speed['seed']):.1f}, ours {np.median(speed['ours']):.1f}")
-    print(f"peak memory: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
+    print(f"peak memory of the ranging process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
 
 
 if __name__ == "__main__":

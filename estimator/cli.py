@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Optional
 
 import typer
 
@@ -20,7 +20,7 @@ from calib.cli_support import (
     run_app,
     say,
 )
-from estimator.evaluate import read_jsonl, score_scene
+from estimator.evaluate import read_jsonl, score_labels, score_scene
 from estimator.pipeline import EDGE_METHODS, RANGE_MODELS, Estimator
 from estimator.runner import run_frames
 from estimator.segment import SEGMENTERS, make_segmenter
@@ -71,16 +71,26 @@ def run(
 @app.command("eval")
 def eval_(
     results: Annotated[Path, typer.Argument(help="results.jsonl of `estimate run`")],
-    truth: Annotated[Path, typer.Option("--truth", help="truth.jsonl of `synth scene` (or a side line per frame)")],
+    truth: Annotated[Optional[Path], typer.Option("--truth", help="truth.jsonl of `synth scene` (or a side line per frame)")] = None,
+    labels: Annotated[Optional[Path], typer.Option("--labels", help="a YOLO segmentation folder of labelled frames")] = None,
+    class_id: Annotated[int, typer.Option("--class", help="the window-band class in --labels")] = 0,
     json_: JsonOpt = False,
 ):
-    """Score results against truth: range RMSE, bias, coverage, recall, MIoU / MPA."""
+    """Score results against truth: range RMSE, bias, coverage, recall, MIoU / MPA.
+
+    With --labels (real footage labelled in YOLO format) the segmentation and
+    instance scores come from the labels, the range scores from --truth.
+    """
+    if truth is None and labels is None:
+        raise typer.BadParameter("give --truth, --labels or both")
     with reporting(json_):
         res = read_jsonl(results)
         for i, r in enumerate(res, 1):
             if "source" not in r or "detections" not in r:
                 raise InputError(f"{results}:{i}: not a frame of `estimate run` (needs 'source' and 'detections')")
-        summary = score_scene(truth, res)
+        summary = score_scene(truth, res) if truth is not None else {}
+        if labels is not None:
+            summary.update(score_labels(labels, res, class_id=class_id))
     if json_:
         emit_json({"ok": True, **summary})
         return

@@ -10,7 +10,7 @@ Frames are joined by the source file's name (``frame_0007.jpg``, or
 - coverage: the share of truth band columns whose upper and lower edges are
   both window edges inside the image that got a sample;
 - instances: a truth band is found when a detection overlaps it with mask
-  IoU >= 0.3 (recall, over the bands that can be ranged: at least two
+  IoU >= 0.3 (recall, over the bands that can be ranged: at least three
   columns with both edges in view); a detection that matches no band and lies mostly off
   every band is a false positive; one mostly on a band it does not match
   (a car split by an occluder) is a fragment, and its samples are scored
@@ -21,8 +21,8 @@ Frames are joined by the source file's name (``frame_0007.jpg``, or
 Truth without a camera and masks (real footage): a side line per frame
 (``{"file": ..., "side_line": {"x_m", "z_m", "heading_deg"}}``, what the seed
 fitted from Lidar points) scores range along each sample's own ray direction
-(its ``x_m``, ``z_m``). Scoring masks from a YOLO segmentation folder is not
-done yet.
+(its ``x_m``, ``z_m``). A YOLO segmentation folder of labelled frames
+(``score_labels``) gives the segmentation and instance scores.
 """
 
 from __future__ import annotations
@@ -39,17 +39,20 @@ from calib.errors import InputError
 from calib.level import rays_level
 from estimator.bandgeometry import distance_to_line
 from estimator.segment import rasterize
+from estimator.yolo_data import read_label_file, yolo_items
 
 __all__ = [
     "MATCH_IOU",
     "SceneScore",
     "frame_key",
     "read_jsonl",
+    "score_labels",
     "score_scene",
     "segmentation_metrics",
 ]
 
 MATCH_IOU = 0.3
+MIN_RANGEABLE_COLUMNS = 3  # a band counts for recall with both edges in view on this many columns (3 points fix a line)
 
 
 def frame_key(source: str) -> str:
@@ -127,6 +130,7 @@ class SceneScore:
     missing_frames: int = 0
     confusion: np.ndarray = field(default_factory=lambda: np.zeros((2, 2), np.int64))
     has_masks: bool = False
+    has_columns: bool = False
 
     def add_frame(self, truth_frame: dict, result: dict | None, truth_dir: Path) -> None:
         self.frames += 1
@@ -142,8 +146,8 @@ class SceneScore:
             return
         if not instances:
             self.empty_frames += 1
-        mask = None
-        if truth_frame.get("mask"):
+        mask = truth_frame.get("mask_array")  # labels read in memory (a YOLO folder)
+        if mask is None and truth_frame.get("mask"):
             mask = cv2.imread(str(truth_dir / truth_frame["mask"]), cv2.IMREAD_UNCHANGED)
         if mask is None:
             raise InputError(f"{truth_dir / str(truth_frame.get('mask'))}: truth mask not readable")
@@ -185,10 +189,15 @@ class SceneScore:
                 if not instances:
                     self.false_positives_empty_frames += 1
         # a band whose edges are nowhere both in view (and unoccluded) cannot be ranged: not counted
-        rangeable = {i for i, t in enumerate(instances) if sum(c["edges_visible"] for c in t["columns"]) >= 2}
+        # (labels without columns: every band counts)
+        rangeable = {i for i, t in enumerate(instances)
+                     if "columns" not in t or sum(c["edges_visible"] for c in t["columns"]) >= MIN_RANGEABLE_COLUMNS}
         self.truth_bands += len(rangeable)
         self.found_bands += len(matched_t & rangeable)
         for i, t in enumerate(instances):
+            if "columns" not in t:
+                continue
+            self.has_columns = True
             cols = {int(c["u"]) for c in t["columns"] if c["edges_visible"]}
             self.truth_columns += len(cols)
             got = set()
@@ -197,7 +206,8 @@ class SceneScore:
                     got |= {int(round(s["u"])) for s in dets[j]["samples"]}
             self.covered_columns += len(cols & got)
         for j, i in owner.items():
-            self._score_samples(truth_frame, instances[i]["side_line"], dets[j]["samples"])
+            if "side_line" in instances[i]:
+                self._score_samples(truth_frame, instances[i]["side_line"], dets[j]["samples"])
 
     def _score_samples(self, truth_frame, side, samples) -> None:
         if not samples:
@@ -222,14 +232,45 @@ class SceneScore:
             if has.any():
                 out["within_2_sigma"] = float(np.mean(a[has] < 2 * sg[has]))
         if self.has_masks:
-            out.update({"coverage": self.covered_columns / self.truth_columns if self.truth_columns else None,
-                        "truth_bands": self.truth_bands, "found_bands": self.found_bands,
+            if self.has_columns:
+                out["coverage"] = self.covered_columns / self.truth_columns if self.truth_columns else None
+            out.update({"truth_bands": self.truth_bands, "found_bands": self.found_bands,
                         "recall": self.found_bands / self.truth_bands if self.truth_bands else None,
                         "false_positives": self.false_positives, "fragments": self.fragments,
                         "empty_frames": self.empty_frames,
                         "false_positives_in_empty_frames": self.false_positives_empty_frames})
             out.update(segmentation_metrics(self.confusion))
         return out
+
+
+def yolo_truth_frames(root, class_id: int = 0) -> list[dict]:
+    """Truth frames (as ``score_scene`` reads them) from a YOLO segmentation folder's labels."""
+    frames = []
+    for item in yolo_items(root):
+        shape = cv2.imread(str(item.image), cv2.IMREAD_GRAYSCALE)
+        if shape is None:
+            raise InputError(f"{item.image}: not a readable image")
+        h, w = shape.shape
+        polys = read_label_file(item.label, w, h) if item.label else []
+        mask = np.zeros((h, w), np.uint16)
+        instances = []
+        for cls, poly in polys:
+            if cls != class_id:
+                continue
+            k = len(instances) + 1
+            mask[rasterize(poly, (h, w)) & (mask == 0)] = k
+            instances.append({"mask_id": k, "polygon": poly.tolist()})
+        frames.append({"file": item.image.name, "mask_array": mask, "instances": instances})
+    return frames
+
+
+def score_labels(root, results: list[dict], name: str | None = None, class_id: int = 0) -> dict:
+    """Segmentation and instance scores of results against a YOLO segmentation folder (real footage)."""
+    by_key = {frame_key(r["source"]): r for r in results}
+    score = SceneScore(name or Path(root).name)
+    for t in yolo_truth_frames(root, class_id):
+        score.add_frame(t, by_key.get(frame_key(t["file"])), Path(root))
+    return score.summary()
 
 
 def score_scene(truth_path, results: list[dict], name: str | None = None) -> dict:

@@ -413,7 +413,9 @@ class Estimator:
             p = p / np.maximum(rng, 1e-9)[:, None] * approx[:, None]
             rng = approx
             side = side_line_of(p) or side
-        det = self._detection(inst, ut, vt, vb, rng, sig, p, side, stock.stock_id, confidence, height)
+        # the outline covers the band where it is in view, also where one edge is off the image
+        outline = (unit.u, np.clip(unit.v_top, -0.5, H_img - 0.5), np.clip(unit.v_bottom, -0.5, H_img - 0.5))
+        det = self._detection(inst, ut, vt, vb, rng, sig, p, side, stock.stock_id, confidence, height, outline)
         if len(s.stocks) > 1:
             det["stock_confidence"] = round(confidence, 3)
             if confidence < DECISION_CONFIDENCE:
@@ -479,11 +481,12 @@ class Estimator:
                                stock.stock_id, 1.0, height)
 
     @staticmethod
-    def _detection(inst, u, vt, vb, rng, sig, p, side, stock_id, confidence, height):
-        n = len(u)
+    def _detection(inst, u, vt, vb, rng, sig, p, side, stock_id, confidence, height, outline=None):
+        ou, ot, ob = outline if outline is not None else (u, vt, vb)
+        n = len(ou)
         step = max(1, n // 24)
         idx = np.r_[np.arange(0, n, step), n - 1]
-        polygon = np.concatenate([np.stack([u[idx], vt[idx]], -1), np.stack([u[idx], vb[idx]], -1)[::-1]])
+        polygon = np.concatenate([np.stack([ou[idx], ot[idx]], -1), np.stack([ou[idx], ob[idx]], -1)[::-1]])
         if side:
             nearest = side.point - (side.point @ side.direction) * side.direction
             dz = side.direction if side.direction[1] >= 0 else -side.direction

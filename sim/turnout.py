@@ -310,6 +310,18 @@ def _occluded(rig: Rig, scene: Scene, v: np.ndarray, s_side: np.ndarray) -> np.n
     return depth < s_side
 
 
+def _seen_in_mask(mask: np.ndarray, mask_id: int, us: np.ndarray, v_top: np.ndarray, v_bot: np.ndarray) -> np.ndarray:
+    """Whether the rendered mask shows the band just inside both its edges on each column."""
+    H = mask.shape[0]
+    seen = np.zeros(len(us), bool)
+    ok = np.isfinite(v_top) & np.isfinite(v_bot)
+    u = us[ok].astype(int)
+    rows_t = np.clip(np.ceil(v_top[ok]).astype(int) + 1, 0, H - 1)
+    rows_b = np.clip(np.floor(v_bot[ok]).astype(int) - 1, 0, H - 1)
+    seen[ok] = (mask[rows_t, u] == mask_id) & (mask[rows_b, u] == mask_id)
+    return seen
+
+
 def band_truth(rig: Rig, scene: Scene, mask: np.ndarray) -> list[dict]:
     """Truth of every car band with at least one column in view."""
     W, H = rig.camera.image_size_px
@@ -332,6 +344,8 @@ def band_truth(rig: Rig, scene: Scene, mask: np.ndarray) -> list[dict]:
         if not on.any():
             continue
         edges_ok = inside & ~occ & (a_top >= b0) & (a_top <= b1) & (a_bot >= b0) & (a_bot <= b1)
+        # and seen: the train's own body can hide another car's side (the mask is depth-tested)
+        edges_ok &= _seen_in_mask(mask, k + 1, us, v_top, v_bot)
         cols = [{"u": float(u), "v_top": float(t), "v_bottom": float(b), "range_m": float(r),
                  "edges_visible": bool(e)}
                 for u, t, b, r, e in zip(us[on], v_top[on], v_bot[on], rng_m[on], edges_ok[on])]

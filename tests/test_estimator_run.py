@@ -167,3 +167,18 @@ def test_rounded_corners_are_corrected_at_far_range(tmp_path):
         bias[name] = score_scene(tmp_path / "truth.jsonl", res)["bias_m"]
     assert abs(bias["corrected"]) < 0.15
     assert bias["sharp"] > bias["corrected"] + 0.15
+
+
+def test_eval_scores_a_yolo_labelled_folder_like_the_truth_masks(train, tmp_path):
+    """Real footage comes labelled in YOLO format: its segmentation scores match the renderer's masks."""
+    data = tmp_path / "yolo"
+    write_scene(data, RIG, GEOMETRY, "parallel", 5, np.random.default_rng(4), fmt="yolo")
+    out = tmp_path / "r.jsonl"
+    assert estimate("run", data / "images" / "*" / "*.jpg", "--train-config", train, "--out", out).exit_code == 0
+    by_labels = json.loads(estimate("eval", out, "--labels", data, "--json").stdout)
+    by_truth = json.loads(estimate("eval", out, "--truth", data / "truth.jsonl", "--json").stdout)
+    assert by_labels["frames"] == 5 and by_labels["truth_bands"] >= 5
+    assert by_labels["recall"] >= 0.8 and by_labels["false_positives"] == 0
+    assert by_labels["miou"] == pytest.approx(by_truth["miou"], abs=0.03)
+    assert "rmse_m" not in by_labels and "coverage" not in by_labels
+    assert estimate("eval", out).exit_code == 2
