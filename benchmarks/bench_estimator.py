@@ -67,6 +67,7 @@ def _calibrated(root: Path, pitch: float) -> Calibration:
         bin_ = Path(sys.executable).parent
         for cmd in (
             ["fleet", "new", "BENCH-1", "--stock", "mtr-m-train-twl", "--height-above-rail-m", "3.5", "--fleet", work / "fleet"],
+            ["fleet", "set", "BENCH-1", f"mounting.nominal_pitch_deg={pitch}", "--fleet", work / "fleet"],
             ["synth", "calib", "--target", april, "--kind", "intrinsics", "--views", "16", "--bad-views", "3", "--seed", "1",
              "--pitch-deg", pitch, "--out", work / "intrinsics"],
             ["synth", "calib", "--target", april, "--kind", "plumb", "--views", "8", "--seed", "2", "--pitch-deg", pitch,

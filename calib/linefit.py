@@ -90,6 +90,7 @@ def fit_line_tls(points, weights=None) -> LineFit | FitFailure:
 #: Below this many points the robust fit starts from all of them, not from a least-median start.
 LMEDS_MIN_POINTS = 5
 LMEDS_CANDIDATES = 96
+LMEDS_SCORE_POINTS = 256
 
 
 def _lmeds_inliers(p: np.ndarray, keep: np.ndarray, threshold_px: float | None) -> np.ndarray:
@@ -122,21 +123,23 @@ def _lmeds_inliers(p: np.ndarray, keep: np.ndarray, threshold_px: float | None) 
     if not ok.any():
         return keep
     a, nrm = a[ok], np.stack([-d[ok, 1], d[ok, 0]], -1) / ln[ok, None]
-    r = np.abs(np.einsum("kj,nj->kn", nrm, q) - np.einsum("kj,kj->k", nrm, a)[:, None])
-    med = np.median(r, axis=1)
+    # candidates are scored on at most LMEDS_SCORE_POINTS points spread along the run
+    score_q = q[np.unique(np.linspace(0, n - 1, min(n, LMEDS_SCORE_POINTS)).astype(int))]
+    med = np.median(np.abs(score_q @ nrm.T - np.einsum("kj,kj->k", nrm, a)[None, :]), axis=0)
     best = int(np.argmin(med))
     thr = threshold_px if threshold_px is not None else max(3.0 * 1.4826 * med[best], 0.05)
     start = np.zeros_like(keep)
-    start[idx[r[best] <= thr]] = True
+    start[idx[np.abs((q - a[best]) @ nrm[best]) <= thr]] = True
     return start if start.sum() >= 2 else keep
 
 
 def fit_line_robust(points, *, threshold_px: float | None = None, max_iterations: int = 10,
-                    min_inliers: int = 2, weights=None) -> LineFit | FitFailure:
+                    min_inliers: int = 2, weights=None, start=None) -> LineFit | FitFailure:
     """TLS line with iterative outlier rejection.
 
     Starts from the points near a least-median-of-squares line (from
-    ``LMEDS_MIN_POINTS`` points on). Points farther than ``threshold_px`` from
+    ``LMEDS_MIN_POINTS`` points on), or from the inlier mask ``start`` (N,)
+    when given (a refit of points moved a little). Points farther than ``threshold_px`` from
     the current fit (default: 3 robust sigmas, from the median absolute
     deviation, at least 0.05 px) are dropped and the line refitted until the
     inlier set stops changing.
@@ -144,7 +147,9 @@ def fit_line_robust(points, *, threshold_px: float | None = None, max_iterations
     p = as_points(points, 2, "points").reshape(-1, 2)
     w = np.ones(len(p)) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
     keep = np.isfinite(p).all(axis=1)
-    if keep.sum() >= LMEDS_MIN_POINTS:
+    if start is not None and np.asarray(start, bool).shape == keep.shape and (keep & start).sum() >= 2:
+        keep = keep & np.asarray(start, bool)
+    elif keep.sum() >= LMEDS_MIN_POINTS:
         keep = _lmeds_inliers(p, keep, threshold_px)
     fit: LineFit | FitFailure = FitFailure("no iterations")
     for _ in range(max_iterations):

@@ -101,10 +101,13 @@ def _ideal(cal: Calibration, q_px: np.ndarray) -> np.ndarray:
     return undistort_points_px(cal.camera, q_px)
 
 
-def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: float = 0.02) -> BandLines | FitFailure:
+def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: float = 0.02,
+                   start: tuple[np.ndarray, np.ndarray] | None = None) -> BandLines | FitFailure:
     """Robust TLS lines through a band's upper and lower edge points (distorted pixels, (N, 2)).
 
     Both lines are then refitted through one vanishing point on the horizon.
+    ``start``: inlier sets (over each edge's points) to start the robust fits
+    from, instead of a least-median search (a refit of moved points).
     An edge with fewer than ``MIN_EDGE_POINTS`` points (a band whose top is
     cut by the image border) still gets its line when the other edge has
     enough: it shares that edge's vanishing point, so ``MIN_PARTNER_POINTS``
@@ -112,11 +115,11 @@ def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: f
     """
     q = {name: _ideal(cal, np.asarray(p, np.float64).reshape(-1, 2)) for name, p in (("top", q_top_px), ("bottom", q_bottom_px))}
     fits, reasons = {}, {}
-    for name, qi in q.items():
+    for k, (name, qi) in enumerate(q.items()):
         if len(qi) < MIN_EDGE_POINTS:
             reasons[name] = f"{len(qi)} points, need {MIN_EDGE_POINTS}"
             continue
-        fit = fit_line_robust(qi, min_inliers=MIN_EDGE_POINTS)
+        fit = fit_line_robust(qi, min_inliers=MIN_EDGE_POINTS, start=None if start is None else start[k])
         if fit:
             fits[name] = fit
         else:
@@ -159,24 +162,23 @@ def _partner_line(cal: Calibration, fit: LineFit, q: np.ndarray, tol_px: float =
     rows = -(ln[:, 0] * u_ref + ln[:, 2]) / ln[:, 1]
     row = float(np.median(rows))
     best = np.cross(vp, [u_ref, row, 1.0])
-    n = best[:2] / np.hypot(best[0], best[1])
-    dist = (q @ best[:2] + best[2]) / np.hypot(best[0], best[1])
-    inl = np.abs(dist) <= tol_px
+    inl = np.abs(q @ best[:2] + best[2]) / np.hypot(best[0], best[1]) <= tol_px
     if inl.sum() < MIN_PARTNER_POINTS:
         return None
-    d = np.array([n[1], -n[0]])
-    if d[np.argmax(np.abs(d))] < 0:
-        d = -d
-    c = q[inl].mean(axis=0)
-    point = c - ((c @ best[:2] + best[2]) / np.hypot(best[0], best[1])) * n
-    return LineFit(point, d, float(np.sqrt(np.mean(dist[inl] ** 2))), inl)
+    return _line_fit_of(best, q[inl], inl)
+
+
+def _horizontal_vanishing_points(cal: Calibration, headings_rad: np.ndarray) -> np.ndarray:
+    """Ideal-image points (K, 3) (homogeneous) where level-frame horizontal lines of these headings meet."""
+    h = np.asarray(headings_rad, np.float64)
+    d = np.stack([np.sin(h), np.zeros_like(h), np.cos(h)], -1) @ R_level_cam(cal.pitch_rad, cal.roll_rad)
+    cam = cal.camera
+    return np.stack([cam.fx * d[:, 0] + cam.cx * d[:, 2], cam.fy * d[:, 1] + cam.cy * d[:, 2], d[:, 2]], -1)
 
 
 def _horizontal_vanishing_point(cal: Calibration, heading_rad: float) -> np.ndarray:
     """Ideal-image point (homogeneous) where level-frame horizontal lines of this heading meet."""
-    d = R_level_cam(cal.pitch_rad, cal.roll_rad).T @ np.array([np.sin(heading_rad), 0.0, np.cos(heading_rad)])
-    cam = cal.camera
-    return np.array([cam.fx * d[0] + cam.cx * d[2], cam.fy * d[1] + cam.cy * d[2], d[2]])
+    return _horizontal_vanishing_points(cal, np.array([heading_rad]))[0]
 
 
 def _heading_of_image_point(cal: Calibration, x_h: np.ndarray) -> float:
@@ -237,29 +239,35 @@ def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bo
     if not np.all(np.isfinite(x)):
         return None
 
-    def residuals(x):
-        vp = _horizontal_vanishing_point(cal, x[0])
-        out = []
-        for q, row in ((qt, x[1]), (qb, x[2])):
-            ln = np.cross(vp, [u_ref, row, 1.0])
-            out.append((q @ ln[:2] + ln[2]) / np.hypot(ln[0], ln[1]))
-        return np.concatenate(out)
-
     steps = np.array([1e-5, 1e-3, 1e-3])
+    probes = np.concatenate([np.zeros((1, 3)), np.diag(steps), -np.diag(steps)])
+
+    def residuals_and_jacobian(x):
+        """Residuals at x and their central-difference Jacobian, all parameter sets in one pass."""
+        X = x[None, :] + probes  # (7, 3)
+        vp = _horizontal_vanishing_points(cal, X[:, 0])  # (7, 3)
+        out = []
+        for q, rows in ((qt, X[:, 1]), (qb, X[:, 2])):
+            # line through each vanishing point and (u_ref, row): vp x (u_ref, row, 1)
+            a = vp[:, 1] - vp[:, 2] * rows
+            b = vp[:, 2] * u_ref - vp[:, 0]
+            c = vp[:, 0] * rows - vp[:, 1] * u_ref
+            out.append((np.outer(a, q[:, 0]) + np.outer(b, q[:, 1]) + c[:, None]) / np.hypot(a, b)[:, None])
+        R = np.concatenate(out, axis=1)  # (7, N)
+        return R[0], ((R[1:4] - R[4:7]) / (2 * steps[:, None])).T
+
     for _ in range(iterations):
-        r = residuals(x)
-        J = np.stack([(residuals(x + e) - residuals(x - e)) / (2 * e[k]) for k, e in enumerate(np.diag(steps))], -1)
+        r, J = residuals_and_jacobian(x)
         try:
             dx = np.linalg.lstsq(J, -r, rcond=None)[0]
         except np.linalg.LinAlgError:
             return None
         x = x + dx
-        if np.all(np.abs(dx) < [1e-9, 1e-6, 1e-6]):
+        if np.all(np.abs(dx) < [1e-8, 1e-4, 1e-4]):  # 1e-4 px
             break
     if not np.all(np.isfinite(x)) or abs(x[0]) >= np.pi / 2:
         return None
-    r = residuals(x)
-    J = np.stack([(residuals(x + e) - residuals(x - e)) / (2 * e[k]) for k, e in enumerate(np.diag(steps))], -1)
+    r, J = residuals_and_jacobian(x)
     dof = max(len(r) - 3, 1)
     s2 = max(float(r @ r) / dof, sigma_floor_px**2)
     try:
@@ -267,19 +275,20 @@ def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bo
     except np.linalg.LinAlgError:
         return None
     vp = _horizontal_vanishing_point(cal, x[0])
-    fits = []
-    for q, row, old in ((qt, x[1], top), (qb, x[2], bottom)):
-        ln = np.cross(vp, [u_ref, row, 1.0])
-        n = ln[:2] / np.hypot(ln[0], ln[1])
-        d = np.array([n[1], -n[0]])
-        if d[np.argmax(np.abs(d))] < 0:
-            d = -d
-        c = q.mean(axis=0)
-        dist = (c @ ln[:2] + ln[2]) / np.hypot(ln[0], ln[1])
-        point = c - dist * n
-        rms = float(np.sqrt(np.mean(((q - point) @ n) ** 2)))
-        fits.append(LineFit(point, d, rms, old.inliers))
-    return fits[0], fits[1], JointFit(u_ref, x, cov)
+    t, b = (_line_fit_of(np.cross(vp, [u_ref, row, 1.0]), q, old.inliers)
+            for q, row, old in ((qt, x[1], top), (qb, x[2], bottom)))
+    return t, b, JointFit(u_ref, x, cov)
+
+
+def _line_fit_of(line_h: np.ndarray, q_inliers: np.ndarray, inliers: np.ndarray) -> LineFit:
+    """A homogeneous line ``(a, b, c)`` as a ``LineFit`` whose point is its inliers' foot of the centroid."""
+    n = line_h[:2] / np.hypot(line_h[0], line_h[1])
+    dist = (q_inliers @ line_h[:2] + line_h[2]) / np.hypot(line_h[0], line_h[1])
+    d = np.array([n[1], -n[0]])
+    if d[np.argmax(np.abs(d))] < 0:
+        d = -d
+    point = q_inliers.mean(axis=0) - dist.mean() * n
+    return LineFit(point, d, float(np.sqrt(np.mean(dist**2))), inliers)
 
 
 def _pinhole(cal: Calibration, fx_scale: float = 1.0) -> CameraModel:
@@ -297,7 +306,9 @@ def line_rows_at_columns(cal: Calibration, line: LineFit, u_px: np.ndarray, *, m
     lo, hi = float(np.min(u_px)) - margin_px, float(np.max(u_px)) + margin_px
     t0 = (lo - line.point[0]) / d[0]
     t1 = (hi - line.point[0]) / d[0]
-    ts = np.linspace(min(t0, t1) - 20, max(t0, t1) + 20, max(int(abs(t1 - t0) * 2), 8) + 80)
+    # distortion bends the line slowly: a point every 8 px, read off by linear interpolation, is exact to
+    # well under 1e-3 px for any lens the calibration accepts
+    ts = np.linspace(min(t0, t1) - 20, max(t0, t1) + 20, max(int(abs(t1 - t0) / 8), 8) + 6)
     ideal = line.point[None, :] + ts[:, None] * d[None, :]
     q = project_points(cal.camera, unproject_points_z1(_pinhole(cal), ideal))
     order = np.argsort(q[:, 0])
@@ -334,16 +345,18 @@ def _azimuths(v_level: np.ndarray) -> np.ndarray:
 
 
 def side_line_of(ground_xz: np.ndarray):
-    """Robust TLS line through ground points (N, 2) [X, Z]: ``LineFit`` or ``FitFailure``."""
+    """TLS line through ground points (N, 2) [X, Z]: ``LineFit`` or ``FitFailure``.
+
+    The points come from the two fitted edge lines (no outliers among them:
+    the edge fits removed those), so a plain fit over the finite ones.
+    """
     ok = np.isfinite(ground_xz).all(axis=1)
     if ok.sum() < 2:
         return FitFailure("fewer than 2 ground points")
-    fit = fit_line_robust(ground_xz[ok], min_inliers=2)
+    fit = fit_line_tls(ground_xz[ok])
     if not fit:
         return fit
-    inl = np.zeros(len(ground_xz), bool)
-    inl[np.flatnonzero(ok)[fit.inliers]] = True
-    return LineFit(fit.point, fit.direction, fit.rms, inl)
+    return LineFit(fit.point, fit.direction, fit.rms, ok)
 
 
 def distance_to_line(point_xz, direction_xz, az: np.ndarray) -> np.ndarray:
@@ -400,12 +413,14 @@ def _row_sigma(line: LineFit, n: int, sigma_px: float, spread_px: float, q_ideal
 EDGE_SYSTEMATIC_PX = 0.005
 
 
-def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: float) -> BandRanges | FitFailure:
+def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: float, *,
+                with_sigma: bool = True) -> BandRanges | FitFailure:
     """Samples at distorted columns ``u_px (N,)`` of a band whose edge lines are ``lines``.
 
     ``range_sigma_m`` combines the edge lines' fit uncertainty at each column
     (relative: the band height's) with the calibration's focal length, pitch
-    and roll (propagated by finite differences).
+    and roll (propagated by finite differences); NaN with ``with_sigma=False``
+    (a first look at the band, faster).
     """
     u_px = np.asarray(u_px, np.float64)
     v_top = line_rows_at_columns(cal, lines.top, u_px)
@@ -420,6 +435,10 @@ def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: 
     if p is None:
         return side
     rng = np.hypot(p[:, 0], p[:, 1])
+    if not with_sigma:
+        good = np.isfinite(rng)
+        return BandRanges(u=u_px[good], v_top=v_top[good], v_bottom=v_bot[good], range_m=rng[good],
+                          range_sigma_m=np.full(int(good.sum()), np.nan), p_xz_m=p[good], side=side)
     # edge localization: the band's pixel height at each column, relative
     h_ideal = np.linalg.norm(bot_ideal - top_ideal, axis=1)
     if lines.joint is not None:

@@ -27,7 +27,7 @@ from estimator.edges import HALF_WINDOW, fit_steps
 
 __all__ = ["WindowLayout", "corner_cut_m", "edge_cut_m", "window_phase_m"]
 
-_SUBSAMPLES = 41  # points across the horizontal blur footprint of one column
+_SUBSAMPLES = 15  # points across the horizontal blur footprint of one column
 
 
 @dataclass(frozen=True)
@@ -45,39 +45,35 @@ def corner_cut_m(e_m: np.ndarray, radius_m: float) -> np.ndarray:
     return radius_m - np.sqrt(np.maximum(radius_m**2 - (radius_m - e) ** 2, 0.0))
 
 
+_GRID = np.linspace(-3.0, 3.0, _SUBSAMPLES)  # sub-sample offsets across a column's blur, in sigmas
+_GRID_W = np.exp(-0.5 * _GRID**2)
+
+
 def _footprint(s_m, m_per_px, blur_px, layout: WindowLayout, phase_m):
-    """Sub-sample weights (N, K), glass flags and distance from the window side, per column."""
-    sigma = blur_px
-    t = np.linspace(-3.5, 3.5, _SUBSAMPLES)[None, :] * np.asarray(sigma).reshape(-1, 1)
-    w = np.exp(-0.5 * (t / np.asarray(sigma).reshape(-1, 1)) ** 2)
-    x = np.asarray(s_m)[:, None] + np.asarray(m_per_px)[:, None] * t
-    pos = np.mod(x - phase_m, layout.pitch_m)
-    glass = pos < layout.width_m
-    e = np.minimum(pos, layout.width_m - pos)
-    return w, glass, e
+    """Glass flags (N, K) and distance from the window side of a column's blur footprint (weights ``_GRID_W``).
+
+    ``blur_px`` and ``phase_m`` are per column (N,).
+    """
+    x = s_m[:, None] + (m_per_px * blur_px)[:, None] * _GRID[None, :]
+    pos = np.mod(x - phase_m[:, None], layout.pitch_m)
+    return pos < layout.width_m, np.minimum(pos, layout.width_m - pos)
 
 
-def window_phase_m(s_m, level, m_per_px, blur_px, layout: WindowLayout, steps: int = 48) -> float:
+def window_phase_m(s_m, level, layout: WindowLayout) -> float:
     """Where the windows start along the band (modulo the pitch): the layout that best explains ``level``.
 
     ``s_m (N,)`` columns' positions along the band, ``level (N,)`` their
-    brightness at mid-height; the model is the share of each column's blur
-    footprint that falls on glass.
+    brightness at mid-height. The windows repeat with the pitch, so the phase
+    of the brightness's component at that period puts the windows' centres
+    (a symmetric blur does not move it).
     """
     lv = np.asarray(level, np.float64)
-    lv = lv - lv.mean()
-    best, best_score = 0.0, -np.inf
-    for phase in np.arange(steps) * layout.pitch_m / steps:
-        w, glass, _ = _footprint(s_m, m_per_px, blur_px, layout, phase)
-        model = (w * glass).sum(axis=1) / w.sum(axis=1)
-        model = model - model.mean()
-        score = float(model @ lv) / max(float(np.linalg.norm(model)), 1e-12)
-        if score > best_score:
-            best, best_score = phase, score
-    return float(best)
+    z = np.sum((lv - lv.mean()) * np.exp(-2j * np.pi * np.asarray(s_m, np.float64) / layout.pitch_m))
+    centre = (-np.angle(z) / (2 * np.pi)) * layout.pitch_m
+    return float(np.mod(centre - layout.width_m / 2, layout.pitch_m))
 
 
-def edge_cut_m(s_m, m_per_px, px_per_m, blur_px, layout: WindowLayout, phase_m: float) -> np.ndarray:
+def edge_cut_m(s_m, m_per_px, px_per_m, blur_px, layout: WindowLayout, phase_m) -> np.ndarray:
     """Predicted inward shift (metres on the target, (N,)) of the measured edge at each column.
 
     Parameters
@@ -88,24 +84,39 @@ def edge_cut_m(s_m, m_per_px, px_per_m, blur_px, layout: WindowLayout, phase_m: 
         Metres along the band per image column there.
     px_per_m : (N,)
         Image pixels per metre of window height there.
-    blur_px : float
+    blur_px : float or (N,)
         An edge's blur in pixels (the Gaussian sigma the step fit measures on
         straight edges: lens and pixel together).
     layout, phase_m
-        The stock's windows and where they start (``window_phase_m``).
+        The stock's windows and where they start (``window_phase_m``; float or (N,)).
 
     NaN where a column's footprint holds no glass.
     """
-    if layout.corner_radius_m <= 0:
-        return np.zeros(len(np.atleast_1d(s_m)))
-    w, glass, e = _footprint(s_m, m_per_px, blur_px, layout, phase_m)
-    cut_px = corner_cut_m(e, layout.corner_radius_m) * np.asarray(px_per_m)[:, None]
+    s_m = np.asarray(s_m, np.float64)
+    n = len(s_m)
+    out = np.zeros(n)
+    if layout.corner_radius_m <= 0 or not n:
+        return out
+    m_per_px, px_per_m, blur_px, phase_m = (np.broadcast_to(np.asarray(a, np.float64), (n,))
+                                             for a in (m_per_px, px_per_m, blur_px, phase_m))
+    # only columns whose blur footprint reaches a corner zone (or a window's side) are pulled
+    reach = 3.0 * blur_px * m_per_px + layout.corner_radius_m
+    pos = np.mod(s_m - phase_m, layout.pitch_m)
+    near = (np.minimum(pos, layout.width_m - pos) < reach) | (pos > layout.width_m - reach)
+    if near.any():
+        out[near] = _pulls(s_m[near], m_per_px[near], px_per_m[near], blur_px[near], layout, phase_m[near])
+    return out
+
+
+def _pulls(s_m, m_per_px, px_per_m, blur_px, layout: WindowLayout, phase_m) -> np.ndarray:
+    glass, e = _footprint(s_m, m_per_px, blur_px, layout, phase_m)
+    cut_px = corner_cut_m(e, layout.corner_radius_m) * px_per_m[:, None]
     k = np.arange(2 * HALF_WINDOW + 1, dtype=np.float64)[None, None, :]
     # dark outside, bright inside; the straight edge at the profile's centre sample
-    steps = ndtr((k - HALF_WINDOW - cut_px[..., None]) / blur_px)
-    wg = w * glass
+    steps = ndtr((k - HALF_WINDOW - cut_px[..., None]) / blur_px[:, None, None])
+    wg = _GRID_W[None, :] * glass
     total = wg.sum(axis=1)
     prof = (wg[..., None] * steps).sum(axis=1) / np.maximum(total, 1e-12)[:, None]
-    c, _, _, _ = fit_steps(prof, np.full(len(prof), float(HALF_WINDOW)))
+    c, _, _, _ = fit_steps(prof, np.full(len(prof), float(HALF_WINDOW)), iterations=3)  # noise-free: converges fast
     shift_px = c - HALF_WINDOW
-    return np.where(total > 1e-6, shift_px / np.asarray(px_per_m), np.nan)
+    return np.where(total > 1e-6, shift_px / px_per_m, np.nan)

@@ -150,29 +150,38 @@ def locate_edges(lin: np.ndarray, raw_max: np.ndarray, u, top, bottom, slope, *,
     """
     H, W = lin.shape
     u = np.asarray(u, np.float64)
-    out = {}
-    for name, v0, sign in (("top", top, 1.0), ("bottom", bottom, -1.0)):
-        prof, mu, mv = _profiles(lin, u, np.asarray(v0, np.float64), slope)
+    # both edges' profiles, made dark -> bright (outside -> inside the band), fitted in one pass
+    parts = []
+    for v0, sign in ((np.asarray(top, np.float64), 1.0), (np.asarray(bottom, np.float64), -1.0)):
+        prof, mu, mv = _profiles(lin, u, v0, slope)
         valid = np.isfinite(prof)
         p = np.where(valid, prof, 0.0)
-        if sign < 0:  # make every profile dark -> bright (outside -> inside the band)
+        if sign < 0:
             p, valid = p[:, ::-1], valid[:, ::-1]
-        finite = valid[:, HALF_WINDOW:].all(axis=1) & (valid.sum(axis=1) >= HALF_WINDOW + 3)  # off-image only outside
-        lo = np.argmax(valid, axis=1)  # the first on-image sample
-        dark_idx = np.minimum(lo[:, None] + np.arange(3)[None, :], p.shape[1] - 1)
-        mid = 0.5 * (np.take_along_axis(p, dark_idx, axis=1).mean(axis=1) + p[:, -3:].mean(axis=1))
-        # the crossing of the half level nearest the centre starts the fit
-        above = (p >= mid[:, None]) & valid
-        first = np.argmax(above, axis=1).astype(np.float64)
-        c0 = np.clip(first - 0.5, 1.0, p.shape[1] - 2.0)
-        c, b, s, rms = fit_steps(p, c0, valid=valid)
+        parts.append((v0, sign, p, valid, mu, mv))
+    p = np.concatenate([x[2] for x in parts])
+    valid = np.concatenate([x[3] for x in parts])
+    finite = valid[:, HALF_WINDOW:].all(axis=1) & (valid.sum(axis=1) >= HALF_WINDOW + 3)  # off-image only outside
+    lo = np.argmax(valid, axis=1)  # the first on-image sample
+    dark_idx = np.minimum(lo[:, None] + np.arange(3)[None, :], p.shape[1] - 1)
+    mid = 0.5 * (np.take_along_axis(p, dark_idx, axis=1).mean(axis=1) + p[:, -3:].mean(axis=1))
+    # the crossing of the half level nearest the centre starts the fit
+    above = (p >= mid[:, None]) & valid
+    first = np.argmax(above, axis=1).astype(np.float64)
+    c0 = np.clip(first - 0.5, 1.0, p.shape[1] - 2.0)
+    c_all, b_all, s_all, rms_all = fit_steps(p, c0, valid=valid)
+    good_all = finite & np.isfinite(c_all) & (b_all >= min_contrast) & (s_all < 2.5) & (rms_all < 0.25 * np.maximum(b_all, 1e-6))
+    n = len(u)
+    out = {}
+    for k, (name, (v0, sign, _, _, mu, mv)) in enumerate(zip(("top", "bottom"), parts)):
+        sl = slice(k * n, (k + 1) * n)
+        c, s_fit = c_all[sl], s_all[sl]
         raw = cv2.remap(raw_max, mu, mv, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         clipped = raw.max(axis=1) >= SATURATED
         t = (c - HALF_WINDOW) if sign > 0 else (HALF_WINDOW - c)
-        v = np.rint(np.asarray(v0, np.float64)) + t
-        ok = finite & np.isfinite(c) & (b >= min_contrast) & ~clipped & (s < 2.5) & (rms < 0.25 * np.maximum(b, 1e-6))
-        ok &= (v >= 1.0) & (v <= H - 2.0)
-        out[name] = (v, u + slope * (v - np.asarray(v0, np.float64)), ok, s)
+        v = np.rint(v0) + t
+        ok = good_all[sl] & ~clipped & (v >= 1.0) & (v <= H - 2.0)
+        out[name] = (v, u + slope * (v - v0), ok, s_fit)
     vm = np.clip(np.rint((np.asarray(top) + np.asarray(bottom)) / 2), 0, H - 1).astype(int)
     um = np.clip(np.rint(u), 0, W - 1).astype(int)
     return EdgeSamples(u=u, v_top=out["top"][0], v_bottom=out["bottom"][0], u_top=out["top"][1],

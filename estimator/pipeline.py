@@ -93,7 +93,7 @@ class _CarGap:
 class _EdgeColumns:
     """What the corner model needs of a band's edge samples (frame columns)."""
 
-    u: np.ndarray  # every sampled column
+    u: np.ndarray  # every sampled column (frame columns, consecutive)
     level: np.ndarray  # linear brightness at mid-height there
     lit: np.ndarray  # a window there (not a gap between windows)
     q_top: np.ndarray  # (N, 2) upper edge points (distorted pixels) the top line was fitted to
@@ -101,6 +101,17 @@ class _EdgeColumns:
     slope_top: np.ndarray  # du/dv of the vertical there
     slope_bottom: np.ndarray
     blur_px: float  # a straight edge's blur (step fit sigma, lower quartile)
+
+    def joined(self, other: _EdgeColumns) -> _EdgeColumns:
+        """The edge columns of two pieces of one band (``other`` to the right), the columns between them dark."""
+        gap = np.arange(self.u[-1] + 1, other.u[0], dtype=self.u.dtype)
+        cat = lambda a, b: np.concatenate([a, b])
+        return _EdgeColumns(np.concatenate([self.u, gap, other.u]),
+                            np.concatenate([self.level, np.zeros(len(gap), self.level.dtype), other.level]),
+                            np.concatenate([self.lit, np.zeros(len(gap), bool), other.lit]),
+                            cat(self.q_top, other.q_top), cat(self.q_bottom, other.q_bottom),
+                            cat(self.slope_top, other.slope_top), cat(self.slope_bottom, other.slope_bottom),
+                            min(self.blur_px, other.blur_px))
 
 
 def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
@@ -167,6 +178,7 @@ class Estimator:
         self.settings = settings
         self.segmenter = segmenter
         self._lut = linearize_lut(settings.response_gamma)
+        self._vertical_checked = False
         self._weights = np.float32([0.114, 0.587, 0.299])  # BGR luma weights, applied to linear values
 
     # ------------------------------------------------------------ frame
@@ -179,13 +191,14 @@ class Estimator:
             raise ValueError(f"image size {w}x{h} differs from the calibration's {cam.image_size_px[0]}x{cam.image_size_px[1]}")
         warnings: list[str] = []
         found = []
-        for inst in self.segmenter.segment(image_bgr):
+        self._vertical_checked = False
+        for inst in sorted(self.segmenter.segment(image_bgr), key=lambda i: i.box[0] - i.box[2]):  # widest first
             got, warn = self._instance(image_bgr, inst, MAX_CAR_SPLITS)
             warnings += warn
             found += got
         found = self._merge_fragments(image_bgr, found)
         detections = []
-        for det, _ in found:
+        for det, *_ in found:
             det["id"] = len(detections)
             detections.append(det)
         return detections, warnings
@@ -204,13 +217,15 @@ class Estimator:
         found = sorted(found, key=lambda x: x[0]["samples"][0]["u"])
         i = 0
         while i < len(found) - 1:
-            (da, ia), (db, ib) = found[i], found[i + 1]
-            if self._one_car(da, db):
+            (da, ia, ea), (db, ib, eb) = found[i], found[i + 1]
+            if ea is not None and eb is not None and self._one_car(da, db):
                 union = merge_instances(ia, ib, image_bgr.shape[:2])
-                got = self._instance(image_bgr, union, 0)[0] if union is not None else []
-                if len(got) == 1:
-                    found[i:i + 2] = got
-                    continue
+                if union is not None:
+                    edges = ea.joined(eb)  # the pieces' edge points serve: no second look at the image
+                    det = self._band(union, edges, image_bgr.shape, False)
+                    if isinstance(det, dict):
+                        found[i:i + 2] = [(det, union, edges)]
+                        continue
             i += 1
         return found
 
@@ -273,8 +288,8 @@ class Estimator:
         return np.ascontiguousarray(lin.reshape(roi.shape[:2]), dtype=np.float32)
 
     def _instance(self, image_bgr: np.ndarray, inst: Instance, splits: int):
-        """``([(detection, instance), ...], warnings)``: usually one, two or more when the band holds several cars."""
-        got, warnings = self._instance_once(image_bgr, inst, splits > 0)
+        """``([(detection, instance, edges), ...], warnings)``: usually one; more when the band holds several cars."""
+        edges, got, warnings = self._instance_once(image_bgr, inst, splits > 0)
         if isinstance(got, _CarGap):
             out = []
             for part in split_instance(inst, got.u, image_bgr.shape[:2]):
@@ -283,16 +298,24 @@ class Estimator:
                     out += more
                     warnings += warn
             return out, warnings
-        return ([(got, inst)] if got is not None else []), warnings
+        return ([(got, inst, edges)] if got is not None else []), warnings
 
     def _instance_once(self, image_bgr: np.ndarray, inst: Instance, may_split: bool):
+        """``(edges, detection | _CarGap | None, warnings)`` of one instance."""
+        edges, got, warnings = self._edge_columns(image_bgr, inst)
+        if edges is None:
+            return None, got, warnings
+        return edges, self._band(inst, edges, image_bgr.shape, may_split), warnings
+
+    def _edge_columns(self, image_bgr: np.ndarray, inst: Instance):
+        """``(_EdgeColumns | None, seed detection | None, warnings)``: the band's edge points, from the image."""
         s = self.settings
         cal = s.calibration
         H_img = image_bgr.shape[0]
         roi, mask, (ou, ov) = self._roi(image_bgr, inst)
         cols, top, bottom = band_columns(mask)
         if len(cols) < 2:
-            return None, []
+            return None, None, []
         u = cols + ou  # frame columns
         # analytic vertical direction, at a few points along the band, interpolated
         probe = np.linspace(0, len(u) - 1, min(len(u), 5)).astype(int)
@@ -301,37 +324,47 @@ class Estimator:
         slope = np.interp(np.arange(len(u)), probe, d[:, 0] / d[:, 1])
         u_cols = u
         warnings = []
-        gray_roi = cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY) if roi.ndim == 3 else roi
         seen_deg = None
-        if s.check_vertical or s.edge_method == "seed":
+        # the check needs one band a frame (the widest first): pitch and roll are the camera's, not the band's
+        check = s.check_vertical and not self._vertical_checked
+        if check or s.edge_method == "seed":
+            gray_roi = cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY) if roi.ndim == 3 else roi
             seen_deg, n_seg = vertical_angle_from_image(gray_roi, mask, inst.polygon_px - [ou, ov])
             expected_deg = float(np.degrees(np.arctan(np.median(slope))))
-            if s.check_vertical and seen_deg is not None and n_seg >= 3 and abs(seen_deg - expected_deg) > VERTICAL_CHECK_DEG:
-                warnings.append(f"band at u={u[0]}..{u[-1]}: window edges lean {seen_deg:+.1f} deg, the calibration "
-                                f"says {expected_deg:+.1f} deg (check pitch and roll)")
+            if check and seen_deg is not None and n_seg >= 3:
+                self._vertical_checked = True
+                if abs(seen_deg - expected_deg) > VERTICAL_CHECK_DEG:
+                    warnings.append(f"band at u={u[0]}..{u[-1]}: window edges lean {seen_deg:+.1f} deg, the calibration "
+                                    f"says {expected_deg:+.1f} deg (check pitch and roll)")
         if s.edge_method == "seed":
-            return self._seed(inst, u, top + ov, bottom + ov, seen_deg, slope, H_img), warnings
+            return None, self._seed(inst, u, top + ov, bottom + ov, seen_deg, slope, H_img), warnings
         lin = self._linear(roi)
         raw_max = roi.max(axis=2) if roi.ndim == 3 else roi
         e = locate_edges(lin, raw_max, cols.astype(np.float64), top - 0.5, bottom + 0.5, slope, min_contrast=s.min_contrast)
         q_top = np.stack([e.u_top + ou, e.v_top + ov], -1)[e.ok_top]
         q_bot = np.stack([e.u_bottom + ou, e.v_bottom + ov], -1)[e.ok_bottom]
-        lines = fit_band_lines(cal, q_top, q_bot)
-        if not lines:
-            return None, warnings
         window = e.ok_top | e.ok_bottom
         if window.any():  # a window's side edge is where its light falls to half
             window |= e.level_mid >= 0.5 * float(np.median(e.level_mid[window]))
-        keep, runs, occluded = _keep_columns(u, window)
-        if keep.sum() < 2:
-            return None, warnings
-        u, keep = _extend_to_border(u, keep, runs, image_bgr.shape[1])
-        slope_at = lambda cols: np.interp(cols, u_cols, slope)
-        edges = _EdgeColumns(e.u + ou, e.level_mid, window, q_top, q_bot, slope_at(q_top[:, 0]), slope_at(q_bot[:, 0]),
-                             float(np.percentile(np.r_[e.blur_top[e.ok_top], e.blur_bottom[e.ok_bottom]], 25)))
-        return self._ranged(inst, u, keep, runs, occluded, lines, edges, H_img, may_split), warnings
+        blurs = np.r_[e.blur_top[e.ok_top], e.blur_bottom[e.ok_bottom]]
+        slope_at = lambda c: np.interp(c, u_cols, slope)
+        edges = _EdgeColumns(u, e.level_mid, window, q_top, q_bot, slope_at(q_top[:, 0]), slope_at(q_bot[:, 0]),
+                             float(np.percentile(blurs, 25)) if len(blurs) else 0.8)
+        return edges, None, warnings
 
-    def _corner_corrected(self, unit: BandRanges, stock: StockCandidate, edges: "_EdgeColumns", lines: BandLines):
+    def _band(self, inst: Instance, edges: _EdgeColumns, image_shape, may_split: bool):
+        """The detection (or ``_CarGap``, or None) from a band's edge points."""
+        H_img, W_img = image_shape[:2]
+        lines = fit_band_lines(self.settings.calibration, edges.q_top, edges.q_bottom)
+        if not lines:
+            return None
+        keep, runs, occluded = _keep_columns(edges.u, edges.lit)
+        if keep.sum() < 2:
+            return None
+        u, keep = _extend_to_border(edges.u, keep, runs, W_img)
+        return self._ranged(inst, u, keep, runs, occluded, lines, edges, H_img, may_split)
+
+    def _corner_corrected(self, unit: BandRanges, stock: StockCandidate, edges: _EdgeColumns, lines: BandLines):
         """Edge lines refitted to edge points moved out by the rounded corners' pull, and that pull's sigma.
 
         Rounded window corners pull the height edges inwards (much, near a
@@ -355,29 +388,36 @@ class Estimator:
         cols = edges.u[(edges.u >= unit.u[0]) & (edges.u <= unit.u[-1])]
         if len(cols) < 3:
             return lines, 0.0
-        phase = window_phase_m(at(cols, s_m), np.interp(cols, edges.u, edges.level), at(cols, m_per_px),
-                               edges.blur_px, layout)
-        def cut_px(q, blur, ph):
-            c = q[:, 0]
-            k = edge_cut_m(at(c, s_m), at(c, m_per_px), at(c, px_per_m), blur, layout, ph) * at(c, px_per_m)
+        phase = window_phase_m(at(cols, s_m), np.interp(cols, edges.u, edges.level), layout)
+        def pull_m(c, blur, ph):  # predicted pull (metres) of edge points at columns c; 0 where none
+            k = edge_cut_m(at(c, s_m), at(c, m_per_px), at(c, px_per_m), blur, layout, ph)
             return np.where(np.isfinite(k), k, 0.0)
 
-        moved = []
-        for q, slope, sign in ((edges.q_top, edges.slope_top, -1.0), (edges.q_bottom, edges.slope_bottom, 1.0)):
-            dv = sign * cut_px(q, edges.blur_px, phase)  # the top edge moves up, the bottom one down
-            moved.append(np.stack([q[:, 0] + slope * dv, q[:, 1] + dv], -1))
-        refit = fit_band_lines(self.settings.calibration, moved[0], moved[1])
+        # both edges in one pass: the top edge's points move up, the bottom edge's down
+        q_both = np.concatenate([edges.q_top, edges.q_bottom])
+        slope = np.concatenate([edges.slope_top, edges.slope_bottom])
+        cut_m = pull_m(q_both[:, 0], edges.blur_px, phase)
+        dv = np.r_[-np.ones(len(edges.q_top)), np.ones(len(edges.q_bottom))] * cut_m * at(q_both[:, 0], px_per_m)
+        moved = q_both + np.stack([slope * dv, dv], -1)
+        n_top = len(edges.q_top)
+        refit = fit_band_lines(self.settings.calibration, moved[:n_top], moved[n_top:],
+                               start=(lines.top.inliers, lines.bottom.inliers))
         if not refit:
             return lines, 0.0
-
-        def pull_m(blur, ph):  # mean pull of the points the refitted lines kept, both edges, metres
-            return sum(float(np.mean(cut_px(q, blur, ph)[f.inliers] / at(q[f.inliers, 0], px_per_m)))
-                       for q, f in ((edges.q_top, refit.top), (edges.q_bottom, refit.bottom)))
-
-        # the model's uncertainty: what the blur's and the phase's own errors move the pull by
-        base = pull_m(edges.blur_px, phase)
-        d_blur = pull_m(edges.blur_px * (1 + CORNER_BLUR_REL_SIGMA), phase) - base
-        d_phase = pull_m(edges.blur_px, phase + CORNER_PHASE_SIGMA_PX * float(np.median(m_per_px))) - base
+        # the model's uncertainty: how far the mean pull of the kept points (at most 48 an edge) moves
+        # when the blur is CORNER_BLUR_REL_SIGMA off or the windows CORNER_PHASE_SIGMA_PX columns
+        idx = [np.flatnonzero(f.inliers)[np.unique(np.linspace(0, f.inliers.sum() - 1, 48).astype(int))] + off
+               for f, off in ((refit.top, 0), (refit.bottom, n_top))]
+        c = q_both[np.concatenate(idx), 0]
+        nt = len(idx[0])
+        base = cut_m[np.concatenate(idx)]
+        dphase = CORNER_PHASE_SIGMA_PX * float(np.median(m_per_px))
+        moved_pulls = pull_m(np.r_[c, c], np.r_[np.full(len(c), edges.blur_px * (1 + CORNER_BLUR_REL_SIGMA)),
+                                                np.full(len(c), edges.blur_px)],
+                             np.r_[np.full(len(c), phase), np.full(len(c), phase + dphase)])
+        mean2 = lambda a: float(np.mean(a[:nt]) + np.mean(a[nt:]))  # top edge's mean + bottom edge's
+        d_blur = mean2(moved_pulls[:len(c)]) - mean2(base)
+        d_phase = mean2(moved_pulls[len(c):]) - mean2(base)
         return refit, float(np.hypot(d_blur, d_phase)) / H
 
     def _ranged(self, inst, u, keep, runs, occluded, lines, edges, H_img, may_split=False):
@@ -385,19 +425,20 @@ class Estimator:
         cal = s.calibration
         us = u[keep].astype(np.float64)
         # ranges scale with the window height: measure the band at 1 m, then pick the stock
-        unit = band_ranges(cal, lines, us, 1.0)
+        unit = band_ranges(cal, lines, us, 1.0, with_sigma=False)
         if not unit:
             return None
         evidence = self._evidence(unit, u, runs, occluded, H_img)
         stock, confidence, scores = choose_stock(list(s.stocks), evidence)
         height = stock.window_height_m
-        corrected, corner_rel_sigma = self._corner_corrected(unit, stock, edges, lines)
-        if corrected is not lines:
-            unit = band_ranges(cal, corrected, us, 1.0) or unit
         if may_split:
             gap = self._car_gap(unit, stock, edges, height)
             if gap is not None:
                 return _CarGap(gap)
+        lines, corner_rel_sigma = self._corner_corrected(unit, stock, edges, lines)
+        unit = band_ranges(cal, lines, us, 1.0)
+        if not unit:
+            return None
         inside = (unit.v_top >= 0.0) & (unit.v_bottom <= H_img - 1.0)
         if inside.sum() < 2:
             return None
@@ -495,14 +536,12 @@ class Estimator:
         else:
             side_line = None
         good = np.isfinite(sig)
-        samples = [{"u": round(float(a), 2), "v_top": round(float(b), 3), "v_bottom": round(float(c), 3),
-                    "range_m": round(float(r), 4), "range_sigma_m": round(float(sg), 4) if np.isfinite(sg) else None,
-                    "x_m": round(float(x), 4), "z_m": round(float(z), 4)}
-                   for a, b, c, r, sg, (x, z) in zip(u, vt, vb, rng, sig, p)]
+        cols = {"u": np.round(u, 2), "v_top": np.round(vt, 3), "v_bottom": np.round(vb, 3), "range_m": np.round(rng, 4),
+                "range_sigma_m": np.round(sig, 4), "x_m": np.round(p[:, 0], 4), "z_m": np.round(p[:, 1], 4)}
         if not good.all():  # no sigma (the seed's method): leave the key out rather than write null
-            for smp in samples:
-                if smp["range_sigma_m"] is None:
-                    del smp["range_sigma_m"]
+            del cols["range_sigma_m"]
+        names, values = list(cols), [c.tolist() for c in cols.values()]
+        samples = [dict(zip(names, row)) for row in zip(*values)]
         det = {"id": 0, "score": round(float(inst.score), 3),
                "polygon": [[round(float(a), 1), round(float(b), 1)] for a, b in polygon],
                "stock": stock_id, "window_height_m": height,

@@ -130,5 +130,5 @@ def test_window_phase_is_found_from_the_columns_brightness():
     s = np.arange(0.0, 17.0, 0.1)
     true_phase = 0.7
     lit = (np.mod(s - true_phase, 2.1) < 1.2).astype(float)
-    phase = window_phase_m(s, lit, np.full(len(s), 0.1), 0.75, layout)
+    phase = window_phase_m(s, lit, layout)
     assert abs((phase - true_phase + 1.05) % 2.1 - 1.05) < 0.1
