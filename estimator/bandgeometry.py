@@ -102,12 +102,14 @@ def _ideal(cal: Calibration, q_px: np.ndarray) -> np.ndarray:
 
 
 def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: float = 0.02,
-                   start: tuple[np.ndarray, np.ndarray] | None = None) -> BandLines | FitFailure:
+                   start: tuple[np.ndarray, np.ndarray] | None = None, joint: bool = True) -> BandLines | FitFailure:
     """Robust TLS lines through a band's upper and lower edge points (distorted pixels, (N, 2)).
 
     Both lines are then refitted through one vanishing point on the horizon.
     ``start``: inlier sets (over each edge's points) to start the robust fits
     from, instead of a least-median search (a refit of moved points).
+    ``joint=False`` skips the common-vanishing-point refit (a first look,
+    when the lines will be refitted anyway).
     An edge with fewer than ``MIN_EDGE_POINTS`` points (a band whose top is
     cut by the image border) still gets its line when the other edge has
     enough: it shares that edge's vanishing point, so ``MIN_PARTNER_POINTS``
@@ -136,10 +138,11 @@ def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: f
     elif not fits:
         return FitFailure(f"top edge: {reasons['top']}; bottom edge: {reasons['bottom']}")
     t, b = fits["top"], fits["bottom"]
-    joint = _common_vanishing_point_fit(cal, q["top"], q["bottom"], t, b, sigma_floor_px=sigma_floor_px)
+    together = _common_vanishing_point_fit(cal, q["top"], q["bottom"], t, b, sigma_floor_px=sigma_floor_px) \
+        if joint or min(t.inliers.sum(), b.inliers.sum()) < MIN_EDGE_POINTS else None
     jf = None
-    if joint is not None:
-        t, b, jf = joint
+    if together is not None:
+        t, b, jf = together
     elif min(t.inliers.sum(), b.inliers.sum()) < MIN_EDGE_POINTS:
         return FitFailure("the edges do not meet on the horizon")
 

@@ -5,6 +5,7 @@ Thin: parses, calls ``estimator``, formats. See docs/estimator.md.
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 from typing import Annotated, Optional
@@ -24,7 +25,7 @@ from estimator.evaluate import read_jsonl, score_labels, score_scene
 from estimator.pipeline import EDGE_METHODS, RANGE_MODELS, Estimator
 from estimator.runner import run_frames
 from estimator.segment import SEGMENTERS, make_segmenter
-from estimator.sources import iter_frames
+from estimator.sources import is_live, iter_frames
 from estimator.train_setup import settings_from_train_config
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
@@ -47,6 +48,8 @@ def run(
     range_model: Annotated[str, typer.Option("--range-model", help="exact (level-frame geometry) | approx (the seed's D = H f / h)")] = "exact",
     edges: Annotated[str, typer.Option("--edges", help="subpixel | seed (the seed paper's mask-contour edges)")] = "subpixel",
     max_frames: Annotated[int | None, typer.Option("--max-frames", help="stop after this many frames")] = None,
+    workers: Annotated[int, typer.Option("--workers", min=0, help="processes ranging frames side by side (files and videos; "
+                                         "a live source uses one, for latency); 0: one per core, at most 2")] = 0,
     fleet: Annotated[Path | None, typer.Option("--fleet", help="fleet directory [default: the train file's]")] = None,
     json_: JsonOpt = False,
 ):
@@ -58,7 +61,11 @@ def run(
         settings, train = settings_from_train_config(train_config, fleet, range_model=range_model, edge_method=edges)
         est = Estimator(settings, make_segmenter("classical" if segmenter == "auto" else segmenter))
         frames = iter_frames(inputs, max_frames)
-        summary = run_frames(est, frames, out, annotate)
+        if any(is_live(i) for i in inputs):
+            workers = 1
+        elif workers == 0:
+            workers = max(1, min(2, os.cpu_count() or 1))
+        summary = run_frames(est, frames, out, annotate, workers)
     summary.update({"ok": True, "train_id": train.train_id, "out": str(out), "segmenter": est.segmenter.name,
                     "range_model": range_model, "edges": edges, "annotate": annotate})
     if json_:

@@ -45,16 +45,22 @@ def corner_cut_m(e_m: np.ndarray, radius_m: float) -> np.ndarray:
     return radius_m - np.sqrt(np.maximum(radius_m**2 - (radius_m - e) ** 2, 0.0))
 
 
-_GRID = np.linspace(-3.0, 3.0, _SUBSAMPLES)  # sub-sample offsets across a column's blur, in sigmas
-_GRID_W = np.exp(-0.5 * _GRID**2)
+_MAX_SUBSAMPLES = 241
 
 
-def _footprint(s_m, m_per_px, blur_px, layout: WindowLayout, phase_m):
-    """Glass flags (N, K) and distance from the window side of a column's blur footprint (weights ``_GRID_W``).
+def _grid(m_per_px, blur_px, layout: WindowLayout) -> np.ndarray:
+    """Sub-sample offsets (in sigmas) across a column's blur: fine enough to resolve the corners."""
+    span_m = 6.0 * float(np.max(m_per_px * blur_px))
+    k = int(np.clip(span_m / (layout.corner_radius_m / 3.0), _SUBSAMPLES, _MAX_SUBSAMPLES)) | 1
+    return np.linspace(-3.0, 3.0, k)
 
-    ``blur_px`` and ``phase_m`` are per column (N,).
+
+def _footprint(s_m, m_per_px, blur_px, layout: WindowLayout, phase_m, grid):
+    """Glass flags (N, K) and distance from the window side of a column's blur footprint.
+
+    ``blur_px`` and ``phase_m`` are per column (N,), ``grid`` the sub-sample offsets in sigmas.
     """
-    x = s_m[:, None] + (m_per_px * blur_px)[:, None] * _GRID[None, :]
+    x = s_m[:, None] + (m_per_px * blur_px)[:, None] * grid[None, :]
     pos = np.mod(x - phase_m[:, None], layout.pitch_m)
     return pos < layout.width_m, np.minimum(pos, layout.width_m - pos)
 
@@ -108,15 +114,29 @@ def edge_cut_m(s_m, m_per_px, px_per_m, blur_px, layout: WindowLayout, phase_m) 
     return out
 
 
+_CUT_STEP_PX = 0.02  # the model profile sums the sub-samples' steps in bins of this many pixels of pull
+_CUT_MAX_PX = HALF_WINDOW + 2.0  # pulled further, a sub-sample is dark all across the profile
+
+
 def _pulls(s_m, m_per_px, px_per_m, blur_px, layout: WindowLayout, phase_m) -> np.ndarray:
-    glass, e = _footprint(s_m, m_per_px, blur_px, layout, phase_m)
-    cut_px = corner_cut_m(e, layout.corner_radius_m) * px_per_m[:, None]
-    k = np.arange(2 * HALF_WINDOW + 1, dtype=np.float64)[None, None, :]
-    # dark outside, bright inside; the straight edge at the profile's centre sample
-    steps = ndtr((k - HALF_WINDOW - cut_px[..., None]) / blur_px[:, None, None])
-    wg = _GRID_W[None, :] * glass
+    grid = _grid(m_per_px, blur_px, layout)
+    glass, e = _footprint(s_m, m_per_px, blur_px, layout, phase_m, grid)
+    n, K = glass.shape
+    cut_px = np.minimum(corner_cut_m(e, layout.corner_radius_m) * px_per_m[:, None], _CUT_MAX_PX)
+    wg = np.exp(-0.5 * grid**2)[None, :] * glass
     total = wg.sum(axis=1)
-    prof = (wg[..., None] * steps).sum(axis=1) / np.maximum(total, 1e-12)[:, None]
-    c, _, _, _ = fit_steps(prof, np.full(len(prof), float(HALF_WINDOW)), iterations=3)  # noise-free: converges fast
-    shift_px = c - HALF_WINDOW
-    return np.where(total > 1e-6, shift_px / px_per_m, np.nan)
+    # each column's profile is the blur-weighted sum of its glass sub-samples' steps, each pulled
+    # in by its corner cut: sum the weights per cut bin, then one step per bin
+    B = int(np.ceil(_CUT_MAX_PX / _CUT_STEP_PX)) + 1
+    bins = np.rint(cut_px / _CUT_STEP_PX).astype(np.int64)
+    W = np.bincount((np.arange(n)[:, None] * B + bins).ravel(), weights=wg.ravel(), minlength=n * B).reshape(n, B)
+    used = np.flatnonzero(W.any(axis=0))
+    k = np.arange(2 * HALF_WINDOW + 1, dtype=np.float64)
+    prof = np.empty((n, len(k)))
+    for blur in np.unique(blur_px):  # dark outside, bright inside; the straight edge at the profile's centre
+        rows = blur_px == blur
+        steps = ndtr((k[None, :] - HALF_WINDOW - used[:, None] * _CUT_STEP_PX) / blur)
+        prof[rows] = W[np.ix_(rows, used)] @ steps
+    prof /= np.maximum(total, 1e-12)[:, None]
+    c, _, _, _ = fit_steps(prof, np.full(n, float(HALF_WINDOW)), iterations=3)  # noise-free: converges fast
+    return np.where(total > 1e-6, (c - HALF_WINDOW) / px_per_m, np.nan)

@@ -98,13 +98,12 @@ def fit_steps(profiles: np.ndarray, c0: np.ndarray, *, iterations: int = 5, vali
     for _ in range(iterations):
         w = ((np.abs(k - c[:, None]) <= FIT_HALF_WIDTH) & ok).astype(np.float64)
         z = (k - c[:, None]) / s[:, None]
-        phi = np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi)
-        model = a[:, None] + b[:, None] * ndtr(z)
-        r = (p - model) * w
-        J = np.stack([np.ones_like(z), ndtr(z), -b[:, None] * phi / s[:, None], -b[:, None] * phi * z / s[:, None]],
-                     axis=-1) * w[..., None]
-        JtJ = np.einsum("nki,nkj->nij", J, J) + 1e-9 * np.eye(4)
-        Jtr = np.einsum("nki,nk->ni", J, r)
+        Phi = ndtr(z)
+        r = (p - a[:, None] - b[:, None] * Phi) * w
+        g = (-b / s / np.sqrt(2 * np.pi))[:, None] * np.exp(-0.5 * z * z) * w
+        J = np.stack([w, Phi * w, g, g * z], axis=1)  # (N, 4, K)
+        JtJ = np.matmul(J, J.transpose(0, 2, 1)) + 1e-9 * np.eye(4)
+        Jtr = np.matmul(J, r[:, :, None])[..., 0]
         try:
             step = np.linalg.solve(JtJ, Jtr[..., None])[..., 0]
         except np.linalg.LinAlgError:

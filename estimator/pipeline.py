@@ -179,6 +179,7 @@ class Estimator:
         self.segmenter = segmenter
         self._lut = linearize_lut(settings.response_gamma)
         self._vertical_checked = False
+        self._corner_model = any(c.window_width_m and c.window_pitch_m and c.window_corner_radius_m for c in settings.stocks)
         self._weights = np.float32([0.114, 0.587, 0.299])  # BGR luma weights, applied to linear values
 
     # ------------------------------------------------------------ frame
@@ -355,7 +356,8 @@ class Estimator:
     def _band(self, inst: Instance, edges: _EdgeColumns, image_shape, may_split: bool):
         """The detection (or ``_CarGap``, or None) from a band's edge points."""
         H_img, W_img = image_shape[:2]
-        lines = fit_band_lines(self.settings.calibration, edges.q_top, edges.q_bottom)
+        # a first look when the corner model will refit the lines (then through one vanishing point)
+        lines = fit_band_lines(self.settings.calibration, edges.q_top, edges.q_bottom, joint=not self._corner_model)
         if not lines:
             return None
         keep, runs, occluded = _keep_columns(edges.u, edges.lit)

@@ -7,9 +7,13 @@ frame, progress on stderr, per-frame latency for live sources.
 from __future__ import annotations
 
 import json
+import multiprocessing
 import sys
+import threading
 import time
 from pathlib import Path
+
+import cv2
 
 from calib.errors import InputError
 from estimator.annotate import AnnotationWriter, annotate_frame
@@ -32,12 +36,70 @@ class _Progress:
         sys.stderr.flush()
 
 
-def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None) -> dict:
+_WORKER: Estimator | None = None
+
+
+def _init_worker(est: Estimator) -> None:
+    global _WORKER
+    cv2.setNumThreads(1)  # the workers share the cores between them
+    _WORKER = est
+
+
+def _process(est: Estimator, fr):
+    """``(frame, detections, warnings, seconds, problem)`` of one frame (problem: why it was skipped)."""
+    if fr.image is None:
+        return fr, None, None, 0.0, fr.problem
+    t0 = time.perf_counter()
+    try:
+        dets, warnings = est.process(fr.image)
+    except ValueError as exc:  # a frame that does not fit the calibration
+        return fr, None, None, 0.0, str(exc)
+    return fr, dets, warnings, time.perf_counter() - t0, None
+
+
+def _work(fr):
+    out = _process(_WORKER, fr)
+    fr.image = None  # the results go back without the picture
+    return out
+
+
+def _processed(est: Estimator, frames, workers: int):
+    """The frames' results in order; with ``workers`` > 1, from that many processes (frames decoded here)."""
+    if workers <= 1:
+        for fr in frames:
+            yield _process(est, fr)
+        return
+    ctx = multiprocessing.get_context("spawn")  # fork would copy OpenCV's threads
+    window = threading.Semaphore(4 * workers)  # frames in flight: a long video is not read ahead into memory
+
+    def fed():
+        for fr in frames:
+            window.acquire()
+            yield fr
+
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(est,)) as pool:
+        images = {}
+        for fr_back, dets, warnings, dt, problem in pool.imap(_work, _keeping_images(fed(), images), chunksize=1):
+            window.release()
+            fr_back.image = images.pop(fr_back.index, None)
+            yield fr_back, dets, warnings, dt, problem
+
+
+def _keeping_images(frames, images: dict):
+    """Pass frames on, keeping each one's picture here (for annotation) while a worker ranges it."""
+    for fr in frames:
+        images[fr.index] = fr.image
+        yield fr
+
+
+def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, workers: int = 1) -> dict:
     """Range every frame of ``frames`` (``estimator.sources.Frame``), write results (JSON lines) to ``out``.
 
     Unreadable frames, and frames that do not fit the calibration, are
     skipped and reported; live frames are flushed as they are written.
-    Returns the run's summary (frames, detections, skipped, timings).
+    ``workers`` > 1 ranges frames in that many processes (throughput on
+    several cores; results stay in order). Returns the run's summary
+    (frames, detections, skipped, timings).
     """
     out.parent.mkdir(parents=True, exist_ok=True)
     writer = AnnotationWriter(annotate) if annotate else None
@@ -48,21 +110,13 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None) -
     progress = None
     t_start = time.perf_counter()
     with open(out, "w") as f:
-        for fr in frames:
+        for fr, dets, warnings, dt, problem in _processed(est, frames, workers):
             live = live or fr.live
             progress = progress or _Progress(live)
-            if fr.image is None:
-                skipped.append({"frame": fr.index, "source": fr.source, "reason": fr.problem})
-                sys.stderr.write(f"\nskipped {fr.source}: {fr.problem}\n")
+            if problem is not None:
+                skipped.append({"frame": fr.index, "source": fr.source, "reason": problem})
+                sys.stderr.write(f"\nskipped {fr.source}: {problem}\n")
                 continue
-            t0 = time.perf_counter()
-            try:
-                dets, warnings = est.process(fr.image)
-            except ValueError as exc:  # a frame that does not fit the calibration
-                skipped.append({"frame": fr.index, "source": fr.source, "reason": str(exc)})
-                sys.stderr.write(f"\nskipped {fr.source}: {exc}\n")
-                continue
-            dt = time.perf_counter() - t0
             latencies.append(dt)
             record = {"frame": fr.index, "source": fr.source, "time_s": fr.time_s, "detections": dets,
                       "warnings": warnings}
@@ -86,4 +140,4 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None) -
     if n == 0 and not skipped:
         raise InputError("no frames were read from the inputs")
     return {"frames": n, "detections": n_det, "skipped_frames": len(skipped), "skipped": skipped[:50],
-            "live": live, "timings": timings}
+            "live": live, "workers": workers, "timings": timings}
