@@ -10,7 +10,10 @@ model) with the true intrinsics, and ours with the commissioned calibration.
     .venv/bin/python benchmarks/bench_estimator.py [--frames 40] [--data DIR]
 
 ``--data`` keeps the rendered scenes (rendering is the slow part) for reuse.
-Speed: JPEG decode included, annotation off, median of three passes.
+Speed: JPEG decode included, annotation off, median of three passes: one
+process (ranging latency), and ``estimate run``'s loop with 2 worker processes
+(throughput on the 2 cores; each pass ranges the scene 4 times, pool start
+included).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import resource
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -31,6 +35,8 @@ from calib.config.files import load_train
 from estimator.bandgeometry import Calibration
 from estimator.evaluate import score_scene
 from estimator.pipeline import Estimator, EstimatorSettings
+from estimator.runner import run_frames
+from estimator.sources import iter_frames
 from estimator.segment import ClassicalSegmenter
 from estimator.stock import StockCandidate
 from estimator.train_setup import calibration_of
@@ -92,6 +98,14 @@ def _run(est: Estimator, files: list[str]):
     return results, times
 
 
+def _throughput(est: Estimator, files: list[str], workers: int = 2, repeat: int = 4) -> float:
+    """Frames per second of ``estimate run``'s loop with ``workers`` processes (decode, pool start included)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        rates = [run_frames(est, iter_frames(files * repeat), Path(tmp) / "r.jsonl", workers=workers)["timings"]["frames_per_s"]
+                 for _ in range(3)]
+    return float(np.median(rates))
+
+
 def _row_text(r: dict) -> str:
     a, b, c = r["seed"], r["ours"], r["ours-calib"]
     f = lambda d, k, fmt: format(d[k], fmt) if d.get(k) is not None else "-"
@@ -99,7 +113,7 @@ def _row_text(r: dict) -> str:
             f"| {f(b, 'rmse_m', '.3f')} / {f(b, 'bias_m', '+.3f')} | {f(b, 'median_abs_error_m', '.3f')} / {f(b, 'p95_abs_error_m', '.3f')} "
             f"| {f(c, 'rmse_m', '.3f')} / {f(c, 'bias_m', '+.3f')} "
             f"| {b['coverage']:.3f} | {b['recall']:.3f} | {b['false_positives']} | {f(b, 'within_2_sigma', '.3f')} / {f(c, 'within_2_sigma', '.3f')} "
-            f"| {b['miou']:.3f} / {b['mpa']:.3f} | {a['fps']:.1f} / {b['fps']:.1f} |")
+            f"| {b['miou']:.3f} / {b['mpa']:.3f} | {a['fps']:.1f} / {b['fps']:.1f} | {r['fps_workers']:.1f} |")
 
 
 def main() -> None:
@@ -135,17 +149,19 @@ def main() -> None:
                 row[name]["fps"] = float(np.median(fps))
             est = Estimator(EstimatorSettings(cals["calib"], stock), ClassicalSegmenter())
             row["ours-calib"] = score_scene(d / "truth.jsonl", _run(est, files)[0])
+            row["fps_workers"] = _throughput(est, files)
             rows.append(row)
     print("| scene | pitch | paper RMSE (real data) | seed method RMSE / bias | ours RMSE / bias | ours median / p95 abs "
           "| ours, calibrated with `calib`: RMSE / bias | coverage | recall | FP | within 2 sigma (true / calib) "
-          "| MIoU / MPA | fps seed / ours |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| MIoU / MPA | fps seed / ours (1 process) | fps ours, `estimate run --workers 2` |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(_row_text(r))
     mean = lambda m: float(np.mean([r[m]["rmse_m"] for r in rows if "rmse_m" in r[m]]))
     print(f"\nmean RMSE: paper {np.mean(list(PAPER_RMSE_M.values())):.3f} m (real data), seed method here {mean('seed'):.3f} m, "
           f"ours {mean('ours'):.3f} m (true intrinsics), {mean('ours-calib'):.3f} m (calibrated with calib)")
-    print(f"frames/s (JPEG decode included, median over scenes): seed {np.median(speed['seed']):.1f}, ours {np.median(speed['ours']):.1f}")
+    print(f"frames/s (JPEG decode included, median over scenes): seed {np.median(speed['seed']):.1f}, ours {np.median(speed['ours']):.1f}, "
+          f"ours with 2 workers {np.median([r['fps_workers'] for r in rows]):.1f}")
     print(f"peak memory of the ranging process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
 
 

@@ -15,10 +15,10 @@ every column u of the band:
 3. the sample's range is where the ray through ``(u, (v_top + v_bottom) / 2)``
    (docs/conventions.md) meets the side line.
 
-Sigmas: each edge line's fit covariance (per-point scatter / sqrt(N), slope
-from the lever arm) moves the band height at every column; the calibration's
-focal-length, pitch and roll standard deviations are propagated by finite
-differences through the same computation.
+Sigmas: the joint edge-line fit's covariance moves the band height at every
+column; the calibration's pitch and roll standard deviations are propagated
+by finite differences through the same computation, its focal lengths' and
+distortion coefficients' through the rays of each column's edge rows.
 """
 
 from __future__ import annotations
@@ -62,6 +62,8 @@ class Calibration:
     fx_std_px: float = 0.0
     pitch_std_rad: float = 0.0
     roll_std_rad: float = 0.0
+    fy_std_px: float = 0.0  # 0: as fx's
+    dist_std: tuple[float, ...] = ()  # one per distortion coefficient
 
 
 @dataclass(frozen=True)
@@ -404,6 +406,28 @@ def _ranges(cal, lines: BandLines, top_ideal, mid_ideal, height_m, pitch, roll, 
     return distance_to_line(side.point, side.direction, az)[:, None] * az, side, bot_ideal
 
 
+def _intrinsics_moves(cal: Calibration) -> list[CameraModel]:
+    """The camera with each independent intrinsic uncertainty applied once (its one-sigma move)."""
+    cam = cal.camera
+    out = []
+    if cal.fx_std_px > 0 or cal.fy_std_px > 0:
+        out.append(replace(cam, fx=cam.fx + cal.fx_std_px, fy=cam.fy + (cal.fy_std_px or cal.fx_std_px)))
+    for i, sd in enumerate(cal.dist_std):
+        if sd > 0 and i < len(cam.dist):
+            d = list(cam.dist)
+            d[i] += sd
+            out.append(replace(cam, dist=tuple(d)))
+    return out
+
+
+def _direct_ranges(cam: CameraModel, cal: Calibration, u_px, v_top, v_bot, height_m) -> np.ndarray:
+    """Range of each column's edge pair (distorted pixels) as if vertically aligned: for sensitivities."""
+    q = np.concatenate([np.stack([u_px, v_top], -1), np.stack([u_px, v_bot], -1)])
+    v = rays_level(cam, q, cal.pitch_rad, cal.roll_rad)
+    n = len(u_px)
+    return range_from_depression_tans(depression_tan(v[:n]), depression_tan(v[n:]), height_m)
+
+
 def _row_sigma(line: LineFit, n: int, sigma_px: float, spread_px: float, q_ideal: np.ndarray) -> np.ndarray:
     """Std dev of the fitted line's position at points ``q_ideal`` (N, 2): offset and slope terms."""
     t = (q_ideal - line.point) @ line.direction
@@ -451,16 +475,21 @@ def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: 
         s_bot = _row_sigma(lines.bottom, lines.n_bottom, lines.sigma_bottom_px, lines.spread_bottom_px, top_ideal)
         s_h = np.hypot(s_top, s_bot)
     var = (rng * np.hypot(s_h, np.sqrt(2.0) * EDGE_SYSTEMATIC_PX) / h_ideal) ** 2
-    # calibration: the same computation with each parameter moved by its sigma
-    moves = [(cal.pitch_rad, cal.roll_rad, 1.0 + cal.fx_std_px / cal.camera.fx),  # (pitch, roll, fx scale)
-             (cal.pitch_rad + cal.pitch_std_rad, cal.roll_rad, 1.0),
-             (cal.pitch_rad, cal.roll_rad + cal.roll_std_rad, 1.0)]
-    for sigma, (pitch, roll, fx_scale) in zip((cal.fx_std_px, cal.pitch_std_rad, cal.roll_std_rad), moves):
-        if sigma <= 0:
-            continue
-        q, _, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, pitch, roll, fx_scale, side.inliers)
-        if q is not None:
-            var += (np.hypot(q[:, 0], q[:, 1]) - rng) ** 2
+    # calibration: the same computation with pitch and roll moved by their sigmas
+    for sigma, pitch, roll in ((cal.pitch_std_rad, cal.pitch_rad + cal.pitch_std_rad, cal.roll_rad),
+                               (cal.roll_std_rad, cal.pitch_rad, cal.roll_rad + cal.roll_std_rad)):
+        if sigma > 0:
+            q, _, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, pitch, roll, 1.0, side.inliers)
+            if q is not None:
+                var += (np.hypot(q[:, 0], q[:, 1]) - rng) ** 2
+    # ... and the intrinsics (focal lengths together: they are correlated near 1; each distortion
+    # coefficient): the relative change of the band's range from its edge rows on each column
+    moved = _intrinsics_moves(cal)
+    if moved:
+        base = _direct_ranges(cal.camera, cal, u_px, v_top, v_bot, height_m)
+        for cam in moved:
+            rel = _direct_ranges(cam, cal, u_px, v_top, v_bot, height_m) / base - 1.0
+            var += (rng * rel) ** 2
     good = np.isfinite(rng) & np.isfinite(var)
     return BandRanges(u=u_px[good], v_top=v_top[good], v_bottom=v_bot[good], range_m=rng[good],
                       range_sigma_m=np.sqrt(var[good]), p_xz_m=p[good], side=side)

@@ -44,9 +44,12 @@ def run(
     train_config: Annotated[Path, typer.Option("--train-config", help="the train's YAML (calibrated)")],
     out: Annotated[Path, typer.Option("--out", help="results, one JSON object per frame (JSON lines)")],
     annotate: Annotated[str | None, typer.Option("--annotate", help="write annotated frames to this directory, or to this .mp4")] = None,
-    segmenter: Annotated[str, typer.Option("--segmenter", help=f"{' | '.join(SEGMENTERS)} (auto: the best available)")] = "auto",
+    segmenter: Annotated[str, typer.Option("--segmenter", help=f"auto | {' | '.join(SEGMENTERS)} (auto: the best available)")] = "auto",
     range_model: Annotated[str, typer.Option("--range-model", help="exact (level-frame geometry) | approx (the seed's D = H f / h)")] = "exact",
     edges: Annotated[str, typer.Option("--edges", help="subpixel | seed (the seed paper's mask-contour edges)")] = "subpixel",
+    conf: Annotated[float, typer.Option("--conf", help="yolov8: confidence threshold")] = 0.25,
+    iou: Annotated[float, typer.Option("--iou", help="yolov8: NMS IoU threshold")] = 0.7,
+    class_: Annotated[Optional[str], typer.Option("--class", help="yolov8: the window-band class, by name or index [default: 0]")] = None,
     max_frames: Annotated[int | None, typer.Option("--max-frames", help="stop after this many frames")] = None,
     workers: Annotated[int, typer.Option("--workers", min=0, help="processes ranging frames side by side (files and videos; "
                                          "a live source uses one, for latency); 0: one per core, at most 2")] = 0,
@@ -57,9 +60,11 @@ def run(
     with reporting(json_):
         require_choice("--range-model", range_model, RANGE_MODELS)
         require_choice("--edges", edges, EDGE_METHODS)
-        require_choice("--segmenter", segmenter, ("auto",) + SEGMENTERS)
+        if not segmenter.startswith("yolov8:"):
+            require_choice("--segmenter", segmenter, ("auto", "classical"))
+        seg = make_segmenter("classical" if segmenter == "auto" else segmenter, conf=conf, iou=iou, class_=class_)
         settings, train = settings_from_train_config(train_config, fleet, range_model=range_model, edge_method=edges)
-        est = Estimator(settings, make_segmenter("classical" if segmenter == "auto" else segmenter))
+        est = Estimator(settings, seg)
         frames = iter_frames(inputs, max_frames)
         if any(is_live(i) for i in inputs):
             workers = 1

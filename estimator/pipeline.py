@@ -55,6 +55,7 @@ RANGE_MODELS = ("exact", "approx")
 EDGE_METHODS = ("subpixel", "seed")
 ROI_MARGIN_PX = 8
 CORNER_BLUR_REL_SIGMA = 0.2  # relative error of the blur the corner model assumes
+CORNER_MODEL_REL_SIGMA = 0.25  # relative error of the predicted pull itself
 CORNER_PHASE_SIGMA_PX = 0.5  # error of where it puts the windows, in columns
 CAR_LENGTH_TOL = 0.15  # a band this much longer than the stock's holds more than one car
 CAR_GAP_MIN_M = 1.5  # the dark stretch between two cars' bands is longer (about 4 m on metro stock)
@@ -420,7 +421,11 @@ class Estimator:
         mean2 = lambda a: float(np.mean(a[:nt]) + np.mean(a[nt:]))  # top edge's mean + bottom edge's
         d_blur = mean2(moved_pulls[:len(c)]) - mean2(base)
         d_phase = mean2(moved_pulls[len(c):]) - mean2(base)
-        return refit, float(np.hypot(d_blur, d_phase)) / H
+        # what the model itself may get wrong: a share of the pull most kept points have (where the
+        # windows are narrow in the image, every column's; where they are wide, the few corner columns
+        # the fits kept hardly move the lines)
+        model = CORNER_MODEL_REL_SIGMA * float(np.median(base[:nt]) + np.median(base[nt:]))
+        return refit, float(np.sqrt(d_blur**2 + d_phase**2 + model**2)) / H
 
     def _ranged(self, inst, u, keep, runs, occluded, lines, edges, H_img, may_split=False):
         s = self.settings

@@ -267,11 +267,18 @@ class ClassicalSegmenter:
         return out
 
 
-SEGMENTERS = ("classical",)
+SEGMENTERS = ("classical", "yolov8:PATH.onnx")
 
 
-def make_segmenter(name: str) -> Segmenter:
-    """A segmenter by name (``classical``)."""
+def make_segmenter(name: str, *, conf: float = 0.25, iou: float = 0.7, class_: str | int | None = None) -> Segmenter:
+    """A segmenter by name: ``classical``, or ``yolov8:PATH.onnx`` (an Ultralytics YOLOv8-seg export).
+
+    ``conf``, ``iou`` and ``class_`` (name or index) are the YOLOv8 model's thresholds and class.
+    """
     if name == "classical":
         return ClassicalSegmenter()
+    if name.startswith("yolov8:"):
+        from estimator.yolov8 import YoloV8Segmenter  # onnxruntime only when asked for
+
+        return YoloV8Segmenter(name.split(":", 1)[1], conf=conf, iou=iou, class_=class_)
     raise ValueError(f"segmenter: must be one of {', '.join(SEGMENTERS)}, got {name!r}")

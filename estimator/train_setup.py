@@ -27,7 +27,8 @@ def calibration_of(train, file: str) -> Calibration:
         raise InputError(f"{file}: mounting.intrinsics_id: the pitch was measured with other intrinsics "
                          f"({m.intrinsics_id}, now {c.intrinsics_id}); run `calib check-pitch --write` again")
     return Calibration(c.camera_model(), float(np.radians(m.pitch_deg)), float(np.radians(m.roll_deg or 0.0)),
-                       fx_std_px=c.std.fx if c.std else 0.0,
+                       fx_std_px=c.std.fx if c.std else 0.0, fy_std_px=c.std.fy if c.std else 0.0,
+                       dist_std=tuple(c.std.dist) if c.std else (),
                        pitch_std_rad=float(np.radians(m.pitch_std_deg or 0.0)),
                        roll_std_rad=float(np.radians(m.roll_std_deg or 0.0)))
 
