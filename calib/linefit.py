@@ -78,7 +78,7 @@ def fit_line_tls(points, weights=None) -> LineFit | FitFailure:
     d = pw - c
     cov = (d * ww[:, None]).T @ d / ww.sum()
     evals, evecs = np.linalg.eigh(cov)
-    if evals[1] <= 1e-18 * max(1.0, abs(evals).max()) or np.allclose(d, 0):
+    if evals[1] <= 1e-18 * max(1.0, abs(evals).max()):  # all points (nearly) at the centroid
         return FitFailure("points coincide: no direction")
     direction = evecs[:, 1]
     if direction[np.argmax(np.abs(direction))] < 0:

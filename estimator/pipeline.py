@@ -40,7 +40,7 @@ from estimator.bandgeometry import (
 )
 from estimator.corners import WindowLayout, edge_cut_m, window_phase_m
 from estimator.edges import band_columns, linearize_lut, locate_edges
-from estimator.segment import Instance, Segmenter, merge_instances, split_instance
+from estimator.segment import Instance, Segmenter, brightest_channel, merge_instances, split_instance
 from estimator.stock import (
     DECISION_CONFIDENCE,
     BandEvidence,
@@ -341,7 +341,7 @@ class Estimator:
         if s.edge_method == "seed":
             return None, self._seed(inst, u, top + ov, bottom + ov, seen_deg, slope, H_img), warnings
         lin = self._linear(roi)
-        raw_max = roi.max(axis=2) if roi.ndim == 3 else roi
+        raw_max = brightest_channel(roi)
         e = locate_edges(lin, raw_max, cols.astype(np.float64), top - 0.5, bottom + 0.5, slope, min_contrast=s.min_contrast)
         q_top = np.stack([e.u_top + ou, e.v_top + ov], -1)[e.ok_top]
         q_bot = np.stack([e.u_bottom + ou, e.v_bottom + ov], -1)[e.ok_bottom]

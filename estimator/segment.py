@@ -24,7 +24,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-__all__ = ["SEGMENTERS", "ClassicalSegmenter", "Instance", "Segmenter", "make_segmenter", "merge_instances",
+__all__ = ["SEGMENTERS", "ClassicalSegmenter", "brightest_channel", "Instance", "Segmenter", "make_segmenter", "merge_instances",
            "rasterize", "split_instance"]
 
 
@@ -57,6 +57,17 @@ class Segmenter(Protocol):
     name: str
 
     def segment(self, image_bgr: np.ndarray) -> list[Instance]: ...
+
+
+def brightest_channel(image: np.ndarray) -> np.ndarray:
+    """Per pixel, the brightest of the BGR channels (the image itself when grey).
+
+    ``np.maximum`` on the three planes: a reduction along the last axis
+    (``max(axis=2)``) is several times slower on uint8 images.
+    """
+    if image.ndim == 2:
+        return image
+    return np.maximum(np.maximum(image[..., 0], image[..., 1]), image[..., 2])
 
 
 def rasterize(polygon_px: np.ndarray, shape_hw: tuple[int, int]) -> np.ndarray:
@@ -169,10 +180,8 @@ class ClassicalSegmenter:
             blobs.append(_Blob(k, u0, v0, w, h, area))
         sat = []
         for b in blobs:
-            roi = brightest[b.v0:b.v1, b.u0:b.u1]
+            roi = brightest_channel(brightest[b.v0:b.v1, b.u0:b.u1])
             own = labels[b.v0:b.v1, b.u0:b.u1] == b.label
-            if roi.ndim == 3:
-                roi = roi.max(axis=2)
             frac = float((roi[own] >= self.saturated).mean())
             sat.append(frac)
         blobs = [b for b, f in zip(blobs, sat) if f <= self.max_saturated_fraction]
