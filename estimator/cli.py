@@ -65,11 +65,11 @@ def run(
         seg = make_segmenter("classical" if segmenter == "auto" else segmenter, conf=conf, iou=iou, class_=class_)
         settings, train = settings_from_train_config(train_config, fleet, range_model=range_model, edge_method=edges)
         est = Estimator(settings, seg)
-        frames = iter_frames(inputs, max_frames)
         if any(is_live(i) for i in inputs):
             workers = 1
         elif workers == 0:
             workers = max(1, min(2, os.cpu_count() or 1))
+        frames = iter_frames(inputs, max_frames, defer_images=workers > 1)
         summary = run_frames(est, frames, out, annotate, workers)
     summary.update({"ok": True, "train_id": train.train_id, "out": str(out), "segmenter": est.segmenter.name,
                     "range_model": range_model, "edges": edges, "annotate": annotate})

@@ -47,6 +47,7 @@ def _init_worker(est: Estimator) -> None:
 
 def _process(est: Estimator, fr):
     """``(frame, detections, warnings, seconds, problem)`` of one frame (problem: why it was skipped)."""
+    fr.read()
     if fr.image is None:
         return fr, None, None, 0.0, fr.problem
     t0 = time.perf_counter()
@@ -64,7 +65,11 @@ def _work(fr):
 
 
 def _processed(est: Estimator, frames, workers: int):
-    """The frames' results in order; with ``workers`` > 1, from that many processes (frames decoded here)."""
+    """The frames' results in order; with ``workers`` > 1, from that many processes.
+
+    Deferred image files (``iter_frames(defer_images=True)``) are read by
+    the workers; other frames travel to them decoded.
+    """
     if workers <= 1:
         for fr in frames:
             yield _process(est, fr)
@@ -124,7 +129,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             if live:
                 f.flush()
             if writer is not None:
-                writer.write(fr.source, annotate_frame(fr.image, dets, warnings))
+                writer.write(fr.source, annotate_frame(fr.read().image, dets, warnings))
             n += 1
             n_det += len(dets)
             progress(n + len(skipped), n_det, dt * 1e3)

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
 
-from calib.captures import gather_captures
+from calib.captures import VIDEO_SUFFIXES, expand_inputs, gather_captures
 from calib.errors import InputError
 
 __all__ = ["Frame", "is_live", "iter_frames"]
@@ -32,6 +33,15 @@ class Frame:
     image: np.ndarray | None  # BGR uint8; None: unreadable
     problem: str | None = None
     live: bool = False
+    path: str | None = None  # an image file not read yet (``defer_images``): whoever ranges it reads it
+
+    def read(self) -> Frame:
+        """This frame with its picture read (a deferred image file), or as it is."""
+        if self.image is None and self.path is not None and self.problem is None:
+            self.image = cv2.imread(self.path, cv2.IMREAD_COLOR)
+            if self.image is None:
+                self.problem = "not a readable image" if Path(self.path).exists() else "file not found"
+        return self
 
 
 def is_live(item: str) -> bool:
@@ -61,8 +71,32 @@ def _live(item: str, start: int, max_frames: int | None):
         cap.release()
 
 
-def iter_frames(inputs: list[str], max_frames: int | None = None):
-    """Yield a ``Frame`` for every input frame, in order."""
+def _decoded(item: str, start: int, left: int | None):
+    for k, c in enumerate(gather_captures([item], max_count=left, imread_flags=cv2.IMREAD_COLOR)):
+        yield Frame(start + k, c.name, c.time_s, c.image, c.problem)
+
+
+def _deferred(item: str, start: int, left: int | None):
+    """Frames of image files, not read yet; a video's frames read here (they come in order from one decoder)."""
+    k = 0
+    for p in expand_inputs([item]) or [Path(item)]:
+        if left is not None and k >= left:
+            return
+        if p.suffix.lower() in VIDEO_SUFFIXES:
+            for c in gather_captures([str(p)], max_count=None if left is None else left - k, imread_flags=cv2.IMREAD_COLOR):
+                yield Frame(start + k, c.name, c.time_s, c.image, c.problem)
+                k += 1
+        else:
+            yield Frame(start + k, str(p), None, None, path=str(p))
+            k += 1
+
+
+def iter_frames(inputs: list[str], max_frames: int | None = None, *, defer_images: bool = False):
+    """Yield a ``Frame`` for every input frame, in order.
+
+    ``defer_images``: image files are yielded unread (``Frame.read`` reads
+    them), so that worker processes decode them side by side.
+    """
     if not inputs:
         raise InputError("no input frames given")
     n = 0
@@ -72,9 +106,12 @@ def iter_frames(inputs: list[str], max_frames: int | None = None):
             return
         if is_live(item):
             frames = _live(item, n, left)
+        elif defer_images:
+            if not expand_inputs([item]) and not Path(item).exists():
+                raise InputError(f"no images found in {item}")
+            frames = _deferred(item, n, left)
         else:
-            frames = (Frame(n + k, c.name, c.time_s, c.image, c.problem)
-                      for k, c in enumerate(gather_captures([item], max_count=left, imread_flags=cv2.IMREAD_COLOR)))
+            frames = _decoded(item, n, left)
         for fr in frames:
             n += 1
             yield fr

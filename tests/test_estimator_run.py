@@ -105,6 +105,7 @@ def test_run_writes_one_line_per_frame_and_skips_bad_frames(scene_dir, train, tm
     assert summary["frames"] == 3 and summary["skipped_frames"] == 1 and summary["detections"] == 3
     lines = out.read_text().splitlines()
     assert len(lines) == 3
+    assert [json.loads(x)["frame"] for x in lines] == [0, 1, 2]  # frames are numbered in input order
     frame = json.loads(lines[0])
     det = frame["detections"][0]
     assert set(det) >= {"id", "score", "polygon", "stock", "range_m", "range_sigma_m", "side_line", "samples"}
@@ -115,6 +116,17 @@ def test_run_writes_one_line_per_frame_and_skips_bad_frames(scene_dir, train, tm
     assert ev.exit_code == 0, ev.stderr
     m = json.loads(ev.stdout)
     assert m["recall"] == 1.0 and m["rmse_m"] < 0.15
+
+
+def test_workers_give_the_same_results_as_one_process(scene_dir, train, tmp_path):
+    outs = []
+    for w in (1, 2):
+        out = tmp_path / f"w{w}.jsonl"
+        r = estimate("run", scene_dir, "--train-config", train, "--out", out, "--workers", w, "--json")
+        assert r.exit_code == 0, r.stderr
+        assert json.loads(r.stdout)["workers"] == w
+        outs.append(out.read_text())
+    assert outs[0] == outs[1]
 
 
 def test_approx_model_is_available_and_differs(scene_dir, train, tmp_path):
