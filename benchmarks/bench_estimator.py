@@ -12,8 +12,8 @@ model) with the true intrinsics, and ours with the commissioned calibration.
 ``--data`` keeps the rendered scenes (rendering is the slow part) for reuse.
 Speed: JPEG decode included, annotation off, median of three passes: one
 process (ranging latency), and ``estimate run``'s loop with 2 worker processes
-(throughput on the 2 cores; each pass ranges the scene 4 times, pool start
-included).
+(throughput on the 2 cores once running: each pass ranges the scene 4 times;
+the workers' start, about a second, is left out).
 """
 
 from __future__ import annotations
@@ -99,9 +99,10 @@ def _run(est: Estimator, files: list[str]):
 
 
 def _throughput(est: Estimator, files: list[str], workers: int = 2, repeat: int = 4) -> float:
-    """Frames per second of ``estimate run``'s loop with ``workers`` processes (decode, pool start included)."""
+    """Frames per second of ``estimate run``'s loop with ``workers`` processes, decode included, once running."""
     with tempfile.TemporaryDirectory() as tmp:
-        rates = [run_frames(est, iter_frames(files * repeat), Path(tmp) / "r.jsonl", workers=workers)["timings"]["frames_per_s"]
+        rates = [run_frames(est, iter_frames(files * repeat, defer_images=True), Path(tmp) / "r.jsonl",
+                            workers=workers)["timings"]["frames_per_s_running"]
                  for _ in range(3)]
     return float(np.median(rates))
 

@@ -114,6 +114,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     live = False
     progress = None
     t_start = time.perf_counter()
+    t_first = t_last = None
     with open(out, "w") as f:
         for fr, dets, warnings, dt, problem in _processed(est, frames, workers):
             live = live or fr.live
@@ -123,6 +124,8 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                 sys.stderr.write(f"\nskipped {fr.source}: {problem}\n")
                 continue
             latencies.append(dt)
+            t_first = t_first or time.perf_counter()
+            t_last = time.perf_counter()
             record = {"frame": fr.index, "source": fr.source, "time_s": fr.time_s, "detections": dets,
                       "warnings": warnings}
             f.write(json.dumps(record, allow_nan=False) + "\n")
@@ -139,7 +142,11 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
         sys.stderr.write("\n")
     wall = time.perf_counter() - t_start
     lat = sorted(latencies)
+    steady = (n - 1) / (t_last - t_first) if n > 2 and t_last > t_first else None
     timings = {"wall_s": round(wall, 3), "frames_per_s": round(n / wall, 2) if wall > 0 else None,
+               # once running (after the first frame: the workers' start is not in it)
+               "frames_per_s_running": round(steady, 2) if steady else None,
+               "first_frame_s": round(t_first - t_start, 3) if t_first else None,
                "process_ms_median": round(1e3 * lat[len(lat) // 2], 2) if lat else None,
                "process_ms_max": round(1e3 * lat[-1], 2) if lat else None}
     if n == 0 and not skipped:
