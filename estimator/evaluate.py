@@ -10,8 +10,8 @@ Frames are joined by the source file's name (``frame_0007.jpg``, or
 - coverage: the share of truth band columns whose upper and lower edges are
   both window edges inside the image that got a sample;
 - instances: a truth band is found when a detection overlaps it with mask
-  IoU >= 0.3 (recall, over the bands that can be ranged: at least three
-  columns with both edges in view); a detection that matches no band and lies mostly off
+  IoU >= 0.3 (recall, over the bands that can be ranged: at least six
+  columns with both edges in view, what a robust edge-line fit needs); a detection that matches no band and lies mostly off
   every band is a false positive; one mostly on a band it does not match
   (a car split by an occluder) is a fragment, and its samples are scored
   against that band;
@@ -37,7 +37,7 @@ import numpy as np
 from calib.camera import CameraModel
 from calib.errors import InputError
 from calib.level import rays_level
-from estimator.bandgeometry import distance_to_line
+from estimator.bandgeometry import MIN_EDGE_POINTS, distance_to_line
 from estimator.segment import rasterize
 from estimator.yolo_data import read_label_file, yolo_items
 
@@ -52,7 +52,9 @@ __all__ = [
 ]
 
 MATCH_IOU = 0.3
-MIN_RANGEABLE_COLUMNS = 3  # a band counts for recall with both edges in view on this many columns (3 points fix a line)
+#: A band counts for recall when both its edges are in view on at least this many columns: what
+#: a robust edge-line fit needs (fewer points cannot outvote one stray point).
+MIN_RANGEABLE_COLUMNS = MIN_EDGE_POINTS
 
 
 def frame_key(source: str) -> str:
