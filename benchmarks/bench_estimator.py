@@ -114,7 +114,7 @@ def _row_text(r: dict) -> str:
             f"| {f(b, 'rmse_m', '.3f')} / {f(b, 'bias_m', '+.3f')} | {f(b, 'median_abs_error_m', '.3f')} / {f(b, 'p95_abs_error_m', '.3f')} "
             f"| {f(c, 'rmse_m', '.3f')} / {f(c, 'bias_m', '+.3f')} "
             f"| {b['coverage']:.3f} | {b['recall']:.3f} | {b['false_positives']} | {f(b, 'within_2_sigma', '.3f')} / {f(c, 'within_2_sigma', '.3f')} "
-            f"| {b['miou']:.3f} / {b['mpa']:.3f} | {a['fps']:.1f} / {b['fps']:.1f} | {r['fps_workers']:.1f} |")
+            f"| {b['miou']:.3f} / {b['mpa']:.3f} / {b['mask_ap50']:.3f} | {a['fps']:.1f} / {b['fps']:.1f} | {r['fps_workers']:.1f} |")
 
 
 def main() -> None:
@@ -154,7 +154,7 @@ def main() -> None:
             rows.append(row)
     print("| scene | pitch | paper RMSE (real data) | seed method RMSE / bias | ours RMSE / bias | ours median / p95 abs "
           "| ours, calibrated with `calib`: RMSE / bias | coverage | recall | FP | within 2 sigma (true / calib) "
-          "| MIoU / MPA | fps seed / ours (1 process) | fps ours, `estimate run --workers 2` |")
+          "| MIoU / MPA / mask AP50 | fps seed / ours (1 process) | fps ours, `estimate run --workers 2` |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(_row_text(r))

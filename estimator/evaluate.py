@@ -16,7 +16,8 @@ Frames are joined by the source file's name (``frame_0007.jpg``, or
   (a car split by an occluder) is a fragment, and its samples are scored
   against that band;
 - segmentation: MIoU and MPA over two classes (band, background) from one
-  confusion matrix over the scene's frames.
+  confusion matrix over the scene's frames, and mask AP50 (detections by
+  score, a band found at mask IoU >= 0.5).
 
 Truth without a camera and masks (real footage): a side line per frame
 (``{"file": ..., "side_line": {"x_m", "z_m", "heading_deg"}}``, what the seed
@@ -43,6 +44,7 @@ from estimator.yolo_data import read_label_file, yolo_items
 
 __all__ = [
     "MATCH_IOU",
+    "average_precision",
     "SceneScore",
     "frame_key",
     "read_jsonl",
@@ -52,6 +54,7 @@ __all__ = [
 ]
 
 MATCH_IOU = 0.3
+AP_IOU = 0.5  # mask AP50
 #: A band counts for recall when both its edges are in view on at least this many columns: what
 #: a robust edge-line fit needs (fewer points cannot outvote one stray point).
 MIN_RANGEABLE_COLUMNS = MIN_EDGE_POINTS
@@ -75,6 +78,23 @@ def read_jsonl(path) -> list[dict]:
         except json.JSONDecodeError as exc:
             raise InputError(f"{p}:{i}: not a JSON object ({exc.msg})") from None
     return out
+
+
+def average_precision(hits: list[tuple[float, bool]], n_truth: int) -> float | None:
+    """Area under the precision-recall curve (all points, precision made monotone), as VOC and COCO do."""
+    if n_truth == 0:
+        return None
+    if not hits:
+        return 0.0
+    order = sorted(hits, key=lambda h: -h[0])
+    tp = np.cumsum([h[1] for h in order])
+    fp = np.cumsum([not h[1] for h in order])
+    recall = tp / n_truth
+    precision = tp / np.maximum(tp + fp, 1)
+    r = np.concatenate([[0.0], recall, [recall[-1]]])
+    p = np.concatenate([[1.0], precision, [0.0]])
+    p = np.maximum.accumulate(p[::-1])[::-1]
+    return float(np.sum((r[1:] - r[:-1]) * p[1:]))
 
 
 def segmentation_metrics(conf: np.ndarray) -> dict:
@@ -133,6 +153,7 @@ class SceneScore:
     confusion: np.ndarray = field(default_factory=lambda: np.zeros((2, 2), np.int64))
     has_masks: bool = False
     has_columns: bool = False
+    ap_hits: list = field(default_factory=list)  # (score, true positive) of every detection, for mask AP50
 
     def add_frame(self, truth_frame: dict, result: dict | None, truth_dir: Path) -> None:
         self.frames += 1
@@ -196,6 +217,7 @@ class SceneScore:
                      if "columns" not in t or sum(c["edges_visible"] for c in t["columns"]) >= MIN_RANGEABLE_COLUMNS}
         self.truth_bands += len(rangeable)
         self.found_bands += len(matched_t & rangeable)
+        self._ap_frame([d.get("score", 1.0) for d in dets], iou, rangeable)
         for i, t in enumerate(instances):
             if "columns" not in t:
                 continue
@@ -210,6 +232,22 @@ class SceneScore:
         for j, i in owner.items():
             if "side_line" in instances[i]:
                 self._score_samples(truth_frame, instances[i]["side_line"], dets[j]["samples"])
+
+    def _ap_frame(self, scores, iou: np.ndarray, rangeable: set) -> None:
+        """Detections of one frame for mask AP50: best score first, each takes the best free band at IoU >= 0.5.
+
+        A detection on a band that cannot be ranged is neither right nor wrong (ignored, as COCO's crowd).
+        """
+        taken = set()
+        for j in np.argsort(-np.asarray(scores, np.float64), kind="stable"):
+            free = [i for i in range(iou.shape[0]) if i not in taken and iou[i, j] >= AP_IOU]
+            if free:
+                i = max(free, key=lambda k: iou[k, j])
+                taken.add(i)
+                if i in rangeable:
+                    self.ap_hits.append((float(scores[j]), True))
+                continue
+            self.ap_hits.append((float(scores[j]), False))
 
     def _score_samples(self, truth_frame, side, samples) -> None:
         if not samples:
@@ -242,6 +280,7 @@ class SceneScore:
                         "empty_frames": self.empty_frames,
                         "false_positives_in_empty_frames": self.false_positives_empty_frames})
             out.update(segmentation_metrics(self.confusion))
+            out["mask_ap50"] = average_precision(self.ap_hits, self.truth_bands)
         return out
 
 

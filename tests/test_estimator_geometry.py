@@ -132,3 +132,13 @@ def test_window_phase_is_found_from_the_columns_brightness():
     lit = (np.mod(s - true_phase, 2.1) < 1.2).astype(float)
     phase = window_phase_m(s, lit, layout)
     assert abs((phase - true_phase + 1.05) % 2.1 - 1.05) < 0.1
+
+
+def test_average_precision_of_known_rankings():
+    from estimator.evaluate import average_precision
+
+    assert average_precision([(0.9, True), (0.8, True)], 2) == pytest.approx(1.0)
+    assert average_precision([(0.9, True), (0.8, False), (0.7, True)], 2) == pytest.approx(0.5 + 0.5 * 2 / 3)
+    assert average_precision([(0.9, False)], 1) == 0.0
+    assert average_precision([(0.9, True)], 2) == pytest.approx(0.5)
+    assert average_precision([], 0) is None
