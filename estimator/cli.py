@@ -15,6 +15,7 @@ import typer
 from calib.cli_support import (
     InputError,
     JsonOpt,
+    command_line,
     emit_json,
     reporting,
     require_choice,
@@ -22,6 +23,7 @@ from calib.cli_support import (
     say,
 )
 from estimator.evaluate import read_jsonl, score_labels, score_scene
+from estimator.learned import MODEL_FILE, SHIPPED_MODEL_DIR
 from estimator.pipeline import EDGE_METHODS, RANGE_MODELS, Estimator
 from estimator.runner import run_frames
 from estimator.segment import SEGMENTERS, make_segmenter
@@ -60,9 +62,11 @@ def run(
     with reporting(json_):
         require_choice("--range-model", range_model, RANGE_MODELS)
         require_choice("--edges", edges, EDGE_METHODS)
-        if not segmenter.startswith("yolov8:"):
+        if not segmenter.startswith(("yolov8:", "model:")):
             require_choice("--segmenter", segmenter, ("auto", "classical"))
-        seg = make_segmenter("classical" if segmenter == "auto" else segmenter, conf=conf, iou=iou, class_=class_)
+        if segmenter == "auto":  # the shipped model when the package has one, else the classical segmenter
+            segmenter = f"model:{SHIPPED_MODEL_DIR}" if (SHIPPED_MODEL_DIR / MODEL_FILE).is_file() else "classical"
+        seg = make_segmenter(segmenter, conf=conf, iou=iou, class_=class_)
         settings, train = settings_from_train_config(train_config, fleet, range_model=range_model, edge_method=edges)
         est = Estimator(settings, seg)
         if any(is_live(i) for i in inputs):
@@ -78,6 +82,31 @@ def run(
     else:
         say(f"{summary['frames']} frames ({summary['skipped_frames']} skipped), {summary['detections']} detections "
             f"-> {out}; {summary['timings']['frames_per_s']:.1f} frames/s")
+
+
+@app.command("train")
+def train_(
+    data: Annotated[Path, typer.Option("--data", help="a YOLO segmentation dataset (images/, labels/ with train/val/test)")],
+    out: Annotated[Path, typer.Option("--out", help="model directory: model.onnx, model.json, checkpoints, metrics")],
+    epochs: Annotated[int, typer.Option("--epochs", min=1, help="at most this many epochs")] = 40,
+    patience: Annotated[int, typer.Option("--patience", min=1, help="stop after this many epochs without a better validation IoU")] = 8,
+    imgsz: Annotated[int, typer.Option("--imgsz", min=64, help="input width in pixels (the height keeps 16:9)")] = 640,
+    batch: Annotated[int, typer.Option("--batch", min=1, help="frames per step")] = 8,
+    seed: Annotated[int, typer.Option("--seed", help="random seed: the same seed trains the same model")] = 0,
+    resume: Annotated[bool, typer.Option("--resume", help="continue from MODEL_DIR/last.pt")] = False,
+    max_steps: Annotated[Optional[int], typer.Option("--max-steps", min=1, help="at most this many steps an epoch")] = None,
+    json_: JsonOpt = False,
+):
+    """Train our window-band network (BandNet) and export it to ONNX (docs/estimator.md)."""
+    from estimator.train import TrainOptions, train  # torch only when training
+
+    with reporting(json_):
+        card = train(TrainOptions(data=data, out=out, epochs=epochs, patience=patience, imgsz=imgsz, batch=batch,
+                                  seed=seed, resume=resume, max_steps=max_steps, command=command_line("estimate")))
+    if json_:
+        emit_json({"ok": True, "out": str(out), **card})
+    else:
+        say(f"{card['epochs_run']} epochs, best validation band IoU {card['best_val_band_iou']:.4f} -> {out / 'model.onnx'}")
 
 
 @app.command("eval")

@@ -276,16 +276,21 @@ class ClassicalSegmenter:
         return out
 
 
-SEGMENTERS = ("classical", "yolov8:PATH.onnx")
+SEGMENTERS = ("classical", "model:MODEL_DIR", "yolov8:PATH.onnx")
 
 
 def make_segmenter(name: str, *, conf: float = 0.25, iou: float = 0.7, class_: str | int | None = None) -> Segmenter:
-    """A segmenter by name: ``classical``, or ``yolov8:PATH.onnx`` (an Ultralytics YOLOv8-seg export).
+    """A segmenter by name: ``classical``, ``model:MODEL_DIR`` (our trained BandNet, ``estimate train``),
+    or ``yolov8:PATH.onnx`` (an Ultralytics YOLOv8-seg export).
 
     ``conf``, ``iou`` and ``class_`` (name or index) are the YOLOv8 model's thresholds and class.
     """
     if name == "classical":
         return ClassicalSegmenter()
+    if name.startswith("model:"):
+        from estimator.learned import ModelSegmenter  # onnxruntime only when asked for
+
+        return ModelSegmenter(name.split(":", 1)[1])
     if name.startswith("yolov8:"):
         from estimator.yolov8 import YoloV8Segmenter  # onnxruntime only when asked for
 

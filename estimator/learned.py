@@ -1,0 +1,124 @@
+"""Our trained BandNet as a segmenter (``--segmenter model:MODEL_DIR``), run by onnxruntime.
+
+MODEL_DIR holds ``model.onnx`` and ``model.json`` (the model card:
+input size, thresholds, data, training). A frame is resized to the model's
+input (16:9 frames fill it; no letterbox), the network gives band and outline
+probabilities at half the input resolution; instances are the connected parts
+of band-and-not-outline, each grown back by the outline it lost, mapped to the
+frame and kept when large enough. The geometry downstream only needs the mask
+to point at the right band: it refines the edges on the image itself.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from calib.errors import InputError
+from estimator.segment import Instance
+
+__all__ = ["MODEL_CARD", "MODEL_FILE", "SHIPPED_MODEL_DIR", "ModelSegmenter", "instances_from_maps", "preprocess"]
+
+MODEL_FILE = "model.onnx"
+SHIPPED_MODEL_DIR = Path(__file__).parent / "models" / "bandnet"  # what `--segmenter auto` uses when present
+MODEL_CARD = "model.json"
+MIN_AREA_OUT_PX = 6  # at the output resolution: smaller parts are noise
+
+
+def preprocess(image_bgr: np.ndarray, input_hw: tuple[int, int]) -> np.ndarray:
+    """(1, 3, H, W) float32 RGB in 0-1 at the model's input size."""
+    H, W = input_hw
+    img = cv2.resize(image_bgr, (W, H), interpolation=cv2.INTER_AREA)
+    return np.ascontiguousarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB).transpose(2, 0, 1)[None], dtype=np.float32) / 255.0
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+def instances_from_maps(band_p: np.ndarray, outline_p: np.ndarray, frame_hw: tuple[int, int], *,
+                        threshold: float = 0.5) -> list[Instance]:
+    """Instances from band and outline probability maps (output resolution) mapped to the frame."""
+    fh, fw = frame_hw
+    oh, ow = band_p.shape
+    band = band_p > threshold
+    core = (band & (outline_p <= threshold)).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(core, connectivity=4)
+    sx, sy = fw / ow, fh / oh
+    out = []
+    grow = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
+    for k in range(1, n):
+        x, y, w, h, area = (int(v) for v in stats[k])
+        if area < MIN_AREA_OUT_PX:
+            continue
+        x0, y0, x1, y1 = max(x - 2, 0), max(y - 2, 0), min(x + w + 2, ow), min(y + h + 2, oh)
+        part = (labels[y0:y1, x0:x1] == k).astype(np.uint8)
+        part = cv2.dilate(part, grow) & band[y0:y1, x0:x1]  # the outline pixels it lost
+        prob = band_p[y0:y1, x0:x1] * part
+        score = float(prob[part > 0].mean())
+        # to frame pixels: the box, then the part upsampled (bilinear) and thresholded
+        u0, v0 = int(np.floor(x0 * sx)), int(np.floor(y0 * sy))
+        u1, v1 = min(int(np.ceil(x1 * sx)), fw), min(int(np.ceil(y1 * sy)), fh)
+        up = cv2.resize(part.astype(np.float32), (u1 - u0, v1 - v0), interpolation=cv2.INTER_LINEAR) > 0.5
+        if up.sum() < 3:
+            continue
+        vs, us = np.nonzero(up)
+        bu0, bv0 = int(us.min()), int(vs.min())
+        mask = up[bv0:int(vs.max()) + 1, bu0:int(us.max()) + 1]
+        pts = np.stack([us + u0, vs + v0], -1).astype(np.float32)
+        hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
+        out.append(Instance((u0 + bu0, v0 + bv0, u0 + bu0 + mask.shape[1], v0 + bv0 + mask.shape[0]), mask.copy(),
+                            hull, score))
+    return out
+
+
+class ModelSegmenter:
+    """A trained BandNet (``estimate train``'s output directory) as a ``Segmenter``."""
+
+    name = "model"
+
+    def __init__(self, model_dir, *, threads: int = 2) -> None:
+        import onnxruntime as ort
+
+        self.dir = Path(model_dir)
+        path = self.dir / MODEL_FILE
+        card = self.dir / MODEL_CARD
+        if not path.is_file():
+            raise InputError(f"{path}: no such model (train one with `estimate train`)")
+        try:
+            self.card = json.loads(card.read_text()) if card.is_file() else {}
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{card}: not JSON ({exc.msg})") from None
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = threads
+        opts.inter_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own types
+            raise InputError(f"{path}: not a loadable ONNX model ({exc.__class__.__name__})") from None
+        shape = self.session.get_inputs()[0].shape
+        if len(shape) != 4 or not all(isinstance(d, int) for d in shape[2:]):
+            raise InputError(f"{path}: input shape {shape}: need 1x3xHxW with a fixed H and W")
+        self.input_name = self.session.get_inputs()[0].name
+        self.input_hw = (int(shape[2]), int(shape[3]))
+        self.threshold = float(self.card.get("threshold", 0.5))
+        self.threads = threads
+
+    def __reduce__(self):  # worker processes reload the model from its directory
+        return (ModelSegmenter, (str(self.dir),), {"threads": self.threads})
+
+    def __setstate__(self, state):
+        if state.get("threads", self.threads) != self.threads:
+            self.__init__(self.dir, threads=state["threads"])
+
+    def maps(self, image_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Band and outline probabilities (output resolution)."""
+        y = self.session.run(None, {self.input_name: preprocess(image_bgr, self.input_hw)})[0][0]
+        return _sigmoid(y[0]), _sigmoid(y[1])
+
+    def segment(self, image_bgr: np.ndarray) -> list[Instance]:
+        band, outline = self.maps(image_bgr)
+        return instances_from_maps(band, outline, image_bgr.shape[:2], threshold=self.threshold)

@@ -1,0 +1,82 @@
+"""Our learned segmenter: a tiny training smoke test, export, inference; the targets it learns."""
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import run_cli
+from estimator.cli import app
+from estimator.learned import ModelSegmenter, instances_from_maps
+from estimator.segment import make_segmenter
+from estimator.train import targets
+from sim.dataset import write_scene
+from sim.rig import default_rig
+from sim.scene import TrainGeometry
+
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+
+
+def estimate(*args):
+    return run_cli(app, "estimate", [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("yolo")
+    write_scene(out, default_rig(8.0), TrainGeometry(window_height_m=0.793), "parallel", 6, np.random.default_rng(1),
+                fmt="yolo")
+    return out
+
+
+def test_targets_are_the_band_and_what_separates_two_cars():
+    ids = np.zeros((40, 80), np.uint16)
+    ids[10:30, 4:38] = 1
+    ids[10:30, 38:76] = 2  # two cars touching
+    t = targets(ids)
+    assert t.shape == (2, 20, 40)
+    band, outline = t
+    assert band[5:15, 2:38].all()
+    assert outline[5:15, 18:20].any()  # where the cars touch
+    assert not outline[8:12, 5:15].any()  # inside a car
+    core = band.astype(bool) & ~outline.astype(bool)
+    inst = instances_from_maps(band * 0.9, outline * 0.9, (40, 80))
+    assert len(inst) == 2 and core.sum() > 0
+
+
+def test_training_smoke_export_inference_and_resume(dataset, tmp_path):
+    out = tmp_path / "model"
+    r = estimate("train", "--data", dataset, "--out", out, "--epochs", 2, "--imgsz", 160, "--batch", 2,
+                 "--max-steps", 2, "--json")
+    assert r.exit_code == 0, r.stderr
+    card = json.loads(r.stdout)
+    assert card["epochs_run"] == 2 and card["input_hw"] == [88, 160] and card["seed"] == 0
+    assert (out / "model.onnx").is_file() and (out / "metrics.csv").is_file() and (out / "curves.png").is_file()
+    assert len((out / "metrics.csv").read_text().splitlines()) == 3
+    seg = make_segmenter(f"model:{out}")
+    assert isinstance(seg, ModelSegmenter) and seg.input_hw == (88, 160)
+    frame = np.zeros((720, 1280, 3), np.uint8)
+    assert isinstance(seg.segment(frame), list)
+    # resume continues where the run stopped
+    r = estimate("train", "--data", dataset, "--out", out, "--epochs", 3, "--imgsz", 160, "--batch", 2,
+                 "--max-steps", 2, "--resume", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["epochs_run"] == 3
+
+
+def test_training_is_deterministic_with_a_seed(dataset, tmp_path):
+    losses = []
+    for k in range(2):
+        out = tmp_path / f"m{k}"
+        assert estimate("train", "--data", dataset, "--out", out, "--epochs", 1, "--imgsz", 128, "--batch", 2,
+                        "--max-steps", 2).exit_code == 0
+        losses.append((out / "metrics.csv").read_text().splitlines()[1].split(",")[1])
+    assert losses[0] == losses[1]
+
+
+def test_missing_model_and_missing_data_are_refused(tmp_path):
+    r = estimate("run", "x.jpg", "--train-config", "t.yaml", "--out", tmp_path / "r.jsonl", "--segmenter",
+                 f"model:{tmp_path}")
+    assert r.exit_code == 1 and "model.onnx" in r.stderr
+    r = estimate("train", "--data", tmp_path, "--out", tmp_path / "m")
+    assert r.exit_code == 1 and "images" in r.stderr
