@@ -6,14 +6,21 @@ Per band instance from the segmenter (``estimator.segment``):
    and sampled;
 2. vertical direction: analytic, from the calibration (vertical world lines
    meet at the vertical vanishing point), checked against the image's
-   near-vertical window edges (``estimator.vertical``);
+   near-vertical window edges once a frame (``estimator.vertical``);
 3. sub-pixel upper and lower edges per column (``estimator.edges``), robust
-   TLS lines in the undistorted image (``estimator.bandgeometry``);
+   TLS lines in the undistorted image through one vanishing point on the
+   horizon (``estimator.bandgeometry``);
 4. window runs along the band: the columns between a car's windows keep
    their samples (the edge lines span them), columns hidden by an occluder
    (a gap far longer than the others) or clipped by the image border do not;
-5. ranges per column with sigmas, the side line, the median range;
-6. the stock, when the train may meet several (``estimator.stock``).
+5. a first ranging: the stock (when the train may meet several,
+   ``estimator.stock``), a band longer than the stock's cut in two (far cars
+   merged), the rounded corners' pull on the edges removed and the lines
+   refitted (``estimator.corners``);
+6. ranges per column with sigmas, the side line, the median range.
+
+Then neighbouring detections that are pieces of one car (a pillar in front)
+are joined. ``estimator.runner`` runs frames in worker processes.
 
 ``edge_method="seed"`` with ``range_model="approx"`` is the seed paper's
 method as written (mask-contour edge points, lines fitted in the distorted
