@@ -121,16 +121,35 @@ def fit_steps(profiles: np.ndarray, c0: np.ndarray, *, iterations: int = 5, vali
     return np.where(bad, np.nan, c), b, s, rms
 
 
-def _profiles(lin: np.ndarray, u: np.ndarray, v0: np.ndarray, slope: np.ndarray):
-    """Profiles along lines ``(u + slope t, v0 + t)``, t = -HALF_WINDOW..HALF_WINDOW (bilinear)."""
-    t = np.arange(-HALF_WINDOW, HALF_WINDOW + 1, dtype=np.float32)[None, :]
+def _profiles(lin: np.ndarray, u: np.ndarray, v0: np.ndarray, slope: np.ndarray, half: int = HALF_WINDOW):
+    """Profiles along lines ``(u + slope t, v0 + t)``, t = -half..half (bilinear)."""
+    t = np.arange(-half, half + 1, dtype=np.float32)[None, :]
     map_v = (np.rint(v0)[:, None] + t).astype(np.float32)
     map_u = (u[:, None] + slope[:, None] * (map_v - v0[:, None])).astype(np.float32)
     prof = cv2.remap(lin, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
     return prof, map_u, map_v
 
 
-def locate_edges(lin: np.ndarray, raw_max: np.ndarray, u, top, bottom, slope, *, min_contrast: float) -> EdgeSamples:
+def _search(lin: np.ndarray, u: np.ndarray, v0: np.ndarray, slope: np.ndarray, sign: float, search_px: int) -> np.ndarray:
+    """Coarse rows moved to the strongest outside -> inside rise within ``search_px`` of the given ones.
+
+    For masks that are coarser than the step fit's window (a network's
+    low-resolution output): the fit then starts at the edge, not near it.
+    """
+    prof, _, _ = _profiles(lin, u, v0, slope, half=search_px)
+    p = np.where(np.isfinite(prof), prof, np.nan)
+    if sign < 0:
+        p = p[:, ::-1]
+    rise = np.full(p.shape, -np.inf)
+    rise[:, 1:-1] = p[:, 2:] - p[:, :-2]  # central difference, dark outside -> bright inside
+    rise = np.where(np.isfinite(rise), rise, -np.inf)
+    k = np.argmax(rise, axis=1) - search_px
+    moved = np.rint(v0) + (k if sign > 0 else -k)
+    return np.where(np.isfinite(rise.max(axis=1)), moved, v0)
+
+
+def locate_edges(lin: np.ndarray, raw_max: np.ndarray, u, top, bottom, slope, *, min_contrast: float,
+                 search_px: int = 0) -> EdgeSamples:
     """Sub-pixel upper and lower edges of a band, one per column.
 
     Parameters
@@ -146,9 +165,16 @@ def locate_edges(lin: np.ndarray, raw_max: np.ndarray, u, top, bottom, slope, *,
         du/dv of the vertical direction at each column.
     min_contrast : float
         Linear step height below which a profile is not a window edge.
+    search_px : int
+        How far the true edge may be from the coarse rows (the segmenter's
+        precision); beyond the step fit's own window, the strongest rise
+        within it starts the fit.
     """
     H, W = lin.shape
     u = np.asarray(u, np.float64)
+    if search_px > HALF_WINDOW - 2:
+        top = _search(lin, u, np.asarray(top, np.float64), slope, 1.0, search_px)
+        bottom = _search(lin, u, np.asarray(bottom, np.float64), slope, -1.0, search_px)
     # both edges' profiles, made dark -> bright (outside -> inside the band), fitted in one pass
     parts = []
     for v0, sign in ((np.asarray(top, np.float64), 1.0), (np.asarray(bottom, np.float64), -1.0)):

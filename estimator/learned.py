@@ -26,6 +26,7 @@ MODEL_FILE = "model.onnx"
 SHIPPED_MODEL_DIR = Path(__file__).parent / "models" / "bandnet"  # what `--segmenter auto` uses when present
 MODEL_CARD = "model.json"
 MIN_AREA_OUT_PX = 6  # at the output resolution: smaller parts are noise
+FRAME_HW_NOMINAL = (720, 1280)  # the frames the tolerance is reckoned for
 
 
 def preprocess(image_bgr: np.ndarray, input_hw: tuple[int, int]) -> np.ndarray:
@@ -106,6 +107,8 @@ class ModelSegmenter:
         self.input_hw = (int(shape[2]), int(shape[3]))
         self.threshold = float(self.card.get("threshold", 0.5))
         self.threads = threads
+        # the masks come from a map at half the input resolution: their edges are this coarse in the frame
+        self.edge_tolerance_px = 2 * max(FRAME_HW_NOMINAL[0] / self.input_hw[0], 1.0) + 2
 
     def __reduce__(self):  # worker processes reload the model from its directory
         return (ModelSegmenter, (str(self.dir),), {"threads": self.threads})

@@ -60,7 +60,7 @@ __all__ = ["EDGE_METHODS", "RANGE_MODELS", "Estimator", "EstimatorSettings"]
 
 RANGE_MODELS = ("exact", "approx")
 EDGE_METHODS = ("subpixel", "seed")
-ROI_MARGIN_PX = 8
+ROI_MARGIN_PX = 8  # and the segmenter's edge tolerance beyond it
 CORNER_BLUR_REL_SIGMA = 0.2  # relative error of the blur the corner model assumes
 CORNER_MODEL_REL_SIGMA = 0.25  # relative error of the predicted pull itself
 CORNER_PHASE_SIGMA_PX = 0.5  # error of where it puts the windows, in columns
@@ -285,8 +285,9 @@ class Estimator:
     def _roi(self, image_bgr: np.ndarray, inst: Instance):
         H, W = image_bgr.shape[:2]
         u0, v0, u1, v1 = inst.box
-        a0, b0 = max(u0 - ROI_MARGIN_PX, 0), max(v0 - ROI_MARGIN_PX, 0)
-        a1, b1 = min(u1 + ROI_MARGIN_PX, W), min(v1 + ROI_MARGIN_PX, H)
+        m = ROI_MARGIN_PX + int(getattr(self.segmenter, "edge_tolerance_px", 0))
+        a0, b0 = max(u0 - m, 0), max(v0 - m, 0)
+        a1, b1 = min(u1 + m, W), min(v1 + m, H)
         roi = image_bgr[b0:b1, a0:a1]
         mask = np.zeros(roi.shape[:2], bool)
         mask[v0 - b0:v1 - b0, u0 - a0:u1 - a0] = inst.mask
@@ -349,7 +350,8 @@ class Estimator:
             return None, self._seed(inst, u, top + ov, bottom + ov, seen_deg, slope, H_img), warnings
         lin = self._linear(roi)
         raw_max = brightest_channel(roi)
-        e = locate_edges(lin, raw_max, cols.astype(np.float64), top - 0.5, bottom + 0.5, slope, min_contrast=s.min_contrast)
+        e = locate_edges(lin, raw_max, cols.astype(np.float64), top - 0.5, bottom + 0.5, slope, min_contrast=s.min_contrast,
+                         search_px=int(getattr(self.segmenter, "edge_tolerance_px", 0)))
         q_top = np.stack([e.u_top + ou, e.v_top + ov], -1)[e.ok_top]
         q_bot = np.stack([e.u_bottom + ou, e.v_bottom + ov], -1)[e.ok_bottom]
         window = e.ok_top | e.ok_bottom

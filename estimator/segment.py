@@ -54,6 +54,9 @@ class Instance:
 
 
 class Segmenter(Protocol):
+    """Frames to band instances. A segmenter whose masks are coarse says how coarse in an optional
+    ``edge_tolerance_px`` (frame pixels; the edge search then looks that far)."""
+
     name: str
 
     def segment(self, image_bgr: np.ndarray) -> list[Instance]: ...

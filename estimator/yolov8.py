@@ -173,6 +173,8 @@ class YoloV8Segmenter:
         self.names = _class_names(self.session)
         self.class_index = self._class_index(class_)
         self.conf, self.iou, self.threads = conf, iou, threads
+        # masks from prototypes at a quarter of the input resolution, the input a fraction of the frame
+        self.edge_tolerance_px = 4 * 1280 / max(self.input_hw) + 2
 
     def _class_index(self, class_) -> int:
         if class_ is None:

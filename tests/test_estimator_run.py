@@ -194,3 +194,31 @@ def test_eval_scores_a_yolo_labelled_folder_like_the_truth_masks(train, tmp_path
     assert by_labels["miou"] == pytest.approx(by_truth["miou"], abs=0.03)
     assert "rmse_m" not in by_labels and "coverage" not in by_labels
     assert estimate("eval", out).exit_code == 2
+
+
+class _ShiftedSegmenter:
+    """The classical segmenter's instances, their masks moved down by a few pixels (a coarse segmenter)."""
+
+    name = "shifted"
+
+    def __init__(self, shift_px, tolerance_px):
+        self.inner, self.shift, self.edge_tolerance_px = ClassicalSegmenter(), shift_px, tolerance_px
+
+    def segment(self, image):
+        from estimator.segment import Instance
+
+        out = []
+        for i in self.inner.segment(image):
+            u0, v0, u1, v1 = i.box
+            out.append(Instance((u0, v0 + self.shift, u1, v1 + self.shift), i.mask, i.polygon_px + [0, self.shift], i.score))
+        return out
+
+
+def test_coarse_masks_are_followed_to_the_edges_within_their_tolerance(scene_dir):
+    scores = {}
+    for tol in (0, 8):
+        est = Estimator(EstimatorSettings(CAL, STOCK), _ShiftedSegmenter(6, tol))
+        res = [{"source": str(f), "detections": est.process(cv2.imread(str(f)))[0]} for f in sorted(scene_dir.glob("frame_*.jpg"))]
+        scores[tol] = score_scene(scene_dir / "truth.jsonl", res)
+    assert scores[8]["rmse_m"] < 0.15 and abs(scores[8]["bias_m"]) < 0.05
+    assert scores[0].get("rmse_m", np.inf) > 2 * scores[8]["rmse_m"] or scores[0]["coverage"] < 0.5
