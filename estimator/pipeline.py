@@ -68,6 +68,8 @@ CAR_LENGTH_TOL = 0.15  # a band this much longer than the stock's holds more tha
 CAR_GAP_MIN_M = 1.5  # the dark stretch between two cars' bands is longer (about 4 m on metro stock)
 FRAGMENT_OFFSET_M = 0.5  # two pieces of one car lie on one side line within this
 MAX_CAR_SPLITS = 3
+MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
+MAX_REL_SIGMA = 0.2  # a range less certain than this is no range
 VERTICAL_CHECK_DEG = 2.0  # warn when the image's verticals disagree with the calibration by more
 
 
@@ -157,6 +159,27 @@ def _keep_columns(u: np.ndarray, window: np.ndarray) -> tuple[np.ndarray, list[t
     return keep, runs, occluded
 
 
+def _plausible(found: list) -> tuple[list, list[str]]:
+    """The detections a user can act on, and a warning for each one dropped.
+
+    A range beyond ``MAX_RANGE_M`` (far past what a telephoto ranges a band
+    at) or with a sigma over ``MAX_REL_SIGMA`` of itself comes from edges that
+    are not a band's (a mask on the wrong thing, a sliver): reported, not
+    passed on as a distance.
+    """
+    kept, warnings = [], []
+    for item in found:
+        det = item[0]
+        rel = det.get("range_sigma_m", 0.0) / max(det["range_m"], 1e-9)
+        if det["range_m"] > MAX_RANGE_M or rel > MAX_REL_SIGMA:
+            u = det["samples"][0]["u"], det["samples"][-1]["u"]
+            warnings.append(f"band at u={u[0]:.0f}..{u[1]:.0f}: range {det['range_m']:.1f} m with sigma "
+                            f"{det.get('range_sigma_m', float('nan')):.1f} m is not plausible; dropped")
+            continue
+        kept.append(item)
+    return kept, warnings
+
+
 def _extend_to_border(u, keep, runs, width: int):
     """Add the columns between the outermost window and the image border when the next window is beyond it.
 
@@ -206,6 +229,8 @@ class Estimator:
             warnings += warn
             found += got
         found = self._merge_fragments(image_bgr, found)
+        found, dropped = _plausible(found)
+        warnings += dropped
         detections = []
         for det, *_ in found:
             det["id"] = len(detections)
