@@ -40,7 +40,7 @@ from calib.errors import InputError
 from calib.level import rays_level
 from estimator.bandgeometry import MIN_EDGE_POINTS, distance_to_line
 from estimator.segment import rasterize
-from estimator.yolo_data import read_label_file, yolo_items
+from estimator.yolo_data import image_size, instance_map, yolo_items
 
 __all__ = [
     "MATCH_IOU",
@@ -288,19 +288,8 @@ def yolo_truth_frames(root, class_id: int = 0) -> list[dict]:
     """Truth frames (as ``score_scene`` reads them) from a YOLO segmentation folder's labels."""
     frames = []
     for item in yolo_items(root):
-        shape = cv2.imread(str(item.image), cv2.IMREAD_GRAYSCALE)
-        if shape is None:
-            raise InputError(f"{item.image}: not a readable image")
-        h, w = shape.shape
-        polys = read_label_file(item.label, w, h) if item.label else []
-        mask = np.zeros((h, w), np.uint16)
-        instances = []
-        for cls, poly in polys:
-            if cls != class_id:
-                continue
-            k = len(instances) + 1
-            mask[rasterize(poly, (h, w)) & (mask == 0)] = k
-            instances.append({"mask_id": k, "polygon": poly.tolist()})
+        mask, polys = instance_map(item.label, image_size(item.image), class_id)
+        instances = [{"mask_id": k, "polygon": poly.tolist()} for k, poly in enumerate(polys, 1)]
         frames.append({"file": item.image.name, "mask_array": mask, "instances": instances})
     return frames
 

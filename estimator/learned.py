@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from calib.errors import InputError
-from estimator.segment import Instance
+from estimator.segment import Instance, instance_from_mask
 
 __all__ = ["MODEL_CARD", "MODEL_FILE", "SHIPPED_MODEL_DIR", "ModelSegmenter", "instances_from_maps", "preprocess"]
 
@@ -64,15 +64,9 @@ def instances_from_maps(band_p: np.ndarray, outline_p: np.ndarray, frame_hw: tup
         u0, v0 = int(np.floor(x0 * sx)), int(np.floor(y0 * sy))
         u1, v1 = min(int(np.ceil(x1 * sx)), fw), min(int(np.ceil(y1 * sy)), fh)
         up = cv2.resize(part.astype(np.float32), (u1 - u0, v1 - v0), interpolation=cv2.INTER_LINEAR) > 0.5
-        if up.sum() < 3:
-            continue
-        vs, us = np.nonzero(up)
-        bu0, bv0 = int(us.min()), int(vs.min())
-        mask = up[bv0:int(vs.max()) + 1, bu0:int(us.max()) + 1]
-        pts = np.stack([us + u0, vs + v0], -1).astype(np.float32)
-        hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
-        out.append(Instance((u0 + bu0, v0 + bv0, u0 + bu0 + mask.shape[1], v0 + bv0 + mask.shape[0]), mask.copy(),
-                            hull, score))
+        inst = instance_from_mask(up, (u0, v0), score)
+        if inst is not None:
+            out.append(inst)
     return out
 
 
@@ -111,11 +105,7 @@ class ModelSegmenter:
         self.edge_tolerance_px = 2 * max(FRAME_HW_NOMINAL[0] / self.input_hw[0], 1.0) + 2
 
     def __reduce__(self):  # worker processes reload the model from its directory
-        return (ModelSegmenter, (str(self.dir),), {"threads": self.threads})
-
-    def __setstate__(self, state):
-        if state.get("threads", self.threads) != self.threads:
-            self.__init__(self.dir, threads=state["threads"])
+        return (_load, (str(self.dir), self.threads))
 
     def maps(self, image_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Band and outline probabilities (output resolution)."""
@@ -125,3 +115,7 @@ class ModelSegmenter:
     def segment(self, image_bgr: np.ndarray) -> list[Instance]:
         band, outline = self.maps(image_bgr)
         return instances_from_maps(band, outline, image_bgr.shape[:2], threshold=self.threshold)
+
+
+def _load(model_dir: str, threads: int) -> ModelSegmenter:
+    return ModelSegmenter(model_dir, threads=threads)

@@ -159,6 +159,13 @@ def _keep_columns(u: np.ndarray, window: np.ndarray) -> tuple[np.ndarray, list[t
     return keep, runs, occluded
 
 
+def _along_band_m(unit: BandRanges, height_m: float) -> np.ndarray | None:
+    """Each sample's position (m) along the side line from the first one; None unless it moves one way."""
+    s_m = (unit.p_xz_m - unit.p_xz_m[0]) @ unit.side.direction * height_m
+    step = np.diff(s_m)
+    return s_m if np.all(step > 0) or np.all(step < 0) else None
+
+
 def _plausible(found: list) -> tuple[list, list[str]]:
     """The detections a user can act on, and a warning for each one dropped.
 
@@ -210,7 +217,8 @@ class Estimator:
         self.segmenter = segmenter
         self._lut = linearize_lut(settings.response_gamma)
         self._vertical_checked = False
-        self._corner_model = any(c.window_width_m and c.window_pitch_m and c.window_corner_radius_m for c in settings.stocks)
+        self._corner_model = any(c.has_window_layout for c in settings.stocks)
+        self._edge_tolerance_px = int(getattr(segmenter, "edge_tolerance_px", 0))  # how coarse its masks are
         self._weights = np.float32([0.114, 0.587, 0.299])  # BGR luma weights, applied to linear values
 
     # ------------------------------------------------------------ frame
@@ -284,10 +292,8 @@ class Estimator:
         dark stretch, if that stretch is longer than a gap between windows.
         """
         length = stock.band_length_m
-        if length is None or len(unit.u) < 4:
-            return None
-        s_m = (unit.p_xz_m - unit.p_xz_m[0]) @ unit.side.direction * height
-        if not (np.all(np.diff(s_m) > 0) or np.all(np.diff(s_m) < 0)):
+        s_m = _along_band_m(unit, height) if len(unit.u) >= 4 else None
+        if length is None or s_m is None:
             return None
         s_m = np.abs(s_m)
         inside = (edges.u >= unit.u[0]) & (edges.u <= unit.u[-1])
@@ -310,7 +316,7 @@ class Estimator:
     def _roi(self, image_bgr: np.ndarray, inst: Instance):
         H, W = image_bgr.shape[:2]
         u0, v0, u1, v1 = inst.box
-        m = ROI_MARGIN_PX + int(getattr(self.segmenter, "edge_tolerance_px", 0))
+        m = ROI_MARGIN_PX + self._edge_tolerance_px
         a0, b0 = max(u0 - m, 0), max(v0 - m, 0)
         a1, b1 = min(u1 + m, W), min(v1 + m, H)
         roi = image_bgr[b0:b1, a0:a1]
@@ -357,7 +363,6 @@ class Estimator:
         d = vertical_direction_px(cal.camera, np.stack([u[probe], (top[probe] + bottom[probe]) / 2 + ov], -1),
                                   cal.pitch_rad, cal.roll_rad)
         slope = np.interp(np.arange(len(u)), probe, d[:, 0] / d[:, 1])
-        u_cols = u
         warnings = []
         seen_deg = None
         # the check needs one band a frame (the widest first): pitch and roll are the camera's, not the band's
@@ -376,14 +381,14 @@ class Estimator:
         lin = self._linear(roi)
         raw_max = brightest_channel(roi)
         e = locate_edges(lin, raw_max, cols.astype(np.float64), top - 0.5, bottom + 0.5, slope, min_contrast=s.min_contrast,
-                         search_px=int(getattr(self.segmenter, "edge_tolerance_px", 0)))
+                         search_px=self._edge_tolerance_px)
         q_top = np.stack([e.u_top + ou, e.v_top + ov], -1)[e.ok_top]
         q_bot = np.stack([e.u_bottom + ou, e.v_bottom + ov], -1)[e.ok_bottom]
         window = e.ok_top | e.ok_bottom
         if window.any():  # a window's side edge is where its light falls to half
             window |= e.level_mid >= 0.5 * float(np.median(e.level_mid[window]))
         blurs = np.r_[e.blur_top[e.ok_top], e.blur_bottom[e.ok_bottom]]
-        slope_at = lambda c: np.interp(c, u_cols, slope)
+        slope_at = lambda c: np.interp(c, u, slope)
         edges = _EdgeColumns(u, e.level_mid, window, q_top, q_bot, slope_at(q_top[:, 0]), slope_at(q_bot[:, 0]),
                              float(np.percentile(blurs, 25)) if len(blurs) else 0.8)
         return edges, None, warnings
@@ -412,11 +417,9 @@ class Estimator:
         (of the range). Needs the stock's window width, pitch and corner
         radius; without them the lines are returned unchanged.
         """
-        if not (stock.window_width_m and stock.window_pitch_m and stock.window_corner_radius_m):
-            return lines, 0.0
         H = stock.window_height_m
-        s_m = (unit.p_xz_m - unit.p_xz_m[0]) @ unit.side.direction * H
-        if len(s_m) < 3 or not (np.all(np.diff(s_m) > 0) or np.all(np.diff(s_m) < 0)):
+        s_m = _along_band_m(unit, H) if stock.has_window_layout and len(unit.u) >= 3 else None
+        if s_m is None:
             return lines, 0.0
         layout = WindowLayout(stock.window_width_m, stock.window_pitch_m, stock.window_corner_radius_m)
         m_per_px = np.abs(np.gradient(s_m, unit.u))
@@ -426,6 +429,7 @@ class Estimator:
         if len(cols) < 3:
             return lines, 0.0
         phase = window_phase_m(at(cols, s_m), np.interp(cols, edges.u, edges.level), layout)
+
         def pull_m(c, blur, ph):  # predicted pull (metres) of edge points at columns c; 0 where none
             k = edge_cut_m(at(c, s_m), at(c, m_per_px), at(c, px_per_m), blur, layout, ph)
             return np.where(np.isfinite(k), k, 0.0)

@@ -24,7 +24,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-__all__ = ["SEGMENTERS", "ClassicalSegmenter", "brightest_channel", "Instance", "Segmenter", "make_segmenter", "merge_instances",
+__all__ = ["SEGMENTERS", "ClassicalSegmenter", "brightest_channel", "instance_from_mask", "Instance", "Segmenter", "make_segmenter", "merge_instances",
            "rasterize", "split_instance"]
 
 
@@ -93,9 +93,9 @@ def instance_from_polygon(polygon_px: np.ndarray, shape_hw, score: float, window
     return Instance((u0, v0, u1, v1), mask, p, float(score), windows)
 
 
-def _instance_from_mask(mask: np.ndarray, origin: tuple[int, int], shape_hw, score: float,
-                        windows: int | None) -> Instance | None:
-    """An instance from a bool mask whose top-left pixel is at ``origin`` (u, v) in the frame."""
+def instance_from_mask(mask: np.ndarray, origin: tuple[int, int], score: float,
+                       windows: int | None = None) -> Instance | None:
+    """An instance from a bool mask whose top-left pixel is at ``origin`` (u, v) in the frame (None if tiny)."""
     vs, us = np.nonzero(mask)
     if len(us) < 3:
         return None
@@ -114,8 +114,7 @@ def split_instance(inst: Instance, u_cut: int, shape_hw) -> tuple[Instance | Non
     left, right = inst.mask.copy(), inst.mask.copy()
     left[:, k:] = False
     right[:, :k] = False
-    return (_instance_from_mask(left, (u0, v0), shape_hw, inst.score, None),
-            _instance_from_mask(right, (u0, v0), shape_hw, inst.score, None))
+    return instance_from_mask(left, (u0, v0), inst.score), instance_from_mask(right, (u0, v0), inst.score)
 
 
 def merge_instances(a: Instance, b: Instance, shape_hw) -> Instance | None:

@@ -38,6 +38,11 @@ class StockCandidate:
             return None
         return (self.windows_per_car - 1) * self.window_pitch_m + self.window_width_m
 
+    @property
+    def has_window_layout(self) -> bool:
+        """Window width, pitch and corner radius all known (what the corner model needs)."""
+        return bool(self.window_width_m and self.window_pitch_m and self.window_corner_radius_m)
+
     @classmethod
     def of(cls, stock_id: str, geometry) -> StockCandidate:
         """The candidate from any object with the catalogue's window fields (a ``RollingStock``, a rendered train)."""

@@ -36,8 +36,8 @@ import torch
 from calib.errors import InputError
 from estimator.learned import MODEL_CARD, MODEL_FILE, preprocess
 from estimator.net import BandNet, export_onnx
-from estimator.segment import rasterize
-from estimator.yolo_data import read_label_file, yolo_items
+from estimator.evaluate import segmentation_metrics
+from estimator.yolo_data import instance_map, yolo_items
 
 __all__ = ["TrainOptions", "load_sample", "targets", "train"]
 
@@ -69,12 +69,7 @@ def load_sample(item, input_hw) -> tuple[np.ndarray, np.ndarray]:
     img = cv2.imread(str(item.image), cv2.IMREAD_COLOR)
     if img is None:
         raise InputError(f"{item.image}: not a readable image")
-    h, w = img.shape[:2]
-    ids = np.zeros((h, w), np.uint16)
-    if item.label is not None:
-        for k, (cls, poly) in enumerate(read_label_file(item.label, w, h), 1):
-            if cls == 0:
-                ids[rasterize(poly, (h, w)) & (ids == 0)] = k
+    ids, _ = instance_map(item.label, img.shape[:2])
     H, W = input_hw
     return (cv2.resize(img, (W, H), interpolation=cv2.INTER_AREA),
             cv2.resize(ids, (W, H), interpolation=cv2.INTER_NEAREST))
@@ -206,12 +201,9 @@ def _evaluate(model, samples, batch) -> dict:
         pred = (torch.sigmoid(out[:, 0]) > 0.5).numpy()
         truth = y[:, 0].numpy() > 0.5
         conf += np.array([[np.sum(~truth & ~pred), np.sum(~truth & pred)], [np.sum(truth & ~pred), np.sum(truth & pred)]])
-    tp = np.diag(conf).astype(np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        iou = tp / (conf.sum(0) + conf.sum(1) - tp)
-        pa = tp / conf.sum(1)
-    return {"loss": sum(losses) / max(len(samples), 1), "band_iou": float(np.nan_to_num(iou[1])),
-            "miou": float(np.nanmean(iou)), "mpa": float(np.nanmean(pa))}
+    m = segmentation_metrics(conf)
+    return {"loss": sum(losses) / max(len(samples), 1), "band_iou": float(np.nan_to_num(m["iou_band"])),
+            "miou": m["miou"], "mpa": m["mpa"]}
 
 
 def _curves(history: list[dict], path: Path) -> None:

@@ -17,10 +17,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from PIL import Image, UnidentifiedImageError
 
 from calib.errors import InputError
+from estimator.segment import rasterize
 
-__all__ = ["IMAGE_SUFFIXES", "SPLITS", "YoloItem", "read_label_file", "yolo_items"]
+__all__ = ["IMAGE_SUFFIXES", "SPLITS", "YoloItem", "image_size", "instance_map", "read_label_file", "yolo_items"]
 
 SPLITS = ("train", "val", "test")
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
@@ -68,3 +70,24 @@ def read_label_file(path, width: int, height: int) -> list[tuple[int, np.ndarray
             raise InputError(f"{p}:{i}: a polygon needs at least 3 points (x y pairs), got {len(xy)} numbers")
         out.append((cls, xy.reshape(-1, 2) * [width, height] - 0.5))
     return out
+
+
+def image_size(path) -> tuple[int, int]:
+    """``(height, width)`` of an image file, from its header (no decoding)."""
+    try:
+        with Image.open(path) as im:
+            w, h = im.size
+    except (OSError, UnidentifiedImageError):
+        raise InputError(f"{path}: not a readable image") from None
+    return h, w
+
+
+def instance_map(label_path, hw: tuple[int, int], class_id: int = 0) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Instance ids (H, W) uint16 of one label file's polygons of ``class_id`` (1, 2, ... in file order;
+    0: none; an earlier polygon keeps a pixel two share), and those polygons (pixel-centre coordinates)."""
+    h, w = hw
+    ids = np.zeros((h, w), np.uint16)
+    polys = [p for cls, p in (read_label_file(label_path, w, h) if label_path else []) if cls == class_id]
+    for k, poly in enumerate(polys, 1):
+        ids[rasterize(poly, (h, w)) & (ids == 0)] = k
+    return ids, polys

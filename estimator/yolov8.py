@@ -30,7 +30,7 @@ import cv2
 import numpy as np
 
 from calib.errors import InputError
-from estimator.segment import Instance
+from estimator.segment import Instance, instance_from_mask
 
 __all__ = ["Letterbox", "YoloV8Segmenter", "decode_yolov8_seg", "letterbox", "nms"]
 
@@ -105,14 +105,14 @@ def decode_yolov8_seg(out0: np.ndarray, out1: np.ndarray, lb: Letterbox, *, conf
     H, W = lb.input_hw
     mh, mw = protos.shape[1:]
     fh, fw = lb.frame_hw
+    yy, xx = np.mgrid[0:mh, 0:mw]
+    sx, sy = mw / W, mh / H
     out = []
     for j in keep:
         b = boxes[j]
         coef = pred[4 + nc:, sel[j]]
         logit = np.tensordot(coef, protos, axes=1)  # (mh, mw)
         # crop to the box in prototype pixels, then up to the input (bilinear) and back to the frame
-        yy, xx = np.mgrid[0:mh, 0:mw]
-        sx, sy = mw / W, mh / H
         inside = (xx >= b[0] * sx) & (xx < b[2] * sx) & (yy >= b[1] * sy) & (yy < b[3] * sy)
         logit = np.where(inside, logit, 0.0).astype(np.float32)  # Ultralytics' crop_mask: zero outside
         up = cv2.resize(logit, (W, H), interpolation=cv2.INTER_LINEAR)
@@ -194,23 +194,9 @@ class YoloV8Segmenter:
         res = dict(zip([o.name for o in self.session.get_outputs()], self.session.run(None, {self.input_name: x})))
         found = decode_yolov8_seg(res[self.out_pred], res[self.out_proto], lb, conf=self.conf, iou=self.iou,
                                   class_index=self.class_index)
-        out = []
-        for box, score, mask in found:
-            inst = _instance_of(mask, score)
-            if inst is not None:
-                out.append(inst)
-        return out
+        return [inst for _, score, mask in found if (inst := instance_from_mask(mask, (0, 0), score)) is not None]
 
 
 def _rebuild(path, conf, iou, class_index, threads):
     return YoloV8Segmenter(path, conf=conf, iou=iou, class_=class_index, threads=threads)
 
-
-def _instance_of(mask: np.ndarray, score: float) -> Instance | None:
-    vs, us = np.nonzero(mask)
-    if len(us) < 3:
-        return None
-    u0, v0, u1, v1 = int(us.min()), int(vs.min()), int(us.max()) + 1, int(vs.max()) + 1
-    pts = np.stack([us, vs], -1).astype(np.float32)
-    hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
-    return Instance((u0, v0, u1, v1), mask[v0:v1, u0:u1].copy(), hull, float(score))
