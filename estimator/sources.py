@@ -79,7 +79,7 @@ def _decoded(item: str, start: int, left: int | None):
 def _deferred(item: str, start: int, left: int | None):
     """Frames of image files, not read yet; a video's frames read here (they come in order from one decoder)."""
     k = 0
-    for p in expand_inputs([item]) or [Path(item)]:
+    for p in expand_inputs([item]):
         if left is not None and k >= left:
             return
         if p.suffix.lower() in VIDEO_SUFFIXES:
@@ -107,7 +107,7 @@ def iter_frames(inputs: list[str], max_frames: int | None = None, *, defer_image
         if is_live(item):
             frames = _live(item, n, left)
         elif defer_images:
-            if not expand_inputs([item]) and not Path(item).exists():
+            if not expand_inputs([item]):  # as gather_captures says it
                 raise InputError(f"no images found in {item}")
             frames = _deferred(item, n, left)
         else:

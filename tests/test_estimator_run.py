@@ -127,6 +127,11 @@ def test_workers_give_the_same_results_as_one_process(scene_dir, train, tmp_path
         assert json.loads(r.stdout)["workers"] == w
         outs.append(out.read_text())
     assert outs[0] == outs[1]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    for w in (1, 2):  # an empty input is refused the same way, however many workers
+        r = estimate("run", empty, "--train-config", train, "--out", tmp_path / "e.jsonl", "--workers", w)
+        assert r.exit_code == 1 and "no images found" in r.stderr
 
 
 def test_approx_model_is_available_and_differs(scene_dir, train, tmp_path):
