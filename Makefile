@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup test demo docs bench clean
+.PHONY: setup test demo docs bench bench-peer model-data model clean
 
 setup: $(STAMP)
 
@@ -48,6 +48,38 @@ bench: setup
 	$(PY) benchmarks/bench_render.py
 	$(PY) benchmarks/bench_calib.py
 	$(PY) benchmarks/bench_estimator.py
+
+# Our segmenter against Ultralytics YOLOv8n-seg (exported to ONNX at 640), in one onnxruntime.
+# Ultralytics (AGPL, with its own torch and opencv-python) lives in a venv of its own,
+# .venv-peer, used only to export the peer model: never in the product's .venv.
+PEER       := .venv-peer
+PEER_STAMP := $(PEER)/.installed
+$(PEER_STAMP):
+	test -x $(PEER)/bin/python || $(PYTHON) -m venv $(PEER)
+	$(PEER)/bin/python -m pip install --quiet torch==2.14.1 torchvision==0.29.1 ultralytics onnx
+	touch $(PEER_STAMP)
+bench-peer: setup $(PEER_STAMP)
+	$(PEER)/bin/python benchmarks/peer_export.py out/bench-peer/yolov8n-seg.onnx
+	$(PY) benchmarks/bench_peer.py out/bench-peer/yolov8n-seg.onnx
+
+# The shipped segmentation model (estimator/models/bandnet, see its MODEL_CARD.md):
+# render the training set once (4 random-scene parts, 8 and 5 deg pitch; kept in
+# $(MODEL_DATA) and reused), then train. A stopped run continues with
+# `make model RESUME=--resume`.
+MODEL_DATA   := out/model-data
+MODEL_FRAMES ?= 500
+MODEL_OUT    ?= out/models/bandnet-shipped
+model-data: setup
+	for part in 1:8 2:8 3:5 4:5; do \
+	  seed=$${part%%:*}; pitch=$${part##*:}; \
+	  test -f $(MODEL_DATA)/part$$seed/data.yaml || \
+	  $(VENV)/bin/synth scene --preset random --frames $(MODEL_FRAMES) --format yolo --seed $$seed \
+	    --pitch-deg $$pitch --out $(MODEL_DATA)/part$$seed & \
+	  test $$seed = 2 && wait; \
+	done; wait
+model: model-data
+	$(VENV)/bin/estimate train $(foreach p,1 2 3 4,--data $(MODEL_DATA)/part$(p)) --out $(MODEL_OUT) \
+	  --epochs 32 --patience 8 --imgsz 480 --batch 8 --seed 0 --time-limit-min 58 $(RESUME)
 
 # Regenerate the docs that derive from code (checked by the test suite).
 docs: setup

@@ -86,7 +86,7 @@ def run(
 
 @app.command("train")
 def train_(
-    data: Annotated[Path, typer.Option("--data", help="a YOLO segmentation dataset (images/, labels/ with train/val/test)")],
+    data: Annotated[list[Path], typer.Option("--data", help="a YOLO segmentation dataset (images/, labels/ with train/val/test); repeat to train on several")],
     out: Annotated[Path, typer.Option("--out", help="model directory: model.onnx, model.json, checkpoints, metrics")],
     epochs: Annotated[int, typer.Option("--epochs", min=1, help="at most this many epochs")] = 40,
     patience: Annotated[int, typer.Option("--patience", min=1, help="stop after this many epochs without a better validation IoU")] = 8,
@@ -95,14 +95,16 @@ def train_(
     seed: Annotated[int, typer.Option("--seed", help="random seed: the same seed trains the same model")] = 0,
     resume: Annotated[bool, typer.Option("--resume", help="continue from MODEL_DIR/last.pt")] = False,
     max_steps: Annotated[Optional[int], typer.Option("--max-steps", min=1, help="at most this many steps an epoch")] = None,
+    time_limit_min: Annotated[Optional[float], typer.Option("--time-limit-min", min=0.0, help="start no epoch after this many minutes of training")] = None,
     json_: JsonOpt = False,
 ):
     """Train our window-band network (BandNet) and export it to ONNX (docs/estimator.md)."""
     from estimator.train import TrainOptions, train  # torch only when training
 
     with reporting(json_):
-        card = train(TrainOptions(data=data, out=out, epochs=epochs, patience=patience, imgsz=imgsz, batch=batch,
-                                  seed=seed, resume=resume, max_steps=max_steps, command=command_line("estimate")))
+        card = train(TrainOptions(data=tuple(data), out=out, epochs=epochs, patience=patience, imgsz=imgsz, batch=batch,
+                                  seed=seed, resume=resume, max_steps=max_steps, time_limit_s=None if time_limit_min is None else 60 * time_limit_min,
+                                  command=command_line("estimate")))
     if json_:
         emit_json({"ok": True, "out": str(out), **card})
     else:

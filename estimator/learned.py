@@ -3,9 +3,11 @@
 MODEL_DIR holds ``model.onnx`` and ``model.json`` (the model card:
 input size, thresholds, data, training). A frame is resized to the model's
 input (16:9 frames fill it; no letterbox), the network gives band and outline
-probabilities at half the input resolution; instances are the connected parts
-of band-and-not-outline, each grown back by the outline it lost, mapped to the
-frame and kept when large enough. The geometry downstream only needs the mask
+probabilities at half the input resolution (the outline: what separates one
+car's band from the next where they nearly touch); instances are the
+connected parts of band-and-not-outline, each grown back over the outline it
+lost (as far as the training targets drew it), mapped to the frame and kept
+when large enough. The geometry downstream only needs the mask
 to point at the right band: it refines the edges on the image itself.
 """
 
@@ -26,6 +28,7 @@ MODEL_FILE = "model.onnx"
 SHIPPED_MODEL_DIR = Path(__file__).parent / "models" / "bandnet"  # what `--segmenter auto` uses when present
 MODEL_CARD = "model.json"
 MIN_AREA_OUT_PX = 6  # at the output resolution: smaller parts are noise
+OUTLINE_REACH_OUT_PX = 2  # how far the outline reaches into a band (estimator.train.SEPARATOR_REACH)
 FRAME_HW_NOMINAL = (720, 1280)  # the frames the tolerance is reckoned for
 
 
@@ -50,14 +53,15 @@ def instances_from_maps(band_p: np.ndarray, outline_p: np.ndarray, frame_hw: tup
     n, labels, stats, _ = cv2.connectedComponentsWithStats(core, connectivity=4)
     sx, sy = fw / ow, fh / oh
     out = []
-    grow = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
+    grow = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * OUTLINE_REACH_OUT_PX + 1,) * 2)
     for k in range(1, n):
         x, y, w, h, area = (int(v) for v in stats[k])
         if area < MIN_AREA_OUT_PX:
             continue
         x0, y0, x1, y1 = max(x - 2, 0), max(y - 2, 0), min(x + w + 2, ow), min(y + h + 2, oh)
         part = (labels[y0:y1, x0:x1] == k).astype(np.uint8)
-        part = cv2.dilate(part, grow) & band[y0:y1, x0:x1]  # the outline pixels it lost
+        free = band[y0:y1, x0:x1] & np.isin(labels[y0:y1, x0:x1], (0, k))  # not another part's core
+        part = cv2.dilate(part, grow) & free  # the outline pixels it lost
         prob = band_p[y0:y1, x0:x1] * part
         score = float(prob[part > 0].mean())
         # to frame pixels: the box, then the part upsampled (bilinear) and thresholded

@@ -3,8 +3,8 @@
 A depthwise-separable encoder-decoder (strides 2-16, dilated context at the
 bottom, skip connections) that predicts, at half the input resolution, two
 maps: the window band (every carriage's band, windows and the gaps between
-them) and the band's outline (what separates the bands of neighbouring cars
-where they nearly touch). Instances are the connected parts of band minus
+them) and the outline (what separates the bands of neighbouring cars where
+they nearly touch). Instances are the connected parts of band minus
 outline (``estimator.learned``). About 30 k parameters at width 16: 7 ms for a
 360 x 640 input in onnxruntime on 2 cores.
 

@@ -3,8 +3,8 @@
 Data: the Ultralytics layout (``estimator.yolo_data``; what ``synth scene
 --format yolo`` writes, 6:2:2 train/val/test), class 0 the window band, one
 polygon per car. Targets at the network's output resolution: the band (the
-union of the polygons) and its outline (each car's border pixels: what keeps
-neighbouring cars apart).
+union of the polygons) and its outline (where a car's band nears the next
+car's: what keeps neighbouring cars apart).
 
 Augmentation (training split only), the seed paper's: HSV hue 0.015,
 saturation 0.7, value 0.4; translate 0.1; scale 0.5; horizontal flip 0.5;
@@ -34,17 +34,19 @@ import numpy as np
 import torch
 
 from calib.errors import InputError
-from estimator.learned import MODEL_CARD, MODEL_FILE, preprocess
+from estimator.learned import MODEL_CARD, MODEL_FILE, OUTLINE_REACH_OUT_PX, preprocess
 from estimator.net import BandNet, export_onnx
 from estimator.evaluate import segmentation_metrics
 from estimator.yolo_data import instance_map, yolo_items
 
-__all__ = ["TrainOptions", "load_sample", "targets", "train"]
+__all__ = ["SEPARATOR_REACH", "TrainOptions", "load_sample", "targets", "train"]
+
+SEPARATOR_REACH = OUTLINE_REACH_OUT_PX  # output pixels: a band pixel this near another car's is on the separator
 
 
 @dataclass(frozen=True)
 class TrainOptions:
-    data: Path
+    data: tuple[Path, ...]  # one or more datasets, their splits pooled
     out: Path
     epochs: int = 40
     patience: int = 8
@@ -56,6 +58,7 @@ class TrainOptions:
     resume: bool = False
     max_steps: int | None = None  # per epoch (smoke tests)
     threads: int = 2
+    time_limit_s: float | None = None  # no epoch starts after this much training time
     command: str = ""
 
     @property
@@ -76,17 +79,20 @@ def load_sample(item, input_hw) -> tuple[np.ndarray, np.ndarray]:
 
 
 def targets(ids: np.ndarray) -> np.ndarray:
-    """(2, H/2, W/2) float32: band, and each car's outline, at the output resolution."""
+    """(2, H/2, W/2) float32: band, and what separates each car from the next, at the output resolution.
+
+    The separator is every band pixel with another car's pixel within
+    ``SEPARATOR_REACH`` output pixels: where two cars' bands nearly touch. A
+    band's outer border is not marked, so that a far band two or three
+    pixels tall keeps its core.
+    """
     H, W = ids.shape
     small = cv2.resize(ids, ((W + 1) // 2, (H + 1) // 2), interpolation=cv2.INTER_NEAREST)
     band = small > 0
-    # a pixel is on an outline when a 3x3 neighbour belongs to another car or to none
-    pad = np.pad(small, 1, mode="edge")
-    other = np.zeros_like(band)
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            other |= pad[1 + dy:1 + dy + small.shape[0], 1 + dx:1 + dx + small.shape[1]] != small
-    return np.stack([band, band & other]).astype(np.float32)
+    k = np.ones((2 * SEPARATOR_REACH + 1,) * 2, np.uint8)
+    hi = cv2.dilate(small, k)  # the largest car id near each pixel
+    lo = cv2.erode(np.where(band, small, np.iinfo(np.uint16).max).astype(np.uint16), k)  # the smallest
+    return np.stack([band, band & ((hi != small) | (lo != small))]).astype(np.float32)
 
 
 # ------------------------------------------------------------------ augmentation
@@ -226,19 +232,22 @@ def _curves(history: list[dict], path: Path) -> None:
     cv2.imwrite(str(path), img)
 
 
-def train(opt: TrainOptions, log=sys.stderr) -> dict:
-    """Train, early-stop, export; returns the model card."""
+def train(opt: TrainOptions, log=None) -> dict:
+    """Train, early-stop, export; returns the model card. Progress goes to ``log`` (default: stderr)."""
+    log = sys.stderr if log is None else log
     torch.manual_seed(opt.seed)
     torch.set_num_threads(opt.threads)
     torch.use_deterministic_algorithms(True, warn_only=True)
     out = Path(opt.out)
     out.mkdir(parents=True, exist_ok=True)
-    items = yolo_items(opt.data)
+    datasets = [Path(d) for d in ((opt.data,) if isinstance(opt.data, (str, Path)) else opt.data)]
+    items = [i for d in datasets for i in yolo_items(d)]
     split = {s: [i for i in items if i.split == s] for s in ("train", "val", "test")}
+    named = ", ".join(map(str, datasets))
     if not split["train"]:
-        raise InputError(f"{opt.data}: no training images (images/train/)")
+        raise InputError(f"{named}: no training images (images/train/)")
     if not split["val"]:
-        raise InputError(f"{opt.data}: no validation images (images/val/): early stopping needs them")
+        raise InputError(f"{named}: no validation images (images/val/): early stopping needs them")
     hw = opt.input_hw
     t0 = time.perf_counter()
     loaded = {s: [load_sample(i, hw) for i in v] for s, v in split.items()}
@@ -260,6 +269,9 @@ def train(opt: TrainOptions, log=sys.stderr) -> dict:
         log.write(f"resuming after epoch {ck['epoch']} (best val band IoU {best:.4f})\n")
     n_train = len(loaded["train"])
     for epoch in range(start, opt.epochs):
+        if opt.time_limit_s is not None and spent >= opt.time_limit_s:
+            log.write(f"time limit: {spent / 60:.1f} min of training\n")
+            break
         t_ep = time.perf_counter()
         rng = np.random.default_rng([opt.seed, epoch])
         torch.manual_seed(opt.seed * 1000 + epoch)
@@ -304,7 +316,7 @@ def train(opt: TrainOptions, log=sys.stderr) -> dict:
     test = _evaluate(model, loaded["test"], opt.batch) if loaded["test"] else None
     export_onnx(model, out / MODEL_FILE, hw)
     card = {"model": "BandNet", "width": opt.width, "parameters": sum(p.numel() for p in model.parameters()),
-            "input_hw": list(hw), "threshold": 0.5, "data": str(opt.data), "frames": {s: len(v) for s, v in loaded.items()},
+            "input_hw": list(hw), "threshold": 0.5, "data": [str(d) for d in datasets], "frames": {s: len(v) for s, v in loaded.items()},
             "command": opt.command, "seed": opt.seed, "epochs_run": len(history),
             "best_val_band_iou": best, "test": test, "training_s": round(spent, 1),
             "date": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"), "torch": torch.__version__}

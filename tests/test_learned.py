@@ -39,6 +39,7 @@ def test_targets_are_the_band_and_what_separates_two_cars():
     assert band[5:15, 2:38].all()
     assert outline[5:15, 18:20].any()  # where the cars touch
     assert not outline[8:12, 5:15].any()  # inside a car
+    assert not outline[5, 2:15].any() and not outline[5:15, 2].any()  # a band's outer border is no separator
     core = band.astype(bool) & ~outline.astype(bool)
     inst = instances_from_maps(band * 0.9, outline * 0.9, (40, 80))
     assert len(inst) == 2 and core.sum() > 0
@@ -80,3 +81,15 @@ def test_missing_model_and_missing_data_are_refused(tmp_path):
     assert r.exit_code == 1 and "model.onnx" in r.stderr
     r = estimate("train", "--data", tmp_path, "--out", tmp_path / "m")
     assert r.exit_code == 1 and "images" in r.stderr
+
+
+def test_several_datasets_pool_their_splits_and_a_time_limit_stops_training(dataset, tmp_path):
+    out = tmp_path / "model"
+    r = estimate("train", "--data", dataset, "--data", dataset, "--out", out, "--epochs", 5, "--imgsz", 128,
+                 "--batch", 2, "--max-steps", 1, "--time-limit-min", 1e-5, "--json")
+    assert r.exit_code == 0, r.stderr
+    card = json.loads(r.stdout)
+    one = {s: len(list((dataset / "images" / s).iterdir())) for s in ("train", "val", "test")}
+    assert card["frames"] == {s: 2 * n for s, n in one.items()}
+    assert card["data"] == [str(dataset), str(dataset)]
+    assert card["epochs_run"] == 1 and "time limit" in r.stderr  # no second epoch starts past the limit
