@@ -96,13 +96,16 @@ def instance_from_polygon(polygon_px: np.ndarray, shape_hw, score: float, window
 def instance_from_mask(mask: np.ndarray, origin: tuple[int, int], score: float,
                        windows: int | None = None) -> Instance | None:
     """An instance from a bool mask whose top-left pixel is at ``origin`` (u, v) in the frame (None if tiny)."""
-    vs, us = np.nonzero(mask)
-    if len(us) < 3:
+    rows = np.flatnonzero(mask.any(axis=1))
+    if len(rows) == 0 or np.count_nonzero(mask) < 3:
         return None
-    pts = np.stack([us + origin[0], vs + origin[1]], -1).astype(np.float32)
+    # the hull of a mask is the hull of each row's first and last pixel
+    first = np.argmax(mask[rows], axis=1)
+    last = mask.shape[1] - 1 - np.argmax(mask[rows, ::-1], axis=1)
+    pts = np.stack([np.r_[first, last] + origin[0], np.r_[rows, rows] + origin[1]], -1).astype(np.float32)
     hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
-    u0, v0 = int(us.min()) + origin[0], int(vs.min()) + origin[1]
-    u1, v1 = int(us.max()) + origin[0] + 1, int(vs.max()) + origin[1] + 1
+    u0, v0 = int(first.min()) + origin[0], int(rows[0]) + origin[1]
+    u1, v1 = int(last.max()) + origin[0] + 1, int(rows[-1]) + origin[1] + 1
     sub = mask[v0 - origin[1]:v1 - origin[1], u0 - origin[0]:u1 - origin[0]]
     return Instance((u0, v0, u1, v1), sub.copy(), hull, float(score), windows)
 
