@@ -51,6 +51,7 @@ __all__ = [
     "score_labels",
     "score_scene",
     "segmentation_metrics",
+    "truth_camera",
 ]
 
 MATCH_IOU = 0.3
@@ -113,7 +114,8 @@ def _side_range(side: dict, az: np.ndarray) -> np.ndarray:
     return distance_to_line((side["x_m"], side["z_m"]), (np.sin(h), np.cos(h)), az)
 
 
-def _camera_of(truth_frame: dict):
+def truth_camera(truth_frame: dict):
+    """``(CameraModel, pitch_rad, roll_rad)`` a truth frame was rendered with, or None (real footage)."""
     c = truth_frame.get("camera")
     if not c:
         return None
@@ -122,7 +124,7 @@ def _camera_of(truth_frame: dict):
 
 
 def _true_ranges(truth_frame: dict, side: dict, samples: list[dict]) -> np.ndarray:
-    cam = _camera_of(truth_frame)
+    cam = truth_camera(truth_frame)
     if cam is not None:
         q = np.array([[s["u"], (s["v_top"] + s["v_bottom"]) / 2] for s in samples])
         v = rays_level(cam[0], q, cam[1], cam[2])

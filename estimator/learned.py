@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 
 from calib.errors import InputError
+from estimator.onnx_session import open_session
 from estimator.segment import Instance, instance_from_mask
 
 __all__ = ["MODEL_CARD", "MODEL_FILE", "SHIPPED_MODEL_DIR", "ModelSegmenter", "instances_from_maps", "preprocess"]
@@ -80,8 +81,6 @@ class ModelSegmenter:
     name = "model"
 
     def __init__(self, model_dir, *, threads: int = 2) -> None:
-        import onnxruntime as ort
-
         self.dir = Path(model_dir)
         path = self.dir / MODEL_FILE
         card = self.dir / MODEL_CARD
@@ -91,13 +90,7 @@ class ModelSegmenter:
             self.card = json.loads(card.read_text()) if card.is_file() else {}
         except json.JSONDecodeError as exc:
             raise InputError(f"{card}: not JSON ({exc.msg})") from None
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = threads
-        opts.inter_op_num_threads = 1
-        try:
-            self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime raises its own types
-            raise InputError(f"{path}: not a loadable ONNX model ({exc.__class__.__name__})") from None
+        self.session = open_session(path, threads)
         shape = self.session.get_inputs()[0].shape
         if len(shape) != 4 or not all(isinstance(d, int) for d in shape[2:]):
             raise InputError(f"{path}: input shape {shape}: need 1x3xHxW with a fixed H and W")

@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 
 from calib.errors import InputError
+from estimator.onnx_session import open_session
 from estimator.segment import Instance, instance_from_mask
 
 __all__ = ["Letterbox", "YoloV8Segmenter", "decode_yolov8_seg", "letterbox", "nms"]
@@ -144,18 +145,10 @@ class YoloV8Segmenter:
 
     def __init__(self, path, *, conf: float = 0.25, iou: float = 0.7, class_: str | int | None = None,
                  threads: int = 2) -> None:
-        import onnxruntime as ort
-
         self.path = Path(path)
         if not self.path.is_file():
             raise InputError(f"{self.path}: no such ONNX model")
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = threads
-        opts.inter_op_num_threads = 1
-        try:
-            self.session = ort.InferenceSession(str(self.path), opts, providers=["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime raises its own exception types
-            raise InputError(f"{self.path}: not a loadable ONNX model ({exc.__class__.__name__})") from None
+        self.session = open_session(self.path, threads)
         inp = self.session.get_inputs()[0]
         shape = inp.shape
         if len(shape) != 4 or not all(isinstance(d, int) for d in shape[2:]):

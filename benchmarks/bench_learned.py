@@ -1,0 +1,113 @@
+"""Learned segmenter benchmark: the shipped model in the estimator, beside the classical segmenter.
+
+    .venv/bin/python benchmarks/bench_learned.py [--model DIR] [--data DIR] [--heldout DIR]
+
+1. The estimator benchmark's eight scenes (``bench_estimator.py`` renders them
+   into ``--data``; rendered here when missing), true intrinsics: range RMSE and
+   bias, coverage, recall, false positives, sigmas within 2 sigma, and the
+   segmentation scores (MIoU, MPA, mask AP50) of the ranged bands' outlines, as
+   ``estimate eval`` scores them; frames per second (JPEG decode included):
+   one process, and ``estimate run``'s loop with 2 workers.
+2. Held-out rendered frames: the test splits of the shipped model's training
+   set (``make model-data``: 4 x 100 frames the network never saw, ranges
+   10-150 m, every lighting case, empty frames), pooled: the same scores, and
+   the segmenter's own masks (their convex hulls) before the geometry.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import sys
+from pathlib import Path
+
+import cv2
+
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_estimator import GEOMETRY, SCENES, _render, _run, _throughput  # noqa: E402
+
+from estimator.bandgeometry import Calibration  # noqa: E402
+from estimator.evaluate import SceneScore, truth_camera, read_jsonl, score_scene  # noqa: E402
+from estimator.learned import SHIPPED_MODEL_DIR, ModelSegmenter  # noqa: E402
+from estimator.pipeline import Estimator, EstimatorSettings  # noqa: E402
+from estimator.segment import ClassicalSegmenter  # noqa: E402
+from estimator.stock import StockCandidate  # noqa: E402
+from sim.rig import default_rig  # noqa: E402
+
+STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
+
+
+def _fmt(d: dict, k: str, spec: str) -> str:
+    return format(d[k], spec) if d.get(k) is not None else "-"
+
+
+def _scenes(data: Path, segmenters: dict) -> None:
+    print("| scene | pitch | segmenter | RMSE / bias (m) | coverage | recall | FP | within 2 sigma "
+          "| MIoU / MPA / mask AP50 | fps (1 process) | fps (2 workers) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for pitch in (8.0, 5.0):
+        rig = default_rig(pitch)
+        cal = Calibration(rig.camera, rig.pitch_rad, rig.roll_rad)
+        for s in SCENES:
+            d = data / f"pitch{pitch:g}" / s
+            files = sorted(glob.glob(str(d / "frame_*.jpg")))
+            for name, seg in segmenters.items():
+                est = Estimator(EstimatorSettings(cal, STOCK), seg)
+                results, times = _run(est, files)
+                r = score_scene(d / "truth.jsonl", results)
+                print(f"| {s} | {pitch:g} | {name} | {_fmt(r, 'rmse_m', '.3f')} / {_fmt(r, 'bias_m', '+.3f')} "
+                      f"| {_fmt(r, 'coverage', '.3f')} | {_fmt(r, 'recall', '.3f')} | {r['false_positives']} "
+                      f"| {_fmt(r, 'within_2_sigma', '.3f')} | {r['miou']:.3f} / {r['mpa']:.3f} / {_fmt(r, 'mask_ap50', '.3f')} "
+                      f"| {len(files) / sum(times):.1f} | {_throughput(est, files):.1f} |", flush=True)
+
+
+def _heldout(root: Path, segmenters: dict) -> None:
+    parts = sorted(p for p in root.glob("part*") if (p / "truth.jsonl").is_file())
+    if not parts:
+        print(f"\n(no held-out data under {root}: `make model-data` renders it)")
+        return
+    scores = {(n, k): SceneScore(f"{n}-{k}") for n in segmenters for k in ("ranged", "masks")}
+    n_frames = 0
+    for part in parts:
+        truth = [t for t in read_jsonl(part / "truth.jsonl") if t["file"].startswith("images/test/")]
+        n_frames += len(truth)
+        cam, pitch, roll = truth_camera(truth[0])
+        cal = Calibration(cam, pitch, roll)
+        for name, seg in segmenters.items():
+            est = Estimator(EstimatorSettings(cal, STOCK), seg)
+            for t in truth:
+                img = cv2.imread(str(part / t["file"]))
+                dets, _ = est.process(img)
+                scores[name, "ranged"].add_frame(t, {"source": t["file"], "detections": dets}, part)
+                raw = [{"polygon": i.polygon_px.tolist(), "score": i.score, "samples": []} for i in seg.segment(img)]
+                scores[name, "masks"].add_frame(t, {"source": t["file"], "detections": raw}, part)
+    print(f"\nheld-out rendered frames: {n_frames} (test splits of {', '.join(p.name for p in parts)})\n")
+    print("| segmenter | scored | MIoU | MPA | mask AP50 | recall | FP (in empty frames) | RMSE / bias (m) | within 2 sigma |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for (name, kind), sc in scores.items():
+        r = sc.summary()
+        ranged = kind == "ranged"
+        print(f"| {name} | {'ranged bands' if ranged else 'segmenter masks (hull)'} | {r['miou']:.4f} | {r['mpa']:.4f} "
+              f"| {_fmt(r, 'mask_ap50', '.3f')} | {_fmt(r, 'recall', '.3f')} "
+              f"| {r['false_positives']} ({r['false_positives_in_empty_frames']}) "
+              f"| {(_fmt(r, 'rmse_m', '.3f') + ' / ' + _fmt(r, 'bias_m', '+.3f')) if ranged else '-'} "
+              f"| {_fmt(r, 'within_2_sigma', '.3f') if ranged else '-'} |", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--model", type=Path, default=SHIPPED_MODEL_DIR)
+    ap.add_argument("--data", type=Path, default=Path("out/bench-estimator"))
+    ap.add_argument("--heldout", type=Path, default=Path("out/model-data"))
+    ap.add_argument("--skip-scenes", action="store_true", help="held-out frames only")
+    args = ap.parse_args()
+    cv2.setNumThreads(2)
+    segmenters = {"learned": ModelSegmenter(args.model, threads=2), "classical": ClassicalSegmenter()}
+    if not args.skip_scenes:
+        _render(args.data, 40)
+        _scenes(args.data, segmenters)
+    _heldout(args.heldout, segmenters)
+
+
+if __name__ == "__main__":
+    main()
