@@ -11,7 +11,12 @@
 2. Held-out rendered frames: the test splits of the shipped model's training
    set (``make model-data``: 4 x 100 frames the network never saw, ranges
    10-150 m, every lighting case, empty frames), pooled: the same scores, and
-   the segmenter's own masks (their convex hulls) before the geometry.
+   the segmenter's own masks before the geometry.
+
+Segmentation scores come twice: of the ranged bands' outlines (what ``estimate
+run`` writes: only the columns that could be ranged, so a band cut by the
+image border scores short) and of the segmenter's own masks (the paper's
+MIoU and MPA are its network's).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import sys
 from pathlib import Path
 
 import cv2
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_estimator import GEOMETRY, SCENES, _render, _run, _throughput  # noqa: E402
@@ -37,14 +43,25 @@ from sim.rig import default_rig  # noqa: E402
 STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
 
 
+def mask_detections(seg, img) -> list[dict]:
+    """The segmenter's own instances as detections to score: each mask's outline (before any geometry)."""
+    out = []
+    for inst in seg.segment(img):
+        contours, _ = cv2.findContours(inst.mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        if contours:
+            c = max(contours, key=cv2.contourArea).reshape(-1, 2) + np.asarray(inst.box[:2])
+            out.append({"polygon": c.astype(np.float64).tolist(), "score": inst.score, "samples": []})
+    return out
+
+
 def _fmt(d: dict, k: str, spec: str) -> str:
     return format(d[k], spec) if d.get(k) is not None else "-"
 
 
 def _scenes(data: Path, segmenters: dict) -> None:
     print("| scene | pitch | segmenter | RMSE / bias (m) | coverage | recall | FP | within 2 sigma "
-          "| MIoU / MPA / mask AP50 | fps (1 process) | fps (2 workers) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "| ranged bands: MIoU / MPA / mask AP50 | segmenter masks: MIoU / MPA / mask AP50 | fps (1 process) | fps (2 workers) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for pitch in (8.0, 5.0):
         rig = default_rig(pitch)
         cal = Calibration(rig.camera, rig.pitch_rad, rig.roll_rad)
@@ -55,9 +72,12 @@ def _scenes(data: Path, segmenters: dict) -> None:
                 est = Estimator(EstimatorSettings(cal, STOCK), seg)
                 results, times = _run(est, files)
                 r = score_scene(d / "truth.jsonl", results)
+                m = score_scene(d / "truth.jsonl", [{"source": f, "detections": mask_detections(seg, cv2.imread(f))}
+                                                    for f in files])
                 print(f"| {s} | {pitch:g} | {name} | {_fmt(r, 'rmse_m', '.3f')} / {_fmt(r, 'bias_m', '+.3f')} "
                       f"| {_fmt(r, 'coverage', '.3f')} | {_fmt(r, 'recall', '.3f')} | {r['false_positives']} "
                       f"| {_fmt(r, 'within_2_sigma', '.3f')} | {r['miou']:.3f} / {r['mpa']:.3f} / {_fmt(r, 'mask_ap50', '.3f')} "
+                      f"| {m['miou']:.3f} / {m['mpa']:.3f} / {_fmt(m, 'mask_ap50', '.3f')} "
                       f"| {len(files) / sum(times):.1f} | {_throughput(est, files):.1f} |", flush=True)
 
 
@@ -79,15 +99,14 @@ def _heldout(root: Path, segmenters: dict) -> None:
                 img = cv2.imread(str(part / t["file"]))
                 dets, _ = est.process(img)
                 scores[name, "ranged"].add_frame(t, {"source": t["file"], "detections": dets}, part)
-                raw = [{"polygon": i.polygon_px.tolist(), "score": i.score, "samples": []} for i in seg.segment(img)]
-                scores[name, "masks"].add_frame(t, {"source": t["file"], "detections": raw}, part)
+                scores[name, "masks"].add_frame(t, {"source": t["file"], "detections": mask_detections(seg, img)}, part)
     print(f"\nheld-out rendered frames: {n_frames} (test splits of {', '.join(p.name for p in parts)})\n")
     print("| segmenter | scored | MIoU | MPA | mask AP50 | recall | FP (in empty frames) | RMSE / bias (m) | within 2 sigma |")
     print("|---|---|---|---|---|---|---|---|---|")
     for (name, kind), sc in scores.items():
         r = sc.summary()
         ranged = kind == "ranged"
-        print(f"| {name} | {'ranged bands' if ranged else 'segmenter masks (hull)'} | {r['miou']:.4f} | {r['mpa']:.4f} "
+        print(f"| {name} | {'ranged bands' if ranged else 'segmenter masks'} | {r['miou']:.4f} | {r['mpa']:.4f} "
               f"| {_fmt(r, 'mask_ap50', '.3f')} | {_fmt(r, 'recall', '.3f')} "
               f"| {r['false_positives']} ({r['false_positives_in_empty_frames']}) "
               f"| {(_fmt(r, 'rmse_m', '.3f') + ' / ' + _fmt(r, 'bias_m', '+.3f')) if ranged else '-'} "

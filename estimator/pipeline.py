@@ -382,12 +382,16 @@ class Estimator:
         raw_max = brightest_channel(roi)
         e = locate_edges(lin, raw_max, cols.astype(np.float64), top - 0.5, bottom + 0.5, slope, min_contrast=s.min_contrast,
                          search_px=self._edge_tolerance_px)
-        q_top = np.stack([e.u_top + ou, e.v_top + ov], -1)[e.ok_top]
-        q_bot = np.stack([e.u_bottom + ou, e.v_bottom + ov], -1)[e.ok_bottom]
-        window = e.ok_top | e.ok_bottom
+        # where the mask reaches the image border the band goes on beyond it: that edge is out of view
+        # (a coarse mask's search would take a rise inside the band for it)
+        ok_top = e.ok_top & (top + ov > 0)
+        ok_bottom = e.ok_bottom & (bottom + ov < H_img - 1)
+        q_top = np.stack([e.u_top + ou, e.v_top + ov], -1)[ok_top]
+        q_bot = np.stack([e.u_bottom + ou, e.v_bottom + ov], -1)[ok_bottom]
+        window = ok_top | ok_bottom
         if window.any():  # a window's side edge is where its light falls to half
             window |= e.level_mid >= 0.5 * float(np.median(e.level_mid[window]))
-        blurs = np.r_[e.blur_top[e.ok_top], e.blur_bottom[e.ok_bottom]]
+        blurs = np.r_[e.blur_top[ok_top], e.blur_bottom[ok_bottom]]
         slope_at = lambda c: np.interp(c, u, slope)
         edges = _EdgeColumns(u, e.level_mid, window, q_top, q_bot, slope_at(q_top[:, 0]), slope_at(q_bot[:, 0]),
                              float(np.percentile(blurs, 25)) if len(blurs) else 0.8)

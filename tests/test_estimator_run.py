@@ -227,3 +227,41 @@ def test_coarse_masks_are_followed_to_the_edges_within_their_tolerance(scene_dir
         scores[tol] = score_scene(scene_dir / "truth.jsonl", res)
     assert scores[8]["rmse_m"] < 0.15 and abs(scores[8]["bias_m"]) < 0.05
     assert scores[0].get("rmse_m", np.inf) > 2 * scores[8]["rmse_m"] or scores[0]["coverage"] < 0.5
+
+
+class _GrownSegmenter:
+    """The classical segmenter's instances, their masks grown by a few pixels (a coarse segmenter)."""
+
+    name = "grown"
+
+    def __init__(self, grow_px, tolerance_px):
+        self.inner, self.grow, self.edge_tolerance_px = ClassicalSegmenter(), grow_px, tolerance_px
+
+    def segment(self, image):
+        from estimator.segment import instance_from_mask
+
+        H, W = image.shape[:2]
+        k = np.ones((2 * self.grow + 1,) * 2, np.uint8)
+        out = []
+        for i in self.inner.segment(image):
+            full = np.zeros((H, W), np.uint8)
+            u0, v0, u1, v1 = i.box
+            full[v0:v1, u0:u1] = i.mask
+            out.append(instance_from_mask(cv2.dilate(full, k) > 0, (0, 0), i.score))
+        return out
+
+
+def test_a_coarse_mask_reaching_the_image_border_takes_no_edge_there(tmp_path):
+    """A near car cut by the frame's top: its upper edge is out of view, not the first rise inside the band."""
+    from sim.dataset import frame_truth
+
+    scene, sensor = preset_sequence("glare", RIG, GEOMETRY, 40, np.random.default_rng(7))[14]
+    frame = render_scene(RIG, scene, np.random.default_rng(3), ss=2, sensor=sensor)
+    cv2.imwrite(str(tmp_path / "mask.png"), frame.mask)
+    truth = frame_truth(RIG, scene, "glare", 0, "frame.png", frame.instances, "mask.png", 0.0)
+    (tmp_path / "truth.jsonl").write_text(json.dumps(truth) + "\n")
+    assert any(min(p[1] for poly in t["polygons"] for p in poly) <= 0.5 for t in frame.instances)  # cut by the top
+    est = Estimator(EstimatorSettings(CAL, STOCK), _GrownSegmenter(4, 8))
+    dets, _ = est.process(frame.image)
+    r = score_scene(tmp_path / "truth.jsonl", [{"source": "frame.png", "detections": dets}])
+    assert r["recall"] == 1.0 and r["rmse_m"] < 1.0  # without the rule: about 30 m
