@@ -7,8 +7,10 @@ probabilities at half the input resolution (the outline: what separates one
 car's band from the next where they nearly touch); instances are the
 connected parts of band-and-not-outline, each grown back over the outline it
 lost (as far as the training targets drew it), mapped to the frame and kept
-when large enough. The geometry downstream only needs the mask
-to point at the right band: it refines the edges on the image itself.
+when large enough. Each instance's outline is then snapped to the image
+(``snap_to_image``): the network's map is several frame pixels coarse, the
+band's lit pixels are not. The geometry downstream refines the edges on the
+image itself; the network has to point it at the right band, one per car.
 """
 
 from __future__ import annotations
@@ -21,9 +23,11 @@ import numpy as np
 
 from calib.errors import InputError
 from estimator.onnx_session import open_session
-from estimator.segment import Instance, instance_from_mask
+from estimator.edges import SATURATED
+from estimator.segment import Instance, brightest_channel, instance_from_mask, instance_from_polygon
 
-__all__ = ["MODEL_CARD", "MODEL_FILE", "SHIPPED_MODEL_DIR", "ModelSegmenter", "instances_from_maps", "preprocess"]
+__all__ = ["MODEL_CARD", "MODEL_FILE", "SHIPPED_MODEL_DIR", "ModelSegmenter", "instances_from_maps", "preprocess",
+           "snap_to_image"]
 
 MODEL_FILE = "model.onnx"
 SHIPPED_MODEL_DIR = Path(__file__).parent / "models" / "bandnet"  # what `--segmenter auto` uses when present
@@ -38,6 +42,37 @@ def preprocess(image_bgr: np.ndarray, input_hw: tuple[int, int]) -> np.ndarray:
     H, W = input_hw
     img = cv2.resize(image_bgr, (W, H), interpolation=cv2.INTER_AREA)
     return np.ascontiguousarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB).transpose(2, 0, 1)[None], dtype=np.float32) / 255.0
+
+
+def snap_to_image(inst: Instance, image_bgr: np.ndarray, grow_px: int) -> Instance:
+    """The instance's outline snapped to the image: the hull of its lit pixels.
+
+    Lit: above Otsu's level among the pixels of the mask grown by ``grow_px``
+    (the network's pixel size in the frame), and not saturated (a headlight
+    beside the band is not the band). The instance is kept as it is when
+    too few lit pixels are found (a band too dim to threshold).
+    """
+    H, W = image_bgr.shape[:2]
+    u0, v0, u1, v1 = inst.box
+    U0, V0, U1, V1 = max(u0 - grow_px, 0), max(v0 - grow_px, 0), min(u1 + grow_px, W), min(v1 + grow_px, H)
+    crop = image_bgr[V0:V1, U0:U1]
+    roi = cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY) if crop.ndim == 3 else crop
+    region = np.zeros((V1 - V0, U1 - U0), np.uint8)
+    region[v0 - V0:v1 - V0, u0 - U0:u1 - U0] = inst.mask
+    region = cv2.dilate(region, np.ones((2 * grow_px + 1,) * 2, np.uint8)) > 0
+    vals = roi[region]
+    if vals.size < 16 or int(vals.max()) - int(vals.min()) < 16:
+        return inst
+    t, _ = cv2.threshold(vals.reshape(1, -1), 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    lit = region & (roi > t) & (brightest_channel(crop) < SATURATED)
+    if np.count_nonzero(lit) < 0.3 * np.count_nonzero(inst.mask):
+        return inst
+    cols = np.flatnonzero(lit.any(axis=0))  # each column's top and bottom, as the classical segmenter's hull
+    top = np.argmax(lit[:, cols], axis=0)
+    bot = lit.shape[0] - 1 - np.argmax(lit[::-1, cols], axis=0)
+    pts = np.stack([np.r_[cols, cols] + U0, np.r_[top - 0.5, bot + 0.5] + V0], -1).astype(np.float32)
+    hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
+    return instance_from_polygon(hull, (H, W), inst.score) or inst
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
@@ -80,7 +115,7 @@ class ModelSegmenter:
 
     name = "model"
 
-    def __init__(self, model_dir, *, threads: int = 2) -> None:
+    def __init__(self, model_dir, *, threads: int = 2, snap: bool = True) -> None:
         self.dir = Path(model_dir)
         path = self.dir / MODEL_FILE
         card = self.dir / MODEL_CARD
@@ -97,12 +132,13 @@ class ModelSegmenter:
         self.input_name = self.session.get_inputs()[0].name
         self.input_hw = (int(shape[2]), int(shape[3]))
         self.threshold = float(self.card.get("threshold", 0.5))
+        self.snap = snap  # outlines snapped to the image's lit pixels (snap_to_image)
         self.threads = threads
         # the masks come from a map at half the input resolution: their edges are this coarse in the frame
         self.edge_tolerance_px = 2 * max(FRAME_HW_NOMINAL[0] / self.input_hw[0], 1.0) + 2
 
     def __reduce__(self):  # worker processes reload the model from its directory
-        return (_load, (str(self.dir), self.threads))
+        return (_load, (str(self.dir), self.threads, self.snap))
 
     def maps(self, image_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Band and outline probabilities (output resolution)."""
@@ -111,8 +147,12 @@ class ModelSegmenter:
 
     def segment(self, image_bgr: np.ndarray) -> list[Instance]:
         band, outline = self.maps(image_bgr)
-        return instances_from_maps(band, outline, image_bgr.shape[:2], threshold=self.threshold)
+        found = instances_from_maps(band, outline, image_bgr.shape[:2], threshold=self.threshold)
+        if not self.snap:
+            return found
+        grow = int(np.ceil(max(image_bgr.shape[0] / band.shape[0], image_bgr.shape[1] / band.shape[1])))
+        return [snap_to_image(i, image_bgr, grow) for i in found]
 
 
-def _load(model_dir: str, threads: int) -> ModelSegmenter:
-    return ModelSegmenter(model_dir, threads=threads)
+def _load(model_dir: str, threads: int, snap: bool) -> ModelSegmenter:
+    return ModelSegmenter(model_dir, threads=threads, snap=snap)
