@@ -27,7 +27,6 @@ import sys
 from pathlib import Path
 
 import cv2
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_estimator import GEOMETRY, SCENES, _render, _run, _throughput  # noqa: E402
@@ -44,14 +43,8 @@ STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
 
 
 def mask_detections(seg, img) -> list[dict]:
-    """The segmenter's own instances as detections to score: each mask's outline (before any geometry)."""
-    out = []
-    for inst in seg.segment(img):
-        contours, _ = cv2.findContours(inst.mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-        if contours:
-            c = max(contours, key=cv2.contourArea).reshape(-1, 2) + np.asarray(inst.box[:2])
-            out.append({"polygon": c.astype(np.float64).tolist(), "score": inst.score, "samples": []})
-    return out
+    """The segmenter's own instances as detections to score: each mask's outline (hull), before any geometry."""
+    return [{"polygon": i.polygon_px.tolist(), "score": i.score, "samples": []} for i in seg.segment(img)]
 
 
 def _fmt(d: dict, k: str, spec: str) -> str:

@@ -24,7 +24,7 @@ import numpy as np
 from calib.errors import InputError
 from estimator.onnx_session import open_session
 from estimator.edges import SATURATED
-from estimator.segment import Instance, brightest_channel, instance_from_mask, instance_from_polygon
+from estimator.segment import Instance, brightest_channel, instance_from_mask, instance_from_polygon, pixel_hull
 
 __all__ = ["MODEL_CARD", "MODEL_FILE", "SHIPPED_MODEL_DIR", "ModelSegmenter", "instances_from_maps", "preprocess",
            "snap_to_image"]
@@ -67,11 +67,7 @@ def snap_to_image(inst: Instance, image_bgr: np.ndarray, grow_px: int) -> Instan
     lit = region & (roi > t) & (brightest_channel(crop) < SATURATED)
     if np.count_nonzero(lit) < 0.3 * np.count_nonzero(inst.mask):
         return inst
-    cols = np.flatnonzero(lit.any(axis=0))  # each column's top and bottom, as the classical segmenter's hull
-    top = np.argmax(lit[:, cols], axis=0)
-    bot = lit.shape[0] - 1 - np.argmax(lit[::-1, cols], axis=0)
-    pts = np.stack([np.r_[cols, cols] + U0, np.r_[top - 0.5, bot + 0.5] + V0], -1).astype(np.float32)
-    hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
+    hull = pixel_hull(lit, (U0, V0))
     return instance_from_polygon(hull, (H, W), inst.score) or inst
 
 

@@ -141,6 +141,8 @@ def _keep_columns(u: np.ndarray, window: np.ndarray) -> tuple[np.ndarray, list[t
     Returns the mask over ``u``, the window runs (index ranges) and whether a
     gap was taken for an occlusion.
     """
+    # one column between two window columns is a mullion or a failed fit, not a gap between windows
+    window = window | np.r_[False, window[:-2] & window[2:], False] if len(window) > 2 else window
     runs = _runs(window)
     keep = np.zeros(len(u), bool)
     if not runs:

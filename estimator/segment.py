@@ -74,10 +74,59 @@ def brightest_channel(image: np.ndarray) -> np.ndarray:
 
 
 def rasterize(polygon_px: np.ndarray, shape_hw: tuple[int, int]) -> np.ndarray:
-    """Fill a polygon (N, 2) into a bool image of ``shape_hw``."""
-    m = np.zeros(shape_hw, np.uint8)
-    cv2.fillPoly(m, [np.rint(polygon_px).astype(np.int32).reshape(-1, 1, 2)], 1)
-    return m.astype(bool)
+    """Fill a polygon (N, 2) into a bool image of ``shape_hw``: the pixels whose centre it holds.
+
+    Pixel-centre coordinates (pixel (row r, column c) is the point (c, r)),
+    even-odd rule, a centre on a left or top boundary inside. As the truth
+    masks (a pixel is the band's when over half of it is): OpenCV's
+    ``fillPoly`` also takes every pixel the outline touches, half a pixel
+    too much on each side, which a band a dozen pixels tall feels.
+    """
+    H, W = shape_hw
+    m = np.zeros((H, W), bool)
+    p = np.asarray(polygon_px, np.float64).reshape(-1, 2)
+    if len(p) < 3 or not np.all(np.isfinite(p)):
+        return m
+    x0, y0 = p[:, 0], p[:, 1]
+    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    r0, r1 = max(int(np.ceil(y0.min())), 0), min(int(np.ceil(y0.max())) - 1, H - 1)
+    if r1 < r0:
+        return m
+    rows = np.arange(r0, r1 + 1, dtype=np.float64)[:, None]
+    lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
+    cross = (rows >= lo) & (rows < hi)  # (R, E): half-open, so a vertex is crossed once
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xs = np.where(cross, x0 + (rows - y0) * (x1 - x0) / (y1 - y0), np.inf)
+    xs.sort(axis=1)
+    k = int(cross.sum(axis=1).max()) // 2 * 2
+    if k == 0:
+        return m
+    xs = xs[:, :k]
+    # columns c with x_in <= c < x_out for each (in, out) pair of crossings: +1 / -1, then a running sum
+    c = np.clip(np.ceil(xs), 0, W).astype(np.int64)
+    c[~np.isfinite(xs)] = W
+    diff = np.zeros((len(rows), W + 1), np.int32)
+    r = np.broadcast_to(np.arange(len(rows))[:, None], c.shape)
+    np.add.at(diff, (r[:, 0::2], c[:, 0::2]), 1)
+    np.add.at(diff, (r[:, 1::2], c[:, 1::2]), -1)
+    m[r0:r1 + 1] = np.cumsum(diff[:, :W], axis=1) > 0
+    return m
+
+
+def _pixel_outline(cols: np.ndarray, top: np.ndarray, bottom: np.ndarray) -> np.ndarray:
+    """Corner points (M, 2) of the pixels from row ``top`` to ``bottom`` on each column: their hull covers them."""
+    u = np.r_[cols - 0.5, cols + 0.5, cols - 0.5, cols + 0.5]
+    v = np.r_[top - 0.5, top - 0.5, bottom + 0.5, bottom + 0.5]
+    return np.stack([u, v], -1)
+
+
+def pixel_hull(mask: np.ndarray, origin: tuple[int, int] = (0, 0)) -> np.ndarray:
+    """The convex hull (N, 2) of a bool mask's pixels (whole pixels, frame coordinates: ``origin`` its top-left)."""
+    cols = np.flatnonzero(mask.any(axis=0))
+    top = np.argmax(mask[:, cols], axis=0)
+    bot = mask.shape[0] - 1 - np.argmax(mask[::-1, cols], axis=0)
+    pts = _pixel_outline(cols + origin[0], top + origin[1], bot + origin[1]).astype(np.float32)
+    return cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
 
 
 def instance_from_polygon(polygon_px: np.ndarray, shape_hw, score: float, windows: int | None = None) -> Instance | None:
@@ -96,17 +145,13 @@ def instance_from_polygon(polygon_px: np.ndarray, shape_hw, score: float, window
 def instance_from_mask(mask: np.ndarray, origin: tuple[int, int], score: float,
                        windows: int | None = None) -> Instance | None:
     """An instance from a bool mask whose top-left pixel is at ``origin`` (u, v) in the frame (None if tiny)."""
-    rows = np.flatnonzero(mask.any(axis=1))
-    if len(rows) == 0 or np.count_nonzero(mask) < 3:
+    if np.count_nonzero(mask) < 3:
         return None
-    # the hull of a mask is the hull of each row's first and last pixel
-    first = np.argmax(mask[rows], axis=1)
-    last = mask.shape[1] - 1 - np.argmax(mask[rows, ::-1], axis=1)
-    pts = np.stack([np.r_[first, last] + origin[0], np.r_[rows, rows] + origin[1]], -1).astype(np.float32)
-    hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
-    u0, v0 = int(first.min()) + origin[0], int(rows[0]) + origin[1]
-    u1, v1 = int(last.max()) + origin[0] + 1, int(rows[-1]) + origin[1] + 1
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    u0, v0 = int(cols[0]) + origin[0], int(rows[0]) + origin[1]
+    u1, v1 = int(cols[-1]) + origin[0] + 1, int(rows[-1]) + origin[1] + 1
     sub = mask[v0 - origin[1]:v1 - origin[1], u0 - origin[0]:u1 - origin[0]]
+    hull = pixel_hull(sub, (u0, v0))
     return Instance((u0, v0, u1, v1), sub.copy(), hull, float(score), windows)
 
 
@@ -271,8 +316,7 @@ class ClassicalSegmenter:
                 cols = np.flatnonzero(own.any(axis=0))
                 top = own.argmax(axis=0)[cols]
                 bot = own.shape[0] - 1 - own[::-1].argmax(axis=0)[cols]
-                pts.append(np.stack([cols + b.u0, top + b.v0 - 0.5], -1))
-                pts.append(np.stack([cols + b.u0, bot + b.v0 + 0.5], -1))
+                pts.append(_pixel_outline(cols + b.u0, top + b.v0, bot + b.v0))
             pts = np.concatenate(pts).astype(np.float32)
             hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
             inst = instance_from_polygon(hull, (H, W), score=len(chain) / (len(chain) + 1.0), windows=len(chain))

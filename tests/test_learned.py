@@ -2,6 +2,7 @@
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 
@@ -93,3 +94,25 @@ def test_several_datasets_pool_their_splits_and_a_time_limit_stops_training(data
     assert card["frames"] == {s: 2 * n for s, n in one.items()}
     assert card["data"] == [str(dataset), str(dataset)]
     assert card["epochs_run"] == 1 and "time limit" in r.stderr  # no second epoch starts past the limit
+
+
+def test_a_coarse_instance_is_snapped_to_the_bands_lit_pixels():
+    from estimator.learned import snap_to_image
+    from estimator.segment import instance_from_mask
+
+    img = np.full((120, 200, 3), 12, np.uint8)
+    band = np.zeros((120, 200), bool)
+    band[40:60, 50:150] = True
+    img[band] = 180
+    cv2.circle(img, (160, 50), 6, (255, 255, 255), -1)  # a headlight beside the band, saturated
+    coarse = np.zeros_like(band)
+    coarse[36:64, 46:166] = True  # the network's mask: several pixels too large, over the light
+    snapped = snap_to_image(instance_from_mask(coarse, (0, 0), 0.9), img, 6)
+    got = np.zeros_like(band)
+    u0, v0, u1, v1 = snapped.box
+    got[v0:v1, u0:u1] = snapped.mask
+    iou = (got & band).sum() / (got | band).sum()
+    assert iou > 0.97 and snapped.score == 0.9
+    dim = np.full_like(img, 12)  # nothing to threshold: the instance stays as it was
+    same = snap_to_image(instance_from_mask(coarse, (0, 0), 0.9), dim, 6)
+    assert same.box == (46, 36, 166, 64)
