@@ -1,0 +1,52 @@
+"""The shipped segmentation model: present, documented, the default, and finding bands it never saw."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from estimator.bandgeometry import Calibration
+from estimator.evaluate import score_scene
+from estimator.learned import MODEL_CARD, MODEL_FILE, SHIPPED_MODEL_DIR, ModelSegmenter
+from estimator.pipeline import Estimator, EstimatorSettings
+from estimator.segment import make_segmenter
+from estimator.stock import StockCandidate
+from sim.dataset import write_scene
+from sim.rig import default_rig
+from sim.scene import TrainGeometry
+
+GEOMETRY = TrainGeometry(window_height_m=0.793)
+STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
+
+
+def test_the_model_ships_small_with_its_card():
+    onnx = SHIPPED_MODEL_DIR / MODEL_FILE
+    assert onnx.is_file() and onnx.stat().st_size < 5_000_000
+    card = json.loads((SHIPPED_MODEL_DIR / MODEL_CARD).read_text())
+    assert {"data", "command", "seed", "training_s", "date", "epochs_run", "test", "input_hw"} <= set(card)
+    assert card["training_s"] <= 3900  # trained in about an hour or less on 2 cores
+    text = (SHIPPED_MODEL_DIR / "MODEL_CARD.md").read_text()
+    assert "make model" in text and card["date"][:10] in text
+
+
+@pytest.mark.parametrize("pitch, preset", [(8.0, "glare"), (5.0, "windows-only")])
+def test_the_shipped_model_finds_and_ranges_bands_it_never_saw(tmp_path, pitch, preset):
+    rig = default_rig(pitch)
+    write_scene(tmp_path, rig, GEOMETRY, preset, 3, np.random.default_rng(101), fmt="jpg")
+    seg = make_segmenter(f"model:{SHIPPED_MODEL_DIR}")
+    assert isinstance(seg, ModelSegmenter)
+    est = Estimator(EstimatorSettings(Calibration(rig.camera, rig.pitch_rad, rig.roll_rad), STOCK), seg)
+    res = [{"source": str(f), "detections": est.process(cv2.imread(str(f)))[0]} for f in sorted(tmp_path.glob("frame_*.jpg"))]
+    s = score_scene(tmp_path / "truth.jsonl", res)
+    assert s["recall"] >= 0.75 and s["false_positives"] == 0
+    assert s["rmse_m"] < (0.15 if pitch == 8.0 else 0.5)
+
+
+def test_no_band_in_a_dark_tunnel_with_lamps():
+    img = np.full((720, 1280, 3), 6, np.uint8)
+    for u in (200, 640, 1100):  # wall lamps and a head-on train's lights
+        cv2.circle(img, (u, 300), 9, (255, 255, 255), -1)
+    cv2.circle(img, (600, 420), 14, (250, 250, 255), -1)
+    cv2.circle(img, (680, 420), 14, (250, 250, 255), -1)
+    assert ModelSegmenter(SHIPPED_MODEL_DIR).segment(img) == []
