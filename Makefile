@@ -48,6 +48,7 @@ bench: setup
 	$(PY) benchmarks/bench_render.py
 	$(PY) benchmarks/bench_calib.py
 	$(PY) benchmarks/bench_estimator.py
+	$(PY) benchmarks/bench_learned.py
 
 # Our segmenter against Ultralytics YOLOv8n-seg (exported to ONNX at 640), in one onnxruntime.
 # Ultralytics (AGPL, with its own torch and opencv-python) lives in a venv of its own,
