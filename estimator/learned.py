@@ -34,6 +34,7 @@ SHIPPED_MODEL_DIR = Path(__file__).parent / "models" / "bandnet"  # what `--segm
 MODEL_CARD = "model.json"
 MIN_AREA_OUT_PX = 6  # at the output resolution: smaller parts are noise
 OUTLINE_REACH_OUT_PX = 2  # how far the outline reaches into a band (estimator.train.SEPARATOR_REACH)
+SNAPPED_TOLERANCE_PX = 3  # px: the edge search around a snapped outline
 FRAME_HW_NOMINAL = (720, 1280)  # the frames the tolerance is reckoned for
 
 
@@ -130,8 +131,9 @@ class ModelSegmenter:
         self.threshold = float(self.card.get("threshold", 0.5))
         self.snap = snap  # outlines snapped to the image's lit pixels (snap_to_image)
         self.threads = threads
-        # the masks come from a map at half the input resolution: their edges are this coarse in the frame
-        self.edge_tolerance_px = 2 * max(FRAME_HW_NOMINAL[0] / self.input_hw[0], 1.0) + 2
+        # unsnapped masks come from a map at half the input resolution: their edges are this coarse in
+        # the frame; snapped ones are as the lit pixels, and a wide search there finds glare halos
+        self.edge_tolerance_px = SNAPPED_TOLERANCE_PX if snap else 2 * max(FRAME_HW_NOMINAL[0] / self.input_hw[0], 1.0) + 2
 
     def __reduce__(self):  # worker processes reload the model from its directory
         return (_load, (str(self.dir), self.threads, self.snap))
