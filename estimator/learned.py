@@ -73,7 +73,7 @@ def snap_to_image(inst: Instance, image_bgr: np.ndarray, grow_px: int) -> Instan
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
-    return 1.0 / (1.0 + np.exp(-x))
+    return 0.5 * (1.0 + np.tanh(0.5 * x))  # no overflow for large logits
 
 
 def instances_from_maps(band_p: np.ndarray, outline_p: np.ndarray, frame_hw: tuple[int, int], *,
