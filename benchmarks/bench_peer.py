@@ -8,7 +8,7 @@ this process's onnxruntime with 2 intra-op threads, on the same decoded
 1280 x 720 benchmark frames, through the product's segmenters: ours
 (``--segmenter model:DIR``, default the shipped model: resize, network,
 instances) and ``--segmenter yolov8:PEER.onnx`` (letterbox, network, decode,
-NMS, masks). Also the network alone (``session.run``) for each. Medians of
+NMS, masks). Also the input preparation and network alone (``session.run``) for each. Medians of
 five passes, interleaved so that the machine's noise hits both alike.
 """
 
@@ -75,7 +75,7 @@ def main() -> int:
                "yolov8n_seg": {"model": str(args.peer), "input_hw": list(peer.input_hw), "ms_per_frame": med["peer"],
                                "network_ms": med["peer_net"]},
                "ratio": ratio, "target_ratio": TARGET_RATIO, "ok": ratio <= TARGET_RATIO}
-    print(f"| segmenter | input | ms/frame (pre + network + post) | network alone |\n|---|---|---|---|\n"
+    print(f"| segmenter | input | ms/frame (pre + network + post) | input preparation + network |\n|---|---|---|---|\n"
           f"| ours ({summary['ours']['parameters']} parameters) | {ours.input_hw[1]}x{ours.input_hw[0]} | {med['ours']:.1f} | {med['ours_net']:.1f} |\n"
           f"| YOLOv8n-seg (Ultralytics export) | {peer.input_hw[1]}x{peer.input_hw[0]} | {med['peer']:.1f} | {med['peer_net']:.1f} |\n"
           f"\nours / YOLOv8n-seg: {ratio:.3f} (target at most {TARGET_RATIO})", file=sys.stderr)
