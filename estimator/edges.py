@@ -136,8 +136,7 @@ def _search(lin: np.ndarray, u: np.ndarray, v0: np.ndarray, slope: np.ndarray, s
     For masks that are coarser than the step fit's window (a network's
     low-resolution output): the fit then starts at the edge, not near it.
     """
-    prof, _, _ = _profiles(lin, u, v0, slope, half=search_px)
-    p = np.where(np.isfinite(prof), prof, np.nan)
+    p, _, _ = _profiles(lin, u, v0, slope, half=search_px)  # NaN off the image
     if sign < 0:
         p = p[:, ::-1]
     rise = np.full(p.shape, -np.inf)

@@ -115,10 +115,10 @@ class _EdgeColumns:
     def joined(self, other: _EdgeColumns) -> _EdgeColumns:
         """The edge columns of two pieces of one band (``other`` to the right), the columns between them dark."""
         gap = np.arange(self.u[-1] + 1, other.u[0], dtype=self.u.dtype)
-        cat = lambda a, b: np.concatenate([a, b])
-        return _EdgeColumns(np.concatenate([self.u, gap, other.u]),
-                            np.concatenate([self.level, np.zeros(len(gap), self.level.dtype), other.level]),
-                            np.concatenate([self.lit, np.zeros(len(gap), bool), other.lit]),
+        cat = lambda *parts: np.concatenate(parts)
+        return _EdgeColumns(cat(self.u, gap, other.u),
+                            cat(self.level, np.zeros(len(gap), self.level.dtype), other.level),
+                            cat(self.lit, np.zeros(len(gap), bool), other.lit),
                             cat(self.q_top, other.q_top), cat(self.q_bottom, other.q_bottom),
                             cat(self.slope_top, other.slope_top), cat(self.slope_bottom, other.slope_bottom),
                             min(self.blur_px, other.blur_px))
@@ -282,9 +282,9 @@ class Estimator:
         h = np.radians(da["side_line"]["heading_deg"])
         d = np.array([np.sin(h), np.cos(h)])
         p0 = np.array([da["side_line"]["x_m"], da["side_line"]["z_m"]])
-        pts = np.array([[s["x_m"], s["z_m"]] for s in da["samples"] + db["samples"]])
-        along = (pts - p0) @ d
-        off_b = np.abs((np.array([[s["x_m"], s["z_m"]] for s in db["samples"]]) - p0) @ np.array([-d[1], d[0]]))
+        pts = np.array([[s["x_m"], s["z_m"]] for s in da["samples"] + db["samples"]]) - p0
+        along = pts @ d
+        off_b = np.abs(pts[len(da["samples"]):] @ np.array([-d[1], d[0]]))
         return bool(np.ptp(along) <= (1.0 + CAR_LENGTH_TOL) * length and np.median(off_b) <= FRAGMENT_OFFSET_M)
 
     def _car_gap(self, unit: BandRanges, stock: StockCandidate, edges: _EdgeColumns, height: float) -> int | None:

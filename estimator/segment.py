@@ -113,19 +113,15 @@ def rasterize(polygon_px: np.ndarray, shape_hw: tuple[int, int]) -> np.ndarray:
     return m
 
 
-def _pixel_outline(cols: np.ndarray, top: np.ndarray, bottom: np.ndarray) -> np.ndarray:
-    """Corner points (M, 2) of the pixels from row ``top`` to ``bottom`` on each column: their hull covers them."""
-    u = np.r_[cols - 0.5, cols + 0.5, cols - 0.5, cols + 0.5]
-    v = np.r_[top - 0.5, top - 0.5, bottom + 0.5, bottom + 0.5]
-    return np.stack([u, v], -1)
-
-
 def pixel_hull(mask: np.ndarray, origin: tuple[int, int] = (0, 0)) -> np.ndarray:
     """The convex hull (N, 2) of a bool mask's pixels (whole pixels, frame coordinates: ``origin`` its top-left)."""
     cols = np.flatnonzero(mask.any(axis=0))
     top = np.argmax(mask[:, cols], axis=0)
     bot = mask.shape[0] - 1 - np.argmax(mask[::-1, cols], axis=0)
-    pts = _pixel_outline(cols + origin[0], top + origin[1], bot + origin[1]).astype(np.float32)
+    u, t, b = cols + origin[0], top + origin[1], bot + origin[1]
+    # each column's top and bottom pixel by their outer corners: the hull covers whole pixels
+    pts = np.stack([np.r_[u - 0.5, u + 0.5, u - 0.5, u + 0.5], np.r_[t - 0.5, t - 0.5, b + 0.5, b + 0.5]], -1)
+    pts = pts.astype(np.float32)
     return cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
 
 
@@ -310,14 +306,9 @@ class ClassicalSegmenter:
         for chain in self._chains(blobs, H):
             if len(chain) == 1 and (chain[0].h < self.min_lone_height_px or chain[0].area < 0.55 * chain[0].w * chain[0].h):
                 continue
-            pts = []
-            for b in chain:
-                own = labels[b.v0:b.v1, b.u0:b.u1] == b.label
-                cols = np.flatnonzero(own.any(axis=0))
-                top = own.argmax(axis=0)[cols]
-                bot = own.shape[0] - 1 - own[::-1].argmax(axis=0)[cols]
-                pts.append(_pixel_outline(cols + b.u0, top + b.v0, bot + b.v0))
-            pts = np.concatenate(pts).astype(np.float32)
+            # the chain's hull: the hull of its windows' hulls
+            pts = np.concatenate([pixel_hull(labels[b.v0:b.v1, b.u0:b.u1] == b.label, (b.u0, b.v0))
+                                  for b in chain]).astype(np.float32)
             hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
             inst = instance_from_polygon(hull, (H, W), score=len(chain) / (len(chain) + 1.0), windows=len(chain))
             if inst is not None:
