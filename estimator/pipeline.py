@@ -70,6 +70,7 @@ FRAGMENT_OFFSET_M = 0.5  # two pieces of one car lie on one side line within thi
 MAX_CAR_SPLITS = 3
 MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
 MAX_REL_SIGMA = 0.2  # a range less certain than this is no range
+DEFAULT_BLUR_PX = 0.8  # a straight edge's blur where no step fit gives one
 VERTICAL_CHECK_DEG = 2.0  # warn when the image's verticals disagree with the calibration by more
 
 
@@ -110,7 +111,12 @@ class _EdgeColumns:
     q_bottom: np.ndarray
     slope_top: np.ndarray  # du/dv of the vertical there
     slope_bottom: np.ndarray
-    blur_px: float  # a straight edge's blur (step fit sigma, lower quartile)
+    blurs_px: np.ndarray  # the step fits' blur (sigma) at the edge points, top then bottom
+
+    @property
+    def blur_px(self) -> float:
+        """A straight edge's blur: the lower quartile of the step fits' (corner columns blur more)."""
+        return float(np.percentile(self.blurs_px, 25)) if len(self.blurs_px) else DEFAULT_BLUR_PX
 
     def joined(self, other: _EdgeColumns) -> _EdgeColumns:
         """The edge columns of two pieces of one band (``other`` to the right), the columns between them dark."""
@@ -121,7 +127,16 @@ class _EdgeColumns:
                             cat(self.lit, np.zeros(len(gap), bool), other.lit),
                             cat(self.q_top, other.q_top), cat(self.q_bottom, other.q_bottom),
                             cat(self.slope_top, other.slope_top), cat(self.slope_bottom, other.slope_bottom),
-                            min(self.blur_px, other.blur_px))
+                            cat(self.blurs_px, other.blurs_px))
+
+    def within(self, u0: int, u1: int) -> _EdgeColumns:
+        """The edge columns of frame columns ``u0 <= u < u1`` (a part of the band cut at a gap between cars)."""
+        col = (self.u >= u0) & (self.u < u1)
+        top = (self.q_top[:, 0] >= u0) & (self.q_top[:, 0] < u1)
+        bot = (self.q_bottom[:, 0] >= u0) & (self.q_bottom[:, 0] < u1)
+        return _EdgeColumns(self.u[col], self.level[col], self.lit[col], self.q_top[top], self.q_bottom[bot],
+                            self.slope_top[top], self.slope_bottom[bot],
+                            self.blurs_px[np.r_[top, bot]])
 
 
 def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
@@ -330,25 +345,28 @@ class Estimator:
         lin = cv2.LUT(roi, self._lut) if roi.ndim == 2 else cv2.transform(cv2.LUT(roi, self._lut), self._weights[None, :])
         return np.ascontiguousarray(lin.reshape(roi.shape[:2]), dtype=np.float32)
 
-    def _instance(self, image_bgr: np.ndarray, inst: Instance, splits: int):
-        """``([(detection, instance, edges), ...], warnings)``: usually one; more when the band holds several cars."""
-        edges, got, warnings = self._instance_once(image_bgr, inst, splits > 0)
+    def _instance(self, image_bgr: np.ndarray, inst: Instance, splits: int, edges: _EdgeColumns | None = None):
+        """``([(detection, instance, edges), ...], warnings)``: usually one; more when the band holds several cars.
+
+        The parts of a band cut between cars keep the band's edge points
+        (``edges``): the image is looked at once.
+        """
+        warnings = []
+        if edges is None:
+            edges, got, warnings = self._edge_columns(image_bgr, inst)
+            if edges is None:
+                return ([(got, inst, None)] if got is not None else []), warnings
+        got = self._band(inst, edges, image_bgr.shape, splits > 0)
         if isinstance(got, _CarGap):
             out = []
             for part in split_instance(inst, got.u, image_bgr.shape[:2]):
                 if part is not None:
-                    more, warn = self._instance(image_bgr, part, splits - 1)
+                    more, warn = self._instance(image_bgr, part, splits - 1,
+                                                edges.within(part.box[0], part.box[2]))
                     out += more
                     warnings += warn
             return out, warnings
         return ([(got, inst, edges)] if got is not None else []), warnings
-
-    def _instance_once(self, image_bgr: np.ndarray, inst: Instance, may_split: bool):
-        """``(edges, detection | _CarGap | None, warnings)`` of one instance."""
-        edges, got, warnings = self._edge_columns(image_bgr, inst)
-        if edges is None:
-            return None, got, warnings
-        return edges, self._band(inst, edges, image_bgr.shape, may_split), warnings
 
     def _edge_columns(self, image_bgr: np.ndarray, inst: Instance):
         """``(_EdgeColumns | None, seed detection | None, warnings)``: the band's edge points, from the image."""
@@ -395,8 +413,7 @@ class Estimator:
             window |= e.level_mid >= 0.5 * float(np.median(e.level_mid[window]))
         blurs = np.r_[e.blur_top[ok_top], e.blur_bottom[ok_bottom]]
         slope_at = lambda c: np.interp(c, u, slope)
-        edges = _EdgeColumns(u, e.level_mid, window, q_top, q_bot, slope_at(q_top[:, 0]), slope_at(q_bot[:, 0]),
-                             float(np.percentile(blurs, 25)) if len(blurs) else 0.8)
+        edges = _EdgeColumns(u, e.level_mid, window, q_top, q_bot, slope_at(q_top[:, 0]), slope_at(q_bot[:, 0]), blurs)
         return edges, None, warnings
 
     def _band(self, inst: Instance, edges: _EdgeColumns, image_shape, may_split: bool):

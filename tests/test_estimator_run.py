@@ -265,3 +265,30 @@ def test_a_coarse_mask_reaching_the_image_border_takes_no_edge_there(tmp_path):
     dets, _ = est.process(frame.image)
     r = score_scene(tmp_path / "truth.jsonl", [{"source": "frame.png", "detections": dets}])
     assert r["recall"] == 1.0 and r["rmse_m"] < 1.0  # without the rule: about 30 m
+
+
+class _MergingSegmenter:
+    """The classical segmenter's instances merged into one (a segmenter that sees a train's cars as one band)."""
+
+    name = "merging"
+
+    def segment(self, image):
+        from estimator.segment import merge_instances
+
+        found = ClassicalSegmenter().segment(image)
+        merged = found[0] if found else None
+        for i in found[1:]:
+            merged = merge_instances(merged, i, image.shape[:2])
+        return [merged] if merged is not None else []
+
+
+def test_a_band_holding_several_cars_is_cut_between_them():
+    seq = preset_sequence("parallel", RIG, GEOMETRY, 5, np.random.default_rng(2))
+    scene, sensor = seq[2]
+    frame = render_scene(RIG, scene, np.random.default_rng(2), ss=1, sensor=sensor)
+    apart, _ = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter()).process(frame.image)
+    assert len(ClassicalSegmenter().segment(frame.image)) >= 2
+    merged, _ = Estimator(EstimatorSettings(CAL, STOCK), _MergingSegmenter()).process(frame.image)
+    assert len(merged) == len(apart)
+    for a, b in zip(sorted(d["range_m"] for d in apart), sorted(d["range_m"] for d in merged)):
+        assert b == pytest.approx(a, abs=0.05)
