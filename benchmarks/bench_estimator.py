@@ -92,9 +92,9 @@ def _run(est: Estimator, files: list[str]):
     for f in files:
         t0 = time.perf_counter()
         img = cv2.imread(f)
-        dets, _ = est.process(img)
+        result = est.process(img)
         times.append(time.perf_counter() - t0)
-        results.append({"source": f, "detections": dets})
+        results.append(result.record(source=f))
     return results, times
 
 

@@ -90,8 +90,7 @@ def _heldout(root: Path, segmenters: dict) -> None:
             est = Estimator(EstimatorSettings(cal, STOCK), seg)
             for t in truth:
                 img = cv2.imread(str(part / t["file"]))
-                dets, _ = est.process(img)
-                scores[name, "ranged"].add_frame(t, {"source": t["file"], "detections": dets}, part)
+                scores[name, "ranged"].add_frame(t, est.process(img).record(source=t["file"]), part)
                 scores[name, "masks"].add_frame(t, {"source": t["file"], "detections": mask_detections(seg, img)}, part)
     print(f"\nheld-out rendered frames: {n_frames} (test splits of {', '.join(p.name for p in parts)})\n")
     print("| segmenter | scored | MIoU | MPA | mask AP50 | recall | FP (in empty frames) | RMSE / bias (m) | within 2 sigma |")

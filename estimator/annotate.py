@@ -12,9 +12,19 @@ __all__ = ["AnnotationWriter", "annotate_frame"]
 _COLOURS = [(60, 200, 255), (255, 160, 60), (120, 255, 120), (200, 120, 255), (60, 255, 255)]
 
 
-def annotate_frame(image_bgr: np.ndarray, detections: list[dict], warnings: list[str] = ()) -> np.ndarray:
-    """A copy of the frame with each detection's band, edges and range drawn on it."""
+_UNRANGED = (160, 160, 160)
+
+
+def annotate_frame(image_bgr: np.ndarray, detections: list[dict], warnings: list[str] = (),
+                   unranged: list[dict] = ()) -> np.ndarray:
+    """A copy of the frame with each detection's band, edges and range drawn on it (unranged bands outlined)."""
     out = image_bgr.copy()
+    for d in unranged:
+        poly = np.rint(np.asarray(d["polygon"])).astype(np.int32).reshape(-1, 1, 2)
+        cv2.polylines(out, [poly], True, _UNRANGED, 1, cv2.LINE_AA)
+        u, v = np.asarray(d["polygon"]).min(axis=0)
+        org = (int(np.clip(u, 2, out.shape[1] - 200)), int(np.clip(v + 16, 16, out.shape[0] - 4)))
+        cv2.putText(out, f"not ranged: {d['reason']}", org, cv2.FONT_HERSHEY_SIMPLEX, 0.45, _UNRANGED, 1, cv2.LINE_AA)
     overlay = out.copy()
     for k, d in enumerate(detections):
         col = _COLOURS[k % len(_COLOURS)]

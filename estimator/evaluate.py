@@ -178,7 +178,9 @@ class SceneScore:
             raise InputError(f"{truth_dir / str(truth_frame.get('mask'))}: truth mask not readable")
         self.has_masks = True
         shape = mask.shape[:2]
-        det_masks = [rasterize(np.asarray(d["polygon"], np.float64), shape) for d in dets]
+        # bands reported in view but not ranged (an edge out of view) are segmentation all the same
+        bands = dets + (result.get("unranged") or [] if result else [])
+        det_masks = [rasterize(np.asarray(d["polygon"], np.float64), shape) for d in bands]
         truth_masks = [mask == t["mask_id"] for t in instances]
         pred = np.zeros(shape, bool)
         for m in det_masks:
@@ -218,8 +220,9 @@ class SceneScore:
         rangeable = {i for i, t in enumerate(instances)
                      if "columns" not in t or sum(c["edges_visible"] for c in t["columns"]) >= MIN_RANGEABLE_COLUMNS}
         self.truth_bands += len(rangeable)
-        self.found_bands += len(matched_t & rangeable)
-        self._ap_frame([d.get("score", 1.0) for d in dets], iou, rangeable)
+        ranged = {i for j, i in owner.items() if j < len(dets)}  # found: by a detection, not an unranged band
+        self.found_bands += len(matched_t & ranged & rangeable)
+        self._ap_frame([d.get("score", 1.0) for d in bands], iou, rangeable)
         for i, t in enumerate(instances):
             if "columns" not in t:
                 continue
@@ -229,11 +232,11 @@ class SceneScore:
             got = set()
             for j, ti in owner.items():
                 if ti == i:
-                    got |= {int(round(s["u"])) for s in dets[j]["samples"]}
+                    got |= {int(round(s["u"])) for s in bands[j].get("samples", [])}
             self.covered_columns += len(cols & got)
         for j, i in owner.items():
             if "side_line" in instances[i]:
-                self._score_samples(truth_frame, instances[i]["side_line"], dets[j]["samples"])
+                self._score_samples(truth_frame, instances[i]["side_line"], bands[j].get("samples", []))
 
     def _ap_frame(self, scores, iou: np.ndarray, rangeable: set) -> None:
         """Detections of one frame for mask AP50: best score first, each takes the best free band at IoU >= 0.5.

@@ -20,7 +20,11 @@ Per band instance from the segmenter (``estimator.segment``):
 6. ranges per column with sigmas, the side line, the median range.
 
 Then neighbouring detections that are pieces of one car (a pillar in front)
-are joined. ``estimator.runner`` runs frames in worker processes.
+are joined. A band cut by the image's top or bottom border along all its
+length (that edge out of view: a near car's far end) cannot be ranged; when
+its other edge is a window edge it is reported as ``unranged`` (outline and
+reason), not dropped: the train is in view. ``estimator.runner`` runs frames
+in worker processes.
 
 ``edge_method="seed"`` with ``range_model="approx"`` is the seed paper's
 method as written (mask-contour edge points, lines fitted in the distorted
@@ -30,14 +34,16 @@ image, Hough vertical direction, ``D = H f / h``): the baseline of the benchmark
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
 
 from calib.level import rays_level
-from calib.linefit import LineFit, fit_line_tls
+from calib.linefit import LineFit, fit_line_robust, fit_line_tls
 from calib.ranging import range_approx_pinhole, vertical_direction_px
 from estimator.bandgeometry import (
+    MIN_EDGE_POINTS,
     BandLines,
     BandRanges,
     Calibration,
@@ -56,7 +62,7 @@ from estimator.stock import (
 )
 from estimator.vertical import vertical_angle_from_image
 
-__all__ = ["EDGE_METHODS", "RANGE_MODELS", "Estimator", "EstimatorSettings"]
+__all__ = ["EDGE_METHODS", "RANGE_MODELS", "Estimator", "EstimatorSettings", "FrameResult"]
 
 RANGE_MODELS = ("exact", "approx")
 EDGE_METHODS = ("subpixel", "seed")
@@ -71,6 +77,7 @@ MAX_CAR_SPLITS = 3
 MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
 MAX_REL_SIGMA = 0.2  # a range less certain than this is no range
 DEFAULT_BLUR_PX = 0.8  # a straight edge's blur where no step fit gives one
+CUT_EDGE_RMS_PX = 0.5  # the one visible edge of a band cut by the border lies on a line within this
 VERTICAL_CHECK_DEG = 2.0  # warn when the image's verticals disagree with the calibration by more
 
 
@@ -91,6 +98,18 @@ class EstimatorSettings:
             raise ValueError(f"edge_method: must be one of {', '.join(EDGE_METHODS)}, got {self.edge_method!r}")
         if not self.stocks:
             raise ValueError("stocks: at least one target stock is needed")
+
+
+class FrameResult(NamedTuple):
+    """One frame's ranged bands (``detections``), warnings, and bands in view that could not be ranged."""
+
+    detections: list[dict]
+    warnings: list[str]
+    unranged: list[dict]
+
+    def record(self, **fields) -> dict:
+        """The frame's JSON object (docs/estimator.md): ``fields`` (frame, source, time) and the results."""
+        return {**fields, "detections": self.detections, "unranged": self.unranged, "warnings": self.warnings}
 
 
 @dataclass(frozen=True)
@@ -204,6 +223,30 @@ def _plausible(found: list) -> tuple[list, list[str]]:
     return kept, warnings
 
 
+def _cut_band(inst: Instance, edges: _EdgeColumns, height: int) -> dict | None:
+    """The ``unranged`` entry of a band cut by the image's top or bottom border, or None.
+
+    The band reaches that border, and its other edge is a window edge: at
+    least ``MIN_EDGE_POINTS`` points on one line (not a lamp's or a
+    headlight's blob that touches the border). Its outline runs along that
+    edge's line, over the columns of its points, to the border.
+    """
+    _, v0, _, v1 = inst.box
+    for cut, q in (("top", edges.q_bottom), ("bottom", edges.q_top)):
+        if (v0 <= 0 if cut == "top" else v1 >= height) and len(q) >= MIN_EDGE_POINTS:
+            fit = fit_line_robust(q, min_inliers=MIN_EDGE_POINTS)
+            if not fit or fit.rms > CUT_EDGE_RMS_PX or abs(fit.direction[0]) < 1e-6:
+                continue
+            ends = np.array([q[fit.inliers, 0].min() - 0.5, q[fit.inliers, 0].max() + 0.5])
+            on_line = fit.point[1] + (ends - fit.point[0]) * fit.direction[1] / fit.direction[0]
+            border = -0.5 if cut == "top" else height - 0.5
+            polygon = [(ends[0], border), (ends[1], border), (ends[1], on_line[1]), (ends[0], on_line[0])]
+            return {"id": 0, "score": round(float(inst.score), 3),
+                    "polygon": [[round(float(a), 1), round(float(b), 1)] for a, b in polygon],
+                    "reason": f"{cut} edge out of view"}
+    return None
+
+
 def _extend_to_border(u, keep, runs, width: int):
     """Add the columns between the outermost window and the image border when the next window is beyond it.
 
@@ -240,19 +283,20 @@ class Estimator:
 
     # ------------------------------------------------------------ frame
 
-    def process(self, image_bgr: np.ndarray) -> tuple[list[dict], list[str]]:
-        """Detections (the JSON-ready objects of docs/estimator.md) and warnings for one frame."""
+    def process(self, image_bgr: np.ndarray) -> FrameResult:
+        """Detections and unranged bands (the JSON-ready objects of docs/estimator.md) and warnings of one frame."""
         cam = self.settings.calibration.camera
         h, w = image_bgr.shape[:2]
         if (w, h) != tuple(cam.image_size_px):
             raise ValueError(f"image size {w}x{h} differs from the calibration's {cam.image_size_px[0]}x{cam.image_size_px[1]}")
         warnings: list[str] = []
-        found = []
+        found, unranged = [], []
         self._vertical_checked = False
         for inst in sorted(self.segmenter.segment(image_bgr), key=lambda i: i.box[0] - i.box[2]):  # widest first
-            got, warn = self._instance(image_bgr, inst, MAX_CAR_SPLITS)
+            got, cut, warn = self._instance(image_bgr, inst, MAX_CAR_SPLITS)
             warnings += warn
             found += got
+            unranged += cut
         found = self._merge_fragments(image_bgr, found)
         found, dropped = _plausible(found)
         warnings += dropped
@@ -260,7 +304,9 @@ class Estimator:
         for det, *_ in found:
             det["id"] = len(detections)
             detections.append(det)
-        return detections, warnings
+        for k, band in enumerate(sorted(unranged, key=lambda b: b["polygon"][0][0])):
+            band["id"] = len(detections) + k  # ids are the frame's: ranged and unranged bands apart
+        return FrameResult(detections, warnings, unranged)
 
     # ------------------------------------------------- cars and pieces
 
@@ -346,27 +392,32 @@ class Estimator:
         return np.ascontiguousarray(lin.reshape(roi.shape[:2]), dtype=np.float32)
 
     def _instance(self, image_bgr: np.ndarray, inst: Instance, splits: int, edges: _EdgeColumns | None = None):
-        """``([(detection, instance, edges), ...], warnings)``: usually one; more when the band holds several cars.
+        """``([(detection, instance, edges), ...], [unranged band, ...], warnings)``.
 
-        The parts of a band cut between cars keep the band's edge points
+        Usually one detection; more when the band holds several cars. The
+        parts of a band cut between cars keep the band's edge points
         (``edges``): the image is looked at once.
         """
         warnings = []
         if edges is None:
             edges, got, warnings = self._edge_columns(image_bgr, inst)
             if edges is None:
-                return ([(got, inst, None)] if got is not None else []), warnings
+                return ([(got, inst, None)] if got is not None else []), [], warnings
         got = self._band(inst, edges, image_bgr.shape, splits > 0)
         if isinstance(got, _CarGap):
-            out = []
+            out, cut = [], []
             for part in split_instance(inst, got.u, image_bgr.shape[:2]):
                 if part is not None:
-                    more, warn = self._instance(image_bgr, part, splits - 1,
-                                                edges.within(part.box[0], part.box[2]))
+                    more, more_cut, warn = self._instance(image_bgr, part, splits - 1,
+                                                          edges.within(part.box[0], part.box[2]))
                     out += more
+                    cut += more_cut
                     warnings += warn
-            return out, warnings
-        return ([(got, inst, edges)] if got is not None else []), warnings
+            return out, cut, warnings
+        if got is None:
+            band = _cut_band(inst, edges, image_bgr.shape[0])
+            return [], ([band] if band else []), warnings
+        return [(got, inst, edges)], [], warnings
 
     def _edge_columns(self, image_bgr: np.ndarray, inst: Instance):
         """``(_EdgeColumns | None, seed detection | None, warnings)``: the band's edge points, from the image."""

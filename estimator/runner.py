@@ -46,16 +46,16 @@ def _init_worker(est: Estimator) -> None:
 
 
 def _process(est: Estimator, fr):
-    """``(frame, detections, warnings, seconds, problem)`` of one frame (problem: why it was skipped)."""
+    """``(frame, FrameResult, seconds, problem)`` of one frame (problem: why it was skipped)."""
     fr.read()
     if fr.image is None:
-        return fr, None, None, 0.0, fr.problem
+        return fr, None, 0.0, fr.problem
     t0 = time.perf_counter()
     try:
-        dets, warnings = est.process(fr.image)
+        result = est.process(fr.image)
     except ValueError as exc:  # a frame that does not fit the calibration
-        return fr, None, None, 0.0, str(exc)
-    return fr, dets, warnings, time.perf_counter() - t0, None
+        return fr, None, 0.0, str(exc)
+    return fr, result, time.perf_counter() - t0, None
 
 
 def _work(fr):
@@ -84,10 +84,10 @@ def _processed(est: Estimator, frames, workers: int):
 
     with ctx.Pool(workers, initializer=_init_worker, initargs=(est,)) as pool:
         images = {}
-        for fr_back, dets, warnings, dt, problem in pool.imap(_work, _keeping_images(fed(), images), chunksize=1):
+        for fr_back, result, dt, problem in pool.imap(_work, _keeping_images(fed(), images), chunksize=1):
             window.release()
             fr_back.image = images.pop(fr_back.index, None)
-            yield fr_back, dets, warnings, dt, problem
+            yield fr_back, result, dt, problem
 
 
 def _keeping_images(frames, images: dict):
@@ -116,7 +116,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     t_start = time.perf_counter()
     t_first = t_last = None
     with open(out, "w") as f:
-        for fr, dets, warnings, dt, problem in _processed(est, frames, workers):
+        for fr, result, dt, problem in _processed(est, frames, workers):
             live = live or fr.live
             progress = progress or _Progress(live)
             if problem is not None:
@@ -126,13 +126,13 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             latencies.append(dt)
             t_first = t_first or time.perf_counter()
             t_last = time.perf_counter()
-            record = {"frame": fr.index, "source": fr.source, "time_s": fr.time_s, "detections": dets,
-                      "warnings": warnings}
+            dets = result.detections
+            record = result.record(frame=fr.index, source=fr.source, time_s=fr.time_s)
             f.write(json.dumps(record, allow_nan=False) + "\n")
             if live:
                 f.flush()
             if writer is not None:
-                writer.write(fr.source, annotate_frame(fr.read().image, dets, warnings))
+                writer.write(fr.source, annotate_frame(fr.read().image, dets, result.warnings, result.unranged))
             n += 1
             n_det += len(dets)
             progress(n + len(skipped), n_det, dt * 1e3)

@@ -12,7 +12,7 @@ from estimator.bandgeometry import Calibration
 from estimator.cli import app
 from estimator.evaluate import score_scene
 from estimator.pipeline import Estimator, EstimatorSettings
-from estimator.segment import ClassicalSegmenter
+from estimator.segment import ClassicalSegmenter, rasterize
 from estimator.stock import StockCandidate
 from sim.dataset import write_scene
 from sim.presets import preset_sequence
@@ -52,7 +52,7 @@ def test_ranges_of_a_rendered_car_are_within_centimetres(scene_dir):
     est = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter())
     results = []
     for f in sorted(scene_dir.glob("frame_*.jpg")):
-        dets, _ = est.process(cv2.imread(str(f)))
+        dets = est.process(cv2.imread(str(f))).detections
         assert len(dets) == 1
         results.append({"source": str(f), "detections": dets})
     s = score_scene(scene_dir / "truth.jsonl", results)
@@ -89,7 +89,7 @@ def test_adjacent_cars_are_one_instance_each():
     seq = preset_sequence("parallel", RIG, GEOMETRY, 5, np.random.default_rng(2))
     scene, sensor = seq[2]
     frame = render_scene(RIG, scene, np.random.default_rng(2), ss=1, sensor=sensor)
-    dets, _ = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter()).process(frame.image)
+    dets = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter()).process(frame.image).detections
     assert len(dets) >= len([i for i in frame.instances if not i["clipped"]])
     ranges = sorted(d["range_m"] for d in dets)
     assert len(set(np.round(ranges))) == len(ranges)  # distinct cars, distinct ranges
@@ -262,7 +262,7 @@ def test_a_coarse_mask_reaching_the_image_border_takes_no_edge_there(tmp_path):
     (tmp_path / "truth.jsonl").write_text(json.dumps(truth) + "\n")
     assert any(min(p[1] for poly in t["polygons"] for p in poly) <= 0.5 for t in frame.instances)  # cut by the top
     est = Estimator(EstimatorSettings(CAL, STOCK), _GrownSegmenter(4, 8))
-    dets, _ = est.process(frame.image)
+    dets = est.process(frame.image).detections
     r = score_scene(tmp_path / "truth.jsonl", [{"source": "frame.png", "detections": dets}])
     assert r["recall"] == 1.0 and r["rmse_m"] < 1.0  # without the rule: about 30 m
 
@@ -286,9 +286,36 @@ def test_a_band_holding_several_cars_is_cut_between_them():
     seq = preset_sequence("parallel", RIG, GEOMETRY, 5, np.random.default_rng(2))
     scene, sensor = seq[2]
     frame = render_scene(RIG, scene, np.random.default_rng(2), ss=1, sensor=sensor)
-    apart, _ = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter()).process(frame.image)
+    apart = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter()).process(frame.image).detections
     assert len(ClassicalSegmenter().segment(frame.image)) >= 2
-    merged, _ = Estimator(EstimatorSettings(CAL, STOCK), _MergingSegmenter()).process(frame.image)
+    merged = Estimator(EstimatorSettings(CAL, STOCK), _MergingSegmenter()).process(frame.image).detections
     assert len(merged) == len(apart)
     for a, b in zip(sorted(d["range_m"] for d in apart), sorted(d["range_m"] for d in merged)):
         assert b == pytest.approx(a, abs=0.05)
+
+
+def test_a_car_cut_by_the_frame_top_is_reported_unranged_and_scored_as_segmentation(tmp_path):
+    """Glare preset, first frame: the second car's upper edge is above the frame all along."""
+    seq = preset_sequence("glare", RIG, GEOMETRY, 40, np.random.default_rng(7))
+    scene, sensor = seq[0]
+    frame = render_scene(RIG, scene, np.random.default_rng(7), ss=1, sensor=sensor)
+    cut = [i for i in frame.instances if i["pixels"] > 100 and not any(c["edges_visible"] for c in i["columns"])]
+    assert cut, "the scene no longer has a car cut by the frame's top"
+    result = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter()).process(frame.image)
+    assert len(result.detections) >= 1 and len(result.unranged) == len(cut)
+    band = result.unranged[0]
+    assert band["reason"] == "top edge out of view" and "range_m" not in band
+    assert band["id"] == len(result.detections)
+    truth = frame.mask == cut[0]["mask_id"]
+    got = rasterize(np.asarray(band["polygon"]), truth.shape)
+    assert np.sum(truth & got) / np.sum(truth | got) > 0.7
+    # estimate eval counts its pixels as segmented, without counting it found or ranged
+    from estimator.evaluate import SceneScore
+    truth_frame = {"file": "f.jpg", "instances": frame.instances, "mask_array": frame.mask,
+                   "camera": None}
+    with_cut, without = SceneScore("a"), SceneScore("b")
+    with_cut.add_frame(truth_frame, result.record(source="f.jpg"), tmp_path)
+    without.add_frame(truth_frame, result._replace(unranged=[]).record(source="f.jpg"), tmp_path)
+    a, b = with_cut.summary(), without.summary()
+    assert a["mpa"] > b["mpa"] + 0.01 and a["false_positives"] == 0
+    assert a["recall"] == b["recall"] and a["samples"] == b["samples"]
