@@ -22,8 +22,9 @@ Per band instance from the segmenter (``estimator.segment``):
 Then neighbouring detections that are pieces of one car (a pillar in front)
 are joined. A band cut by the image's top or bottom border along all its
 length (that edge out of view: a near car's far end) cannot be ranged; when
-its other edge is a window edge it is reported as ``unranged`` (outline and
-reason), not dropped: the train is in view. ``estimator.runner`` runs frames
+its other edge is a window edge on the line of a ranged car's same edge (the
+next car of that train) it is reported as ``unranged`` (outline and reason),
+not dropped: the train is in view. ``estimator.runner`` runs frames
 in worker processes.
 
 ``edge_method="seed"`` with ``range_model="approx"`` is the seed paper's
@@ -78,6 +79,7 @@ MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
 MAX_REL_SIGMA = 0.2  # a range less certain than this is no range
 DEFAULT_BLUR_PX = 0.8  # a straight edge's blur where no step fit gives one
 CUT_EDGE_RMS_PX = 0.5  # the one visible edge of a band cut by the border lies on a line within this
+CUT_EDGE_MATCH_PX = 2.0  # ... and on the same edge's line of a ranged car of its train within this
 VERTICAL_CHECK_DEG = 2.0  # warn when the image's verticals disagree with the calibration by more
 
 
@@ -110,6 +112,26 @@ class FrameResult(NamedTuple):
     def record(self, **fields) -> dict:
         """The frame's JSON object (docs/estimator.md): ``fields`` (frame, source, time) and the results."""
         return {**fields, "detections": self.detections, "unranged": self.unranged, "warnings": self.warnings}
+
+
+@dataclass(frozen=True)
+class _CutBand:
+    """A band cut by the image border along all its length: its entry and its visible edge's points."""
+
+    entry: dict  # the frame's ``unranged`` object
+    edge: str  # "v_top" or "v_bottom": the edge in view
+    points: np.ndarray  # (N, 2) that edge's points (pixels)
+
+    def on_edge_of(self, det: dict) -> bool:
+        """Whether the visible edge continues the same edge of a ranged detection (the next car of its train)."""
+        s = det["samples"]
+        if len(s) < 2:
+            return False
+        line = fit_line_tls(np.array([[x["u"], x[self.edge]] for x in s]))
+        if not line:
+            return False
+        normal = np.array([-line.direction[1], line.direction[0]])
+        return bool(np.median(np.abs((self.points - line.point) @ normal)) <= CUT_EDGE_MATCH_PX)
 
 
 @dataclass(frozen=True)
@@ -223,8 +245,8 @@ def _plausible(found: list) -> tuple[list, list[str]]:
     return kept, warnings
 
 
-def _cut_band(inst: Instance, edges: _EdgeColumns, height: int) -> dict | None:
-    """The ``unranged`` entry of a band cut by the image's top or bottom border, or None.
+def _cut_band(inst: Instance, edges: _EdgeColumns, height: int) -> _CutBand | None:
+    """A band cut by the image's top or bottom border, or None.
 
     The band reaches that border, and its other edge is a window edge: at
     least ``MIN_EDGE_POINTS`` points on one line (not a lamp's or a
@@ -241,9 +263,10 @@ def _cut_band(inst: Instance, edges: _EdgeColumns, height: int) -> dict | None:
             on_line = fit.point[1] + (ends - fit.point[0]) * fit.direction[1] / fit.direction[0]
             border = -0.5 if cut == "top" else height - 0.5
             polygon = [(ends[0], border), (ends[1], border), (ends[1], on_line[1]), (ends[0], on_line[0])]
-            return {"id": 0, "score": round(float(inst.score), 3),
-                    "polygon": [[round(float(a), 1), round(float(b), 1)] for a, b in polygon],
-                    "reason": f"{cut} edge out of view"}
+            entry = {"id": 0, "score": round(float(inst.score), 3),
+                     "polygon": [[round(float(a), 1), round(float(b), 1)] for a, b in polygon],
+                     "reason": f"{cut} edge out of view"}
+            return _CutBand(entry, "v_bottom" if cut == "top" else "v_top", q[fit.inliers])
     return None
 
 
@@ -304,7 +327,10 @@ class Estimator:
         for det, *_ in found:
             det["id"] = len(detections)
             detections.append(det)
-        for k, band in enumerate(sorted(unranged, key=lambda b: b["polygon"][0][0])):
+        # a cut band counts when it is the next car of a ranged one's train (not a lit body's edge, a lamp)
+        unranged = sorted((c.entry for c in unranged if any(c.on_edge_of(d) for d in detections)),
+                          key=lambda b: b["polygon"][0][0])
+        for k, band in enumerate(unranged):
             band["id"] = len(detections) + k  # ids are the frame's: ranged and unranged bands apart
         return FrameResult(detections, warnings, unranged)
 

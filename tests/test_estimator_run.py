@@ -12,7 +12,7 @@ from estimator.bandgeometry import Calibration
 from estimator.cli import app
 from estimator.evaluate import score_scene
 from estimator.pipeline import Estimator, EstimatorSettings
-from estimator.segment import ClassicalSegmenter, rasterize
+from estimator.segment import ClassicalSegmenter, rasterize, split_instance
 from estimator.stock import StockCandidate
 from sim.dataset import write_scene
 from sim.presets import preset_sequence
@@ -267,6 +267,18 @@ def test_a_coarse_mask_reaching_the_image_border_takes_no_edge_there(tmp_path):
     assert r["recall"] == 1.0 and r["rmse_m"] < 1.0  # without the rule: about 30 m
 
 
+class _CroppedSegmenter:
+    """The classical segmenter's instances, each changed by ``crop`` (None: dropped)."""
+
+    name = "cropped"
+
+    def __init__(self, crop):
+        self.crop = crop
+
+    def segment(self, image):
+        return [c for c in map(self.crop, ClassicalSegmenter().segment(image)) if c is not None]
+
+
 class _MergingSegmenter:
     """The classical segmenter's instances merged into one (a segmenter that sees a train's cars as one band)."""
 
@@ -319,3 +331,8 @@ def test_a_car_cut_by_the_frame_top_is_reported_unranged_and_scored_as_segmentat
     a, b = with_cut.summary(), without.summary()
     assert a["mpa"] > b["mpa"] + 0.01 and a["false_positives"] == 0
     assert a["recall"] == b["recall"] and a["samples"] == b["samples"]
+    # alone (the segmenter sees the cut car only), it could be a lit body's edge or a lamp: not reported
+    u_cut = int(min(p[0] for p in cut[0]["polygon"])) - 1
+    alone = _CroppedSegmenter(lambda inst: split_instance(inst, u_cut, frame.image.shape[:2])[1])
+    result = Estimator(EstimatorSettings(CAL, STOCK), alone).process(frame.image)
+    assert result.detections == [] and result.unranged == []
