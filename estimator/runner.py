@@ -108,7 +108,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     """
     out.parent.mkdir(parents=True, exist_ok=True)
     writer = AnnotationWriter(annotate) if annotate else None
-    n = n_det = 0
+    n = n_det = n_cut = 0
     skipped = []
     latencies = []
     live = False
@@ -135,6 +135,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                 writer.write(fr.source, annotate_frame(fr.read().image, dets, result.warnings, result.unranged))
             n += 1
             n_det += len(dets)
+            n_cut += len(result.unranged)
             progress(n + len(skipped), n_det, dt * 1e3)
     if writer is not None:
         writer.close()
@@ -151,5 +152,5 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                "process_ms_max": round(1e3 * lat[-1], 2) if lat else None}
     if n == 0 and not skipped:
         raise InputError("no frames were read from the inputs")
-    return {"frames": n, "detections": n_det, "skipped_frames": len(skipped), "skipped": skipped[:50],
+    return {"frames": n, "detections": n_det, "unranged": n_cut, "skipped_frames": len(skipped), "skipped": skipped[:50],
             "live": live, "workers": workers, "timings": timings}

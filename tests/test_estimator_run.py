@@ -102,7 +102,8 @@ def test_run_writes_one_line_per_frame_and_skips_bad_frames(scene_dir, train, tm
     r = estimate("run", scene_dir, bad, "--train-config", train, "--out", out, "--annotate", tmp_path / "ann", "--json")
     assert r.exit_code == 0, r.stderr
     summary = json.loads(r.stdout)
-    assert summary["frames"] == 3 and summary["skipped_frames"] == 1 and summary["detections"] == 3
+    assert summary["frames"] == 3 and summary["skipped_frames"] == 1
+    assert summary["detections"] == 3 and summary["unranged"] == 0
     lines = out.read_text().splitlines()
     assert len(lines) == 3
     assert [json.loads(x)["frame"] for x in lines] == [0, 1, 2]  # frames are numbered in input order
@@ -110,7 +111,7 @@ def test_run_writes_one_line_per_frame_and_skips_bad_frames(scene_dir, train, tm
     det = frame["detections"][0]
     assert set(det) >= {"id", "score", "polygon", "stock", "range_m", "range_sigma_m", "side_line", "samples"}
     assert set(det["samples"][0]) == {"u", "v_top", "v_bottom", "range_m", "range_sigma_m", "x_m", "z_m"}
-    assert "NaN" not in out.read_text() and "Infinity" not in out.read_text()
+    assert frame["unranged"] == [] and "NaN" not in out.read_text() and "Infinity" not in out.read_text()
     assert len(list((tmp_path / "ann").glob("*.jpg"))) == 3
     ev = estimate("eval", out, "--truth", scene_dir / "truth.jsonl", "--json")
     assert ev.exit_code == 0, ev.stderr
