@@ -24,7 +24,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from estimator.learned import SHIPPED_MODEL_DIR, ModelSegmenter, preprocess
+from estimator.learned import SHIPPED_MODEL_DIR, ModelSegmenter
 from estimator.yolov8 import YoloV8Segmenter, letterbox
 
 TARGET_RATIO = 0.25  # ours at most a quarter of YOLOv8n-seg's time
@@ -58,7 +58,7 @@ def main() -> int:
     frames = [cv2.imread(f) for f in files]
     ours = ModelSegmenter(args.model, threads=2)
     peer = YoloV8Segmenter(args.peer, threads=2)
-    net_ours = lambda im: ours.session.run(None, {ours.input_name: preprocess(im, ours.input_hw)})
+    net_ours = lambda im: ours.session.run(None, {ours.input_name: ours.input_tensor(im)})
     net_peer = lambda im: peer.session.run(None, {peer.input_name: letterbox(im, peer.input_hw)[0]})
     runs = {"ours": ours.segment, "peer": peer.segment, "ours_net": net_ours, "peer_net": net_peer}
     for fn in runs.values():  # warm up

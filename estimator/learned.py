@@ -2,7 +2,10 @@
 
 MODEL_DIR holds ``model.onnx`` and ``model.json`` (the model card:
 input size, thresholds, data, training). A frame is resized to the model's
-input (16:9 frames fill it; no letterbox), the network gives band and outline
+input (16:9 frames fill it; no letterbox) less a margin that mirrors the
+frame's edges (``INFERENCE_MARGIN_PX``: the network sees bands run on past
+the frame's border, where zero padding alone made it miss band pixels near
+it), the network gives band and outline
 probabilities at half the input resolution (the outline: what separates one
 car's band from the next where they nearly touch); instances are the
 connected parts of band-and-not-outline, each grown back over the outline it
@@ -36,12 +39,22 @@ MIN_AREA_OUT_PX = 6  # at the output resolution: smaller parts are noise
 OUTLINE_REACH_OUT_PX = 2  # how far the outline reaches into a band (estimator.train.SEPARATOR_REACH)
 SNAPPED_TOLERANCE_PX = 3  # px: the edge search around a snapped outline
 FRAME_HW_NOMINAL = (720, 1280)  # the frames the tolerance is reckoned for
+#: Input pixels (left and right, top and bottom) of mirrored frame around the frame at inference:
+#: measured on the held-out frames, band recall within 16 px of the left and right borders
+#: rises from 0.66 to 0.77 (0.96 inside), for 16 % more input pixels.
+INFERENCE_MARGIN_PX = (24, 8)
 
 
-def preprocess(image_bgr: np.ndarray, input_hw: tuple[int, int]) -> np.ndarray:
-    """(1, 3, H, W) float32 RGB in 0-1 at the model's input size."""
+def preprocess(image_bgr: np.ndarray, input_hw: tuple[int, int], margin_px: tuple[int, int] = (0, 0)) -> np.ndarray:
+    """(1, 3, H, W) float32 RGB in 0-1 at the model's input size (H, W), the frame inside a mirrored margin.
+
+    ``margin_px`` = (left and right, top and bottom) input pixels of the frame mirrored at its edges.
+    """
     H, W = input_hw
-    img = cv2.resize(image_bgr, (W, H), interpolation=cv2.INTER_AREA)
+    p, q = margin_px
+    img = cv2.resize(image_bgr, (W - 2 * p, H - 2 * q), interpolation=cv2.INTER_AREA)
+    if p or q:
+        img = cv2.copyMakeBorder(img, q, q, p, p, cv2.BORDER_REFLECT_101)
     return np.ascontiguousarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB).transpose(2, 0, 1)[None], dtype=np.float32) / 255.0
 
 
@@ -127,20 +140,31 @@ class ModelSegmenter:
         if len(shape) != 4 or not all(isinstance(d, int) for d in shape[2:]):
             raise InputError(f"{path}: input shape {shape}: need 1x3xHxW with a fixed H and W")
         self.input_name = self.session.get_inputs()[0].name
-        self.input_hw = (int(shape[2]), int(shape[3]))
+        self.input_hw = (int(shape[2]), int(shape[3]))  # the network's input, margins included
+        self.margin_px = tuple(int(m) for m in self.card.get("margin_px", (0, 0)))
+        if len(self.margin_px) != 2 or any(m < 0 or m % 2 for m in self.margin_px) \
+                or 2 * self.margin_px[1] >= self.input_hw[0] or 2 * self.margin_px[0] >= self.input_hw[1]:
+            raise InputError(f"{card}: margin_px: need two even margins (input pixels) that fit {self.input_hw}")
+        self.inner_hw = (self.input_hw[0] - 2 * self.margin_px[1], self.input_hw[1] - 2 * self.margin_px[0])
         self.threshold = float(self.card.get("threshold", 0.5))
         self.snap = snap  # outlines snapped to the image's lit pixels (snap_to_image)
         self.threads = threads
         # unsnapped masks come from a map at half the input resolution: their edges are this coarse in
         # the frame; snapped ones are as the lit pixels, and a wide search there finds glare halos
-        self.edge_tolerance_px = SNAPPED_TOLERANCE_PX if snap else 2 * max(FRAME_HW_NOMINAL[0] / self.input_hw[0], 1.0) + 2
+        self.edge_tolerance_px = SNAPPED_TOLERANCE_PX if snap else 2 * max(FRAME_HW_NOMINAL[0] / self.inner_hw[0], 1.0) + 2
 
     def __reduce__(self):  # worker processes reload the model from its directory
         return (_load, (str(self.dir), self.threads, self.snap))
 
+    def input_tensor(self, image_bgr: np.ndarray) -> np.ndarray:
+        """The network's input for a frame."""
+        return preprocess(image_bgr, self.input_hw, self.margin_px)
+
     def maps(self, image_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Band and outline probabilities (output resolution)."""
-        y = self.session.run(None, {self.input_name: preprocess(image_bgr, self.input_hw)})[0][0]
+        """Band and outline probabilities over the frame (output resolution: half the input's; margins cut off)."""
+        y = self.session.run(None, {self.input_name: self.input_tensor(image_bgr)})[0][0]
+        p, q = self.margin_px[0] // 2, self.margin_px[1] // 2
+        y = y[:, q:q + (self.inner_hw[0] + 1) // 2, p:p + (self.inner_hw[1] + 1) // 2]
         return _sigmoid(y[0]), _sigmoid(y[1])
 
     def segment(self, image_bgr: np.ndarray) -> list[Instance]:

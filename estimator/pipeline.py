@@ -274,18 +274,20 @@ def _extend_to_border(u, keep, runs, width: int):
     """Add the columns between the outermost window and the image border when the next window is beyond it.
 
     That is when the stretch is no longer than the band's gaps between
-    windows: its edges are the band's, and the truth counts them.
+    windows there (half as long again as the gap at that end, or as the
+    median gap if longer: the gaps grow towards the camera): its edges are
+    the band's, and the truth counts them.
     """
     gaps = _gaps(runs)
     if not gaps:
         return u, keep
-    reach = 1.5 * float(np.median(gaps))
+    typical = float(np.median(gaps))
     keep = keep.copy()
     left = right = np.zeros(0, u.dtype)
-    if u[runs[0][0]] <= reach:
+    if u[runs[0][0]] <= 1.5 * max(typical, gaps[0]):
         keep[:runs[0][0]] = True
         left = np.arange(0, u[0], dtype=u.dtype)
-    if width - 1 - u[runs[-1][1] - 1] <= reach:
+    if width - 1 - u[runs[-1][1] - 1] <= 1.5 * max(typical, gaps[-1]):
         keep[runs[-1][1]:] = True
         right = np.arange(u[-1] + 1, width, dtype=u.dtype)
     return (np.concatenate([left, u, right]),

@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 from calib.errors import InputError
-from estimator.learned import MODEL_CARD, MODEL_FILE, OUTLINE_REACH_OUT_PX, preprocess
+from estimator.learned import INFERENCE_MARGIN_PX, MODEL_CARD, MODEL_FILE, OUTLINE_REACH_OUT_PX, preprocess
 from estimator.net import BandNet, export_onnx
 from estimator.evaluate import segmentation_metrics
 from estimator.yolo_data import instance_map, yolo_items
@@ -314,9 +314,10 @@ def train(opt: TrainOptions, log=None) -> dict:
             break
     model.load_state_dict(torch.load(out / "best.pt", weights_only=True))
     test = _evaluate(model, loaded["test"], opt.batch) if loaded["test"] else None
-    export_onnx(model, out / MODEL_FILE, hw)
+    p, q = INFERENCE_MARGIN_PX  # exported for the frame inside its mirrored margins
+    export_onnx(model, out / MODEL_FILE, (hw[0] + 2 * q, hw[1] + 2 * p))
     card = {"model": "BandNet", "width": opt.width, "parameters": sum(p.numel() for p in model.parameters()),
-            "input_hw": list(hw), "threshold": 0.5, "data": [str(d) for d in datasets], "frames": {s: len(v) for s, v in loaded.items()},
+            "input_hw": list(hw), "margin_px": list(INFERENCE_MARGIN_PX), "threshold": 0.5, "data": [str(d) for d in datasets], "frames": {s: len(v) for s, v in loaded.items()},
             "command": opt.command, "seed": opt.seed, "epochs_run": len(history),
             "best_val_band_iou": best, "test": test, "training_s": round(spent, 1),
             "date": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"), "torch": torch.__version__}

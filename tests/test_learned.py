@@ -56,7 +56,10 @@ def test_training_smoke_export_inference_and_resume(dataset, tmp_path):
     assert (out / "model.onnx").is_file() and (out / "metrics.csv").is_file() and (out / "curves.png").is_file()
     assert len((out / "metrics.csv").read_text().splitlines()) == 3
     seg = make_segmenter(f"model:{out}")
-    assert isinstance(seg, ModelSegmenter) and seg.input_hw == (88, 160)
+    assert isinstance(seg, ModelSegmenter) and seg.inner_hw == (88, 160)
+    assert seg.input_hw == (88 + 2 * seg.margin_px[1], 160 + 2 * seg.margin_px[0])
+    band, outline = seg.maps(np.zeros((720, 1280, 3), np.uint8))
+    assert band.shape == outline.shape == (44, 80)  # over the frame alone, at half the input's resolution
     frame = np.zeros((720, 1280, 3), np.uint8)
     assert isinstance(seg.segment(frame), list)
     # resume continues where the run stopped
@@ -116,3 +119,15 @@ def test_a_coarse_instance_is_snapped_to_the_bands_lit_pixels():
     dim = np.full_like(img, 12)  # nothing to threshold: the instance stays as it was
     same = snap_to_image(instance_from_mask(coarse, (0, 0), 0.9), dim, 6)
     assert same.box == (46, 36, 166, 64)
+
+
+def test_the_frame_is_mirrored_into_the_inputs_margins():
+    from estimator.learned import preprocess
+
+    frame = np.random.default_rng(0).integers(0, 255, (72, 128, 3), np.uint8)
+    x = preprocess(frame, (40, 72), (4, 2))[0]  # the frame at 64x36 inside 4 + 4 columns and 2 + 2 rows
+    inner = preprocess(frame, (36, 64))[0]
+    assert x.shape == (3, 40, 72)
+    np.testing.assert_array_equal(x[:, 2:-2, 4:-4], inner)
+    np.testing.assert_array_equal(x[:, 2:-2, 3], inner[:, :, 1])  # mirrored about the edge column
+    np.testing.assert_array_equal(x[:, 1, 4:-4], inner[:, 1])
