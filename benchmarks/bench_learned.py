@@ -13,6 +13,10 @@
    10-150 m, every lighting case, empty frames), pooled: the same scores, and
    the segmenter's own masks before the geometry.
 
+3. The network's own band map (thresholded, upsampled to the frame) on the
+   held-out frames: band-pixel recall by distance to the frame's left and right
+   borders (what the mirrored input margin is for; ``MODEL_CARD.md``).
+
 Segmentation scores come twice: of the ranged bands' outlines (what ``estimate
 run`` writes: only the columns that could be ranged, so a band cut by the
 image border scores short) and of the segmenter's own masks (the paper's
@@ -27,6 +31,7 @@ import sys
 from pathlib import Path
 
 import cv2
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_estimator import GEOMETRY, SCENES, _render, _run, _throughput  # noqa: E402
@@ -105,6 +110,34 @@ def _heldout(root: Path, segmenters: dict) -> None:
               f"| {_fmt(r, 'within_2_sigma', '.3f') if ranged else '-'} |", flush=True)
 
 
+BORDER_BINS_PX = (0, 16, 32, 64, 128, 100000)
+
+
+def _border_recall(root: Path, seg: ModelSegmenter) -> None:
+    """Band-pixel recall of the network's map by distance to the left and right borders, held-out frames."""
+    tp, tot = np.zeros(len(BORDER_BINS_PX) - 1), np.zeros(len(BORDER_BINS_PX) - 1)
+    for part in sorted(p for p in root.glob("part*") if (p / "truth.jsonl").is_file()):
+        for t in read_jsonl(part / "truth.jsonl"):
+            if not t["file"].startswith("images/test/") or not t["instances"]:
+                continue
+            img = cv2.imread(str(part / t["file"]))
+            truth = cv2.imread(str(part / t["mask"]), cv2.IMREAD_UNCHANGED) > 0
+            band, _ = seg.maps(img)
+            got = cv2.resize(band, (img.shape[1], img.shape[0]), interpolation=cv2.INTER_LINEAR) > seg.threshold
+            u = np.arange(truth.shape[1])
+            k = np.digitize(np.minimum(u, u[-1] - u), BORDER_BINS_PX) - 1
+            for b in range(len(tot)):
+                m = truth[:, k == b]
+                tot[b] += m.sum()
+                tp[b] += (m & got[:, k == b]).sum()
+    if tot.sum():
+        print(f"\nnetwork band-pixel recall by distance to the left and right borders (held-out frames, margin "
+              f"{seg.margin_px[0]} / {seg.margin_px[1]} input px):\n")
+        print("| " + " | ".join(f"{a}-{b} px" if b < 100000 else f"{a}+ px" for a, b in zip(BORDER_BINS_PX, BORDER_BINS_PX[1:])) + " |")
+        print("|" + "---|" * len(tot))
+        print("| " + " | ".join(f"{tp[b] / max(tot[b], 1):.3f}" for b in range(len(tot))) + " |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", type=Path, default=SHIPPED_MODEL_DIR)
@@ -118,6 +151,7 @@ def main() -> None:
         _render(args.data, 40)
         _scenes(args.data, segmenters)
     _heldout(args.heldout, segmenters)
+    _border_recall(args.heldout, segmenters["learned"])
 
 
 if __name__ == "__main__":
