@@ -73,6 +73,7 @@ CORNER_MODEL_REL_SIGMA = 0.25  # relative error of the predicted pull itself
 CORNER_PHASE_SIGMA_PX = 0.5  # error of where it puts the windows, in columns
 CAR_LENGTH_TOL = 0.15  # a band this much longer than the stock's holds more than one car
 CAR_GAP_MIN_M = 1.5  # the dark stretch between two cars' bands is longer (about 4 m on metro stock)
+CAR_GAP_DARK_REL = 0.25  # ... and darker than this share of the band's median light, edges or not
 FRAGMENT_OFFSET_M = 0.5  # two pieces of one car lie on one side line within this
 MAX_CAR_SPLITS = 3
 MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
@@ -388,7 +389,9 @@ class Estimator:
             return None
         s_m = np.abs(s_m)
         inside = (edges.u >= unit.u[0]) & (edges.u <= unit.u[-1])
-        cols, lit = edges.u[inside], edges.lit[inside]
+        cols, lit, level = edges.u[inside], edges.lit[inside], edges.level[inside]
+        if lit.any():  # far off, the gap between two cars is a dip of the light more than a loss of the edges
+            lit = lit & (level >= CAR_GAP_DARK_REL * float(np.median(level[lit])))
         runs = _runs(lit)
         if len(runs) < 2:
             return None

@@ -337,3 +337,4 @@ def test_a_car_cut_by_the_frame_top_is_reported_unranged_and_scored_as_segmentat
     alone = _CroppedSegmenter(lambda inst: split_instance(inst, u_cut, frame.image.shape[:2])[1])
     result = Estimator(EstimatorSettings(CAL, STOCK), alone).process(frame.image)
     assert result.detections == [] and result.unranged == []
+

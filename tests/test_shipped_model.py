@@ -50,3 +50,21 @@ def test_no_band_in_a_dark_tunnel_with_lamps():
     cv2.circle(img, (600, 420), 14, (250, 250, 255), -1)
     cv2.circle(img, (680, 420), 14, (250, 250, 255), -1)
     assert ModelSegmenter(SHIPPED_MODEL_DIR).segment(img) == []
+
+
+def test_far_cars_the_network_merges_are_cut_at_the_dip_of_light_between_them():
+    """Windows-only preset at 5 deg, cars at 98 and 120 m: one instance; the blur fills the gap's edges, not its dark."""
+    from sim.presets import preset_sequence
+    from sim.turnout import render_scene
+
+    rig = default_rig(5.0)
+    scene, sensor = preset_sequence("windows-only", rig, GEOMETRY, 40, np.random.default_rng(7))[38]
+    frame = render_scene(rig, scene, np.random.default_rng(7), ss=2, sensor=sensor)
+    image = cv2.GaussianBlur(frame.image, (0, 0), 0.8)  # a softer lens: the gap's edges blur shut
+    seg = make_segmenter(f"model:{SHIPPED_MODEL_DIR}")
+    assert len(seg.segment(image)) == 1 and len(frame.instances) == 2
+    cal = Calibration(rig.camera, rig.pitch_rad, rig.roll_rad)
+    dets = Estimator(EstimatorSettings(cal, STOCK), seg).process(image).detections
+    assert len(dets) == 2
+    for d, t in zip(sorted(x["range_m"] for x in dets), sorted(i["range_m_median"] for i in frame.instances)):
+        assert d == pytest.approx(t, rel=0.03)
