@@ -169,7 +169,8 @@ class _EdgeColumns:
                             cat(self.lit, np.zeros(len(gap), bool), other.lit),
                             cat(self.q_top, other.q_top), cat(self.q_bottom, other.q_bottom),
                             cat(self.slope_top, other.slope_top), cat(self.slope_bottom, other.slope_bottom),
-                            cat(self.blurs_px, other.blurs_px))
+                            cat(self.blurs_px[:len(self.q_top)], other.blurs_px[:len(other.q_top)],
+                                self.blurs_px[len(self.q_top):], other.blurs_px[len(other.q_top):]))
 
     def within(self, u0: int, u1: int) -> _EdgeColumns:
         """The edge columns of frame columns ``u0 <= u < u1`` (a part of the band cut at a gap between cars)."""
@@ -423,7 +424,7 @@ class Estimator:
         return np.ascontiguousarray(lin.reshape(roi.shape[:2]), dtype=np.float32)
 
     def _instance(self, image_bgr: np.ndarray, inst: Instance, splits: int, edges: _EdgeColumns | None = None):
-        """``([(detection, instance, edges), ...], [unranged band, ...], warnings)``.
+        """``([(detection, instance, edges), ...], [_CutBand, ...], warnings)``.
 
         Usually one detection; more when the band holds several cars. The
         parts of a band cut between cars keep the band's edge points
