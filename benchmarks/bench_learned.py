@@ -7,7 +7,10 @@
    bias, coverage, recall, false positives, sigmas within 2 sigma, and the
    segmentation scores (MIoU, MPA, mask AP50) of the ranged bands' outlines, as
    ``estimate eval`` scores them; frames per second (JPEG decode included):
-   one process, and ``estimate run``'s loop with 2 workers.
+   one process, frame after frame (the ranging latency, the network on 2
+   threads), and ``estimate run``'s loop in one process (pipelined: the next
+   frame segmented while this one is ranged) and with 2 workers, the network
+   on one thread as ``estimate run`` builds it.
 2. Held-out rendered frames: the test splits of the shipped model's training
    set (``make model-data``: 4 x 100 frames the network never saw, ranges
    10-150 m, every lighting case, empty frames), pooled: the same scores, and
@@ -56,16 +59,19 @@ def _fmt(d: dict, k: str, spec: str) -> str:
     return format(d[k], spec) if d.get(k) is not None else "-"
 
 
-def _scenes(data: Path, segmenters: dict) -> None:
+def _scenes(data: Path, segmenters: dict, run_segmenters: dict) -> None:
     print("| scene | pitch | segmenter | RMSE / bias (m) | coverage | recall | FP | within 2 sigma "
-          "| ranged bands: MIoU / MPA / mask AP50 | segmenter masks: MIoU / MPA / mask AP50 | fps (1 process) | fps (2 workers) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| ranged bands: MIoU / MPA / mask AP50 | segmenter masks: MIoU / MPA / mask AP50 | fps (1 process) "
+          "| fps (`estimate run`, 1 process) | fps (`estimate run`, 2 workers) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for pitch in (8.0, 5.0):
         rig = default_rig(pitch)
         cal = Calibration(rig.camera, rig.pitch_rad, rig.roll_rad)
         for s in SCENES:
             d = data / f"pitch{pitch:g}" / s
             files = sorted(glob.glob(str(d / "frame_*.jpg")))
+            # `estimate run` builds its network on one thread (beside the geometry, or one per worker)
+            run_estimators = {name: Estimator(EstimatorSettings(cal, STOCK), s) for name, s in run_segmenters.items()}
             for name, seg in segmenters.items():
                 est = Estimator(EstimatorSettings(cal, STOCK), seg)
                 results, times = _run(est, files)
@@ -76,7 +82,8 @@ def _scenes(data: Path, segmenters: dict) -> None:
                       f"| {_fmt(r, 'coverage', '.3f')} | {_fmt(r, 'recall', '.3f')} | {r['false_positives']} "
                       f"| {_fmt(r, 'within_2_sigma', '.3f')} | {r['miou']:.3f} / {r['mpa']:.3f} / {_fmt(r, 'mask_ap50', '.3f')} "
                       f"| {m['miou']:.3f} / {m['mpa']:.3f} / {_fmt(m, 'mask_ap50', '.3f')} "
-                      f"| {len(files) / sum(times):.1f} | {_throughput(est, files):.1f} |", flush=True)
+                      f"| {len(files) / sum(times):.1f} | {_throughput(run_estimators[name], files, workers=1):.1f} "
+                      f"| {_throughput(run_estimators[name], files):.1f} |", flush=True)
 
 
 def _heldout(root: Path, segmenters: dict) -> None:
@@ -149,7 +156,7 @@ def main() -> None:
     segmenters = {"learned": ModelSegmenter(args.model, threads=2), "classical": ClassicalSegmenter()}
     if not args.skip_scenes:
         _render(args.data, 40)
-        _scenes(args.data, segmenters)
+        _scenes(args.data, segmenters, {"learned": ModelSegmenter(args.model, threads=1), "classical": ClassicalSegmenter()})
     _heldout(args.heldout, segmenters)
     _border_recall(args.heldout, segmenters["learned"])
 

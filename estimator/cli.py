@@ -66,7 +66,8 @@ def run(
             require_choice("--segmenter", segmenter, ("auto", "classical"))
         if segmenter == "auto":  # the shipped model when the package has one, else the classical segmenter
             segmenter = f"model:{SHIPPED_MODEL_DIR}" if (SHIPPED_MODEL_DIR / MODEL_FILE).is_file() else "classical"
-        seg = make_segmenter(segmenter, conf=conf, iou=iou, class_=class_)
+        # the network on one thread: beside the geometry of the frame before (one process), or in each worker
+        seg = make_segmenter(segmenter, conf=conf, iou=iou, class_=class_, threads=1)
         settings, train = settings_from_train_config(train_config, fleet, range_model=range_model, edge_method=edges)
         est = Estimator(settings, seg)
         if any(is_live(i) for i in inputs):

@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from calib.errors import InputError
-from estimator.onnx_session import open_session
+from estimator.onnx_session import WORKER_THREADS, open_session
 from estimator.edges import SATURATED
 from estimator.segment import Instance, brightest_channel, instance_from_mask, instance_from_polygon, pixel_hull
 
@@ -153,8 +153,8 @@ class ModelSegmenter:
         # the frame; snapped ones are as the lit pixels, and a wide search there finds glare halos
         self.edge_tolerance_px = SNAPPED_TOLERANCE_PX if snap else 2 * max(FRAME_HW_NOMINAL[0] / self.inner_hw[0], 1.0) + 2
 
-    def __reduce__(self):  # worker processes reload the model from its directory
-        return (_load, (str(self.dir), self.threads, self.snap))
+    def __reduce__(self):  # worker processes reload the model from its directory, on their share of the cores
+        return (_load, (str(self.dir), WORKER_THREADS, self.snap))
 
     def input_tensor(self, image_bgr: np.ndarray) -> np.ndarray:
         """The network's input for a frame."""

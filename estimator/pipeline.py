@@ -312,14 +312,22 @@ class Estimator:
 
     def process(self, image_bgr: np.ndarray) -> FrameResult:
         """Detections and unranged bands (the JSON-ready objects of docs/estimator.md) and warnings of one frame."""
+        return self.range(image_bgr, self.segment(image_bgr))
+
+    def segment(self, image_bgr: np.ndarray) -> list[Instance]:
+        """The segmenter's band instances of a frame (the first half of ``process``; thread-safe)."""
         cam = self.settings.calibration.camera
         h, w = image_bgr.shape[:2]
         if (w, h) != tuple(cam.image_size_px):
             raise ValueError(f"image size {w}x{h} differs from the calibration's {cam.image_size_px[0]}x{cam.image_size_px[1]}")
+        return self.segmenter.segment(image_bgr)
+
+    def range(self, image_bgr: np.ndarray, instances: list[Instance]) -> FrameResult:
+        """The frame's results from its instances (the second half of ``process``)."""
         warnings: list[str] = []
         found, unranged = [], []
         self._vertical_checked = False
-        for inst in sorted(self.segmenter.segment(image_bgr), key=lambda i: i.box[0] - i.box[2]):  # widest first
+        for inst in sorted(instances, key=lambda i: i.box[0] - i.box[2]):  # widest first
             got, cut, warn = self._instance(image_bgr, inst, MAX_CAR_SPLITS)
             warnings += warn
             found += got

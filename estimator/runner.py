@@ -11,6 +11,7 @@ import multiprocessing
 import sys
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -47,15 +48,47 @@ def _init_worker(est: Estimator) -> None:
 
 def _process(est: Estimator, fr):
     """``(frame, FrameResult, seconds, problem)`` of one frame (problem: why it was skipped)."""
+    return _ranged(est, *_segmented(est, fr))
+
+
+def _segmented(est: Estimator, fr):
+    """``(frame, instances, seconds, problem)``: a frame read and segmented (the pipelined loop's first stage)."""
     fr.read()
     if fr.image is None:
         return fr, None, 0.0, fr.problem
     t0 = time.perf_counter()
     try:
-        result = est.process(fr.image)
+        instances = est.segment(fr.image)
     except ValueError as exc:  # a frame that does not fit the calibration
         return fr, None, 0.0, str(exc)
-    return fr, result, time.perf_counter() - t0, None
+    return fr, instances, time.perf_counter() - t0, None
+
+
+def _pipelined(est: Estimator, frames):
+    """One process, two stages: while frame N is ranged, frame N + 1 is read and segmented in a thread.
+
+    Decoding and the network (OpenCV, onnxruntime) let the interpreter go, so
+    the second core works on the next frame while this one's geometry runs:
+    the throughput is nearer the slower stage's than the sum's. Results are
+    those of ``Estimator.process``, in order; the seconds are both stages'.
+    """
+    with ThreadPoolExecutor(1) as pool:
+        pending = None
+        for fr in frames:
+            ahead = pool.submit(_segmented, est, fr)
+            if pending is not None:
+                yield _ranged(est, *pending.result())
+            pending = ahead
+        if pending is not None:
+            yield _ranged(est, *pending.result())
+
+
+def _ranged(est: Estimator, fr, instances, seconds: float, problem):
+    if problem is not None:
+        return fr, None, 0.0, problem
+    t0 = time.perf_counter()
+    result = est.range(fr.image, instances)
+    return fr, result, seconds + time.perf_counter() - t0, None
 
 
 def _work(fr):
@@ -71,8 +104,7 @@ def _processed(est: Estimator, frames, workers: int):
     the workers; other frames travel to them decoded.
     """
     if workers <= 1:
-        for fr in frames:
-            yield _process(est, fr)
+        yield from _pipelined(est, frames)
         return
     ctx = multiprocessing.get_context("spawn")  # fork would copy OpenCV's threads
     window = threading.Semaphore(4 * workers)  # frames in flight: a long video is not read ahead into memory

@@ -319,20 +319,22 @@ class ClassicalSegmenter:
 SEGMENTERS = ("classical", "model:MODEL_DIR", "yolov8:PATH.onnx")
 
 
-def make_segmenter(name: str, *, conf: float = 0.25, iou: float = 0.7, class_: str | int | None = None) -> Segmenter:
+def make_segmenter(name: str, *, conf: float = 0.25, iou: float = 0.7, class_: str | int | None = None,
+                   threads: int = 2) -> Segmenter:
     """A segmenter by name: ``classical``, ``model:MODEL_DIR`` (our trained BandNet, ``estimate train``),
     or ``yolov8:PATH.onnx`` (an Ultralytics YOLOv8-seg export).
 
-    ``conf``, ``iou`` and ``class_`` (name or index) are the YOLOv8 model's thresholds and class.
+    ``conf``, ``iou`` and ``class_`` (name or index) are the YOLOv8 model's thresholds and class;
+    ``threads`` the network's (onnxruntime's) threads.
     """
     if name == "classical":
         return ClassicalSegmenter()
     if name.startswith("model:"):
         from estimator.learned import ModelSegmenter  # onnxruntime only when asked for
 
-        return ModelSegmenter(name.split(":", 1)[1])
+        return ModelSegmenter(name.split(":", 1)[1], threads=threads)
     if name.startswith("yolov8:"):
         from estimator.yolov8 import YoloV8Segmenter  # onnxruntime only when asked for
 
-        return YoloV8Segmenter(name.split(":", 1)[1], conf=conf, iou=iou, class_=class_)
+        return YoloV8Segmenter(name.split(":", 1)[1], conf=conf, iou=iou, class_=class_, threads=threads)
     raise ValueError(f"segmenter: must be one of {', '.join(SEGMENTERS)}, got {name!r}")

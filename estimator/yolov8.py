@@ -30,7 +30,7 @@ import cv2
 import numpy as np
 
 from calib.errors import InputError
-from estimator.onnx_session import open_session
+from estimator.onnx_session import WORKER_THREADS, open_session
 from estimator.segment import Instance, instance_from_mask
 
 __all__ = ["Letterbox", "YoloV8Segmenter", "decode_yolov8_seg", "letterbox", "nms"]
@@ -179,8 +179,8 @@ class YoloV8Segmenter:
                 return k
         raise InputError(f"{self.path}: no class named {class_!r} (the model has {sorted(self.names.values())})")
 
-    def __reduce__(self):  # worker processes rebuild the session from the file
-        return (_rebuild, (str(self.path), self.conf, self.iou, self.class_index, self.threads))
+    def __reduce__(self):  # worker processes rebuild the session from the file, on their share of the cores
+        return (_rebuild, (str(self.path), self.conf, self.iou, self.class_index, WORKER_THREADS))
 
     def segment(self, image_bgr: np.ndarray) -> list[Instance]:
         x, lb = letterbox(image_bgr, self.input_hw)

@@ -8,7 +8,7 @@ import pytest
 
 from conftest import run_cli
 from estimator.cli import app
-from estimator.learned import ModelSegmenter, instances_from_maps
+from estimator.learned import SHIPPED_MODEL_DIR, ModelSegmenter, instances_from_maps
 from estimator.segment import make_segmenter
 from estimator.train import targets
 from sim.dataset import write_scene
@@ -131,3 +131,14 @@ def test_the_frame_is_mirrored_into_the_inputs_margins():
     np.testing.assert_array_equal(x[:, 2:-2, 4:-4], inner)
     np.testing.assert_array_equal(x[:, 2:-2, 3], inner[:, :, 1])  # mirrored about the edge column
     np.testing.assert_array_equal(x[:, 1, 4:-4], inner[:, 1])
+
+
+def test_a_segmenter_sent_to_a_worker_runs_its_network_on_one_thread():
+    import pickle
+
+    seg = ModelSegmenter(SHIPPED_MODEL_DIR, threads=2)
+    assert seg.session.get_session_options().intra_op_num_threads == 2
+    worker = pickle.loads(pickle.dumps(seg))  # what a worker process of `estimate run --workers N` gets
+    assert worker.session.get_session_options().intra_op_num_threads == 1
+    frame = np.zeros((720, 1280, 3), np.uint8)
+    np.testing.assert_array_equal(worker.maps(frame)[0], seg.maps(frame)[0])
