@@ -98,7 +98,7 @@ def _work(fr):
 
 
 def _processed(est: Estimator, frames, workers: int):
-    """The frames' results in order; with ``workers`` > 1, from that many processes.
+    """The frames' results in order; with ``workers`` > 1, from that many processes, else pipelined in this one.
 
     Deferred image files (``iter_frames(defer_images=True)``) are read by
     the workers; other frames travel to them decoded.
