@@ -71,10 +71,18 @@ def _pipelined(est: Estimator, frames):
     the second core works on the next frame while this one's geometry runs:
     the throughput is nearer the slower stage's than the sum's. Results are
     those of ``Estimator.process``, in order; the seconds are both stages'.
+    A live frame is not held back for the next one to arrive: it is ranged at
+    once (latency first).
     """
     with ThreadPoolExecutor(1) as pool:
         pending = None
         for fr in frames:
+            if fr.live:
+                if pending is not None:
+                    yield _ranged(est, *pending.result())
+                    pending = None
+                yield _process(est, fr)
+                continue
             ahead = pool.submit(_segmented, est, fr)
             if pending is not None:
                 yield _ranged(est, *pending.result())

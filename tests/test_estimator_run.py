@@ -338,3 +338,18 @@ def test_a_car_cut_by_the_frame_top_is_reported_unranged_and_scored_as_segmentat
     result = Estimator(EstimatorSettings(CAL, STOCK), alone).process(frame.image)
     assert result.detections == [] and result.unranged == []
 
+
+
+def test_live_frames_are_ranged_at_once_and_like_files(scene_dir, tmp_path):
+    from estimator.runner import run_frames
+    from estimator.sources import Frame
+
+    est = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter())
+    images = [cv2.imread(str(f)) for f in sorted(scene_dir.glob("frame_*.jpg"))]
+    lines = {}
+    for live in (False, True):
+        frames = [Frame(i, f"cam#{i}", float(i), im, live=live) for i, im in enumerate(images)]
+        summary = run_frames(est, iter(frames), tmp_path / f"{live}.jsonl")
+        assert summary["live"] is live and summary["frames"] == len(images)
+        lines[live] = [json.loads(x)["detections"] for x in (tmp_path / f"{live}.jsonl").read_text().splitlines()]
+    assert lines[True] == lines[False] == [est.process(im).detections for im in images]
