@@ -20,10 +20,10 @@
    held-out frames: band-pixel recall by distance to the frame's left and right
    borders (what the mirrored input margin is for; ``MODEL_CARD.md``).
 
-Segmentation scores come twice: of the ranged bands' outlines (what ``estimate
-run`` writes: only the columns that could be ranged, so a band cut by the
-image border scores short) and of the segmenter's own masks (the paper's
-MIoU and MPA are its network's).
+Segmentation scores come twice: of what ``estimate run`` writes (the ranged
+bands' outlines over the columns that could be ranged, and the unranged
+bands cut by the frame's border) and of the segmenter's own masks (the
+paper's MIoU and MPA are its network's).
 """
 
 from __future__ import annotations
@@ -50,9 +50,9 @@ from sim.rig import default_rig  # noqa: E402
 STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
 
 
-def mask_detections(seg, img) -> list[dict]:
-    """The segmenter's own instances as detections to score: each mask's outline (hull), before any geometry."""
-    return [{"polygon": i.polygon_px.tolist(), "score": i.score, "samples": []} for i in seg.segment(img)]
+def mask_detections(instances) -> list[dict]:
+    """A segmenter's own instances as detections to score: each mask's outline (hull), before any geometry."""
+    return [{"polygon": i.polygon_px.tolist(), "score": i.score, "samples": []} for i in instances]
 
 
 def _fmt(d: dict, k: str, spec: str) -> str:
@@ -71,12 +71,12 @@ def _scenes(data: Path, segmenters: dict, run_segmenters: dict) -> None:
             d = data / f"pitch{pitch:g}" / s
             files = sorted(glob.glob(str(d / "frame_*.jpg")))
             # `estimate run` builds its network on one thread (beside the geometry, or one per worker)
-            run_estimators = {name: Estimator(EstimatorSettings(cal, STOCK), s) for name, s in run_segmenters.items()}
+            run_estimators = {name: Estimator(EstimatorSettings(cal, STOCK), rs) for name, rs in run_segmenters.items()}
             for name, seg in segmenters.items():
                 est = Estimator(EstimatorSettings(cal, STOCK), seg)
                 results, times = _run(est, files)
                 r = score_scene(d / "truth.jsonl", results)
-                m = score_scene(d / "truth.jsonl", [{"source": f, "detections": mask_detections(seg, cv2.imread(f))}
+                m = score_scene(d / "truth.jsonl", [{"source": f, "detections": mask_detections(seg.segment(cv2.imread(f)))}
                                                     for f in files])
                 print(f"| {s} | {pitch:g} | {name} | {_fmt(r, 'rmse_m', '.3f')} / {_fmt(r, 'bias_m', '+.3f')} "
                       f"| {_fmt(r, 'coverage', '.3f')} | {_fmt(r, 'recall', '.3f')} | {r['false_positives']} "
@@ -102,8 +102,9 @@ def _heldout(root: Path, segmenters: dict) -> None:
             est = Estimator(EstimatorSettings(cal, STOCK), seg)
             for t in truth:
                 img = cv2.imread(str(part / t["file"]))
-                scores[name, "ranged"].add_frame(t, est.process(img).record(source=t["file"]), part)
-                scores[name, "masks"].add_frame(t, {"source": t["file"], "detections": mask_detections(seg, img)}, part)
+                instances = est.segment(img)  # once: scored as they are, and ranged
+                scores[name, "ranged"].add_frame(t, est.range(img, instances).record(source=t["file"]), part)
+                scores[name, "masks"].add_frame(t, {"source": t["file"], "detections": mask_detections(instances)}, part)
     print(f"\nheld-out rendered frames: {n_frames} (test splits of {', '.join(p.name for p in parts)})\n")
     print("| segmenter | scored | MIoU | MPA | mask AP50 | recall | FP (in empty frames) | RMSE / bias (m) | within 2 sigma |")
     print("|---|---|---|---|---|---|---|---|---|")

@@ -20,9 +20,9 @@ def annotate_frame(image_bgr: np.ndarray, detections: list[dict], warnings: list
     """A copy of the frame with each detection's band, edges and range drawn on it (unranged bands outlined)."""
     out = image_bgr.copy()
     for d in unranged:
-        poly = np.rint(np.asarray(d["polygon"])).astype(np.int32).reshape(-1, 1, 2)
-        cv2.polylines(out, [poly], True, _UNRANGED, 1, cv2.LINE_AA)
-        u, v = np.asarray(d["polygon"]).min(axis=0)
+        polygon = np.asarray(d["polygon"])
+        cv2.polylines(out, [np.rint(polygon).astype(np.int32).reshape(-1, 1, 2)], True, _UNRANGED, 1, cv2.LINE_AA)
+        u, v = polygon.min(axis=0)
         org = (int(np.clip(u, 2, out.shape[1] - 200)), int(np.clip(v + 16, 16, out.shape[0] - 4)))
         cv2.putText(out, f"not ranged: {d['reason']}", org, cv2.FONT_HERSHEY_SIMPLEX, 0.45, _UNRANGED, 1, cv2.LINE_AA)
     overlay = out.copy()

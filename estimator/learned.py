@@ -148,7 +148,6 @@ class ModelSegmenter:
         self.inner_hw = (self.input_hw[0] - 2 * self.margin_px[1], self.input_hw[1] - 2 * self.margin_px[0])
         self.threshold = float(self.card.get("threshold", 0.5))
         self.snap = snap  # outlines snapped to the image's lit pixels (snap_to_image)
-        self.threads = threads
         # unsnapped masks come from a map at half the input resolution: their edges are this coarse in
         # the frame; snapped ones are as the lit pixels, and a wide search there finds glare halos
         self.edge_tolerance_px = SNAPPED_TOLERANCE_PX if snap else 2 * max(FRAME_HW_NOMINAL[0] / self.inner_hw[0], 1.0) + 2

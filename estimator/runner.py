@@ -6,6 +6,7 @@ frame, progress on stderr, per-frame latency for live sources.
 
 from __future__ import annotations
 
+import itertools
 import json
 import multiprocessing
 import sys
@@ -76,19 +77,13 @@ def _pipelined(est: Estimator, frames):
     """
     with ThreadPoolExecutor(1) as pool:
         pending = None
-        for fr in frames:
-            if fr.live:
-                if pending is not None:
-                    yield _ranged(est, *pending.result())
-                    pending = None
-                yield _process(est, fr)
-                continue
-            ahead = pool.submit(_segmented, est, fr)
+        for fr in itertools.chain(frames, [None]):  # None: the end, the last frame's turn (frames stay lazy)
+            ahead = pool.submit(_segmented, est, fr) if fr is not None and not fr.live else None
             if pending is not None:
                 yield _ranged(est, *pending.result())
             pending = ahead
-        if pending is not None:
-            yield _ranged(est, *pending.result())
+            if fr is not None and fr.live:
+                yield _process(est, fr)
 
 
 def _ranged(est: Estimator, fr, instances, seconds: float, problem):

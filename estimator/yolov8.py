@@ -165,7 +165,7 @@ class YoloV8Segmenter:
                              "(one of rank 3: boxes, one of rank 4: mask prototypes)") from None
         self.names = _class_names(self.session)
         self.class_index = self._class_index(class_)
-        self.conf, self.iou, self.threads = conf, iou, threads
+        self.conf, self.iou = conf, iou
         # masks from prototypes at a quarter of the input resolution, the input a fraction of the frame
         self.edge_tolerance_px = 4 * 1280 / max(self.input_hw) + 2
 
