@@ -68,8 +68,11 @@ __all__ = ["EDGE_METHODS", "RANGE_MODELS", "Estimator", "EstimatorSettings", "Fr
 RANGE_MODELS = ("exact", "approx")
 EDGE_METHODS = ("subpixel", "seed")
 ROI_MARGIN_PX = 8  # and the segmenter's edge tolerance beyond it
-CORNER_BLUR_REL_SIGMA = 0.2  # relative error of the blur the corner model assumes
-CORNER_MODEL_REL_SIGMA = 0.25  # relative error of the predicted pull itself
+# The corner model's uncertainty (benchmarks/README.md, "Sigmas"): the blur it assumes is the lower
+# quartile of the band's own step fits (hundreds of them on a near band), so it is known to a few per
+# cent; what the model itself gets wrong (its share of the pull) matters more, and most far off.
+CORNER_BLUR_REL_SIGMA = 0.05  # relative error of the blur the corner model assumes
+CORNER_MODEL_REL_SIGMA = 0.35  # relative error of the predicted pull itself
 CORNER_PHASE_SIGMA_PX = 0.5  # error of where it puts the windows, in columns
 CAR_LENGTH_TOL = 0.15  # a band this much longer than the stock's holds more than one car
 CAR_GAP_MIN_M = 1.5  # the dark stretch between two cars' bands is longer (about 4 m on metro stock)
