@@ -87,6 +87,16 @@ def fit_line_tls(points, weights=None) -> LineFit | FitFailure:
     return LineFit(point=c, direction=direction, rms=rms, inliers=ok)
 
 
+def _median(a: np.ndarray) -> float:
+    """``np.median`` of a 1-D array (the same value), without its overhead: the robust loop calls it often."""
+    n = len(a)
+    k = n // 2
+    if n % 2:
+        return float(np.partition(a, k)[k])
+    part = np.partition(a, (k - 1, k))
+    return float(np.mean(part[k - 1:k + 1]))
+
+
 #: Below this many points the robust fit starts from all of them, not from a least-median start.
 LMEDS_MIN_POINTS = 5
 LMEDS_CANDIDATES = 96
@@ -160,7 +170,7 @@ def fit_line_robust(points, *, threshold_px: float | None = None, max_iterations
             return fit
         r = np.abs(np.where(np.isfinite(p).all(axis=1), (np.nan_to_num(p) - fit.point) @ fit.normal, np.inf))
         if threshold_px is None:
-            mad = np.median(r[keep])
+            mad = _median(r[keep])
             thr = max(3.0 * 1.4826 * mad, 0.05)
         else:
             thr = threshold_px

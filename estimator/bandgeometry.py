@@ -99,6 +99,14 @@ class JointFit:
     cov: np.ndarray
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of homogeneous 3-vectors ``(..., 3)`` (broadcast), without its overhead on small arrays."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack(np.broadcast_arrays(a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), -1)
+
+
 def _ideal(cal: Calibration, q_px: np.ndarray) -> np.ndarray:
     return undistort_points_px(cal.camera, q_px)
 
@@ -158,15 +166,15 @@ def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: f
 
 def _partner_line(cal: Calibration, fit: LineFit, q: np.ndarray, tol_px: float = 1.0) -> LineFit | None:
     """A line through few points ``q (N, 2)`` and the point where ``fit`` meets the horizon."""
-    horizon = np.cross(_horizontal_vanishing_point(cal, -0.5), _horizontal_vanishing_point(cal, 0.5))
-    line = np.cross([*fit.point, 1.0], [*(fit.point + fit.direction), 1.0])
-    vp = _horizontal_vanishing_point(cal, _heading_of_image_point(cal, np.cross(line, horizon)))
+    horizon = _cross(_horizontal_vanishing_point(cal, -0.5), _horizontal_vanishing_point(cal, 0.5))
+    line = _cross([*fit.point, 1.0], [*(fit.point + fit.direction), 1.0])
+    vp = _horizontal_vanishing_point(cal, _heading_of_image_point(cal, _cross(line, horizon)))
     # each point's own line through the vanishing point; their median is the partner, points near it its inliers
-    ln = np.cross(vp[None, :], np.c_[q, np.ones(len(q))])
+    ln = _cross(vp[None, :], np.c_[q, np.ones(len(q))])
     u_ref = float(np.median(q[:, 0]))
     rows = -(ln[:, 0] * u_ref + ln[:, 2]) / ln[:, 1]
     row = float(np.median(rows))
-    best = np.cross(vp, [u_ref, row, 1.0])
+    best = _cross(vp, [u_ref, row, 1.0])
     inl = np.abs(q @ best[:2] + best[2]) / np.hypot(best[0], best[1]) <= tol_px
     if inl.sum() < MIN_PARTNER_POINTS:
         return None
@@ -196,27 +204,24 @@ def _heading_of_image_point(cal: Calibration, x_h: np.ndarray) -> float:
     return float(np.arctan2(v[0], v[2]))
 
 
-def _joint_rows(cal: Calibration, jf_x: np.ndarray, u_ref: float, u_ideal: np.ndarray) -> np.ndarray:
-    """Rows (2, N) of the top and bottom lines of joint parameters ``jf_x`` at ideal columns ``u_ideal``."""
-    vp = _horizontal_vanishing_point(cal, jf_x[0])
+def _joint_heights(cal: Calibration, X: np.ndarray, u_ref: float, u_ideal: np.ndarray) -> np.ndarray:
+    """Band heights (K, N), bottom row minus top row, of joint parameter sets ``X (K, 3)`` at ideal columns ``u_ideal``."""
+    vp = _horizontal_vanishing_points(cal, X[:, 0])  # (K, 3)
     rows = []
-    for row in jf_x[1:]:
-        ln = np.cross(vp, [u_ref, row, 1.0])
-        rows.append(-(ln[0] * u_ideal + ln[2]) / ln[1])
-    return np.array(rows)
+    for row in (X[:, 1], X[:, 2]):
+        # the line vp x (u_ref, row, 1), as np.cross writes it
+        a = vp[:, 1] - vp[:, 2] * row
+        b = vp[:, 2] * u_ref - vp[:, 0]
+        c = vp[:, 0] * row - vp[:, 1] * u_ref
+        rows.append(-(a[:, None] * u_ideal[None, :] + c[:, None]) / b[:, None])
+    return rows[1] - rows[0]
 
 
 def _joint_height_sigma(cal: Calibration, jf: JointFit, u_ideal: np.ndarray) -> np.ndarray:
     """Std dev (N,) of the band's pixel height (bottom row minus top row) at ideal columns, from the joint fit."""
     steps = np.array([1e-6, 1e-3, 1e-3])
-    g = []
-    for k in range(3):
-        e = np.zeros(3)
-        e[k] = steps[k]
-        hp = np.diff(_joint_rows(cal, jf.x + e, jf.u_ref_px, u_ideal), axis=0)[0]
-        hm = np.diff(_joint_rows(cal, jf.x - e, jf.u_ref_px, u_ideal), axis=0)[0]
-        g.append((hp - hm) / (2 * steps[k]))
-    g = np.stack(g, -1)
+    h = _joint_heights(cal, jf.x[None, :] + np.concatenate([np.diag(steps), -np.diag(steps)]), jf.u_ref_px, u_ideal)
+    g = ((h[:3] - h[3:]) / (2 * steps[:, None])).T  # (N, 3) central differences
     return np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", g, jf.cov, g), 0.0))
 
 
@@ -238,9 +243,9 @@ def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bo
         d = line.direction
         return float(line.point[1] + (u_ref - line.point[0]) * d[1] / d[0]) if abs(d[0]) > 1e-9 else np.nan
 
-    l_t = np.cross([*top.point, 1.0], [*(top.point + top.direction), 1.0])
-    l_b = np.cross([*bottom.point, 1.0], [*(bottom.point + bottom.direction), 1.0])
-    x = np.array([_heading_of_image_point(cal, np.cross(l_t, l_b)), row_at(top), row_at(bottom)])
+    l_t = _cross([*top.point, 1.0], [*(top.point + top.direction), 1.0])
+    l_b = _cross([*bottom.point, 1.0], [*(bottom.point + bottom.direction), 1.0])
+    x = np.array([_heading_of_image_point(cal, _cross(l_t, l_b)), row_at(top), row_at(bottom)])
     if not np.all(np.isfinite(x)):
         return None
 
@@ -280,7 +285,7 @@ def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bo
     except np.linalg.LinAlgError:
         return None
     vp = _horizontal_vanishing_point(cal, x[0])
-    t, b = (_line_fit_of(np.cross(vp, [u_ref, row, 1.0]), q, old.inliers)
+    t, b = (_line_fit_of(_cross(vp, [u_ref, row, 1.0]), q, old.inliers)
             for q, row, old in ((qt, x[1], top), (qb, x[2], bottom)))
     return t, b, JointFit(u_ref, x, cov)
 
@@ -325,10 +330,10 @@ def _vertical_partner(cal: Calibration, pitch_rad: float, roll_rad: float, p_top
     """Point of the bottom line on the world-vertical through each top point (ideal pixels)."""
     vp = vertical_vanishing_point_h(cal.camera, pitch_rad, roll_rad)
     P = np.concatenate([p_top_ideal, np.ones((len(p_top_ideal), 1))], axis=1)
-    vert = np.cross(P, vp[None, :])
+    vert = _cross(P, vp[None, :])
     n = bottom.normal
     lb = np.array([n[0], n[1], -n @ bottom.point])
-    x = np.cross(vert, lb[None, :])
+    x = _cross(vert, lb[None, :])
     with np.errstate(divide="ignore", invalid="ignore"):
         return x[:, :2] / x[:, 2:3]
 

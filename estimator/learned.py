@@ -45,6 +45,21 @@ FRAME_HW_NOMINAL = (720, 1280)  # the frames the tolerance is reckoned for
 INFERENCE_MARGIN_PX = (24, 8)
 
 
+def downscale(image: np.ndarray, size_wh: tuple[int, int]) -> np.ndarray:
+    """The image resized to ``size_wh`` for the network: halved by pixel areas while that stays above it, then bilinear.
+
+    OpenCV's area resize is fast at whole ratios only (a 1280x720 frame to
+    480x272 takes 5 ms on one core, halving and bilinear 1 ms); on the held-out
+    frames the network's scores are the same either way.
+    """
+    W, H = size_wh
+    while image.shape[1] >= 2 * W and image.shape[0] >= 2 * H:
+        image = cv2.resize(image, ((image.shape[1] + 1) // 2, (image.shape[0] + 1) // 2), interpolation=cv2.INTER_AREA)
+    if image.shape[:2] == (H, W):
+        return image
+    return cv2.resize(image, (W, H), interpolation=cv2.INTER_LINEAR if image.shape[1] < 2 * W else cv2.INTER_AREA)
+
+
 def preprocess(image_bgr: np.ndarray, input_hw: tuple[int, int], margin_px: tuple[int, int] = (0, 0)) -> np.ndarray:
     """(1, 3, H, W) float32 RGB in 0-1 at the model's input size (H, W), the frame inside a mirrored margin.
 
@@ -52,7 +67,7 @@ def preprocess(image_bgr: np.ndarray, input_hw: tuple[int, int], margin_px: tupl
     """
     H, W = input_hw
     p, q = margin_px
-    img = cv2.resize(image_bgr, (W - 2 * p, H - 2 * q), interpolation=cv2.INTER_AREA)
+    img = downscale(image_bgr, (W - 2 * p, H - 2 * q))
     if p or q:
         img = cv2.copyMakeBorder(img, q, q, p, p, cv2.BORDER_REFLECT_101)
     return np.ascontiguousarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB).transpose(2, 0, 1)[None], dtype=np.float32) / 255.0

@@ -140,9 +140,10 @@ class _CutBand:
 
 @dataclass(frozen=True)
 class _CarGap:
-    """The band holds two cars: cut it at frame column ``u``."""
+    """The band holds two cars: cut it at frame column ``u``; ``inliers``: its first look's (top, bottom)."""
 
     u: int
+    inliers: tuple[np.ndarray, np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -157,6 +158,9 @@ class _EdgeColumns:
     slope_top: np.ndarray  # du/dv of the vertical there
     slope_bottom: np.ndarray
     blurs_px: np.ndarray  # the step fits' blur (sigma) at the edge points, top then bottom
+    # the points a first look at the whole band kept, (top, bottom), when this is a part of it: the
+    # part's own first look starts from them instead of a least-median search
+    start: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def blur_px(self) -> float:
@@ -175,14 +179,24 @@ class _EdgeColumns:
                             cat(self.blurs_px[:len(self.q_top)], other.blurs_px[:len(other.q_top)],
                                 self.blurs_px[len(self.q_top):], other.blurs_px[len(other.q_top):]))
 
-    def within(self, u0: int, u1: int) -> _EdgeColumns:
-        """The edge columns of frame columns ``u0 <= u < u1`` (a part of the band cut at a gap between cars)."""
+    def within(self, u0: int, u1: int, inliers: tuple[np.ndarray, np.ndarray] | None = None) -> _EdgeColumns:
+        """The edge columns of frame columns ``u0 <= u < u1`` (a part of the band cut at a gap between cars).
+
+        ``inliers``: the whole band's first-look inliers (top, bottom); the
+        part keeps those of its points as its ``start`` where they are most
+        of them (else its own first look searches afresh).
+        """
         col = (self.u >= u0) & (self.u < u1)
         top = (self.q_top[:, 0] >= u0) & (self.q_top[:, 0] < u1)
         bot = (self.q_bottom[:, 0] >= u0) & (self.q_bottom[:, 0] < u1)
+        start = None
+        if inliers is not None:
+            start = (inliers[0][top], inliers[1][bot])
+            if any(s.size == 0 or s.mean() < 0.5 for s in start):
+                start = None
         return _EdgeColumns(self.u[col], self.level[col], self.lit[col], self.q_top[top], self.q_bottom[bot],
                             self.slope_top[top], self.slope_bottom[bot],
-                            self.blurs_px[np.r_[top, bot]])
+                            self.blurs_px[np.r_[top, bot]], start)
 
 
 def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
@@ -452,7 +466,7 @@ class Estimator:
             for part in split_instance(inst, got.u, image_bgr.shape[:2]):
                 if part is not None:
                     more, more_cut, warn = self._instance(image_bgr, part, splits - 1,
-                                                          edges.within(part.box[0], part.box[2]))
+                                                          edges.within(part.box[0], part.box[2], got.inliers))
                     out += more
                     cut += more_cut
                     warnings += warn
@@ -514,7 +528,8 @@ class Estimator:
         """The detection (or ``_CarGap``, or None) from a band's edge points."""
         H_img, W_img = image_shape[:2]
         # a first look when the corner model will refit the lines (then through one vanishing point)
-        lines = fit_band_lines(self.settings.calibration, edges.q_top, edges.q_bottom, joint=not self._corner_model)
+        lines = fit_band_lines(self.settings.calibration, edges.q_top, edges.q_bottom, joint=not self._corner_model,
+                               start=edges.start)
         if not lines:
             return None
         keep, runs, occluded = _keep_columns(edges.u, edges.lit)
@@ -596,7 +611,7 @@ class Estimator:
         if may_split:
             gap = self._car_gap(unit, stock, edges, height)
             if gap is not None:
-                return _CarGap(gap)
+                return _CarGap(gap, (lines.top.inliers, lines.bottom.inliers))
         lines, corner_rel_sigma = self._corner_corrected(unit, stock, edges, lines)
         unit = band_ranges(cal, lines, us, 1.0)
         if not unit:

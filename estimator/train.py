@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 from calib.errors import InputError
-from estimator.learned import INFERENCE_MARGIN_PX, MODEL_CARD, MODEL_FILE, OUTLINE_REACH_OUT_PX, preprocess
+from estimator.learned import INFERENCE_MARGIN_PX, MODEL_CARD, MODEL_FILE, OUTLINE_REACH_OUT_PX, downscale, preprocess
 from estimator.net import BandNet, export_onnx
 from estimator.evaluate import segmentation_metrics
 from estimator.yolo_data import instance_map, yolo_items
@@ -74,7 +74,7 @@ def load_sample(item, input_hw) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(f"{item.image}: not a readable image")
     ids, _ = instance_map(item.label, img.shape[:2])
     H, W = input_hw
-    return (cv2.resize(img, (W, H), interpolation=cv2.INTER_AREA),
+    return (downscale(img, (W, H)),
             cv2.resize(ids, (W, H), interpolation=cv2.INTER_NEAREST))
 
 

@@ -153,3 +153,35 @@ def test_implausible_ranges_are_dropped_with_a_warning():
     kept, warnings = _plausible([det(30.0, 0.1), det(600.0, 5.0), det(40.0, 12.0)])
     assert [k[0]["range_m"] for k in kept] == [30.0]
     assert len(warnings) == 2 and "not plausible" in warnings[0]
+
+
+def test_homogeneous_cross_is_numpys_and_the_joint_heights_are_the_lines():
+    from estimator.bandgeometry import _cross, _horizontal_vanishing_point, _joint_heights
+
+    rng = np.random.default_rng(5)
+    a, b = rng.normal(size=(7, 3)), rng.normal(size=(7, 3))
+    np.testing.assert_array_equal(_cross(a, b), np.cross(a, b))
+    np.testing.assert_array_equal(_cross(a[0], b), np.cross(a[0], b))
+    cal = Calibration(CAM, np.radians(8.0), 0.0)
+    X = np.array([[0.05, 300.0, 340.0], [-0.1, 200.0, 215.0]])
+    u = np.array([100.0, 640.0, 1100.0])
+    h = _joint_heights(cal, X, 640.0, u)
+    for x, hk in zip(X, h):  # each line through the heading's horizon point and (640, row)
+        vp = _horizontal_vanishing_point(cal, x[0])
+        rows = [-(ln[0] * u + ln[2]) / ln[1] for ln in (np.cross(vp, [640.0, r, 1.0]) for r in x[1:])]
+        np.testing.assert_allclose(hk, rows[1] - rows[0], rtol=1e-12)
+
+
+def test_a_part_of_a_split_band_starts_from_the_bands_first_look_where_that_kept_most_of_its_points():
+    from estimator.pipeline import _EdgeColumns
+
+    u = np.arange(100, 200)
+    q = np.stack([u + 0.0, np.full(100, 50.0)], -1)
+    edges = _EdgeColumns(u, np.ones(100), np.ones(100, bool), q, q + [0.0, 30.0], np.zeros(100), np.zeros(100),
+                         np.ones(200))
+    top = np.ones(100, bool)
+    bottom = u < 160  # the whole band's bottom line missed the right car's bottom edge
+    left = edges.within(100, 150, (top, bottom))
+    assert left.start is not None and left.start[0].shape == (50,) and left.start[1].all()
+    assert edges.within(150, 200, (top, bottom)).start is None  # mostly outliers there: a search afresh
+    assert edges.within(100, 150).start is None

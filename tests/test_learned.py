@@ -133,6 +133,20 @@ def test_the_frame_is_mirrored_into_the_inputs_margins():
     np.testing.assert_array_equal(x[:, 1, 4:-4], inner[:, 1])
 
 
+def test_frames_are_halved_by_pixel_areas_then_resized_bilinear_for_the_network():
+    from estimator.learned import downscale
+
+    frame = np.random.default_rng(1).integers(0, 255, (720, 1280, 3), np.uint8)
+    half = cv2.resize(frame, (640, 360), interpolation=cv2.INTER_AREA)
+    np.testing.assert_array_equal(downscale(frame, (480, 272)), cv2.resize(half, (480, 272), interpolation=cv2.INTER_LINEAR))
+    np.testing.assert_array_equal(downscale(frame, (320, 180)), cv2.resize(half, (320, 180), interpolation=cv2.INTER_AREA))
+    assert downscale(frame, (1280, 720)) is frame
+    assert downscale(frame, (1400, 800)).shape == (800, 1400, 3)  # larger: bilinear
+    # a flat frame stays flat (no ringing, no offset from the two steps)
+    flat = np.full((720, 1280, 3), 77, np.uint8)
+    assert np.all(downscale(flat, (480, 272)) == 77)
+
+
 def test_a_segmenter_sent_to_a_worker_runs_its_network_on_one_thread():
     import pickle
 

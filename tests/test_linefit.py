@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from calib.linefit import FitFailure, fit_line_robust, fit_line_tls
+from calib.linefit import FitFailure, _median, fit_line_robust, fit_line_tls
 from calib.shapes import ShapeError
 
 
@@ -46,3 +46,11 @@ def test_failures_are_falsy_with_reasons():
         fit_line_tls(np.zeros((5, 3)))
     with pytest.raises(ValueError, match="weights: expected 3 values"):
         fit_line_tls(np.zeros((3, 2)), weights=[1.0, 2.0])
+
+
+def test_the_robust_loops_median_is_numpys():
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 3, 10, 11, 256, 257):
+        a = rng.normal(size=n)
+        assert _median(a) == float(np.median(a))
+        assert _median(np.sort(a)[::-1].copy()) == float(np.median(a))
