@@ -23,7 +23,9 @@
 Segmentation scores come twice: of what ``estimate run`` writes (the ranged
 bands' outlines over the columns that could be ranged, and the unranged
 bands cut by the frame's border) and of the segmenter's own masks (the
-paper's MIoU and MPA are its network's).
+paper's MIoU and MPA are its network's; without the small bands the
+classical second look adds where the network saw nothing, which only the
+geometry's checks make detections).
 """
 
 from __future__ import annotations
@@ -51,8 +53,11 @@ STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
 
 
 def mask_detections(instances) -> list[dict]:
-    """A segmenter's own instances as detections to score: each mask's outline (hull), before any geometry."""
-    return [{"polygon": i.polygon_px.tolist(), "score": i.score, "samples": []} for i in instances]
+    """A segmenter's own instances as detections to score: each mask's outline (hull), before any geometry.
+
+    Not the second look's (``Instance.second_look``): those are candidates the geometry checks, not the network's.
+    """
+    return [{"polygon": i.polygon_px.tolist(), "score": i.score, "samples": []} for i in instances if not i.second_look]
 
 
 def _fmt(d: dict, k: str, spec: str) -> str:
@@ -71,9 +76,10 @@ def _scenes(data: Path, segmenters: dict, run_segmenters: dict) -> None:
             d = data / f"pitch{pitch:g}" / s
             files = sorted(glob.glob(str(d / "frame_*.jpg")))
             # `estimate run` builds its network on one thread (beside the geometry, or one per worker)
-            run_estimators = {name: Estimator(EstimatorSettings(cal, STOCK), rs) for name, rs in run_segmenters.items()}
+            settings = EstimatorSettings(cal, STOCK, camera_height_above_rail_m=rig.height_above_rail_m)
+            run_estimators = {name: Estimator(settings, rs) for name, rs in run_segmenters.items()}
             for name, seg in segmenters.items():
-                est = Estimator(EstimatorSettings(cal, STOCK), seg)
+                est = Estimator(settings, seg)
                 results, times = _run(est, files)
                 r = score_scene(d / "truth.jsonl", results)
                 m = score_scene(d / "truth.jsonl", [{"source": f, "detections": mask_detections(seg.segment(cv2.imread(f)))}
@@ -99,7 +105,7 @@ def _heldout(root: Path, segmenters: dict) -> None:
         cam, pitch, roll = truth_camera(truth[0])
         cal = Calibration(cam, pitch, roll)
         for name, seg in segmenters.items():
-            est = Estimator(EstimatorSettings(cal, STOCK), seg)
+            est = Estimator(EstimatorSettings(cal, STOCK, camera_height_above_rail_m=truth[0]["camera"]["height_above_rail_m"]), seg)
             for t in truth:
                 img = cv2.imread(str(part / t["file"]))
                 instances = est.segment(img)  # once: scored as they are, and ranged

@@ -27,7 +27,7 @@ import numpy as np
 from calib.errors import InputError
 from estimator.onnx_session import WORKER_THREADS, open_session
 from estimator.edges import SATURATED
-from estimator.segment import Instance, brightest_channel, instance_from_mask, instance_from_polygon, pixel_hull
+from estimator.segment import Instance, brightest_channel, instance_from_mask, instance_from_polygon, pixel_hull, second_look
 
 __all__ = ["MODEL_CARD", "MODEL_FILE", "SHIPPED_MODEL_DIR", "ModelSegmenter", "instances_from_maps", "preprocess",
            "snap_to_image"]
@@ -140,7 +140,7 @@ class ModelSegmenter:
 
     name = "model"
 
-    def __init__(self, model_dir, *, threads: int = 2, snap: bool = True) -> None:
+    def __init__(self, model_dir, *, threads: int = 2, snap: bool = True, second: bool = True) -> None:
         self.dir = Path(model_dir)
         path = self.dir / MODEL_FILE
         card = self.dir / MODEL_CARD
@@ -163,12 +163,13 @@ class ModelSegmenter:
         self.inner_hw = (self.input_hw[0] - 2 * self.margin_px[1], self.input_hw[1] - 2 * self.margin_px[0])
         self.threshold = float(self.card.get("threshold", 0.5))
         self.snap = snap  # outlines snapped to the image's lit pixels (snap_to_image)
+        self.second = second  # small bands the network misses, by the classical rules (segment.second_look)
         # unsnapped masks come from a map at half the input resolution: their edges are this coarse in
         # the frame; snapped ones are as the lit pixels, and a wide search there finds glare halos
         self.edge_tolerance_px = SNAPPED_TOLERANCE_PX if snap else 2 * max(FRAME_HW_NOMINAL[0] / self.inner_hw[0], 1.0) + 2
 
     def __reduce__(self):  # worker processes reload the model from its directory, on their share of the cores
-        return (_load, (str(self.dir), WORKER_THREADS, self.snap))
+        return (_load, (str(self.dir), WORKER_THREADS, self.snap, self.second))
 
     def input_tensor(self, image_bgr: np.ndarray) -> np.ndarray:
         """The network's input for a frame."""
@@ -184,11 +185,11 @@ class ModelSegmenter:
     def segment(self, image_bgr: np.ndarray) -> list[Instance]:
         band, outline = self.maps(image_bgr)
         found = instances_from_maps(band, outline, image_bgr.shape[:2], threshold=self.threshold)
-        if not self.snap:
-            return found
-        grow = int(np.ceil(max(image_bgr.shape[0] / band.shape[0], image_bgr.shape[1] / band.shape[1])))
-        return [snap_to_image(i, image_bgr, grow) for i in found]
+        if self.snap:
+            grow = int(np.ceil(max(image_bgr.shape[0] / band.shape[0], image_bgr.shape[1] / band.shape[1])))
+            found = [snap_to_image(i, image_bgr, grow) for i in found]
+        return found + second_look(image_bgr, found) if self.second else found
 
 
-def _load(model_dir: str, threads: int, snap: bool) -> ModelSegmenter:
-    return ModelSegmenter(model_dir, threads=threads, snap=snap)
+def _load(model_dir: str, threads: int, snap: bool, second: bool = True) -> ModelSegmenter:
+    return ModelSegmenter(model_dir, threads=threads, snap=snap, second=second)

@@ -40,7 +40,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from calib.level import rays_level
+from calib.level import depression_tan, rays_level
 from calib.linefit import LineFit, fit_line_robust, fit_line_tls
 from calib.ranging import range_approx_pinhole, vertical_direction_px
 from estimator.bandgeometry import (
@@ -79,6 +79,7 @@ CAR_GAP_MIN_M = 1.5  # the dark stretch between two cars' bands is longer (about
 CAR_GAP_DARK_REL = 0.25  # ... and darker than this share of the band's median light, edges or not
 FRAGMENT_OFFSET_M = 0.5  # two pieces of one car lie on one side line within this
 MAX_CAR_SPLITS = 3
+SECOND_LOOK_HEIGHT_TOL_M = 0.75  # a band the second look found has its windows' lower edge this near the stock's height
 MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
 MAX_REL_SIGMA = 0.2  # a range less certain than this is no range
 DEFAULT_BLUR_PX = 0.8  # a straight edge's blur where no step fit gives one
@@ -96,6 +97,7 @@ class EstimatorSettings:
     edge_method: str = "subpixel"
     min_contrast: float = 0.04  # linear step height of a window edge, as a fraction of full scale
     check_vertical: bool = True
+    camera_height_above_rail_m: float | None = None  # the train's mounting.height_above_rail_m (second-look bands need it)
 
     def __post_init__(self):
         if self.range_model not in RANGE_MODELS:
@@ -241,6 +243,23 @@ def _along_band_m(unit: BandRanges, height_m: float) -> np.ndarray | None:
     s_m = (unit.p_xz_m - unit.p_xz_m[0]) @ unit.side.direction * height_m
     step = np.diff(s_m)
     return s_m if np.all(step > 0) or np.all(step < 0) else None
+
+
+def _at_window_height(cal: Calibration, unit: BandRanges, stock: StockCandidate, height_m: float,
+                      camera_height_m: float | None) -> bool:
+    """Do the band's lower edge's rays, at its range, meet the height above the rail of the stock's windows?
+
+    What tells a far car seen along its side (one lit parallelogram) from a
+    lamp of the same size in the image: ranged as a band, a lamp near the
+    horizon puts its "windows" a metre or more too high. Unknown heights:
+    no.
+    """
+    if camera_height_m is None or stock.window_bottom_above_rail_m is None:
+        return False
+    v = rays_level(cal.camera, np.stack([unit.u, unit.v_bottom], -1), cal.pitch_rad, cal.roll_rad)
+    below_m = np.hypot(unit.p_xz_m[:, 0], unit.p_xz_m[:, 1]) * height_m * depression_tan(v)
+    bottom_m = camera_height_m - float(np.median(below_m))
+    return abs(bottom_m - stock.window_bottom_above_rail_m) <= SECOND_LOOK_HEIGHT_TOL_M
 
 
 def _plausible(found: list) -> tuple[list, list[str]]:
@@ -608,6 +627,8 @@ class Estimator:
         evidence = self._evidence(unit, u, runs, occluded, H_img)
         stock, confidence, scores = choose_stock(list(s.stocks), evidence)
         height = stock.window_height_m
+        if inst.second_look and not _at_window_height(cal, unit, stock, height, s.camera_height_above_rail_m):
+            return None
         if may_split:
             gap = self._car_gap(unit, stock, edges, height)
             if gap is not None:

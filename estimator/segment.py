@@ -14,18 +14,24 @@ blob is kept when it is window-like (tall enough, filled, unclipped): the
 only window of a car in view, or a far car whose windows merged into one blob.
 Lamps, headlights and tail lights are rejected as saturated (in their
 brightest channel).
+
+``second_look``: the same rules, on the small lit blobs that no instance of
+another segmenter covers (a network misses a far car seen along its side,
+one lit parallelogram a few pixels wide, taking it for a lamp). Looked for on
+the frame shrunk four times, checked at full resolution; the geometry asks
+more of what it finds (``Instance.second_look``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import cv2
 import numpy as np
 
 __all__ = ["SEGMENTERS", "ClassicalSegmenter", "brightest_channel", "instance_from_mask", "Instance", "Segmenter", "make_segmenter", "merge_instances",
-           "rasterize", "split_instance"]
+           "rasterize", "second_look", "split_instance"]
 
 
 @dataclass
@@ -44,6 +50,9 @@ class Instance:
         Confidence in [0, 1].
     windows : int or None
         Windows the segmenter counted (None if it does not count them).
+    second_look : bool
+        Found by ``second_look`` where the segmenter saw nothing: the geometry
+        asks more of it (a band at least a window long).
     """
 
     box: tuple[int, int, int, int]
@@ -51,6 +60,7 @@ class Instance:
     polygon_px: np.ndarray
     score: float
     windows: int | None = None
+    second_look: bool = False
 
 
 class Segmenter(Protocol):
@@ -210,12 +220,15 @@ class ClassicalSegmenter:
         self.max_saturated_fraction = max_saturated_fraction
         self.min_lone_height_px = min_lone_height_px
 
+    def level(self, gray: np.ndarray) -> int:
+        """The 8-bit grey level above which a pixel is lit."""
+        if self.threshold is not None:
+            return self.threshold
+        t, _ = cv2.threshold(gray, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+        return max(int(t), self.min_threshold)
+
     def _blobs(self, gray: np.ndarray, brightest: np.ndarray):
-        if self.threshold is None:
-            t, _ = cv2.threshold(gray, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
-            t = max(int(t), self.min_threshold)
-        else:
-            t = self.threshold
+        t = self.level(gray)
         binary = (gray > t).astype(np.uint8)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(binary, connectivity=8)
         blobs = []
@@ -314,6 +327,59 @@ class ClassicalSegmenter:
             if inst is not None:
                 out.append(inst)
         return out
+
+
+#: A far car the network misses is narrower than this (frame pixels): past 90 m seen along its side,
+#: 14-30 px; what is wider, the network has seen.
+SECOND_LOOK_MAX_WIDTH_PX = 40
+_SECOND_LOOK_SHRINK = 4
+
+
+def _overlaps(box, boxes, grow: int) -> bool:
+    u0, v0, u1, v1 = box
+    return any(u0 < b[2] + grow and b[0] - grow < u1 and v0 < b[3] + grow and b[1] - grow < v1 for b in boxes)
+
+
+def second_look(image_bgr: np.ndarray, claimed: list[Instance], *, max_width_px: int = SECOND_LOOK_MAX_WIDTH_PX,
+                classical: ClassicalSegmenter | None = None) -> list[Instance]:
+    """Small bands, by the classical segmenter's rules, where no instance of ``claimed`` is (a network's misses).
+
+    Lit blobs are looked for on the frame shrunk four times (pixel areas:
+    cheap), outside the claimed boxes; each candidate's neighbourhood is then
+    segmented at full resolution with the frame's lit level. Bands wider than
+    ``max_width_px`` are left to the network. The instances are marked
+    ``second_look``.
+    """
+    seg = classical or ClassicalSegmenter()
+    gray = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY) if image_bgr.ndim == 3 else image_bgr
+    H, W = gray.shape
+    t = seg.level(gray)
+    k = _SECOND_LOOK_SHRINK
+    lit = (cv2.resize(gray, (W // k, H // k), interpolation=cv2.INTER_AREA) > t // 2).astype(np.uint8)
+    boxes = [i.box for i in claimed]
+    for u0, v0, u1, v1 in boxes:
+        lit[max(v0 // k - 1, 0):v1 // k + 2, max(u0 // k - 1, 0):u1 // k + 2] = 0
+    n, _, stats, _ = cv2.connectedComponentsWithStats(lit, connectivity=8)
+    at_level = _with_level(seg, t)
+    out = []
+    for x, y, w, h, _area in stats[1:]:
+        if w * k > max_width_px + 2 * k or h * k < seg.min_lone_height_px:
+            continue
+        U0, V0 = max((int(x) - 1) * k, 0), max((int(y) - 1) * k, 0)
+        U1, V1 = min((int(x + w) + 1) * k, W), min((int(y + h) + 1) * k, H)
+        for inst in at_level.segment(image_bgr[V0:V1, U0:U1]):
+            moved = instance_from_polygon(inst.polygon_px + [U0, V0], (H, W), inst.score, inst.windows)
+            if moved is None or moved.box[2] - moved.box[0] > max_width_px or _overlaps(moved.box, boxes + [o.box for o in out], 2):
+                continue
+            out.append(replace(moved, second_look=True))
+    return out
+
+
+def _with_level(seg: ClassicalSegmenter, threshold: int) -> ClassicalSegmenter:
+    """The classical segmenter ``seg`` with a fixed lit level (a crop's own Otsu level is not the frame's)."""
+    return ClassicalSegmenter(threshold=threshold, min_threshold=seg.min_threshold, min_height_px=seg.min_height_px,
+                              min_lone_height_px=seg.min_lone_height_px, saturated=seg.saturated,
+                              max_saturated_fraction=seg.max_saturated_fraction)
 
 
 SEGMENTERS = ("classical", "model:MODEL_DIR", "yolov8:PATH.onnx")

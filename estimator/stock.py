@@ -30,6 +30,7 @@ class StockCandidate:
     window_width_m: float | None = None
     window_pitch_m: float | None = None
     window_corner_radius_m: float | None = None
+    window_bottom_above_rail_m: float | None = None
 
     @property
     def band_length_m(self) -> float | None:

@@ -43,5 +43,6 @@ def settings_from_train_config(path, fleet_option=None, **options):
     for sid in train.target_stocks:
         st = fleet.load_stock(sid).model
         stocks.append(StockCandidate.of(st.stock_id, st))
-    settings = EstimatorSettings(cal, tuple(stocks), response_gamma=train.camera.response_gamma, **options)
+    settings = EstimatorSettings(cal, tuple(stocks), response_gamma=train.camera.response_gamma,
+                                 camera_height_above_rail_m=train.mounting.height_above_rail_m, **options)
     return settings, train

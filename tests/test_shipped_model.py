@@ -68,3 +68,48 @@ def test_far_cars_the_network_merges_are_cut_at_the_dip_of_light_between_them():
     assert len(dets) == 2
     for d, t in zip(sorted(x["range_m"] for x in dets), sorted(i["range_m_median"] for i in frame.instances)):
         assert d == pytest.approx(t, rel=0.03)
+
+
+def _far_car_frame():
+    """Single-car preset at 5 deg, the car at 97 m seen along its side: one lit parallelogram, 14 px wide."""
+    from sim.presets import preset_sequence
+    from sim.turnout import render_scene
+
+    rig = default_rig(5.0)
+    scene, sensor = preset_sequence("single-car", rig, GEOMETRY, 40, np.random.default_rng(7))[37]
+    return rig, render_scene(rig, scene, np.random.default_rng(7), ss=2, sensor=sensor)
+
+
+def test_a_far_car_the_network_misses_is_found_by_the_second_look_and_ranged():
+    rig, frame = _far_car_frame()
+    assert len(frame.instances) == 1
+    assert ModelSegmenter(SHIPPED_MODEL_DIR, second=False).segment(frame.image) == []  # taken for a lamp
+    seg = ModelSegmenter(SHIPPED_MODEL_DIR)
+    found = seg.segment(frame.image)
+    assert len(found) == 1 and found[0].second_look
+    settings = EstimatorSettings(Calibration(rig.camera, rig.pitch_rad, rig.roll_rad), STOCK,
+                                 camera_height_above_rail_m=rig.height_above_rail_m)
+    dets = Estimator(settings, seg).range(frame.image, found).detections
+    assert len(dets) == 1
+    assert dets[0]["range_m"] == pytest.approx(frame.instances[0]["range_m_median"], rel=0.03)
+    # without the camera's height above the rail, nothing tells it from a lamp: not reported
+    settings = EstimatorSettings(settings.calibration, STOCK)
+    assert Estimator(settings, seg).range(frame.image, found).detections == []
+
+
+def test_a_lamp_the_size_of_a_far_window_at_the_horizon_is_not_a_band():
+    from estimator.segment import second_look
+
+    rig = default_rig(5.0)
+    img = np.random.default_rng(0).integers(0, 12, (720, 1280, 3)).astype(np.uint8)
+    horizon = int(round(rig.camera.cy - rig.camera.fy * np.tan(rig.pitch_rad)))
+    img[horizon - 12:horizon + 5, 520:531] = 210  # lit, not saturated, 11 x 17 px: a far window's size
+    found = second_look(img, [])
+    assert len(found) == 1 and found[0].second_look
+    settings = EstimatorSettings(Calibration(rig.camera, rig.pitch_rad, rig.roll_rad), STOCK,
+                                 camera_height_above_rail_m=rig.height_above_rail_m)
+    assert Estimator(settings, ModelSegmenter(SHIPPED_MODEL_DIR)).process(img).detections == []
+    # what a segmenter claims, and what is wider than a far car, the second look leaves alone
+    assert second_look(img, found) == []
+    img[horizon + 40:horizon + 60, 300:360] = 210
+    assert len(second_look(img, [])) == 1
