@@ -70,6 +70,9 @@ def run(
         seg = make_segmenter(segmenter, conf=conf, iou=iou, class_=class_, threads=1)
         settings, train = settings_from_train_config(train_config, fleet, range_model=range_model, edge_method=edges)
         est = Estimator(settings, seg)
+        if getattr(seg, "second", False) and settings.camera_height_above_rail_m is None:
+            sys.stderr.write(f"note: {train_config}: mounting.height_above_rail_m is not set: far bands the network "
+                             "misses (its second look, docs/estimator.md) are not reported\n")
         if any(is_live(i) for i in inputs):
             workers = 1
         elif workers == 0:

@@ -144,6 +144,15 @@ def test_approx_model_is_available_and_differs(scene_dir, train, tmp_path):
     assert outs["exact"] != outs["approx"]
 
 
+def test_a_train_without_its_camera_height_is_ranged_with_a_note_that_the_second_look_is_off(scene_dir, train, fleet,
+                                                                                            tmp_path):
+    assert "second look" not in estimate("run", scene_dir, "--train-config", train, "--out", tmp_path / "a.jsonl").stderr
+    assert fleet("set", "TWL-EXAMPLE-A", "mounting.height_above_rail_m=null").exit_code == 0
+    r = estimate("run", scene_dir, "--train-config", train, "--out", tmp_path / "b.jsonl", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert "mounting.height_above_rail_m is not set" in r.stderr and json.loads(r.stdout)["detections"] == 3
+
+
 def test_uncalibrated_train_is_refused(scene_dir, fleet_dir, tmp_path):
     out = tmp_path / "r.jsonl"
     r = estimate("run", scene_dir, "--train-config", fleet_dir / "trains" / "TWL-EXAMPLE-B.yaml", "--out", out)
