@@ -67,9 +67,13 @@ def preprocess(image_bgr: np.ndarray, input_hw: tuple[int, int], margin_px: tupl
     """
     H, W = input_hw
     p, q = margin_px
-    img = downscale(image_bgr, (W - 2 * p, H - 2 * q))
-    if p or q:
-        img = cv2.copyMakeBorder(img, q, q, p, p, cv2.BORDER_REFLECT_101)
+    return _tensor(downscale(image_bgr, (W - 2 * p, H - 2 * q)), margin_px)
+
+
+def _tensor(small_bgr: np.ndarray, margin_px: tuple[int, int]) -> np.ndarray:
+    """``preprocess`` of a frame already shrunk to the input's inner size."""
+    p, q = margin_px
+    img = cv2.copyMakeBorder(small_bgr, q, q, p, p, cv2.BORDER_REFLECT_101) if p or q else small_bgr
     return np.ascontiguousarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB).transpose(2, 0, 1)[None], dtype=np.float32) / 255.0
 
 
@@ -175,20 +179,29 @@ class ModelSegmenter:
         """The network's input for a frame."""
         return preprocess(image_bgr, self.input_hw, self.margin_px)
 
-    def maps(self, image_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Band and outline probabilities over the frame (output resolution: half the input's; margins cut off)."""
-        y = self.session.run(None, {self.input_name: self.input_tensor(image_bgr)})[0][0]
+    def shrunk(self, image_bgr: np.ndarray) -> np.ndarray:
+        """The frame at the network's input size, margins not included (BGR uint8)."""
+        return downscale(image_bgr, (self.inner_hw[1], self.inner_hw[0]))
+
+    def maps(self, image_bgr: np.ndarray, shrunk: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Band and outline probabilities over the frame (output resolution: half the input's; margins cut off).
+
+        ``shrunk``: the frame already at the input size (``shrunk()``), when the caller has it.
+        """
+        small = self.shrunk(image_bgr) if shrunk is None else shrunk
+        y = self.session.run(None, {self.input_name: _tensor(small, self.margin_px)})[0][0]
         p, q = self.margin_px[0] // 2, self.margin_px[1] // 2
         y = y[:, q:q + (self.inner_hw[0] + 1) // 2, p:p + (self.inner_hw[1] + 1) // 2]
         return _sigmoid(y[0]), _sigmoid(y[1])
 
     def segment(self, image_bgr: np.ndarray) -> list[Instance]:
-        band, outline = self.maps(image_bgr)
+        small = self.shrunk(image_bgr)
+        band, outline = self.maps(image_bgr, small)
         found = instances_from_maps(band, outline, image_bgr.shape[:2], threshold=self.threshold)
         if self.snap:
             grow = int(np.ceil(max(image_bgr.shape[0] / band.shape[0], image_bgr.shape[1] / band.shape[1])))
             found = [snap_to_image(i, image_bgr, grow) for i in found]
-        return found + second_look(image_bgr, found) if self.second else found
+        return found + second_look(image_bgr, found, shrunk=small) if self.second else found
 
 
 def _load(model_dir: str, threads: int, snap: bool, second: bool = True) -> ModelSegmenter:

@@ -18,8 +18,8 @@ brightest channel).
 ``second_look``: the same rules, on the small lit blobs that no instance of
 another segmenter covers (a network misses a far car seen along its side,
 one lit parallelogram a few pixels wide, taking it for a lamp). Looked for on
-the frame shrunk four times, checked at full resolution; the geometry asks
-more of what it finds (``Instance.second_look``).
+the frame as the network was given it, checked at full resolution; the
+geometry asks more of what it finds (``Instance.second_look``).
 """
 
 from __future__ import annotations
@@ -340,33 +340,36 @@ def _overlaps(box, boxes, grow: int) -> bool:
     return any(u0 < b[2] + grow and b[0] - grow < u1 and v0 < b[3] + grow and b[1] - grow < v1 for b in boxes)
 
 
-def second_look(image_bgr: np.ndarray, claimed: list[Instance], *, max_width_px: int = SECOND_LOOK_MAX_WIDTH_PX,
-                classical: ClassicalSegmenter | None = None) -> list[Instance]:
+def second_look(image_bgr: np.ndarray, claimed: list[Instance], *, shrunk: np.ndarray | None = None,
+                max_width_px: int = SECOND_LOOK_MAX_WIDTH_PX, classical: ClassicalSegmenter | None = None) -> list[Instance]:
     """Small bands, by the classical segmenter's rules, where no instance of ``claimed`` is (a network's misses).
 
-    Lit blobs are looked for on the frame shrunk four times (pixel areas:
-    cheap), outside the claimed boxes; each candidate's neighbourhood is then
-    segmented at full resolution with the frame's lit level. Bands wider than
-    ``max_width_px`` are left to the network. The instances are marked
-    ``second_look``.
+    Lit blobs are looked for on a shrunk frame (``shrunk``: the frame a
+    network was given, any size; else the frame shrunk four times), outside the
+    claimed boxes, at the lit level of its pixels; each candidate's
+    neighbourhood is then segmented at full resolution with that level. Bands
+    wider than ``max_width_px`` are left to the network. The instances are
+    marked ``second_look``.
     """
     seg = classical or ClassicalSegmenter()
-    gray = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY) if image_bgr.ndim == 3 else image_bgr
-    H, W = gray.shape
-    t = seg.level(gray)
-    k = _SECOND_LOOK_SHRINK
-    lit = (cv2.resize(gray, (W // k, H // k), interpolation=cv2.INTER_AREA) > t // 2).astype(np.uint8)
+    H, W = image_bgr.shape[:2]
+    if shrunk is None:
+        shrunk = cv2.resize(image_bgr, (W // _SECOND_LOOK_SHRINK, H // _SECOND_LOOK_SHRINK), interpolation=cv2.INTER_AREA)
+    small = cv2.cvtColor(shrunk, cv2.COLOR_BGR2GRAY) if shrunk.ndim == 3 else shrunk
+    sy, sx = H / small.shape[0], W / small.shape[1]
+    t = seg.level(small)
+    lit = (small > t // 2).astype(np.uint8)
     boxes = [i.box for i in claimed]
     for u0, v0, u1, v1 in boxes:
-        lit[max(v0 // k - 1, 0):v1 // k + 2, max(u0 // k - 1, 0):u1 // k + 2] = 0
+        lit[max(int(v0 / sy) - 1, 0):int(np.ceil(v1 / sy)) + 1, max(int(u0 / sx) - 1, 0):int(np.ceil(u1 / sx)) + 1] = 0
     n, _, stats, _ = cv2.connectedComponentsWithStats(lit, connectivity=8)
     at_level = _with_level(seg, t)
     out = []
     for x, y, w, h, _area in stats[1:]:
-        if w * k > max_width_px + 2 * k or h * k < seg.min_lone_height_px:
+        if w * sx > max_width_px + 2 * sx or h * sy < seg.min_lone_height_px:
             continue
-        U0, V0 = max((int(x) - 1) * k, 0), max((int(y) - 1) * k, 0)
-        U1, V1 = min((int(x + w) + 1) * k, W), min((int(y + h) + 1) * k, H)
+        U0, V0 = max(int((x - 1) * sx), 0), max(int((y - 1) * sy), 0)
+        U1, V1 = min(int(np.ceil((x + w + 1) * sx)), W), min(int(np.ceil((y + h + 1) * sy)), H)
         for inst in at_level.segment(image_bgr[V0:V1, U0:U1]):
             moved = instance_from_polygon(inst.polygon_px + [U0, V0], (H, W), inst.score, inst.windows)
             if moved is None or moved.box[2] - moved.box[0] > max_width_px or _overlaps(moved.box, boxes + [o.box for o in out], 2):
