@@ -86,6 +86,7 @@ DEFAULT_BLUR_PX = 0.8  # a straight edge's blur where no step fit gives one
 CUT_EDGE_RMS_PX = 0.5  # the one visible edge of a band cut by the border lies on a line within this
 CUT_EDGE_MATCH_PX = 2.0  # ... and on the same edge's line of a ranged car of its train within this
 VERTICAL_CHECK_DEG = 2.0  # warn when the image's verticals disagree with the calibration by more
+VERTICAL_CHECK_EVERY = 25  # frames between two checks (a camera's mounting moves slowly; about a second)
 
 
 @dataclass(frozen=True)
@@ -340,6 +341,8 @@ class Estimator:
         self.segmenter = segmenter
         self._lut = linearize_lut(settings.response_gamma)
         self._vertical_checked = False
+        self._frames = 0  # frames ranged so far, and the first one whose verticals are checked
+        self._next_vertical_check = 0
         self._corner_model = any(c.has_window_layout for c in settings.stocks)
         self._edge_tolerance_px = int(getattr(segmenter, "edge_tolerance_px", 0))  # how coarse its masks are
         self._weights = np.float32([0.114, 0.587, 0.299])  # BGR luma weights, applied to linear values
@@ -362,7 +365,8 @@ class Estimator:
         """The frame's results from its instances (the second half of ``process``)."""
         warnings: list[str] = []
         found, unranged = [], []
-        self._vertical_checked = False
+        self._vertical_checked = self._frames < self._next_vertical_check
+        self._frames += 1
         for inst in sorted(instances, key=lambda i: i.box[0] - i.box[2]):  # widest first
             got, cut, warn = self._instance(image_bgr, inst, MAX_CAR_SPLITS)
             warnings += warn
@@ -512,7 +516,8 @@ class Estimator:
         slope = np.interp(np.arange(len(u)), probe, d[:, 0] / d[:, 1])
         warnings = []
         seen_deg = None
-        # the check needs one band a frame (the widest first): pitch and roll are the camera's, not the band's
+        # the check needs one band (the widest first), every VERTICAL_CHECK_EVERY frames or at the first
+        # band it can be made on after that: pitch and roll are the camera's, not the band's, and drift slowly
         check = s.check_vertical and not self._vertical_checked
         if check or s.edge_method == "seed":
             gray_roi = cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY) if roi.ndim == 3 else roi
@@ -520,6 +525,7 @@ class Estimator:
             expected_deg = float(np.degrees(np.arctan(np.median(slope))))
             if check and seen_deg is not None and n_seg >= 3:
                 self._vertical_checked = True
+                self._next_vertical_check = self._frames - 1 + VERTICAL_CHECK_EVERY
                 if abs(seen_deg - expected_deg) > VERTICAL_CHECK_DEG:
                     warnings.append(f"band at u={u[0]}..{u[-1]}: window edges lean {seen_deg:+.1f} deg, the calibration "
                                     f"says {expected_deg:+.1f} deg (check pitch and roll)")

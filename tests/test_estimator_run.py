@@ -362,3 +362,15 @@ def test_live_frames_are_ranged_at_once_and_like_files(scene_dir, tmp_path):
         assert summary["live"] is live and summary["frames"] == len(images)
         lines[live] = [json.loads(x)["detections"] for x in (tmp_path / f"{live}.jsonl").read_text().splitlines()]
     assert lines[True] == lines[False] == [est.process(im).detections for im in images]
+
+
+def test_a_camera_rolled_from_its_calibration_is_warned_of_every_25_frames():
+    rolled = default_rig(8.0, roll_deg=4.0)
+    scene, sensor = preset_sequence("single-car", rolled, GEOMETRY, 3, np.random.default_rng(5))[1]
+    image = render_scene(rolled, scene, np.random.default_rng(5), ss=2, sensor=sensor).image
+    est = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter())  # calibrated level: the image leans 4 deg
+    warned = [k for k in range(30) if any("check pitch and roll" in w for w in est.process(image).warnings)]
+    assert warned == [0, 25]
+    right = Estimator(EstimatorSettings(Calibration(rolled.camera, rolled.pitch_rad, rolled.roll_rad), STOCK),
+                      ClassicalSegmenter())
+    assert not any("check pitch and roll" in w for w in right.process(image).warnings)
