@@ -49,6 +49,7 @@ bench: setup
 	$(PY) benchmarks/bench_calib.py
 	$(PY) benchmarks/bench_estimator.py
 	$(PY) benchmarks/bench_learned.py
+	$(PY) benchmarks/bench_speed.py
 
 # Our segmenter against Ultralytics YOLOv8n-seg (exported to ONNX at 640), in one onnxruntime.
 # Ultralytics (AGPL, with its own torch and opencv-python) lives in a venv of its own,
