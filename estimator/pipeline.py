@@ -68,7 +68,7 @@ __all__ = ["EDGE_METHODS", "RANGE_MODELS", "Estimator", "EstimatorSettings", "Fr
 RANGE_MODELS = ("exact", "approx")
 EDGE_METHODS = ("subpixel", "seed")
 ROI_MARGIN_PX = 8  # and the segmenter's edge tolerance beyond it
-# The corner model's uncertainty (benchmarks/README.md, "Sigmas"): the blur it assumes is the lower
+# The corner model's uncertainty (benchmarks/README.md, the "sigmas honest" target): the blur it assumes is the lower
 # quartile of the band's own step fits (hundreds of them on a near band), so it is known to a few per
 # cent; what the model itself gets wrong (its share of the pull) matters more, and most far off.
 CORNER_BLUR_REL_SIGMA = 0.05  # relative error of the blur the corner model assumes
