@@ -168,7 +168,8 @@ def split_instance(inst: Instance, u_cut: int, shape_hw) -> tuple[Instance | Non
     left, right = inst.mask.copy(), inst.mask.copy()
     left[:, k:] = False
     right[:, :k] = False
-    return instance_from_mask(left, (u0, v0), inst.score), instance_from_mask(right, (u0, v0), inst.score)
+    parts = (instance_from_mask(left, (u0, v0), inst.score), instance_from_mask(right, (u0, v0), inst.score))
+    return tuple(replace(p, second_look=inst.second_look) if p is not None else None for p in parts)
 
 
 def merge_instances(a: Instance, b: Instance, shape_hw) -> Instance | None:
@@ -176,7 +177,9 @@ def merge_instances(a: Instance, b: Instance, shape_hw) -> Instance | None:
     pts = np.concatenate([a.polygon_px, b.polygon_px]).astype(np.float32)
     hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
     windows = a.windows + b.windows if a.windows is not None and b.windows is not None else None
-    return instance_from_polygon(hull, shape_hw, max(a.score, b.score), windows)
+    union = instance_from_polygon(hull, shape_hw, max(a.score, b.score), windows)
+    # a second look's band joined to the segmenter's own is the segmenter's
+    return replace(union, second_look=a.second_look and b.second_look) if union is not None else None
 
 
 @dataclass(frozen=True)

@@ -113,3 +113,16 @@ def test_a_lamp_the_size_of_a_far_window_at_the_horizon_is_not_a_band():
     assert second_look(img, found) == []
     img[horizon + 40:horizon + 60, 300:360] = 210
     assert len(second_look(img, [])) == 1
+
+
+def test_the_parts_of_a_second_look_band_are_second_look_bands_and_a_join_with_the_networks_is_the_networks():
+    from dataclasses import replace
+
+    from estimator.segment import instance_from_polygon, merge_instances, split_instance
+
+    box = np.array([[100.0, 50.0], [139.0, 50.0], [139.0, 80.0], [100.0, 80.0]])
+    seen = replace(instance_from_polygon(box, (720, 1280), 0.5), second_look=True)
+    assert all(p.second_look for p in split_instance(seen, 120, (720, 1280)))
+    network = instance_from_polygon(box + [60.0, 0.0], (720, 1280), 0.9)
+    assert merge_instances(seen, seen, (720, 1280)).second_look
+    assert not merge_instances(seen, network, (720, 1280)).second_look
