@@ -209,11 +209,8 @@ def _joint_heights(cal: Calibration, X: np.ndarray, u_ref: float, u_ideal: np.nd
     vp = _horizontal_vanishing_points(cal, X[:, 0])  # (K, 3)
     rows = []
     for row in (X[:, 1], X[:, 2]):
-        # the line vp x (u_ref, row, 1), as np.cross writes it
-        a = vp[:, 1] - vp[:, 2] * row
-        b = vp[:, 2] * u_ref - vp[:, 0]
-        c = vp[:, 0] * row - vp[:, 1] * u_ref
-        rows.append(-(a[:, None] * u_ideal[None, :] + c[:, None]) / b[:, None])
+        ln = _cross(vp, np.stack([np.full_like(row, u_ref), row, np.ones_like(row)], -1))  # through (u_ref, row)
+        rows.append(-(ln[:, :1] * u_ideal[None, :] + ln[:, 2:]) / ln[:, 1:2])
     return rows[1] - rows[0]
 
 

@@ -137,8 +137,7 @@ class _CutBand:
         line = fit_line_tls(np.array([[x["u"], x[self.edge]] for x in s]))
         if not line:
             return False
-        normal = np.array([-line.direction[1], line.direction[0]])
-        return bool(np.median(np.abs((self.points - line.point) @ normal)) <= CUT_EDGE_MATCH_PX)
+        return bool(np.median(np.abs((self.points - line.point) @ line.normal)) <= CUT_EDGE_MATCH_PX)
 
 
 @dataclass(frozen=True)
@@ -340,8 +339,7 @@ class Estimator:
         self.settings = settings
         self.segmenter = segmenter
         self._lut = linearize_lut(settings.response_gamma)
-        self._vertical_checked = False
-        self._frames = 0  # frames ranged so far, and the first one whose verticals are checked
+        self._frame = -1  # the frame being ranged (counted from 0), and the first whose verticals are checked
         self._next_vertical_check = 0
         self._corner_model = any(c.has_window_layout for c in settings.stocks)
         self._edge_tolerance_px = int(getattr(segmenter, "edge_tolerance_px", 0))  # how coarse its masks are
@@ -365,8 +363,7 @@ class Estimator:
         """The frame's results from its instances (the second half of ``process``)."""
         warnings: list[str] = []
         found, unranged = [], []
-        self._vertical_checked = self._frames < self._next_vertical_check
-        self._frames += 1
+        self._frame += 1
         for inst in sorted(instances, key=lambda i: i.box[0] - i.box[2]):  # widest first
             got, cut, warn = self._instance(image_bgr, inst, MAX_CAR_SPLITS)
             warnings += warn
@@ -518,14 +515,13 @@ class Estimator:
         seen_deg = None
         # the check needs one band (the widest first), every VERTICAL_CHECK_EVERY frames or at the first
         # band it can be made on after that: pitch and roll are the camera's, not the band's, and drift slowly
-        check = s.check_vertical and not self._vertical_checked
+        check = s.check_vertical and self._frame >= self._next_vertical_check
         if check or s.edge_method == "seed":
             gray_roi = cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY) if roi.ndim == 3 else roi
             seen_deg, n_seg = vertical_angle_from_image(gray_roi, mask, inst.polygon_px - [ou, ov])
             expected_deg = float(np.degrees(np.arctan(np.median(slope))))
             if check and seen_deg is not None and n_seg >= 3:
-                self._vertical_checked = True
-                self._next_vertical_check = self._frames - 1 + VERTICAL_CHECK_EVERY
+                self._next_vertical_check = self._frame + VERTICAL_CHECK_EVERY
                 if abs(seen_deg - expected_deg) > VERTICAL_CHECK_DEG:
                     warnings.append(f"band at u={u[0]}..{u[-1]}: window edges lean {seen_deg:+.1f} deg, the calibration "
                                     f"says {expected_deg:+.1f} deg (check pitch and roll)")

@@ -24,6 +24,7 @@ geometry asks more of what it finds (``Instance.second_look``).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, replace
 from typing import Protocol
 
@@ -52,7 +53,7 @@ class Instance:
         Windows the segmenter counted (None if it does not count them).
     second_look : bool
         Found by ``second_look`` where the segmenter saw nothing: the geometry
-        asks more of it (a band at least a window long).
+        asks more of it (its windows at the stock's height above the rail).
     """
 
     box: tuple[int, int, int, int]
@@ -383,9 +384,9 @@ def second_look(image_bgr: np.ndarray, claimed: list[Instance], *, shrunk: np.nd
 
 def _with_level(seg: ClassicalSegmenter, threshold: int) -> ClassicalSegmenter:
     """The classical segmenter ``seg`` with a fixed lit level (a crop's own Otsu level is not the frame's)."""
-    return ClassicalSegmenter(threshold=threshold, min_threshold=seg.min_threshold, min_height_px=seg.min_height_px,
-                              min_lone_height_px=seg.min_lone_height_px, saturated=seg.saturated,
-                              max_saturated_fraction=seg.max_saturated_fraction)
+    fixed = copy.copy(seg)
+    fixed.threshold = threshold
+    return fixed
 
 
 SEGMENTERS = ("classical", "model:MODEL_DIR", "yolov8:PATH.onnx")
