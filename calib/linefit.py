@@ -73,18 +73,29 @@ def fit_line_tls(points, weights=None) -> LineFit | FitFailure:
     ok = np.isfinite(p).all(axis=1) & np.isfinite(w) & (w > 0)
     if ok.sum() < 2:
         return FitFailure(f"need at least 2 finite points, got {int(ok.sum())}")
-    pw, ww = p[ok], w[ok]
-    c = (pw * ww[:, None]).sum(axis=0) / ww.sum()
+    return _tls(p[ok], w[ok], ok)
+
+
+def _tls(pw: np.ndarray, ww: np.ndarray, inliers: np.ndarray) -> LineFit | FitFailure:
+    """TLS line through finite points ``pw (M, 2)`` with positive weights ``ww (M,)``; ``inliers`` as given.
+
+    The 2x2 scatter matrix's principal axis in closed form (no eigensolver:
+    the robust loop calls this often, for few points).
+    """
+    ws = ww.sum()
+    c = ww @ pw / ws
     d = pw - c
-    cov = (d * ww[:, None]).T @ d / ww.sum()
-    evals, evecs = np.linalg.eigh(cov)
-    if evals[1] <= 1e-18 * max(1.0, abs(evals).max()):  # all points (nearly) at the centroid
+    wd = d * ww[:, None]
+    sxx, sxy, syy = float(wd[:, 0] @ d[:, 0]) / ws, float(wd[:, 0] @ d[:, 1]) / ws, float(wd[:, 1] @ d[:, 1]) / ws
+    if 0.5 * (sxx + syy) + np.hypot(0.5 * (sxx - syy), sxy) <= 1e-18:  # all points (nearly) at the centroid
         return FitFailure("points coincide: no direction")
-    direction = evecs[:, 1]
+    theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    direction = np.array([np.cos(theta), np.sin(theta)])
     if direction[np.argmax(np.abs(direction))] < 0:
         direction = -direction
-    rms = float(np.sqrt(max(evals[0], 0.0)))
-    return LineFit(point=c, direction=direction, rms=rms, inliers=ok)
+    off = d @ np.array([-direction[1], direction[0]])
+    rms = float(np.sqrt(max(float(ww @ (off * off)) / ws, 0.0)))
+    return LineFit(point=c, direction=direction, rms=rms, inliers=inliers)
 
 
 def _median(a: np.ndarray) -> float:
@@ -162,13 +173,19 @@ def fit_line_robust(points, *, threshold_px: float | None = None, max_iterations
     elif keep.sum() >= LMEDS_MIN_POINTS:
         keep = _lmeds_inliers(p, keep, threshold_px)
     fit: LineFit | FitFailure = FitFailure("no iterations")
+    finite = np.isfinite(p).all(axis=1)
+    pz = np.where(finite[:, None], p, 0.0)
+    usable = finite & np.isfinite(w) & (w > 0)
     for _ in range(max_iterations):
         if keep.sum() < min_inliers:
             return FitFailure(f"only {int(keep.sum())} inliers left, need {min_inliers}")
-        fit = fit_line_tls(p[keep], w[keep])
+        k = keep & usable
+        if k.sum() < 2:
+            return FitFailure(f"need at least 2 finite points, got {int(k.sum())}")
+        fit = _tls(p[k], w[k], k)
         if not fit:
             return fit
-        r = np.abs(np.where(np.isfinite(p).all(axis=1), (np.nan_to_num(p) - fit.point) @ fit.normal, np.inf))
+        r = np.abs(np.where(finite, (pz - fit.point) @ fit.normal, np.inf))
         if threshold_px is None:
             mad = _median(r[keep])
             thr = max(3.0 * 1.4826 * mad, 0.05)

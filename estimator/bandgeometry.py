@@ -23,17 +23,18 @@ distortion coefficients' through the rays of each column's edge rows.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from calib.camera import (
     CameraModel,
+    distort_normalized,
+    distortion_jacobian,
     project_points,
     undistort_points_px,
-    unproject_points_z1,
 )
-from calib.level import R_level_cam, depression_tan, rays_level
+from calib.level import R_level_cam, depression_tan
 from calib.linefit import FitFailure, LineFit, fit_line_robust, fit_line_tls
 from calib.ranging import range_from_depression_tans, vertical_vanishing_point_h
 
@@ -46,6 +47,7 @@ __all__ = [
     "fit_band_lines",
     "line_rows_at_columns",
     "side_line_of",
+    "undistort_with_steps",
 ]
 
 MIN_EDGE_POINTS = 6
@@ -111,21 +113,41 @@ def _ideal(cal: Calibration, q_px: np.ndarray) -> np.ndarray:
     return undistort_points_px(cal.camera, q_px)
 
 
+def undistort_with_steps(cal: Calibration, q_px: np.ndarray, slope: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Edge points ``q_px (N, 2)`` undistorted (ideal pixels), and how far each moves per pixel moved along its vertical.
+
+    ``slope (N,)``: du/dv of the vertical direction at each point. A point
+    moved by ``dv`` pixels along it, ``q + dv (slope, 1)``, is at
+    ``ideal + dv * step`` in the ideal image, to second order in ``dv``:
+    for sub-pixel moves (the corner model's) within about 1e-5 px for any
+    lens the calibration accepts. One undistortion for the point and both
+    its neighbours (central difference).
+    """
+    q = np.asarray(q_px, np.float64).reshape(-1, 2)
+    d = 0.5 * np.stack([np.asarray(slope, np.float64), np.ones(len(q))], -1)
+    ideal = _ideal(cal, np.concatenate([q, q - d, q + d]))
+    n = len(q)
+    return ideal[:n], ideal[2 * n:] - ideal[n:2 * n]
+
+
 def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: float = 0.02,
-                   start: tuple[np.ndarray, np.ndarray] | None = None, joint: bool = True) -> BandLines | FitFailure:
+                   start: tuple[np.ndarray, np.ndarray] | None = None, joint: bool = True,
+                   undistorted: bool = False) -> BandLines | FitFailure:
     """Robust TLS lines through a band's upper and lower edge points (distorted pixels, (N, 2)).
 
     Both lines are then refitted through one vanishing point on the horizon.
     ``start``: inlier sets (over each edge's points) to start the robust fits
     from, instead of a least-median search (a refit of moved points).
     ``joint=False`` skips the common-vanishing-point refit (a first look,
-    when the lines will be refitted anyway).
+    when the lines will be refitted anyway). ``undistorted``: the points are
+    ideal pixels already.
     An edge with fewer than ``MIN_EDGE_POINTS`` points (a band whose top is
     cut by the image border) still gets its line when the other edge has
     enough: it shares that edge's vanishing point, so ``MIN_PARTNER_POINTS``
     fix it.
     """
-    q = {name: _ideal(cal, np.asarray(p, np.float64).reshape(-1, 2)) for name, p in (("top", q_top_px), ("bottom", q_bottom_px))}
+    ideal = (lambda p: p) if undistorted else (lambda p: _ideal(cal, p))
+    q = {name: ideal(np.asarray(p, np.float64).reshape(-1, 2)) for name, p in (("top", q_top_px), ("bottom", q_bottom_px))}
     fits, reasons = {}, {}
     for k, (name, qi) in enumerate(q.items()):
         if len(qi) < MIN_EDGE_POINTS:
@@ -298,10 +320,19 @@ def _line_fit_of(line_h: np.ndarray, q_inliers: np.ndarray, inliers: np.ndarray)
     return LineFit(point, d, float(np.sqrt(np.mean(dist**2))), inliers)
 
 
-def _pinhole(cal: Calibration, fx_scale: float = 1.0) -> CameraModel:
-    """The camera without distortion (its pixels are the ideal ones), focal lengths scaled."""
+def _ideal_rays_level(cal: Calibration, q_ideal: np.ndarray, pitch_rad: float, roll_rad: float,
+                      fx_scale: float = 1.0) -> np.ndarray:
+    """Unit level-frame rays (N, 3) through ideal (undistorted) pixels ``q_ideal (N, 2)``, focal lengths scaled.
+
+    ``calib.level.rays_level`` of the camera without distortion, written out:
+    ranging calls it a few times a band, for few points.
+    """
     cam = cal.camera
-    return replace(cam, fx=cam.fx * fx_scale, fy=cam.fy * fx_scale, dist=())
+    R = R_level_cam(pitch_rad, roll_rad)
+    x = (q_ideal[:, 0] - cam.cx) / (cam.fx * fx_scale)
+    y = (q_ideal[:, 1] - cam.cy) / (cam.fy * fx_scale)
+    v = x[:, None] * R[:, 0] + y[:, None] * R[:, 1] + R[:, 2]
+    return v / np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
 
 
 def line_rows_at_columns(cal: Calibration, line: LineFit, u_px: np.ndarray, *, margin_px: float = 4.0) -> np.ndarray:
@@ -317,7 +348,8 @@ def line_rows_at_columns(cal: Calibration, line: LineFit, u_px: np.ndarray, *, m
     # well under 1e-3 px for any lens the calibration accepts
     ts = np.linspace(min(t0, t1) - 20, max(t0, t1) + 20, max(int(abs(t1 - t0) / 8), 8) + 6)
     ideal = line.point[None, :] + ts[:, None] * d[None, :]
-    q = project_points(cal.camera, unproject_points_z1(_pinhole(cal), ideal))
+    cam = cal.camera
+    q = project_points(cam, np.c_[(ideal[:, 0] - cam.cx) / cam.fx, (ideal[:, 1] - cam.cy) / cam.fy, np.ones(len(ideal))])
     order = np.argsort(q[:, 0])
     return np.interp(u_px, q[order, 0], q[order, 1], left=np.nan, right=np.nan)
 
@@ -338,9 +370,8 @@ def _vertical_partner(cal: Calibration, pitch_rad: float, roll_rad: float, p_top
 def _ground_points(cal, lines: BandLines, top_ideal, height_m, pitch, roll, fx_scale=1.0):
     """Ground points (N, 2) of the vertical segments from each top point, and the bottom points."""
     bot_ideal = _vertical_partner(cal, pitch, roll, top_ideal, lines.bottom)
-    cam = _pinhole(cal, fx_scale)
-    vt = rays_level(cam, top_ideal, pitch, roll)
-    vb = rays_level(cam, bot_ideal, pitch, roll)
+    vt = _ideal_rays_level(cal, top_ideal, pitch, roll, fx_scale)
+    vb = _ideal_rays_level(cal, bot_ideal, pitch, roll, fx_scale)
     D = range_from_depression_tans(depression_tan(vt), depression_tan(vb), height_m)
     return D[:, None] * _azimuths(vt), bot_ideal
 
@@ -404,30 +435,50 @@ def _ranges(cal, lines: BandLines, top_ideal, mid_ideal, height_m, pitch, roll, 
             side = LineFit(side.point, side.direction, side.rms, fixed_inliers)
     if not side:
         return None, side, None
-    az = _azimuths(rays_level(_pinhole(cal, fx_scale), mid_ideal, pitch, roll))
+    az = _azimuths(_ideal_rays_level(cal, mid_ideal, pitch, roll, fx_scale))
     return distance_to_line(side.point, side.direction, az)[:, None] * az, side, bot_ideal
 
 
-def _intrinsics_moves(cal: Calibration) -> list[CameraModel]:
-    """The camera with each independent intrinsic uncertainty applied once (its one-sigma move)."""
+def _intrinsics_rel_changes(cal: Calibration, q_px: np.ndarray, q_ideal_px: np.ndarray, height_m: float) -> np.ndarray:
+    """Relative range change (M, N) of each column's edge pair under each independent intrinsic one-sigma move.
+
+    ``q_px (2N, 2)``: each column's top then bottom edge point (distorted
+    pixels), ``q_ideal_px`` the same undistorted. Moves: the focal lengths
+    together (they are correlated near 1), then each distortion coefficient.
+    The pair's range is taken as if vertically aligned (a sensitivity). The
+    moved points are the undistorted ones moved to first order: by the
+    distortion Jacobian's inverse applied to the change of the normalized
+    distorted point (focal lengths) or of the distortion at the ideal point
+    (a coefficient); second-order terms are below 1e-3 of the change.
+    ``(0, N)`` when the calibration has no intrinsics sigmas.
+    """
     cam = cal.camera
-    out = []
+    xd = np.stack([(q_px[:, 0] - cam.cx) / cam.fx, (q_px[:, 1] - cam.cy) / cam.fy], -1)
+    xu = np.stack([(q_ideal_px[:, 0] - cam.cx) / cam.fx, (q_ideal_px[:, 1] - cam.cy) / cam.fy], -1)
+    shifts = []  # change of the distorted point the ideal one must still map to, per move
     if cal.fx_std_px > 0 or cal.fy_std_px > 0:
-        out.append(replace(cam, fx=cam.fx + cal.fx_std_px, fy=cam.fy + (cal.fy_std_px or cal.fx_std_px)))
-    for i, sd in enumerate(cal.dist_std):
-        if sd > 0 and i < len(cam.dist):
-            d = list(cam.dist)
-            d[i] += sd
-            out.append(replace(cam, dist=tuple(d)))
-    return out
-
-
-def _direct_ranges(cam: CameraModel, cal: Calibration, u_px, v_top, v_bot, height_m) -> np.ndarray:
-    """Range of each column's edge pair (distorted pixels) as if vertically aligned: for sensitivities."""
-    q = np.concatenate([np.stack([u_px, v_top], -1), np.stack([u_px, v_bot], -1)])
-    v = rays_level(cam, q, cal.pitch_rad, cal.roll_rad)
-    n = len(u_px)
-    return range_from_depression_tans(depression_tan(v[:n]), depression_tan(v[n:]), height_m)
+        fy_std = cal.fy_std_px or cal.fx_std_px
+        shifts.append(xd * [cam.fx / (cam.fx + cal.fx_std_px) - 1.0, cam.fy / (cam.fy + fy_std) - 1.0])
+    if any(sd > 0 for sd in cal.dist_std[:len(cam.dist)]):
+        d0 = distort_normalized(cam.dist, xu)
+        for i, sd in enumerate(cal.dist_std[:len(cam.dist)]):
+            if sd > 0:
+                dist = list(cam.dist)
+                dist[i] += sd
+                shifts.append(d0 - distort_normalized(dist, xu))
+    n = len(q_px) // 2
+    if not shifts:
+        return np.zeros((0, n))
+    J = distortion_jacobian(cam.dist, xu) if cam.dist else np.broadcast_to(np.eye(2), (len(xu), 2, 2))
+    det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+    S = np.stack(shifts)  # (M, 2N, 2)
+    dxu = np.stack([J[:, 1, 1] * S[..., 0] - J[:, 0, 1] * S[..., 1], J[:, 0, 0] * S[..., 1] - J[:, 1, 0] * S[..., 0]], -1) / det[:, None]
+    X = np.concatenate([xu[None], xu[None] + dxu])  # (M + 1, 2N, 2): the camera as calibrated, then moved
+    R = R_level_cam(cal.pitch_rad, cal.roll_rad)
+    v = X[..., :1] * R[:, 0] + X[..., 1:] * R[:, 1] + R[:, 2]
+    tan = v[..., 1] / np.hypot(v[..., 0], v[..., 2])
+    D = range_from_depression_tans(tan[:, :n], tan[:, n:], height_m)
+    return D[1:] / D[0] - 1.0
 
 
 def _row_sigma(line: LineFit, n: int, sigma_px: float, spread_px: float, q_ideal: np.ndarray) -> np.ndarray:
@@ -458,8 +509,10 @@ def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: 
     if ok.sum() < 2:
         return FitFailure("the edge lines do not cover the band's columns")
     u_px, v_top, v_bot = u_px[ok], v_top[ok], v_bot[ok]
-    ideal = _ideal(cal, np.stack([np.r_[u_px, u_px], np.r_[v_top, (v_top + v_bot) / 2]], -1))
-    top_ideal, mid_ideal = ideal[: len(u_px)], ideal[len(u_px):]
+    n = len(u_px)
+    rows = np.stack([np.r_[u_px, u_px, u_px], np.r_[v_top, (v_top + v_bot) / 2, v_bot]], -1)  # top, mid, bottom
+    ideal = _ideal(cal, rows)
+    top_ideal, mid_ideal = ideal[:n], ideal[n:2 * n]
     p, side, bot_ideal = _ranges(cal, lines, top_ideal, mid_ideal, height_m, cal.pitch_rad, cal.roll_rad)
     if p is None:
         return side
@@ -484,14 +537,9 @@ def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: 
             q, _, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, pitch, roll, 1.0, side.inliers)
             if q is not None:
                 var += (np.hypot(q[:, 0], q[:, 1]) - rng) ** 2
-    # ... and the intrinsics (focal lengths together: they are correlated near 1; each distortion
-    # coefficient): the relative change of the band's range from its edge rows on each column
-    moved = _intrinsics_moves(cal)
-    if moved:
-        base = _direct_ranges(cal.camera, cal, u_px, v_top, v_bot, height_m)
-        for cam in moved:
-            rel = _direct_ranges(cam, cal, u_px, v_top, v_bot, height_m) / base - 1.0
-            var += (rng * rel) ** 2
+    # ... and the intrinsics: the relative change of the band's range from its edge rows on each column
+    for rel in _intrinsics_rel_changes(cal, np.r_[rows[:n], rows[2 * n:]], np.r_[top_ideal, ideal[2 * n:]], height_m):
+        var += (rng * rel) ** 2
     good = np.isfinite(rng) & np.isfinite(var)
     return BandRanges(u=u_px[good], v_top=v_top[good], v_bottom=v_bot[good], range_m=rng[good],
                       range_sigma_m=np.sqrt(var[good]), p_xz_m=p[good], side=side)

@@ -24,6 +24,7 @@ from scipy.special import ndtr
 
 __all__ = ["EdgeSamples", "band_columns", "fit_steps", "linearize_lut", "locate_edges"]
 
+_SQRT_2PI = np.sqrt(2 * np.pi)
 HALF_WINDOW = 5  # profile samples each side of the coarse edge
 FIT_HALF_WIDTH = 3.5  # samples used by the step fit, each side of its centre
 SATURATED = 250  # 8-bit level at which a profile counts as clipped
@@ -95,28 +96,34 @@ def fit_steps(profiles: np.ndarray, c0: np.ndarray, *, iterations: int = 5, vali
     rows = np.arange(n)
     a = 0.5 * (p[rows, lo] + p[rows, np.minimum(lo + 1, hi)])
     b = 0.5 * (p[rows, hi] + p[rows, np.maximum(hi - 1, lo)]) - a
+    eye = 1e-9 * np.eye(4)
+    J = np.empty((n, 4, K))  # the Jacobian's rows, filled in place each iteration
     for _ in range(iterations):
-        w = ((np.abs(k - c[:, None]) <= FIT_HALF_WIDTH) & ok).astype(np.float64)
-        z = (k - c[:, None]) / s[:, None]
+        kc = k - c[:, None]
+        w = ((np.abs(kc) <= FIT_HALF_WIDTH) & ok).astype(np.float64)
+        z = kc / s[:, None]
         Phi = ndtr(z)
         r = (p - a[:, None] - b[:, None] * Phi) * w
-        g = (-b / s / np.sqrt(2 * np.pi))[:, None] * np.exp(-0.5 * z * z) * w
-        J = np.stack([w, Phi * w, g, g * z], axis=1)  # (N, 4, K)
-        JtJ = np.matmul(J, J.transpose(0, 2, 1)) + 1e-9 * np.eye(4)
-        Jtr = np.matmul(J, r[:, :, None])[..., 0]
+        g = (-b / s / _SQRT_2PI)[:, None] * np.exp(-0.5 * z * z) * w
+        J[:, 0] = w
+        np.multiply(Phi, w, out=J[:, 1])
+        J[:, 2] = g
+        np.multiply(g, z, out=J[:, 3])
+        JtJ = J @ J.transpose(0, 2, 1) + eye
+        Jtr = J @ r[:, :, None]
         try:
-            step = np.linalg.solve(JtJ, Jtr[..., None])[..., 0]
+            step = np.linalg.solve(JtJ, Jtr)[..., 0]
         except np.linalg.LinAlgError:
             step = np.zeros((n, 4))
-        step[:, 2] = np.clip(step[:, 2], -1.0, 1.0)
-        a, b, c = a + step[:, 0], b + step[:, 1], c + step[:, 2]
+        a, b, c = a + step[:, 0], b + step[:, 1], c + np.clip(step[:, 2], -1.0, 1.0)
         s = np.clip(s + np.clip(step[:, 3], -0.3, 0.3), 0.35, 3.0)
-    w = (np.abs(k - c[:, None]) <= FIT_HALF_WIDTH) & ok
-    model = a[:, None] + b[:, None] * ndtr((k - c[:, None]) / s[:, None])
+    kc = k - c[:, None]
+    w = (np.abs(kc) <= FIT_HALF_WIDTH) & ok
+    model = a[:, None] + b[:, None] * ndtr(kc / s[:, None])
     rms = np.sqrt(np.sum(((p - model) * w) ** 2, axis=1) / np.maximum(w.sum(axis=1), 1))
     # an edge needs two samples each side of it
-    dark = np.sum(ok & (k < c[:, None]) & (k >= c[:, None] - FIT_HALF_WIDTH), axis=1)
-    bright = np.sum(ok & (k > c[:, None]) & (k <= c[:, None] + FIT_HALF_WIDTH), axis=1)
+    dark = np.sum(ok & (kc < 0) & (kc >= -FIT_HALF_WIDTH), axis=1)
+    bright = np.sum(ok & (kc > 0) & (kc <= FIT_HALF_WIDTH), axis=1)
     bad = ~np.isfinite(c) | (c < 1.0) | (c > K - 2.0) | (dark < 2) | (bright < 2)
     return np.where(bad, np.nan, c), b, s, rms
 

@@ -51,6 +51,7 @@ from estimator.bandgeometry import (
     band_ranges,
     fit_band_lines,
     side_line_of,
+    undistort_with_steps,
 )
 from estimator.corners import WindowLayout, edge_cut_m, window_phase_m
 from estimator.edges import band_columns, linearize_lut, locate_edges
@@ -160,6 +161,8 @@ class _EdgeColumns:
     slope_top: np.ndarray  # du/dv of the vertical there
     slope_bottom: np.ndarray
     blurs_px: np.ndarray  # the step fits' blur (sigma) at the edge points, top then bottom
+    ideal_px: np.ndarray  # (N_top + N_bottom, 2) the edge points undistorted (ideal pixels), top then bottom
+    ideal_step_px: np.ndarray  # (N_top + N_bottom, 2) their move per pixel moved along the vertical (ideal pixels)
     # the points a first look at the whole band kept, (top, bottom), when this is a part of it: the
     # part's own first look starts from them instead of a least-median search
     start: tuple[np.ndarray, np.ndarray] | None = None
@@ -178,8 +181,9 @@ class _EdgeColumns:
                             cat(self.lit, np.zeros(len(gap), bool), other.lit),
                             cat(self.q_top, other.q_top), cat(self.q_bottom, other.q_bottom),
                             cat(self.slope_top, other.slope_top), cat(self.slope_bottom, other.slope_bottom),
-                            cat(self.blurs_px[:len(self.q_top)], other.blurs_px[:len(other.q_top)],
-                                self.blurs_px[len(self.q_top):], other.blurs_px[len(other.q_top):]))
+                            *(cat(a[:len(self.q_top)], b[:len(other.q_top)], a[len(self.q_top):], b[len(other.q_top):])
+                              for a, b in ((self.blurs_px, other.blurs_px), (self.ideal_px, other.ideal_px),
+                                           (self.ideal_step_px, other.ideal_step_px))))
 
     def within(self, u0: int, u1: int, inliers: tuple[np.ndarray, np.ndarray] | None = None) -> _EdgeColumns:
         """The edge columns of frame columns ``u0 <= u < u1`` (a part of the band cut at a gap between cars).
@@ -198,7 +202,7 @@ class _EdgeColumns:
                 start = None
         return _EdgeColumns(self.u[col], self.level[col], self.lit[col], self.q_top[top], self.q_bottom[bot],
                             self.slope_top[top], self.slope_bottom[bot],
-                            self.blurs_px[np.r_[top, bot]], start)
+                            *(a[np.r_[top, bot]] for a in (self.blurs_px, self.ideal_px, self.ideal_step_px)), start)
 
 
 def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
@@ -542,15 +546,18 @@ class Estimator:
             window |= e.level_mid >= 0.5 * float(np.median(e.level_mid[window]))
         blurs = np.r_[e.blur_top[ok_top], e.blur_bottom[ok_bottom]]
         slope_at = lambda c: np.interp(c, u, slope)
-        edges = _EdgeColumns(u, e.level_mid, window, q_top, q_bot, slope_at(q_top[:, 0]), slope_at(q_bot[:, 0]), blurs)
+        slopes = slope_at(q_top[:, 0]), slope_at(q_bot[:, 0])
+        ideal, step = undistort_with_steps(cal, np.concatenate([q_top, q_bot]), np.concatenate(slopes))
+        edges = _EdgeColumns(u, e.level_mid, window, q_top, q_bot, *slopes, blurs, ideal, step)
         return edges, None, warnings
 
     def _band(self, inst: Instance, edges: _EdgeColumns, image_shape, may_split: bool):
         """The detection (or ``_CarGap``, or None) from a band's edge points."""
         H_img, W_img = image_shape[:2]
         # a first look when the corner model will refit the lines (then through one vanishing point)
-        lines = fit_band_lines(self.settings.calibration, edges.q_top, edges.q_bottom, joint=not self._corner_model,
-                               start=edges.start)
+        n_top = len(edges.q_top)
+        lines = fit_band_lines(self.settings.calibration, edges.ideal_px[:n_top], edges.ideal_px[n_top:],
+                               joint=not self._corner_model, start=edges.start, undistorted=True)
         if not lines:
             return None
         keep, runs, occluded = _keep_columns(edges.u, edges.lit)
@@ -589,13 +596,13 @@ class Estimator:
 
         # both edges in one pass: the top edge's points move up, the bottom edge's down
         q_both = np.concatenate([edges.q_top, edges.q_bottom])
-        slope = np.concatenate([edges.slope_top, edges.slope_bottom])
-        cut_m = pull_m(q_both[:, 0], edges.blur_px, phase)
+        blur = edges.blur_px
+        cut_m = pull_m(q_both[:, 0], blur, phase)
         dv = np.r_[-np.ones(len(edges.q_top)), np.ones(len(edges.q_bottom))] * cut_m * at(q_both[:, 0], px_per_m)
-        moved = q_both + np.stack([slope * dv, dv], -1)
+        moved = edges.ideal_px + dv[:, None] * edges.ideal_step_px  # in the ideal image, exact to ~1e-5 px
         n_top = len(edges.q_top)
         refit = fit_band_lines(self.settings.calibration, moved[:n_top], moved[n_top:],
-                               start=(lines.top.inliers, lines.bottom.inliers))
+                               start=(lines.top.inliers, lines.bottom.inliers), undistorted=True)
         if not refit:
             return lines, 0.0
         # the model's uncertainty: how far the mean pull of the kept points (at most 48 an edge) moves
@@ -606,8 +613,7 @@ class Estimator:
         nt = len(idx[0])
         base = cut_m[np.concatenate(idx)]
         dphase = CORNER_PHASE_SIGMA_PX * float(np.median(m_per_px))
-        moved_pulls = pull_m(np.r_[c, c], np.r_[np.full(len(c), edges.blur_px * (1 + CORNER_BLUR_REL_SIGMA)),
-                                                np.full(len(c), edges.blur_px)],
+        moved_pulls = pull_m(np.r_[c, c], np.r_[np.full(len(c), blur * (1 + CORNER_BLUR_REL_SIGMA)), np.full(len(c), blur)],
                              np.r_[np.full(len(c), phase), np.full(len(c), phase + dphase)])
         mean2 = lambda a: float(np.mean(a[:nt]) + np.mean(a[nt:]))  # top edge's mean + bottom edge's
         d_blur = mean2(moved_pulls[:len(c)]) - mean2(base)

@@ -177,11 +177,36 @@ def test_a_part_of_a_split_band_starts_from_the_bands_first_look_where_that_kept
 
     u = np.arange(100, 200)
     q = np.stack([u + 0.0, np.full(100, 50.0)], -1)
+    both = np.concatenate([q, q + [0.0, 30.0]])
     edges = _EdgeColumns(u, np.ones(100), np.ones(100, bool), q, q + [0.0, 30.0], np.zeros(100), np.zeros(100),
-                         np.ones(200))
+                         np.ones(200), both, np.tile([0.0, 1.0], (200, 1)))
     top = np.ones(100, bool)
     bottom = u < 160  # the whole band's bottom line missed the right car's bottom edge
     left = edges.within(100, 150, (top, bottom))
     assert left.start is not None and left.start[0].shape == (50,) and left.start[1].all()
     assert edges.within(150, 200, (top, bottom)).start is None  # mostly outliers there: a search afresh
     assert edges.within(100, 150).start is None
+
+
+@pytest.mark.parametrize("dist", [(-0.08, 0.25, 0.0, 0.0, 0.0), (-0.3, 0.1, 0.002, -0.001, 0.05, 0.01, 0.0, 0.02)])
+def test_the_intrinsics_sensitivities_are_the_ranges_of_the_moved_camera(dist):
+    from dataclasses import replace
+
+    from calib.camera import undistort_points_px
+    from calib.ranging import range_from_edge_pixels
+    from estimator.bandgeometry import _intrinsics_rel_changes
+
+    cam = replace(CAM, dist=dist)
+    u = np.linspace(20.0, 1260.0, 9)
+    q = np.r_[np.stack([u, np.linspace(30.0, 600.0, 9)], -1), np.stack([u, np.linspace(60.0, 700.0, 9)], -1)]
+    cal = Calibration(cam, np.radians(8.0), np.radians(0.3), fx_std_px=0.9, dist_std=(0.002, 0.02, 0.0005) + (0.0,) * (len(dist) - 3))
+    rel = _intrinsics_rel_changes(cal, q, undistort_points_px(cam, q), 0.793)
+    base = range_from_edge_pixels(cam, q[:9], q[9:], 0.793, cal.pitch_rad, cal.roll_rad)
+    moved = [replace(cam, fx=cam.fx + 0.9, fy=cam.fy + 0.9)]
+    for i, sd in enumerate(cal.dist_std[:3]):
+        moved.append(replace(cam, dist=tuple(d + sd * (k == i) for k, d in enumerate(dist))))
+    assert rel.shape == (4, 9)
+    for r, m in zip(rel, moved):  # first order: equal to well under a hundredth of the change
+        exact = range_from_edge_pixels(m, q[:9], q[9:], 0.793, cal.pitch_rad, cal.roll_rad) / base - 1.0
+        np.testing.assert_allclose(r, exact, rtol=0.01, atol=1e-9)
+    assert _intrinsics_rel_changes(Calibration(cam, 0.1, 0.0), q, undistort_points_px(cam, q), 0.793).shape == (0, 9)
