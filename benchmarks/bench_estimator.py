@@ -107,6 +107,15 @@ def _throughput(est: Estimator, files: list[str], workers: int = 2, repeat: int 
     return float(np.median(rates))
 
 
+def honesty_text(r: dict) -> str:
+    """A scene's sigma consistency (``estimator.evaluate.sigma_consistency``): the share's range were the
+    sigmas honest, and the bands' RMS normalized error with its 95 % interval for honest sigmas."""
+    if "band_z_rms" not in r:
+        return "-"
+    (a, b), (c, d) = r["within_2_sigma_honest_90"], r["band_z_rms_95"]
+    return f"{a:.2f}-{b:.2f} · {r['band_z_rms']:.2f} ({c:.2f}-{d:.2f})"
+
+
 def _row_text(r: dict) -> str:
     a, b, c = r["seed"], r["ours"], r["ours-calib"]
     f = lambda d, k, fmt: format(d[k], fmt) if d.get(k) is not None else "-"
@@ -114,6 +123,7 @@ def _row_text(r: dict) -> str:
             f"| {f(b, 'rmse_m', '.3f')} / {f(b, 'bias_m', '+.3f')} | {f(b, 'median_abs_error_m', '.3f')} / {f(b, 'p95_abs_error_m', '.3f')} "
             f"| {f(c, 'rmse_m', '.3f')} / {f(c, 'bias_m', '+.3f')} "
             f"| {b['coverage']:.3f} | {b['recall']:.3f} | {b['false_positives']} | {f(b, 'within_2_sigma', '.3f')} / {f(c, 'within_2_sigma', '.3f')} "
+            f"| {honesty_text(b)} "
             f"| {b['miou']:.3f} / {b['mpa']:.3f} / {b['mask_ap50']:.3f} | {a['fps']:.1f} / {b['fps']:.1f} | {r['fps_workers']:.1f} |")
 
 
@@ -154,8 +164,9 @@ def main() -> None:
             rows.append(row)
     print("| scene | pitch | paper RMSE (real data) | seed method RMSE / bias | ours RMSE / bias | ours median / p95 abs "
           "| ours, calibrated with `calib`: RMSE / bias | coverage | recall | FP | within 2 sigma (true / calib) "
+          "| true: within 2 sigma if honest (5-95 %) · band z RMS (honest 95 %) "
           "| MIoU / MPA / mask AP50 | fps seed / ours (1 process) | fps ours, `estimate run --workers 2` |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(_row_text(r))
     mean = lambda m: float(np.mean([r[m]["rmse_m"] for r in rows if "rmse_m" in r[m]]))

@@ -39,7 +39,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_estimator import GEOMETRY, SCENES, _render, _run, _throughput  # noqa: E402
+from bench_estimator import GEOMETRY, SCENES, _render, _run, _throughput, honesty_text  # noqa: E402
 
 from estimator.bandgeometry import Calibration  # noqa: E402
 from estimator.evaluate import SceneScore, truth_camera, read_jsonl, score_scene  # noqa: E402
@@ -66,9 +66,9 @@ def _fmt(d: dict, k: str, spec: str) -> str:
 
 def _scenes(data: Path, segmenters: dict, run_segmenters: dict) -> None:
     print("| scene | pitch | segmenter | RMSE / bias (m) | coverage | recall | FP | within 2 sigma "
-          "| ranged bands: MIoU / MPA / mask AP50 | segmenter masks: MIoU / MPA / mask AP50 | fps (1 process) "
+          "| within 2 sigma if honest (5-95 %) · band z RMS (honest 95 %) | ranged bands: MIoU / MPA / mask AP50 | segmenter masks: MIoU / MPA / mask AP50 | fps (1 process) "
           "| fps (`estimate run`, 1 process) | fps (`estimate run`, 2 workers) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for pitch in (8.0, 5.0):
         rig = default_rig(pitch)
         cal = Calibration(rig.camera, rig.pitch_rad, rig.roll_rad)
@@ -86,7 +86,7 @@ def _scenes(data: Path, segmenters: dict, run_segmenters: dict) -> None:
                                                     for f in files])
                 print(f"| {s} | {pitch:g} | {name} | {_fmt(r, 'rmse_m', '.3f')} / {_fmt(r, 'bias_m', '+.3f')} "
                       f"| {_fmt(r, 'coverage', '.3f')} | {_fmt(r, 'recall', '.3f')} | {r['false_positives']} "
-                      f"| {_fmt(r, 'within_2_sigma', '.3f')} | {r['miou']:.3f} / {r['mpa']:.3f} / {_fmt(r, 'mask_ap50', '.3f')} "
+                      f"| {_fmt(r, 'within_2_sigma', '.3f')} | {honesty_text(r)} | {r['miou']:.3f} / {r['mpa']:.3f} / {_fmt(r, 'mask_ap50', '.3f')} "
                       f"| {m['miou']:.3f} / {m['mpa']:.3f} / {_fmt(m, 'mask_ap50', '.3f')} "
                       f"| {len(files) / sum(times):.1f} | {_throughput(run_estimators[name], files, workers=1):.1f} "
                       f"| {_throughput(run_estimators[name], files):.1f} |", flush=True)
@@ -112,8 +112,9 @@ def _heldout(root: Path, segmenters: dict) -> None:
                 scores[name, "ranged"].add_frame(t, est.range(img, instances).record(source=t["file"]), part)
                 scores[name, "masks"].add_frame(t, {"source": t["file"], "detections": mask_detections(instances)}, part)
     print(f"\nheld-out rendered frames: {n_frames} (test splits of {', '.join(p.name for p in parts)})\n")
-    print("| segmenter | scored | MIoU | MPA | mask AP50 | recall | FP (in empty frames) | RMSE / bias (m) | within 2 sigma |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| segmenter | scored | MIoU | MPA | mask AP50 | recall | FP (in empty frames) | RMSE / bias (m) | within 2 sigma "
+          "| within 2 sigma if honest (5-95 %) · band z RMS (honest 95 %) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for (name, kind), sc in scores.items():
         r = sc.summary()
         ranged = kind == "ranged"
@@ -121,7 +122,7 @@ def _heldout(root: Path, segmenters: dict) -> None:
               f"| {_fmt(r, 'mask_ap50', '.3f')} | {_fmt(r, 'recall', '.3f')} "
               f"| {r['false_positives']} ({r['false_positives_in_empty_frames']}) "
               f"| {(_fmt(r, 'rmse_m', '.3f') + ' / ' + _fmt(r, 'bias_m', '+.3f')) if ranged else '-'} "
-              f"| {_fmt(r, 'within_2_sigma', '.3f') if ranged else '-'} |", flush=True)
+              f"| {_fmt(r, 'within_2_sigma', '.3f') if ranged else '-'} | {honesty_text(r) if ranged else '-'} |", flush=True)
 
 
 BORDER_BINS_PX = (0, 16, 32, 64, 128, 100000)

@@ -6,7 +6,9 @@ Frames are joined by the source file's name (``frame_0007.jpg``, or
 - range: every reported sample against the true range of the same ray (the
   ray through the sample's column at its mid-height, met with the truth's
   side line); RMSE, median and p95 absolute error, bias, and the share of
-  samples whose error is within 2 reported sigmas;
+  samples whose error is within 2 reported sigmas, with what that share
+  would be for honest sigmas (``sigma_consistency``: a band's samples share
+  nearly one error, so a scene's share counts its bands, not its samples);
 - coverage: the share of truth band columns whose upper and lower edges are
   both window edges inside the image that got a sample;
 - instances: a truth band is found when a detection overlaps it with mask
@@ -51,6 +53,7 @@ __all__ = [
     "score_labels",
     "score_scene",
     "segmentation_metrics",
+    "sigma_consistency",
     "truth_camera",
 ]
 
@@ -276,6 +279,7 @@ class SceneScore:
             has = np.isfinite(sg)
             if has.any():
                 out["within_2_sigma"] = float(np.mean(a[has] < 2 * sg[has]))
+                out.update(sigma_consistency(self.errors, self.sigmas))
         if self.has_masks:
             if self.has_columns:
                 out["coverage"] = self.covered_columns / self.truth_columns if self.truth_columns else None
@@ -287,6 +291,42 @@ class SceneScore:
             out.update(segmentation_metrics(self.confusion))
             out["mask_ap50"] = average_precision(self.ap_hits, self.truth_bands)
         return out
+
+
+#: Draws of the simulated share of samples within 2 sigma for honest sigmas (``sigma_consistency``).
+HONEST_SHARE_DRAWS = 4000
+
+
+def sigma_consistency(errors: list[np.ndarray], sigmas: list[np.ndarray]) -> dict:
+    """How the reported sigmas fare against the errors, band by band.
+
+    ``errors``, ``sigmas``: one array per band (its samples). A band's errors
+    are almost one offset (the spread within a band is a fraction of its
+    sigma), so its samples are not independent draws: a scene of 40 bands
+    tests 40 numbers. Returns
+
+    - ``band_z_rms``: the RMS over bands of ``z = mean(error / sigma)``; 1 for
+      honest sigmas, below for conservative ones, above for optimistic;
+      ``band_z_rms_95`` its 95 % interval for honest sigmas (chi-square with
+      one degree of freedom a band);
+    - ``within_2_sigma_honest_90``: the 5-95 % range of the share of samples
+      within 2 sigma were the sigmas honest (each band's z drawn from a
+      standard normal, its samples sharing it; fixed seed): a scene's share
+      outside it says the sigmas are off, inside it that they may be right.
+    """
+    from scipy.stats import chi2
+
+    bands = [(e, s) for e, s in zip(errors, sigmas) if len(e) and np.all(np.isfinite(s)) and np.all(s > 0)]
+    if not bands:
+        return {}
+    z = np.array([np.mean(e / s) for e, s in bands])
+    n = np.array([len(e) for e, _ in bands], np.float64)
+    k = len(z)
+    draws = np.abs(np.random.default_rng(0).standard_normal((HONEST_SHARE_DRAWS, k))) < 2
+    share = draws @ n / n.sum()
+    return {"bands": k, "band_z_rms": float(np.sqrt(np.mean(z**2))),
+            "band_z_rms_95": [float(np.sqrt(chi2.ppf(q, k) / k)) for q in (0.025, 0.975)],
+            "within_2_sigma_honest_90": [float(np.percentile(share, 5)), float(np.percentile(share, 95))]}
 
 
 def yolo_truth_frames(root, class_id: int = 0) -> list[dict]:

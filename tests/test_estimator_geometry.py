@@ -210,3 +210,23 @@ def test_the_intrinsics_sensitivities_are_the_ranges_of_the_moved_camera(dist):
         exact = range_from_edge_pixels(m, q[:9], q[9:], 0.793, cal.pitch_rad, cal.roll_rad) / base - 1.0
         np.testing.assert_allclose(r, exact, rtol=0.01, atol=1e-9)
     assert _intrinsics_rel_changes(Calibration(cam, 0.1, 0.0), q, undistort_points_px(cam, q), 0.793).shape == (0, 9)
+
+
+def test_sigma_consistency_counts_bands_and_tells_honest_from_conservative_sigmas():
+    from estimator.evaluate import sigma_consistency
+
+    rng = np.random.default_rng(5)
+    sizes = rng.integers(20, 300, 200)
+    offsets = rng.standard_normal(200) * 0.1  # each band one error, sigma 0.1: honest
+    errors = [np.full(n, o) + rng.normal(0, 0.01, n) for n, o in zip(sizes, offsets)]
+    honest = sigma_consistency(errors, [np.full(n, 0.1) for n in sizes])
+    lo, hi = honest["band_z_rms_95"]
+    assert honest["bands"] == 200 and lo < honest["band_z_rms"] < hi
+    a, b = honest["within_2_sigma_honest_90"]
+    assert a < 0.954 < b and b - a < 0.08
+    share = np.mean(np.abs(np.concatenate(errors)) < 2 * 0.1)
+    assert a - 0.02 < share < b + 0.02
+    doubled = sigma_consistency(errors, [np.full(n, 0.2) for n in sizes])
+    assert doubled["band_z_rms"] < doubled["band_z_rms_95"][0]  # conservative: found out
+    few = sigma_consistency(errors[:40], [np.full(n, 0.1) for n in sizes[:40]])
+    assert few["within_2_sigma_honest_90"][1] - few["within_2_sigma_honest_90"][0] > 0.06  # 40 bands: a wide range
