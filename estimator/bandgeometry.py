@@ -132,7 +132,8 @@ def undistort_with_steps(cal: Calibration, q_px: np.ndarray, slope: np.ndarray) 
 
 def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: float = 0.02,
                    start: tuple[np.ndarray, np.ndarray] | None = None, joint: bool = True,
-                   undistorted: bool = False) -> BandLines | FitFailure:
+                   undistorted: bool = False,
+                   window_phase: tuple[np.ndarray, np.ndarray] | None = None) -> BandLines | FitFailure:
     """Robust TLS lines through a band's upper and lower edge points (distorted pixels, (N, 2)).
 
     Both lines are then refitted through one vanishing point on the horizon.
@@ -140,7 +141,9 @@ def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: f
     from, instead of a least-median search (a refit of moved points).
     ``joint=False`` skips the common-vanishing-point refit (a first look,
     when the lines will be refitted anyway). ``undistorted``: the points are
-    ideal pixels already.
+    ideal pixels already. ``window_phase``: each edge point's position
+    within its window's pitch (0..1; top, bottom), for the lines'
+    covariance (``_periodic_design``).
     An edge with fewer than ``MIN_EDGE_POINTS`` points (a band whose top is
     cut by the image border) still gets its line when the other edge has
     enough: it shares that edge's vanishing point, so ``MIN_PARTNER_POINTS``
@@ -170,7 +173,8 @@ def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: f
     elif not fits:
         return FitFailure(f"top edge: {reasons['top']}; bottom edge: {reasons['bottom']}")
     t, b = fits["top"], fits["bottom"]
-    together = _common_vanishing_point_fit(cal, q["top"], q["bottom"], t, b, sigma_floor_px=sigma_floor_px) \
+    together = _common_vanishing_point_fit(cal, q["top"], q["bottom"], t, b, sigma_floor_px=sigma_floor_px,
+                                           window_phase=window_phase) \
         if joint or min(t.inliers.sum(), b.inliers.sum()) < MIN_EDGE_POINTS else None
     jf = None
     if together is not None:
@@ -244,16 +248,56 @@ def _joint_height_sigma(cal: Calibration, jf: JointFit, u_ideal: np.ndarray) -> 
     return np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", g, jf.cov, g), 0.0))
 
 
+#: Harmonics of the window pitch in the edges' repeating residual pattern (``_periodic_design``).
+PERIODIC_HARMONICS = 2
+#: Inliers an edge needs per periodic term before the pattern counts.
+PERIODIC_POINTS_PER_TERM = 4
+
+
+def _periodic_design(phase_top: np.ndarray, phase_bottom: np.ndarray) -> np.ndarray | None:
+    """Design (N_top + N_bottom, 4 H) of each edge's residual pattern that repeats with the windows.
+
+    What the corner model leaves at a column is a function of where the
+    column lies within its window, the same for every window of the band:
+    along a band that spans many windows, a periodic pattern. The lines' fit
+    averages it out far better than white noise of the same scatter, so it
+    is not counted as noise in their covariance. Each edge gets its own
+    cosine and sine terms of the first ``PERIODIC_HARMONICS`` harmonics,
+    centred on its points (windows light only part of the pitch: uncentred,
+    the terms would share the line's row). None when an edge has too few
+    points for them.
+    """
+    k = 2 * PERIODIC_HARMONICS
+    if min(len(phase_top), len(phase_bottom)) < PERIODIC_POINTS_PER_TERM * k:
+        return None
+
+    def basis(ph):
+        a = 2 * np.pi * np.asarray(ph, np.float64)[:, None] * np.arange(1, PERIODIC_HARMONICS + 1)
+        b = np.concatenate([np.cos(a), np.sin(a)], axis=1)
+        return b - b.mean(axis=0)
+
+    B = np.zeros((len(phase_top) + len(phase_bottom), 2 * k))
+    B[:len(phase_top), :k] = basis(phase_top)
+    B[len(phase_top):, k:] = basis(phase_bottom)
+    return B
+
+
 def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bottom: LineFit,
-                                iterations: int = 8, sigma_floor_px: float = 0.02):
+                                iterations: int = 8, sigma_floor_px: float = 0.02,
+                                window_phase: tuple[np.ndarray, np.ndarray] | None = None):
     """Refit both edge lines through one vanishing point on the horizon (three parameters, not four).
 
     The band's edges are parallel horizontal world lines, so their images meet
     on the horizon, at the point of the side's heading. Sharing that point
     lets the long, well-measured edge steady the other one (a short band's
     lower edge alone tilts easily). Parameters: the heading, and the rows
-    where each line crosses the inliers' mean column. Returns the two
-    ``LineFit`` or None when the fit does not converge.
+    where each line crosses the inliers' mean column. The covariance comes
+    from the residuals' scatter; with ``window_phase`` (each point's place
+    within its window), the scatter left once each edge's pattern that
+    repeats with the windows is taken out (``_periodic_design``), and the
+    lines' covariance beside those terms (what of the pattern a band's
+    incomplete windows leave in the lines). Returns the two ``LineFit`` or
+    None when the fit does not converge.
     """
     qt, qb = q_top[top.inliers], q_bot[bottom.inliers]
     u_ref = float(np.mean(np.r_[qt[:, 0], qb[:, 0]]))
@@ -297,11 +341,17 @@ def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bo
     if not np.all(np.isfinite(x)) or abs(x[0]) >= np.pi / 2:
         return None
     r, J = residuals_and_jacobian(x)
-    dof = max(len(r) - 3, 1)
+    B = None if window_phase is None else _periodic_design(window_phase[0][top.inliers], window_phase[1][bottom.inliers])
+    if B is not None:  # the pattern's terms beside the lines': one linear step from the lines' solution
+        J = np.concatenate([J, -B], axis=1)
+        r = r + J @ np.linalg.lstsq(J, -r, rcond=None)[0]
+    dof = max(len(r) - J.shape[1], 1)
     s2 = max(float(r @ r) / dof, sigma_floor_px**2)
     try:
-        cov = s2 * np.linalg.inv(J.T @ J)
+        cov = s2 * np.linalg.inv(J.T @ J)[:3, :3]
     except np.linalg.LinAlgError:
+        return None
+    if not np.all(np.isfinite(cov)):
         return None
     vp = _horizontal_vanishing_point(cal, x[0])
     t, b = (_line_fit_of(_cross(vp, [u_ref, row, 1.0]), q, old.inliers)

@@ -75,6 +75,10 @@ ROI_MARGIN_PX = 8  # and the segmenter's edge tolerance beyond it
 CORNER_BLUR_REL_SIGMA = 0.05  # relative error of the blur the corner model assumes
 CORNER_MODEL_REL_SIGMA = 0.35  # relative error of the predicted pull itself
 CORNER_PHASE_SIGMA_PX = 0.5  # error of where it puts the windows, in columns
+# What the corner model leaves repeats with the windows; where a band spans many narrow ones (seen at a
+# grazing angle) that pattern is not counted as noise in the lines' covariance (bandgeometry._periodic_design)
+PERIODIC_MIN_WINDOWS = 3
+PERIODIC_MAX_PITCH_PX = 12
 CAR_LENGTH_TOL = 0.15  # a band this much longer than the stock's holds more than one car
 CAR_GAP_MIN_M = 1.5  # the dark stretch between two cars' bands is longer (about 4 m on metro stock)
 CAR_GAP_DARK_REL = 0.25  # ... and darker than this share of the band's median light, edges or not
@@ -601,8 +605,13 @@ class Estimator:
         dv = np.r_[-np.ones(len(edges.q_top)), np.ones(len(edges.q_bottom))] * cut_m * at(q_both[:, 0], px_per_m)
         moved = edges.ideal_px + dv[:, None] * edges.ideal_step_px  # in the ideal image, exact to ~1e-5 px
         n_top = len(edges.q_top)
+        along = at(q_both[:, 0], s_m)
+        pos = np.mod(along - phase, layout.pitch_m) / layout.pitch_m  # each point's place within its window
+        periodic = (np.ptp(along) >= PERIODIC_MIN_WINDOWS * layout.pitch_m
+                    and layout.pitch_m <= PERIODIC_MAX_PITCH_PX * float(np.median(m_per_px)))
         refit = fit_band_lines(self.settings.calibration, moved[:n_top], moved[n_top:],
-                               start=(lines.top.inliers, lines.bottom.inliers), undistorted=True)
+                               start=(lines.top.inliers, lines.bottom.inliers), undistorted=True,
+                               window_phase=(pos[:n_top], pos[n_top:]) if periodic else None)
         if not refit:
             return lines, 0.0
         # the model's uncertainty: how far the mean pull of the kept points (at most 48 an edge) moves

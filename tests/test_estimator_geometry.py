@@ -230,3 +230,29 @@ def test_sigma_consistency_counts_bands_and_tells_honest_from_conservative_sigma
     assert doubled["band_z_rms"] < doubled["band_z_rms_95"][0]  # conservative: found out
     few = sigma_consistency(errors[:40], [np.full(n, 0.1) for n in sizes[:40]])
     assert few["within_2_sigma_honest_90"][1] - few["within_2_sigma_honest_90"][0] > 0.06  # 40 bands: a wide range
+
+
+def test_a_pattern_that_repeats_with_the_windows_is_not_counted_as_noise_in_the_lines_covariance():
+    cal = Calibration(CAM, np.radians(8.0), 0.0)
+    q_t, q_b, _, _ = _band_points(cal, 2.45, 0.0, 22.0, 30.0, -1.3, n=300)
+    period_px = 6.0  # columns per window pitch (a band seen at a grazing angle)
+    rng = np.random.default_rng(3)
+    heights, sigmas = [], {True: [], False: []}
+    for _ in range(60):
+        shift = rng.uniform()
+        saw = lambda u: 0.4 * (2.0 * np.mod(u / period_px + shift, 1.0) - 1.0)  # what the corner model leaves
+        phase = (np.mod(q_t[:, 0] / period_px + shift, 1.0), np.mod(q_b[:, 0] / period_px + shift, 1.0))
+        qt = q_t + np.stack([np.zeros(len(q_t)), saw(q_t[:, 0]) + rng.normal(0, 0.05, len(q_t))], -1)
+        qb = q_b + np.stack([np.zeros(len(q_b)), -saw(q_b[:, 0]) + rng.normal(0, 0.05, len(q_b))], -1)
+        fits = {periodic: fit_band_lines(cal, qt, qb, window_phase=phase if periodic else None) for periodic in (True, False)}
+        np.testing.assert_array_equal(fits[True].joint.x, fits[False].joint.x)  # the lines are the same
+        x = fits[True].joint.x
+        heights.append(x[2] - x[1])
+        for periodic, lines in fits.items():
+            c = lines.joint.cov
+            sigmas[periodic].append(np.sqrt(c[1, 1] + c[2, 2] - 2 * c[1, 2]))
+    spread = np.std(heights)
+    # the pattern taken out, the sigma is how far the fitted height really scatters
+    assert 0.7 < np.median(sigmas[True]) / spread < 1.4
+    # counted as noise, the pattern inflates it well beyond
+    assert np.median(sigmas[False]) / spread > 2.0
