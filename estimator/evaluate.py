@@ -314,7 +314,7 @@ def sigma_consistency(errors: list[np.ndarray], sigmas: list[np.ndarray]) -> dic
       standard normal, its samples sharing it; fixed seed): a scene's share
       outside it says the sigmas are off, inside it that they may be right.
     """
-    from scipy.stats import chi2
+    from scipy.special import gammaincinv  # the chi-square quantile (scipy.stats costs 40 MB to import)
 
     bands = [(e, s) for e, s in zip(errors, sigmas) if len(e) and np.all(np.isfinite(s)) and np.all(s > 0)]
     if not bands:
@@ -325,7 +325,7 @@ def sigma_consistency(errors: list[np.ndarray], sigmas: list[np.ndarray]) -> dic
     draws = np.abs(np.random.default_rng(0).standard_normal((HONEST_SHARE_DRAWS, k))) < 2
     share = draws @ n / n.sum()
     return {"bands": k, "band_z_rms": float(np.sqrt(np.mean(z**2))),
-            "band_z_rms_95": [float(np.sqrt(chi2.ppf(q, k) / k)) for q in (0.025, 0.975)],
+            "band_z_rms_95": [float(np.sqrt(2.0 * gammaincinv(k / 2.0, q) / k)) for q in (0.025, 0.975)],
             "within_2_sigma_honest_90": [float(np.percentile(share, 5)), float(np.percentile(share, 95))]}
 
 
