@@ -141,8 +141,9 @@ def eval_(
     if json_:
         emit_json({"ok": True, **summary})
         return
+    num = lambda v: f"{v:.4f}" if isinstance(v, float) else str(v)
     for k, v in summary.items():
-        say(f"{k:32s} {v:.4f}" if isinstance(v, float) else f"{k:32s} {v}")
+        say(f"{k:32s} {' - '.join(map(num, v)) if isinstance(v, list) else num(v)}")
 
 
 def main() -> None:
