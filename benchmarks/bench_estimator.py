@@ -47,6 +47,7 @@ from sim.scene import TrainGeometry
 SCENES = ("parallel", "glare", "windows-only", "single-car")
 PAPER_RMSE_M = {"parallel": 0.7020, "glare": 1.0203, "windows-only": 1.2598, "single-car": 0.5239}
 GEOMETRY = TrainGeometry(window_height_m=0.793)  # the seed paper's stock; typical windows otherwise
+STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)  # the one stock the benchmarks range
 METHODS = {"seed": ("seed", "approx"), "ours": ("subpixel", "exact")}
 
 
@@ -141,7 +142,6 @@ def main() -> None:
     subprocess.run([sys.executable, __file__, "--prepare-only", "--frames", str(args.frames), "--data", str(args.data)],
                    check=True)
     cv2.setNumThreads(2)
-    stock = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
     rows = []
     speed = {m: [] for m in METHODS}
     for pitch in (8.0, 5.0):
@@ -152,13 +152,13 @@ def main() -> None:
             files = sorted(glob.glob(str(d / "frame_*.jpg")))
             row = {"scene": s, "pitch_deg": pitch}
             for name, (edges, model) in METHODS.items():
-                est = Estimator(EstimatorSettings(cals["true"], stock, edge_method=edges, range_model=model), ClassicalSegmenter())
+                est = Estimator(EstimatorSettings(cals["true"], STOCK, edge_method=edges, range_model=model), ClassicalSegmenter())
                 passes = [_run(est, files) for _ in range(3)]
                 fps = [len(files) / sum(t) for _, t in passes]
                 speed[name].append(float(np.median(fps)))
                 row[name] = score_scene(d / "truth.jsonl", passes[0][0])
                 row[name]["fps"] = float(np.median(fps))
-            est = Estimator(EstimatorSettings(cals["calib"], stock), ClassicalSegmenter())
+            est = Estimator(EstimatorSettings(cals["calib"], STOCK), ClassicalSegmenter())
             row["ours-calib"] = score_scene(d / "truth.jsonl", _run(est, files)[0])
             row["fps_workers"] = _throughput(est, files)
             rows.append(row)

@@ -39,17 +39,15 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_estimator import GEOMETRY, SCENES, _render, _run, _throughput, honesty_text  # noqa: E402
+from bench_estimator import SCENES, STOCK, _render, _run, _throughput, honesty_text  # noqa: E402
 
 from estimator.bandgeometry import Calibration  # noqa: E402
 from estimator.evaluate import SceneScore, truth_camera, read_jsonl, score_scene  # noqa: E402
 from estimator.learned import SHIPPED_MODEL_DIR, ModelSegmenter  # noqa: E402
 from estimator.pipeline import Estimator, EstimatorSettings  # noqa: E402
 from estimator.segment import ClassicalSegmenter  # noqa: E402
-from estimator.stock import StockCandidate  # noqa: E402
 from sim.rig import default_rig  # noqa: E402
 
-STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
 
 
 def mask_detections(instances) -> list[dict]:

@@ -24,16 +24,14 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_estimator import GEOMETRY, _calibrated, _render, _throughput  # noqa: E402
+from bench_estimator import STOCK, _calibrated, _render, _throughput  # noqa: E402
 
 from estimator.bandgeometry import Calibration  # noqa: E402
 from estimator.learned import SHIPPED_MODEL_DIR, ModelSegmenter  # noqa: E402
 from estimator.pipeline import Estimator, EstimatorSettings  # noqa: E402
 from estimator.segment import ClassicalSegmenter  # noqa: E402
-from estimator.stock import StockCandidate  # noqa: E402
 from sim.rig import default_rig  # noqa: E402
 
-STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
 SCENES = (("parallel", 5.0), ("parallel", 8.0))  # four or five cars a frame: the most ranging work
 
 

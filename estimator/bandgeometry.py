@@ -519,7 +519,7 @@ def _intrinsics_rel_changes(cal: Calibration, q_px: np.ndarray, q_ideal_px: np.n
     n = len(q_px) // 2
     if not shifts:
         return np.zeros((0, n))
-    J = distortion_jacobian(cam.dist, xu) if cam.dist else np.broadcast_to(np.eye(2), (len(xu), 2, 2))
+    J = distortion_jacobian(cam.dist, xu)
     det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
     S = np.stack(shifts)  # (M, 2N, 2)
     dxu = np.stack([J[:, 1, 1] * S[..., 0] - J[:, 0, 1] * S[..., 1], J[:, 0, 0] * S[..., 1] - J[:, 1, 0] * S[..., 0]], -1) / det[:, None]
@@ -560,9 +560,11 @@ def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: 
         return FitFailure("the edge lines do not cover the band's columns")
     u_px, v_top, v_bot = u_px[ok], v_top[ok], v_bot[ok]
     n = len(u_px)
-    rows = np.stack([np.r_[u_px, u_px, u_px], np.r_[v_top, (v_top + v_bot) / 2, v_bot]], -1)  # top, mid, bottom
+    # the edge rows, the bottom ones for the intrinsics' sigmas, then the mid-height rows
+    vs = [v_top, v_bot, (v_top + v_bot) / 2] if with_sigma else [v_top, (v_top + v_bot) / 2]
+    rows = np.stack([np.tile(u_px, len(vs)), np.concatenate(vs)], -1)
     ideal = _ideal(cal, rows)
-    top_ideal, mid_ideal = ideal[:n], ideal[n:2 * n]
+    top_ideal, mid_ideal = ideal[:n], ideal[-n:]
     p, side, bot_ideal = _ranges(cal, lines, top_ideal, mid_ideal, height_m, cal.pitch_rad, cal.roll_rad)
     if p is None:
         return side
@@ -588,7 +590,7 @@ def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: 
             if q is not None:
                 var += (np.hypot(q[:, 0], q[:, 1]) - rng) ** 2
     # ... and the intrinsics: the relative change of the band's range from its edge rows on each column
-    for rel in _intrinsics_rel_changes(cal, np.r_[rows[:n], rows[2 * n:]], np.r_[top_ideal, ideal[2 * n:]], height_m):
+    for rel in _intrinsics_rel_changes(cal, rows[:2 * n], ideal[:2 * n], height_m):
         var += (rng * rel) ** 2
     good = np.isfinite(rng) & np.isfinite(var)
     return BandRanges(u=u_px[good], v_top=v_top[good], v_bottom=v_bot[good], range_m=rng[good],

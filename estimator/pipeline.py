@@ -162,8 +162,6 @@ class _EdgeColumns:
     lit: np.ndarray  # a window there (not a gap between windows)
     q_top: np.ndarray  # (N, 2) upper edge points (distorted pixels) the top line was fitted to
     q_bottom: np.ndarray
-    slope_top: np.ndarray  # du/dv of the vertical there
-    slope_bottom: np.ndarray
     blurs_px: np.ndarray  # the step fits' blur (sigma) at the edge points, top then bottom
     ideal_px: np.ndarray  # (N_top + N_bottom, 2) the edge points undistorted (ideal pixels), top then bottom
     ideal_step_px: np.ndarray  # (N_top + N_bottom, 2) their move per pixel moved along the vertical (ideal pixels)
@@ -184,7 +182,6 @@ class _EdgeColumns:
                             cat(self.level, np.zeros(len(gap), self.level.dtype), other.level),
                             cat(self.lit, np.zeros(len(gap), bool), other.lit),
                             cat(self.q_top, other.q_top), cat(self.q_bottom, other.q_bottom),
-                            cat(self.slope_top, other.slope_top), cat(self.slope_bottom, other.slope_bottom),
                             *(cat(a[:len(self.q_top)], b[:len(other.q_top)], a[len(self.q_top):], b[len(other.q_top):])
                               for a, b in ((self.blurs_px, other.blurs_px), (self.ideal_px, other.ideal_px),
                                            (self.ideal_step_px, other.ideal_step_px))))
@@ -205,7 +202,6 @@ class _EdgeColumns:
             if any(s.size == 0 or s.mean() < 0.5 for s in start):
                 start = None
         return _EdgeColumns(self.u[col], self.level[col], self.lit[col], self.q_top[top], self.q_bottom[bot],
-                            self.slope_top[top], self.slope_bottom[bot],
                             *(a[np.r_[top, bot]] for a in (self.blurs_px, self.ideal_px, self.ideal_step_px)), start)
 
 
@@ -549,10 +545,9 @@ class Estimator:
         if window.any():  # a window's side edge is where its light falls to half
             window |= e.level_mid >= 0.5 * float(np.median(e.level_mid[window]))
         blurs = np.r_[e.blur_top[ok_top], e.blur_bottom[ok_bottom]]
-        slope_at = lambda c: np.interp(c, u, slope)
-        slopes = slope_at(q_top[:, 0]), slope_at(q_bot[:, 0])
-        ideal, step = undistort_with_steps(cal, np.concatenate([q_top, q_bot]), np.concatenate(slopes))
-        edges = _EdgeColumns(u, e.level_mid, window, q_top, q_bot, *slopes, blurs, ideal, step)
+        q_both = np.concatenate([q_top, q_bot])
+        ideal, step = undistort_with_steps(cal, q_both, np.interp(q_both[:, 0], u, slope))  # du/dv of the vertical
+        edges = _EdgeColumns(u, e.level_mid, window, q_top, q_bot, blurs, ideal, step)
         return edges, None, warnings
 
     def _band(self, inst: Instance, edges: _EdgeColumns, image_shape, may_split: bool):
@@ -600,11 +595,11 @@ class Estimator:
 
         # both edges in one pass: the top edge's points move up, the bottom edge's down
         q_both = np.concatenate([edges.q_top, edges.q_bottom])
+        n_top = len(edges.q_top)
         blur = edges.blur_px
         cut_m = pull_m(q_both[:, 0], blur, phase)
-        dv = np.r_[-np.ones(len(edges.q_top)), np.ones(len(edges.q_bottom))] * cut_m * at(q_both[:, 0], px_per_m)
+        dv = np.r_[-np.ones(n_top), np.ones(len(edges.q_bottom))] * cut_m * at(q_both[:, 0], px_per_m)
         moved = edges.ideal_px + dv[:, None] * edges.ideal_step_px  # in the ideal image, exact to ~1e-5 px
-        n_top = len(edges.q_top)
         along = at(q_both[:, 0], s_m)
         pos = np.mod(along - phase, layout.pitch_m) / layout.pitch_m  # each point's place within its window
         periodic = (np.ptp(along) >= PERIODIC_MIN_WINDOWS * layout.pitch_m

@@ -178,8 +178,8 @@ def test_a_part_of_a_split_band_starts_from_the_bands_first_look_where_that_kept
     u = np.arange(100, 200)
     q = np.stack([u + 0.0, np.full(100, 50.0)], -1)
     both = np.concatenate([q, q + [0.0, 30.0]])
-    edges = _EdgeColumns(u, np.ones(100), np.ones(100, bool), q, q + [0.0, 30.0], np.zeros(100), np.zeros(100),
-                         np.ones(200), both, np.tile([0.0, 1.0], (200, 1)))
+    edges = _EdgeColumns(u, np.ones(100), np.ones(100, bool), q, q + [0.0, 30.0], np.ones(200), both,
+                         np.tile([0.0, 1.0], (200, 1)))
     top = np.ones(100, bool)
     bottom = u < 160  # the whole band's bottom line missed the right car's bottom edge
     left = edges.within(100, 150, (top, bottom))
