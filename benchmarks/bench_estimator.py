@@ -33,7 +33,7 @@ import numpy as np
 
 from calib.config.files import load_train
 from estimator.bandgeometry import Calibration
-from estimator.evaluate import score_scene
+from estimator.evaluate import pooled_sigma, scene_score
 from estimator.pipeline import Estimator, EstimatorSettings
 from estimator.runner import run_frames
 from estimator.sources import iter_frames
@@ -117,6 +117,15 @@ def honesty_text(r: dict) -> str:
     return f"{a:.2f}-{b:.2f} · {r['band_z_rms']:.2f} ({c:.2f}-{d:.2f})"
 
 
+def pooled_text(scores) -> str:
+    """The sigma target's reading over several scenes (``estimator.evaluate.pooled_sigma``), one line."""
+    r = pooled_sigma(scores)
+    if "band_z_rms" not in r:
+        return "no sigmas"
+    return (f"within 2 sigma {r['within_2_sigma']:.3f} of {r['samples']} samples in {r['bands']} bands "
+            f"(if honest, 5-95 %: {honesty_text(r).replace(' · ', '; band z RMS ')})")
+
+
 def _row_text(r: dict) -> str:
     a, b, c = r["seed"], r["ours"], r["ours-calib"]
     f = lambda d, k, fmt: format(d[k], fmt) if d.get(k) is not None else "-"
@@ -144,6 +153,7 @@ def main() -> None:
     cv2.setNumThreads(2)
     rows = []
     speed = {m: [] for m in METHODS}
+    pooled = {"true": [], "calib": []}  # the SceneScores of ours, for the sigma target over all scenes
     for pitch in (8.0, 5.0):
         rig = default_rig(pitch)
         cals = {"true": Calibration(rig.camera, rig.pitch_rad, rig.roll_rad), "calib": _calibrated(args.data, pitch)}
@@ -156,10 +166,15 @@ def main() -> None:
                 passes = [_run(est, files) for _ in range(3)]
                 fps = [len(files) / sum(t) for _, t in passes]
                 speed[name].append(float(np.median(fps)))
-                row[name] = score_scene(d / "truth.jsonl", passes[0][0])
+                sc = scene_score(d / "truth.jsonl", passes[0][0])
+                row[name] = sc.summary()
                 row[name]["fps"] = float(np.median(fps))
+                if name == "ours":
+                    pooled["true"].append(sc)
             est = Estimator(EstimatorSettings(cals["calib"], STOCK), ClassicalSegmenter())
-            row["ours-calib"] = score_scene(d / "truth.jsonl", _run(est, files)[0])
+            sc = scene_score(d / "truth.jsonl", _run(est, files)[0])
+            row["ours-calib"] = sc.summary()
+            pooled["calib"].append(sc)
             row["fps_workers"] = _throughput(est, files)
             rows.append(row)
     print("| scene | pitch | paper RMSE (real data) | seed method RMSE / bias | ours RMSE / bias | ours median / p95 abs "
@@ -172,6 +187,8 @@ def main() -> None:
     mean = lambda m: float(np.mean([r[m]["rmse_m"] for r in rows if "rmse_m" in r[m]]))
     print(f"\nmean RMSE: paper {np.mean(list(PAPER_RMSE_M.values())):.3f} m (real data), seed method here {mean('seed'):.3f} m, "
           f"ours {mean('ours'):.3f} m (true intrinsics), {mean('ours-calib'):.3f} m (calibrated with calib)")
+    print(f"sigmas over all {len(rows)} scenes (ours): true intrinsics: {pooled_text(pooled['true'])}; "
+          f"calibrated with calib: {pooled_text(pooled['calib'])}")
     print(f"frames/s (JPEG decode included, median over scenes): seed {np.median(speed['seed']):.1f}, ours {np.median(speed['ours']):.1f}, "
           f"ours with 2 workers {np.median([r['fps_workers'] for r in rows]):.1f}")
     print(f"peak memory of the ranging process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")

@@ -39,10 +39,10 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_estimator import SCENES, STOCK, _render, _run, _throughput, honesty_text  # noqa: E402
+from bench_estimator import SCENES, STOCK, _render, _run, _throughput, honesty_text, pooled_text  # noqa: E402
 
 from estimator.bandgeometry import Calibration  # noqa: E402
-from estimator.evaluate import SceneScore, truth_camera, read_jsonl, score_scene  # noqa: E402
+from estimator.evaluate import SceneScore, read_jsonl, scene_score, score_scene, truth_camera  # noqa: E402
 from estimator.learned import SHIPPED_MODEL_DIR, ModelSegmenter  # noqa: E402
 from estimator.pipeline import Estimator, EstimatorSettings  # noqa: E402
 from estimator.segment import ClassicalSegmenter  # noqa: E402
@@ -67,6 +67,7 @@ def _scenes(data: Path, segmenters: dict, run_segmenters: dict) -> None:
           "| within 2 sigma if honest (5-95 %) · band z RMS (honest 95 %) | ranged bands: MIoU / MPA / mask AP50 | segmenter masks: MIoU / MPA / mask AP50 | fps (1 process) "
           "| fps (`estimate run`, 1 process) | fps (`estimate run`, 2 workers) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    pooled = {name: [] for name in segmenters}  # each segmenter's SceneScores, for the sigma target over all scenes
     for pitch in (8.0, 5.0):
         rig = default_rig(pitch)
         cal = Calibration(rig.camera, rig.pitch_rad, rig.roll_rad)
@@ -79,7 +80,9 @@ def _scenes(data: Path, segmenters: dict, run_segmenters: dict) -> None:
             for name, seg in segmenters.items():
                 est = Estimator(settings, seg)
                 results, times = _run(est, files)
-                r = score_scene(d / "truth.jsonl", results)
+                sc = scene_score(d / "truth.jsonl", results)
+                pooled[name].append(sc)
+                r = sc.summary()
                 m = score_scene(d / "truth.jsonl", [{"source": f, "detections": mask_detections(seg.segment(cv2.imread(f)))}
                                                     for f in files])
                 print(f"| {s} | {pitch:g} | {name} | {_fmt(r, 'rmse_m', '.3f')} / {_fmt(r, 'bias_m', '+.3f')} "
@@ -88,6 +91,9 @@ def _scenes(data: Path, segmenters: dict, run_segmenters: dict) -> None:
                       f"| {m['miou']:.3f} / {m['mpa']:.3f} / {_fmt(m, 'mask_ap50', '.3f')} "
                       f"| {len(files) / sum(times):.1f} | {_throughput(run_estimators[name], files, workers=1):.1f} "
                       f"| {_throughput(run_estimators[name], files):.1f} |", flush=True)
+    print()
+    for name, scores in pooled.items():
+        print(f"sigmas over all {len(scores)} scenes, {name}: {pooled_text(scores)}")
 
 
 def _heldout(root: Path, segmenters: dict) -> None:

@@ -49,7 +49,9 @@ __all__ = [
     "average_precision",
     "SceneScore",
     "frame_key",
+    "pooled_sigma",
     "read_jsonl",
+    "scene_score",
     "score_labels",
     "score_scene",
     "segmentation_metrics",
@@ -329,6 +331,28 @@ def sigma_consistency(errors: list[np.ndarray], sigmas: list[np.ndarray]) -> dic
             "within_2_sigma_honest_90": [float(np.percentile(share, 5)), float(np.percentile(share, 95))]}
 
 
+def pooled_sigma(scores) -> dict:
+    """The sigmas' honesty over several scenes' samples together (``SceneScore`` each).
+
+    ``within_2_sigma`` of all their samples and ``sigma_consistency`` of all
+    their bands: a benchmark's scenes together test several hundred bands,
+    one scene a few dozen, so the pooled share is the one that can tell
+    honest sigmas from slightly wrong ones (an honest sigma lands a 40-band
+    scene's share inside 90-98 % only 60-80 % of the time). ``{}`` without
+    sigmas.
+    """
+    errors = [e for s in scores for e in s.errors]
+    sigmas = [g for s in scores for g in s.sigmas]
+    if not errors:
+        return {}
+    e, g = np.abs(np.concatenate(errors)), np.concatenate(sigmas)
+    has = np.isfinite(g)
+    if not has.any():
+        return {}
+    return {"scenes": len(scores), "samples": int(has.sum()), "within_2_sigma": float(np.mean(e[has] < 2 * g[has])),
+            **sigma_consistency(errors, sigmas)}
+
+
 def yolo_truth_frames(root, class_id: int = 0) -> list[dict]:
     """Truth frames (as ``score_scene`` reads them) from a YOLO segmentation folder's labels."""
     frames = []
@@ -350,6 +374,11 @@ def score_labels(root, results: list[dict], name: str | None = None, class_id: i
 
 def score_scene(truth_path, results: list[dict], name: str | None = None) -> dict:
     """Score results (frame objects of ``estimate run``) against one truth file."""
+    return scene_score(truth_path, results, name).summary()
+
+
+def scene_score(truth_path, results: list[dict], name: str | None = None) -> SceneScore:
+    """The ``SceneScore`` of results against one truth file (``score_scene`` is its summary)."""
     truth_path = Path(truth_path)
     truth = read_jsonl(truth_path)
     by_key = {frame_key(r["source"]): r for r in results}
@@ -358,4 +387,4 @@ def score_scene(truth_path, results: list[dict], name: str | None = None) -> dic
         if "file" not in t:
             raise InputError(f"{truth_path}: a frame has no 'file' field")
         score.add_frame(t, by_key.get(frame_key(t["file"])), truth_path.parent)
-    return score.summary()
+    return score

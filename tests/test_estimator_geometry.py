@@ -232,6 +232,29 @@ def test_sigma_consistency_counts_bands_and_tells_honest_from_conservative_sigma
     assert few["within_2_sigma_honest_90"][1] - few["within_2_sigma_honest_90"][0] > 0.06  # 40 bands: a wide range
 
 
+def test_pooled_sigma_reads_every_scenes_samples_together():
+    from estimator.evaluate import SceneScore, pooled_sigma, sigma_consistency
+
+    rng = np.random.default_rng(6)
+    scenes = []
+    for k in range(4):  # four scenes of 40 bands: one too conservative, one too optimistic, two honest
+        sc = SceneScore(f"s{k}")
+        scale = (2.0, 0.5, 1.0, 1.0)[k]
+        for n in rng.integers(20, 200, 40):
+            sc.errors.append(np.full(n, rng.standard_normal() * 0.1))
+            sc.sigmas.append(np.full(n, 0.1 * scale))
+        scenes.append(sc)
+    r = pooled_sigma(scenes)
+    e = np.concatenate([e for s in scenes for e in s.errors])
+    g = np.concatenate([g for s in scenes for g in s.sigmas])
+    assert r["scenes"] == 4 and r["samples"] == len(e) and r["bands"] == 160
+    assert r["within_2_sigma"] == pytest.approx(np.mean(np.abs(e) < 2 * g))
+    assert r["band_z_rms"] == pytest.approx(sigma_consistency([e for s in scenes for e in s.errors],
+                                                              [g for s in scenes for g in s.sigmas])["band_z_rms"])
+    assert r["band_z_rms"] > r["band_z_rms_95"][1]  # the optimistic scene's bands show through
+    assert pooled_sigma([SceneScore("empty")]) == {}
+
+
 def test_a_pattern_that_repeats_with_the_windows_is_not_counted_as_noise_in_the_lines_covariance():
     cal = Calibration(CAM, np.radians(8.0), 0.0)
     q_t, q_b, _, _ = _band_points(cal, 2.45, 0.0, 22.0, 30.0, -1.3, n=300)
