@@ -324,8 +324,10 @@ def sigma_consistency(errors: list[np.ndarray], sigmas: list[np.ndarray]) -> dic
     z = np.array([np.mean(e / s) for e, s in bands])
     n = np.array([len(e) for e, _ in bands], np.float64)
     k = len(z)
-    draws = np.abs(np.random.default_rng(0).standard_normal((HONEST_SHARE_DRAWS, k))) < 2
-    share = draws @ n / n.sum()
+    rng = np.random.default_rng(0)  # drawn in blocks (the same numbers): a benchmark pools 500 bands
+    block = 500
+    share = np.concatenate([(np.abs(rng.standard_normal((min(block, HONEST_SHARE_DRAWS - i), k))) < 2) @ n
+                            for i in range(0, HONEST_SHARE_DRAWS, block)]) / n.sum()
     return {"bands": k, "band_z_rms": float(np.sqrt(np.mean(z**2))),
             "band_z_rms_95": [float(np.sqrt(2.0 * gammaincinv(k / 2.0, q) / k)) for q in (0.025, 0.975)],
             "within_2_sigma_honest_90": [float(np.percentile(share, 5)), float(np.percentile(share, 95))]}
