@@ -108,13 +108,13 @@ def _throughput(est: Estimator, files: list[str], workers: int = 2, repeat: int 
     return float(np.median(rates))
 
 
-def honesty_text(r: dict) -> str:
+def honesty_text(r: dict, sep: str = " · ") -> str:
     """A scene's sigma consistency (``estimator.evaluate.sigma_consistency``): the share's range were the
-    sigmas honest, and the bands' RMS normalized error with its 95 % interval for honest sigmas."""
+    sigmas honest, ``sep``, and the bands' RMS normalized error with its 95 % interval for honest sigmas."""
     if "band_z_rms" not in r:
         return "-"
     (a, b), (c, d) = r["within_2_sigma_honest_90"], r["band_z_rms_95"]
-    return f"{a:.2f}-{b:.2f} · {r['band_z_rms']:.2f} ({c:.2f}-{d:.2f})"
+    return f"{a:.2f}-{b:.2f}{sep}{r['band_z_rms']:.2f} ({c:.2f}-{d:.2f})"
 
 
 def pooled_text(scores) -> str:
@@ -123,7 +123,7 @@ def pooled_text(scores) -> str:
     if "band_z_rms" not in r:
         return "no sigmas"
     return (f"within 2 sigma {r['within_2_sigma']:.3f} of {r['samples']} samples in {r['bands']} bands "
-            f"(if honest, 5-95 %: {honesty_text(r).replace(' · ', '; band z RMS ')})")
+            f"(if honest, 5-95 %: {honesty_text(r, sep='; band z RMS ')})")
 
 
 def _row_text(r: dict) -> str:

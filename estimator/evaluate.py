@@ -271,17 +271,13 @@ class SceneScore:
 
     def summary(self) -> dict:
         e = np.concatenate(self.errors) if self.errors else np.zeros(0)
-        sg = np.concatenate(self.sigmas) if self.sigmas else np.zeros(0)
         out = {"scene": self.name, "frames": self.frames, "frames_without_results": self.missing_frames,
                "samples": int(e.size)}
         if e.size:
             a = np.abs(e)
             out.update({"rmse_m": float(np.sqrt(np.mean(e**2))), "median_abs_error_m": float(np.median(a)),
                         "p95_abs_error_m": float(np.percentile(a, 95)), "bias_m": float(np.mean(e))})
-            has = np.isfinite(sg)
-            if has.any():
-                out["within_2_sigma"] = float(np.mean(a[has] < 2 * sg[has]))
-                out.update(sigma_consistency(self.errors, self.sigmas))
+            out.update(_sigma_fields(self.errors, self.sigmas))
         if self.has_masks:
             if self.has_columns:
                 out["coverage"] = self.covered_columns / self.truth_columns if self.truth_columns else None
@@ -345,14 +341,22 @@ def pooled_sigma(scores) -> dict:
     """
     errors = [e for s in scores for e in s.errors]
     sigmas = [g for s in scores for g in s.sigmas]
+    fields = _sigma_fields(errors, sigmas)
+    if not fields:
+        return {}
+    samples = int(np.isfinite(np.concatenate(sigmas)).sum())
+    return {"scenes": len(scores), "samples": samples, **fields}
+
+
+def _sigma_fields(errors: list[np.ndarray], sigmas: list[np.ndarray]) -> dict:
+    """``within_2_sigma`` of the samples with a sigma, and ``sigma_consistency``; ``{}`` when none has one."""
     if not errors:
         return {}
-    e, g = np.abs(np.concatenate(errors)), np.concatenate(sigmas)
+    a, g = np.abs(np.concatenate(errors)), np.concatenate(sigmas)
     has = np.isfinite(g)
     if not has.any():
         return {}
-    return {"scenes": len(scores), "samples": int(has.sum()), "within_2_sigma": float(np.mean(e[has] < 2 * g[has])),
-            **sigma_consistency(errors, sigmas)}
+    return {"within_2_sigma": float(np.mean(a[has] < 2 * g[has])), **sigma_consistency(errors, sigmas)}
 
 
 def yolo_truth_frames(root, class_id: int = 0) -> list[dict]:
