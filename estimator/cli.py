@@ -22,7 +22,7 @@ from calib.cli_support import (
     run_app,
     say,
 )
-from estimator.evaluate import read_jsonl, score_labels, score_scene
+from estimator.evaluate import merge_label_scores, read_jsonl, score_labels, score_scene
 from estimator.learned import MODEL_FILE, SHIPPED_MODEL_DIR
 from estimator.pipeline import EDGE_METHODS, RANGE_MODELS, Estimator
 from estimator.runner import run_frames
@@ -126,7 +126,10 @@ def eval_(
     """Score results against truth: range RMSE, bias, coverage, recall, MIoU / MPA.
 
     With --labels (real footage labelled in YOLO format) the segmentation and
-    instance scores come from the labels, the range scores from --truth.
+    instance scores come from the labels, the range scores from --truth; a
+    labelled band is seen when a ranged or unranged band matches it
+    (recall_seen), ranged when a ranged one does (recall_ranged, of the
+    rangeable labels).
     """
     if truth is None and labels is None:
         raise typer.BadParameter("give --truth, --labels or both")
@@ -137,13 +140,20 @@ def eval_(
                 raise InputError(f"{results}:{i}: not a frame of `estimate run` (needs 'source' and 'detections')")
         summary = score_scene(truth, res) if truth is not None else {}
         if labels is not None:
-            summary.update(score_labels(labels, res, class_id=class_id))
+            summary = merge_label_scores(summary, score_labels(labels, res, class_id=class_id))
     if json_:
         emit_json({"ok": True, **summary})
         return
     num = lambda v: f"{v:.4f}" if isinstance(v, float) else str(v)
     for k, v in summary.items():
-        say(f"{k:32s} {' - '.join(map(num, v)) if isinstance(v, list) else num(v)}")
+        say(f"{k:32s} {' - '.join(map(num, v)) if isinstance(v, list) else num(v)}{_LABEL_NOTES.get(k, '')}")
+
+
+_LABEL_NOTES = {  # what the labels' recalls count, beside their values
+    "recall_seen": "   (labelled bands matched by a ranged or an unranged band)",
+    "recall_ranged": "   (rangeable labelled bands matched by a ranged band)",
+    "ranged_share_all": "   (all labelled bands matched by a ranged band)",
+}
 
 
 def main() -> None:

@@ -25,7 +25,12 @@ Truth without a camera and masks (real footage): a side line per frame
 (``{"file": ..., "side_line": {"x_m", "z_m", "heading_deg"}}``, what the seed
 fitted from Lidar points) scores range along each sample's own ray direction
 (its ``x_m``, ``z_m``). A YOLO segmentation folder of labelled frames
-(``score_labels``) gives the segmentation and instance scores.
+(``score_labels``) gives the segmentation and instance scores; there a
+labelled band is seen when a ranged or an unranged band matches it, and
+ranged when a ranged one does (``recall_seen`` and ``recall_ranged`` apart:
+a near car whose top edge is out of view is seen, not ranged). A label is
+rangeable (``label_rangeable``) when its mask has at least six columns that
+reach neither the image's top nor its bottom row.
 """
 
 from __future__ import annotations
@@ -49,6 +54,8 @@ __all__ = [
     "average_precision",
     "SceneScore",
     "frame_key",
+    "label_rangeable",
+    "merge_label_scores",
     "pooled_sigma",
     "read_jsonl",
     "scene_score",
@@ -160,6 +167,10 @@ class SceneScore:
     confusion: np.ndarray = field(default_factory=lambda: np.zeros((2, 2), np.int64))
     has_masks: bool = False
     has_columns: bool = False
+    labels: bool = False  # truth from labels (a YOLO folder): bands seen and ranged reported apart
+    labelled_bands: int = 0  # every truth band, rangeable or not
+    seen_bands: int = 0  # of them, matched by a ranged or an unranged band
+    ranged_bands_all: int = 0  # of them, matched by a ranged band
     ap_hits: list = field(default_factory=list)  # (score, true positive) of every detection, for mask AP50
 
     def add_frame(self, truth_frame: dict, result: dict | None, truth_dir: Path) -> None:
@@ -221,12 +232,14 @@ class SceneScore:
                 if not instances:
                     self.false_positives_empty_frames += 1
         # a band whose edges are nowhere both in view (and unoccluded) cannot be ranged: not counted
-        # (labels without columns: every band counts)
-        rangeable = {i for i, t in enumerate(instances)
-                     if "columns" not in t or sum(c["edges_visible"] for c in t["columns"]) >= MIN_RANGEABLE_COLUMNS}
+        # (labels: judged from the label's mask, ``label_rangeable``)
+        rangeable = {i for i, t in enumerate(instances) if _rangeable(t)}
         self.truth_bands += len(rangeable)
         ranged = {i for j, i in owner.items() if j < len(dets)}  # found: by a detection, not an unranged band
         self.found_bands += len(matched_t & ranged & rangeable)
+        self.labelled_bands += len(instances)
+        self.seen_bands += len(matched_t)
+        self.ranged_bands_all += len(matched_t & ranged)
         self._ap_frame([d.get("score", 1.0) for d in bands], iou, rangeable)
         for i, t in enumerate(instances):
             if "columns" not in t:
@@ -281,14 +294,51 @@ class SceneScore:
         if self.has_masks:
             if self.has_columns:
                 out["coverage"] = self.covered_columns / self.truth_columns if self.truth_columns else None
-            out.update({"truth_bands": self.truth_bands, "found_bands": self.found_bands,
-                        "recall": self.found_bands / self.truth_bands if self.truth_bands else None,
-                        "false_positives": self.false_positives, "fragments": self.fragments,
+            if self.labels:
+                out.update(self._label_recalls())
+            else:
+                out.update({"truth_bands": self.truth_bands, "found_bands": self.found_bands,
+                            "recall": _share(self.found_bands, self.truth_bands)})
+            out.update({"false_positives": self.false_positives, "fragments": self.fragments,
                         "empty_frames": self.empty_frames,
                         "false_positives_in_empty_frames": self.false_positives_empty_frames})
             out.update(segmentation_metrics(self.confusion))
             out["mask_ap50"] = average_precision(self.ap_hits, self.truth_bands)
         return out
+
+    def _label_recalls(self) -> dict:
+        """Labelled bands seen (by a ranged or unranged band), and ranged: of the rangeable ones and of all."""
+        return {"labelled_bands": self.labelled_bands, "seen_bands": self.seen_bands,
+                "recall_seen": _share(self.seen_bands, self.labelled_bands),
+                "rangeable_bands": self.truth_bands, "ranged_bands": self.found_bands,
+                "recall_ranged": _share(self.found_bands, self.truth_bands),
+                "ranged_bands_all": self.ranged_bands_all,
+                "ranged_share_all": _share(self.ranged_bands_all, self.labelled_bands)}
+
+
+def _share(n: int, of: int) -> float | None:
+    return n / of if of else None
+
+
+def _rangeable(truth_band: dict) -> bool:
+    """Whether a truth band can be ranged: rendered truth by its columns, a label by its mask (``rangeable``)."""
+    if "columns" in truth_band:
+        return sum(c["edges_visible"] for c in truth_band["columns"]) >= MIN_RANGEABLE_COLUMNS
+    return truth_band.get("rangeable", True)
+
+
+def label_rangeable(band_mask: np.ndarray) -> bool:
+    """Whether a labelled band can be ranged, by the rule the rendered truth's bands are counted by.
+
+    ``band_mask``: (H, W) bool, the pixels of one label's polygon (``rasterize``).
+    A column's two edges are in view when its band pixels reach neither the
+    image's first row nor its last (as ``estimate run`` judges a mask's
+    edges); the band is rangeable with at least ``MIN_RANGEABLE_COLUMNS``
+    such columns. A label knows no occluders, so only the border counts.
+    """
+    m = np.asarray(band_mask, bool)
+    cols = m.any(axis=0)
+    return int(np.sum(cols & ~m[0] & ~m[-1])) >= MIN_RANGEABLE_COLUMNS
 
 
 #: Draws of the simulated share of samples within 2 sigma for honest sigmas (``sigma_consistency``).
@@ -363,19 +413,41 @@ def yolo_truth_frames(root, class_id: int = 0) -> list[dict]:
     """Truth frames (as ``score_scene`` reads them) from a YOLO segmentation folder's labels."""
     frames = []
     for item in yolo_items(root):
-        mask, polys = instance_map(item.label, image_size(item.image), class_id)
-        instances = [{"mask_id": k, "polygon": poly.tolist()} for k, poly in enumerate(polys, 1)]
+        hw = image_size(item.image)
+        mask, polys = instance_map(item.label, hw, class_id)
+        instances = [{"mask_id": k, "polygon": poly.tolist(), "rangeable": label_rangeable(rasterize(poly, hw))}
+                     for k, poly in enumerate(polys, 1)]
         frames.append({"file": item.image.name, "mask_array": mask, "instances": instances})
     return frames
 
 
 def score_labels(root, results: list[dict], name: str | None = None, class_id: int = 0) -> dict:
-    """Segmentation and instance scores of results against a YOLO segmentation folder (real footage)."""
+    """Segmentation and instance scores of results against a YOLO segmentation folder (real footage).
+
+    Instances: ``labelled_bands``; ``seen_bands`` / ``recall_seen``, those a
+    ranged or an unranged band matches (mask IoU >= 0.3); ``rangeable_bands``
+    (``label_rangeable``) and ``ranged_bands`` / ``recall_ranged``, those of
+    them a ranged band matches; ``ranged_bands_all`` / ``ranged_share_all``,
+    the labelled bands a ranged band matches. ``false_positives``,
+    ``fragments``, ``miou``, ``mpa`` and ``mask_ap50`` count ranged and
+    unranged bands alike (AP50 over the rangeable labels, as ``recall_ranged``).
+    """
     by_key = {frame_key(r["source"]): r for r in results}
-    score = SceneScore(name or Path(root).name)
+    score = SceneScore(name or Path(root).name, labels=True)
     for t in yolo_truth_frames(root, class_id):
         score.add_frame(t, by_key.get(frame_key(t["file"])), Path(root))
     return score.summary()
+
+
+#: A truth file's instance fields that the labels' scores replace by others (``recall_seen``, ...).
+_TRUTH_INSTANCE_FIELDS = ("truth_bands", "found_bands", "recall")
+
+
+def merge_label_scores(truth_summary: dict, label_summary: dict) -> dict:
+    """One summary of both: ranges (and ``samples``) from the truth's scores, segmentation and instances from the labels'."""
+    out = {k: v for k, v in truth_summary.items() if k not in _TRUTH_INSTANCE_FIELDS}
+    out.update({k: v for k, v in label_summary.items() if k != "samples"})
+    return out
 
 
 def score_scene(truth_path, results: list[dict], name: str | None = None) -> dict:

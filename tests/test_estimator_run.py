@@ -204,8 +204,9 @@ def test_eval_scores_a_yolo_labelled_folder_like_the_truth_masks(train, tmp_path
     assert estimate("run", data / "images" / "*" / "*.jpg", "--train-config", train, "--out", out).exit_code == 0
     by_labels = json.loads(estimate("eval", out, "--labels", data, "--json").stdout)
     by_truth = json.loads(estimate("eval", out, "--truth", data / "truth.jsonl", "--json").stdout)
-    assert by_labels["frames"] == 5 and by_labels["truth_bands"] >= 5
-    assert by_labels["recall"] >= 0.8 and by_labels["false_positives"] == 0
+    assert by_labels["frames"] == 5 and by_labels["labelled_bands"] >= 5
+    assert by_labels["recall_ranged"] >= 0.8 and by_labels["recall_seen"] >= 0.8
+    assert by_labels["false_positives"] == 0
     assert by_labels["miou"] == pytest.approx(by_truth["miou"], abs=0.03)
     assert "rmse_m" not in by_labels and "coverage" not in by_labels
     assert estimate("eval", out).exit_code == 2
