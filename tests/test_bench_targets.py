@@ -1,0 +1,124 @@
+"""benchmarks/targets.py: targets judged on both sides, the exit code, and README blocks written in place."""
+
+import io
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from targets import MISSED_EXIT_CODE, Target, evaluate, finish, targets_markdown, write_block  # noqa: E402
+
+
+@pytest.mark.parametrize("op, value, figure, met", [
+    ("<=", 0.15, 0.15, True), ("<=", 0.15, 0.1500001, False), ("<=", 0.15, -1.0, True),
+    ("<", 0.05, 0.0499, True), ("<", 0.05, 0.05, False),
+    (">=", 0.95, 0.95, True), (">=", 0.95, 0.9499, False),
+    (">", 30.0, 30.0, False), (">", 30.0, 30.01, True),
+    ("==", 0, 0, True), ("==", 0, 1, False),
+    ("in", (0.90, 0.98), 0.90, True), ("in", (0.90, 0.98), 0.98, True), ("in", (0.90, 0.98), 0.8999, False),
+    ("in", (0.90, 0.98), 0.9801, False), ("in", (0.90, 0.98), 0.95, True),
+])
+def test_each_comparison_on_both_sides_of_its_value(op, value, figure, met):
+    assert Target("x", figure, op, value).met is met
+
+
+@pytest.mark.parametrize("figure", [None, float("nan")])
+def test_a_figure_not_measured_is_missed(figure):
+    t = Target("x", figure, ">=", 0.0)
+    assert t.met is False
+    assert t.figure_text == "not measured"
+    assert evaluate([t], io.StringIO()) == MISSED_EXIT_CODE
+
+
+def test_exit_code_zero_only_when_every_target_is_met():
+    ok = [Target("a", 0.1, "<=", 0.15, "m", "issue 5"), Target("b", 0.96, "in", (0.9, 0.98), "", "issue 5")]
+    assert evaluate(ok, io.StringIO()) == 0
+    out = io.StringIO()
+    assert evaluate(ok + [Target("c", 29.9, ">=", 30.0, "frames/s", "issue 5", ".1f")], out) == MISSED_EXIT_CODE == 3
+    text = out.getvalue()
+    assert "| c | 29.9 frames/s | >= 30.0 frames/s | **MISSED** | issue 5 |" in text
+    assert "| a | 0.100 m | <= 0.150 m | met | issue 5 |" in text
+    assert "2 of 3 met; MISSED: c" in text
+
+
+def test_no_targets_is_not_a_pass():
+    assert evaluate([], io.StringIO()) == MISSED_EXIT_CODE
+
+
+def test_table_shows_figure_and_target_side_by_side():
+    md = targets_markdown([Target("share within 2 sigma", 0.963, "in", (0.90, 0.98), source="issue 5")])
+    assert md.splitlines()[0] == "| target | figure | target | verdict | from |"
+    assert md.splitlines()[2] == "| share within 2 sigma | 0.963 | in [0.900, 0.980] | met | issue 5 |"
+
+
+@pytest.mark.parametrize("op, value", [("~", 1.0), ("in", 1.0), ("in", (2.0, 1.0)), ("<=", (1.0, 2.0))])
+def test_bad_target_raises(op, value):
+    with pytest.raises(ValueError):
+        Target("x", 1.0, op, value)
+
+
+README_TEXT = ("# Benchmarks\r\nprose kept\n\n<!-- a:begin -->\nold a\n<!-- a:end -->\n"
+               "between  \t\n<!-- b:begin -->\nold b\n<!-- b:end -->\ntail without newline")
+
+
+def test_write_block_replaces_only_its_own_block(tmp_path):
+    p = tmp_path / "README.md"
+    p.write_bytes(README_TEXT.encode())
+    write_block(p, "a", "new a\n| x |\n")
+    got = p.read_bytes().decode()
+    assert got == README_TEXT.replace("old a", "new a\n| x |")
+    write_block(p, "b", "\n\nnew b")
+    assert p.read_bytes().decode() == README_TEXT.replace("old a", "new a\n| x |").replace("old b", "new b")
+    # writing the same text again changes nothing
+    before = p.read_bytes()
+    write_block(p, "b", "new b")
+    assert p.read_bytes() == before
+
+
+def test_write_block_appends_markers_when_absent(tmp_path):
+    p = tmp_path / "README.md"
+    p.write_bytes(README_TEXT.encode())
+    write_block(p, "mutate", "score 90 %")
+    got = p.read_bytes().decode()
+    assert got == README_TEXT + "\n\n<!-- mutate:begin -->\nscore 90 %\n<!-- mutate:end -->\n"
+    q = tmp_path / "new.md"
+    write_block(q, "mutate", "x")
+    assert q.read_text() == "<!-- mutate:begin -->\nx\n<!-- mutate:end -->\n"
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["README.md", "new.md"]  # no temporary file left
+
+
+@pytest.mark.parametrize("text", [
+    "<!-- a:begin -->\nx\n",                                   # no end
+    "<!-- a:end -->\n<!-- a:begin -->\n",                      # wrong order
+    "<!-- a:begin -->\n<!-- a:end -->\n<!-- a:begin -->\n<!-- a:end -->\n",  # twice
+])
+def test_write_block_refuses_broken_markers_and_leaves_the_file(tmp_path, text):
+    p = tmp_path / "README.md"
+    p.write_text(text)
+    with pytest.raises(ValueError, match="markers of block 'a'"):
+        write_block(p, "a", "new")
+    assert p.read_text() == text
+
+
+def test_write_block_refuses_a_bad_name(tmp_path):
+    with pytest.raises(ValueError, match="name"):
+        write_block(tmp_path / "R.md", "a -->", "x")
+    assert not (tmp_path / "R.md").exists()
+
+
+def test_finish_writes_results_and_targets_and_returns_the_code(tmp_path):
+    p = tmp_path / "README.md"
+    p.write_text("intro\n")
+    targets = [Target("rmse", 0.2, "<=", 0.15, "m", "issue 5")]
+    code = finish("bench_x", "| a |\n|---|\n| 1 |", targets, out=io.StringIO(), readme_path=p)
+    assert code == MISSED_EXIT_CODE
+    text = p.read_text()
+    assert text.startswith("intro\n\n<!-- bench_x:begin -->\nWritten by ")
+    assert "(exit code 3)" in text and "| a |\n|---|\n| 1 |" in text
+    assert "| rmse | 0.200 m | <= 0.150 m | **MISSED** | issue 5 |" in text
+    assert "**1 of 1 targets missed**" in text
+    assert text.endswith("<!-- bench_x:end -->\n")
+    before = p.read_bytes()
+    assert finish("bench_x", "r", [Target("ok", 1, "==", 1)], readme=False, out=io.StringIO(), readme_path=p) == 0
+    assert p.read_bytes() == before
