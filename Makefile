@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup test demo docs bench bench-peer model-data model clean
+.PHONY: setup test demo docs bench bench-peer mutate model-data model clean
 
 setup: $(STAMP)
 
@@ -50,6 +50,14 @@ bench: setup
 	$(PY) benchmarks/bench_estimator.py
 	$(PY) benchmarks/bench_learned.py
 	$(PY) benchmarks/bench_speed.py
+
+# Mutation testing of the core modules (benchmarks/mutate.py, mutmut): one module with
+# `make mutate MODULE=calib/camera.py`, every core module without MODULE. Hours on 2 cores
+# for all; results are kept in out/mutate/ between runs (a stopped run continues), and
+# the score and the surviving mutants go to benchmarks/README.md. Not part of `make test`.
+MODULE ?= all
+mutate: setup
+	$(PY) benchmarks/mutate.py $(MODULE)
 
 # Our segmenter against Ultralytics YOLOv8n-seg (exported to ONNX at 640), in one onnxruntime.
 # Ultralytics (AGPL, with its own torch and opencv-python) lives in a venv of its own,

@@ -102,10 +102,17 @@ def test_broken_config_gives_exit_1_and_one_line(name, fleet):
     # a command that writes refuses too, with the same kind of line
     train = "TWL-EXAMPLE-A"
     r = fleet("set", train, "mounting.pitch_tolerance_deg=0.4")
+    after = snapshot(fleet.root)
     if rel.startswith("trains/"):
         assert r.exit_code == 1
         assert len(r.stderr.strip().splitlines()) == 1 and str(path) in r.stderr
-    assert snapshot(fleet.root) == before if rel.startswith("trains/") else True
+        assert after == before
+    else:  # the train itself is whole: only it may change, the broken file never
+        changed = {k for k in before.keys() | after.keys() if before.get(k) != after.get(k)}
+        assert changed <= {f"trains/{train}.yaml"}, changed
+        assert after[rel] == before[rel]
+        if r.exit_code != 0:
+            assert after == before
 
 
 def test_json_error_is_one_object_with_file_line_and_field(fleet):

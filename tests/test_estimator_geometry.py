@@ -11,7 +11,9 @@ from estimator.edges import fit_steps
 from estimator.stock import BandEvidence, StockCandidate, choose_stock
 from estimator.corners import WindowLayout, corner_cut_m, edge_cut_m, window_phase_m
 
-CAM = CameraModel((1280, 720), 2950.0, 2950.0, 639.5, 359.5, (-0.08, 0.25, 0.0, 0.0, 0.0))
+# fx != fy, the principal point off the centre, tangential terms: a mutant that swaps fx and fy,
+# or drops cx, cy or a tangential term somewhere, moves ranges here
+CAM = CameraModel((1280, 720), 2950.0, 2968.0, 652.0, 348.5, (-0.08, 0.25, 1.2e-3, -9e-4, 0.0))
 H = 0.793
 
 
@@ -279,3 +281,92 @@ def test_a_pattern_that_repeats_with_the_windows_is_not_counted_as_noise_in_the_
     assert 0.7 < np.median(sigmas[True]) / spread < 1.4
     # counted as noise, the pattern inflates it well beyond
     assert np.median(sigmas[False]) / spread > 2.0
+
+
+# ------------------------------------------------------------ sigmas against their spread
+
+
+def _z_spread(truth_of, cal, draws=60, noise_px=0.0, seed=0):
+    """Spread over draws of (range error / reported sigma) at a few columns of a band at 25-40 m.
+
+    truth_of(rng) -> the Calibration the band is really seen with (the camera moved by one
+    draw of the calibration's error); ``cal`` is what the ranging is told, with its sigmas.
+    """
+    rng = np.random.default_rng(seed)
+    # a band 1.7-2.5 m below a camera at 3.5 m above the rail, in view (rows 90-160)
+    q_t, _, _, _ = _band_points(cal, 2.45, 0.0, 25.0, 40.0, 1.7)
+    assert 0 < q_t[:, 1].min() and q_t[:, 0].min() > 0 and q_t[:, 0].max() < 1279
+    u = np.quantile(q_t[:, 0], [0.2, 0.5, 0.8])
+    z = []
+    for _ in range(draws):
+        true = truth_of(rng)
+        q_t, q_b, P, d = _band_points(true, 2.45, 0.0, 25.0, 40.0, 1.7)
+        q_t = q_t + rng.normal(0, noise_px, q_t.shape)
+        q_b = q_b + rng.normal(0, noise_px, q_b.shape)
+        br = band_ranges(cal, fit_band_lines(cal, q_t, q_b), u, H)
+        truth = _true_range(true, br, P, d)
+        z.append((br.range_m - truth) / br.range_sigma_m)
+    return np.std(np.array(z), axis=0)
+
+
+# 60 draws: the spread of honest normalized errors is 1 within about +-18 % (95 %); a sigma
+# doubled, 40 % too large, or a term left out falls outside
+HONEST = (0.78, 1.28)
+
+
+def test_the_edge_lines_sigma_is_the_spread_of_noisy_edges():
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    spread = _z_spread(lambda rng: cal, cal, noise_px=0.4)
+    assert np.all((HONEST[0] < spread) & (spread < HONEST[1])), spread
+
+
+JOINT_FIT_GAP = ("issue 19: the calibration's sigmas are propagated with the edge lines held fixed, but the "
+                 "lines' common-vanishing-point fit moves with the pitch and the intrinsics: at 25-40 m the "
+                 "spread of ranges a pitch error causes is 2.7-11 times the reported term, and the focal and "
+                 "k1 terms are 0.65-1.6 times it across the band (without the joint fit: focal 1.06, pitch 0.3)")
+
+
+@pytest.mark.parametrize("which", ["roll",
+                                   pytest.param("pitch", marks=pytest.mark.xfail(strict=True, reason=JOINT_FIT_GAP)),
+                                   pytest.param("focal", marks=pytest.mark.xfail(strict=True, reason=JOINT_FIT_GAP)),
+                                   pytest.param("k1", marks=pytest.mark.xfail(strict=True, reason=JOINT_FIT_GAP))])
+def test_each_calibration_sigma_is_the_spread_of_ranges_it_causes(which):
+    from dataclasses import replace
+
+    pitch, roll = np.radians(8.0), np.radians(0.35)
+    sd = {"pitch": np.radians(0.03), "roll": np.radians(0.6), "focal": 4.0, "k1": 0.01}[which]
+    told = {"pitch": dict(pitch_std_rad=sd), "roll": dict(roll_std_rad=sd), "focal": dict(fx_std_px=sd),
+            "k1": dict(dist_std=(sd, 0.0, 0.0, 0.0, 0.0))}[which]
+    cal = Calibration(CAM, pitch, roll, **told)
+
+    def truth_of(rng):
+        e = rng.normal(0.0, sd)
+        if which == "pitch":
+            return Calibration(CAM, pitch + e, roll)
+        if which == "roll":
+            return Calibration(CAM, pitch, roll + e)
+        if which == "focal":  # fx and fy move together (correlated near 1 in a calibration)
+            return Calibration(replace(CAM, fx=CAM.fx + e, fy=CAM.fy + e * CAM.fy / CAM.fx), pitch, roll)
+        return Calibration(replace(CAM, dist=(CAM.dist[0] + e,) + CAM.dist[1:]), pitch, roll)
+
+    spread = _z_spread(truth_of, cal)
+    assert np.all((HONEST[0] < spread) & (spread < HONEST[1])), spread
+
+
+@pytest.mark.parametrize("field", ["pitch", "roll"])
+def test_a_rotation_sigma_adds_the_range_change_of_the_rotation_moved_by_it(field):
+    """Second route: range the same lines with the calibration moved by one sigma."""
+    from dataclasses import replace
+
+    sd = np.radians(0.05)
+    base = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    told = replace(base, **{f"{field}_std_rad": sd})
+    moved = replace(base, **{f"{field}_rad": getattr(base, f"{field}_rad") + sd})
+    q_t, q_b, _, _ = _band_points(base, 2.45, 0.0, 25.0, 40.0, 1.7)
+    lines = fit_band_lines(base, q_t, q_b)
+    u = np.quantile(q_t[:, 0], [0.2, 0.5, 0.8])
+    b, t, m = (band_ranges(c, lines, u, H) for c in (base, told, moved))
+    np.testing.assert_allclose(t.range_m, b.range_m, rtol=1e-12)
+    added = np.sqrt(t.range_sigma_m**2 - b.range_sigma_m**2)
+    np.testing.assert_allclose(added, np.abs(m.range_m - b.range_m), rtol=1e-6)
+    assert np.all(added > 0.3 * b.range_sigma_m)  # large enough here to be seen

@@ -59,7 +59,12 @@ def test_ranges_of_a_rendered_car_are_within_centimetres(scene_dir):
     assert s["recall"] == 1.0 and s["false_positives"] == 0
     assert s["coverage"] > 0.95
     assert s["rmse_m"] < 0.15 and abs(s["bias_m"]) < 0.05
-    assert 0.8 < s["within_2_sigma"] <= 1.0
+    # sigmas bounded on both sides: the share within the range honest sigmas would give, and the
+    # bands' RMS normalized error inside its 95 % interval (sigmas twice too large fall under it)
+    lo, hi = s["within_2_sigma_honest_90"]
+    assert lo <= s["within_2_sigma"] <= hi or s["within_2_sigma"] == pytest.approx(hi)
+    lo, hi = s["band_z_rms_95"]
+    assert lo < s["band_z_rms"] < hi, (s["band_z_rms"], lo, hi)
 
 
 def test_the_seed_method_is_far_worse_on_the_same_frames(scene_dir):

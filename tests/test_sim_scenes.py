@@ -74,8 +74,13 @@ def test_mask_covers_the_visible_band_columns(frames):
                     u, v = int(round(c["u"])), int(round((c["v_top"] + c["v_bottom"]) / 2))
                     inside += fr.mask[v, u] == inst["mask_id"]
                 assert inside >= 0.95 * len(vis)
-                poly = np.array(inst["polygon"], np.int32)
-                assert cv2.pointPolygonTest(poly.reshape(-1, 1, 2), tuple(map(float, poly.mean(0))), False) >= -1
+                # the outlines hold the band: its visible columns' mid points lie inside one of its parts'
+                # polygons, or within a pixel of it (signed distance, positive inside)
+                polys = [np.array(p, np.float32).reshape(-1, 1, 2) for p in inst["polygons"]]
+                assert inst["polygon"] == inst["polygons"][0]
+                dist = [max(cv2.pointPolygonTest(p, (float(c["u"]), float((c["v_top"] + c["v_bottom"]) / 2)), True)
+                            for p in polys) for c in vis]
+                assert min(dist, default=0.0) >= -1.0, dist
 
 
 def test_occluder_and_border_clip_bands(frames):

@@ -1,0 +1,199 @@
+"""Mutation testing of the core modules with mutmut, one module at a time.
+
+    .venv/bin/python benchmarks/mutate.py MODULE [--max-children 1]   # e.g. calib/camera.py
+    .venv/bin/python benchmarks/mutate.py all
+    .venv/bin/python benchmarks/mutate.py --report                   # README block from kept results
+
+``make mutate MODULE=calib/camera.py`` runs it (``make mutate`` runs every core module).
+Each module has a work folder of its own under ``out/mutate/<module>/`` (git-ignored):
+a copy of the packages and tests (rsync, times kept, so mutmut re-tests only the
+functions that changed), a ``pyproject.toml`` that tells mutmut to mutate that one
+module and to select among that module's test files, and mutmut's own ``mutants/``
+folder, which holds its results between runs. A stopped run continues where it left off.
+
+Every module is run against the test files that exercise it (``CORE``): mutmut then
+runs, for each mutant, only the tests that call the mutated function. The score is
+killed / (mutants - equivalent): a survivor that no test can kill because the program's
+output does not depend on it is listed in ``EQUIVALENT`` with its reason, and each
+other survivor is a test to write. The score and the survivors go to the ``mutate``
+block of benchmarks/README.md. Target (issue 16): at least 85 % in each core module.
+Exit code 0 when every module that has results meets it, 3 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+WORK = REPO / "out" / "mutate"
+TARGET = 0.85
+
+# module -> the test files that exercise it (those mutmut selects from)
+CORE: dict[str, tuple[str, ...]] = {
+    "calib/camera.py": ("tests/test_camera.py",),
+    "calib/level.py": ("tests/test_level_and_ranging.py",),
+    "calib/ranging.py": ("tests/test_level_and_ranging.py",),
+    "calib/linefit.py": ("tests/test_linefit.py",),
+    "estimator/bandgeometry.py": ("tests/test_estimator_geometry.py",),
+    "calib/pitch.py": ("tests/test_pitch.py", "tests/test_sim_calibration.py"),
+    "calib/intrinsics.py": ("tests/test_intrinsics.py", "tests/test_sim_calibration.py"),
+    "calib/config/schema.py": ("tests/test_schema.py", "tests/test_broken_configs.py", "tests/test_strict_yaml.py"),
+    "calib/config/fields.py": ("tests/test_schema.py", "tests/test_broken_configs.py", "tests/test_strict_yaml.py"),
+    "estimator/yolov8.py": ("tests/test_yolov8.py",),
+}
+
+# Surviving mutants that no test can kill, with the reason: "module: mutant name" -> why.
+# mutmut names a mutant <module>.x_<function>__mutmut_<n> (methods: x«Class»...).
+EQUIVALENT: dict[str, str] = {}
+
+COPIED = ("calib", "estimator", "sim", "tests", "fleet_configs", "README.md")
+KILLED = ("killed", "timeout", "segfault", "caught by type check")  # mutmut's statuses that count as killed
+
+
+def _slug(module: str) -> str:
+    return module.replace("/", ".").removesuffix(".py")
+
+
+def _pyproject(module: str, tests: tuple[str, ...]) -> str:
+    lst = lambda xs: "[" + ", ".join(json.dumps(x) for x in xs) + "]"  # noqa: E731
+    return (
+        "[tool.mutmut]\n"
+        f"source_paths = {lst(['calib', 'estimator', 'sim'])}\n"
+        f"only_mutate = {lst([module])}\n"
+        f"also_copy = {lst(['fleet_configs', 'README.md'])}\n"
+        f"pytest_add_cli_args_test_selection = {lst(list(tests))}\n"
+        "pytest_add_cli_args = [\"-p\", \"no:cacheprovider\", \"-q\"]\n"
+        "use_git_change_detection = false\n"
+        "\n[tool.pytest.ini_options]\naddopts = \"-ra\"\n"
+    )
+
+
+def _prepare(module: str) -> Path:
+    tests = tuple(t for t in CORE[module] if (REPO / t).exists())
+    work = WORK / _slug(module)
+    work.mkdir(parents=True, exist_ok=True)
+    for name in COPIED:
+        _sync(REPO / name, work / name)
+    text = _pyproject(module, tests)
+    cfg = work / "pyproject.toml"
+    if not cfg.exists() or cfg.read_text() != text:
+        cfg.write_text(text)
+    return work
+
+
+def _sync(src: Path, dst: Path) -> None:
+    """Mirror src onto dst, copying only changed files, times kept (mutmut re-tests what changed)."""
+    if src.is_file():
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if not dst.exists() or dst.stat().st_mtime != src.stat().st_mtime or dst.stat().st_size != src.stat().st_size:
+            shutil.copy2(src, dst)
+        return
+    wanted = {p.relative_to(src) for p in src.rglob("*") if "__pycache__" not in p.parts}
+    if dst.exists():
+        for p in sorted(dst.rglob("*"), reverse=True):
+            if p.relative_to(dst) not in wanted:
+                shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+    for rel in sorted(wanted):
+        s, d = src / rel, dst / rel
+        if s.is_dir():
+            d.mkdir(parents=True, exist_ok=True)
+        else:
+            _sync(s, d)
+
+
+def run(module: str, max_children: int) -> int:
+    work = _prepare(module)
+    mutmut = Path(sys.executable).with_name("mutmut")
+    sys.stderr.write(f"mutmut on {module} in {work}\n")
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    return subprocess.run([str(mutmut), "run", "--max-children", str(max_children)], cwd=work, env=env).returncode
+
+
+def results(module: str) -> dict | None:
+    """Counts and survivors of a module from mutmut's kept results (None: never run)."""
+    meta = WORK / _slug(module) / "mutants" / (module + ".meta")
+    if not meta.exists():
+        return None
+    from mutmut.stats import status_by_exit_code
+
+    codes = json.loads(meta.read_text())["exit_code_by_key"]
+    status = {k: ("not run" if v is None else status_by_exit_code[v]) for k, v in codes.items()}
+    survivors = sorted(k for k, s in status.items() if s not in KILLED and s != "not run")
+    equivalent = [k for k in survivors if k in EQUIVALENT]
+    live = [k for k in survivors if k not in EQUIVALENT]
+    killed = sum(s in KILLED for s in status.values())
+    not_run = sum(s == "not run" for s in status.values())
+    scored = len(status) - len(equivalent) - not_run
+    return {"module": module, "mutants": len(status), "killed": killed, "equivalent": len(equivalent),
+            "not_run": not_run, "survived": live, "score": killed / scored if scored else None}
+
+
+def _sort_key(name: str) -> tuple:
+    m = re.match(r"(.*)__mutmut_(\d+)$", name)
+    return (m.group(1), int(m.group(2))) if m else (name, 0)
+
+
+def report() -> tuple[str, int]:
+    rows, missed, lines = [], False, []
+    for module in CORE:
+        r = results(module)
+        if r is None:
+            rows.append(f"| `{module}` | not run | | | | | |")
+            continue
+        ok = r["score"] is not None and r["score"] >= TARGET and r["not_run"] == 0
+        missed |= not ok
+        score = "-" if r["score"] is None else f"{100 * r['score']:.1f} %"
+        rows.append(f"| `{module}` | {r['mutants']} | {r['killed']} | {r['equivalent']} | {len(r['survived'])} "
+                    f"| {score} | {'met' if ok else 'MISSED'} |")
+        for name in sorted(r["survived"], key=_sort_key):
+            lines.append(f"- `{name}`")
+    text = ("Mutation score by core module (`make mutate`; target: at least "
+            f"{100 * TARGET:.0f} % killed of the mutants that are not equivalent):\n\n"
+            "| module | mutants | killed | equivalent (listed in `benchmarks/mutate.py`) | surviving | score | target |\n"
+            "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
+    if lines:
+        text += "\nSurviving mutants (`cd out/mutate/<module> && ../../../.venv/bin/mutmut show NAME`):\n\n" + "\n".join(lines) + "\n"
+    if EQUIVALENT:
+        text += "\nEquivalent mutants, with the reason no test can kill them:\n\n" + "\n".join(
+            f"- `{k}`: {v}" for k, v in sorted(EQUIVALENT.items(), key=lambda kv: _sort_key(kv[0]))) + "\n"
+    return text, (3 if missed else 0)
+
+
+def _write_readme(text: str) -> None:
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from targets import write_block  # benchmarks/targets.py
+
+    write_block(REPO / "benchmarks" / "README.md", "mutate", text)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("module", nargs="?", help=f"one of {', '.join(CORE)}, or 'all'")
+    ap.add_argument("--max-children", type=int, default=1)
+    ap.add_argument("--report", action="store_true", help="only write the report from kept results")
+    ap.add_argument("--no-readme", action="store_true")
+    a = ap.parse_args(argv)
+    if not a.report:
+        if a.module is None:
+            ap.error("a module, 'all' or --report")
+        modules = list(CORE) if a.module == "all" else [a.module]
+        for m in modules:
+            if m not in CORE:
+                ap.error(f"{m}: not a core module ({', '.join(CORE)})")
+            run(m, a.max_children)
+    text, code = report()
+    print(text)
+    if not a.no_readme:
+        _write_readme(text)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

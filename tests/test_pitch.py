@@ -1,0 +1,129 @@
+"""The pitch solver (calib.pitch) on views made by projecting a plumb or level board.
+
+The views are built here from the truth (a board hung plumb, turned about the vertical,
+projected through a camera with fx != fy, an off-centre principal point and tangential
+distortion, pitched and rolled), so every expected value is the truth itself, not a
+figure copied from the solver's output.
+"""
+
+import numpy as np
+import pytest
+
+from calib.camera import CameraModel, project_points
+from calib.intrinsics import View
+from calib.level import R_level_cam
+from calib.pitch import gravity_from_pose, measure_pitch
+
+CAM = CameraModel((1280, 720), 2950.0, 2962.0, 652.3, 347.1, (-0.08, 0.25, 1.2e-3, -8e-4, 0.0))
+GRID = np.array([(i * 0.06, j * 0.06, 0.0) for j in range(6) for i in range(9)])  # board x right, y down
+
+
+def _Ry(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _Rx(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _views(pitch_deg, roll_deg, n=8, noise_px=0.08, seed=0, board="plumb", off_plumb_deg=None, cam=CAM):
+    """n views of a board whose y axis (plumb) or normal (level) is gravity, at 3-4.5 m.
+
+    off_plumb_deg: {view index: degrees the board hangs off plumb, tilting towards the camera}.
+    """
+    rng = np.random.default_rng(seed)
+    R_lc = R_level_cam(np.radians(pitch_deg), np.radians(roll_deg))
+    views = []
+    for k in range(n):
+        yaw = np.radians(rng.uniform(-35, 35))
+        if board == "plumb":
+            R_lb = _Ry(yaw)  # board y = level Y (down), board normal turned about the vertical
+        else:  # level: board x, y on the ground plane, its normal down
+            R_lb = _Ry(yaw) @ np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
+        tilt = (off_plumb_deg or {}).get(k)
+        if tilt is not None:
+            R_lb = _Rx(np.radians(tilt)) @ R_lb
+        centre_level = np.array([rng.uniform(-0.4, 0.4), rng.uniform(0.1, 0.6), rng.uniform(3.0, 4.5)])
+        p_level = (GRID - GRID.mean(0)) @ R_lb.T + centre_level
+        p_cam = p_level @ R_lc  # R_lc.T @ p for each row
+        q = project_points(cam, p_cam) + rng.normal(0, noise_px, (len(GRID), 2))
+        views.append(View(f"v{k}", np.arange(len(GRID)), GRID.copy(), q))
+    return views
+
+
+@pytest.mark.parametrize("pitch_deg, roll_deg", [(8.0, 0.35), (8.0, -0.6), (5.0, 1.2)])
+def test_pitch_and_roll_with_their_signs(pitch_deg, roll_deg):
+    res = measure_pitch(_views(pitch_deg, roll_deg), CAM, "plumb")
+    assert res.pitch_deg == pytest.approx(pitch_deg, abs=0.01)
+    assert res.roll_deg == pytest.approx(roll_deg, abs=0.01)
+    assert res.views_rejected == []
+
+
+def test_level_board_with_roll():
+    res = measure_pitch(_views(8.0, 0.5, board="level", noise_px=0.05), CAM, "level")
+    assert res.pitch_deg == pytest.approx(8.0, abs=0.02) and res.roll_deg == pytest.approx(0.5, abs=0.02)
+
+
+def test_a_board_hung_off_plumb_is_rejected_and_does_not_bias_the_pitch():
+    views = _views(8.0, 0.35, n=9, off_plumb_deg={3: 4.0})
+    res = measure_pitch(views, CAM, "plumb")
+    assert [r["view"] for r in res.views_rejected] == ["v3"]
+    assert "v3" not in res.views_used and len(res.views_used) == 8
+    # kept, the 4-degree view would pull the joint pitch by about 4/9 deg
+    assert res.pitch_deg == pytest.approx(8.0, abs=0.01)
+    per_view = {p["view"]: p["pitch_deg"] for p in res.per_view}
+    assert abs(per_view["v3"] - 8.0) > 3.0 and abs(per_view["v0"] - 8.0) < 0.1
+
+
+def test_the_principal_points_uncertainty_enters_the_pitch_sigma():
+    """Second method: move cy by its sigma and watch the pitch move."""
+    views = _views(8.0, 0.35)
+    s_cy = 2.0
+    base = measure_pitch(views, CAM, "plumb", cy_std_px=0.0)
+    with_cy = measure_pitch(views, CAM, "plumb", cy_std_px=s_cy)
+    moved_cam = CameraModel(CAM.image_size_px, CAM.fx, CAM.fy, CAM.cx, CAM.cy + s_cy, CAM.dist)
+    moved = measure_pitch(views, moved_cam, "plumb")
+    d_pitch = moved.pitch_deg - base.pitch_deg  # what a cy off by one sigma does to the pitch
+    assert abs(d_pitch) > 5 * base.pitch_std_deg  # the cy term dominates
+    added = np.sqrt(with_cy.pitch_std_deg**2 - base.pitch_std_deg**2)
+    assert added == pytest.approx(abs(d_pitch), rel=0.1)
+    assert with_cy.roll_std_deg == pytest.approx(base.roll_std_deg, rel=1e-9)
+
+
+def test_reported_sigmas_match_the_spread_over_sessions():
+    """Monte Carlo: 40 sessions of fresh noise; the reported sigmas are the spread, within bounds both sides."""
+    errs_p, errs_r, sp, sr = [], [], [], []
+    for seed in range(40):
+        res = measure_pitch(_views(8.0, 0.35, n=4, seed=seed, noise_px=0.3), CAM, "plumb")
+        errs_p.append(res.pitch_deg - 8.0)
+        errs_r.append(res.roll_deg - 0.35)
+        sp.append(res.pitch_std_deg)
+        sr.append(res.roll_std_deg)
+    # 40 draws: the sample spread is within about +-25 % of the truth at 95 %
+    assert 0.7 < np.std(errs_p) / np.median(sp) < 1.4
+    assert 0.7 < np.std(errs_r) / np.median(sr) < 1.4
+    assert abs(np.mean(errs_p)) < 3 * np.median(sp) / np.sqrt(40)
+
+
+def test_horizon_row_is_where_a_far_level_point_projects():
+    res = measure_pitch(_views(8.0, 0.0, noise_px=0.02), CAM, "plumb")
+    far_cam = R_level_cam(np.radians(res.pitch_deg), 0.0).T @ np.array([0.0, 0.0, 1e6])
+    ideal = CameraModel(CAM.image_size_px, CAM.fx, CAM.fy, CAM.cx, CAM.cy)
+    assert res.horizon_row_px == pytest.approx(float(project_points(ideal, far_cam)[1]), abs=0.01)
+
+
+def test_gravity_from_pose_sign_and_axis():
+    R = np.eye(3)
+    assert np.allclose(gravity_from_pose(R, "plumb"), [0, 1, 0])
+    assert np.allclose(gravity_from_pose(-R, "plumb"), [0, 1, 0])  # a board upside down
+    R_level = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # its normal (z) points down the image
+    assert np.allclose(gravity_from_pose(R_level, "level"), [0, 1, 0])
+
+
+def test_unknown_board_and_no_views_are_refused():
+    with pytest.raises(ValueError, match="board: must be one of"):
+        measure_pitch(_views(8.0, 0.0, n=2), CAM, "tilted")
+    with pytest.raises(ValueError, match="no board pose"):
+        measure_pitch([], CAM, "plumb")
