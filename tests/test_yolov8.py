@@ -137,3 +137,138 @@ def test_cli_takes_a_yolov8_model_and_refuses_a_bad_one(model_path, tmp_path):
     r = run_cli(app, "estimate", ["run", "x.jpg", "--train-config", "t.yaml", "--out", str(tmp_path / "r.jsonl"),
                                   "--segmenter", f"yolov8:{bad}"])
     assert r.exit_code == 1 and "bad.onnx" in r.stderr
+
+
+# ---------------------------------------------------------------- a non-square input, a painted mask
+#
+# The prototypes paint known rectangles (logit +1 inside, -1 outside), one candidate's coefficients
+# pick them, and its box holds one rectangle (R1) with a margin while the others (R2-R5, right of,
+# below, left of and above the box) lie outside it: Ultralytics' crop leaves R1 alone. Where a crossing of +1 and -1
+# lies is exact through both bilinear resizes (half a prototype pixel from each centre: the
+# prototype pixels' edges), so the expected mask is R1's rectangle carried back through the
+# letterbox by hand, the pixels whose centre it holds. A crop in the wrong scale on either axis
+# cuts R1 or lets another in; a wrong letterbox offset moves the mask by the padding.
+
+PAINT_HW = (384, 640)  # network input H, W: not square
+
+
+def _painted_outputs(proto_hw):
+    """Raw outputs: candidate 0 (class 0, 0.9) with box x 200-440, y 120-240 input px; others not ours."""
+    H, W = PAINT_HW
+    mh, mw = proto_hw
+    ky, kx = H / mh, W / mw  # input pixels per prototype pixel
+    pred = np.zeros((4 + NC + NM, 4), np.float32)
+    pred[:4, 0] = [320, 180, 240, 120]  # centre x, centre y, width, height: x 200-440, y 120-240
+    pred[4, 0] = 0.9
+    pred[:4, 1] = [100, 300, 60, 40]
+    pred[5, 1] = 0.95  # class 1
+    pred[:4, 2:] = [[500], [60], [40], [20]]
+    pred[4, 2:] = 0.1  # below conf
+    pred[4 + NC, :] = 1.0  # every candidate's mask is prototype 0
+    field = -np.ones((mh, mw), np.float32)
+    rects_in = {"R1": (224, 400, 136, 216),  # inside the box
+                "R2": (460, 560, 136, 216), "R3": (224, 400, 264, 336),  # right of it, below it
+                "R4": (120, 180, 136, 216), "R5": (224, 400, 64, 104)}  # left of it, above it
+    for x0, x1, y0, y1 in rects_in.values():  # input pixel edges, on prototype pixel edges
+        field[round(y0 / ky):round(y1 / ky), round(x0 / kx):round(x1 / kx)] = 1.0
+    protos = np.zeros((NM, mh, mw), np.float32)
+    protos[0] = field
+    protos[1:] = np.random.default_rng(3).normal(0, 1, (NM - 1, mh, mw))  # coefficients 0: must not matter
+    return pred[None], protos[None], rects_in
+
+
+class _Painted(torch.nn.Module):
+    def __init__(self, pred, protos):
+        super().__init__()
+        self.register_buffer("pred", torch.from_numpy(pred))
+        self.register_buffer("protos", torch.from_numpy(protos))
+
+    def forward(self, x):
+        z = x.mean() * 0.0
+        return self.pred + z, self.protos + z
+
+
+def _export(module, path):
+    torch.onnx.export(module, torch.zeros(1, 3, *PAINT_HW), str(path), input_names=["images"],
+                      output_names=["output0", "output1"], dynamo=False, opset_version=17)
+    return path
+
+
+@pytest.fixture(scope="module")
+def painted_models(tmp_path_factory):
+    """Two exports at 384 x 640: prototypes at a quarter (Ultralytics' layout), and at an eighth of H."""
+    d = tmp_path_factory.mktemp("painted")
+    out = {}
+    for name, proto_hw in (("quarter", (96, 160)), ("uneven", (48, 160))):
+        pred, protos, rects = _painted_outputs(proto_hw)
+        out[name] = (_export(_Painted(pred, protos), d / f"{name}.onnx"), rects)
+    return out
+
+
+def _frame_rect(rect_in, frame_hw):
+    """An input-pixel rectangle (x0, x1, y0, y1 edges) carried into the frame, by hand: the letterbox's inverse."""
+    fh, fw = frame_hw
+    H, W = PAINT_HW
+    r = min(H / fh, W / fw)
+    pad_x, pad_y = (W - fw * r) / 2, (H - fh * r) / 2  # the frames here fit with whole, even padding
+    x0, x1, y0, y1 = rect_in
+    return (x0 - pad_x) / r, (x1 - pad_x) / r, (y0 - pad_y) / r, (y1 - pad_y) / r
+
+
+def _centres_in(rect, frame_hw):
+    x0, x1, y0, y1 = rect
+    cy, cx = np.mgrid[0:frame_hw[0], 0:frame_hw[1]] + 0.5  # pixel centres, edges at integers
+    return (cx > x0) & (cx < x1) & (cy > y0) & (cy < y1)
+
+
+def _full_mask(inst, frame_hw):
+    full = np.zeros(frame_hw, bool)
+    u0, v0, u1, v1 = inst.box
+    full[v0:v1, u0:u1] = inst.mask
+    return full
+
+
+# frame 720 x 1280 into 384 x 640: scale 1/2, 12 px of grey above and below; 768 x 1024: 1/2, 64 px left and right
+@pytest.mark.parametrize("model, frame_hw, pads", [("quarter", (720, 1280), (0, 12)), ("quarter", (768, 1024), (64, 0)),
+                                                   ("uneven", (720, 1280), (0, 12))])
+def test_a_non_square_input_gives_the_painted_mask_where_the_letterbox_puts_it(painted_models, model, frame_hw, pads):
+    path, rects = painted_models[model]
+    seg = YoloV8Segmenter(path)
+    assert seg.input_hw == PAINT_HW
+    frame = np.full((*frame_hw, 3), 30, np.uint8)
+    x, lb = letterbox(frame, PAINT_HW)
+    assert x.shape == (1, 3, *PAINT_HW) and (lb.pad_x, lb.pad_y) == pads and lb.scale == 0.5
+    got = seg.segment(frame)
+    assert len(got) == 1 and got[0].score == pytest.approx(0.9)
+    mask = _full_mask(got[0], frame_hw)
+    r1 = _frame_rect(rects["R1"], frame_hw)
+    want = _centres_in(r1, frame_hw)
+    # by hand for the first frame: R1 is input x 224-400, y 136-216 -> frame x 448-800, y (136-12)*2 = 248 to 408
+    if frame_hw == (720, 1280):
+        assert r1 == (448, 800, 248, 408)
+    rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+    assert (cols[0], cols[-1] + 1, rows[0], rows[-1] + 1) == r1  # the extent is exact
+    # away from R1's corners (where +1 meets -1 on two sides) the mask is the rectangle pixel for pixel
+    cy, cx = np.mgrid[0:frame_hw[0], 0:frame_hw[1]] + 0.5
+    near_corner = np.zeros(frame_hw, bool)
+    for qx in r1[:2]:
+        for qy in r1[2:]:
+            near_corner |= (np.abs(cx - qx) < 8) & (np.abs(cy - qy) < 8)
+    assert not (mask ^ want)[~near_corner].any()
+    assert (mask ^ want).sum() < 0.01 * want.sum()
+    # nothing of R2-R5, outside the box: the crop is in the right place on both axes
+    for other in ("R2", "R3", "R4", "R5"):
+        assert not (mask & _centres_in(_frame_rect(rects[other], frame_hw), frame_hw)).any()
+
+
+def test_the_box_comes_back_to_the_frame_through_the_letterbox(painted_models):
+    from estimator.yolov8 import decode_yolov8_seg
+
+    path, _ = painted_models["quarter"]
+    seg = YoloV8Segmenter(path)
+    for frame_hw, want in (((720, 1280), [400, 216, 880, 456]), ((768, 1024), [272, 240, 752, 480])):
+        # box x 200-440, y 120-240 in the input; minus the padding, times 2
+        x, lb = letterbox(np.zeros((*frame_hw, 3), np.uint8), PAINT_HW)
+        res = dict(zip([o.name for o in seg.session.get_outputs()], seg.session.run(None, {seg.input_name: x})))
+        (box, score, mask), = decode_yolov8_seg(res["output0"], res["output1"], lb)
+        assert box == pytest.approx(want, abs=1e-4) and mask.shape == frame_hw
