@@ -54,3 +54,175 @@ def test_the_robust_loops_median_is_numpys():
         a = rng.normal(size=n)
         assert _median(a) == float(np.median(a))
         assert _median(np.sort(a)[::-1].copy()) == float(np.median(a))
+
+
+# ------------------------------------------------------------ against a second method
+
+
+def _reference_tls(p, w):
+    """Weighted principal axis by numpy's eigensolver: centroid, unit direction, weighted RMS offset."""
+    c = (w[:, None] * p).sum(0) / w.sum()
+    d = p - c
+    cov = (w[:, None, None] * d[:, :, None] * d[:, None, :]).sum(0) / w.sum()
+    vec = np.linalg.eigh(cov)[1][:, 1]
+    vec = vec if vec[np.argmax(np.abs(vec))] > 0 else -vec
+    off = d @ np.array([-vec[1], vec[0]])
+    return c, vec, np.sqrt((w * off**2).sum() / w.sum())
+
+
+@pytest.mark.parametrize("angle", [-70.0, -20.0, 10.0, 60.0, 100.0, 135.0])
+def test_weighted_tls_is_the_weighted_principal_axis(angle):
+    rng = np.random.default_rng(7)
+    p, _ = line_points(angle, n=60, noise=0.5, rng=rng)
+    w = rng.uniform(0.2, 3.0, len(p))
+    fit = fit_line_tls(p, weights=w)
+    c, vec, rms = _reference_tls(p, w)
+    np.testing.assert_allclose(fit.point, c, atol=1e-9)
+    np.testing.assert_allclose(fit.direction, vec, atol=1e-9)
+    assert fit.rms == pytest.approx(rms, rel=1e-9)
+    assert fit.inliers.shape == (60,) and fit.inliers.all()
+    # unweighted is not the same line: the weights are used
+    assert np.abs(fit_line_tls(p).point - c).max() > 1e-3
+    # the normal is the direction turned by +90 degrees, distances signed along it
+    assert fit.normal == pytest.approx([-fit.direction[1], fit.direction[0]])
+    q = fit.point + 2.5 * fit.normal
+    assert float(fit.distances(q)) == pytest.approx(2.5)
+
+
+def test_direction_sign_puts_the_larger_component_positive():
+    for pts in ([[0.0, 0.0], [-1.0, -0.2]], [[0.0, 0.0], [0.2, -1.0]], [[0.0, 0.0], [-1.0, 0.3]]):
+        d = fit_line_tls(pts).direction
+        assert d[np.argmax(np.abs(d))] > 0 and np.linalg.norm(d) == pytest.approx(1.0)
+
+
+def test_points_that_are_not_usable_are_left_out_and_marked():
+    p = np.array([[0.0, 0.0], [1.0, 1.0], [np.nan, 5.0], [2.0, 2.0], [3.0, 10.0], [4.0, 4.0]])
+    w = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 1.0])  # a zero weight drops the point, as a NaN does
+    fit = fit_line_tls(p, weights=w)
+    assert fit.inliers.tolist() == [True, True, False, True, False, True]
+    assert fit.rms == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(fit.direction, [np.sqrt(0.5), np.sqrt(0.5)])
+    assert fit_line_tls(p[:2])  # two points make a line
+    f = fit_line_tls([[0.0, 0.0], [1.0, 1.0]], weights=[1.0, -1.0])
+    assert not f and f.reason == "need at least 2 finite points, got 1"
+    # int weights and points are taken as floats
+    g = fit_line_tls(np.array([[0, 0], [2, 1], [4, 2]]), weights=np.array([1, 2, 1]))
+    np.testing.assert_allclose(g.point, [2.0, 1.0])
+
+
+def test_a_tiny_but_real_spread_is_a_line_and_coincident_points_are_not():
+    assert fit_line_tls([[0.0, 0.0], [1e-6, 0.0]])  # spread 2.5e-13 px^2: a direction exists
+    assert not fit_line_tls([[5.0, 5.0], [5.0, 5.0 + 1e-12]])
+
+
+def test_shape_errors_name_the_argument():
+    with pytest.raises(ShapeError, match=r"^points: expected shape \(\.\.\., 2\)"):
+        fit_line_tls(np.zeros((4, 3)))
+    with pytest.raises(ShapeError, match=r"^points: expected shape \(\.\.\., 2\)"):
+        fit_line_robust(np.zeros((4, 3)))
+    fit = fit_line_tls([[0.0, 0.0], [1.0, 0.0]])
+    with pytest.raises(ShapeError, match=r"^points: "):
+        fit.distances(np.zeros(3))
+    # (..., 2) input of any leading shape is fitted as a list of points
+    grid = np.stack(np.meshgrid(np.arange(4.0), [0.0, 0.0]), -1)  # (2, 4, 2), all on y = 0
+    assert fit_line_robust(grid).direction == pytest.approx([1.0, 0.0])
+    assert fit_line_tls(grid).inliers.shape == (8,)
+
+
+# ------------------------------------------------------------ the robust loop's rules
+
+
+def _symmetric_line(offsets):
+    """Pairs of points at x = 0..N-1, at y = +offset and -offset: whatever is kept, the TLS line is y = 0."""
+    off = np.asarray(offsets, float)
+    x = np.repeat(np.arange(len(off), dtype=float), 2)
+    y = np.stack([off, -off], -1).ravel()
+    return np.stack([x, y], -1)
+
+
+def test_points_beyond_three_robust_sigmas_are_dropped_and_those_inside_kept():
+    # residuals 0.1 (x 16) and one pair at 0.6 / 0.7: MAD 0.1, threshold 3 * 1.4826 * 0.1 = 0.445
+    off = [0.1] * 8 + [0.6] + [0.1] * 8 + [0.4]
+    p = _symmetric_line(off)
+    fit = fit_line_robust(p, start=np.ones(len(p), bool))
+    r = np.abs(p[:, 1])
+    assert fit.inliers.tolist() == (r <= 3 * 1.4826 * 0.1).tolist()
+    assert fit.inliers.sum() == len(p) - 2 and fit.rms == pytest.approx(np.sqrt((32 * 0.01 + 2 * 0.16) / 34), rel=1e-6)
+    assert fit.direction == pytest.approx([1.0, 0.0])
+
+
+def test_the_threshold_floor_keeps_points_of_an_exact_line():
+    # residuals all 1e-4 but one at 0.04: MAD 1e-4, yet the 0.05 px floor keeps 0.04
+    off = [1e-4] * 10 + [0.04]
+    p = _symmetric_line(off)
+    assert fit_line_robust(p, start=np.ones(len(p), bool)).inliers.all()
+    off = [1e-4] * 10 + [0.06]
+    assert fit_line_robust(_symmetric_line(off), start=np.ones(22, bool)).inliers.sum() == 20
+
+
+def test_a_given_threshold_is_inclusive_and_replaces_the_robust_one():
+    p = _symmetric_line([0.0] * 6 + [0.25, 0.5])
+    fit = fit_line_robust(p, threshold_px=0.25, start=np.ones(len(p), bool))
+    assert fit.inliers.tolist() == (np.abs(p[:, 1]) <= 0.25).tolist()
+    assert fit.inliers.sum() == len(p) - 2
+
+
+def test_a_start_set_is_followed_and_a_wrong_sized_one_ignored():
+    rng = np.random.default_rng(4)
+    x = np.arange(30.0)
+    a = np.stack([x, 0.02 * rng.normal(size=30)], -1)  # 30 points on y = 0
+    b = np.stack([x[:12], 10.0 + 0.02 * rng.normal(size=12)], -1)  # 12 on y = 10
+    p = np.r_[a, b]
+    free = fit_line_robust(p)
+    assert free.inliers[:30].all() and not free.inliers[30:].any()  # least median: the majority line
+    start = np.r_[np.zeros(30, bool), np.ones(12, bool)]
+    chosen = fit_line_robust(p, start=start)
+    assert chosen.inliers.tolist() == start.tolist() and chosen.point[1] == pytest.approx(10.0, abs=0.05)
+    wrong = fit_line_robust(p, start=np.ones(5, bool))
+    assert wrong.inliers.tolist() == free.inliers.tolist()
+    # a start with fewer than 2 usable points is no start
+    lone = np.zeros(42, bool)
+    lone[35] = True
+    assert fit_line_robust(p, start=lone).inliers.tolist() == free.inliers.tolist()
+
+
+def test_below_five_points_the_loop_starts_from_all_of_them():
+    p = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 3.0]])
+    # from all four, the far point tilts the first line; the loop cannot shed it: it ends with all
+    fit = fit_line_robust(p)
+    assert fit.inliers.sum() >= 3
+    p5 = np.r_[p[:3], [[4.0, 0.0], [3.0, 3.0]]]
+    fit5 = fit_line_robust(p5)  # from five on, the least-median start drops the far point at once
+    assert fit5.inliers.tolist() == [True, True, True, True, False] and fit5.rms == pytest.approx(0.0, abs=1e-9)
+
+
+def test_min_inliers_and_weights_in_the_robust_loop():
+    p = _symmetric_line([0.0] * 5 + [3.0])
+    fit = fit_line_robust(p, threshold_px=0.1, start=np.ones(12, bool), min_inliers=10)
+    assert fit and fit.inliers.sum() == 10
+    f = fit_line_robust(p, threshold_px=0.1, start=np.ones(12, bool), min_inliers=11)
+    assert not f and f.reason == "only 10 inliers left, need 11"
+    # weights: a zero weight leaves a point out of the fit, not out of the inlier test
+    w = np.ones(12)
+    w[[0, 1]] = 0.0
+    g = fit_line_robust(p, threshold_px=0.1, start=np.r_[np.ones(10, bool), False, False], weights=w)
+    assert g.inliers.tolist() == [True] * 10 + [False, False] and g.point == pytest.approx([2.5, 0.0])
+    h = fit_line_robust(p[:3], weights=[1.0, 0.0, 0.0], start=np.ones(3, bool))
+    assert not h and h.reason == "need at least 2 finite points, got 1"
+    # a NaN point is never an inlier
+    q = np.r_[p, [[np.nan, 0.0]]]
+    assert not fit_line_robust(q, threshold_px=0.1).inliers[-1]
+
+
+def test_the_loop_stops_when_the_inliers_settle_and_reports_the_last_fit():
+    rng = np.random.default_rng(9)
+    p, d = line_points(30.0, n=80, noise=0.2, rng=rng)
+    p[::9] += 6.0 * np.array([-d[1], d[0]])
+    fit = fit_line_robust(p)
+    ref = fit_line_tls(p[fit.inliers])
+    np.testing.assert_allclose(fit.point, ref.point, atol=1e-9)
+    np.testing.assert_allclose(fit.direction, ref.direction, atol=1e-9)
+    assert fit.rms == pytest.approx(ref.rms, rel=1e-9)
+    assert not fit.inliers[::9].any() and fit.inliers.sum() == 80 - len(p[::9])
+    one = fit_line_robust(p, max_iterations=1)
+    assert one.inliers.sum() > 0
