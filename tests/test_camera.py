@@ -149,3 +149,116 @@ def test_camera_model_rejects_bad_parameters(kwargs, message):
     base.update(kwargs)
     with pytest.raises(ValueError, match=message):
         CameraModel(**base)
+
+
+# ------------------------------------------------------------ every term, one at a time
+
+ONE_TERM = {  # a lens with one distortion term of each kind alone, checked against OpenCV
+    "p1 only": (0.0, 0.0, 2e-3, 0.0, 0.0),
+    "p2 only": (0.0, 0.0, 0.0, -2e-3, 0.0),
+    "k3 only": (0.0, 0.0, 0.0, 0.0, 0.05),
+    "k4 only": (0.1, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0),
+    "k5 only": (0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2, 0.0),
+    "k6 only": (0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2),
+    "s1 only": (0.0,) * 8 + (2e-3, 0.0, 0.0, 0.0),
+    "s2 only": (0.0,) * 8 + (0.0, 2e-3, 0.0, 0.0),
+    "s3 only": (0.0,) * 8 + (0.0, 0.0, 2e-3, 0.0),
+    "s4 only": (0.0,) * 8 + (0.0, 0.0, 0.0, 2e-3),
+}
+
+
+@pytest.mark.parametrize("name", sorted(ONE_TERM))
+def test_each_distortion_term_alone_matches_cv2_and_its_jacobian_the_finite_differences(name):
+    cam = CameraModel((W, H), 1000.0, 1012.0, 650.0, 352.0, ONE_TERM[name])
+    rng = np.random.default_rng(5)
+    p = np.c_[rng.uniform(-0.5, 0.5, (40, 2)), np.ones(40)] * rng.uniform(2.0, 9.0, (40, 1))
+    ref, _ = cv2.projectPoints(p, np.zeros(3), np.zeros(3), cam.K, cam.dist_array)
+    np.testing.assert_allclose(project_points(cam, p), ref.reshape(-1, 2), atol=1e-8)
+    xy = p[:, :2] / p[:, 2:]
+    np.testing.assert_allclose(undistort_normalized(cam.dist, distort_normalized(cam.dist, xy)), xy, atol=1e-12)
+    J = distortion_jacobian(cam.dist, xy)
+    for j in range(2):
+        d = np.zeros(2)
+        d[j] = 1e-7
+        fd = (distort_normalized(cam.dist, xy + d) - distort_normalized(cam.dist, xy - d)) / 2e-7
+        np.testing.assert_allclose(J[..., :, j], fd, atol=1e-7)
+
+
+@pytest.mark.parametrize("name", sorted(CAMERAS))
+def test_every_cameras_jacobian_matches_finite_differences(name):
+    dist = CAMERAS[name].dist
+    xy = np.random.default_rng(4).uniform(-0.4, 0.4, size=(30, 2))
+    J = distortion_jacobian(dist, xy)
+    assert J.shape == (30, 2, 2)
+    for j in range(2):
+        d = np.zeros(2)
+        d[j] = 1e-7
+        fd = (distort_normalized(dist, xy + d) - distort_normalized(dist, xy - d)) / 2e-7
+        np.testing.assert_allclose(J[..., :, j], fd, atol=1e-6)
+
+
+def test_pixels_use_fx_for_columns_and_fy_for_rows():
+    cam = CameraModel((W, H), 1000.0, 1500.0, 600.0, 300.0, ())
+    np.testing.assert_allclose(project_points(cam, [0.1, 0.2, 1.0]), [700.0, 600.0])
+    np.testing.assert_allclose(undistort_points_px(cam, [[700.0, 600.0]]), [[700.0, 600.0]])
+    np.testing.assert_allclose(unproject_points_z1(cam, [700.0, 600.0]), [0.1, 0.2, 1.0])
+    lens = CameraModel((W, H), 1000.0, 1500.0, 600.0, 300.0, (-0.1, 0.0, 0.0, 0.0, 0.0))
+    q = project_points(lens, [0.1, 0.2, 1.0])  # r2 = 0.05: radial 0.995
+    np.testing.assert_allclose(q, [600.0 + 1000.0 * 0.0995, 300.0 + 1500.0 * 0.199])
+    np.testing.assert_allclose(undistort_points_px(lens, q), [700.0, 600.0], atol=1e-9)
+
+
+def test_newton_stopped_early_keeps_only_what_converged():
+    dist = CAMERAS["strong"].dist
+    xy = np.array([[0.01, 0.01], [0.9, 0.6]])  # near the centre: converged at once; far: needs more steps
+    xy_d = distort_normalized(dist, xy)
+    full = undistort_normalized(dist, xy_d)
+    np.testing.assert_allclose(full, xy, atol=1e-12)
+    short = undistort_normalized(dist, xy_d, iterations=2)
+    assert np.isnan(short[1]).all()
+    np.testing.assert_allclose(short[0], xy[0], atol=1e-12)
+    loose = undistort_normalized(dist, xy_d, iterations=6, tol=1e-3)  # stopped by tol, far from 1e-10
+    assert np.isnan(loose[1]).all()
+
+
+def test_no_floating_point_warnings_escape():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        q = project_points(CAMERAS["weak"], [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 2.0]])
+        assert np.isnan(q[:2]).all() and np.isfinite(q[2]).all()
+        xy = undistort_normalized((-0.5, 0.0, 0.0, 0.0, 0.0), [[5.0, 5.0], [1e200, 1e200], [0.1, 0.1]])
+        assert np.isnan(xy[:2]).all() and np.isfinite(xy[2]).all()
+
+
+def test_parameters_are_stored_as_plain_numbers():
+    cam = CameraModel((np.int64(1280), 720.0), 1000.0, 1000.0, 640.0, 360.0, np.array([-0.1, 0.0, 0.0, 0.0, 0.0]))
+    assert cam.image_size_px == (1280, 720) and all(type(v) is int for v in cam.image_size_px)
+    assert cam.dist == (-0.1, 0.0, 0.0, 0.0, 0.0) and all(type(v) is float for v in cam.dist)
+    assert cam.dist_array.dtype == np.float64
+    np.testing.assert_array_equal(cam.K, [[1000.0, 0.0, 640.0], [0.0, 1000.0, 360.0], [0.0, 0.0, 1.0]])
+    # the smallest valid values are accepted
+    CameraModel((1, 1), 0.5, 0.5, 0.0, 0.0)
+    for bad in (dict(image_size_px=(1, 0)), dict(fy=0.0), dict(fx=0.0), dict(fy=-1.0)):
+        kw = dict(image_size_px=(1, 1), fx=0.5, fy=0.5, cx=0.0, cy=0.0) | bad
+        with pytest.raises(ValueError):
+            CameraModel(**kw)
+    with pytest.raises(ValueError, match=r"^fx, fy, cx, cy, dist: values must be finite$"):
+        CameraModel((1, 1), 1.0, 1.0, 0.0, 0.0, (np.inf, 0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"^dist: length must be one of \(0, 4, 5, 8, 12\), got 3$"):
+        distort_normalized((0.1, 0.2, 0.3), [0.0, 0.0])
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: project_points(CAMERAS["weak"], np.zeros((4, 2))), "p_cam"),
+    (lambda: unproject_points_z1(CAMERAS["weak"], np.zeros((4, 3))), "q_px"),
+    (lambda: undistort_points_px(CAMERAS["weak"], np.zeros((4, 3))), "q_px"),
+    (lambda: distort_normalized(CAMERAS["weak"].dist, np.zeros((4, 3))), "xy"),
+    (lambda: distortion_jacobian(CAMERAS["weak"].dist, np.zeros((4, 3))), "xy"),
+    (lambda: undistort_normalized(CAMERAS["weak"].dist, np.zeros((4, 3))), "xy_d"),
+])
+def test_shape_errors_name_the_argument(call, name):
+    with pytest.raises(ShapeError) as exc:
+        call()
+    assert exc.value.name == name and str(exc.value).startswith(f"{name}: expected shape")
