@@ -38,7 +38,7 @@ TARGET = 0.85
 # module -> the test files that exercise it (those mutmut selects from)
 CORE: dict[str, tuple[str, ...]] = {
     "calib/camera.py": ("tests/test_camera.py",),
-    "calib/level.py": ("tests/test_level_and_ranging.py",),
+    "calib/level.py": ("tests/test_level_and_ranging.py", "tests/test_level_frame.py"),
     "calib/ranging.py": ("tests/test_level_and_ranging.py",),
     "calib/linefit.py": ("tests/test_linefit.py",),
     "estimator/bandgeometry.py": ("tests/test_estimator_geometry.py",),
@@ -53,7 +53,12 @@ CORE: dict[str, tuple[str, ...]] = {
 # mutmut names a mutant <module>.x_<function>__mutmut_<n> (methods: x«Class»...).
 EQUIVALENT: dict[str, str] = {}
 
-COPIED = ("calib", "estimator", "sim", "tests", "fleet_configs", "README.md")
+# mutmut's options for a module, beside the defaults: onnxruntime's threads do not survive
+# mutmut's fork of a warmed-up worker (every mutant timed out), so the decoder's mutants run
+# each in a fresh process
+OPTIONS: dict[str, str] = {"estimator/yolov8.py": 'process_isolation = "spawn"\n'}
+
+COPIED = ("calib", "estimator", "sim", "tests", "fleet_configs", "docs", "README.md")
 KILLED = ("killed", "timeout", "segfault", "caught by type check")  # mutmut's statuses that count as killed
 
 
@@ -67,10 +72,11 @@ def _pyproject(module: str, tests: tuple[str, ...]) -> str:
         "[tool.mutmut]\n"
         f"source_paths = {lst(['calib', 'estimator', 'sim'])}\n"
         f"only_mutate = {lst([module])}\n"
-        f"also_copy = {lst(['fleet_configs', 'README.md'])}\n"
+        f"also_copy = {lst(['fleet_configs', 'docs', 'README.md'])}\n"
         f"pytest_add_cli_args_test_selection = {lst(list(tests))}\n"
         "pytest_add_cli_args = [\"-p\", \"no:cacheprovider\", \"-q\"]\n"
         "use_git_change_detection = false\n"
+        + OPTIONS.get(module, "") +
         "\n[tool.pytest.ini_options]\naddopts = \"-ra\"\n"
     )
 
