@@ -9,11 +9,34 @@ re-rendered sessions (reported sigma vs empirical spread); pitch and roll from
 process on the same images, a plain OpenCV script (find corners, cornerSubPix,
 calibrateCamera with its default model) and both wall times.
 
-    .venv/bin/python benchmarks/bench_calib.py [--monte-carlo N (default 20; 0 skips it)] [--json]
+    .venv/bin/python benchmarks/bench_calib.py [--monte-carlo N (default 20; 0 skips it)] [--json] [--no-readme]
+
+Targets (issue 4), judged at the end (``targets_of``; exit code 3 when one is
+missed; the results and the target table go into this benchmark's block of
+benchmarks/README.md unless ``--no-readme``):
+
+- every session: each of fx, fy, cx, cy within 3 of its reported sigmas;
+- clean sessions of the 11x8 checkerboard, ChArUco and AprilGrid: fx and fy
+  within 0.05 %, cx and cy each within 1.5 px (the small 9x6 checkerboard is
+  reported beside them, not judged: the checkerboard type is judged on the
+  11x8, which docs/how-to-calibrate.md recommends);
+- hand-held sessions: fx within 0.1 %, cx and cy each within 2 px, every
+  corrupt view rejected (or never detected);
+- the reported sigmas of fx and cy within a factor 1.5 of the spread over the
+  Monte Carlo's re-rendered sessions (``--monte-carlo 0`` leaves them not
+  measured: missed);
+- pitch and roll within 0.02 deg from 8 plumb views, the horizon row within 0.5 px;
+- beside the plain OpenCV script: at least as accurate on clean sessions (read
+  here as: ours' error, worst of fx fy cx cy, exceeds the plain script's by at
+  most one of ours' reported sigmas), clearly better on hand-held ones (ours'
+  fx error and principal-point error below the plain script's), wall time at
+  most 2 x the plain script's (each the median of ``--timing-rounds`` runs,
+  interleaved; default 3).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import tempfile
@@ -31,7 +54,14 @@ from calib.targets import target_geometry
 from sim.calibration import write_session
 from sim.rig import default_rig
 
+sys.path.insert(0, str(Path(__file__).parent))
+from targets import Target, add_readme_flag, finish  # noqa: E402
+
 FLEET = Path("fleet_configs/targets")
+BOARDS = ("checkerboard-9x6", "checkerboard-11x8", "charuco-10x7", "aprilgrid-6x6")
+LABELS = {"checkerboard-9x6": "checkerboard 9x6", "checkerboard-11x8": "checkerboard 11x8", "charuco-10x7": "ChArUco 10x7",
+          "aprilgrid-6x6": "AprilGrid 6x6"}
+CLEAN_JUDGED = ("checkerboard-11x8", "charuco-10x7", "aprilgrid-6x6")  # issue 4's 0.05 % / 1.5 px on clean sessions
 RIG = default_rig()
 TRUTH = RIG.camera
 
@@ -94,12 +124,100 @@ def ours(images: list[Path], target) -> tuple[dict, dict, list, float]:
     return cam, res.solution.std, rejected, dt
 
 
-def main() -> None:
-    mc = int(sys.argv[sys.argv.index("--monte-carlo") + 1]) if "--monte-carlo" in sys.argv else 20
+def _pp(e: dict) -> float:
+    """The principal point's error as judged: the larger of |cx|, |cy| (px)."""
+    return max(abs(e["cx_px"]), abs(e["cy_px"]))
+
+
+def _px(e: dict, k: str) -> float:
+    """An error of ``errors()`` in px: fx, fy from their relative errors."""
+    return e[f"{k}_rel"] * getattr(TRUTH, k) if k in ("fx", "fy") else e[f"{k}_px"]
+
+
+def targets_of(report: dict) -> list[Target]:
+    """Issue 4's targets on this run's figures (see the module docstring)."""
+    out = []
+    for name, row in report["targets"].items():
+        lab = LABELS[name]
+        for kind, r in row.items():
+            o, p = r["ours"], r["plain_opencv"]
+            out.append(Target(f"{lab} {kind}: worst |error| / reported sigma of fx fy cx cy",
+                              max(abs(z) for z in o["z"].values()), "<=", 3.0, "", "issue 4", ".2f"))
+            if kind == "clean" and name in CLEAN_JUDGED:
+                out.append(Target(f"{lab} clean: worst fx, fy error", 100 * max(abs(o["fx_rel"]), abs(o["fy_rel"])),
+                                  "<=", 0.05, "%", "issue 4", ".3f"))
+                out.append(Target(f"{lab} clean: worst cx, cy error", _pp(o), "<=", 1.5, "px", "issue 4", ".2f"))
+            if kind == "clean":
+                excess = max((abs(_px(o, k)) - abs(_px(p, k))) / o["std"][k] for k in ("fx", "fy", "cx", "cy"))
+                out.append(Target(f"{lab} clean: ours' error beyond the plain script's, worst of fx fy cx cy, in ours' sigmas",
+                                  excess, "<=", 1.0, "sigma", "issue 4", ".2f"))
+            else:
+                out.append(Target(f"{lab} hand-held: fx error", 100 * abs(o["fx_rel"]), "<=", 0.1, "%", "issue 4", ".3f"))
+                out.append(Target(f"{lab} hand-held: worst cx, cy error", _pp(o), "<=", 2.0, "px", "issue 4", ".2f"))
+                out.append(Target(f"{lab} hand-held: corrupt views not rejected (of {len(o['corrupt_views'])})",
+                                  len(set(o["corrupt_views"]) - set(o["corrupt_rejected"])) if o["corrupt_views"] else None,
+                                  "==", 0, "", "issue 4", "d"))
+                out.append(Target(f"{lab} hand-held: fx error, ours below the plain script's",
+                                  100 * abs(o["fx_rel"]), "<", 100 * abs(p["fx_rel"]), "%", "issue 4", ".3f"))
+                out.append(Target(f"{lab} hand-held: worst cx, cy error, ours below the plain script's",
+                                  _pp(o), "<", _pp(p), "px", "issue 4", ".2f"))
+            out.append(Target(f"{lab} {kind}: wall time, ours / plain script", o["seconds"] / p["seconds"], "<=", 2.0, "x",
+                              "issue 4", ".2f"))
+    m = report["monte_carlo"] or {}
+    for k in ("fx", "cy"):
+        out.append(Target(f"Monte Carlo: {k} spread / reported sigma ({m.get('sessions', 0)} sessions)", m.get(f"{k}_ratio"),
+                          "in", (1 / 1.5, 1.5), "", "issue 4", ".2f"))
+    p = report["pitch"]
+    out.append(Target(f"pitch error from {p['views_used']} plumb views", abs(p["pitch_error_deg"]), "<=", 0.02, "deg", "issue 4", ".4f"))
+    out.append(Target(f"roll error from {p['views_used']} plumb views", abs(p["roll_error_deg"]), "<=", 0.02, "deg", "issue 4", ".4f"))
+    out.append(Target("horizon row error", abs(p["horizon_error_px"]), "<=", 0.5, "px", "issue 4", ".2f"))
+    return out
+
+
+def _z_text(z: dict) -> str:
+    return " ".join(f"{z[k]:+.1f}" for k in ("fx", "fy", "cx", "cy"))
+
+
+def results_markdown(report: dict) -> str:
+    """The run's results: one row a session, then the Monte Carlo and the pitch."""
+    lines = ["| target | session | ours fx, fy error | ours cx, cy error | z (fx fy cx cy) | corrupt rejected | plain fx error "
+             "| plain cx, cy error | ours s | plain s |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, row in report["targets"].items():
+        for kind, r in row.items():
+            o, p = r["ours"], r["plain_opencv"]
+            rej = f"{len(o['corrupt_rejected'])}/{len(o['corrupt_views'])}" if o["corrupt_views"] else "-"
+            lines.append(f"| {LABELS[name]} | {kind} | {100 * o['fx_rel']:+.3f} %, {100 * o['fy_rel']:+.3f} % "
+                         f"| {o['cx_px']:+.2f}, {o['cy_px']:+.2f} px | {_z_text(o['z'])} "
+                         f"| {rej} | {100 * p['fx_rel']:+.3f} % | {p['cx_px']:+.2f}, {p['cy_px']:+.2f} px "
+                         f"| {o['seconds']:.2f} | {p['seconds']:.2f} |")
+    m = report["monte_carlo"]
+    if m:
+        lines.append(f"\nMonte Carlo over {m['sessions']} re-rendered AprilGrid sessions: fx spread {m['fx_spread_px']:.2f} px "
+                     f"against {m['fx_sigma_reported_px']:.2f} px reported (ratio {m['fx_ratio']:.2f}), cy {m['cy_spread_px']:.2f} "
+                     f"against {m['cy_sigma_reported_px']:.2f} px ({m['cy_ratio']:.2f}).")
+    else:
+        lines.append("\nMonte Carlo: not run (`--monte-carlo 0`).")
+    p = report["pitch"]
+    lines.append(f"Pitch from {p['views_used']} plumb views with the true intrinsics: error {p['pitch_error_deg']:+.4f} deg "
+                 f"(sigma {p['pitch_std_deg']:.4f}), roll {p['roll_error_deg']:+.4f} deg, horizon row {p['horizon_error_px']:+.2f} px.")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--monte-carlo", type=int, default=20, help="re-rendered sessions (default 20; 0 skips it)")
+    ap.add_argument("--timing-rounds", type=int, default=3, help="runs of each command per session for its wall time "
+                    "(median; default 3)")
+    ap.add_argument("--json", action="store_true", help="one JSON object on stdout (the tables on stderr)")
+    add_readme_flag(ap)
+    args = ap.parse_args()
+    if args.timing_rounds < 1:
+        ap.error("--timing-rounds: at least 1")
+    mc = args.monte_carlo
     report = {"rig": RIG.as_dict(), "targets": {}, "statistic": "per session; Monte Carlo: spread over sessions"}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        for name in ("checkerboard-9x6", "checkerboard-11x8", "charuco-10x7", "aprilgrid-6x6"):
+        for name in BOARDS:
             t = load_target(FLEET / f"{name}.yaml").model
             row = {}
             for kind, bad in (("clean", 0), ("hand-held", 5)):
@@ -108,8 +226,14 @@ def main() -> None:
                 imgs = sorted(d.glob("view_*.png"))
                 cam, std, rejected, dt = ours(imgs, t)
                 plain = plain_opencv(imgs, t)
+                # wall times: the median of TIMING_ROUNDS runs of each, interleaved (the machine is shared and noisy)
+                t_ours, t_plain = [dt], [plain["seconds"]]
+                for _ in range(args.timing_rounds - 1):
+                    t_ours.append(ours(imgs, t)[3])
+                    t_plain.append(plain_opencv(imgs, t)["seconds"])
+                dt, plain["seconds"] = float(np.median(t_ours)), float(np.median(t_plain))
                 corrupt = [r["file"] for r in recs if r["defects"]]
-                row[kind] = {"ours": {**errors(cam, std), "rms_px": cam["rms_px"], "model": cam["model"], "seconds": dt,
+                row[kind] = {"ours": {**errors(cam, std), "std": {k: std[k] for k in ("fx", "fy", "cx", "cy")}, "rms_px": cam["rms_px"], "model": cam["model"], "seconds": dt,
                                       "rejected": rejected, "corrupt_views": corrupt,
                                       "corrupt_rejected": sorted(set(corrupt) & set(rejected))},
                              "plain_opencv": {**errors(plain), "rms_px": plain["rms_px"], "seconds": plain["seconds"]}}
@@ -138,25 +262,17 @@ def main() -> None:
         report["pitch"] = {"pitch_error_deg": p.pitch_deg - RIG.pitch_deg, "roll_error_deg": p.roll_deg - RIG.roll_deg,
                            "pitch_std_deg": p.pitch_std_deg, "horizon_error_px": p.horizon_row_px - true_horizon,
                            "views_used": len(p.views_used)}
-    if "--json" in sys.argv:
-        print(json.dumps(report, default=float))
-        return
-    print(f"{'target':18s} {'session':10s} {'who':7s} {'fx %':>8s} {'fy %':>8s} {'cx px':>7s} {'cy px':>7s} {'rms':>6s} {'s':>6s}  rejected corrupt")
-    for name, row in report["targets"].items():
-        for kind, r in row.items():
-            for who in ("ours", "plain_opencv"):
-                e = r[who]
-                rej = f"{len(e['corrupt_rejected'])}/{len(e['corrupt_views'])}" if who == "ours" else "-"
-                print(f"{name:18s} {kind:10s} {who[:7]:7s} {100 * e['fx_rel']:8.4f} {100 * e['fy_rel']:8.4f} {e['cx_px']:7.2f} "
-                      f"{e['cy_px']:7.2f} {e['rms_px']:6.3f} {e['seconds']:6.1f}  {rej}")
-    m = report["monte_carlo"]
-    if m:
-        print(f"Monte Carlo over {m['sessions']} sessions: fx spread {m['fx_spread_px']:.2f} px vs reported {m['fx_sigma_reported_px']:.2f} "
-              f"(ratio {m['fx_ratio']:.2f}); cy {m['cy_spread_px']:.2f} vs {m['cy_sigma_reported_px']:.2f} (ratio {m['cy_ratio']:.2f})")
-    p = report["pitch"]
-    print(f"pitch from {p['views_used']} plumb views: error {p['pitch_error_deg']:+.4f} deg (sigma {p['pitch_std_deg']:.4f}), "
-          f"roll {p['roll_error_deg']:+.4f} deg, horizon row {p['horizon_error_px']:+.2f} px")
+    text = results_markdown(report)
+    targets = targets_of(report)
+    stream = sys.stderr if args.json else sys.stdout
+    print(text, file=stream)
+    note = (f"24-view sessions of the default rig, seed 11; hand-held: 5 of the 24 views corrupt; wall times the median of "
+            f"{args.timing_rounds} runs each; " + (f"Monte Carlo over {mc} sessions" if mc >= 2 else "no Monte Carlo"))
+    code = finish("bench_calib", text, targets, readme=not args.no_readme, out=stream, note=note)
+    if args.json:
+        print(json.dumps({**report, "targets": [t.as_dict() for t in targets], "exit_code": code}, default=float))
+    return code
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

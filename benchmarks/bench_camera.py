@@ -5,21 +5,34 @@ undistortion and with cv2.undistortPoints (5 fixed-point iterations by
 default, and iterated to convergence), and reports median wall times over
 several runs plus the worst round-trip error in pixels of each.
 
-    .venv/bin/python benchmarks/bench_camera.py [--json]
+    .venv/bin/python benchmarks/bench_camera.py [--json] [--no-readme]
+
+Target (issue 2): ours round-trips project(unproject(q)) within 1e-6 px over the
+whole image. The results and the target table go into this benchmark's block of
+benchmarks/README.md (``--no-readme``: not); exit code 3 when the target is missed.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 import cv2
 import numpy as np
 
 from calib.camera import CameraModel, project_points, unproject_points_z1
 
+sys.path.insert(0, str(Path(__file__).parent))
+from targets import Target, add_readme_flag, finish  # noqa: E402
+
 RUNS = 5
+ROUNDTRIP_TARGET_PX = 1e-6  # issue 2: round trip within 1e-6 px over the whole image
+LABELS = {"ours_newton": "ours (Newton, analytic Jacobian)",
+          "cv2_default_5_iterations": "`cv2.undistortPoints` default (5 fixed-point iterations)",
+          "cv2_iterated": "`cv2.undistortPoints` iterated to 1e-12"}
 
 
 def median_time(fn) -> tuple[float, object]:
@@ -31,7 +44,11 @@ def median_time(fn) -> tuple[float, object]:
     return float(np.median(times)), out
 
 
-def main() -> None:
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--json", action="store_true", help="one JSON object on stdout (the tables on stderr)")
+    add_readme_flag(ap)
+    args = ap.parse_args()
     cv2.setNumThreads(1)
     cam = CameraModel((1280, 720), 2950.0, 2950.0, 641.0, 358.0, (-0.12, 0.4, 2e-4, -3e-4, 0.0))
     u, v = np.meshgrid(np.arange(1280.0), np.arange(720.0))
@@ -49,13 +66,20 @@ def main() -> None:
     results["cv2_default_5_iterations"] = {"ms": 1e3 * t, "max_roundtrip_err_px": err(xy)}
     t, xy = median_time(lambda: cv2.undistortPoints(qcv, cam.K, cam.dist_array, criteria=crit).reshape(-1, 2))
     results["cv2_iterated"] = {"ms": 1e3 * t, "max_roundtrip_err_px": err(xy)}
-    out = {"points": len(q), "runs": RUNS, "statistic": "median", "results": results}
-    if "--json" in sys.argv:
+    targets = [Target("ours: worst round-trip error over the 1280x720 frame", results["ours_newton"]["max_roundtrip_err_px"],
+                      "<=", ROUNDTRIP_TARGET_PX, "px", "issue 2", ".1e")]
+    text = (f"{len(q):,} points (every pixel of a 1280x720 frame, default rig), median of {RUNS} runs, one process:\n\n"
+            "| method | ms | worst round-trip error (px) |\n|---|---|---|\n"
+            + "\n".join(f"| {LABELS[k]} | {r['ms']:.0f} | {r['max_roundtrip_err_px']:.1e} |" for k, r in results.items()))
+    stream = sys.stderr if args.json else sys.stdout
+    print(text, file=stream)
+    code = finish("bench_camera", text, targets, readme=not args.no_readme, out=stream)
+    if args.json:
+        out = {"points": len(q), "runs": RUNS, "statistic": "median", "results": results,
+               "targets": [t.as_dict() for t in targets], "exit_code": code}
         print(json.dumps(out))
-    else:
-        for k, r in results.items():
-            print(f"{k:28s} {r['ms']:8.1f} ms   max round-trip error {r['max_roundtrip_err_px']:.2e} px")
+    return code
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

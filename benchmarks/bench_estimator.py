@@ -7,13 +7,27 @@ demo's steps), and ranges every scene in the same run: the seed's method as
 written (mask-contour edges, approx model) and ours (sub-pixel edges, exact
 model) with the true intrinsics, and ours with the commissioned calibration.
 
-    .venv/bin/python benchmarks/bench_estimator.py [--frames 40] [--data DIR]
+    .venv/bin/python benchmarks/bench_estimator.py [--frames 40] [--data DIR] [--no-readme]
 
 ``--data`` keeps the rendered scenes (rendering is the slow part) for reuse.
 Speed: JPEG decode included, annotation off, median of three passes: one
 process (ranging latency), and ``estimate run``'s loop with 2 worker processes
 (throughput on the 2 cores once running: each pass ranges the scene 4 times;
 the workers' start, about a second, is left out).
+
+Targets (issue 5; ``range_targets``, ``targets_of``), judged at the end: exit
+code 3 when one is missed; the results and the target table go into this
+benchmark's block of benchmarks/README.md unless ``--no-readme``. Per scene,
+for ours with the true intrinsics and with the commissioned calibration:
+range RMSE at most 0.15 m within 50 m (the 8 deg scenes, 15-45 m) and at most
+0.5 m from 50 to 100 m (the 5 deg scenes, 45-100 m); |bias| under 0.05 m
+within 50 m (the 8 deg scenes); coverage at least 0.95; recall at least 0.98;
+no false positives. The sigmas, over all scenes' samples with the true
+intrinsics: share within 2 sigma in [0.90, 0.98] (with the commissioned
+calibration every sample shares that calibration's one error, so the share
+measures one draw of it: printed, not judged). Speed: ``estimate run --workers
+2`` at least 30 frames/s in every scene; the ranging process's peak memory
+under 500 MB.
 """
 
 from __future__ import annotations
@@ -43,6 +57,9 @@ from estimator.train_setup import calibration_of
 from sim.dataset import write_scene
 from sim.rig import default_rig
 from sim.scene import TrainGeometry
+
+sys.path.insert(0, str(Path(__file__).parent))
+from targets import Target, add_readme_flag, finish  # noqa: E402
 
 SCENES = ("parallel", "glare", "windows-only", "single-car")
 PAPER_RMSE_M = {"parallel": 0.7020, "glare": 1.0203, "windows-only": 1.2598, "single-car": 0.5239}
@@ -137,17 +154,59 @@ def _row_text(r: dict) -> str:
             f"| {b['miou']:.3f} / {b['mpa']:.3f} / {b['mask_ap50']:.3f} | {a['fps']:.1f} / {b['fps']:.1f} | {r['fps_workers']:.1f} |")
 
 
-def main() -> None:
+#: Issue 5's range targets: (RMSE at most, |bias| under or None) for scenes whose ranges lie within 50 m
+#: (the 8 deg rig, 15-45 m) and from 50 to 100 m (the 5 deg rig, 45-100 m).
+RANGE_TARGETS_M = {8.0: (0.15, 0.05), 5.0: (0.5, None)}
+COVERAGE_MIN, RECALL_MIN = 0.95, 0.98  # issue 5
+SIGMA_SHARE = (0.90, 0.98)  # issue 5: share of samples with |error| < 2 sigma
+FPS_MIN, MEMORY_MAX_MB = 30.0, 500.0  # issue 5: 2 cores, decode included, annotation off
+
+
+def range_targets(label: str, pitch_deg: float, r: dict, source: str = "issue 5") -> list[Target]:
+    """Issue 5's per-scene targets on one scene's ``SceneScore.summary()`` ``r``; ``label`` names the scene and run."""
+    rmse_max, bias_max = RANGE_TARGETS_M[pitch_deg]
+    span = "within 50 m" if pitch_deg == 8.0 else "50-100 m"
+    out = [Target(f"{label}: range RMSE ({span})", r.get("rmse_m"), "<=", rmse_max, "m", source)]
+    if bias_max is not None:
+        out.append(Target(f"{label}: |bias| ({span})", abs(r["bias_m"]) if r.get("bias_m") is not None else None,
+                          "<", bias_max, "m", source))
+    out += [Target(f"{label}: coverage", r.get("coverage"), ">=", COVERAGE_MIN, "", source),
+            Target(f"{label}: recall", r.get("recall"), ">=", RECALL_MIN, "", source),
+            Target(f"{label}: false positives", r.get("false_positives"), "==", 0, "", source, "d")]
+    return out
+
+
+def sigma_target(label: str, pooled: dict, source: str = "issue 5") -> Target:
+    """The sigma target read over a benchmark's samples (``estimator.evaluate.pooled_sigma``)."""
+    return Target(f"{label}: share of samples within 2 sigma ({pooled.get('samples', 0)} samples)",
+                  pooled.get("within_2_sigma"), "in", SIGMA_SHARE, "", source)
+
+
+def targets_of(rows: list[dict], pooled_true: dict, memory_mb: float) -> list[Target]:
+    out = []
+    for r in rows:
+        scene = f"{r['scene']} {r['pitch_deg']:g} deg"
+        out += range_targets(f"{scene}, true intrinsics", r["pitch_deg"], r["ours"])
+        out += range_targets(f"{scene}, calibrated with `calib`", r["pitch_deg"], r["ours-calib"])
+    out.append(sigma_target(f"all {len(rows)} scenes, true intrinsics", pooled_true))
+    out += [Target(f"{r['scene']} {r['pitch_deg']:g} deg: frames/s, `estimate run --workers 2`", r["fps_workers"], ">=",
+                   FPS_MIN, "frames/s", "issue 5", ".1f") for r in rows]
+    out.append(Target("peak memory of the ranging process", memory_mb, "<", MEMORY_MAX_MB, "MB", "issue 5", ".0f"))
+    return out
+
+
+def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--data", type=Path, default=Path("out/bench-estimator"))
     ap.add_argument("--prepare-only", action="store_true", help=argparse.SUPPRESS)
+    add_readme_flag(ap)
     args = ap.parse_args()
     if args.prepare_only:  # rendering and commissioning, in a process of their own (peak memory below is ranging's)
         _render(args.data, args.frames)
         for pitch in (8.0, 5.0):
             _calibrated(args.data, pitch)
-        return
+        return 0
     subprocess.run([sys.executable, __file__, "--prepare-only", "--frames", str(args.frames), "--data", str(args.data)],
                    check=True)
     cv2.setNumThreads(2)
@@ -177,22 +236,28 @@ def main() -> None:
             pooled["calib"].append(sc)
             row["fps_workers"] = _throughput(est, files)
             rows.append(row)
-    print("| scene | pitch | paper RMSE (real data) | seed method RMSE / bias | ours RMSE / bias | ours median / p95 abs "
-          "| ours, calibrated with `calib`: RMSE / bias | coverage | recall | FP | within 2 sigma (true / calib) "
-          "| true: within 2 sigma if honest (5-95 %) · band z RMS (honest 95 %) "
-          "| MIoU / MPA / mask AP50 | fps seed / ours (1 process) | fps ours, `estimate run --workers 2` |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        print(_row_text(r))
+    lines = ["| scene | pitch | paper RMSE (real data) | seed method RMSE / bias | ours RMSE / bias | ours median / p95 abs "
+             "| ours, calibrated with `calib`: RMSE / bias | coverage | recall | FP | within 2 sigma (true / calib) "
+             "| true: within 2 sigma if honest (5-95 %) · band z RMS (honest 95 %) "
+             "| MIoU / MPA / mask AP50 | fps seed / ours (1 process) | fps ours, `estimate run --workers 2` |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines += [_row_text(r) for r in rows]
     mean = lambda m: float(np.mean([r[m]["rmse_m"] for r in rows if "rmse_m" in r[m]]))
-    print(f"\nmean RMSE: paper {np.mean(list(PAPER_RMSE_M.values())):.3f} m (real data), seed method here {mean('seed'):.3f} m, "
-          f"ours {mean('ours'):.3f} m (true intrinsics), {mean('ours-calib'):.3f} m (calibrated with calib)")
-    print(f"sigmas over all {len(rows)} scenes (ours): true intrinsics: {pooled_text(pooled['true'])}; "
-          f"calibrated with calib: {pooled_text(pooled['calib'])}")
-    print(f"frames/s (JPEG decode included, median over scenes): seed {np.median(speed['seed']):.1f}, ours {np.median(speed['ours']):.1f}, "
-          f"ours with 2 workers {np.median([r['fps_workers'] for r in rows]):.1f}")
-    print(f"peak memory of the ranging process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
+    memory_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    lines += ["",
+              f"mean RMSE: paper {np.mean(list(PAPER_RMSE_M.values())):.3f} m (real data), seed method here {mean('seed'):.3f} m, "
+              f"ours {mean('ours'):.3f} m (true intrinsics), {mean('ours-calib'):.3f} m (calibrated with calib)  ",
+              f"sigmas over all {len(rows)} scenes (ours): true intrinsics: {pooled_text(pooled['true'])}; "
+              f"calibrated with calib: {pooled_text(pooled['calib'])}  ",
+              f"frames/s (JPEG decode included, median over scenes): seed {np.median(speed['seed']):.1f}, ours {np.median(speed['ours']):.1f}, "
+              f"ours with 2 workers {np.median([r['fps_workers'] for r in rows]):.1f}  ",
+              f"peak memory of the ranging process: {memory_mb:.0f} MB"]
+    text = "\n".join(lines)
+    print(text, flush=True)
+    targets = targets_of(rows, pooled_sigma(pooled["true"]), memory_mb)
+    return finish("bench_estimator", text, targets, readme=not args.no_readme,
+                  note=f"{args.frames} JPEG frames a scene, classical segmenter, 2 cores")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

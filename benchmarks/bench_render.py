@@ -5,15 +5,22 @@
 - the whole `synth scene` pipeline (render, JPEG, mask, truth) per frame;
 - one calibration capture (3x3 supersampling).
 
-    .venv/bin/python benchmarks/bench_render.py [--frames N] [--json]
+    .venv/bin/python benchmarks/bench_render.py [--frames N] [--json] [--no-readme]
+
+Target (issue 3): at least 2 frames/s at 2x2 supersampling on 2 cores, each
+preset (median over its frames). The results and the target table go into this
+benchmark's block of benchmarks/README.md (``--no-readme``: not); exit code 3
+when a target is missed.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -25,6 +32,11 @@ from sim.rig import default_rig
 from sim.scene import TrainGeometry
 from sim.turnout import render_scene
 
+sys.path.insert(0, str(Path(__file__).parent))
+from targets import Target, add_readme_flag, finish  # noqa: E402
+
+SS2_TARGET_FPS = 2.0  # issue 3: at least 2 frames/s at 1280x720, 2x2 supersampling, on 2 cores
+
 
 def median_seconds(fn, items) -> float:
     times = []
@@ -35,8 +47,13 @@ def median_seconds(fn, items) -> float:
     return float(np.median(times))
 
 
-def main() -> None:
-    n = int(sys.argv[sys.argv.index("--frames") + 1]) if "--frames" in sys.argv else 8
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--frames", type=int, default=8, help="frames per preset (default 8)")
+    ap.add_argument("--json", action="store_true", help="one JSON object on stdout (the tables on stderr)")
+    add_readme_flag(ap)
+    args = ap.parse_args()
+    n = args.frames
     rig = default_rig()
     geom = TrainGeometry(window_height_m=0.793)
     rng = np.random.default_rng(0)
@@ -58,15 +75,20 @@ def main() -> None:
     tex = BoardTexture(t)
     views = session_views(rig, tex.geometry, "intrinsics", 4, np.random.default_rng(3))
     out["calibration_capture_ss3_s"] = median_seconds(lambda v: render_board_view(rig, v, tex, rng), views)
-    if "--json" in sys.argv:
-        print(json.dumps(out))
-        return
-    print(f"{'preset':14s} {'ss=1 fps':>9s} {'ss=2 fps':>9s}")
-    for k, r in out["presets"].items():
-        print(f"{k:14s} {r['ss1_fps']:9.2f} {r['ss2_fps']:9.2f}")
-    print(f"synth scene pipeline (render + JPEG + mask + truth), ss=2: {out['pipeline_jpg_ss2_fps']:.2f} frames/s")
-    print(f"calibration capture, ss=3: {out['calibration_capture_ss3_s']:.2f} s each")
+    text = (f"1280x720, {n} frames per preset, median seconds a frame, one process:\n\n"
+            "| preset | 1x1 frames/s | 2x2 frames/s |\n|---|---|---|\n"
+            + "\n".join(f"| {k} | {r['ss1_fps']:.2f} | {r['ss2_fps']:.2f} |" for k, r in out["presets"].items())
+            + f"\n\n`synth scene` pipeline (render + JPEG + mask + truth) at 2x2: {out['pipeline_jpg_ss2_fps']:.2f} frames/s "
+            f"({n} random frames, total time); a calibration capture at 3x3: {out['calibration_capture_ss3_s']:.2f} s (median of 4).")
+    targets = [Target(f"{k}: frames/s at 2x2 (median of {n})", r["ss2_fps"], ">=", SS2_TARGET_FPS, "frames/s", "issue 3", ".2f")
+               for k, r in out["presets"].items()]
+    stream = sys.stderr if args.json else sys.stdout
+    print(text, file=stream)
+    code = finish("bench_render", text, targets, readme=not args.no_readme, out=stream)
+    if args.json:
+        print(json.dumps({**out, "targets": [t.as_dict() for t in targets], "exit_code": code}))
+    return code
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

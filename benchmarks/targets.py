@@ -201,7 +201,8 @@ def finish(name: str, results_markdown: str, targets: list[Target], *, readme: b
 
     ``results_markdown``: the benchmark's results as it printed them (tables
     and lines); ``note``: a line on what was run (sizes, flags), put at the
-    top of the block with the date and the script's command line. The block
+    top of the block with the date, the script's command line and the
+    machine's load average. The block
     ``name`` (the script's name) holds the note, the results and the targets
     table; ``readme=False`` (``--no-readme``) writes nothing.
     """
@@ -211,7 +212,11 @@ def finish(name: str, results_markdown: str, targets: list[Target], *, readme: b
     if readme:
         cmd = " ".join(["benchmarks/" + Path(sys.argv[0]).name, *sys.argv[1:]]) if sys.argv and sys.argv[0] else name
         head = f"Written by `{cmd}` on {datetime.date.today().isoformat()} (exit code {code})"
-        head += f": {note}" if note else "."
+        head += f": {note}" if note else ""
+        if hasattr(os, "getloadavg"):  # how busy the shared machine was: speed figures read low beside other work
+            head += (f"; load average at the end {', '.join(f'{x:.1f}' for x in os.getloadavg())} (1, 5, 15 min) "
+                     f"on {os.cpu_count()} cores")
+        head += "."
         verdict = ("every target met" if code == 0 else
                    f"**{sum(not t.met for t in targets)} of {len(targets)} targets missed**" if targets else "**no targets**")
         block = f"{head}\n\n{results_markdown.strip()}\n\nTargets ({verdict}):\n\n{targets_markdown(targets)}"

@@ -122,3 +122,63 @@ def test_finish_writes_results_and_targets_and_returns_the_code(tmp_path):
     before = p.read_bytes()
     assert finish("bench_x", "r", [Target("ok", 1, "==", 1)], readme=False, out=io.StringIO(), readme_path=p) == 0
     assert p.read_bytes() == before
+
+
+# The benchmarks' own readings of the issues' targets
+
+def test_estimator_range_targets_per_rig():
+    from bench_estimator import range_targets
+
+    good = {"rmse_m": 0.15, "bias_m": -0.049, "coverage": 0.95, "recall": 0.98, "false_positives": 0}
+    assert all(t.met for t in range_targets("s", 8.0, good))
+    assert [t.name for t in range_targets("s", 8.0, good) if "bias" in t.name] == ["s: |bias| (within 50 m)"]
+    for key, bad in (("rmse_m", 0.151), ("bias_m", -0.05), ("bias_m", 0.05), ("coverage", 0.949), ("recall", 0.979),
+                     ("false_positives", 1)):
+        missed = [t.name for t in range_targets("s", 8.0, {**good, key: bad}) if not t.met]
+        assert len(missed) == 1, (key, bad, missed)
+    far = range_targets("s", 5.0, {**good, "rmse_m": 0.5, "bias_m": 0.3})  # 50-100 m: RMSE 0.5, no bias target
+    assert all(t.met for t in far) and not any("bias" in t.name for t in far)
+    assert not range_targets("s", 5.0, {**good, "rmse_m": 0.501})[0].met
+    missing = range_targets("s", 8.0, {"false_positives": 0})  # no samples: RMSE, bias, coverage, recall not measured
+    assert [t.measured for t in missing] == [False, False, False, False, True]
+
+
+def test_estimator_sigma_target_both_bounds():
+    from bench_estimator import sigma_target
+
+    assert sigma_target("x", {"within_2_sigma": 0.963, "samples": 10}).met
+    assert not sigma_target("x", {"within_2_sigma": 0.981}).met
+    assert not sigma_target("x", {"within_2_sigma": 0.899}).met
+    assert not sigma_target("x", {}).met
+
+
+def _calib_report(**ours_over):
+    ours = {"fx_rel": 0.0004, "fy_rel": -0.0004, "cx_px": 1.0, "cy_px": -1.4, "z": {"fx": 1.0, "fy": -1.0, "cx": 2.0, "cy": -2.9},
+            "std": {"fx": 1.5, "fy": 1.5, "cx": 0.7, "cy": 0.7}, "seconds": 1.9, "corrupt_views": [], "corrupt_rejected": []}
+    plain = {"fx_rel": 0.0004, "fy_rel": -0.0004, "cx_px": 1.0, "cy_px": -1.4, "seconds": 1.0}
+    hand = {**ours, "fx_rel": 0.0009, "cx_px": 1.9, "corrupt_views": ["a", "b"], "corrupt_rejected": ["a", "b"]}
+    hand_plain = {**plain, "fx_rel": 0.01, "cx_px": 40.0}
+    return {"targets": {"aprilgrid-6x6": {"clean": {"ours": {**ours, **ours_over}, "plain_opencv": plain},
+                                          "hand-held": {"ours": hand, "plain_opencv": hand_plain}}},
+            "monte_carlo": {"sessions": 20, "fx_ratio": 1.49, "cy_ratio": 0.67},
+            "pitch": {"pitch_error_deg": -0.02, "roll_error_deg": 0.0, "horizon_error_px": 0.5, "views_used": 8}}
+
+
+def test_calib_targets_met_at_their_bounds_and_missed_beyond():
+    from bench_calib import targets_of
+
+    ts = targets_of(_calib_report())
+    assert all(t.met for t in ts), [t.name for t in ts if not t.met]
+    for over, word in (({"fx_rel": 0.00051}, "fx, fy"), ({"cy_px": -1.51}, "cx, cy"), ({"z": {"fx": 0, "fy": 0, "cx": 0, "cy": 3.01}}, "sigma"),
+                       ({"seconds": 2.01}, "wall time")):
+        missed = [t.name for t in targets_of(_calib_report(**over)) if not t.met]
+        assert len(missed) >= 1 and all(word in n for n in missed), (over, missed)
+    r = _calib_report()
+    r["targets"]["aprilgrid-6x6"]["hand-held"]["ours"]["corrupt_rejected"] = ["a"]
+    assert [t.name for t in targets_of(r) if not t.met] == ["AprilGrid 6x6 hand-held: corrupt views not rejected (of 2)"]
+    r = _calib_report()
+    r["monte_carlo"] = None  # --monte-carlo 0: not measured, missed
+    assert [t.measured for t in targets_of(r) if "Monte Carlo" in t.name] == [False, False]
+    r = _calib_report()
+    r["monte_carlo"]["cy_ratio"] = 0.66
+    assert [t.name for t in targets_of(r) if not t.met] == ["Monte Carlo: cy spread / reported sigma (20 sessions)"]
