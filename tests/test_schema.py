@@ -19,6 +19,7 @@ from calib.config.schema import (
 )
 from calib.config.strict_yaml import Scalar
 from conftest import REPO, SHIPPED_FLEET
+from test_broken_configs import GOOD_STOCK, GOOD_TRAIN, replace_line
 
 
 def camera(**kw):
@@ -192,3 +193,135 @@ def test_plain_data_has_yaml_structure():
     p = to_plain(train(description=None))
     assert list(p)[:4] == ["schema_version", "train_id", "stock", "target_stocks"]
     assert p["camera"]["image_size"] == [1280, 720] and "description" not in p
+
+
+# ------------------------------------------ each rule refused past its edge, accepted on it
+
+
+def stock(**kw):
+    base = dict(stock_id="s", name="n", window_height_m=0.75, window_width_m=1.0, window_pitch_m=1.5,
+                window_corner_radius_m=0.1, windows_per_car=9, car_length_m=22.0)
+    base.update(kw)
+    return RollingStock(**base)
+
+
+# (builder, valid keywords on the edge, keywords just past it, field, message); values are exact in binary
+EDGES = {
+    "corner radius >= 0": (stock, dict(window_corner_radius_m=0.0), dict(window_corner_radius_m=-0.01),
+                           "window_corner_radius_m", "must be >= 0.0 and <= 0.5 m, got -0.01"),
+    "corner radius <= 0.5": (stock, dict(window_height_m=1.5, window_width_m=1.5, window_pitch_m=2.0,
+                                         window_corner_radius_m=0.5),
+                             dict(window_height_m=1.5, window_width_m=1.5, window_pitch_m=2.0,
+                                  window_corner_radius_m=0.51),
+                             "window_corner_radius_m", "must be >= 0.0 and <= 0.5 m, got 0.51"),
+    "corner radius <= half the height": (stock, dict(window_corner_radius_m=0.375), dict(window_corner_radius_m=0.38),
+                                         "window_corner_radius_m",
+                                         "must be at most half the window's width and height (0.375 m), got 0.38"),
+    "corner radius <= half the width": (stock, dict(window_width_m=0.5, window_corner_radius_m=0.25),
+                                        dict(window_width_m=0.5, window_corner_radius_m=0.26),
+                                        "window_corner_radius_m",
+                                        "must be at most half the window's width and height (0.25 m), got 0.26"),
+    "pitch >= width": (stock, dict(window_width_m=1.25, window_pitch_m=1.25), dict(window_width_m=1.25, window_pitch_m=1.24),
+                       "window_pitch_m", "must be at least window_width_m (1.25 m), got 1.24"),
+    "windows fit in the car": (stock, dict(window_pitch_m=2.5, car_length_m=20.5), dict(window_pitch_m=2.5, car_length_m=20.0),
+                               "window_pitch_m", "9 windows at 2.5 m spacing span 20.00 m, longer than car_length_m (20.0 m)"),
+    "window height >= 0.2": (stock, dict(window_height_m=0.2), dict(window_height_m=0.1875),
+                             "window_height_m", "must be >= 0.2 and <= 2.5 m, got 0.1875"),
+    "window height <= 2.5": (stock, dict(window_height_m=2.5), dict(window_height_m=2.5625),
+                             "window_height_m", "must be >= 0.2 and <= 2.5 m, got 2.5625"),
+    "window width > 0.1": (stock, dict(window_width_m=0.125, window_corner_radius_m=0.0625),
+                           dict(window_width_m=0.1, window_corner_radius_m=0.0),
+                           "window_width_m", "must be > 0.1 and <= 3.0 m, got 0.1"),
+    "windows per car >= 1": (stock, dict(windows_per_car=1), dict(windows_per_car=0),
+                             "windows_per_car", "must be >= 1 and <= 40, got 0"),
+    "std.dist one per coefficient": (camera, dict(std=CameraStd(fx=0.9, fy=0.9, cx=0.7, cy=1.1, dist=(0.01,) * 5)),
+                                     dict(std=CameraStd(fx=0.9, fy=0.9, cx=0.7, cy=1.1, dist=(0.01,) * 4)),
+                                     "std.dist", "must have one entry per distortion coefficient (5), got 4"),
+    "std.dist against no dist": (camera, dict(dist=(), std=CameraStd(fx=0.9, fy=0.9, cx=0.7, cy=1.1)),
+                                 dict(dist=(), std=CameraStd(fx=0.9, fy=0.9, cx=0.7, cy=1.1, dist=(0.01,) * 4)),
+                                 "std.dist", "must have one entry per distortion coefficient (0), got 4"),
+    "cx >= -0.5": (camera, dict(cx=-0.5), dict(cx=-0.5078125), "cx", "must lie inside the image (-0.5 to 1279.5 px), got -0.5078125"),
+    "cx <= w - 0.5": (camera, dict(cx=1279.5), dict(cx=1279.5078125), "cx",
+                      "must lie inside the image (-0.5 to 1279.5 px), got 1279.5078125"),
+    "cy <= h - 0.5": (camera, dict(cy=719.5), dict(cy=719.5078125), "cy",
+                      "must lie inside the image (-0.5 to 719.5 px), got 719.5078125"),
+    "response gamma > 0.3": (camera, dict(response_gamma=0.3125), dict(response_gamma=0.3), "response_gamma",
+                             "must be > 0.3 and <= 4.0, got 0.3"),
+    "pitch |x| < 45": (Mounting, dict(nominal_pitch_deg=44.9375), dict(nominal_pitch_deg=-45.0), "nominal_pitch_deg",
+                       "must be between -45.0 and 45.0 deg (exclusive), got -45.0"),
+    "marker smaller than square": (CharucoTarget, dict(target_type="charuco", squaresX=5, squaresY=7, squareSize=0.04,
+                                                       markerSize=0.03125, dictionary="DICT_5X5_100"),
+                                   dict(target_type="charuco", squaresX=5, squaresY=7, squareSize=0.04, markerSize=0.04,
+                                        dictionary="DICT_5X5_100"),
+                                   "markerSize", "must be smaller than squareSize (0.04 m), got 0.04"),
+    "checkerboard not square": (CheckerboardTarget, dict(target_type="checkerboard", targetCols=7, targetRows=6,
+                                                         rowSpacingMeters=0.1, colSpacingMeters=0.1),
+                                dict(target_type="checkerboard", targetCols=6, targetRows=6, rowSpacingMeters=0.1,
+                                     colSpacingMeters=0.1),
+                                "targetRows", "equals targetCols"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(EDGES))
+def test_each_rule_accepts_its_edge_and_refuses_past_it(name):
+    build, valid, invalid, field, message = EDGES[name]
+    build(**valid)  # must not raise
+    with pytest.raises(ModelInvalid) as exc:
+        build(**invalid)
+    assert len(exc.value.problems) == 1, exc.value.problems
+    got_field, got_message = exc.value.problems[0]
+    assert got_field == field
+    assert got_message.startswith(message), got_message
+
+
+@pytest.mark.xfail(strict=True, reason="RollingStock.check compares the corner radius with the window's height "
+                   "only when window_width_m is set too")
+def test_a_corner_radius_is_checked_against_the_height_without_a_width():
+    with pytest.raises(ModelInvalid, match="window_corner_radius_m"):
+        stock(window_width_m=None, window_pitch_m=None, window_corner_radius_m=0.45)
+
+
+# ------------------------------------------ the same rules through `fleet validate` on files
+
+STD_BLOCK = "  std:\n    fx: 0.9\n    fy: 0.9\n    cx: 0.7\n    cy: 1.1\n    dist: [{}]\n"
+
+
+def _with_std(train_text, n):
+    """The example train with a camera.std block whose dist has ``n`` entries (its dist has 5)."""
+    at = train_text.index("  target:")
+    return train_text[:at] + STD_BLOCK.format(", ".join(["0.01"] * n)) + train_text[at:]
+
+
+# name -> (file, valid text on the edge, text past it, field, message); the example stock's window is
+# 0.793 m high and 1.2 m wide
+FILE_EDGES = {
+    "corner radius range": ("rolling_stock/mtr-m-train-twl.yaml",
+                            replace_line(GOOD_STOCK, "window_corner_radius_m", "window_corner_radius_m: 0.0"),
+                            replace_line(GOOD_STOCK, "window_corner_radius_m", "window_corner_radius_m: -0.01"),
+                            "window_corner_radius_m", "must be >= 0.0 and <= 0.5 m, got -0.01"),
+    "corner radius at most half the height": (
+        "rolling_stock/mtr-m-train-twl.yaml",
+        replace_line(GOOD_STOCK, "window_corner_radius_m", "window_corner_radius_m: 0.39"),
+        replace_line(GOOD_STOCK, "window_corner_radius_m", "window_corner_radius_m: 0.4"),
+        "window_corner_radius_m", "must be at most half the window's width and height (0.3965 m), got 0.4"),
+    "pitch at least the width": ("rolling_stock/mtr-m-train-twl.yaml",
+                                 replace_line(GOOD_STOCK, "window_pitch_m", "window_pitch_m: 1.2"),
+                                 replace_line(GOOD_STOCK, "window_pitch_m", "window_pitch_m: 1.19"),
+                                 "window_pitch_m", "must be at least window_width_m (1.2 m), got 1.19"),
+    "std.dist one per coefficient": ("trains/TWL-EXAMPLE-A.yaml", _with_std(GOOD_TRAIN, 5), _with_std(GOOD_TRAIN, 4),
+                                     "camera.std.dist", "must have one entry per distortion coefficient (5), got 4"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(FILE_EDGES))
+def test_fleet_validate_refuses_a_file_past_the_edge_and_accepts_it_on_it(name, fleet):
+    rel, valid, invalid, field, message = FILE_EDGES[name]
+    path = fleet.root / rel
+    path.write_text(valid)
+    r = fleet("validate")
+    assert r.exit_code == 0, r.stdout + r.stderr
+    path.write_text(invalid)
+    r = fleet("validate")
+    assert r.exit_code == 1, r.stdout + r.stderr
+    (line,) = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
+    assert line.startswith(f"error: {path}:") and line.endswith(f": {field}: {message}"), line

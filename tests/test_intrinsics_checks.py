@@ -1,0 +1,164 @@
+"""The checks on an intrinsics calibration: split-half cross-validation, verdict(), coverage.
+
+Sessions are exact projections (tests/test_intrinsics.py ``views_for``) whose truth is
+known; a session whose two halves come from two different cameras must fail the verdict
+on the split-half check, a clean one must pass. ``verdict`` is also driven with hand-built
+results at the edges of each of its rules.
+"""
+
+import dataclasses
+import re
+
+import cv2
+import numpy as np
+import pytest
+
+from calib.camera import CameraModel
+from calib.intrinsics import CalibrationResult, Solution, View, calibrate, coverage, split_half, verdict
+from test_intrinsics import CAM, NOISE_PX, views_for
+
+#: CAM with a focal length 2 % longer: what the odd views of a session mixing two cameras see
+CAM_LONG = dataclasses.replace(CAM, fx=CAM.fx * 1.02, fy=CAM.fy * 1.02)
+_SPLIT = re.compile(r"(fx|fy|cx|cy) differs by ([\d.]+) px between the two halves of the session, more than 3 x its "
+                    r"expected spread \(([\d.]+) px\): add views \(more tilt, the whole image\)")
+
+
+@pytest.fixture(scope="module")
+def clean():
+    return calibrate(views_for(CAM, 16, np.random.default_rng(1)), CAM.image_size_px)
+
+
+@pytest.fixture(scope="module")
+def mixed():
+    """Even views from CAM, odd views from CAM_LONG (a zoom knocked half-way through the session)."""
+    a = views_for(CAM, 8, np.random.default_rng(11))
+    b = views_for(CAM_LONG, 8, np.random.default_rng(12))
+    views = [v for va, vb in zip(a, b) for v in (va, dataclasses.replace(vb, name="long-" + vb.name))]
+    return calibrate(views, CAM.image_size_px)
+
+
+def _half_sigma(res, name):
+    """Expected spread of one half's estimate: sqrt(2) x the full session's sigma (half the views)."""
+    return np.sqrt(2) * res.solution.std[name]
+
+
+def test_split_half_recovers_each_halfs_own_camera(mixed):
+    # focal length trades against distance: the whole session fits as well as a clean one
+    assert mixed.views_rejected == [] and mixed.corners_rejected == 0
+    assert mixed.solution.rms_px < 1.05 * NOISE_PX * np.sqrt(2)
+    sh = mixed.split_half
+    assert sh["available"] is True
+    for name in ("fx", "fy"):
+        got = sh[f"{name}_px"]
+        for value, truth in zip(got, (getattr(CAM, name), getattr(CAM_LONG, name))):
+            assert abs(value - truth) < 4 * _half_sigma(mixed, name), (name, got)
+
+
+def test_halves_that_disagree_fail_the_verdict_on_the_split_half_check(mixed):
+    ok, messages = verdict(mixed)
+    assert ok is False
+    problems = {m.group(1): m for m in map(_SPLIT.fullmatch, messages) if m}
+    assert set(problems) == {"fx", "fy"}, messages
+    for name, m in problems.items():
+        a, b = mixed.split_half[f"{name}_px"]
+        assert float(m.group(2)) == pytest.approx(abs(a - b), abs=0.005)
+        assert float(m.group(2)) == pytest.approx(0.02 * getattr(CAM, name), rel=0.25)  # the 2 % zoom, from the truth
+        assert float(m.group(3)) == pytest.approx(3 * 2 * mixed.solution.std[name], abs=0.005)
+    assert not any("reprojection RMS" in m for m in messages)  # the split half is what sees it
+
+
+def test_a_clean_session_passes_the_verdict(clean):
+    ok, messages = verdict(clean)
+    assert ok is True, messages
+    assert not any(_SPLIT.fullmatch(m) for m in messages)
+    sh = clean.split_half
+    for name in ("fx", "fy", "cx", "cy"):
+        for value in sh[f"{name}_px"]:
+            assert abs(value - getattr(CAM, name)) < 4 * _half_sigma(clean, name), (name, sh[f"{name}_px"])
+
+
+def test_split_half_needs_six_views():
+    views = views_for(CAM, 5, np.random.default_rng(5))
+    assert len(views) == 5
+    assert split_half(views, CAM.image_size_px, "k1k2", None) == {"available": False,
+                                                                 "reason": "needs at least 6 views, got 5"}
+    res = calibrate(views, CAM.image_size_px, model="k1k2p1p2")
+    ok, messages = verdict(res)
+    assert ok is False
+    assert "no split-half check (needs at least 6 views, got 5): add views" in messages
+
+
+# ------------------------------------------------- verdict on hand-built results
+
+
+def _result(*, fx=(2950.0, 2950.0), cx=(640.0, 640.0), std=1.0, rms=0.07, raw=0.5, rot=0.4, warnings=()):
+    cam = CameraModel((1280, 720), 2950.0, 2950.0, 640.0, 360.0, (0.0, 0.0, 0.0, 0.0, 0.0))
+    sol = Solution(cam, "k1k2", rms, {"fx": std, "fy": std, "cx": std, "cy": std}, [], [], [], [])
+    sh = {"available": True, "fx_px": list(fx), "fy_px": [2950.0, 2950.0], "cx_px": list(cx), "cy_px": [360.0, 360.0],
+          "raw_px": {"rms": raw, "max": raw}, "after_rotation_px": {"rms": rot, "max": rot}, "rotation_deg": 0.05}
+    return CalibrationResult(sol, [], [], 0, {}, sh, {}, list(warnings))
+
+
+def test_verdict_split_half_limit_is_n_sigma_times_twice_the_sigma():
+    # limit = 3 x 2 x 1.5 px = 9 px
+    assert verdict(_result(fx=(2950.0, 2958.99), std=1.5)) == (True, [])
+    ok, messages = verdict(_result(fx=(2950.0, 2959.01), std=1.5))
+    assert ok is False
+    assert messages == ["fx differs by 9.01 px between the two halves of the session, more than 3 x its expected "
+                        "spread (9.00 px): add views (more tilt, the whole image)"]
+    ok, messages = verdict(_result(cx=(641.0, 636.9), std=1.0), n_sigma=2.0)  # limit 4 px
+    assert ok is False and messages[0].startswith("cx differs by 4.10 px") and "more than 2 x" in messages[0]
+    assert verdict(_result(cx=(641.0, 637.1), std=1.0), n_sigma=2.0)[0] is True
+
+
+def test_verdict_reprojection_rms_limit():
+    assert verdict(_result(rms=0.5)) == (True, [])
+    ok, messages = verdict(_result(rms=0.51))
+    assert ok is False
+    assert messages == ["reprojection RMS 0.51 px is high: check the target file, focus and exposure"]
+
+
+def test_verdict_notes_and_warnings_do_not_fail_it():
+    ok, messages = verdict(_result(raw=1.21, rot=0.5, warnings=("corners cover only 40% of the image",)))
+    assert ok is True
+    assert messages[0] == "corners cover only 40% of the image"
+    assert len(messages) == 2 and messages[1].startswith("the halves differ by 1.21 px RMS as they are but 0.50 px once "
+                                                         "a 0.050 deg rotation is removed")
+    assert verdict(_result(raw=1.19, rot=0.5)) == (True, [])
+
+
+def test_verdict_without_a_split_half_fails():
+    res = dataclasses.replace(_result(), split_half={"available": False, "reason": "needs at least 6 views, got 4"})
+    assert verdict(res) == (False, ["no split-half check (needs at least 6 views, got 4): add views"])
+
+
+# --------------------------------------------------------------------- coverage
+
+
+def test_coverage_counts_cells_and_tilts():
+    q = np.array([[10.0, 10.0], [170.0, 10.0], [1279.0, 719.0], [1279.0, 719.0]])  # cells (0,0), (0,1), (5,7) twice
+    v = View("a", np.arange(4), np.zeros((4, 3)), q)
+    rvecs = [cv2.Rodrigues(np.array([[1.0, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]]))[0]
+             for a in np.radians([30.0, 10.0, 20.0])]
+    rvecs.append(np.array([0.0, 0.0, np.radians(40.0)]))  # a turn about the optical axis is no tilt
+    cov = coverage([v], (1280, 720), rvecs)
+    grid = np.zeros((6, 8), int)
+    grid[0, 0] = grid[0, 1] = 1
+    grid[5, 7] = 2
+    assert cov["corners_per_cell"] == grid.tolist()
+    assert cov["covered_fraction"] == pytest.approx(3 / 48)
+    assert cov["tilt_deg_max"] == pytest.approx(30.0) and cov["tilt_deg_median"] == pytest.approx(15.0)
+
+
+def test_a_session_in_half_the_image_is_warned_about():
+    views = []
+    for v in views_for(CAM, 12, np.random.default_rng(6)):
+        keep = v.q_px[:, 0] < 640  # the left four of the eight columns of cells
+        if keep.sum() >= 12:
+            views.append(View(v.name, v.ids[keep], v.p_board[keep], v.q_px[keep]))
+    res = calibrate(views, CAM.image_size_px, model="k1k2p1p2")
+    used = np.concatenate([v.q_px for v in views if v.name in res.views_used])
+    cells = {(int(u // 160), int(w // 120)) for u, w in used}
+    assert res.coverage["covered_fraction"] == pytest.approx(len(cells) / 48) and len(cells) <= 24
+    assert f"corners cover only {len(cells) / 48:.0%} of the image: add views near the borders and corners" in res.warnings
+    assert res.warnings[0] in verdict(res)[1]
