@@ -78,3 +78,103 @@ def test_vanishing_point_of_verticals_is_far_below_for_a_downward_pitch():
     vp = vertical_vanishing_point_px(CAM, PITCH, 0.0)
     assert np.isclose(vp[0], CAM.cx) and np.isclose(vp[1], CAM.cy + CAM.fy / np.tan(PITCH))
     assert np.isinf(vertical_vanishing_point_px(CAM, 0.0, 0.0)).any()
+
+
+# ------------------------------------------------------------ issue 16: closed forms worked out by hand
+
+
+def test_approx_range_is_height_times_focal_over_pixel_height():
+    import warnings
+
+    # 0.793 m x 2950 px = 2339.35 m px, over 58.5, 29.25 and 117 px
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no RuntimeWarning, also for h <= 0
+        got = range_approx_pinhole(0.793, 2950.0, [58.5, 29.25, 117.0, 0.0, -4.0, np.nan])
+    assert got[:3] == pytest.approx([2339.35 / 58.5, 2339.35 / 29.25, 2339.35 / 117.0], rel=1e-12)
+    assert got[0] == pytest.approx(39.98888888888889, rel=1e-12)
+    assert np.isnan(got[3:]).all()  # no range for a zero, negative or unknown height
+    # heights per sample broadcast; float32 and integer inputs give float64
+    assert range_approx_pinhole(np.array([0.8, 1.6]), 2000.0, 40.0) == pytest.approx([40.0, 80.0], rel=1e-12)
+    r32 = range_approx_pinhole(np.float32(0.8), np.float32(2000.0), np.array([40.0, 25.0], np.float32))
+    assert r32.dtype == np.float64 and r32 == pytest.approx([40.0, 64.0], rel=1e-6)
+    r_int = range_approx_pinhole(2, 3000, np.array([100, 300]))
+    assert r_int.dtype == np.float64 and list(r_int) == [60.0, 20.0]
+
+
+def test_exact_range_is_height_over_the_difference_of_tangents():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = range_from_depression_tans([0.05, -0.01, 0.1, 0.2, 0.3], [0.07, 0.01, 0.1, 0.1, np.nan], 0.8)
+    # 0.8 / 0.02 = 40, 0.8 / 0.02 = 40 (a top above the horizon), equal tangents and a bottom above the top: none
+    assert got[:2] == pytest.approx([40.0, 40.0], rel=1e-9) and np.isnan(got[2:]).all()
+    t_top, t_bottom, h = 0.0312, 0.0539, np.array([0.793, 1.0])
+    assert range_from_depression_tans(t_top, t_bottom, h) == pytest.approx(h / 0.0227, rel=1e-12)
+    r32 = range_from_depression_tans(np.float32(0.25), np.array([0.5, 0.75], np.float32), np.float32(1.0))
+    assert r32.dtype == np.float64 and r32 == pytest.approx([4.0, 2.0], rel=1e-12)  # 0.25, 0.5, 0.75 exact in float32
+    # float32 tangents are subtracted in float64 (in float32 0.0537 - 0.01 is 4e-8 off)
+    t_top, t_bottom = np.float32(0.01), np.float32(0.0537)
+    want = 0.8 / (float(t_bottom) - float(t_top))
+    assert range_from_depression_tans(t_top, t_bottom, 0.8) == pytest.approx(want, rel=1e-12)
+    r_int = range_from_depression_tans(0, np.array([1, 2]), 3)
+    assert r_int.dtype == np.float64 and list(r_int) == [3.0, 1.5]
+    assert range_from_depression_tans(0.1, 0.1 + 0.8 / 12.5, 0.8) == pytest.approx(12.5, rel=1e-12)
+
+
+@pytest.mark.xfail(strict=True, reason="no shape check: numpy's broadcast error names no argument (issue 16 report)")
+def test_ranges_of_unmatched_shapes_name_the_argument():
+    with pytest.raises(ValueError, match="tan_bottom"):
+        range_from_depression_tans(np.zeros(3), np.ones(4), 0.8)
+
+
+def test_vertical_direction_is_a_unit_vector_per_point_along_the_last_axis():
+    for shape in ((3, 2), (7, 2), (4, 5, 2), (2,)):
+        q = np.random.default_rng(4).uniform([0, 0], [1279, 719], size=shape)
+        d = vertical_direction_px(CAM, q, PITCH, ROLL)
+        assert d.shape == q.shape
+        assert np.allclose(np.linalg.norm(d, axis=-1), 1.0, atol=1e-12)
+    from calib.shapes import ShapeError
+
+    with pytest.raises(ShapeError, match=r"q_px: expected shape \(\.\.\., 2\), got \(5, 3\)"):
+        vertical_direction_px(CAM, np.zeros((5, 3)), PITCH, ROLL)
+    with pytest.raises(ValueError, match="q_px"):
+        vertical_direction_px(CAM, 3.0, PITCH, ROLL)
+
+
+# an undistorted camera with fx != fy and an offset principal point
+PINHOLE = CameraModel((1280, 720), 2900.0, 3050.0, 655.0, 341.0)
+
+
+@pytest.mark.parametrize("pitch_deg, roll_deg", [(8.0, 0.0), (8.0, 2.5), (5.0, -1.5), (-3.0, 1.0)])
+def test_vertical_vanishing_point_in_closed_form(pitch_deg, roll_deg):
+    """Down (0, 1, 0) in the camera frame is R_roll^T R_pitch^T (0, 1, 0) = (sin r cos p, cos r cos p, sin p):
+
+    it meets the image at (cx + fx sin r / tan p, cy + fy cos r / tan p), below the image for a downward pitch.
+    """
+    from calib.ranging import vertical_vanishing_point_h
+
+    p, r = np.radians(pitch_deg), np.radians(roll_deg)
+    want = [PINHOLE.cx + PINHOLE.fx * np.sin(r) / np.tan(p), PINHOLE.cy + PINHOLE.fy * np.cos(r) / np.tan(p)]
+    assert vertical_vanishing_point_px(PINHOLE, p, r) == pytest.approx(want, rel=1e-12)
+    qh = vertical_vanishing_point_h(PINHOLE, p, r)
+    down = [np.sin(r) * np.cos(p), np.cos(r) * np.cos(p), np.sin(p)]
+    want_h = [PINHOLE.fx * down[0] + PINHOLE.cx * down[2], PINHOLE.fy * down[1] + PINHOLE.cy * down[2], down[2]]
+    assert qh == pytest.approx(want_h, abs=1e-12)
+    # without distortion the image of every vertical line is the straight line to that point, pointing down
+    q = np.array([[100.0, 50.0], [640.0, 360.0], [1200.0, 700.0], [20.0, 690.0]])
+    d = vertical_direction_px(PINHOLE, q, p, r)
+    to_vp = (np.array(want) - q) * np.sign(np.tan(p))  # towards it for a downward pitch, away for an upward
+    assert d == pytest.approx(to_vp / np.linalg.norm(to_vp, axis=-1, keepdims=True), abs=1e-6)
+
+
+def test_a_level_camera_has_its_vertical_vanishing_point_at_infinity():
+    from calib.ranging import vertical_vanishing_point_h
+
+    r = np.radians(2.0)
+    qh = vertical_vanishing_point_h(PINHOLE, 0.0, r)
+    assert qh == pytest.approx([PINHOLE.fx * np.sin(r), PINHOLE.fy * np.cos(r), 0.0], abs=1e-12)
+    # the verticals are parallel: along (fx sin r, fy cos r) at every pixel
+    d = vertical_direction_px(PINHOLE, [[10.0, 10.0], [900.0, 500.0], [1270.0, 100.0]], 0.0, r)
+    want = np.array([PINHOLE.fx * np.sin(r), PINHOLE.fy * np.cos(r)])
+    assert d == pytest.approx(np.tile(want / np.linalg.norm(want), (3, 1)), abs=1e-6)
