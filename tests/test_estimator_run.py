@@ -133,6 +133,9 @@ def test_workers_give_the_same_results_as_one_process(scene_dir, train, tmp_path
         assert json.loads(r.stdout)["workers"] == w
         outs.append(out.read_text())
     assert outs[0] == outs[1]
+    # ... and right, not only alike
+    s = score_scene(scene_dir / "truth.jsonl", [json.loads(x) for x in outs[1].splitlines()])
+    assert s["recall"] == 1.0 and s["rmse_m"] < 0.15 and s["frames"] == 3
     empty = tmp_path / "empty"
     empty.mkdir()
     for w in (1, 2):  # an empty input is refused the same way, however many workers
@@ -140,13 +143,21 @@ def test_workers_give_the_same_results_as_one_process(scene_dir, train, tmp_path
         assert r.exit_code == 1 and "no images found" in r.stderr
 
 
-def test_approx_model_is_available_and_differs(scene_dir, train, tmp_path):
-    outs = {}
+def test_approx_model_is_the_papers_formula_and_the_exact_one_the_truth(scene_dir, train, tmp_path):
+    fy = load_train(train).model.camera.fy
+    scores = {}
     for model in ("exact", "approx"):
         out = tmp_path / f"{model}.jsonl"
         assert estimate("run", scene_dir, "--train-config", train, "--out", out, "--range-model", model).exit_code == 0
-        outs[model] = json.loads(out.read_text().splitlines()[0])["detections"][0]["range_m"]
-    assert outs["exact"] != outs["approx"]
+        results = [json.loads(x) for x in out.read_text().splitlines()]
+        scores[model] = score_scene(scene_dir / "truth.jsonl", results)
+        if model == "approx":  # D = H f / h on every sample, h the band's pixel height at its column
+            s = [x for r in results for d in r["detections"] for x in d["samples"]]
+            d_paper = [GEOMETRY.window_height_m * fy / (x["v_bottom"] - x["v_top"]) for x in s]
+            np.testing.assert_allclose([x["range_m"] for x in s], d_paper, rtol=2e-4)
+    assert scores["exact"]["rmse_m"] < 0.15 and abs(scores["exact"]["bias_m"]) < 0.05
+    # the pitched camera's approximation is off by far more than the exact model (metres, not centimetres)
+    assert scores["approx"]["rmse_m"] > 10 * scores["exact"]["rmse_m"] and scores["approx"]["rmse_m"] > 0.3
 
 
 def test_a_train_without_its_camera_height_is_ranged_with_a_note_that_the_second_look_is_off(scene_dir, train, fleet,
