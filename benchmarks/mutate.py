@@ -51,7 +51,29 @@ CORE: dict[str, tuple[str, ...]] = {
 
 # Surviving mutants that no test can kill, with the reason: "module: mutant name" -> why.
 # mutmut names a mutant <module>.x_<function>__mutmut_<n> (methods: x«Class»...).
-EQUIVALENT: dict[str, str] = {}
+_RATIONAL_ONLY = "den is used only when the lens is rational (k4, k5 or k6 set); without them it is 1 anyway"
+_MEASURE_ZERO = "a boundary of a continuous quantity (residual, det J, radial factor) that no input meets exactly"
+EQUIVALENT: dict[str, str] = {
+    # calib/camera.py
+    "calib.camera.x__coefficients__mutmut_3": "the coefficients are copied into a float64 array: the input's dtype never reaches a result",
+    "calib.camera.x__coefficients__mutmut_5": "the coefficients are copied into a float64 array: the input's dtype never reaches a result",
+    "calib.camera.x__distort_parts__mutmut_24": _RATIONAL_ONLY,
+    "calib.camera.x__distort_parts__mutmut_32": _RATIONAL_ONLY,
+    "calib.camera.x__distort_parts__mutmut_35": _RATIONAL_ONLY,
+    "calib.camera.x_distort_normalized__mutmut_15": "jacobian=None is falsy like False",
+    "calib.camera.x_undistort_normalized__mutmut_1": "31 iterations instead of 30: Newton converges in at most 4 to 6 on any physical lens",
+    "calib.camera.x_undistort_normalized__mutmut_21": "divide='ignore' matters only for det J exactly 0 at a Newton step, which no input reaches (a fold is a curve of measure zero)",
+    "calib.camera.x_undistort_normalized__mutmut_24": "divide='ignore' matters only for det J exactly 0 at a Newton step, which no input reaches (a fold is a curve of measure zero)",
+    "calib.camera.x_undistort_normalized__mutmut_63": _MEASURE_ZERO,
+    "calib.camera.x_undistort_normalized__mutmut_91": "the last det J is used only for its sign, which j01 j10 (small against j00 j11 on the lens's own sheet) does not change",
+    "calib.camera.x_undistort_normalized__mutmut_92": "the last det J is used only for its sign: j00 / j11 has the sign of j00 j11",
+    "calib.camera.x_undistort_normalized__mutmut_103": _MEASURE_ZERO,
+    "calib.camera.x_undistort_normalized__mutmut_105": _MEASURE_ZERO,
+    "calib.camera.x_undistort_normalized__mutmut_107": _MEASURE_ZERO,
+    "calib.camera.x_undistort_normalized__mutmut_116": "None assigned into a float array is NaN",
+    "calib.camera.x_project_points__mutmut_27": "for z = 0, x / z is +-inf or NaN and r2 then makes every distorted coordinate NaN, as z > 0 does",
+    "calib.camera.x_project_points__mutmut_31": "None in the array becomes NaN where distort_normalized takes it as float64",
+}
 
 # mutmut's options for a module, beside the defaults: onnxruntime's threads do not survive
 # mutmut's fork of a warmed-up worker (every mutant timed out), so the decoder's mutants run

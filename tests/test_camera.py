@@ -262,3 +262,34 @@ def test_shape_errors_name_the_argument(call, name):
     with pytest.raises(ShapeError) as exc:
         call()
     assert exc.value.name == name and str(exc.value).startswith(f"{name}: expected shape")
+
+
+def test_newton_converges_quadratically():
+    """With the exact Jacobian four steps reach machine precision on a strong lens's far points;
+    a Jacobian off in its cross terms converges linearly and is still far off then."""
+    dist = CAMERAS["strong"].dist
+    xy = np.array([[0.5, 0.35], [0.3, -0.25], [-0.45, 0.3]])
+    got = undistort_normalized(dist, distort_normalized(dist, xy), iterations=4)
+    np.testing.assert_allclose(got, xy, atol=1e-13)
+
+
+def test_empty_inputs_give_empty_outputs():
+    for name in ("weak", "pinhole"):
+        cam = CAMERAS[name]
+        assert undistort_normalized(cam.dist, np.zeros((0, 2))).shape == (0, 2)
+        assert unproject_points_z1(cam, np.zeros((0, 2))).shape == (0, 3)
+        assert project_points(cam, np.zeros((0, 3))).shape == (0, 2)
+
+
+def test_the_jacobian_keeps_any_leading_shape():
+    dist = CAMERAS["strong"].dist
+    xy = np.random.default_rng(8).uniform(-0.4, 0.4, size=(3, 4, 2))
+    J = distortion_jacobian(dist, xy)
+    assert J.shape == (3, 4, 2, 2)
+    np.testing.assert_allclose(J.reshape(-1, 2, 2), distortion_jacobian(dist, xy.reshape(-1, 2)))
+    assert distortion_jacobian(dist, xy[0, 0]).shape == (2, 2)
+
+
+def test_a_point_in_the_cameras_plane_has_no_pixel_even_without_distortion():
+    q = project_points(CAMERAS["pinhole"], [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [1.0, 1.0, -2.0]])
+    assert np.isnan(q).all()
