@@ -226,3 +226,37 @@ def test_the_loop_stops_when_the_inliers_settle_and_reports_the_last_fit():
     assert not fit.inliers[::9].any() and fit.inliers.sum() == 80 - len(p[::9])
     one = fit_line_robust(p, max_iterations=1)
     assert one.inliers.sum() > 0
+
+
+def test_the_coincidence_tolerance_is_on_the_larger_scatter_eigenvalue():
+    """Two points a distance d apart scatter d^2 / 4 along their line: a line from 1e-18 px^2 on."""
+    for direction in ([1.0, 0.0], [0.0, 1.0], [np.sqrt(0.5), np.sqrt(0.5)]):
+        u = np.array(direction)
+        assert not fit_line_tls([u * 0.0, u * 1.8e-9])  # 0.81e-18: coincide
+        fit = fit_line_tls([u * 0.0, u * 2.2e-9])  # 1.21e-18: a line, along u
+        assert fit and np.allclose(np.abs(fit.direction), np.abs(u))
+    assert fit_line_tls([[0.0, 0.0], [0.0, 1.0]]).direction == pytest.approx([0.0, 1.0])
+
+
+def test_the_least_median_start_is_the_line_most_points_lie_on():
+    from calib.linefit import _lmeds_inliers
+
+    rng = np.random.default_rng(11)
+    x = np.arange(40.0)
+    on = np.stack([x, 0.5 * x + 3.0], -1)  # 40 points exactly on a line
+    off = rng.uniform([0, -40], [40, 60], size=(25, 2))
+    off = off[np.abs(off[:, 1] - (0.5 * off[:, 0] + 3.0)) > 1.0]  # every outlier at least 1 px off it
+    p = np.r_[on, off]
+    keep = np.ones(len(p), bool)
+    start = _lmeds_inliers(p, keep, None)  # median residual 0: the 0.05 px floor
+    assert start.tolist() == [True] * 40 + [False] * len(off)
+    # a given threshold is the start's threshold
+    near = np.r_[on, [[10.0, 8.0 + 0.6 / np.cos(np.arctan(0.5))]]]  # 0.6 px off the line
+    assert _lmeds_inliers(near, np.ones(41, bool), 1.0)[-1]
+    assert not _lmeds_inliers(near, np.ones(41, bool), None)[-1]
+    # points not kept are never in the start
+    k2 = keep.copy()
+    k2[:5] = False
+    s2 = _lmeds_inliers(p, k2, None)
+    assert not s2[:5].any() and s2[5:40].all() and not s2[40:].any()
+
