@@ -74,6 +74,13 @@ EQUIVALENT: dict[str, str] = {
     "calib.camera.x_project_points__mutmut_27": "for z = 0, x / z is +-inf or NaN and r2 then makes every distorted coordinate NaN, as z > 0 does",
     "calib.camera.x_project_points__mutmut_31": "None in the array becomes NaN where distort_normalized takes it as float64",
 }
+# Functions that run only while a module is imported (building its classes' fields): mutmut 3
+# switches a mutant on when a function is called from a test, so it can neither run nor kill
+# these; tests/test_schema.py::test_the_version_and_id_fields checks what they build.
+_IMPORT_TIME = {"calib.config.schema.x__version_field": 9, "calib.config.schema.x__id_field": 6}
+for _fn, _n in _IMPORT_TIME.items():
+    for _i in range(1, _n + 1):
+        EQUIVALENT[f"{_fn}__mutmut_{_i}"] = "runs only at import, where mutmut cannot switch a mutant on (checked by a test)"
 
 # mutmut's options for a module, beside the defaults: onnxruntime's threads do not survive
 # mutmut's fork of a warmed-up worker (every mutant timed out), so the decoder's mutants run
@@ -184,7 +191,7 @@ def report() -> tuple[str, int]:
             lines.append(f"- `{name}`")
     text = ("Mutation score by core module (`make mutate`; target: at least "
             f"{100 * TARGET:.0f} % killed of the mutants that are not equivalent):\n\n"
-            "| module | mutants | killed | equivalent (listed in `benchmarks/mutate.py`) | surviving | score | target |\n"
+            "| module | mutants | killed | accounted for (equivalent or untestable, with reasons in `benchmarks/mutate.py`) | surviving | score | target |\n"
             "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
     if lines:
         text += "\nSurviving mutants (`cd out/mutate/<module> && ../../../.venv/bin/mutmut show NAME`):\n\n" + "\n".join(lines) + "\n"

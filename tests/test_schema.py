@@ -1,6 +1,7 @@
 """The schema: validation when built, strict loading, writing that loads back."""
 
 import dataclasses
+import json
 
 import pytest
 
@@ -325,3 +326,43 @@ def test_fleet_validate_refuses_a_file_past_the_edge_and_accepts_it_on_it(name, 
     assert r.exit_code == 1, r.stdout + r.stderr
     (line,) = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
     assert line.startswith(f"error: {path}:") and line.endswith(f": {field}: {message}"), line
+
+
+def test_the_camera_block_is_the_geometrys_camera_field_by_field():
+    cam = camera(fx=2950.0, fy=2962.0, cx=652.3, cy=349.8, dist=(-0.1, 0.3, 1e-4, -2e-4, 0.01), std=None)
+    m = cam.camera_model()
+    assert (m.image_size_px, m.fx, m.fy, m.cx, m.cy, m.dist) == ((1280, 720), 2950.0, 2962.0, 652.3, 349.8,
+                                                                  (-0.1, 0.3, 1e-4, -2e-4, 0.01))
+
+
+@pytest.mark.parametrize("given, field", [(dict(pitch_deg=8.0), "roll_deg"), (dict(roll_deg=0.2), "pitch_deg")])
+def test_pitch_and_roll_alone_name_the_missing_one(given, field):
+    with pytest.raises(ModelInvalid) as exc:
+        Mounting(**given)
+    assert exc.value.problems == [(field, "pitch_deg and roll_deg are measured together: set both or neither")]
+    Mounting(pitch_deg=8.0, roll_deg=0.2)
+    Mounting()
+
+
+def test_a_window_span_needs_both_the_pitch_and_the_car_length():
+    # windows 9 x 2.5 m would not fit a 20 m car, but without a car length there is nothing to check
+    stock(window_pitch_m=2.5, car_length_m=None)
+
+
+def test_a_square_checkerboard_is_refused_with_the_whole_reason():
+    with pytest.raises(ModelInvalid) as exc:
+        CheckerboardTarget(target_type="checkerboard", targetCols=6, targetRows=6, rowSpacingMeters=0.1,
+                           colSpacingMeters=0.1)
+    assert exc.value.problems == [("targetRows", "equals targetCols: a square grid of corners has no defined "
+                                                 "orientation; use a board with an odd/even pair of counts")]
+
+
+def test_the_version_and_id_fields():
+    assert train().schema_version >= 1
+    with pytest.raises(ModelInvalid, match="schema_version"):
+        train(schema_version=0)
+    with pytest.raises(ModelInvalid, match="train_id"):
+        train(train_id="has space")
+    schema = json_schema(Train)
+    assert "file format version" in json.dumps(schema["properties"]["schema_version"])
+    assert schema["properties"]["train_id"].get("pattern")
