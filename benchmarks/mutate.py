@@ -190,7 +190,7 @@ def report() -> tuple[str, int]:
         for name in sorted(r["survived"], key=_sort_key):
             lines.append(f"- `{name}`")
     text = ("Mutation score by core module (`make mutate`; target: at least "
-            f"{100 * TARGET:.0f} % killed of the mutants that are not equivalent):\n\n"
+            f"{100 * TARGET:.0f} % killed of the mutants not accounted for as equivalent or untestable):\n\n"
             "| module | mutants | killed | accounted for (equivalent or untestable, with reasons in `benchmarks/mutate.py`) | surviving | score | target |\n"
             "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
     if lines:
