@@ -29,6 +29,7 @@ import re
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -42,8 +43,8 @@ CORE: dict[str, tuple[str, ...]] = {
     "calib/ranging.py": ("tests/test_level_and_ranging.py",),
     "calib/linefit.py": ("tests/test_linefit.py",),
     "estimator/bandgeometry.py": ("tests/test_estimator_geometry.py",),
-    "calib/pitch.py": ("tests/test_pitch.py", "tests/test_sim_calibration.py"),
-    "calib/intrinsics.py": ("tests/test_intrinsics.py", "tests/test_sim_calibration.py"),
+    "calib/pitch.py": ("tests/test_pitch.py",),
+    "calib/intrinsics.py": ("tests/test_intrinsics.py", "tests/test_intrinsics_checks.py"),
     "calib/config/schema.py": ("tests/test_schema.py", "tests/test_broken_configs.py", "tests/test_strict_yaml.py"),
     "calib/config/fields.py": ("tests/test_schema.py", "tests/test_broken_configs.py", "tests/test_strict_yaml.py"),
     "estimator/yolov8.py": ("tests/test_yolov8.py",),
@@ -158,7 +159,14 @@ def results(module: str) -> dict | None:
         return None
     from mutmut.stats import status_by_exit_code
 
-    codes = json.loads(meta.read_text())["exit_code_by_key"]
+    for _ in range(20):  # mutmut rewrites the file as it goes: read a whole one
+        try:
+            codes = json.loads(meta.read_text())["exit_code_by_key"]
+            break
+        except json.JSONDecodeError:
+            time.sleep(0.1)
+    else:
+        raise RuntimeError(f"{meta}: not a whole mutmut results file")
     status = {k: ("not run" if v is None else status_by_exit_code[v]) for k, v in codes.items()}
     survivors = sorted(k for k, s in status.items() if s not in KILLED and s != "not run")
     equivalent = [k for k in survivors if k in EQUIVALENT]
@@ -180,13 +188,15 @@ def report() -> tuple[str, int]:
     for module in CORE:
         r = results(module)
         if r is None:
-            rows.append(f"| `{module}` | not run | | | | | |")
+            rows.append(f"| `{module}` | not run yet | | | | | not judged |")
+            missed = True
             continue
         ok = r["score"] is not None and r["score"] >= TARGET and r["not_run"] == 0
         missed |= not ok
         score = "-" if r["score"] is None else f"{100 * r['score']:.1f} %"
+        verdict = "met" if ok else ("MISSED" if r["not_run"] == 0 else f"not judged: {r['not_run']} mutants not run yet")
         rows.append(f"| `{module}` | {r['mutants']} | {r['killed']} | {r['equivalent']} | {len(r['survived'])} "
-                    f"| {score} | {'met' if ok else 'MISSED'} |")
+                    f"| {score} | {verdict} |")
         for name in sorted(r["survived"], key=_sort_key):
             lines.append(f"- `{name}`")
     text = ("Mutation score by core module (`make mutate`; target: at least "
