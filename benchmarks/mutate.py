@@ -74,6 +74,11 @@ EQUIVALENT: dict[str, str] = {
     "calib.camera.x_undistort_normalized__mutmut_116": "None assigned into a float array is NaN",
     "calib.camera.x_project_points__mutmut_27": "for z = 0, x / z is +-inf or NaN and r2 then makes every distorted coordinate NaN, as z > 0 does",
     "calib.camera.x_project_points__mutmut_31": "None in the array becomes NaN where distort_normalized takes it as float64",
+    # calib/ranging.py
+    **{f"calib.ranging.x_range_from_depression_tans__mutmut_{i}":
+       "the other operand is still float64: numpy promotes the difference to float64 all the same" for i in (4, 6, 8, 10)},
+    **{f"calib.ranging.x_range_from_depression_tans__mutmut_{i}":
+       "the height is divided by a float64 difference: the quotient is float64 whatever the height's dtype" for i in (29, 31)},
 }
 # Functions that run only while a module is imported (building its classes' fields): mutmut 3
 # switches a mutant on when a function is called from a test, so it can neither run nor kill

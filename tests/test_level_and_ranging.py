@@ -178,3 +178,46 @@ def test_a_level_camera_has_its_vertical_vanishing_point_at_infinity():
     d = vertical_direction_px(PINHOLE, [[10.0, 10.0], [900.0, 500.0], [1270.0, 100.0]], 0.0, r)
     want = np.array([PINHOLE.fx * np.sin(r), PINHOLE.fy * np.cos(r)])
     assert d == pytest.approx(np.tile(want / np.linalg.norm(want), (3, 1)), abs=1e-6)
+
+
+def test_zero_over_zero_is_nan_without_a_warning():
+    import warnings
+
+    from calib.ranging import range_approx_pinhole, range_from_depression_tans
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert np.isnan(range_from_depression_tans(0.1, 0.1, 0.0))
+        assert np.isnan(range_approx_pinhole(0.0, 1000.0, 0.0))
+
+
+def test_a_band_under_a_pixel_high_is_still_ranged_by_the_papers_formula():
+    from calib.ranging import range_approx_pinhole
+
+    assert range_approx_pinhole(0.8, 1000.0, 0.5) == pytest.approx(1600.0)
+
+
+def test_a_level_camera_has_its_vertical_vanishing_point_at_infinity_without_a_warning():
+    import warnings
+
+    from calib.ranging import vertical_vanishing_point_px
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        vp = vertical_vanishing_point_px(CAM, 0.0, 0.0)
+    assert not np.all(np.isfinite(vp))
+
+
+def test_the_vertical_direction_is_the_tangent_of_the_projected_vertical_even_in_a_strong_lens_corner():
+    from calib.ranging import vertical_direction_px
+
+    cam = CameraModel((1280, 720), 800.0, 802.0, 630.0, 370.0, (-0.32, 0.12, 1e-3, -8e-4, -0.02))
+    pitch, roll = 0.14, 0.01
+    q = np.array([[20.0, 20.0], [1260.0, 700.0], [40.0, 690.0]])
+    v = rays_level(cam, q, pitch, roll) * 12.0  # points 12 m out along each pixel's ray
+    eps = np.array([0.0, 1e-5, 0.0])
+    t = project_level_points(cam, v + eps, pitch, roll) - project_level_points(cam, v - eps, pitch, roll)
+    t /= np.linalg.norm(t, axis=-1, keepdims=True)
+    d = vertical_direction_px(cam, q, pitch, roll)
+    angle = np.degrees(np.arccos(np.clip((d * t).sum(-1), -1.0, 1.0)))
+    assert np.all(angle < 0.01), angle  # a one-sided half-pixel step: 0.006-0.008 deg here
