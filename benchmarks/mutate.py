@@ -79,6 +79,38 @@ EQUIVALENT: dict[str, str] = {
        "the other operand is still float64: numpy promotes the difference to float64 all the same" for i in (4, 6, 8, 10)},
     **{f"calib.ranging.x_range_from_depression_tans__mutmut_{i}":
        "the height is divided by a float64 difference: the quotient is float64 whatever the height's dtype" for i in (29, 31)},
+    # calib/linefit.py
+    **{f"calib.linefit.x_{name}": why for name, why in {
+        "fit_line_tls__mutmut_16": "reshape(-2, 2): numpy takes any negative size as 'the rest', like -1",
+        "fit_line_robust__mutmut_18": "reshape(-2, 2): numpy takes any negative size as 'the rest', like -1",
+        "fit_line_tls__mutmut_24": "weights of any numeric dtype give float64 sums and quotients all the same",
+        "fit_line_tls__mutmut_26": "weights of any numeric dtype give float64 sums and quotients all the same",
+        "fit_line_robust__mutmut_26": "weights of any numeric dtype give float64 sums and quotients all the same",
+        "fit_line_robust__mutmut_28": "weights of any numeric dtype give float64 sums and quotients all the same",
+        "_tls__mutmut_32": _MEASURE_ZERO,
+        "_tls__mutmut_53": "a unit vector's larger component is never 0",
+        "_median__mutmut_20": "partitioning at k - 2 and k also puts the (k - 1)th order statistic at k - 1 (one slot between)",
+        "_lmeds_inliers__mutmut_6": "the points' scalar mean shifts them by a constant: their covariance and their order along the axis are the same",
+        "_lmeds_inliers__mutmut_11": "a covariance does not change when every point is shifted by the same vector",
+        "_lmeds_inliers__mutmut_16": "shifting every point by 2c shifts every projection by one constant: the order is the same",
+        "_lmeds_inliers__mutmut_29": "stacking two 1-D arrays on axis +1 is stacking them on axis -1",
+        "_lmeds_inliers__mutmut_38": "rng.integers(n) is rng.integers(0, n), the same draws",
+        "_lmeds_inliers__mutmut_75": _MEASURE_ZERO,
+        "_lmeds_inliers__mutmut_87": "stacking two 1-D arrays on axis +1 is stacking them on axis -1",
+        "_lmeds_inliers__mutmut_119": "einsum subscripts in capitals name the same axes",
+        "_lmeds_inliers__mutmut_142": _MEASURE_ZERO,
+        "fit_line_robust__mutmut_1": "11 iterations instead of 10: the loop stops when its inliers settle, in 2 to 4",
+        "fit_line_robust__mutmut_37": "the start's shape does not depend on its dtype",
+        "fit_line_robust__mutmut_39": "the start's shape does not depend on its dtype",
+        "fit_line_robust__mutmut_58": "the initial value is read only with max_iterations=0, which is no use of the loop",
+        "fit_line_robust__mutmut_59": "the initial value is read only with max_iterations=0, which is no use of the loop",
+        "fit_line_robust__mutmut_60": "the initial value is read only with max_iterations=0, which is no use of the loop",
+        "fit_line_robust__mutmut_61": "the initial value is read only with max_iterations=0, which is no use of the loop",
+        "fit_line_robust__mutmut_73": "the value put in for a NaN point is never read: its residual is set to infinity",
+        "fit_line_robust__mutmut_93": "the intermediate fit's inlier mask is never read: the result takes the loop's own",
+        "fit_line_robust__mutmut_123": "without the early stop the loop recomputes the same fit from the same settled inliers",
+        "fit_line_robust__mutmut_124": "without the early stop the loop recomputes the same fit from the same settled inliers",
+    }.items()},
 }
 # Functions that run only while a module is imported (building its classes' fields): mutmut 3
 # switches a mutant on when a function is called from a test, so it can neither run nor kill

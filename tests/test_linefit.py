@@ -141,8 +141,9 @@ def _symmetric_line(offsets):
 
 
 def test_points_beyond_three_robust_sigmas_are_dropped_and_those_inside_kept():
-    # residuals 0.1 (x 16) and one pair at 0.6 / 0.7: MAD 0.1, threshold 3 * 1.4826 * 0.1 = 0.445
-    off = [0.1] * 8 + [0.6] + [0.1] * 8 + [0.4]
+    # residuals 0.1 (x 32), a pair at 0.5 and a pair at 0.4: MAD 0.1, threshold 3 * 1.4826 * 0.1 = 0.445
+    # (4 robust sigmas, 0.593, would keep the 0.5 pair)
+    off = [0.1] * 8 + [0.5] + [0.1] * 8 + [0.4]
     p = _symmetric_line(off)
     fit = fit_line_robust(p, start=np.ones(len(p), bool))
     r = np.abs(p[:, 1])
@@ -260,3 +261,21 @@ def test_the_least_median_start_is_the_line_most_points_lie_on():
     s2 = _lmeds_inliers(p, k2, None)
     assert not s2[:5].any() and s2[5:40].all() and not s2[40:].any()
 
+
+
+def test_two_points_make_a_robust_line_and_a_start_of_two_is_followed():
+    fit = fit_line_robust([[0.0, 0.0], [2.0, 1.0]])
+    assert fit and fit.inliers.tolist() == [True, True] and fit.rms == pytest.approx(0.0, abs=1e-12)
+    p = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 5.0], [3.0, 5.0], [4.0, 5.0], [5.0, 5.0]])
+    start = np.array([True, True, False, False, False, False])
+    got = fit_line_robust(p, start=start, threshold_px=0.1)
+    assert got.inliers.tolist() == start.tolist() and got.direction == pytest.approx([1.0, 0.0])
+    # a start given as 0 / 1 numbers is a mask like a boolean one
+    got_int = fit_line_robust(p, start=[1, 1, 0, 0, 0, 0], threshold_px=0.1)
+    assert got_int.inliers.tolist() == start.tolist()
+
+
+def test_the_last_iterations_inliers_are_checked_against_min_inliers_too():
+    p = _symmetric_line([0.0] * 5 + [3.0])
+    f = fit_line_robust(p, threshold_px=0.1, start=np.ones(12, bool), min_inliers=11, max_iterations=1)
+    assert not f and f.reason == "only 10 inliers left, need 11"
