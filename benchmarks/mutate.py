@@ -46,7 +46,8 @@ CORE: dict[str, tuple[str, ...]] = {
     "calib/pitch.py": ("tests/test_pitch.py",),
     "calib/intrinsics.py": ("tests/test_intrinsics.py", "tests/test_intrinsics_checks.py"),
     "calib/config/schema.py": ("tests/test_schema.py", "tests/test_broken_configs.py", "tests/test_strict_yaml.py"),
-    "calib/config/fields.py": ("tests/test_schema.py", "tests/test_broken_configs.py", "tests/test_strict_yaml.py"),
+    "calib/config/fields.py": ("tests/test_fields.py", "tests/test_schema.py", "tests/test_broken_configs.py",
+                               "tests/test_strict_yaml.py"),
     "estimator/yolov8.py": ("tests/test_yolov8.py",),
 }
 
@@ -112,13 +113,6 @@ EQUIVALENT: dict[str, str] = {
         "fit_line_robust__mutmut_124": "without the early stop the loop recomputes the same fit from the same settled inliers",
     }.items()},
 }
-# Functions that run only while a module is imported (building its classes' fields): mutmut 3
-# switches a mutant on when a function is called from a test, so it can neither run nor kill
-# these; tests/test_schema.py::test_the_version_and_id_fields checks what they build.
-_IMPORT_TIME = {"calib.config.schema.x__version_field": 9, "calib.config.schema.x__id_field": 6}
-for _fn, _n in _IMPORT_TIME.items():
-    for _i in range(1, _n + 1):
-        EQUIVALENT[f"{_fn}__mutmut_{_i}"] = "runs only at import, where mutmut cannot switch a mutant on (checked by a test)"
 
 # mutmut's options for a module, beside the defaults: onnxruntime's threads do not survive
 # mutmut's fork of a warmed-up worker (every mutant timed out), so the decoder's mutants run

@@ -327,9 +327,9 @@ JOINT_FIT_GAP = ("issue 19: the calibration's sigmas are propagated with the edg
 
 
 @pytest.mark.parametrize("which", ["roll",
-                                   pytest.param("pitch", marks=pytest.mark.xfail(strict=True, reason=JOINT_FIT_GAP)),
-                                   pytest.param("focal", marks=pytest.mark.xfail(strict=True, reason=JOINT_FIT_GAP)),
-                                   pytest.param("k1", marks=pytest.mark.xfail(strict=True, reason=JOINT_FIT_GAP))])
+                                   pytest.param("pitch", marks=pytest.mark.xfail(strict=True, raises=AssertionError, reason=JOINT_FIT_GAP)),
+                                   pytest.param("focal", marks=pytest.mark.xfail(strict=True, raises=AssertionError, reason=JOINT_FIT_GAP)),
+                                   pytest.param("k1", marks=pytest.mark.xfail(strict=True, raises=AssertionError, reason=JOINT_FIT_GAP))])
 def test_each_calibration_sigma_is_the_spread_of_ranges_it_causes(which):
     from dataclasses import replace
 

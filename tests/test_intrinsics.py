@@ -172,7 +172,7 @@ def test_outlier_corners_are_dropped_and_their_views_kept():
     assert res.solution.rms_px < 1.05 * NOISE_PX * np.sqrt(2)  # nothing of the 2 px is left in
 
 
-@pytest.mark.xfail(strict=True, reason="a corner far off (a neighbouring feature) pulls its view's pose so that "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="a corner far off (a neighbouring feature) pulls its view's pose so that "
                    "more than 10 % of the view's corners exceed the threshold: the whole view is rejected as bad "
                    "instead of the one corner (calib/intrinsics.py calibrate, corner pass)")
 def test_a_corner_far_off_costs_that_corner_not_its_view():

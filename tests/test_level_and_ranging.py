@@ -122,7 +122,7 @@ def test_exact_range_is_height_over_the_difference_of_tangents():
     assert range_from_depression_tans(0.1, 0.1 + 0.8 / 12.5, 0.8) == pytest.approx(12.5, rel=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="no shape check: numpy's broadcast error names no argument (issue 16 report)")
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="no shape check: numpy's broadcast error names no argument (issue 16 report)")
 def test_ranges_of_unmatched_shapes_name_the_argument():
     with pytest.raises(ValueError, match="tan_bottom"):
         range_from_depression_tans(np.zeros(3), np.ones(4), 0.8)

@@ -275,7 +275,7 @@ def test_each_rule_accepts_its_edge_and_refuses_past_it(name):
     assert got_message.startswith(message), got_message
 
 
-@pytest.mark.xfail(strict=True, reason="RollingStock.check compares the corner radius with the window's height "
+@pytest.mark.xfail(strict=True, raises=(AssertionError, pytest.fail.Exception), reason="RollingStock.check compares the corner radius with the window's height "
                    "only when window_width_m is set too")
 def test_a_corner_radius_is_checked_against_the_height_without_a_width():
     with pytest.raises(ModelInvalid, match="window_corner_radius_m"):
@@ -355,6 +355,22 @@ def test_a_square_checkerboard_is_refused_with_the_whole_reason():
                            colSpacingMeters=0.1)
     assert exc.value.problems == [("targetRows", "equals targetCols: a square grid of corners has no defined "
                                                  "orientation; use a board with an odd/even pair of counts")]
+
+
+def test_the_version_and_id_field_builders():
+    """Called here, not only while the schema's classes are built at import."""
+    from dataclasses import MISSING
+
+    from calib.config.fields import Spec
+    from calib.config.schema import SCHEMA_VERSION, _id_field, _version_field
+
+    v = _version_field()
+    assert v.metadata["spec"] == Spec(help="file format version", ge=1) and v.default == SCHEMA_VERSION
+    i = _id_field("the train's id")
+    assert i.metadata["spec"] == Spec(help="the train's id", pattern=r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}",
+                                      pattern_help="must be 1-64 letters, digits, '_', '-' or '.', starting with a "
+                                                   "letter or digit")
+    assert i.default is MISSING
 
 
 def test_the_version_and_id_fields():
