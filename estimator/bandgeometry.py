@@ -370,17 +370,16 @@ def _line_fit_of(line_h: np.ndarray, q_inliers: np.ndarray, inliers: np.ndarray)
     return LineFit(point, d, float(np.sqrt(np.mean(dist**2))), inliers)
 
 
-def _ideal_rays_level(cal: Calibration, q_ideal: np.ndarray, pitch_rad: float, roll_rad: float,
-                      fx_scale: float = 1.0) -> np.ndarray:
-    """Unit level-frame rays (N, 3) through ideal (undistorted) pixels ``q_ideal (N, 2)``, focal lengths scaled.
+def _ideal_rays_level(cal: Calibration, q_ideal: np.ndarray, pitch_rad: float, roll_rad: float) -> np.ndarray:
+    """Unit level-frame rays (N, 3) through ideal (undistorted) pixels ``q_ideal (N, 2)``.
 
     ``calib.level.rays_level`` of the camera without distortion, written out:
     ranging calls it a few times a band, for few points.
     """
     cam = cal.camera
     R = R_level_cam(pitch_rad, roll_rad)
-    x = (q_ideal[:, 0] - cam.cx) / (cam.fx * fx_scale)
-    y = (q_ideal[:, 1] - cam.cy) / (cam.fy * fx_scale)
+    x = (q_ideal[:, 0] - cam.cx) / cam.fx
+    y = (q_ideal[:, 1] - cam.cy) / cam.fy
     v = x[:, None] * R[:, 0] + y[:, None] * R[:, 1] + R[:, 2]
     return v / np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
 
@@ -417,11 +416,11 @@ def _vertical_partner(cal: Calibration, pitch_rad: float, roll_rad: float, p_top
         return x[:, :2] / x[:, 2:3]
 
 
-def _ground_points(cal, lines: BandLines, top_ideal, height_m, pitch, roll, fx_scale=1.0):
+def _ground_points(cal, lines: BandLines, top_ideal, height_m, pitch, roll):
     """Ground points (N, 2) of the vertical segments from each top point, and the bottom points."""
     bot_ideal = _vertical_partner(cal, pitch, roll, top_ideal, lines.bottom)
-    vt = _ideal_rays_level(cal, top_ideal, pitch, roll, fx_scale)
-    vb = _ideal_rays_level(cal, bot_ideal, pitch, roll, fx_scale)
+    vt = _ideal_rays_level(cal, top_ideal, pitch, roll)
+    vb = _ideal_rays_level(cal, bot_ideal, pitch, roll)
     D = range_from_depression_tans(depression_tan(vt), depression_tan(vb), height_m)
     return D[:, None] * _azimuths(vt), bot_ideal
 
@@ -474,9 +473,9 @@ class BandRanges:
     side: LineFit
 
 
-def _ranges(cal, lines: BandLines, top_ideal, mid_ideal, height_m, pitch, roll, fx_scale=1.0, fixed_inliers=None):
+def _ranges(cal, lines: BandLines, top_ideal, mid_ideal, height_m, pitch, roll, fixed_inliers=None):
     """Sample points (N, 2), the side line and the bottom points; ``(None, failure, None)`` without a side line."""
-    ground, bot_ideal = _ground_points(cal, lines, top_ideal, height_m, pitch, roll, fx_scale)
+    ground, bot_ideal = _ground_points(cal, lines, top_ideal, height_m, pitch, roll)
     if fixed_inliers is None:
         side = side_line_of(ground)
     else:
@@ -485,7 +484,7 @@ def _ranges(cal, lines: BandLines, top_ideal, mid_ideal, height_m, pitch, roll, 
             side = LineFit(side.point, side.direction, side.rms, fixed_inliers)
     if not side:
         return None, side, None
-    az = _azimuths(_ideal_rays_level(cal, mid_ideal, pitch, roll, fx_scale))
+    az = _azimuths(_ideal_rays_level(cal, mid_ideal, pitch, roll))
     return distance_to_line(side.point, side.direction, az)[:, None] * az, side, bot_ideal
 
 
@@ -586,7 +585,7 @@ def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: 
     for sigma, pitch, roll in ((cal.pitch_std_rad, cal.pitch_rad + cal.pitch_std_rad, cal.roll_rad),
                                (cal.roll_std_rad, cal.pitch_rad, cal.roll_rad + cal.roll_std_rad)):
         if sigma > 0:
-            q, _, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, pitch, roll, 1.0, side.inliers)
+            q, _, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, pitch, roll, side.inliers)
             if q is not None:
                 var += (np.hypot(q[:, 0], q[:, 1]) - rng) ** 2
     # ... and the intrinsics: the relative change of the band's range from its edge rows on each column

@@ -370,3 +370,110 @@ def test_a_rotation_sigma_adds_the_range_change_of_the_rotation_moved_by_it(fiel
     added = np.sqrt(t.range_sigma_m**2 - b.range_sigma_m**2)
     np.testing.assert_allclose(added, np.abs(m.range_m - b.range_m), rtol=1e-6)
     assert np.all(added > 0.3 * b.range_sigma_m)  # large enough here to be seen
+
+
+# ------------------------------------------------------------ the helpers, each against a second route
+
+
+def test_undistort_with_steps_is_the_undistortion_and_its_move_along_the_vertical():
+    from calib.camera import undistort_points_px
+    from estimator.bandgeometry import undistort_with_steps
+
+    cam = CameraModel((1280, 720), 800.0, 806.0, 630.0, 370.0, (-0.32, 0.12, 1e-3, -8e-4, -0.02))  # strong lens
+    cal = Calibration(cam, np.radians(8.0), 0.0)
+    q = np.array([[30.0, 40.0], [640.0, 360.0], [1200.0, 650.0]])
+    slope = np.array([0.12, -0.03, -0.2])
+    ideal, step = undistort_with_steps(cal, q, slope)
+    np.testing.assert_allclose(ideal, undistort_points_px(cam, q), atol=1e-9)
+    for dv in (-0.4, 0.3):
+        moved = undistort_points_px(cam, q + dv * np.stack([slope, np.ones(3)], -1))
+        np.testing.assert_allclose(ideal + dv * step, moved, atol=2e-4)
+    assert undistort_with_steps(cal, q.ravel(), slope)[0].shape == (3, 2)
+
+
+def test_an_edge_with_few_points_gets_the_line_through_the_other_edges_vanishing_point():
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t, q_b, P, d = _band_points(cal, 2.45, 4.0, 25.0, 40.0, 1.7)
+    few = q_t[::80][:5]  # 5 top points: too few for a line of their own, enough for a partner
+    assert 3 <= len(few) < 6
+    lines = fit_band_lines(cal, few, q_b)
+    assert lines and lines.top.inliers.sum() == len(few)
+    from calib.camera import undistort_points_px
+
+    top_ideal = undistort_points_px(cal.camera, q_t)
+    assert np.abs((top_ideal - lines.top.point) @ lines.top.normal).max() < 1e-3  # the true top line, all along it
+    assert np.linalg.norm(lines.top.direction) == pytest.approx(1.0)
+    # a stray point far off the partner line is not one of its inliers
+    stray = np.r_[few, [few[2] + [0.0, 6.0]]]
+    lines2 = fit_band_lines(cal, stray, q_b)
+    assert lines2.top.inliers.tolist() == [True] * len(few) + [False]
+    # two points are too few even for a partner
+    assert not fit_band_lines(cal, few[:2], q_b)
+
+
+def test_the_line_sigma_without_the_joint_fit_is_the_spread_of_refitted_lines():
+    """_row_sigma against a Monte Carlo of TLS lines through noisy points."""
+    from calib.linefit import fit_line_tls
+    from estimator.bandgeometry import _row_sigma
+
+    rng = np.random.default_rng(12)
+    x = np.linspace(100.0, 400.0, 60)
+    truth = 0.1 * x + 50.0
+    at = np.array([[100.0, 60.0], [250.0, 75.0], [500.0, 100.0]])  # ends, middle, and beyond the points
+    rows = []
+    for _ in range(400):
+        fit = fit_line_tls(np.stack([x, truth + rng.normal(0, 0.5, 60)], -1))
+        t = (at[:, 0] - fit.point[0]) / fit.direction[0]
+        rows.append(fit.point[1] + t * fit.direction[1])
+    spread = np.std(np.array(rows), axis=0)
+    ref = fit_line_tls(np.stack([x, truth], -1))
+    along = (np.stack([x, truth], -1) - ref.point) @ ref.direction
+    s = _row_sigma(ref, 60, 0.5, float(np.sqrt(np.mean(along**2))), at)
+    # a line's row uncertainty across it is its normal uncertainty over the normal's vertical part
+    np.testing.assert_allclose(spread, s / ref.direction[0], rtol=0.12)
+    assert s[2] > s[0] > s[1]
+
+
+def test_band_ranges_without_the_joint_fit_are_exact():
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t, q_b, P, d = _band_points(cal, 2.45, 0.0, 25.0, 40.0, 1.7)
+    u = np.quantile(q_t[:, 0], [0.2, 0.5, 0.8])
+    lines = fit_band_lines(cal, q_t, q_b, joint=False)
+    assert lines.joint is None
+    br = band_ranges(cal, lines, u, H)
+    np.testing.assert_allclose(br.range_m, _true_range(cal, br, P, d), rtol=1e-6)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="issue 19: without the joint fit (its fallback), the per-column sigma is the two lines' "
+                          "row sigmas at the column, but the range comes from the side line fitted through every "
+                          "column's ground point: at the band's far quarter the spread is 1.43 times the sigma")
+def test_band_ranges_without_the_joint_fit_have_sigmas_that_are_their_spread():
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t, q_b, P, d = _band_points(cal, 2.45, 0.0, 25.0, 40.0, 1.7)
+    u = np.quantile(q_t[:, 0], [0.2, 0.5, 0.8])
+    rng = np.random.default_rng(13)
+    z = []
+    for _ in range(60):
+        nt, nb = q_t + rng.normal(0, 0.4, q_t.shape), q_b + rng.normal(0, 0.4, q_b.shape)
+        b = band_ranges(cal, fit_band_lines(cal, nt, nb, joint=False), u, H)
+        z.append((b.range_m - _true_range(cal, b, P, d)) / b.range_sigma_m)
+    spread = np.std(np.array(z), axis=0)
+    assert np.all((HONEST[0] < spread) & (spread < HONEST[1])), spread
+
+
+def test_the_periodic_design_is_centred_per_edge_and_needs_enough_points():
+    from estimator.bandgeometry import PERIODIC_HARMONICS, PERIODIC_POINTS_PER_TERM, _periodic_design
+
+    k = 2 * PERIODIC_HARMONICS
+    need = PERIODIC_POINTS_PER_TERM * k
+    rng = np.random.default_rng(14)
+    pt, pb = rng.uniform(0, 1, need), rng.uniform(0, 1, need + 5)
+    B = _periodic_design(pt, pb)
+    assert B.shape == (2 * need + 5, 2 * k)
+    np.testing.assert_allclose(B[:need, :k].mean(axis=0), 0.0, atol=1e-12)
+    np.testing.assert_allclose(B[need:, k:].mean(axis=0), 0.0, atol=1e-12)
+    assert np.all(B[:need, k:] == 0) and np.all(B[need:, :k] == 0)
+    c = np.cos(2 * np.pi * pt[:, None] * np.arange(1, PERIODIC_HARMONICS + 1))
+    np.testing.assert_allclose(B[:need, :PERIODIC_HARMONICS], c - c.mean(axis=0), atol=1e-12)
+    assert _periodic_design(pt[:-1], pb) is None and _periodic_design(pt, pb[:need - 1]) is None
