@@ -112,6 +112,19 @@ EQUIVALENT: dict[str, str] = {
         "fit_line_robust__mutmut_123": "without the early stop the loop recomputes the same fit from the same settled inliers",
         "fit_line_robust__mutmut_124": "without the early stop the loop recomputes the same fit from the same settled inliers",
     }.items()},
+    # calib/pitch.py
+    **{f"calib.pitch.x_{name}": why for name, why in {
+        "gravity_from_pose__mutmut_12": _MEASURE_ZERO,
+        "measure_pitch__mutmut_25": "g is a unit vector: clipping it to [-1, 1] at one end or not at all changes nothing",
+        "measure_pitch__mutmut_26": "g is a unit vector: clipping it to [-1, 1] at one end or not at all changes nothing",
+        "measure_pitch__mutmut_32": "g is a unit vector: clipping it to [-1, 1] at one end or not at all changes nothing",
+        "measure_pitch__mutmut_33": "g is a unit vector: clipping it to [-1, 1] at one end or not at all changes nothing",
+        "measure_pitch__mutmut_61": "1e-6 deg either way under a robust sigma of at least 0.1 deg (the 0.5 deg floor rules below that)",
+        "measure_pitch__mutmut_72": _MEASURE_ZERO,
+        "_pose_ippe__mutmut_15": "np.argmin(None) is 0, and OpenCV returns IPPE's solutions sorted by reprojection error",
+        "_pose_ippe__mutmut_16": "np.argmin(None) is 0, and OpenCV returns IPPE's solutions sorted by reprojection error",
+        "_pose_ippe__mutmut_36": "solvePnP refining a solved IPPE pose reports ok; only the initial guess is used further",
+    }.items()},
 }
 
 # mutmut's options for a module, beside the defaults: onnxruntime's threads do not survive

@@ -28,20 +28,25 @@ def _Rx(a: float) -> np.ndarray:
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-def _views(pitch_deg, roll_deg, n=8, noise_px=0.08, seed=0, board="plumb", off_plumb_deg=None, cam=CAM):
+def _views(pitch_deg, roll_deg, n=8, noise_px=0.08, seed=0, board="plumb", off_plumb_deg=None, cam=CAM,
+           yaw_deg=None, upside_down=()):
     """n views of a board whose y axis (plumb) or normal (level) is gravity, at 3-4.5 m.
 
-    off_plumb_deg: {view index: degrees the board hangs off plumb, tilting towards the camera}.
+    off_plumb_deg: {view index: degrees the board hangs off plumb, tilting towards the camera};
+    yaw_deg: every board turned by this much about the vertical (random within +-35 deg if None);
+    upside_down: indices of views whose board hangs upside down (turned 180 deg in its plane).
     """
     rng = np.random.default_rng(seed)
     R_lc = R_level_cam(np.radians(pitch_deg), np.radians(roll_deg))
     views = []
     for k in range(n):
-        yaw = np.radians(rng.uniform(-35, 35))
+        yaw = np.radians(rng.uniform(-35, 35) if yaw_deg is None else yaw_deg)
         if board == "plumb":
             R_lb = _Ry(yaw)  # board y = level Y (down), board normal turned about the vertical
         else:  # level: board x, y on the ground plane, its normal down
             R_lb = _Ry(yaw) @ np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
+        if k in upside_down:
+            R_lb = R_lb @ np.diag([-1.0, -1.0, 1.0])
         tilt = (off_plumb_deg or {}).get(k)
         if tilt is not None:
             R_lb = _Rx(np.radians(tilt)) @ R_lb
@@ -123,7 +128,41 @@ def test_gravity_from_pose_sign_and_axis():
 
 
 def test_unknown_board_and_no_views_are_refused():
-    with pytest.raises(ValueError, match="board: must be one of"):
+    with pytest.raises(ValueError, match=r"^board: must be one of plumb, level, got 'tilted'$"):
         measure_pitch(_views(8.0, 0.0, n=2), CAM, "tilted")
-    with pytest.raises(ValueError, match="no board pose"):
+    with pytest.raises(ValueError, match=r"^views: no board pose could be solved$"):
         measure_pitch([], CAM, "plumb")
+
+
+def test_each_views_own_pitch_and_roll_are_reported():
+    res = measure_pitch(_views(8.0, 0.6), CAM, "plumb")
+    assert len(res.per_view) == 8
+    for p in res.per_view:
+        # one telephoto view sees its board's tilt poorly: a few hundredths of a degree
+        assert p["pitch_deg"] == pytest.approx(8.0, abs=0.1) and p["roll_deg"] == pytest.approx(0.6, abs=0.1)
+
+
+def test_without_a_cy_sigma_the_pitch_sigma_is_the_fits_alone():
+    views = _views(8.0, 0.35)
+    assert measure_pitch(views, CAM, "plumb").pitch_std_deg == measure_pitch(views, CAM, "plumb", 0.0).pitch_std_deg
+
+
+def test_a_board_hung_upside_down_is_one_more_plumb_board():
+    res = measure_pitch(_views(8.0, 0.35, upside_down=(2, 5)), CAM, "plumb")
+    assert res.views_rejected == []
+    assert res.pitch_deg == pytest.approx(8.0, abs=0.01) and res.roll_deg == pytest.approx(0.35, abs=0.01)
+
+
+def test_views_beyond_five_robust_sigmas_of_the_others_are_dropped():
+    """Boards hung within +-0.3 deg of plumb, one 1.45 deg off: median 0.05, MAD 1.4826 x 0.175,
+    so the cut is 5 x 0.259 = 1.30 deg from the median (a 6-sigma cut, 1.56, or a 1.5 deg floor
+    would keep it)."""
+    tilts = [-0.3, -0.2, -0.15, -0.1, 0.0, 0.1, 0.15, 0.2, 0.3, 1.45]
+    views = _views(8.0, 0.0, n=10, yaw_deg=20.0, noise_px=0.02, off_plumb_deg=dict(enumerate(tilts)))
+    res = measure_pitch(views, CAM, "plumb")
+    assert [r["view"] for r in res.views_rejected] == ["v9"]
+    dev = sorted(abs(p["pitch_deg"] - 8.0) for p in res.per_view)
+    assert dev[-1] == pytest.approx(1.45, abs=0.02)  # each board's tilt is its own pitch's error
+    # 1.2 deg off is inside the cut (1.15 from the median against 1.30): kept
+    kept = _views(8.0, 0.0, n=10, yaw_deg=20.0, noise_px=0.02, off_plumb_deg=dict(enumerate(tilts[:-1] + [1.2])))
+    assert measure_pitch(kept, CAM, "plumb").views_rejected == []
