@@ -112,6 +112,23 @@ EQUIVALENT: dict[str, str] = {
         "fit_line_robust__mutmut_123": "without the early stop the loop recomputes the same fit from the same settled inliers",
         "fit_line_robust__mutmut_124": "without the early stop the loop recomputes the same fit from the same settled inliers",
     }.items()},
+    # estimator/bandgeometry.py
+    **{f"estimator.bandgeometry.x_{name}": why for name, why in {
+        "undistort_with_steps__mutmut_7": "the points are undistorted into float64 whatever their dtype",
+        "undistort_with_steps__mutmut_9": "the points are undistorted into float64 whatever their dtype",
+        "undistort_with_steps__mutmut_11": "reshape(-2, 2): numpy takes any negative size as 'the rest', like -1",
+        "undistort_with_steps__mutmut_25": "stacking two 1-D arrays on axis +1 is stacking them on axis -1",
+        "_partner_line__mutmut_12": "any two headings' vanishing points lie on the horizon: the line through them is the same",
+        "_partner_line__mutmut_17": "any two headings' vanishing points lie on the horizon: the line through them is the same",
+        "_partner_line__mutmut_24": "the line through p and p - d is the line through p and p + d",
+        "_partner_line__mutmut_78": _MEASURE_ZERO,
+        "_joint_height_sigma__mutmut_5": "the band's height is linear in the bottom row: a central difference of any step is exact",
+        "_joint_height_sigma__mutmut_15": "the steps' sign flips the gradient, and the variance is quadratic in it",
+        "_periodic_design__mutmut_16": "the phases are float64 already (positions within a window's pitch)",
+        "_periodic_design__mutmut_18": "the phases are float64 already (positions within a window's pitch)",
+        "_row_sigma__mutmut_12": "an edge line has at least MIN_PARTNER_POINTS = 3 inliers: max(n, 1) and max(n, 2) are n",
+        "_row_sigma__mutmut_23": "an edge's inliers are pixels apart: n spread^2 is many px^2, above either floor",
+    }.items()},
     # calib/pitch.py
     **{f"calib.pitch.x_{name}": why for name, why in {
         "gravity_from_pose__mutmut_12": _MEASURE_ZERO,

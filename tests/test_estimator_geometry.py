@@ -407,8 +407,14 @@ def test_an_edge_with_few_points_gets_the_line_through_the_other_edges_vanishing
     stray = np.r_[few, [few[2] + [0.0, 6.0]]]
     lines2 = fit_band_lines(cal, stray, q_b)
     assert lines2.top.inliers.tolist() == [True] * len(few) + [False]
-    # two points are too few even for a partner
+    # two points are too few even for a partner, three are enough
     assert not fit_band_lines(cal, few[:2], q_b)
+    assert fit_band_lines(cal, few[:3], q_b).top.inliers.sum() == 3
+    # the partner's inliers are the points within 1 px of it: noisy points stay, 1.3 px off does not
+    noisy = few + np.random.default_rng(15).normal(0, 0.25, few.shape)
+    assert fit_band_lines(cal, noisy, q_b).top.inliers.all()
+    off = np.r_[few, [few[2] + 1.3 * lines.top.normal]]
+    assert fit_band_lines(cal, off, q_b).top.inliers.tolist() == [True] * len(few) + [False]
 
 
 def test_the_line_sigma_without_the_joint_fit_is_the_spread_of_refitted_lines():
