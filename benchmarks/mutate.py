@@ -140,7 +140,10 @@ EQUIVALENT: dict[str, str] = {
         "measure_pitch__mutmut_72": _MEASURE_ZERO,
         "_pose_ippe__mutmut_15": "np.argmin(None) is 0, and OpenCV returns IPPE's solutions sorted by reprojection error",
         "_pose_ippe__mutmut_16": "np.argmin(None) is 0, and OpenCV returns IPPE's solutions sorted by reprojection error",
-        "_pose_ippe__mutmut_36": "solvePnP refining a solved IPPE pose reports ok; only the initial guess is used further",
+        "measure_pitch__mutmut_102": _MEASURE_ZERO,
+        "measure_pitch__mutmut_157": "another scaling of the same least-squares problem: the same minimum",
+        "measure_pitch__mutmut_160": "scipy's default trust-region solver on the same least-squares problem: the same minimum",
+        "measure_pitch__mutmut_161": "another scaling of the same least-squares problem: the same minimum",
     }.items()},
 }
 

@@ -62,7 +62,9 @@ def _pose_ippe(v: View, camera: CameraModel):
     i = int(np.argmin(np.asarray(errs).ravel()))
     ok, r, t = cv2.solvePnP(v.p_board, v.q_px, camera.K, camera.dist_array, rvecs[i].copy(), tvecs[i].copy(),
                             useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
-    return (cv2.Rodrigues(r)[0], t.ravel()) if ok else None
+    if not ok or not (np.all(np.isfinite(r)) and np.all(np.isfinite(t))):
+        return None  # degenerate corners (a single row of them, say): IPPE gives NaN, not a failure
+    return cv2.Rodrigues(r)[0], t.ravel()
 
 
 def measure_pitch(views: list[View], camera: CameraModel, board: str, cy_std_px: float = 0.0) -> PitchResult:
@@ -80,10 +82,11 @@ def measure_pitch(views: list[View], camera: CameraModel, board: str, cy_std_px:
 
     if board not in BOARDS:
         raise ValueError(f"board: must be one of {', '.join(BOARDS)}, got {board!r}")
-    rows, inits = [], []
+    rows, inits, unsolved = [], [], []
     for v in views:
         pose = _pose_ippe(v, camera)
         if pose is None:
+            unsolved.append({"view": v.name, "reason": "no board pose could be solved from its corners (degenerate)"})
             continue
         R, t = pose
         g = gravity_from_pose(R, board)
@@ -133,6 +136,7 @@ def measure_pitch(views: list[View], camera: CameraModel, board: str, cy_std_px:
     roll_std = float(np.degrees(np.sqrt(cov[1, 1])))
     horizon = camera.cy - camera.fy * np.tan(sol.x[0])
     return PitchResult(pitch, roll, pitch_std, roll_std, [rows[i][0].name for i in used],
-                       [{"view": rows[i][0].name, "reason": f"alone it gives pitch {pitch0[i]:.2f} / roll {roll0[i]:.2f} deg, "
-                                                            "far from the other views"} for i in range(len(rows)) if not keep[i]],
+                       unsolved + [{"view": rows[i][0].name,
+                                    "reason": f"alone it gives pitch {pitch0[i]:.2f} / roll {roll0[i]:.2f} deg, "
+                                              "far from the other views"} for i in range(len(rows)) if not keep[i]],
                        [{"view": r[0].name, "pitch_deg": r[1], "roll_deg": r[2]} for r in rows], float(horizon))

@@ -166,3 +166,23 @@ def test_views_beyond_five_robust_sigmas_of_the_others_are_dropped():
     # 1.2 deg off is inside the cut (1.15 from the median against 1.30): kept
     kept = _views(8.0, 0.0, n=10, yaw_deg=20.0, noise_px=0.02, off_plumb_deg=dict(enumerate(tilts[:-1] + [1.2])))
     assert measure_pitch(kept, CAM, "plumb").views_rejected == []
+
+
+def test_a_view_whose_corners_give_no_pose_is_rejected_with_its_reason_not_a_crash():
+    views = _views(8.0, 0.3)
+    v = views[0]
+    line = View("one-row", v.ids[:4], v.p_board[:4], v.q_px[:4])  # four corners of one row: no plane
+    res = measure_pitch([line] + views, CAM, "plumb")
+    assert res.views_rejected == [{"view": "one-row",
+                                   "reason": "no board pose could be solved from its corners (degenerate)"}]
+    assert res.pitch_deg == pytest.approx(8.0, abs=0.01) and len(res.views_used) == 8
+    with pytest.raises(ValueError, match=r"^views: no board pose could be solved$"):
+        measure_pitch([line], CAM, "plumb")
+
+
+def test_a_rejected_views_reason_gives_its_own_pitch_and_roll():
+    views = _views(8.0, 0.35, n=9, off_plumb_deg={3: 4.0})
+    (r,) = measure_pitch(views, CAM, "plumb").views_rejected
+    own = next(p for p in measure_pitch(views, CAM, "plumb").per_view if p["view"] == "v3")
+    assert r == {"view": "v3", "reason": f"alone it gives pitch {own['pitch_deg']:.2f} / roll {own['roll_deg']:.2f} deg, "
+                                         "far from the other views"}
