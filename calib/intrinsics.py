@@ -124,8 +124,9 @@ def _fit_K_dist(views: list[View], image_size, model: str, f_init) -> tuple[np.n
     return K, dist.ravel()[:n]
 
 
-def _heldout_rms(train: list[View], test: list[View], image_size, model: str, f_init, fit=None) -> float:
-    K, dist = fit if fit is not None else _fit_K_dist(train, image_size, model, f_init)
+def _heldout_rms(test: list[View], image_size, fit: tuple[np.ndarray, np.ndarray]) -> float:
+    """RMS reprojection error of views ``test`` (each view's pose fitted alone) under intrinsics ``fit = (K, dist)``."""
+    K, dist = fit
     cam = CameraModel(tuple(image_size), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), tuple(dist))
     sq, n = 0.0, 0
     for v in test:
@@ -162,8 +163,7 @@ def choose_model(views: list[View], image_size, f_init, tolerance: float = 0.02,
         for h, part in enumerate(halves):
             if (model, h) not in fits:
                 fits[(model, h)] = _fit_K_dist(part, image_size, model, f_init)
-        sq = [_heldout_rms(halves[1 - h], halves[h], image_size, model, f_init, fits[(model, 1 - h)]) ** 2
-              for h in (0, 1)]
+        sq = [_heldout_rms(halves[h], image_size, fits[(model, 1 - h)]) ** 2 for h in (0, 1)]
         return float(np.sqrt(np.mean(sq)))
 
     full = solve(views, image_size, "k1k2p1p2k3", f_init)

@@ -162,3 +162,21 @@ def test_a_session_in_half_the_image_is_warned_about():
     assert res.coverage["covered_fraction"] == pytest.approx(len(cells) / 48) and len(cells) <= 24
     assert f"corners cover only {len(cells) / 48:.0%} of the image: add views near the borders and corners" in res.warnings
     assert res.warnings[0] in verdict(res)[1]
+
+
+def test_verdict_limits_below_a_pixel_and_without_a_sigma():
+    # a well-determined focal length: 3 x 2 x 0.1 = 0.6 px, so 0.8 px between the halves is too much
+    ok, messages = verdict(_result(fx=(2950.0, 2950.8), std=0.1))
+    assert ok is False and messages[0].startswith("fx differs by 0.80 px")
+    # a parameter without a sigma has no spread: any difference between the halves is one
+    res = _result(cx=(640.0, 640.3))
+    res.solution.std.pop("cx")
+    ok, messages = verdict(res)
+    assert ok is False and messages[0].startswith("cx differs by 0.30 px") and "(0.00 px)" in messages[0]
+
+
+def test_the_rotation_note_in_full():
+    _, messages = verdict(_result(raw=1.21, rot=0.5))
+    assert messages == ["the halves differ by 1.21 px RMS as they are but 0.50 px once a 0.050 deg rotation is "
+                        "removed: the principal point trades against the camera's rotation (narrow field of view); "
+                        "measure the pitch with these same intrinsics"]
