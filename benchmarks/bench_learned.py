@@ -219,6 +219,14 @@ def targets_of(rows: list[dict], pooled: dict | None, heldout: dict | None, seg:
     return out
 
 
+def _shown(path: Path) -> str:
+    """A path as the README shows it: relative to the working directory when inside it."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", type=Path, default=SHIPPED_MODEL_DIR)
@@ -238,7 +246,7 @@ def main() -> int:
     lines += held_lines + _border_recall(args.heldout, segmenters["learned"])
     targets = targets_of(rows, pooled, heldout)
     return finish("bench_learned", "\n".join(lines), targets, readme=not args.no_readme,
-                  note=f"model {args.model}, scenes from {args.data}" + (" (skipped)" if args.skip_scenes else ""))
+                  note=f"model {_shown(args.model)}, scenes from {args.data}" + (" (skipped)" if args.skip_scenes else ""))
 
 
 if __name__ == "__main__":
