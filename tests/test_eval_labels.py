@@ -135,9 +135,12 @@ def test_rangeable_needs_min_columns_clear_of_the_top_and_bottom_rows():
 def test_both_options_take_instances_from_the_labels_and_samples_from_the_truth():
     truth = {"scene": "s", "frames": 2, "samples": 40, "rmse_m": 0.1, "coverage": 0.9, "truth_bands": 4,
              "found_bands": 2, "recall": 0.5, "false_positives": 3, "miou": 0.7}
-    labels = {"scene": "yolo", "frames": 2, "samples": 0, "labelled_bands": 5, "seen_bands": 5, "recall_seen": 1.0,
-              "recall_ranged": 0.75, "false_positives": 0, "miou": 0.9}
+    labels = {"scene": "yolo", "frames": 3, "frames_without_results": 1, "samples": 0, "labelled_bands": 5,
+              "seen_bands": 5, "recall_seen": 1.0, "recall_ranged": 0.75, "false_positives": 0, "miou": 0.9}
     m = merge_label_scores(truth, labels)
+    # the scene and its frames are the truth's (the ranges' denominators), the labels' beside them
+    assert (m["scene"], m["frames"], m["labels_frames"], m["labels_frames_without_results"]) == ("s", 2, 3, 1)
+    assert "frames_without_results" not in m
     assert m["samples"] == 40 and m["rmse_m"] == 0.1 and m["coverage"] == 0.9
     assert m["recall_seen"] == 1.0 and m["false_positives"] == 0 and m["miou"] == 0.9
     assert not {"recall", "truth_bands", "found_bands"} & set(m)
