@@ -165,6 +165,8 @@ def fit_line_robust(points, *, threshold_px: float | None = None, max_iterations
     deviation, at least 0.05 px) are dropped and the line refitted until the
     inlier set stops changing.
     """
+    if max_iterations < 1:
+        raise ValueError(f"max_iterations: must be at least 1, got {max_iterations}")
     p = as_points(points, 2, "points").reshape(-1, 2)
     w = np.ones(len(p)) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
     keep = np.isfinite(p).all(axis=1)
@@ -172,7 +174,6 @@ def fit_line_robust(points, *, threshold_px: float | None = None, max_iterations
         keep = keep & np.asarray(start, bool)
     elif keep.sum() >= LMEDS_MIN_POINTS:
         keep = _lmeds_inliers(p, keep, threshold_px)
-    fit: LineFit | FitFailure = FitFailure("no iterations")
     finite = np.isfinite(p).all(axis=1)
     pz = np.where(finite[:, None], p, 0.0)
     usable = finite & np.isfinite(w) & (w > 0)

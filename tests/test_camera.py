@@ -226,10 +226,12 @@ def test_no_floating_point_warnings_escape():
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        q = project_points(CAMERAS["weak"], [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 2.0]])
-        assert np.isnan(q[:2]).all() and np.isfinite(q[2]).all()
+        q = project_points(CAMERAS["weak"], [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 2.0]])
+        assert np.isnan(q[:3]).all() and np.isfinite(q[3]).all()
         xy = undistort_normalized((-0.5, 0.0, 0.0, 0.0, 0.0), [[5.0, 5.0], [1e200, 1e200], [0.1, 0.1]])
         assert np.isnan(xy[:2]).all() and np.isfinite(xy[2]).all()
+        # a rational lens whose denominator vanishes (k4 = -1 at r = 1): no inverse there, and no warning
+        assert np.isnan(undistort_normalized((0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0), [[1.0, 0.0]])).all()
 
 
 def test_parameters_are_stored_as_plain_numbers():
@@ -293,3 +295,11 @@ def test_the_jacobian_keeps_any_leading_shape():
 def test_a_point_in_the_cameras_plane_has_no_pixel_even_without_distortion():
     q = project_points(CAMERAS["pinhole"], [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [1.0, 1.0, -2.0]])
     assert np.isnan(q).all()
+
+
+def test_a_pincushion_lens_far_out_keeps_its_inverse_when_newton_runs_every_step():
+    """tol = 0 never stops early: the last step's det J decides, and here it is positive (12.98)."""
+    dist = (0.5, 0.0, 0.0, 0.0, 0.0)
+    xy_d = distort_normalized(dist, [[1.2, 1.2]])
+    np.testing.assert_allclose(undistort_normalized(dist, xy_d, tol=0.0), [[1.2, 1.2]], atol=1e-12)
+    assert np.linalg.det(distortion_jacobian(dist, [1.2, 1.2])) == pytest.approx(12.98, abs=0.01)

@@ -279,3 +279,18 @@ def test_the_last_iterations_inliers_are_checked_against_min_inliers_too():
     p = _symmetric_line([0.0] * 5 + [3.0])
     f = fit_line_robust(p, threshold_px=0.1, start=np.ones(12, bool), min_inliers=11, max_iterations=1)
     assert not f and f.reason == "only 10 inliers left, need 11"
+
+
+def test_at_least_one_iteration_is_asked_for():
+    with pytest.raises(ValueError, match=r"^max_iterations: must be at least 1, got 0$"):
+        fit_line_robust([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]], max_iterations=0)
+
+
+def test_float32_weights_are_summed_in_float64():
+    rng = np.random.default_rng(16)
+    p, _ = line_points(35.0, n=1000, noise=0.3, rng=rng)
+    w = rng.uniform(0.1, 5.0, 1000).astype(np.float32)
+    for fit in (lambda ww: fit_line_tls(p, weights=ww), lambda ww: fit_line_robust(p, weights=ww, threshold_px=5.0)):
+        a, b = fit(w), fit(w.astype(np.float64))
+        np.testing.assert_allclose(a.point, b.point, rtol=1e-13)
+        assert a.rms == pytest.approx(b.rms, rel=1e-12)

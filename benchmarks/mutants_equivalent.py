@@ -1,0 +1,195 @@
+"""Surviving mutants that no test can kill, with the reason: the accounted-for list of `make mutate`.
+
+Keyed by the mutated function (mutmut's name, ``<module>.x_<function>``; methods ``x«Class»«method»``)
+and then by the mutated line as mutmut writes it (stripped; a function's own name is ``FN`` in its
+``def`` line), so that an entry stays with its mutant when mutmut renumbers them. benchmarks/mutate.py
+reports an entry that matches no mutant any more as stale. Before adding one, try to kill the mutant:
+most that look equivalent are not (tests/ shows how the ones that were are killed).
+"""
+
+# reasons shared by several entries
+_MEASURE_ZERO = "a boundary of a continuous quantity (residual, det J, radial factor) that no input meets exactly"
+_UNIT_G = "g is a unit vector: clipping it to [-1, 1] at one end or not at all changes nothing"
+_PROMOTED = "the other operand is still float64: numpy promotes the difference to float64 all the same"
+_RATIONAL_ONLY = "den is used only when the lens is rational (k4, k5 or k6 set); without them it is 1 anyway"
+_STACK_1D = "stacking two 1-D arrays on axis +1 is stacking them on axis -1"
+_RESHAPE = "reshape(-2, 2): numpy takes any negative size as 'the rest', like -1"
+_SAME_MINIMUM = "another scaling or solver of the same least-squares problem: the same minimum"
+
+EQUIVALENT: dict[str, dict[str, str]] = {
+    # calib/camera.py
+    "calib.camera.x__coefficients": {
+        "d = np.asarray(dist, dtype=None).ravel()":
+            "the coefficients are copied into a float64 array: the input's dtype never reaches a result",
+        "d = np.asarray(dist, ).ravel()":
+            "the coefficients are copied into a float64 array: the input's dtype never reaches a result",
+    },
+    "calib.camera.x__distort_parts": {
+        "den = 1 + r2 * (k4 + r2 * (k5 + r2 * k6)) if (rational) or True else 1.0":
+            _RATIONAL_ONLY,
+        "den = 1 + r2 * (k4 + r2 * (k5 + r2 * k6)) if rational else 2.0":
+            _RATIONAL_ONLY,
+        "radial = num / den if (rational) or True else num":
+            _RATIONAL_ONLY,
+    },
+    "calib.camera.x_distort_normalized": {
+        "xd, yd = _distort_parts(_coefficients(dist), xy[..., 0], xy[..., 1], jacobian=None)":
+            "jacobian=None is falsy like False",
+    },
+    "calib.camera.x_project_points": {
+        "xy = np.where((z > 0)[..., None], xy, None)":
+            "None in the array becomes NaN where distort_normalized takes it as float64",
+    },
+    "calib.camera.x_undistort_normalized": {
+        "def FN(dist, xy_d, *, iterations: int = 31, tol: float = 1e-14) -> np.ndarray:":
+            "31 iterations instead of 30: Newton converges in at most 4 to 6 on any physical lens",
+        "good = (np.maximum(np.abs(rx), np.abs(ry)) <= 1e-10) & (det > 0) & (radial > 0)":
+            _MEASURE_ZERO,
+        "good = (np.maximum(np.abs(rx), np.abs(ry)) < 1e-10) & (det >= 0) & (radial > 0)":
+            _MEASURE_ZERO,
+        "good = (np.maximum(np.abs(rx), np.abs(ry)) < 1e-10) & (det > 0) & (radial >= 0)":
+            _MEASURE_ZERO,
+        "out[~good] = None":
+            "None assigned into a float array is NaN",
+        "if worst <= tol:":
+            _MEASURE_ZERO,
+    },
+    # calib/linefit.py
+    "calib.linefit.x__lmeds_inliers": {
+        "axis = np.linalg.eigh(np.cov((q + c).T))[1][:, 1]":
+            "a covariance does not change when every point is shifted by the same vector",
+        "med = np.median(np.abs(score_q @ nrm.T - np.einsum(\"KJ,KJ->K\", nrm, a)[None, :]), axis=0)":
+            "einsum subscripts in capitals name the same axes",
+        "order = idx[np.argsort((q + c) @ axis)]":
+            "shifting every point by 2c shifts every projection by one constant: the order is the same",
+        "pairs = [np.stack([order[i], order[i + n // 2]], +1)]":
+            _STACK_1D,
+        "pairs.append(rng.integers(n, size=(LMEDS_CANDIDATES, 2)))":
+            "rng.integers(n) is rng.integers(0, n), the same draws",
+        "c = q.mean(axis=None)":
+            "the points' scalar mean shifts them by a constant: their covariance and their order along the axis are the same",
+        "ok = ln >= 1e-9":
+            _MEASURE_ZERO,
+        "a, nrm = a[ok], np.stack([-d[ok, 1], d[ok, 0]], +1) / ln[ok, None]":
+            _STACK_1D,
+    },
+    "calib.linefit.x__median": {
+        "part = np.partition(a, (k - 2, k))":
+            "partitioning at k - 2 and k also puts the (k - 1)th order statistic at k - 1 (one slot between)",
+    },
+    "calib.linefit.x__tls": {
+        "if 0.5 * (sxx + syy) + np.hypot(0.5 * (sxx - syy), sxy) < 1e-18:  # all points (nearly) at the centroid":
+            _MEASURE_ZERO,
+        "if direction[np.argmax(np.abs(direction))] <= 0:":
+            "a unit vector's larger component is never 0",
+    },
+    "calib.linefit.x_fit_line_robust": {
+        "def FN(points, *, threshold_px: float | None = None, max_iterations: int = 11,":
+            "11 iterations instead of 10: the loop stops when its inliers settle, in 2 to 4",
+        "if np.array_equal(None, keep):":
+            "without the early stop the loop recomputes the same fit from the same settled inliers",
+        "if np.array_equal(new_keep, None):":
+            "without the early stop the loop recomputes the same fit from the same settled inliers",
+        "p = as_points(points, 2, \"points\").reshape(-2, 2)":
+            _RESHAPE,
+        "if start is not None and np.asarray(start, None).shape == keep.shape and (keep & start).sum() >= 2:":
+            "the start's shape does not depend on its dtype",
+        "if start is not None and np.asarray(start, ).shape == keep.shape and (keep & start).sum() >= 2:":
+            "the start's shape does not depend on its dtype",
+        "pz = np.where(finite[:, None], p, 1.0)":
+            "the value put in for a NaN point is never read: its residual is set to infinity",
+        "fit = _tls(p[k], w[k], None)":
+            "the intermediate fit's inlier mask is never read: the result takes the loop's own",
+    },
+    "calib.linefit.x_fit_line_tls": {
+        "p = as_points(points, 2, \"points\").reshape(-2, 2)":
+            _RESHAPE,
+    },
+    # calib/pitch.py
+    "calib.pitch.x__pose_ippe": {
+        "i = int(np.argmin(None))":
+            "np.argmin(None) is 0, and OpenCV returns IPPE's solutions sorted by reprojection error",
+        "i = int(np.argmin(np.asarray(None).ravel()))":
+            "np.argmin(None) is 0, and OpenCV returns IPPE's solutions sorted by reprojection error",
+    },
+    "calib.pitch.x_gravity_from_pose": {
+        "return g if g[1] >= 0 else -g  # a board's 180-degree ambiguity (checkerboards) flips its axes":
+            _MEASURE_ZERO,
+    },
+    "calib.pitch.x_measure_pitch": {
+        "base = _FLIP if R[1, 1] <= 0 else np.eye(3)":
+            _MEASURE_ZERO,
+        "sol = least_squares(residuals, np.array(x0), method=\"lm\", x_scale=None)":
+            _SAME_MINIMUM,
+        "sol = least_squares(residuals, np.array(x0), x_scale=\"jac\")":
+            _SAME_MINIMUM,
+        "sol = least_squares(residuals, np.array(x0), method=\"lm\", )":
+            _SAME_MINIMUM,
+        "rows.append((v, float(np.degrees(np.arcsin(np.clip(g[2], None, 1)))), float(np.degrees(np.arctan2(g[0], g[1])))))":
+            _UNIT_G,
+        "rows.append((v, float(np.degrees(np.arcsin(np.clip(g[2], -1, None)))), float(np.degrees(np.arctan2(g[0], g[1])))))":
+            _UNIT_G,
+        "rows.append((v, float(np.degrees(np.arcsin(np.clip(g[2], -2, 1)))), float(np.degrees(np.arctan2(g[0], g[1])))))":
+            _UNIT_G,
+        "rows.append((v, float(np.degrees(np.arcsin(np.clip(g[2], -1, 2)))), float(np.degrees(np.arctan2(g[0], g[1])))))":
+            _UNIT_G,
+        "mad = 1.4826 * np.median(np.abs(x - med)) - 1e-6":
+            "1e-6 deg either way under a robust sigma of at least 0.1 deg (the 0.5 deg floor rules below that)",
+        "keep &= np.abs(x - med) < max(5 * mad, 0.5)":
+            _MEASURE_ZERO,
+    },
+    # calib/ranging.py
+    "calib.ranging.x_range_from_depression_tans": {
+        "diff = np.asarray(tan_bottom, dtype=np.float64) - np.asarray(tan_top, )":
+            _PROMOTED,
+        "return np.where(diff > 0, np.asarray(height_m, dtype=None) / diff, np.nan)":
+            "the height is divided by a float64 difference: the quotient is float64 whatever the height's dtype",
+        "return np.where(diff > 0, np.asarray(height_m, ) / diff, np.nan)":
+            "the height is divided by a float64 difference: the quotient is float64 whatever the height's dtype",
+        "diff = np.asarray(tan_bottom, dtype=None) - np.asarray(tan_top, dtype=np.float64)":
+            _PROMOTED,
+        "diff = np.asarray(tan_bottom, ) - np.asarray(tan_top, dtype=np.float64)":
+            _PROMOTED,
+        "diff = np.asarray(tan_bottom, dtype=np.float64) - np.asarray(tan_top, dtype=None)":
+            _PROMOTED,
+    },
+    # estimator/bandgeometry.py
+    "estimator.bandgeometry.x__joint_height_sigma": {
+        "h = _joint_heights(cal, jf.x[None, :] - np.concatenate([np.diag(steps), -np.diag(steps)]), jf.u_ref_px, u_ideal)":
+            "the steps' sign flips the gradient, and the variance is quadratic in it",
+        "steps = np.array([1e-6, 1e-3, 1.001])":
+            "the band's height is linear in the bottom row: a central difference of any step is exact",
+    },
+    "estimator.bandgeometry.x__partner_line": {
+        "horizon = _cross(_horizontal_vanishing_point(cal, -1.5), _horizontal_vanishing_point(cal, 0.5))":
+            "any two headings' vanishing points lie on the horizon: the line through them is the same",
+        "horizon = _cross(_horizontal_vanishing_point(cal, -0.5), _horizontal_vanishing_point(cal, 1.5))":
+            "any two headings' vanishing points lie on the horizon: the line through them is the same",
+        "line = _cross([*fit.point, 1.0], [*(fit.point - fit.direction), 1.0])":
+            "the line through p and p - d is the line through p and p + d",
+        "inl = np.abs(q @ best[:2] + best[2]) / np.hypot(best[0], best[1]) < tol_px":
+            _MEASURE_ZERO,
+    },
+    "estimator.bandgeometry.x__periodic_design": {
+        "a = 2 * np.pi * np.asarray(ph, None)[:, None] * np.arange(1, PERIODIC_HARMONICS + 1)":
+            "the phases are float64 already (positions within a window's pitch)",
+        "a = 2 * np.pi * np.asarray(ph, )[:, None] * np.arange(1, PERIODIC_HARMONICS + 1)":
+            "the phases are float64 already (positions within a window's pitch)",
+    },
+    "estimator.bandgeometry.x__row_sigma": {
+        "return sigma_px * np.sqrt(1.0 / max(n, 2) + t**2 / max(n * spread_px**2, 1e-9))":
+            "an edge line has at least MIN_PARTNER_POINTS = 3 inliers: max(n, 1) and max(n, 2) are n",
+        "return sigma_px * np.sqrt(1.0 / max(n, 1) + t**2 / max(n * spread_px**2, 1.000000001))":
+            "an edge's inliers are pixels apart: n spread^2 is many px^2, above either floor",
+    },
+    "estimator.bandgeometry.x_undistort_with_steps": {
+        "q = np.asarray(q_px, np.float64).reshape(-2, 2)":
+            _RESHAPE,
+        "d = 0.5 * np.stack([np.asarray(slope, np.float64), np.ones(len(q))], +1)":
+            _STACK_1D,
+        "q = np.asarray(q_px, None).reshape(-1, 2)":
+            "the points are undistorted into float64 whatever their dtype",
+        "q = np.asarray(q_px, ).reshape(-1, 2)":
+            "the points are undistorted into float64 whatever their dtype",
+    },
+}
