@@ -43,13 +43,13 @@ demo: setup
 	$(VENV)/bin/fleet list --fleet $(DEMO)/fleet
 	@echo "results: $(DEMO)/results.jsonl; annotated pictures: $(DEMO)/annotated/"
 
-bench: setup
-	$(PY) benchmarks/bench_camera.py
-	$(PY) benchmarks/bench_render.py
-	$(PY) benchmarks/bench_calib.py
-	$(PY) benchmarks/bench_estimator.py
-	$(PY) benchmarks/bench_learned.py
-	$(PY) benchmarks/bench_speed.py
+# Each benchmark judges its own targets (exit 3 on a miss) and writes its block of
+# benchmarks/README.md; all run, then `make bench` fails if any missed. bench_learned's
+# held-out frames are the model's test split (model-data, rendered once and kept).
+BENCHES := camera render calib estimator learned speed
+bench: setup model-data
+	@failed=""; for b in $(BENCHES); do $(PY) benchmarks/bench_$$b.py || failed="$$failed $$b"; done; \
+	if [ -n "$$failed" ]; then echo "benchmarks that missed a target or failed:$$failed" >&2; exit 3; fi
 
 # Mutation testing of the core modules (benchmarks/mutate.py, mutmut): one module with
 # `make mutate MODULE=calib/camera.py`, every core module without MODULE. Hours on 2 cores
