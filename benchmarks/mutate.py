@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/mutate.py MODULE [--max-children 1]   # e.g. calib/camera.py
     .venv/bin/python benchmarks/mutate.py all
     .venv/bin/python benchmarks/mutate.py --report                   # README block from kept results
+    .venv/bin/python benchmarks/mutate.py MODULE --recheck           # survivors against today's tests
 
 ``make mutate MODULE=calib/camera.py`` runs it (``make mutate`` runs every core module).
 Each module has a work folder of its own under ``out/mutate/<module>/`` (git-ignored):
@@ -123,6 +124,48 @@ def run(module: str, max_children: int) -> int:
     return subprocess.run([str(mutmut), "run", "--max-children", str(max_children)], cwd=work, env=env).returncode
 
 
+def recheck(module: str, timeout_s: float = 600.0) -> int:
+    """Re-test a module's surviving mutants against today's tests, without a whole new run.
+
+    mutmut resets every result of a module when its tests change; after a change that only adds
+    tests, this runs each survivor (``MUTANT_UNDER_TEST``, as mutmut does) against the module's
+    test files as they are now, and records the ones the tests kill. Returns how many it killed.
+    """
+    work = _prepare(module)
+    mutants = work / "mutants"
+    _sync(REPO / "tests", mutants / "tests")
+    r = results(module)
+    if r is None:
+        return 0
+    meta = mutants / (module + ".meta")
+    tests = [t for t in CORE[module] if (REPO / t).exists()]
+    clean = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *tests], cwd=mutants,
+                           env=dict(os.environ, MUTANT_UNDER_TEST="", PYTHONDONTWRITEBYTECODE="1"),
+                           capture_output=True, text=True)
+    if clean.returncode != 0:  # the mutated copy is of older code than today's tests test: a whole run is needed
+        raise SystemExit(f"{module}: today's tests fail on the code mutmut mutated (it changed since): "
+                         f"run `make mutate MODULE={module}` instead\n{clean.stdout[-2000:]}")
+    killed = []
+    for name in r["survived"]:
+        env = dict(os.environ, MUTANT_UNDER_TEST=name, PYTHONDONTWRITEBYTECODE="1")
+        try:
+            rc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+                                cwd=mutants, env=env, capture_output=True, timeout=timeout_s).returncode
+        except subprocess.TimeoutExpired:
+            rc = 36  # mutmut's "timeout", which counts as killed
+        if rc not in (0, 5):
+            killed.append((name, 1 if rc != 36 else 36))
+        sys.stderr.write(f"{name}: {'killed' if rc not in (0, 5) else 'survives'}\n")
+    if killed:
+        data = json.loads(meta.read_text())
+        for name, code in killed:
+            data["exit_code_by_key"][name] = code
+        tmp = meta.with_name(meta.name + ".tmp")
+        tmp.write_text(json.dumps(data))
+        os.replace(tmp, meta)
+    return len(killed)
+
+
 def _function_bodies(mutants_py: str) -> dict[str, list[str]]:
     """Each function of mutmut's mutated module (``x_f__mutmut_orig``, ``x_f__mutmut_3``, ...): its stripped lines."""
     bodies, name, ind = {}, None, ""
@@ -240,6 +283,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-children", type=int, default=1)
     ap.add_argument("--report", action="store_true", help="only write the report from kept results")
     ap.add_argument("--no-readme", action="store_true")
+    ap.add_argument("--recheck", action="store_true",
+                    help="re-test the module's surviving mutants against today's tests (no new run)")
     a = ap.parse_args(argv)
     if not a.report and a.module is None:
         ap.error("a module, 'all' or --report")
@@ -247,7 +292,10 @@ def main(argv: list[str] | None = None) -> int:
     for m in modules:
         if m not in CORE:
             ap.error(f"{m}: not a core module ({', '.join(CORE)})")
-    if not a.report:
+    if a.recheck:
+        for m in modules:
+            sys.stderr.write(f"{m}: {recheck(m)} surviving mutants killed by today's tests\n")
+    elif not a.report:
         for m in modules:
             rc = run(m, a.max_children)
             if rc != 0:
