@@ -78,6 +78,8 @@ def _pyproject(module: str, tests: tuple[str, ...]) -> str:
         f"pytest_add_cli_args_test_selection = {lst(list(tests))}\n"
         "pytest_add_cli_args = [\"-p\", \"no:cacheprovider\", \"-q\"]\n"
         "use_git_change_detection = false\n"
+        # a mutant that loops (a solver's residuals mutated) is stopped at 4x its tests' own time, not 15x
+        "timeout_multiplier = 4.0\n"
         + OPTIONS.get(module, "") +
         "\n[tool.pytest.ini_options]\naddopts = \"-ra\"\n"
     )
