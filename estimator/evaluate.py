@@ -446,15 +446,16 @@ _TRUTH_INSTANCE_FIELDS = ("truth_bands", "found_bands", "recall")
 def merge_label_scores(truth_summary: dict, label_summary: dict) -> dict:
     """One summary of both: ranges (and ``samples``) from the truth's scores, segmentation and instances from the labels'.
 
-    The scene and its frame counts are the truth's (the ranges' denominators); the labels' own
-    frame counts are kept beside them as ``labels_frames`` and ``labels_frames_without_results``.
+    With a truth, the scene and its frame counts are the truth's (the ranges' denominators) and the
+    labels' own frame counts are kept beside them as ``labels_frames`` and
+    ``labels_frames_without_results``; without one (``truth_summary`` empty) they are the labels'.
     """
     out = {k: v for k, v in truth_summary.items() if k not in _TRUTH_INSTANCE_FIELDS}
     own = ("scene", "frames", "frames_without_results")
-    out.update({k: v for k, v in label_summary.items() if k != "samples" and k not in own})
-    for k in own[1:]:
-        if k in label_summary:
-            out[f"labels_{k}"] = label_summary[k]
+    with_truth = bool(truth_summary)
+    out.update({k: v for k, v in label_summary.items() if k != "samples" and not (with_truth and k in own)})
+    if with_truth:
+        out.update({f"labels_{k}": label_summary[k] for k in own[1:] if k in label_summary})
     return out
 
 

@@ -141,6 +141,10 @@ def test_both_options_take_instances_from_the_labels_and_samples_from_the_truth(
     # the scene and its frames are the truth's (the ranges' denominators), the labels' beside them
     assert (m["scene"], m["frames"], m["labels_frames"], m["labels_frames_without_results"]) == ("s", 2, 3, 1)
     assert "frames_without_results" not in m
+    # labels alone: their own scene and frames
+    alone = merge_label_scores({}, labels)
+    assert (alone["scene"], alone["frames"], alone["frames_without_results"]) == ("yolo", 3, 1)
+    assert "labels_frames" not in alone and "samples" not in alone
     assert m["samples"] == 40 and m["rmse_m"] == 0.1 and m["coverage"] == 0.9
     assert m["recall_seen"] == 1.0 and m["false_positives"] == 0 and m["miou"] == 0.9
     assert not {"recall", "truth_bands", "found_bands"} & set(m)
