@@ -180,3 +180,13 @@ def test_the_rotation_note_in_full():
     assert messages == ["the halves differ by 1.21 px RMS as they are but 0.50 px once a 0.050 deg rotation is "
                         "removed: the principal point trades against the camera's rotation (narrow field of view); "
                         "measure the pitch with these same intrinsics"]
+
+
+def test_the_held_out_rms_of_the_right_model_is_the_corner_noise(clean):
+    """Views predicted by intrinsics fitted on the other half, each pose fitted alone: what is left
+    is the corners' own noise (sqrt(2) x NOISE_PX per corner, less the 6 pose parameters of each
+    view's 108 residuals, more for the intrinsics' own error), not a multiple or a fraction of it."""
+    s = clean.model_scores
+    right = s[clean.solution.model]
+    assert 0.9 * NOISE_PX * np.sqrt(2) < right < 1.2 * NOISE_PX * np.sqrt(2), s
+    assert all(v >= right / 1.02 for v in s.values())
