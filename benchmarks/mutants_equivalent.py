@@ -41,6 +41,10 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             "None in the array becomes NaN where distort_normalized takes it as float64",
     },
     "calib.camera.x_undistort_normalized": {
+        "det = j00 * j11 + j01 * j10":
+            "only the last step's det J (tol = 0) can meet it, and Newton starts at the distorted point, inside the "
+            "fold: it never reaches the other sheet, where alone j01 j10 could change the sign (the loop's same "
+            "mutant is killed by test_newton_converges_quadratically)",
         "def FN(dist, xy_d, *, iterations: int = 31, tol: float = 1e-14) -> np.ndarray:":
             "31 iterations instead of 30: Newton converges in at most 4 to 6 on any physical lens",
         "good = (np.maximum(np.abs(rx), np.abs(ry)) <= 1e-10) & (det > 0) & (radial > 0)":

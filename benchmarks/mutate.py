@@ -250,16 +250,25 @@ def report(judged: list[str]) -> tuple[str, int]:
             rows.append(f"| `{module}` | not run yet | | | | | not judged |")
             missed |= module in judged
             continue
-        ok = r["score"] is not None and r["score"] >= TARGET and r["not_run"] == 0
+        scored = r["score"] is not None and r["score"] >= TARGET
+        ok = scored and r["not_run"] == 0 and not r["survived"]
         missed |= module in judged and not ok
         score = "-" if r["score"] is None else f"{100 * r['score']:.1f} %"
-        verdict = "met" if ok else ("MISSED" if r["not_run"] == 0 else f"not judged: {r['not_run']} mutants not run yet")
+        if r["not_run"]:
+            verdict = f"not judged: {r['not_run']} mutants not run yet"
+        elif ok:
+            verdict = "met"
+        elif scored:
+            verdict = f"MISSED: score met, {len(r['survived'])} survivors neither killed nor accounted for"
+        else:
+            verdict = "MISSED"
         rows.append(f"| `{module}` | {r['mutants']} | {r['killed']} | {r['equivalent']} | {len(r['survived'])} "
                     f"| {score} | {verdict} |")
         lines += [f"- `{name}`" for name in sorted(r["survived"], key=_sort_key)]
         stale += [f"- {e}" for e in r["stale"]]
     text = ("Mutation score by core module (`make mutate`; target: at least "
-            f"{100 * TARGET:.0f} % killed of the mutants not accounted for as equivalent):\n\n"
+            f"{100 * TARGET:.0f} % killed of the mutants not accounted for as equivalent, and every other "
+            "survivor killed by a test or accounted for):\n\n"
             "| module | mutants | killed | equivalent (with reasons in `benchmarks/mutants_equivalent.py`) "
             "| surviving | score | target |\n"
             "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
