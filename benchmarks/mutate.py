@@ -50,8 +50,8 @@ CORE: dict[str, tuple[str, ...]] = {
     "calib/pitch.py": ("tests/test_pitch.py",),
     "calib/intrinsics.py": ("tests/test_intrinsics.py", "tests/test_intrinsics_checks.py"),
     "calib/config/schema.py": ("tests/test_schema.py", "tests/test_broken_configs.py", "tests/test_strict_yaml.py"),
-    "calib/config/fields.py": ("tests/test_fields.py", "tests/test_schema.py", "tests/test_broken_configs.py",
-                               "tests/test_strict_yaml.py"),
+    "calib/config/fields.py": ("tests/test_fields.py", "tests/test_fields_loading.py", "tests/test_schema.py",
+                               "tests/test_broken_configs.py", "tests/test_strict_yaml.py"),
     "estimator/yolov8.py": ("tests/test_yolov8.py",),
 }
 
