@@ -111,6 +111,14 @@ EQUIVALENT: dict[str, dict[str, str]] = {
     },
     # calib/pitch.py
     "calib.pitch.x__pose_ippe": {
+        "useExtrinsicGuess=True, flags=None)":
+            "SOLVEPNP_ITERATIVE is solvePnP's default: flags=None and no flags are the same refinement",
+        "useExtrinsicGuess=True, )":
+            "SOLVEPNP_ITERATIVE is solvePnP's default: flags=None and no flags are the same refinement",
+        "if not ok or not (np.all(np.isfinite(r)) or np.all(np.isfinite(t))):":
+            "IPPE's degenerate output is NaN in its rotation and its translation together",
+        "n, rvecs, tvecs, errs = cv2.solvePnPGeneric(v.p_board, v.q_px, camera.K, None, flags=cv2.SOLVEPNP_IPPE)":
+            "IPPE's pose is only the start of solvePnP's refinement with the lens's distortion: the same pose",
         "i = int(np.argmin(None))":
             "np.argmin(None) is 0, and OpenCV returns IPPE's solutions sorted by reprojection error",
         "i = int(np.argmin(np.asarray(None).ravel()))":

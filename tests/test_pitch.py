@@ -186,3 +186,10 @@ def test_a_rejected_views_reason_gives_its_own_pitch_and_roll():
     own = next(p for p in measure_pitch(views, CAM, "plumb").per_view if p["view"] == "v3")
     assert r == {"view": "v3", "reason": f"alone it gives pitch {own['pitch_deg']:.2f} / roll {own['roll_deg']:.2f} deg, "
                                          "far from the other views"}
+
+
+def test_an_upside_down_board_seen_by_a_camera_pitched_up():
+    """The flip test reads the board's y axis' vertical component, which is the camera's, not its depth."""
+    res = measure_pitch(_views(-3.0, 0.2, upside_down=(1, 4)), CAM, "plumb")
+    assert res.views_rejected == []
+    assert res.pitch_deg == pytest.approx(-3.0, abs=0.01) and res.roll_deg == pytest.approx(0.2, abs=0.01)
