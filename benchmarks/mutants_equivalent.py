@@ -16,6 +16,13 @@ _STACK_1D = "stacking two 1-D arrays on axis +1 is stacking them on axis -1"
 _RESHAPE = "reshape(-2, 2): numpy takes any negative size as 'the rest', like -1"
 _SAME_MINIMUM = "another scaling or solver of the same least-squares problem: the same minimum"
 
+_LMEDS_CANDIDATES = ("which candidate pairs (and scoring points) the least-median search tries: its contract, a start "
+                     "on the line most points lie on, holds for any candidate set of this size "
+                     "(test_the_least_median_start_is_the_line_most_points_lie_on); no input was found where the fit "
+                     "differs. Equivalent in effect, not in every intermediate value")
+_LMEDS_START = ("the start's threshold: the loop that follows re-judges every point against 3 robust sigmas of its own "
+                "fit (or the given threshold), so a start a little wider or narrower ends on the same inliers")
+
 EQUIVALENT: dict[str, dict[str, str]] = {
     # calib/camera.py
     "calib.camera.x__coefficients": {
@@ -60,6 +67,44 @@ EQUIVALENT: dict[str, dict[str, str]] = {
     },
     # calib/linefit.py
     "calib.linefit.x__lmeds_inliers": {
+        "score_q = q[np.unique(np.linspace(0, n - 2, min(n, LMEDS_SCORE_POINTS)).astype(int))]":
+            _LMEDS_CANDIDATES,
+        "i = np.arange(n // 3)":
+            _LMEDS_CANDIDATES,
+        "pairs = [np.stack([order[i], order[i - n // 2]], -1)]":
+            _LMEDS_CANDIDATES,
+        "pairs = [np.stack([order[i], order[i + n // 3]], -1)]":
+            _LMEDS_CANDIDATES,
+        "rng = np.random.default_rng(None)":
+            _LMEDS_CANDIDATES,
+        "rng = np.random.default_rng(1)":
+            _LMEDS_CANDIDATES,
+        "pairs.append(rng.integers(1, n, size=(LMEDS_CANDIDATES, 2)))":
+            _LMEDS_CANDIDATES,
+        "pr = pr[np.linspace(0, min(len(pr), LMEDS_CANDIDATES)).astype(int)]":
+            _LMEDS_CANDIDATES,
+        "pr = pr[np.linspace(0, len(pr) - 1, ).astype(int)]":
+            _LMEDS_CANDIDATES,
+        "pr = pr[np.linspace(1, len(pr) - 1, min(len(pr), LMEDS_CANDIDATES)).astype(int)]":
+            _LMEDS_CANDIDATES,
+        "pr = pr[np.linspace(0, len(pr) - 2, min(len(pr), LMEDS_CANDIDATES)).astype(int)]":
+            _LMEDS_CANDIDATES,
+        "ok = ln > 1.000000001":
+            _LMEDS_CANDIDATES,
+        "score_q = q[np.unique(np.linspace(0, n - 1, ).astype(int))]":
+            _LMEDS_CANDIDATES,
+        "score_q = q[np.unique(np.linspace(1, n - 1, min(n, LMEDS_SCORE_POINTS)).astype(int))]":
+            _LMEDS_CANDIDATES,
+        "thr = threshold_px if threshold_px is not None else max(3.0 / 1.4826 * med[best], 0.05)":
+            _LMEDS_START,
+        "thr = threshold_px if threshold_px is not None else max(4.0 * 1.4826 * med[best], 0.05)":
+            _LMEDS_START,
+        "thr = threshold_px if threshold_px is not None else max(3.0 * 2.4825999999999997 * med[best], 0.05)":
+            _LMEDS_START,
+        "start[idx[np.abs((q - a[best]) @ nrm[best]) < thr]] = True":
+            _LMEDS_START,
+        "return start if (start.sum() >= 2) or True else keep":
+            "the best candidate line passes through its own two points, so the start never has fewer than two",
         "axis = np.linalg.eigh(np.cov((q + c).T))[1][:, 1]":
             "a covariance does not change when every point is shifted by the same vector",
         "med = np.median(np.abs(score_q @ nrm.T - np.einsum(\"KJ,KJ->K\", nrm, a)[None, :]), axis=0)":

@@ -237,6 +237,9 @@ def test_the_coincidence_tolerance_is_on_the_larger_scatter_eigenvalue():
         fit = fit_line_tls([u * 0.0, u * 2.2e-9])  # 1.21e-18: a line, along u
         assert fit and np.allclose(np.abs(fit.direction), np.abs(u))
     assert fit_line_tls([[0.0, 0.0], [0.0, 1.0]]).direction == pytest.approx([0.0, 1.0])
+    # on the diagonal the eigenvalue is 0.5 (sxx + syy) + |sxy|: 0.90e-18 coincides
+    u = np.array([np.sqrt(0.5), np.sqrt(0.5)])
+    assert not fit_line_tls([u * 0.0, u * 1.9e-9])
 
 
 def test_the_least_median_start_is_the_line_most_points_lie_on():
@@ -270,9 +273,11 @@ def test_two_points_make_a_robust_line_and_a_start_of_two_is_followed():
     start = np.array([True, True, False, False, False, False])
     got = fit_line_robust(p, start=start, threshold_px=0.1)
     assert got.inliers.tolist() == start.tolist() and got.direction == pytest.approx([1.0, 0.0])
-    # a start given as 0 / 1 numbers is a mask like a boolean one
+    # a start given as 0 / 1 numbers is a mask like a boolean one (not a list of indices)
     got_int = fit_line_robust(p, start=[1, 1, 0, 0, 0, 0], threshold_px=0.1)
     assert got_int.inliers.tolist() == start.tolist()
+    got_last = fit_line_robust(p, start=[0, 0, 0, 0, 1, 1], threshold_px=0.1)
+    assert got_last.inliers.tolist() == [False, False, True, True, True, True] and got_last.point[1] == pytest.approx(5.0)
 
 
 def test_the_last_iterations_inliers_are_checked_against_min_inliers_too():
@@ -294,3 +299,11 @@ def test_float32_weights_are_summed_in_float64():
         a, b = fit(w), fit(w.astype(np.float64))
         np.testing.assert_allclose(a.point, b.point, rtol=1e-13)
         assert a.rms == pytest.approx(b.rms, rel=1e-12)
+
+
+def test_a_given_threshold_that_keeps_only_the_least_median_pair_starts_from_that_pair():
+    """Six points on no line, a 0.1 px threshold: the start is the best candidate's two points,
+    and the loop keeps them (starting from all six instead, no point lies within 0.1 px)."""
+    p = np.array([[0.0, 0.0], [10.0, 3.0], [3.0, 9.0], [7.0, -4.0], [-5.0, 6.0], [12.0, 11.0]])
+    fit = fit_line_robust(p, threshold_px=0.1)
+    assert fit and fit.inliers.sum() == 2 and fit.rms == pytest.approx(0.0, abs=1e-9)
