@@ -483,3 +483,107 @@ def test_the_periodic_design_is_centred_per_edge_and_needs_enough_points():
     c = np.cos(2 * np.pi * pt[:, None] * np.arange(1, PERIODIC_HARMONICS + 1))
     np.testing.assert_allclose(B[:need, :PERIODIC_HARMONICS], c - c.mean(axis=0), atol=1e-12)
     assert _periodic_design(pt[:-1], pb) is None and _periodic_design(pt, pb[:need - 1]) is None
+
+
+# ------------------------------------------------------------ band_ranges' paths and line rows
+
+
+def _band(cal=None):
+    cal = cal or Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t, q_b, P, d = _band_points(cal, 2.45, 0.0, 25.0, 40.0, 1.7)
+    return cal, fit_band_lines(cal, q_t, q_b), np.quantile(q_t[:, 0], [0.1, 0.3, 0.5, 0.7, 0.9]), P, d
+
+
+def test_the_first_look_is_the_same_band_without_sigmas():
+    cal, lines, u, P, d = _band()
+    full = band_ranges(cal, lines, u, H)
+    first = band_ranges(cal, lines, u, H, with_sigma=False)
+    for name in ("u", "v_top", "v_bottom", "range_m", "p_xz_m"):
+        np.testing.assert_allclose(getattr(first, name), getattr(full, name), rtol=1e-12, err_msg=name)
+    assert first.range_sigma_m.shape == (5,) and np.isnan(first.range_sigma_m).all()
+    np.testing.assert_allclose(first.side.direction, full.side.direction, atol=1e-12)
+    # the ground points are the ranges' points: their horizontal distance is the range
+    np.testing.assert_allclose(np.hypot(full.p_xz_m[:, 0], full.p_xz_m[:, 1]), full.range_m, rtol=1e-12)
+    # whole-number columns are columns too
+    ints = band_ranges(cal, lines, np.round(u).astype(int), H)
+    assert ints.u.dtype == np.float64
+    np.testing.assert_allclose(ints.range_m, band_ranges(cal, lines, np.round(u), H).range_m, rtol=1e-12)
+
+
+def test_columns_the_lines_do_not_cover_are_dropped_and_too_few_are_a_failure():
+    from calib.linefit import LineFit
+
+    cal = Calibration(CAM, np.radians(8.0), 0.0)
+    # two lines that cross at column 700: the bottom line is below the top one only left of it
+    top = LineFit(np.array([700.0, 150.0]), np.array([1.0, 0.05]) / np.hypot(1.0, 0.05), 0.05, np.ones(10, bool))
+    bot = LineFit(np.array([700.0, 150.0]), np.array([1.0, -0.05]) / np.hypot(1.0, 0.05), 0.05, np.ones(10, bool))
+    from estimator.bandgeometry import BandLines
+
+    lines = BandLines(top, bot, 0.05, 0.05, 10, 10, 50.0, 50.0)
+    br = band_ranges(cal, lines, np.array([600.0, 650.0, 690.0, 710.0, 750.0]), H)
+    assert br and br.u.tolist() == [600.0, 650.0, 690.0]
+    two = band_ranges(cal, lines, np.array([600.0, 650.0, 710.0]), H)
+    assert two and len(two.u) == 2
+    one = band_ranges(cal, lines, np.array([600.0, 710.0, 750.0]), H)
+    assert not one and one.reason == "the edge lines do not cover the band's columns"
+
+
+def test_line_rows_are_the_lines_rows_without_distortion_and_the_distorted_images_with_it():
+    from scipy.optimize import brentq
+
+    from calib.camera import project_points
+    from calib.linefit import LineFit
+    from estimator.bandgeometry import line_rows_at_columns
+
+    d = np.array([1.0, 0.12]) / np.hypot(1.0, 0.12)
+    line = LineFit(np.array([400.0, 200.0]), d, 0.0, np.ones(2, bool))
+    u = np.array([20.0, 300.0, 650.0, 1250.0])
+    pin = Calibration(CameraModel((1280, 720), 2950.0, 2968.0, 652.0, 348.5), 0.1, 0.0)
+    np.testing.assert_allclose(line_rows_at_columns(pin, line, u), 200.0 + (u - 400.0) * 0.12, atol=1e-9)
+    # with distortion: the row where the ideal line's distorted image crosses each column (root finding)
+    cal = Calibration(CAM, 0.1, 0.0)  # the telephoto's mild barrel and tangential terms
+    cam = cal.camera
+
+    def distorted(t):
+        p = line.point + t * d
+        return project_points(cam, [(p[0] - cam.cx) / cam.fx, (p[1] - cam.cy) / cam.fy, 1.0])
+
+    def t_at(uu):
+        t0 = (uu - line.point[0]) / d[0]
+        return brentq(lambda t: distorted(t)[0] - uu, t0 - 200.0, t0 + 200.0)
+
+    ref = [distorted(t_at(uu))[1] for uu in u]
+    np.testing.assert_allclose(line_rows_at_columns(cal, line, u), ref, atol=2e-3)
+    vertical = LineFit(np.array([400.0, 200.0]), np.array([0.0, 1.0]), 0.0, np.ones(2, bool))
+    rows = line_rows_at_columns(pin, vertical, u)
+    assert rows.shape == (4,) and np.isnan(rows).all()
+
+
+def test_independent_calibration_sigmas_add_in_variance():
+    from dataclasses import replace
+
+    cal, lines, u, _, _ = _band()
+    base = band_ranges(cal, lines, u, H).range_sigma_m ** 2
+    terms = dict(pitch_std_rad=np.radians(0.03), roll_std_rad=np.radians(0.5), fx_std_px=3.0,
+                 dist_std=(0.01, 0.0, 0.0, 0.0, 0.0))
+    alone = {k: band_ranges(replace(cal, **{k: v}), lines, u, H).range_sigma_m ** 2 - base for k, v in terms.items()}
+    assert all(np.all(a > 0.05 * base) for a in alone.values()), alone
+    together = band_ranges(replace(cal, **terms), lines, u, H).range_sigma_m ** 2
+    np.testing.assert_allclose(together, base + sum(alone.values()), rtol=1e-9)
+
+
+def test_with_exact_edges_over_many_columns_the_sigma_is_the_edges_systematic_floor():
+    """Lines known far better than EDGE_SYSTEMATIC_PX: the relative sigma is sqrt(2) x that floor
+    (one per edge) over the band's pixel height, what averaging over columns cannot remove."""
+    from calib.camera import undistort_points_px
+    from estimator.bandgeometry import EDGE_SYSTEMATIC_PX
+
+    cal = Calibration(CAM, np.radians(8.0), 0.0)
+    q_t, q_b, P, d = _band_points(cal, 2.45, 0.0, 25.0, 40.0, 1.7, n=20000)
+    lines = fit_band_lines(cal, q_t, q_b, sigma_floor_px=1e-6)
+    u = np.quantile(q_t[:, 0], [0.3, 0.5, 0.7])
+    br = band_ranges(cal, lines, u, H)
+    top = undistort_points_px(cal.camera, np.stack([br.u, br.v_top], -1))
+    bot = undistort_points_px(cal.camera, np.stack([br.u, br.v_bottom], -1))
+    h = np.linalg.norm(bot - top, axis=1)  # about the band's ideal pixel height
+    np.testing.assert_allclose(br.range_sigma_m / br.range_m, np.sqrt(2) * EDGE_SYSTEMATIC_PX / h, rtol=0.08)
