@@ -587,3 +587,13 @@ def test_with_exact_edges_over_many_columns_the_sigma_is_the_edges_systematic_fl
     bot = undistort_points_px(cal.camera, np.stack([br.u, br.v_bottom], -1))
     h = np.linalg.norm(bot - top, axis=1)  # about the band's ideal pixel height
     np.testing.assert_allclose(br.range_sigma_m / br.range_m, np.sqrt(2) * EDGE_SYSTEMATIC_PX / h, rtol=0.08)
+
+
+def test_columns_the_traced_line_does_not_reach_are_nan_not_extrapolated():
+    from calib.linefit import LineFit
+    from estimator.bandgeometry import line_rows_at_columns
+
+    strong = Calibration(CameraModel((1280, 720), 800.0, 806.0, 630.0, 370.0, (-0.32, 0.12, 1e-3, -8e-4, -0.02)), 0.1, 0.0)
+    line = LineFit(np.array([400.0, 200.0]), np.array([1.0, 0.12]) / np.hypot(1.0, 0.12), 0.0, np.ones(2, bool))
+    rows = line_rows_at_columns(strong, line, np.array([20.0, 640.0, 1250.0]))
+    assert np.isnan(rows[0]) and np.isnan(rows[2]) and np.isfinite(rows[1])
