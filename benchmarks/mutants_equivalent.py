@@ -23,6 +23,9 @@ _LMEDS_CANDIDATES = ("which candidate pairs (and scoring points) the least-media
 _LMEDS_START = ("the start's threshold: the loop that follows re-judges every point against 3 robust sigmas of its own "
                 "fit (or the given threshold), so a start a little wider or narrower ends on the same inliers")
 
+_TRACE = ("the traced span and its sampling: the 20 px extension each side and a point every 8 px leave the rows "
+          "exact to 1e-3 px (test_line_rows_are_the_lines_rows...) with any of these margins and densities")
+
 EQUIVALENT: dict[str, dict[str, str]] = {
     # calib/camera.py
     "calib.camera.x__coefficients": {
@@ -211,6 +214,40 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             _PROMOTED,
     },
     # estimator/bandgeometry.py
+    "estimator.bandgeometry.x_band_ranges": {
+        "if sigma >= 0:":
+            "a zero sigma moves nothing: the term it adds is 0 either way",
+        "q, _, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, pitch, roll, None)":
+            "every ground point of an exact band is a side-line inlier: fixing the inliers or refitting gives the same line",
+        "q, _, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, pitch, roll, )":
+            "every ground point of an exact band is a side-line inlier: fixing the inliers or refitting gives the same line",
+        "good = np.isfinite(rng) | np.isfinite(var)":
+            "the variance is finite wherever the range is (each term is a finite range change squared)",
+        "ok = np.isfinite(v_top) & np.isfinite(v_bot) & (v_bot >= v_top)":
+            _MEASURE_ZERO,
+    },
+    "estimator.bandgeometry.x_line_rows_at_columns": {
+        "def FN(cal: Calibration, line: LineFit, u_px: np.ndarray, *, margin_px: float = 5.0) -> np.ndarray:":
+            _TRACE,
+        "lo, hi = float(np.min(u_px)) + margin_px, float(np.max(u_px)) + margin_px":
+            _TRACE,
+        "lo, hi = float(np.min(u_px)) - margin_px, float(np.max(u_px)) - margin_px":
+            _TRACE,
+        "ts = np.linspace(min(t0, t1) - 20, max(t0, t1) + 20, )":
+            _TRACE,
+        "ts = np.linspace(min(t0, t1) - 21, max(t0, t1) + 20, max(int(abs(t1 - t0) / 8), 8) + 6)":
+            _TRACE,
+        "ts = np.linspace(min(t0, t1) - 20, max(t0, t1) + 21, max(int(abs(t1 - t0) / 8), 8) + 6)":
+            _TRACE,
+        "ts = np.linspace(min(t0, t1) - 20, max(t0, t1) + 20, max(int(abs(t1 - t0) * 8), 8) + 6)":
+            _TRACE,
+        "ts = np.linspace(min(t0, t1) - 20, max(t0, t1) + 20, max(int(abs(t1 - t0) / 9), 8) + 6)":
+            _TRACE,
+        "ts = np.linspace(min(t0, t1) - 20, max(t0, t1) + 20, max(int(abs(t1 - t0) / 8), 9) + 6)":
+            _TRACE,
+        "ts = np.linspace(min(t0, t1) - 20, max(t0, t1) + 20, max(int(abs(t1 - t0) / 8), 8) + 7)":
+            _TRACE,
+    },
     "estimator.bandgeometry.x__joint_height_sigma": {
         "h = _joint_heights(cal, jf.x[None, :] - np.concatenate([np.diag(steps), -np.diag(steps)]), jf.u_ref_px, u_ideal)":
             "the steps' sign flips the gradient, and the variance is quadratic in it",
