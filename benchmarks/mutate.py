@@ -58,7 +58,9 @@ CORE: dict[str, tuple[str, ...]] = {
 # mutmut's options for a module, beside the defaults: onnxruntime's threads do not survive
 # mutmut's fork of a warmed-up worker (every mutant timed out), so the decoder's mutants run
 # each in a fresh process
-OPTIONS: dict[str, str] = {"estimator/yolov8.py": 'process_isolation = "spawn"\n'}
+# (slower: a fresh process imports torch and onnxruntime, seconds of CPU that mutmut's timeout,
+# scaled from the tests' own time, must allow for)
+OPTIONS: dict[str, str] = {"estimator/yolov8.py": 'process_isolation = "spawn"\ntimeout_constant = 60.0\n'}
 
 COPIED = ("calib", "estimator", "sim", "tests", "fleet_configs", "docs", "README.md")
 KILLED = ("killed", "timeout", "segfault", "caught by type check")  # mutmut's statuses that count as killed
