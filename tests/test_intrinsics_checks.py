@@ -190,3 +190,21 @@ def test_the_held_out_rms_of_the_right_model_is_the_corner_noise(clean):
     right = s[clean.solution.model]
     assert 0.9 * NOISE_PX * np.sqrt(2) < right < 1.2 * NOISE_PX * np.sqrt(2), s
     assert all(v >= right / 1.02 for v in s.values())
+
+
+def test_split_half_compares_the_two_cameras_by_hand():
+    """Two halves' cameras given (fits): B's principal point 3 px right of A's, nothing else.
+    Through B, A's pixel lands 3 px right everywhere (no distortion): raw RMS and max 3 px; a
+    rotation of atan(3 / f) about the vertical axis takes almost all of it away."""
+    f = 2950.0
+    K_a = np.array([[f, 0.0, 640.0], [0.0, f, 360.0], [0.0, 0.0, 1.0]])
+    K_b = K_a.copy()
+    K_b[0, 2] += 3.0
+    views = [View(f"v{i}", np.arange(1), np.zeros((1, 3)), np.zeros((1, 2))) for i in range(6)]
+    sh = split_half(views, (1280, 720), "k1k2", f, fits={("k1k2", 0): (K_a, np.zeros(5)), ("k1k2", 1): (K_b, np.zeros(5))})
+    assert sh["available"] is True and sh["cx_px"] == [640.0, 643.0] and sh["fx_px"] == [f, f]
+    assert sh["raw_px"] == {"rms": pytest.approx(3.0, abs=1e-9), "max": pytest.approx(3.0, abs=1e-9)}
+    assert sh["rotation_deg"] == pytest.approx(np.degrees(np.arctan(3.0 / f)), rel=0.02)
+    # what a rotation cannot take: about 3 px x tan^2 of the field angle, 0.19 px at the corners
+    assert 0.01 < sh["after_rotation_px"]["rms"] < 0.1 and 0.05 < sh["after_rotation_px"]["max"] < 0.25
+    assert split_half(views[:5], (1280, 720), "k1k2", f) == {"available": False, "reason": "needs at least 6 views, got 5"}
