@@ -212,6 +212,8 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             _MEASURE_ZERO,
     },
     "calib.pitch.x_measure_pitch": {
+        "dof = max(len(sol.fun) - len(sol.x), 2)":
+            "the degrees of freedom are hundreds (108 residuals a view, 4 parameters a view and 2): the floor of 1 or 2 never applies",
         "base = _FLIP if R[1, 1] <= 0 else np.eye(3)":
             _MEASURE_ZERO,
         "sol = least_squares(residuals, np.array(x0), method=\"lm\", x_scale=None)":
