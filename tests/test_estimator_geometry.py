@@ -597,3 +597,26 @@ def test_columns_the_traced_line_does_not_reach_are_nan_not_extrapolated():
     line = LineFit(np.array([400.0, 200.0]), np.array([1.0, 0.12]) / np.hypot(1.0, 0.12), 0.0, np.ones(2, bool))
     rows = line_rows_at_columns(strong, line, np.array([20.0, 640.0, 1250.0]))
     assert np.isnan(rows[0]) and np.isnan(rows[2]) and np.isfinite(rows[1])
+
+
+def test_a_homogeneous_line_as_a_line_fit_by_hand():
+    """_line_fit_of: the line 3u + 4v - 50 = 0 (normal (0.6, 0.8), 10 px from the origin) through
+    points 1 px and 3 px to either side of it: the point is their centroid's foot on the line,
+    the direction has its larger component positive, the rms their RMS distance."""
+    from estimator.bandgeometry import _line_fit_of
+
+    line_h = np.array([3.0, 4.0, -50.0])
+    n = np.array([0.6, 0.8])
+    foot = 10.0 * n
+    along = np.array([0.8, -0.6])
+    q = np.array([foot + 5 * along + 1.0 * n, foot - 5 * along - 3.0 * n, foot + 2 * along + 2.0 * n])
+    fit = _line_fit_of(line_h, q, np.array([True, False, True, True]))
+    np.testing.assert_allclose(fit.direction, [0.8, -0.6])
+    np.testing.assert_allclose(fit.point, q.mean(axis=0) - np.mean([1.0, -3.0, 2.0]) * n, atol=1e-12)
+    assert abs(float((fit.point - foot) @ n)) < 1e-12  # on the line
+    assert fit.rms == pytest.approx(np.sqrt((1 + 9 + 4) / 3))
+    assert fit.inliers.tolist() == [True, False, True, True]
+    # a line given with the opposite sign is the same line
+    flipped = _line_fit_of(-line_h, q, fit.inliers)
+    np.testing.assert_allclose(flipped.direction, fit.direction)
+    np.testing.assert_allclose(flipped.point, fit.point, atol=1e-12)
