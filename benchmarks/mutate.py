@@ -219,16 +219,10 @@ def results(module: str) -> dict | None:
     status = {k: ("not run" if v is None else status_by_exit_code[v]) for k, v in codes.items()}
     survivors = sorted(k for k, s in status.items() if s not in KILLED and s != "not run")
     prefix = _slug(module) + "."
-    accounted, live, used = [], [], set()
-    for k in survivors:
-        fn = k.rsplit("__mutmut_", 1)[0]
-        line = _mutated_line(bodies, k)
-        if line is not None and line in EQUIVALENT.get(fn, {}):
-            accounted.append(k)
-            used.add((fn, line))
-        else:
-            live.append(k)
-    mutated = {(k.rsplit("__mutmut_", 1)[0], _mutated_line(bodies, k)) for k in codes}
+    line_of = {k: (k.rsplit("__mutmut_", 1)[0], _mutated_line(bodies, k)) for k in codes}  # (function, line)
+    accounted = [k for k in survivors if line_of[k][1] is not None and line_of[k][1] in EQUIVALENT.get(line_of[k][0], {})]
+    live = [k for k in survivors if k not in set(accounted)]
+    mutated = set(line_of.values())
     stale = [f"{fn}: {line}" for fn, lines in EQUIVALENT.items() if fn.startswith(prefix)
              for line in lines if (fn, line) not in mutated]
     killed = sum(s in KILLED for s in status.values())
