@@ -29,7 +29,7 @@ def _Rx(a: float) -> np.ndarray:
 
 
 def _views(pitch_deg, roll_deg, n=8, noise_px=0.08, seed=0, board="plumb", off_plumb_deg=None, cam=CAM,
-           yaw_deg=None, upside_down=()):
+           yaw_deg=None, upside_down=(), grid=GRID):
     """n views of a board whose y axis (plumb) or normal (level) is gravity, at 3-4.5 m.
 
     off_plumb_deg: {view index: degrees the board hangs off plumb, tilting towards the camera};
@@ -51,10 +51,10 @@ def _views(pitch_deg, roll_deg, n=8, noise_px=0.08, seed=0, board="plumb", off_p
         if tilt is not None:
             R_lb = _Rx(np.radians(tilt)) @ R_lb
         centre_level = np.array([rng.uniform(-0.4, 0.4), rng.uniform(0.1, 0.6), rng.uniform(3.0, 4.5)])
-        p_level = (GRID - GRID.mean(0)) @ R_lb.T + centre_level
+        p_level = (grid - grid.mean(0)) @ R_lb.T + centre_level
         p_cam = p_level @ R_lc  # R_lc.T @ p for each row
-        q = project_points(cam, p_cam) + rng.normal(0, noise_px, (len(GRID), 2))
-        views.append(View(f"v{k}", np.arange(len(GRID)), GRID.copy(), q))
+        q = project_points(cam, p_cam) + rng.normal(0, noise_px, (len(grid), 2))
+        views.append(View(f"v{k}", np.arange(len(grid)), grid.copy(), q))
     return views
 
 
@@ -110,6 +110,26 @@ def test_reported_sigmas_match_the_spread_over_sessions():
     assert 0.7 < np.std(errs_p) / np.median(sp) < 1.4
     assert 0.7 < np.std(errs_r) / np.median(sr) < 1.4
     assert abs(np.mean(errs_p)) < 3 * np.median(sp) / np.sqrt(40)
+
+
+@pytest.mark.parametrize("yaw_deg", [0.0, 20.0])
+def test_sigmas_of_a_small_board_count_its_few_degrees_of_freedom(yaw_deg):
+    """One view of a 3 x 2 board: 12 residuals for 6 unknowns, so the residuals' variance must be
+    divided by 6, not 12 or 18, and the roll's own variance (not its covariance with the board's yaw,
+    which is large for a board facing the camera) taken. Monte Carlo over 100 draws of fresh noise:
+    the RMS reported sigma is the spread within +-20 % (sampling error about 7 %, and a 6-point view is
+    slightly non-linear)."""
+    grid = np.array([(i * 0.2, j * 0.2, 0.0) for j in range(2) for i in range(3)])
+    errs_p, errs_r, sp, sr = [], [], [], []
+    for seed in range(100):
+        res = measure_pitch(_views(8.0, 0.35, n=1, seed=seed, noise_px=0.1, yaw_deg=yaw_deg, grid=grid), CAM, "plumb")
+        errs_p.append(res.pitch_deg - 8.0)
+        errs_r.append(res.roll_deg - 0.35)
+        sp.append(res.pitch_std_deg)
+        sr.append(res.roll_std_deg)
+    rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
+    assert 0.8 < np.std(errs_p) / rms(sp) < 1.25
+    assert 0.8 < np.std(errs_r) / rms(sr) < 1.25
 
 
 def test_horizon_row_is_where_a_far_level_point_projects():
