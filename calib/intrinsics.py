@@ -258,22 +258,18 @@ def split_half(views: list[View], image_size, model: str, f_init, fits: dict | N
             "rotation_deg": angle}
 
 
-def calibrate(views: list[View], image_size, *, model: str | None = None, f_init_px: float | None = None,
-              min_views: int = 4, max_rounds: int = 5) -> CalibrationResult:
-    """The whole procedure: reject, choose the model, solve, cross-validate, judge."""
-    if len(views) < min_views:
-        raise ValueError(f"views: need at least {min_views} usable views, got {len(views)}")
-    current = list(views)
-    first = model or "k1k2p1p2k3"
-    held_out: list[View] = []
-    dropped = 0
-    # Corners that do not fit go first (a corner refined onto the wrong
-    # feature); then views, one at a time, the worst first, so that a few bad
-    # views cannot inflate the median and take good ones with them.
-    sol = None
-    for _ in range(max(3, len(views))):
-        sol = solve(current, image_size, first, f_init_px, with_std=False)
-        corner_thr, view_thr, med = _thresholds(sol)
+def _reject_outliers(views: list[View], image_size, model: str, f_init_px, min_views: int):
+    """(solution, views kept, views held out, corners dropped) after outlier rejection.
+
+    Corners that do not fit go first (a corner refined onto the wrong feature); then views,
+    one at a time, the worst first, so that a few bad views cannot inflate the median and
+    take good ones with them. Every round either drops corners, holds out a view or stops:
+    it ends. The solution returned is of the views kept.
+    """
+    current, held_out, dropped = list(views), [], 0
+    while True:
+        sol = solve(current, image_size, model, f_init_px, with_std=False)
+        corner_thr, view_thr, _ = _thresholds(sol)
         changed = False
         off = [float((np.linalg.norm(r, axis=1) > corner_thr).mean()) for r in sol.residuals]
         for i, (v, r) in enumerate(zip(current, sol.residuals)):
@@ -284,21 +280,24 @@ def calibrate(views: list[View], image_size, *, model: str | None = None, f_init
             current[i] = View(v.name, v.ids[good], v.p_board[good], v.q_px[good])
             changed = True
         if changed:
-            sol = None
             continue
         if len(current) <= min_views:
-            break
+            return sol, current, held_out, dropped
         score = [max(vr / view_thr, f / 0.1) for vr, f in zip(sol.view_rms_px, off)]
         worst = int(np.argmax(score))
         if score[worst] <= 1.0:
-            break
+            return sol, current, held_out, dropped
         held_out.append(current.pop(worst))
-        sol = None  # the solution no longer matches the views
-    if sol is None:
-        sol = solve(current, image_size, first, f_init_px, with_std=False)
-    _, view_thr, med = _thresholds(sol)
+
+
+def calibrate(views: list[View], image_size, *, model: str | None = None, f_init_px: float | None = None,
+              min_views: int = 4) -> CalibrationResult:
+    """The whole procedure: reject, choose the model, solve, cross-validate, judge."""
+    if len(views) < min_views:
+        raise ValueError(f"views: need at least {min_views} usable views, got {len(views)}")
+    sol, current, held_out, dropped = _reject_outliers(views, image_size, model or "k1k2p1p2k3", f_init_px, min_views)
+    corner_thr, view_thr, med = _thresholds(sol)
     rejected = []
-    corner_thr, _, _ = _thresholds(sol)
     for v in held_out:  # a second chance against the final intrinsics
         rms, frac = _heldout_view_fit(sol, v, corner_thr)
         if rms <= view_thr and frac <= 0.1:

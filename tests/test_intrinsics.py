@@ -220,3 +220,27 @@ def test_outlier_views_are_rejected_with_reasons():
 def test_too_few_views_is_a_clear_error():
     with pytest.raises(ValueError, match="need at least 4 usable views, got 2"):
         calibrate(views_for(CAM, 2, np.random.default_rng(4)), CAM.image_size_px)
+
+
+def test_the_initial_camera_is_the_given_focal_length_else_the_boards_else_a_default():
+    """The solver's seed (_K0): the lens's focal length when known, used as is; else OpenCV's
+    estimate from the boards' homographies, within a few % of the truth for a tilted session; else
+    (no views, or boards seen face on, whose homographies say nothing of f) 1.2 x the image width.
+    The principal point starts at the image centre, (w - 1) / 2 and (h - 1) / 2 in pixel centres."""
+    from calib.intrinsics import _K0
+
+    w, h = CAM.image_size_px
+    centre = [[0.0, 0.0, (w - 1) / 2], [0.0, 0.0, (h - 1) / 2], [0.0, 0.0, 1.0]]
+
+    def seed(f):
+        return np.array(centre) + np.diag([f, f, 0.0])
+
+    views = views_for(CAM, 6, np.random.default_rng(3))
+    assert np.array_equal(_K0(CAM.image_size_px, 3100.0, views), seed(3100.0))
+    from_boards = _K0(CAM.image_size_px, None, views)
+    assert from_boards[0, 0] == from_boards[1, 1] == pytest.approx(np.sqrt(CAM.fx * CAM.fy), rel=0.03)
+    assert np.array_equal(from_boards, seed(from_boards[0, 0]))
+    assert np.array_equal(_K0((720, 1280), None), np.array([[1536.0, 0, 359.5], [0, 1536.0, 639.5], [0, 0, 1.0]]))
+    square = np.array([(0.0, 0.0, 0.0), (0.1, 0.0, 0.0), (0.0, 0.1, 0.0), (0.1, 0.1, 0.0)])
+    face_on = [View("face-on", np.arange(4), square, 200.0 + 1000.0 * square[:, :2])]
+    assert np.array_equal(_K0(CAM.image_size_px, None, face_on), seed(1.2 * w))
