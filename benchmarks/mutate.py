@@ -123,6 +123,12 @@ def _sync(src: Path, dst: Path) -> None:
 def run(module: str, max_children: int) -> int:
     work = _prepare(module)
     mutmut = Path(sys.executable).with_name("mutmut")
+    mutated = work / "mutants" / module
+    if mutated.exists() and not mutated.with_name(mutated.name + ".meta").exists():
+        # a run stopped between writing the mutants and their results file: mutmut would take the
+        # module as generated and run none of its mutants, so start that module's work over
+        sys.stderr.write(f"{mutated}: mutants without results (a stopped first run): generating them again\n")
+        shutil.rmtree(work / "mutants")
     sys.stderr.write(f"mutmut on {module} in {work}\n")
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
     return subprocess.run([str(mutmut), "run", "--max-children", str(max_children)], cwd=work, env=env).returncode
