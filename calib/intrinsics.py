@@ -290,22 +290,29 @@ def _reject_outliers(views: list[View], image_size, model: str, f_init_px, min_v
         held_out.append(current.pop(worst))
 
 
+def _second_chance(sol: Solution, held_out: list[View]) -> tuple[list[View], list[dict]]:
+    """(views readmitted, views rejected with their reasons): each held-out view fitted alone
+    against the final intrinsics ``sol``, readmitted when its RMS is within the view threshold
+    and at most 10 % of its corners beyond the corner threshold."""
+    corner_thr, view_thr, med = _thresholds(sol)
+    readmitted, rejected = [], []
+    for v in held_out:
+        rms, frac = _heldout_view_fit(sol, v, corner_thr)
+        if rms <= view_thr and frac <= 0.1:
+            readmitted.append(v)
+        else:
+            rejected.append({"view": v.name, "reason": _view_reason(rms, med, frac, corner_thr)})
+    return readmitted, rejected
+
+
 def calibrate(views: list[View], image_size, *, model: str | None = None, f_init_px: float | None = None,
               min_views: int = 4) -> CalibrationResult:
     """The whole procedure: reject, choose the model, solve, cross-validate, judge."""
     if len(views) < min_views:
         raise ValueError(f"views: need at least {min_views} usable views, got {len(views)}")
     sol, current, held_out, dropped = _reject_outliers(views, image_size, model or "k1k2p1p2k3", f_init_px, min_views)
-    corner_thr, view_thr, med = _thresholds(sol)
-    rejected = []
-    for v in held_out:  # a second chance against the final intrinsics
-        rms, frac = _heldout_view_fit(sol, v, corner_thr)
-        if rms <= view_thr and frac <= 0.1:
-            current.append(v)
-        else:
-            rejected.append({"view": v.name, "reason": _view_reason(rms, med, frac, corner_thr)})
-    if len(current) < min_views:
-        raise ValueError(f"views: only {len(current)} views survive outlier rejection, need {min_views}")
+    readmitted, rejected = _second_chance(sol, held_out)
+    current += readmitted  # at least min_views: rejection holds out no view once min_views are left
     scores, fits = {}, {}
     if model is None:
         model, scores = choose_model(current, image_size, f_init_px, fits=fits)
@@ -316,7 +323,7 @@ def calibrate(views: list[View], image_size, *, model: str | None = None, f_init
     if cov["covered_fraction"] < 0.6:
         warnings.append(f"corners cover only {cov['covered_fraction']:.0%} of the image: add views near the "
                         f"borders and corners")
-    if cov["tilt_deg_max"] is not None and cov["tilt_deg_max"] < 20:
+    if cov["tilt_deg_max"] < 20:  # every view has its pose: never None here
         warnings.append(f"boards tilt at most {cov['tilt_deg_max']:.0f} deg: focal length trades against distance; "
                         "add views tilted 30-40 deg")
     return CalibrationResult(sol, [v.name for v in current], rejected, dropped, scores, half, cov, warnings)
