@@ -620,3 +620,264 @@ def test_a_homogeneous_line_as_a_line_fit_by_hand():
     flipped = _line_fit_of(-line_h, q, fit.inliers)
     np.testing.assert_allclose(flipped.direction, fit.direction)
     np.testing.assert_allclose(flipped.point, fit.point, atol=1e-12)
+
+
+# ------------------------------------------------------------ the common-vanishing-point fit
+
+
+def _ideal_band(cal, x_side, heading_deg, z0, z1, top_y, n=60):
+    """The band's edge points in ideal pixels (the camera without its lens), as _band_points."""
+    from dataclasses import replace
+
+    return _band_points(replace(cal, camera=replace(cal.camera, dist=())), x_side, heading_deg, z0, z1, top_y, n)
+
+
+def _rows_at(q, u):
+    """Row at column u of the straight line through the collinear points q (N, 2)."""
+    slope, icpt = np.polyfit(q[:, 0], q[:, 1], 1)
+    return slope * u + icpt
+
+
+def test_the_heading_of_a_horizontal_directions_vanishing_point_is_that_heading():
+    """_heading_of_image_point against the pinhole projection of the direction itself, at any homogeneous scale
+    (a negative one is the same point, its ray taken forward)."""
+    from dataclasses import replace
+
+    from estimator.bandgeometry import _heading_of_image_point, _horizontal_vanishing_point
+
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    pin = replace(CAM, dist=())
+    for deg in (-30.0, 4.0, 60.0):
+        h = np.radians(deg)
+        vp = project_level_points(pin, np.array([[np.sin(h), 0.0, np.cos(h)]]), cal.pitch_rad, cal.roll_rad)[0]
+        hv = _horizontal_vanishing_point(cal, h)
+        np.testing.assert_allclose(hv[:2] / hv[2], vp, atol=1e-9)
+        for scale in (1.0, 2.5, -0.7):
+            assert _heading_of_image_point(cal, scale * np.array([vp[0], vp[1], 1.0])) == pytest.approx(h, abs=1e-12)
+
+
+def test_the_joint_fit_starts_from_the_lines_own_meeting_point():
+    """Exact lines are their own solution: with no step taken, the fit's parameters are the true heading and
+    the lines' rows at the mean column of the points."""
+    from calib.linefit import fit_line_tls
+    from estimator.bandgeometry import _common_vanishing_point_fit
+
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    for heading, x_side in ((4.0, 2.45), (-10.0, -2.0)):
+        q_t, q_b, _, _ = _ideal_band(cal, x_side, heading, 25.0, 40.0, 1.7)
+        q_b = q_b[10:]  # the edges' points over different columns: their mean column is neither's centroid
+        u_ref = np.mean(np.r_[q_t[:, 0], q_b[:, 0]])
+        *_, jf = _common_vanishing_point_fit(cal, q_t, q_b, fit_line_tls(q_t), fit_line_tls(q_b), iterations=0)
+        assert jf.u_ref_px == pytest.approx(u_ref, abs=1e-9)
+        np.testing.assert_allclose(jf.x, [np.radians(heading), _rows_at(q_t, u_ref), _rows_at(q_b, u_ref)],
+                                   rtol=0, atol=1e-8)
+
+
+def test_the_joint_fit_converges_to_the_exact_lines_from_a_poor_start():
+    """Either line started 4-5 degrees and 10-20 px off: the steps stop only once each parameter has settled."""
+    from calib.linefit import LineFit, fit_line_tls
+    from estimator.bandgeometry import _common_vanishing_point_fit
+
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t, q_b, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 40.0, 1.7)
+    u_ref = np.mean(np.r_[q_t[:, 0], q_b[:, 0]])
+    truth = [np.radians(4.0), _rows_at(q_t, u_ref), _rows_at(q_b, u_ref)]
+
+    def off(fit, deg, px):
+        c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+        return LineFit(fit.point + px * fit.normal, np.array([[c, -s], [s, c]]) @ fit.direction, 0.0, fit.inliers)
+
+    t, b = fit_line_tls(q_t), fit_line_tls(q_b)
+    for top, bottom in ((off(t, 0.0, 10.0), off(b, 4.0, -1.0)), (off(t, -1.4, -3.3), off(b, 0.4, -15.5))):
+        *_, jf = _common_vanishing_point_fit(cal, q_t, q_b, top, bottom)
+        np.testing.assert_allclose(jf.x, truth, rtol=0, atol=1e-9)
+
+
+def _joint_normal_equations(cal, jf, qt, qb):
+    """Residuals (N,) and Jacobian (N, 3) of the joint fit at ``jf.x``, by a second route: each point's
+    distance from the line through the heading's vanishing point (the pinhole projection of the direction)
+    and (u_ref, row), and central differences of steps other than the fit's."""
+    from dataclasses import replace
+
+    pin = replace(cal.camera, dist=())
+
+    def residuals(x):
+        vp = project_level_points(pin, np.array([[np.sin(x[0]), 0.0, np.cos(x[0])]]), cal.pitch_rad, cal.roll_rad)[0]
+        out = []
+        for q, row in ((qt, x[1]), (qb, x[2])):
+            a = np.array([jf.u_ref_px, row])
+            e = (vp - a) / np.linalg.norm(vp - a)
+            out.append(e[0] * (q[:, 1] - a[1]) - e[1] * (q[:, 0] - a[0]))
+        return np.concatenate(out)
+
+    steps = np.array([1e-7, 1e-5, 1e-5])
+    J = np.stack([(residuals(jf.x + s) - residuals(jf.x - s)) / (2 * s.sum()) for s in np.diag(steps)], -1)
+    return residuals(jf.x), J
+
+
+def test_the_joint_fits_covariance_is_the_residual_scatter_over_its_normal_matrix():
+    """cov = s^2 (J^T J)^-1 at the solution (where a Gauss-Newton step is 0), s^2 the residuals' sum of squares over
+    N - 3 or, for lines exact to better than it, the floor squared."""
+    from calib.linefit import fit_line_tls
+    from estimator.bandgeometry import _common_vanishing_point_fit
+
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t, q_b, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 120.0, 1.7, n=40)  # out to 120 m: the lines near their vanishing point
+    rng = np.random.default_rng(21)
+    nt, nb = q_t + rng.normal(0, 0.3, q_t.shape), q_b + rng.normal(0, 0.3, q_b.shape)
+    # noisy, exact with a floor given, exact with the fit's default floor, two points an edge (N - 3 = 1)
+    cases = [(nt, nb, 0.02, True), (q_t, q_b, 0.05, True), (q_t, q_b, None, False), (nt[::13][:2], nb[::13][:2], 0.02, False)]
+    for qt, qb, floor, whole in cases:
+        if whole:
+            jf = fit_band_lines(cal, qt, qb, undistorted=True, sigma_floor_px=floor).joint
+        else:
+            kw = {} if floor is None else dict(sigma_floor_px=floor)
+            *_, jf = _common_vanishing_point_fit(cal, qt, qb, fit_line_tls(qt), fit_line_tls(qb), **kw)
+            floor = floor or 0.02
+        r, J = _joint_normal_equations(cal, jf, qt, qb)
+        assert np.all(np.abs(np.linalg.lstsq(J, r, rcond=None)[0]) < [1e-10, 1e-6, 1e-6])  # the least-squares solution
+        s2 = max(r @ r / (len(r) - 3), floor**2)
+        np.testing.assert_allclose(jf.cov, s2 * np.linalg.inv(J.T @ J), rtol=1e-6)
+    assert s2 == pytest.approx(r @ r)  # the last case's: N - 3 = 1
+
+
+def test_the_joint_fits_covariance_with_the_window_pattern_is_the_lines_block_beside_the_patterns_terms():
+    from estimator.bandgeometry import _periodic_design
+
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t, q_b, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 40.0, 1.7, n=80)
+    ph = (np.mod(q_t[:, 0] / 7.0, 1.0), np.mod(q_b[:, 0] / 7.0 + 0.3, 1.0))  # the bottom's windows a third along
+    saw = lambda p: 0.3 * (2 * p - 1)
+    rng = np.random.default_rng(22)
+    qt = q_t + np.stack([np.zeros(80), saw(ph[0]) + rng.normal(0, 0.05, 80)], -1)
+    qb = q_b + np.stack([np.zeros(80), -saw(ph[1]) + rng.normal(0, 0.05, 80)], -1)
+    jf = fit_band_lines(cal, qt, qb, undistorted=True, window_phase=ph).joint
+    r, J = _joint_normal_equations(cal, jf, qt, qb)
+    A = np.concatenate([J, _periodic_design(*ph)], axis=1)
+    left = r - A @ np.linalg.lstsq(A, r, rcond=None)[0]  # what the lines and the pattern leave
+    s2 = left @ left / (len(r) - A.shape[1])
+    assert s2 > 0.02**2  # the noise, not the floor
+    assert jf.cov.shape == (3, 3)
+    np.testing.assert_allclose(jf.cov, s2 * np.linalg.inv(A.T @ A)[:3, :3], rtol=1e-6)
+
+
+def test_the_joint_fit_reports_headings_within_90_degrees_at_any_angle_to_the_view():
+    from calib.linefit import LineFit
+    from estimator.bandgeometry import _common_vanishing_point_fit, _horizontal_vanishing_point
+
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    # a side at 70 degrees to the view: its vanishing point 8000 px off to the right
+    q_t, q_b, _, _ = _ideal_band(cal, -4.0, 70.0, 30.0, 31.0, 1.7)
+    lines = fit_band_lines(cal, q_t, q_b, undistorted=True)
+    assert lines.joint is not None and lines.joint.x[0] == pytest.approx(np.radians(70.0), abs=1e-9)
+    # nearly facing the camera (-89 degrees), started from lines towards the +89.5 degree point: the steps go
+    # on through +90 degrees, where the heading's parametrization ends
+    q_t, q_b, _, _ = _ideal_band(cal, 2.0, -89.0, 30.0, 30.05, 1.7)
+    vp = _horizontal_vanishing_point(cal, np.radians(89.5))
+
+    def towards(q):
+        c = q.mean(axis=0)
+        d = (vp[:2] / vp[2] - c) / np.linalg.norm(vp[:2] / vp[2] - c)
+        return LineFit(c, d, 0.0, np.ones(len(q), bool))
+
+    fit = _common_vanishing_point_fit(cal, q_t, q_b, towards(q_t), towards(q_b))
+    assert fit is None or abs(fit[2].x[0]) < np.pi / 2
+
+
+def test_a_top_edge_at_the_cameras_height_is_the_horizon_a_horizontal_line():
+    """With no roll the horizon is a row of the ideal image: a line with no vertical component is fitted as well.
+    The points given as ideal pixels (undistorted=True) are the same band as their distorted images."""
+    cal = Calibration(CAM, np.radians(3.0), 0.0)
+    q_t, q_b, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 40.0, 0.0)
+    assert np.ptp(q_t[:, 1]) < 1e-9
+    lines = fit_band_lines(cal, q_t, q_b, undistorted=True)
+    assert lines.joint is not None
+    u_ref = np.mean(np.r_[q_t[:, 0], q_b[:, 0]])
+    np.testing.assert_allclose(lines.joint.x, [np.radians(4.0), q_t[0, 1], _rows_at(q_b, u_ref)], rtol=0, atol=1e-8)
+    d_t, d_b, _, _ = _band_points(cal, 2.45, 4.0, 25.0, 40.0, 0.0, n=60)
+    np.testing.assert_allclose(fit_band_lines(cal, d_t, d_b).joint.x, lines.joint.x, rtol=0, atol=1e-8)
+
+
+# ------------------------------------------------------------ fit_band_lines' counts, partners and failures
+
+
+def test_an_edge_of_exactly_min_edge_points_is_fitted_alone_with_or_without_the_joint_fit():
+    from estimator.bandgeometry import MIN_EDGE_POINTS
+
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t, q_b, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 40.0, 1.7)
+    six_t, six_b = q_t[::10][:MIN_EDGE_POINTS], q_b[::10][:MIN_EDGE_POINTS]
+    assert len(six_t) == len(six_b) == 6
+    lines = fit_band_lines(cal, six_t, six_b, undistorted=True)
+    assert lines and (lines.n_top, lines.n_bottom) == (6, 6) and lines.joint is not None
+    first = fit_band_lines(cal, six_t, q_b, undistorted=True, joint=False)  # six are enough without the partner rule
+    assert first and first.n_top == 6 and first.joint is None
+    assert np.abs((q_t - first.top.point) @ first.top.normal).max() < 1e-9
+
+
+def test_a_bottom_edge_with_few_points_gets_the_line_through_the_top_edges_vanishing_point():
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t, q_b, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 40.0, 1.7, n=400)
+    few = q_b[::80][:5]
+    lines = fit_band_lines(cal, q_t, few, undistorted=True)
+    assert lines and lines.n_bottom == 5 and lines.bottom.inliers.all()
+    assert np.abs((q_b - lines.bottom.point) @ lines.bottom.normal).max() < 1e-6  # the true bottom line
+    assert np.abs((q_t - lines.top.point) @ lines.top.normal).max() < 1e-6
+
+
+def test_too_few_or_scattered_points_for_a_partner_line_are_failures_that_say_so():
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t, q_b, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 40.0, 1.7, n=400)
+    two = fit_band_lines(cal, q_t[::90][:2], q_b, undistorted=True)
+    assert not two and two.reason == "top edge: 2 points, need 3 (or 6 alone)"
+    two = fit_band_lines(cal, q_t, q_b[:2], undistorted=True)
+    assert not two and two.reason == "bottom edge: 2 points, need 3 (or 6 alone)"
+    # four points 8 px and 16 px apart across the line: no three within 1 px of one line through the vanishing point
+    scattered = q_t[::90][:4] + np.array([[0.0, 0.0], [0.0, 8.0], [0.0, -8.0], [0.0, 16.0]])
+    off = fit_band_lines(cal, scattered, q_b, undistorted=True)
+    assert not off and off.reason == "top edge: its points do not line up with the bottom edge's vanishing point"
+
+
+def test_edges_whose_robust_fits_fail_say_why_each_failed():
+    """4 of 7 points on each edge's line, 3 far off it: fewer than 6 inliers left on both edges."""
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t, q_b, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 40.0, 1.7)
+    far = np.array([[0.0, 30.0], [0.0, -40.0], [0.0, 55.0]])
+    fit = fit_band_lines(cal, np.r_[q_t[::15][:4], q_t[[5, 30, 50]] + far], np.r_[q_b[::15][:4], q_b[[5, 30, 50]] + far],
+                         undistorted=True)
+    assert not fit
+    assert fit.reason == "top edge: only 4 inliers left, need 6; bottom edge: only 4 inliers left, need 6"
+
+
+def test_a_vertical_edge_has_no_row_to_share_a_vanishing_point_with():
+    """The bottom edge a vertical image line, the top's few points lined up with where it meets the horizon:
+    the partner line is found, but the joint fit has no row for a vertical line at the reference column."""
+    from estimator.bandgeometry import _cross, _horizontal_vanishing_point
+
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    bot = np.stack([np.full(20, 500.0), np.linspace(100.0, 400.0, 20)], -1)
+    horizon = _cross(_horizontal_vanishing_point(cal, -0.5), _horizontal_vanishing_point(cal, 0.5))
+    x = _cross(horizon, [1.0, 0.0, -500.0])  # the column u = 500 meets the horizon
+    top = np.array([300.0, 200.0]) + np.linspace(0.3, 0.6, 4)[:, None] * (x[:2] / x[2] - [300.0, 200.0])
+    fit = fit_band_lines(cal, top, bot, undistorted=True)
+    assert not fit and fit.reason == "the edges do not meet on the horizon"
+
+
+def test_a_start_decides_which_of_two_lines_an_edges_fit_settles_on():
+    """60 points on the top edge and 40 on a parallel line 25 px above it: the least-median search takes the
+    majority, a start on the minority stays there."""
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t, q_b, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 40.0, 1.7, n=100)
+    minority = np.arange(100) % 5 < 2
+    top = np.where(minority[:, None], q_t - [0.0, 25.0], q_t)
+    assert fit_band_lines(cal, top, q_b, undistorted=True).top.inliers.tolist() == (~minority).tolist()
+    started = fit_band_lines(cal, top, q_b, undistorted=True, start=(minority, np.ones(100, bool)))
+    assert started.top.inliers.tolist() == minority.tolist()
+
+
+def test_an_edges_spread_is_its_inliers_rms_distance_from_their_centroid():
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t, q_b, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 40.0, 1.7)
+    lines = fit_band_lines(cal, q_t, q_b[:45], undistorted=True)
+    for q, spread in ((q_t, lines.spread_top_px), (q_b[:45], lines.spread_bottom_px)):
+        assert spread == pytest.approx(np.sqrt(np.mean(np.sum((q - q.mean(axis=0)) ** 2, axis=1))), rel=1e-9)
