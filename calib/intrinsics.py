@@ -167,8 +167,8 @@ def choose_model(views: list[View], image_size, f_init, tolerance: float = 0.02,
         return float(np.sqrt(np.mean(sq)))
 
     full = solve(views, image_size, "k1k2p1p2k3", f_init)
-    values = dict(zip(("k1", "k2", "p1", "p2", "k3"), full.camera.dist))
-    shown = {t for t in ("p1", "p2", "k3") if abs(values[t]) > n_sigma * max(full.std.get(t, 0.0), 1e-12)}
+    value = dict(zip(_STD_NAMES[4:], full.camera.dist))  # k1, k2, p1, p2, k3, each with its sigma in full.std
+    shown = {t for t in ("p1", "p2", "k3") if abs(value[t]) > n_sigma * max(full.std[t], 1e-12)}
     # the two richest models set the bar; simpler ones are scored, simplest first, until one meets it
     scores = {m: score(m) for m in ("k1k2p1p2k3", "rational")}
     best = min(scores.values())
