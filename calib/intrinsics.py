@@ -185,7 +185,7 @@ def choose_model(views: list[View], image_size, f_init, tolerance: float = 0.02,
 def _thresholds(sol: Solution) -> tuple[float, float, float]:
     """(corner threshold px, view threshold px, median view RMS px) of a solution."""
     all_r = np.concatenate([np.linalg.norm(r, axis=1) for r in sol.residuals])
-    sigma = 1.4826 * np.median(all_r) / 1.1774 + 1e-9  # robust per-axis sigma from the radial median
+    sigma = np.median(all_r) / 1.1774 + 1e-9  # robust per-axis sigma: the median of a 2-D normal error is 1.1774 sigma
     med_view = float(np.median(sol.view_rms_px))
     return max(5.0 * sigma, 0.3), max(2.5 * med_view, med_view + 0.03), med_view
 

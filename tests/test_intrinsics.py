@@ -196,8 +196,8 @@ def _rms_with_true_intrinsics(cam, v):
 
 
 def test_outlier_views_are_rejected_with_reasons():
-    # v3 and v11 gone wrong, v7 a board bowed by 12 mm; v5 twice as noisy as the rest, still fine
-    views = views_for(CAM, 16, np.random.default_rng(3), bad=(3, 11), bow_m={7: 0.012}, noisier={5: 2 * NOISE_PX})
+    # v3 and v11 gone wrong, v7 a board bowed by 12 mm; v5 1.5 times as noisy as the rest, still fine
+    views = views_for(CAM, 16, np.random.default_rng(3), bad=(3, 11), bow_m={7: 0.012}, noisier={5: 1.5 * NOISE_PX})
     assert len(views) == 16
     res = calibrate(views, CAM.image_size_px)
     assert sorted(r["view"] for r in res.views_rejected) == ["v11", "v3", "v7"]

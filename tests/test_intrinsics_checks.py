@@ -13,9 +13,9 @@ import cv2
 import numpy as np
 import pytest
 
-from calib.camera import CameraModel
+from calib.camera import CameraModel, project_points
 from calib.intrinsics import CalibrationResult, Solution, View, calibrate, coverage, split_half, verdict
-from test_intrinsics import CAM, NOISE_PX, views_for
+from test_intrinsics import _REASON, CAM, NOISE_PX, views_for
 
 #: CAM with a focal length 2 % longer: what the odd views of a session mixing two cameras see
 CAM_LONG = dataclasses.replace(CAM, fx=CAM.fx * 1.02, fy=CAM.fy * 1.02)
@@ -208,3 +208,130 @@ def test_split_half_compares_the_two_cameras_by_hand():
     # what a rotation cannot take: about 3 px x tan^2 of the field angle, 0.19 px at the corners
     assert 0.01 < sh["after_rotation_px"]["rms"] < 0.1 and 0.05 < sh["after_rotation_px"]["max"] < 0.25
     assert split_half(views[:5], (1280, 720), "k1k2", f) == {"available": False, "reason": "needs at least 6 views, got 5"}
+
+
+def test_verdict_limits_are_met_at_equality():
+    """A difference of exactly n_sigma x 2 sigma is within the spread, and a raw RMS of exactly twice
+    the rotated one plus 0.2 px needs no note: the rules are 'more than', not 'at least'."""
+    assert verdict(_result(fx=(2950.0, 2956.0), std=1.0)) == (True, [])  # limit 3 x 2 x 1 px = 6 px
+    assert verdict(_result(raw=1.0, rot=0.4)) == (True, [])  # 2 x 0.4 + 0.2 = 1.0
+
+
+def test_split_half_of_a_focal_length_change_is_its_scale_across_the_image():
+    """Two halves' cameras given: B's focal length 1 % longer, nothing else. A's pixel q lands at
+    c + 1.01 (q - c) through B, 1 % of its distance from the principal point: largest at the image
+    corner farthest from it, (0, 0), and RMS over a pixel every 40 px from the top-left corner. With
+    the principal point at that grid's centre a rotation cannot take any of a scale away: the
+    rotation found is nil, what is left is the same."""
+    f, c = 2950.0, np.array([620.0, 340.0])
+    K_a = np.array([[f, 0.0, c[0]], [0.0, f, c[1]], [0.0, 0.0, 1.0]])
+    K_b = np.diag([1.01, 1.01, 1.0]) @ K_a
+    K_b[:2, 2] = c
+    views = [View(f"v{i}", np.arange(1), np.zeros((1, 3)), np.zeros((1, 2))) for i in range(6)]
+    sh = split_half(views, (1280, 720), "k1k2", f, fits={("k1k2", 0): (K_a, np.zeros(5)), ("k1k2", 1): (K_b, np.zeros(5))})
+    u, v = np.meshgrid(np.arange(0.0, 1280.0, 40.0), np.arange(0.0, 720.0, 40.0))
+    dist = np.hypot(u - c[0], v - c[1])
+    assert sh["fx_px"] == [f, 1.01 * f] and sh["fy_px"] == [f, 1.01 * f] and sh["cy_px"] == [340.0, 340.0]
+    assert sh["raw_px"]["max"] == pytest.approx(0.01 * np.hypot(*c), rel=1e-9)
+    assert sh["raw_px"]["rms"] == pytest.approx(0.01 * np.sqrt(np.mean(dist**2)), rel=1e-9)
+    assert sh["rotation_deg"] == pytest.approx(0.0, abs=1e-6)
+    assert sh["after_rotation_px"]["rms"] == pytest.approx(sh["raw_px"]["rms"], rel=1e-6)
+    assert sh["after_rotation_px"]["max"] == pytest.approx(sh["raw_px"]["max"], rel=1e-6)
+
+
+def _exact_views(cam, n, seed):
+    """Noise-free views of the 9x6 board through ``cam`` (the clean session's poses)."""
+    return views_for(cam, n, np.random.default_rng(seed), noise_px=0.0)
+
+
+def test_a_held_out_view_gets_a_second_chance_against_the_final_intrinsics():
+    """_second_chance: each held-out view is fitted alone with the final intrinsics. The view
+    threshold is max(2.5 x the median view RMS, median + 0.03 px), the corner threshold max(5 robust
+    sigmas, 0.3 px): for this session (0.05 px noise) 0.18 and 0.3 px. A clean view is readmitted; a
+    view whose corners are all 0.22 px off (a high-frequency pattern no pose takes up) fails on its
+    RMS alone; one with 8 of its 54 corners 0.4 px off (15 %) fails on its share alone; one with 5 of
+    its 50 corners off (exactly 10 %) is readmitted: at most 10 % is allowed."""
+    from calib.intrinsics import _second_chance, _thresholds, solve
+
+    sol = solve(views_for(CAM, 12, np.random.default_rng(1)), CAM.image_size_px, "k1k2p1p2k3", with_std=False)
+    corner_thr, view_thr, med = _thresholds(sol)
+    assert corner_thr == 0.3 and 0.15 < view_thr < 0.2 and med == pytest.approx(NOISE_PX * np.sqrt(2), rel=0.15)
+    base = _exact_views(CAM, 4, 7)
+    clean = dataclasses.replace(base[0], name="clean")
+    sign = np.where((clean.ids % 2) == 0, 1.0, -1.0)[:, None]  # alternate corners: a checker pattern
+    all_off = View("all-off", base[1].ids, base[1].p_board, base[1].q_px + 0.22 * sign * np.array([[1.0, 0.0]]))
+    some = np.zeros(len(base[2].ids), bool)
+    some[::7] = True  # 8 of 54 corners
+    share_off = View("share-off", base[2].ids, base[2].p_board,
+                     base[2].q_px + 0.4 * some[:, None] * np.array([[0.6, 0.8]]))
+    keep = np.arange(50)
+    q50 = base[3].q_px[keep].copy()
+    q50[::10] += 0.4 * np.array([0.6, 0.8])  # 5 of 50
+    tenth = View("tenth-off", base[3].ids[keep], base[3].p_board[keep], q50)
+    assert len(base[2].ids) == 54 and some.sum() == 8
+    readmitted, rejected = _second_chance(sol, [clean, all_off, share_off, tenth])
+    assert [v.name for v in readmitted] == ["clean", "tenth-off"]
+    assert readmitted[0] is clean and readmitted[1] is tenth
+    assert [r["view"] for r in rejected] == ["all-off", "share-off"]
+    reasons = {r["view"]: _REASON.fullmatch(r["reason"]) for r in rejected}
+    assert all(reasons.values()), rejected
+    rms_all, _, _, share_all, thr = map(float, reasons["all-off"].groups())
+    assert rms_all > view_thr and share_all < 10 and thr == 0.3
+    rms_share, _, _, share_share, _ = map(float, reasons["share-off"].groups())
+    assert rms_share < view_thr and share_share == 15
+
+
+def test_solve_returns_each_views_pose_and_the_models_sigmas():
+    """The solution's poses are those its residuals are measured with; the sigmas are of the
+    intrinsics and the model's own terms (none asked for: none given)."""
+    from calib.intrinsics import solve
+
+    views = views_for(CAM, 6, np.random.default_rng(2))
+    for model, names in (("k1k2p1p2k3", ["fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"]),
+                         ("rational", ["fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"])):
+        sol = solve(views, CAM.image_size_px, model)
+        assert list(sol.std) == names and all(s > 0 for s in sol.std.values())
+        assert len(sol.rvecs) == len(sol.tvecs) == len(views)
+        for v, r, t, e in zip(views, sol.rvecs, sol.tvecs, sol.residuals):
+            R, _ = cv2.Rodrigues(np.asarray(r))
+            assert np.allclose(v.q_px - project_points(sol.camera, v.p_board @ R.T + np.ravel(t)), e, atol=1e-9)
+    assert solve(views, CAM.image_size_px, "k1k2", with_std=False).std == {}
+
+
+def test_a_lens_only_the_rational_model_fits_is_given_it():
+    """A strongly distorting lens (k3 and the rational k4..k6): every five-term model leaves
+    systematic residuals on held-out views, 10 to 50 % above the rational model's; the choice must
+    not settle for one of them."""
+    from calib.intrinsics import choose_model
+
+    cam = CameraModel((1280, 720), 2950.0, 2962.0, 652.3, 349.8, (-0.3, 0.8, 0.0, 0.0, 1.5, 2.0, 1.0, 3.0))
+    model, scores = choose_model(views_for(cam, 16, np.random.default_rng(5)), cam.image_size_px, None)
+    assert model == "rational"
+    assert all(s > 1.05 * scores["rational"] for m, s in scores.items() if m != "rational"), scores
+
+
+def test_the_model_scores_are_two_fold_held_out_rms():
+    """choose_model's score, recomputed here with OpenCV alone: intrinsics fitted on the even views
+    predict the odd ones (each pose fitted alone) and the other way round; the RMS over both folds'
+    corners, each corner's error the length of its 2-D residual."""
+    from calib.intrinsics import MODELS, choose_model
+
+    views = views_for(CAM, 8, np.random.default_rng(6))
+    _, scores = choose_model(views, CAM.image_size_px, None)
+    halves = (views[0::2], views[1::2])
+    for model in ("k1k2p1p2k3", "rational"):
+        flags, n = MODELS[model]
+        sq = []
+        for h in (0, 1):
+            train, test = halves[1 - h], halves[h]
+            _, K, dist, _, _ = cv2.calibrateCamera([v.p_board.astype(np.float32) for v in train],
+                                                   [v.q_px.astype(np.float32) for v in train], CAM.image_size_px,
+                                                   None, None, flags=flags)
+            dist = dist.ravel()[:n]
+            e2 = []
+            for v in test:
+                _, r, t = cv2.solvePnP(v.p_board, v.q_px, K, dist)
+                proj = cv2.projectPoints(v.p_board, r, t, K, dist)[0].reshape(-1, 2)
+                e2.append(((v.q_px - proj) ** 2).sum(axis=1))
+            sq.append(np.concatenate(e2).mean())
+        assert scores[model] == pytest.approx(np.sqrt(np.mean(sq)), rel=2e-3), model
