@@ -335,3 +335,29 @@ def test_the_model_scores_are_two_fold_held_out_rms():
                 e2.append(((v.q_px - proj) ** 2).sum(axis=1))
             sq.append(np.concatenate(e2).mean())
         assert scores[model] == pytest.approx(np.sqrt(np.mean(sq)), rel=2e-3), model
+
+
+def test_a_session_of_boards_seen_nearly_face_on_is_warned_about():
+    """Boards tilted 4 to 16 deg from face on (about the horizontal, then the vertical axis): the
+    solution's poses give the largest tilt, 16 deg to a fraction of a degree, and the session is
+    warned about (focal length trades against distance below 20 deg); the tilted session is not."""
+    from test_intrinsics import GEO
+
+    rng = np.random.default_rng(8)
+    tilts = [4.0, 7.0, 10.0, 12.0, 14.0, 16.0, 9.0, 6.0]
+    views = []
+    for i, tilt in enumerate(tilts):
+        a = np.radians(tilt)
+        axis = np.array([np.cos(i), np.sin(i), 0.0])  # in the board plane: a tilt of exactly `tilt`
+        R = cv2.Rodrigues(axis * a)[0]
+        centre = GEO.corners_m.mean(axis=0)
+        t = np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.03, 0.03), 6.0]) - R @ centre
+        q = project_points(CAM, GEO.corners_m @ R.T + t) + rng.normal(0, NOISE_PX, (len(GEO.corner_ids), 2))
+        views.append(View(f"f{i}", GEO.corner_ids, GEO.corners_m, q))
+    res = calibrate(views, CAM.image_size_px, model="k1k2")
+    assert sorted(res.views_used) == sorted(v.name for v in views)
+    assert res.coverage["tilt_deg_max"] == pytest.approx(16.0, abs=0.5)
+    assert res.coverage["tilt_deg_median"] == pytest.approx(float(np.median(tilts)), abs=0.5)
+    assert "boards tilt at most 16 deg: focal length trades against distance; add views tilted 30-40 deg" in res.warnings
+    tilted = calibrate(views_for(CAM, 12, np.random.default_rng(1)), CAM.image_size_px, model="k1k2p1p2k3")
+    assert tilted.coverage["tilt_deg_max"] > 20 and not any(w.startswith("boards tilt") for w in tilted.warnings)
