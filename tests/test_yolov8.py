@@ -130,6 +130,24 @@ def test_thresholds_class_choice_and_letterbox(model_path):
     assert x[0, :, 0, 0] == pytest.approx([114 / 255] * 3)  # the padding is grey 114
 
 
+def test_a_segmenter_sent_to_a_worker_keeps_its_settings_and_runs_on_one_thread(model_path):
+    """What a worker process of `estimate run --workers N` gets: the same model, thresholds and class
+    (door: 3 instances, where the default car class gives 5), its network on one thread."""
+    import pickle
+
+    seg = YoloV8Segmenter(model_path, conf=0.3, iou=0.6, class_="door", threads=2)
+    assert seg.session.get_session_options().intra_op_num_threads == 2
+    worker = pickle.loads(pickle.dumps(seg))
+    assert type(worker) is YoloV8Segmenter and worker.session is not seg.session
+    assert (str(worker.path), worker.conf, worker.iou, worker.class_index) == (str(model_path), 0.3, 0.6, seg.class_index)
+    assert worker.session.get_session_options().intra_op_num_threads == 1
+    frame = np.zeros((720, 1280, 3), np.uint8)
+    got, want = worker.segment(frame), seg.segment(frame)
+    assert len(got) == len(want) == 3
+    for a, b in zip(got, want):
+        assert a.score == b.score and a.box == b.box and np.array_equal(a.mask, b.mask)
+
+
 def test_cli_takes_a_yolov8_model_and_refuses_a_bad_one(model_path, tmp_path):
     assert make_segmenter(f"yolov8:{model_path}").name == "yolov8"
     bad = tmp_path / "bad.onnx"
