@@ -410,11 +410,11 @@ def test_an_edge_with_few_points_gets_the_line_through_the_other_edges_vanishing
     # two points are too few even for a partner, three are enough
     assert not fit_band_lines(cal, few[:2], q_b)
     assert fit_band_lines(cal, few[:3], q_b).top.inliers.sum() == 3
-    # the partner's inliers are the points within 1 px of it: noisy points stay, 1.3 px off does not
+    # the partner's inliers are the points within 1 px of it: noisy points stay, 0.8 px off too, 1.3 px off does not
     noisy = few + np.random.default_rng(15).normal(0, 0.25, few.shape)
     assert fit_band_lines(cal, noisy, q_b).top.inliers.all()
-    off = np.r_[few, [few[2] + 1.3 * lines.top.normal]]
-    assert fit_band_lines(cal, off, q_b).top.inliers.tolist() == [True] * len(few) + [False]
+    off = np.r_[few, [few[2] + 0.8 * lines.top.normal, few[2] + 1.3 * lines.top.normal]]
+    assert fit_band_lines(cal, off, q_b).top.inliers.tolist() == [True] * (len(few) + 1) + [False]
 
 
 def test_the_line_sigma_without_the_joint_fit_is_the_spread_of_refitted_lines():
@@ -881,3 +881,150 @@ def test_an_edges_spread_is_its_inliers_rms_distance_from_their_centroid():
     lines = fit_band_lines(cal, q_t, q_b[:45], undistorted=True)
     for q, spread in ((q_t, lines.spread_top_px), (q_b[:45], lines.spread_bottom_px)):
         assert spread == pytest.approx(np.sqrt(np.mean(np.sum((q - q.mean(axis=0)) ** 2, axis=1))), rel=1e-9)
+
+
+def test_the_intrinsics_sensitivities_of_a_wide_lens_and_of_fy_alone():
+    """A strong wide-angle lens (its Jacobian far from diagonal in the corners), and fy's sigma given without fx's."""
+    from dataclasses import replace
+
+    from calib.camera import undistort_points_px
+    from calib.ranging import range_from_edge_pixels
+    from estimator.bandgeometry import _intrinsics_rel_changes
+
+    cam = CameraModel((1280, 720), 800.0, 806.0, 630.0, 370.0, (-0.32, 0.12, 1e-3, -8e-4, -0.02))
+    u = np.array([40.0, 200.0, 640.0, 1000.0, 1240.0])
+    q = np.r_[np.stack([u, [40.0, 90.0, 300.0, 120.0, 60.0]], -1), np.stack([u, [90.0, 140.0, 330.0, 170.0, 110.0]], -1)]
+    base = range_from_edge_pixels(cam, q[:5], q[5:], 0.793, np.radians(8.0), 0.0)
+    for told, moved in ((dict(fx_std_px=0.4), replace(cam, fx=cam.fx + 0.4, fy=cam.fy + 0.4)),
+                        (dict(fy_std_px=0.5), replace(cam, fy=cam.fy + 0.5)),
+                        (dict(dist_std=(0.0, 0.0, 2e-4)), replace(cam, dist=(-0.32, 0.12, 1.2e-3, -8e-4, -0.02)))):
+        cal = Calibration(cam, np.radians(8.0), 0.0, **told)
+        rel = _intrinsics_rel_changes(cal, q, undistort_points_px(cam, q), 0.793)
+        exact = range_from_edge_pixels(moved, q[:5], q[5:], 0.793, cal.pitch_rad, cal.roll_rad) / base - 1.0
+        assert rel.shape == (1, 5)
+        np.testing.assert_allclose(rel[0], exact, rtol=0.01, atol=1e-9)
+
+
+def test_an_intrinsics_sigma_adds_the_range_times_the_relative_change_of_its_edge_pair():
+    """The focal length's or k1's term: the band's range times the relative range change of each column's
+    (top, bottom) edge pixels seen by the camera moved by one sigma."""
+    from dataclasses import replace
+
+    from calib.ranging import range_from_edge_pixels
+
+    cal, lines, u, _, _ = _band()
+    b = band_ranges(cal, lines, u, H)
+    top, bot = np.stack([b.u, b.v_top], -1), np.stack([b.u, b.v_bottom], -1)
+    base = range_from_edge_pixels(CAM, top, bot, H, cal.pitch_rad, cal.roll_rad)
+    for told, moved in ((dict(fx_std_px=3.0), replace(CAM, fx=CAM.fx + 3.0, fy=CAM.fy + 3.0)),
+                        (dict(dist_std=(0.02,)), replace(CAM, dist=(CAM.dist[0] + 0.02,) + CAM.dist[1:]))):
+        t = band_ranges(replace(cal, **told), lines, u, H)
+        rel = range_from_edge_pixels(moved, top, bot, H, cal.pitch_rad, cal.roll_rad) / base - 1.0
+        np.testing.assert_allclose(np.sqrt(t.range_sigma_m**2 - b.range_sigma_m**2), b.range_m * np.abs(rel), rtol=0.02)
+
+
+def test_a_rotation_sigma_of_a_band_of_two_columns_moves_its_two_point_side_line():
+    from dataclasses import replace
+
+    cal, lines, u, _, _ = _band()
+    u = u[[0, 4]]
+    b = band_ranges(cal, lines, u, H)
+    t = band_ranges(replace(cal, pitch_std_rad=np.radians(0.05)), lines, u, H)
+    m = band_ranges(replace(cal, pitch_rad=cal.pitch_rad + np.radians(0.05)), lines, u, H)
+    assert len(t.u) == 2 and t.side.inliers.sum() == 2
+    np.testing.assert_allclose(np.sqrt(t.range_sigma_m**2 - b.range_sigma_m**2), np.abs(m.range_m - b.range_m), rtol=1e-6)
+
+
+def test_the_joint_height_sigma_is_the_covariance_carried_through_the_heights_gradient():
+    """_joint_height_sigma against a second route: the band's height at each column from the lines through
+    the heading's vanishing point (pinhole projection), its gradient by central differences of other steps."""
+    from dataclasses import replace
+
+    from estimator.bandgeometry import JointFit, _joint_height_sigma
+
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    pin = replace(CAM, dist=())
+    u_ref, u = 900.0, np.array([700.0, 900.0, 1150.0])
+
+    def heights(x):
+        vp = project_level_points(pin, np.array([[np.sin(x[0]), 0.0, np.cos(x[0])]]), cal.pitch_rad, cal.roll_rad)[0]
+        rows = [row + (vp[1] - row) * (u - u_ref) / (vp[0] - u_ref) for row in x[1:]]
+        return rows[1] - rows[0]
+
+    x = np.array([np.radians(4.0), 120.0, 170.0])
+    cov = np.array([[4e-8, 2e-6, -1e-6], [2e-6, 1e-3, 2e-4], [-1e-6, 2e-4, 2e-3]])
+    g = np.stack([(heights(x + s) - heights(x - s)) / (2 * s.sum()) for s in np.diag([1e-8, 1e-4, 1e-4])], -1)
+    ref = np.sqrt(np.einsum("ni,ij,nj->n", g, cov, g))
+    np.testing.assert_allclose(_joint_height_sigma(cal, JointFit(u_ref, x, cov), u), ref, rtol=1e-6)
+
+
+def test_a_steep_homogeneous_line_off_its_points_centroid_as_a_line_fit():
+    """_line_fit_of of 4u + 3v - 50 = 0 (normal (0.8, 0.6)): its direction (0.6, -0.8) turned to (-0.6, 0.8),
+    the larger component positive; points 1, 2 and 3 px to one side: the point is 2 px back from their centroid."""
+    from estimator.bandgeometry import _line_fit_of
+
+    n, foot = np.array([0.8, 0.6]), np.array([8.0, 6.0])
+    along = np.array([-0.6, 0.8])
+    q = np.array([foot + 5 * along + 1.0 * n, foot - 4 * along + 2.0 * n, foot + 2 * along + 3.0 * n])
+    fit = _line_fit_of(np.array([4.0, 3.0, -50.0]), q, np.ones(3, bool))
+    np.testing.assert_allclose(fit.direction, along, atol=1e-15)
+    np.testing.assert_allclose(fit.point, q.mean(axis=0) - 2.0 * n, atol=1e-12)
+    assert fit.rms == pytest.approx(np.sqrt((1 + 4 + 9) / 3))
+
+
+def test_ideal_rays_are_the_unit_level_rays_of_the_camera_without_its_lens():
+    from dataclasses import replace
+
+    from calib.level import rays_level
+    from estimator.bandgeometry import _ideal_rays_level
+
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q = np.array([[10.0, 20.0], [652.0, 348.5], [1270.0, 700.0]])
+    ref = rays_level(replace(CAM, dist=()), q, np.radians(2.0), np.radians(-1.0))
+    np.testing.assert_allclose(_ideal_rays_level(cal, q, np.radians(2.0), np.radians(-1.0)), ref, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(ref, axis=1), 1.0, atol=1e-12)
+
+
+def test_the_side_line_is_the_tls_line_through_the_finite_ground_points():
+    """Points 0.1 m either side of the line Z = 10 (+, -, -, +: symmetric about its middle), one NaN among them."""
+    from estimator.bandgeometry import side_line_of
+
+    g = np.array([[0.0, 10.1], [1.0, 9.9], [np.nan, np.nan], [2.0, 9.9], [3.0, 10.1]])
+    side = side_line_of(g)
+    assert side.inliers.tolist() == [True, True, False, True, True]
+    np.testing.assert_allclose(side.direction, [1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(side.point, [1.5, 10.0], atol=1e-12)
+    assert side.rms == pytest.approx(0.1)
+    one = side_line_of(g[1:3])
+    assert not one and one.reason == "fewer than 2 ground points"
+
+
+def test_the_distance_along_a_ray_to_a_ground_line_is_nan_behind_or_at_the_camera_and_warns_of_nothing():
+    import warnings
+
+    from estimator.bandgeometry import distance_to_line
+
+    az = np.array([[1.0, 0.0], [-1.0, 0.0], [0.6, 0.8], [0.0, 1.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        near = distance_to_line([0.5, 0.0], [0.0, 1.0], az)  # the line X = 0.5, half a metre to the right
+        through = distance_to_line([0.0, 0.0], [0.0, 1.0], az)  # a line through the camera
+    np.testing.assert_allclose(near[:3], [0.5, np.nan, 0.5 / 0.6])
+    assert not np.isfinite(near[3])  # parallel
+    assert np.isnan(through).all()
+
+
+def test_a_bottom_line_along_the_verticals_has_no_partner_point_and_warns_of_nothing():
+    """No pitch, no roll: the verticals are image columns, their vanishing point at infinity; a vertical bottom
+    line meets none of them (the point at infinity of homogeneous coordinates, quietly)."""
+    import warnings
+
+    from calib.linefit import LineFit
+    from estimator.bandgeometry import _vertical_partner
+
+    cal = Calibration(CAM, 0.0, 0.0)
+    bottom = LineFit(np.array([500.0, 300.0]), np.array([0.0, 1.0]), 0.0, np.ones(2, bool))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        p = _vertical_partner(cal, 0.0, 0.0, np.array([[300.0, 100.0], [700.0, 200.0]]), bottom)
+    assert p.shape == (2, 2) and not np.isfinite(p).any()
