@@ -26,6 +26,48 @@ _LMEDS_START = ("the start's threshold: the loop that follows re-judges every po
 _TRACE = ("the traced span and its sampling: the 20 px extension each side and a point every 8 px leave the rows "
           "exact to 1e-3 px (test_line_rows_are_the_lines_rows...) with any of these margins and densities")
 
+# estimator/bandgeometry.py's
+_CROSS_DTYPE = ("every component is a product of one of a's and one of b's, and the other operand is still float64: "
+                "numpy promotes each product to float64 (integers exact in it)")
+_SIN_COS = "np.sin and np.cos return float64 for any integer or float heading, and zeros_like's zeros stack into float64 with them"
+_EINSUM = "einsum subscripts in capitals name the same axes"
+_RCOND = "numpy 2's lstsq defaults to rcond=None: the same cut-off, machine precision times the larger dimension"
+_SAME_LINE = ("the line through p and p - d is the line through p and p + d (its vector negated): the lines' meeting point "
+              "is negated, and a point's heading is its ray's taken forward "
+              "(test_the_heading_of_a_horizontal_directions_vanishing_point_is_that_heading)")
+_ITER = ("9 steps instead of 8: the loop stops within 3 steps from the lines' own start and within 6 from one 5 degrees and "
+         "20 px off (test_the_joint_fit_converges_to_the_exact_lines_from_a_poor_start); in 107 starts up to that far off "
+         "none reached the 8th")
+_VERTICAL = ("a line within 1e-9 of vertical: its row at u_ref is (u_ref - p0) / d0 away, 1e9 px for each pixel u_ref is off "
+             "its column (u_ref is the mean column of both edges; the other edge lies to one side of its vanishing point, "
+             "on this vertical line, so never exactly at it); from there the fit ends in None as the guard's NaN does "
+             "(test_a_vertical_edge_has_no_row_to_share_a_vanishing_point_with, where d0 is 6e-17)")
+_NO_EARLY_STOP = ("without the early stop the loop takes its remaining Gauss-Newton steps from the settled solution: each "
+                  "moves it by rounding only, under 1e-10 px")
+_HEADING_TOL = ("the heading's tolerance never binds: the rows are at the points' mean column, and the heading turns the "
+                "lines about it; in 107 starts up to 5 degrees and 20 px off, its step was below 1e-8 rad whenever both "
+                "rows' were below 1e-4 px: the same steps, the same result")
+_PATTERN_SIGN = ("negating the pattern's columns spans the same space: the residual left is the same, and the lines' block of "
+                 "(J^T J)^-1 is unchanged (D M^-1 D, D = diag(1, 1, 1, -1, ..., -1))")
+_AT_90 = ("v[2] is exactly 0 only for a horizontal ray at +-90 degrees (the level X axis's point at infinity), where the "
+          "flip gives -90 for +90 degrees: the same horizontal line, the same vanishing point; no two fitted edge lines "
+          "meet exactly there")
+_ZERO_SIGMAS = ("with every coefficient's sigma 0 the loop below adds no move either way (it adds one only for sd > 0); d0 "
+                "is computed and not used")
+_HEIGHT_LINEAR = "the band's height is linear in the top row: a central difference of any step is exact"
+_PENCIL = ("each point's line passes through the vanishing point: at any column but the vanishing point's, every line's row "
+           "is the same affine function of its row at u_ref, so the median (or the middle two's mean) is the same line's "
+           "at whichever column the rows are compared")
+_TWO_INLIERS = ("fixed_inliers are the side line's inliers from side_line_of, which fails below 2 finite ground points: "
+                "they number at least 2, and the FitFailure branch (its text) is never taken")
+_MOVED_SIDE = ("the side line refitted with the calibration moved is read for its point and direction only "
+               "(distance_to_line); band_ranges drops the line itself (q, _, _)")
+_FIRST_LOOK_ROWS = ("the first look reads only the top rows (ideal[:n]) and the mid-height rows (ideal[-n:]): undistorting "
+                    "the bottom rows between them as well changes neither")
+_INT_PIXELS = ("the points meet only float64 arithmetic: undistort_points_px, fit_line_robust's as_points, and (with "
+               "undistorted=True) products with float64 lines, vanishing points and centroids; integer pixels are exact in it")
+_SLOPE_DTYPE = "the slopes are stacked with np.ones' float64 column: the stack is float64 whatever their dtype"
+
 EQUIVALENT: dict[str, dict[str, str]] = {
     # calib/camera.py
     "calib.camera.x__coefficients": {
@@ -252,6 +294,10 @@ EQUIVALENT: dict[str, dict[str, str]] = {
     },
     # estimator/bandgeometry.py
     "estimator.bandgeometry.x_band_ranges": {
+        "vs = [v_top, v_bot, (v_top + v_bot) / 2] if (with_sigma) or True else [v_top, (v_top + v_bot) / 2]":
+            _FIRST_LOOK_ROWS,
+        "rows = np.stack([np.tile(u_px, len(vs)), np.concatenate(vs)], +1)":
+            _STACK_1D,
         "if sigma >= 0:":
             "a zero sigma moves nothing: the term it adds is 0 either way",
         "q, _, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, pitch, roll, None)":
@@ -264,6 +310,8 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             _MEASURE_ZERO,
     },
     "estimator.bandgeometry.x_line_rows_at_columns": {
+        "if abs(d[0]) <= 1e-6:":
+            _MEASURE_ZERO,
         "def FN(cal: Calibration, line: LineFit, u_px: np.ndarray, *, margin_px: float = 5.0) -> np.ndarray:":
             _TRACE,
         "lo, hi = float(np.min(u_px)) + margin_px, float(np.max(u_px)) + margin_px":
@@ -286,12 +334,18 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             _TRACE,
     },
     "estimator.bandgeometry.x__joint_height_sigma": {
+        "steps = np.array([1e-6, 1.001, 1e-3])":
+            _HEIGHT_LINEAR,
+        "return np.sqrt(np.maximum(np.einsum(\"NI,IJ,NJ->N\", g, jf.cov, g), 0.0))":
+            _EINSUM,
         "h = _joint_heights(cal, jf.x[None, :] - np.concatenate([np.diag(steps), -np.diag(steps)]), jf.u_ref_px, u_ideal)":
             "the steps' sign flips the gradient, and the variance is quadratic in it",
         "steps = np.array([1e-6, 1e-3, 1.001])":
             "the band's height is linear in the bottom row: a central difference of any step is exact",
     },
     "estimator.bandgeometry.x__partner_line": {
+        "u_ref = float(np.median(q[:, 1]))":
+            _PENCIL,
         "horizon = _cross(_horizontal_vanishing_point(cal, -1.5), _horizontal_vanishing_point(cal, 0.5))":
             "any two headings' vanishing points lie on the horizon: the line through them is the same",
         "horizon = _cross(_horizontal_vanishing_point(cal, -0.5), _horizontal_vanishing_point(cal, 1.5))":
@@ -314,6 +368,10 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             "an edge's inliers are pixels apart: n spread^2 is many px^2, above either floor",
     },
     "estimator.bandgeometry.x_undistort_with_steps": {
+        "d = 0.5 * np.stack([np.asarray(slope, None), np.ones(len(q))], -1)":
+            _SLOPE_DTYPE,
+        "d = 0.5 * np.stack([np.asarray(slope, ), np.ones(len(q))], -1)":
+            _SLOPE_DTYPE,
         "q = np.asarray(q_px, np.float64).reshape(-2, 2)":
             _RESHAPE,
         "d = 0.5 * np.stack([np.asarray(slope, np.float64), np.ones(len(q))], +1)":
@@ -322,5 +380,115 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             "the points are undistorted into float64 whatever their dtype",
         "q = np.asarray(q_px, ).reshape(-1, 2)":
             "the points are undistorted into float64 whatever their dtype",
+    },
+    "estimator.bandgeometry.x__common_vanishing_point_fit": {
+        "iterations: int = 9, sigma_floor_px: float = 0.02,":
+            _ITER,
+        "return float(line.point[1] + (u_ref - line.point[0]) * d[1] / d[0]) if (abs(d[0]) > 1e-9) or True else np.nan":
+            _VERTICAL,
+        "return float(line.point[1] + (u_ref - line.point[0]) * d[1] / d[0]) if abs(d[0]) >= 1e-9 else np.nan":
+            _MEASURE_ZERO,
+        "l_t = _cross([*top.point, 1.0], [*(top.point - top.direction), 1.0])":
+            _SAME_LINE,
+        "l_b = _cross([*bottom.point, 1.0], [*(bottom.point - bottom.direction), 1.0])":
+            _SAME_LINE,
+        "return R[0], ((R[1:4] - R[4:8]) / (2 * steps[:, None])).T":
+            "R has 7 rows (the point and the six probes): R[4:8] is R[4:7]",
+        "dx = np.linalg.lstsq(J, -r, )[0]":
+            _RCOND,
+        "r = r + J @ np.linalg.lstsq(J, -r, )[0]":
+            _RCOND,
+        "if np.all(None):  # 1e-4 px":
+            _NO_EARLY_STOP,
+        "if np.all(np.abs(dx) <= [1e-8, 1e-4, 1e-4]):  # 1e-4 px":
+            _MEASURE_ZERO,
+        "if np.all(np.abs(dx) < [1.00000001, 1e-4, 1e-4]):  # 1e-4 px":
+            _HEADING_TOL,
+        "if not np.all(np.isfinite(x)) or abs(x[0]) > np.pi / 2:":
+            _MEASURE_ZERO,
+        "J = np.concatenate([J, +B], axis=1)":
+            _PATTERN_SIGN,
+    },
+    "estimator.bandgeometry.x__cross": {
+        "a, b = np.asarray(a, None), np.asarray(b, np.float64)":
+            _CROSS_DTYPE,
+        "a, b = np.asarray(a, ), np.asarray(b, np.float64)":
+            _CROSS_DTYPE,
+        "a, b = np.asarray(a, np.float64), np.asarray(b, None)":
+            _CROSS_DTYPE,
+        "a, b = np.asarray(a, np.float64), np.asarray(b, )":
+            _CROSS_DTYPE,
+    },
+    "estimator.bandgeometry.x__heading_of_image_point": {
+        "if v[2] <= 0:":
+            _AT_90,
+    },
+    "estimator.bandgeometry.x__horizontal_vanishing_points": {
+        "h = np.asarray(headings_rad, None)":
+            _SIN_COS,
+        "h = np.asarray(headings_rad, )":
+            _SIN_COS,
+        "d = np.stack([np.sin(h), np.zeros_like(h), np.cos(h)], +1) @ R_level_cam(cal.pitch_rad, cal.roll_rad)":
+            _STACK_1D,
+        "return np.stack([cam.fx * d[:, 0] + cam.cx * d[:, 2], cam.fy * d[:, 1] + cam.cy * d[:, 2], d[:, 2]], +1)":
+            _STACK_1D,
+    },
+    "estimator.bandgeometry.x__ideal_rays_level": {
+        "return v / np.sqrt(np.einsum(\"IJ,IJ->I\", v, v))[:, None]":
+            _EINSUM,
+    },
+    "estimator.bandgeometry.x__intrinsics_rel_changes": {
+        "xd = np.stack([(q_px[:, 0] - cam.cx) / cam.fx, (q_px[:, 1] - cam.cy) / cam.fy], +1)":
+            _STACK_1D,
+        "xu = np.stack([(q_ideal_px[:, 0] - cam.cx) / cam.fx, (q_ideal_px[:, 1] - cam.cy) / cam.fy], +1)":
+            _STACK_1D,
+        "if any(sd >= 0 for sd in cal.dist_std[:len(cam.dist)]):":
+            _ZERO_SIGMAS,
+    },
+    "estimator.bandgeometry.x__joint_heights": {
+        "ln = _cross(vp, np.stack([np.full_like(row, u_ref), row, np.ones_like(row)], +1))  # through (u_ref, row)":
+            _STACK_1D,
+    },
+    "estimator.bandgeometry.x__line_fit_of": {
+        "if d[np.argmax(np.abs(d))] <= 0:":
+            "a unit vector's larger component is never 0",
+    },
+    "estimator.bandgeometry.x__ranges": {
+        "side = fit_line_tls(ground[fixed_inliers]) if (fixed_inliers.sum() >= 2) or True else FitFailure(\"too few\")":
+            _TWO_INLIERS,
+        "side = fit_line_tls(ground[fixed_inliers]) if fixed_inliers.sum() >= 2 else FitFailure(None)":
+            _TWO_INLIERS,
+        "side = fit_line_tls(ground[fixed_inliers]) if fixed_inliers.sum() >= 2 else FitFailure(\"XXtoo fewXX\")":
+            _TWO_INLIERS,
+        "side = fit_line_tls(ground[fixed_inliers]) if fixed_inliers.sum() >= 2 else FitFailure(\"TOO FEW\")":
+            _TWO_INLIERS,
+        "side = LineFit(side.point, side.direction, None, fixed_inliers)":
+            _MOVED_SIDE,
+        "side = LineFit(side.point, side.direction, side.rms, None)":
+            _MOVED_SIDE,
+    },
+    "estimator.bandgeometry.x__vertical_partner": {
+        "P = np.concatenate([p_top_ideal, np.ones((len(p_top_ideal), 2))], axis=1)":
+            "_cross reads components 0 to 2 only: a fourth column of ones is never read",
+        "return x[:, :2] / x[:, 2:4]":
+            "x has three columns: x[:, 2:4] is x[:, 2:3]",
+    },
+    "estimator.bandgeometry.x_distance_to_line": {
+        "d = np.asarray(direction_xz, None)":
+            _PROMOTED,
+        "d = np.asarray(direction_xz, )":
+            _PROMOTED,
+        "p = np.asarray(point_xz, None)":
+            _PROMOTED,
+        "p = np.asarray(point_xz, )":
+            _PROMOTED,
+    },
+    "estimator.bandgeometry.x_fit_band_lines": {
+        "q = {name: ideal(np.asarray(p, None).reshape(-1, 2)) for name, p in ((\"top\", q_top_px), (\"bottom\", q_bottom_px))}":
+            _INT_PIXELS,
+        "q = {name: ideal(np.asarray(p, ).reshape(-1, 2)) for name, p in ((\"top\", q_top_px), (\"bottom\", q_bottom_px))}":
+            _INT_PIXELS,
+        "q = {name: ideal(np.asarray(p, np.float64).reshape(-2, 2)) for name, p in ((\"top\", q_top_px), (\"bottom\", q_bottom_px))}":
+            _RESHAPE,
     },
 }
