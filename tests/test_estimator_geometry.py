@@ -722,11 +722,13 @@ def test_the_joint_fits_covariance_is_the_residual_scatter_over_its_normal_matri
     from estimator.bandgeometry import _common_vanishing_point_fit
 
     cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
-    q_t, q_b, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 120.0, 1.7, n=40)  # out to 120 m: the lines near their vanishing point
+    # out to 120 m: the lines' far ends near their vanishing point, where the residuals bend most
+    q_t, q_b, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 120.0, 1.7, n=40)
     rng = np.random.default_rng(21)
     nt, nb = q_t + rng.normal(0, 0.3, q_t.shape), q_b + rng.normal(0, 0.3, q_b.shape)
     # noisy, exact with a floor given, exact with the fit's default floor, two points an edge (N - 3 = 1)
-    cases = [(nt, nb, 0.02, True), (q_t, q_b, 0.05, True), (q_t, q_b, None, False), (nt[::13][:2], nb[::13][:2], 0.02, False)]
+    cases = [(nt, nb, 0.02, True), (q_t, q_b, 0.05, True), (q_t, q_b, None, False),
+             (nt[::13][:2], nb[::13][:2], 0.02, False)]
     for qt, qb, floor, whole in cases:
         if whole:
             jf = fit_band_lines(cal, qt, qb, undistorted=True, sigma_floor_px=floor).joint
@@ -843,8 +845,8 @@ def test_edges_whose_robust_fits_fail_say_why_each_failed():
     cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
     q_t, q_b, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 40.0, 1.7)
     far = np.array([[0.0, 30.0], [0.0, -40.0], [0.0, 55.0]])
-    fit = fit_band_lines(cal, np.r_[q_t[::15][:4], q_t[[5, 30, 50]] + far], np.r_[q_b[::15][:4], q_b[[5, 30, 50]] + far],
-                         undistorted=True)
+    top, bottom = (np.r_[q[::15][:4], q[[5, 30, 50]] + far] for q in (q_t, q_b))
+    fit = fit_band_lines(cal, top, bottom, undistorted=True)
     assert not fit
     assert fit.reason == "top edge: only 4 inliers left, need 6; bottom edge: only 4 inliers left, need 6"
 
@@ -893,7 +895,8 @@ def test_the_intrinsics_sensitivities_of_a_wide_lens_and_of_fy_alone():
 
     cam = CameraModel((1280, 720), 800.0, 806.0, 630.0, 370.0, (-0.32, 0.12, 1e-3, -8e-4, -0.02))
     u = np.array([40.0, 200.0, 640.0, 1000.0, 1240.0])
-    q = np.r_[np.stack([u, [40.0, 90.0, 300.0, 120.0, 60.0]], -1), np.stack([u, [90.0, 140.0, 330.0, 170.0, 110.0]], -1)]
+    q = np.r_[np.stack([u, [40.0, 90.0, 300.0, 120.0, 60.0]], -1),
+              np.stack([u, [90.0, 140.0, 330.0, 170.0, 110.0]], -1)]  # each column's top, then bottom
     base = range_from_edge_pixels(cam, q[:5], q[5:], 0.793, np.radians(8.0), 0.0)
     for told, moved in ((dict(fx_std_px=0.4), replace(cam, fx=cam.fx + 0.4, fy=cam.fy + 0.4)),
                         (dict(fy_std_px=0.5), replace(cam, fy=cam.fy + 0.5)),
