@@ -338,6 +338,8 @@ def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bo
         x = x + dx
         if np.all(np.abs(dx) < [1e-8, 1e-4, 1e-4]):  # 1e-4 px
             break
+    else:  # not settled in `iterations` steps: whatever x is, it is no fit
+        return None
     if not np.all(np.isfinite(x)) or abs(x[0]) >= np.pi / 2:
         return None
     r, J = residuals_and_jacobian(x)
@@ -453,7 +455,7 @@ def distance_to_line(point_xz, direction_xz, az: np.ndarray) -> np.ndarray:
     den = az[:, 0] * d[1] - az[:, 1] * d[0]
     with np.errstate(divide="ignore", invalid="ignore"):
         s = (p[0] * d[1] - p[1] * d[0]) / den
-    return np.where(s > 0, s, np.nan)
+    return np.where(np.isfinite(s) & (s > 0), s, np.nan)  # a parallel ray's division gives +-inf
 
 
 @dataclass(frozen=True)

@@ -657,8 +657,8 @@ def test_the_heading_of_a_horizontal_directions_vanishing_point_is_that_heading(
 
 
 def test_the_joint_fit_starts_from_the_lines_own_meeting_point():
-    """Exact lines are their own solution: with no step taken, the fit's parameters are the true heading and
-    the lines' rows at the mean column of the points."""
+    """Exact lines are their own solution: one step allowed, it settles at once, the fit's parameters the true
+    heading and the lines' rows at the mean column of the points (a start elsewhere would not settle in one)."""
     from calib.linefit import fit_line_tls
     from estimator.bandgeometry import _common_vanishing_point_fit
 
@@ -667,7 +667,7 @@ def test_the_joint_fit_starts_from_the_lines_own_meeting_point():
         q_t, q_b, _, _ = _ideal_band(cal, x_side, heading, 25.0, 40.0, 1.7)
         q_b = q_b[10:]  # the edges' points over different columns: their mean column is neither's centroid
         u_ref = np.mean(np.r_[q_t[:, 0], q_b[:, 0]])
-        *_, jf = _common_vanishing_point_fit(cal, q_t, q_b, fit_line_tls(q_t), fit_line_tls(q_b), iterations=0)
+        *_, jf = _common_vanishing_point_fit(cal, q_t, q_b, fit_line_tls(q_t), fit_line_tls(q_b), iterations=1)
         assert jf.u_ref_px == pytest.approx(u_ref, abs=1e-9)
         np.testing.assert_allclose(jf.x, [np.radians(heading), _rows_at(q_t, u_ref), _rows_at(q_b, u_ref)],
                                    rtol=0, atol=1e-8)
@@ -691,6 +691,10 @@ def test_the_joint_fit_converges_to_the_exact_lines_from_a_poor_start():
     for top, bottom in ((off(t, 0.0, 10.0), off(b, 4.0, -1.0)), (off(t, -1.4, -3.3), off(b, 0.4, -15.5))):
         *_, jf = _common_vanishing_point_fit(cal, q_t, q_b, top, bottom)
         np.testing.assert_allclose(jf.x, truth, rtol=0, atol=1e-9)
+        # not settled in the steps allowed: no fit, rather than wherever the steps got to
+        assert _common_vanishing_point_fit(cal, q_t, q_b, top, bottom, iterations=2) is None
+    # a start so poor (the top edge alone 5 degrees and 20 px off) that the steps never settle
+    assert _common_vanishing_point_fit(cal, q_t, q_b, off(t, 5.0, 20.0), b) is None
 
 
 def _joint_normal_equations(cal, jf, qt, qb):
@@ -1013,7 +1017,7 @@ def test_the_distance_along_a_ray_to_a_ground_line_is_nan_behind_or_at_the_camer
         near = distance_to_line([0.5, 0.0], [0.0, 1.0], az)  # the line X = 0.5, half a metre to the right
         through = distance_to_line([0.0, 0.0], [0.0, 1.0], az)  # a line through the camera
     np.testing.assert_allclose(near[:3], [0.5, np.nan, 0.5 / 0.6])
-    assert not np.isfinite(near[3])  # parallel
+    assert np.isnan(near[3])  # parallel: NaN, not an infinite distance
     assert np.isnan(through).all()
 
 
