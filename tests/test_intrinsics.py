@@ -244,3 +244,51 @@ def test_the_initial_camera_is_the_given_focal_length_else_the_boards_else_a_def
     square = np.array([(0.0, 0.0, 0.0), (0.1, 0.0, 0.0), (0.0, 0.1, 0.0), (0.1, 0.1, 0.0)])
     face_on = [View("face-on", np.arange(4), square, 200.0 + 1000.0 * square[:, :2])]
     assert np.array_equal(_K0(CAM.image_size_px, None, face_on), seed(1.2 * w))
+
+
+def _checker_off(v, px):
+    """Every corner ``px`` off along x, alternating in sign: a pattern no pose takes up."""
+    sign = np.where(v.ids % 2 == 0, 1.0, -1.0)[:, None]
+    return View(v.name, v.ids, v.p_board, v.q_px + px * sign * np.array([[1.0, 0.0]]))
+
+
+def test_views_off_by_their_rms_alone_or_their_share_of_corners_alone_are_rejected():
+    """v2: every corner 0.22 px off (RMS 1.2 x the view threshold, no corner beyond the corner
+    threshold of 0.3 px); v6: 8 of its 54 corners 0.4 px off (15 % beyond it, its RMS within the
+    view threshold). Each is held out on one rule alone and rejected; no corner is dropped."""
+    noisy = views_for(CAM, 12, np.random.default_rng(1))
+    exact = views_for(CAM, 12, np.random.default_rng(1), noise_px=0.0)  # the same poses, no noise
+    assert [v.name for v in noisy] == [v.name for v in exact] and len(exact[6].ids) == 54
+    views = list(noisy)
+    views[2] = _checker_off(exact[2], 0.22)
+    some = np.arange(54) % 7 == 0  # 8 corners
+    views[6] = View("v6", exact[6].ids, exact[6].p_board, exact[6].q_px + 0.4 * some[:, None] * np.array([[0.6, 0.8]]))
+    res = calibrate(views, CAM.image_size_px)
+    assert sorted(r["view"] for r in res.views_rejected) == ["v2", "v6"]
+    assert sorted(res.views_used) == sorted(v.name for v in noisy if v.name not in ("v2", "v6"))
+    assert res.corners_rejected == 0
+    share = {r["view"]: int(_REASON.fullmatch(r["reason"]).group(4)) for r in res.views_rejected}
+    assert share["v2"] < 10 and share["v6"] == 15
+
+
+def test_a_view_with_exactly_a_tenth_of_its_corners_off_loses_those_corners_not_the_view():
+    """5 of a view's 50 corners 0.6 px off (12 sigmas): at most 10 % of a view's corners off is a few bad
+    corners, dropped one by one; the view stays."""
+    views = views_for(CAM, 12, np.random.default_rng(1))
+    v = views[4]
+    q = v.q_px[:50].copy()
+    q[::10] += 0.6 * np.array([0.6, 0.8])
+    views[4] = View(v.name, v.ids[:50], v.p_board[:50], q)
+    res = calibrate(views, CAM.image_size_px)
+    assert res.views_rejected == [] and res.corners_rejected == 5
+    assert len(res.solution.residuals[res.views_used.index(v.name)]) == 45
+
+
+def test_rejection_never_leaves_fewer_than_the_minimum_of_views():
+    """Four views, one gone wrong: with min_views 4 none can be spared, so it stays (and the verdict
+    then fails the session on its reprojection RMS, not on a missing view)."""
+    views = views_for(CAM, 4, np.random.default_rng(4), bad=(1,))
+    assert len(views) == 4
+    res = calibrate(views, CAM.image_size_px, model="k1k2p1p2")
+    assert sorted(res.views_used) == sorted(v.name for v in views) and res.views_rejected == []
+    assert res.solution.rms_px > 0.5

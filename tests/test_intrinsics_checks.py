@@ -250,7 +250,7 @@ def test_a_held_out_view_gets_a_second_chance_against_the_final_intrinsics():
     sigmas, 0.3 px): for this session (0.05 px noise) 0.18 and 0.3 px. A clean view is readmitted; a
     view whose corners are all 0.22 px off (a high-frequency pattern no pose takes up) fails on its
     RMS alone; one with 8 of its 54 corners 0.4 px off (15 %) fails on its share alone; one with 5 of
-    its 50 corners off (exactly 10 %) is readmitted: at most 10 % is allowed."""
+    its 50 corners 0.5 px off (exactly 10 %) is readmitted: at most 10 % is allowed."""
     from calib.intrinsics import _second_chance, _thresholds, solve
 
     sol = solve(views_for(CAM, 12, np.random.default_rng(1)), CAM.image_size_px, "k1k2p1p2k3", with_std=False)
@@ -266,7 +266,7 @@ def test_a_held_out_view_gets_a_second_chance_against_the_final_intrinsics():
                      base[2].q_px + 0.4 * some[:, None] * np.array([[0.6, 0.8]]))
     keep = np.arange(50)
     q50 = base[3].q_px[keep].copy()
-    q50[::10] += 0.4 * np.array([0.6, 0.8])  # 5 of 50
+    q50[::10] += 0.5 * np.array([0.6, 0.8])  # 5 of 50, 0.5 px off: still beyond 0.3 px once the pose is fitted
     tenth = View("tenth-off", base[3].ids[keep], base[3].p_board[keep], q50)
     assert len(base[2].ids) == 54 and some.sum() == 8
     readmitted, rejected = _second_chance(sol, [clean, all_off, share_off, tenth])
