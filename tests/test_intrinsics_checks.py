@@ -361,3 +361,28 @@ def test_a_session_of_boards_seen_nearly_face_on_is_warned_about():
     assert "boards tilt at most 16 deg: focal length trades against distance; add views tilted 30-40 deg" in res.warnings
     tilted = calibrate(views_for(CAM, 12, np.random.default_rng(1)), CAM.image_size_px, model="k1k2p1p2k3")
     assert tilted.coverage["tilt_deg_max"] > 20 and not any(w.startswith("boards tilt") for w in tilted.warnings)
+
+
+def test_split_half_removes_the_rotation_that_best_aligns_the_two_cameras_rays():
+    """A wide lens (f 500 px) whose principal point moved 3 px: the rotation removed is the one that
+    best aligns A's unit rays with B's (Kabsch, here by scipy), and what is left is B's projection of
+    A's rays so rotated, over a pixel every 40 px from the top-left corner."""
+    from scipy.spatial.transform import Rotation
+
+    f = 500.0
+    K_a = np.array([[f, 0.0, 640.0], [0.0, f, 360.0], [0.0, 0.0, 1.0]])
+    K_b = K_a.copy()
+    K_b[0, 2] += 3.0
+    views = [View(f"v{i}", np.arange(1), np.zeros((1, 3)), np.zeros((1, 2))) for i in range(6)]
+    sh = split_half(views, (1280, 720), "k1k2", f, fits={("k1k2", 0): (K_a, np.zeros(5)), ("k1k2", 1): (K_b, np.zeros(5))})
+    u, v = np.meshgrid(np.arange(0.0, 1280.0, 40.0), np.arange(0.0, 720.0, 40.0))
+    q = np.stack([u.ravel(), v.ravel(), np.ones(u.size)], -1)
+    ray_a, ray_b = (q @ np.linalg.inv(K).T for K in (K_a, K_b))
+    ray_a, ray_b = (r / np.linalg.norm(r, axis=1, keepdims=True) for r in (ray_a, ray_b))
+    rot, _ = Rotation.align_vectors(ray_b, ray_a)
+    p = rot.apply(ray_a) @ K_b.T
+    left = np.linalg.norm(p[:, :2] / p[:, 2:] - q[:, :2], axis=1)
+    assert sh["rotation_deg"] == pytest.approx(np.degrees(rot.magnitude()), rel=1e-6)
+    assert sh["after_rotation_px"]["rms"] == pytest.approx(np.sqrt(np.mean(left**2)), rel=1e-6)
+    assert sh["after_rotation_px"]["max"] == pytest.approx(left.max(), rel=1e-6)
+    assert sh["raw_px"]["rms"] == pytest.approx(3.0, rel=1e-9)
