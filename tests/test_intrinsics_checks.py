@@ -148,6 +148,10 @@ def test_coverage_counts_cells_and_tilts():
     assert cov["corners_per_cell"] == grid.tolist()
     assert cov["covered_fraction"] == pytest.approx(3 / 48)
     assert cov["tilt_deg_max"] == pytest.approx(30.0) and cov["tilt_deg_median"] == pytest.approx(15.0)
+    assert cov["cells"] == [8, 6] and all(type(n) is int for row in cov["corners_per_cell"] for n in row)  # JSON counts
+    no_poses = coverage([v], (1280, 720))
+    assert no_poses["tilt_deg_max"] is None and no_poses["tilt_deg_median"] is None
+    assert no_poses["corners_per_cell"] == grid.tolist()
 
 
 def test_a_session_in_half_the_image_is_warned_about():
@@ -386,3 +390,13 @@ def test_split_half_removes_the_rotation_that_best_aligns_the_two_cameras_rays()
     assert sh["after_rotation_px"]["rms"] == pytest.approx(np.sqrt(np.mean(left**2)), rel=1e-6)
     assert sh["after_rotation_px"]["max"] == pytest.approx(left.max(), rel=1e-6)
     assert sh["raw_px"]["rms"] == pytest.approx(3.0, rel=1e-9)
+
+
+def test_split_half_of_two_identical_halves_is_nil_not_nan():
+    """The same camera twice: nothing to remove. The rotation's cosine, (trace R - 1) / 2, rounds to
+    a hair above 1 for this camera: it must read as 0 deg, not as the arccos of a number above 1."""
+    K = np.array([[8800.0 / 13, 0.0, 651.3], [0.0, 8800.0 / 13, 355.2], [0.0, 0.0, 1.0]])
+    views = [View(f"v{i}", np.arange(1), np.zeros((1, 3)), np.zeros((1, 2))) for i in range(6)]
+    sh = split_half(views, (1280, 720), "k1k2", None, fits={("k1k2", 0): (K, np.zeros(5)), ("k1k2", 1): (K.copy(), np.zeros(5))})
+    assert sh["rotation_deg"] == 0.0
+    assert sh["raw_px"]["max"] < 1e-9 and sh["after_rotation_px"]["max"] < 1e-9  # a pixel there and back: rounding
