@@ -400,3 +400,35 @@ def test_split_half_of_two_identical_halves_is_nil_not_nan():
     sh = split_half(views, (1280, 720), "k1k2", None, fits={("k1k2", 0): (K, np.zeros(5)), ("k1k2", 1): (K.copy(), np.zeros(5))})
     assert sh["rotation_deg"] == 0.0
     assert sh["raw_px"]["max"] < 1e-9 and sh["after_rotation_px"]["max"] < 1e-9  # a pixel there and back: rounding
+
+
+def test_split_half_solves_the_even_and_the_odd_views_when_given_no_fits():
+    """Without the model choice's fits, the halves are the even and the odd views, each solved alone
+    (recomputed here with OpenCV from the default seed, for a k1k2 model)."""
+    from calib.intrinsics import MODELS
+
+    views = views_for(CAM, 8, np.random.default_rng(6))
+    sh = split_half(views, CAM.image_size_px, "k1k2", None)
+    flags, n = MODELS["k1k2"]
+    for h in (0, 1):
+        half = views[h::2]
+        _, K, _, _, _ = cv2.calibrateCamera([v.p_board.astype(np.float32) for v in half],
+                                            [v.q_px.astype(np.float32) for v in half], CAM.image_size_px,
+                                            None, None, flags=flags)
+        assert sh["fx_px"][h] == pytest.approx(K[0, 0], rel=1e-6) and sh["cy_px"][h] == pytest.approx(K[1, 2], rel=1e-6)
+
+
+def test_split_half_takes_each_halfs_distortion():
+    """The same K, B's lens with k1 = -0.2: A's pixel lands where OpenCV projects A's ray through B's lens."""
+    f = 2950.0
+    K = np.array([[f, 0.0, 640.0], [0.0, f, 360.0], [0.0, 0.0, 1.0]])
+    dist_b = np.array([-0.2, 0.0, 0.0, 0.0, 0.0])
+    views = [View(f"v{i}", np.arange(1), np.zeros((1, 3)), np.zeros((1, 2))) for i in range(6)]
+    sh = split_half(views, (1280, 720), "k1k2", f, fits={("k1k2", 0): (K, np.zeros(5)), ("k1k2", 1): (K, dist_b)})
+    u, v = np.meshgrid(np.arange(0.0, 1280.0, 40.0), np.arange(0.0, 720.0, 40.0))
+    q = np.stack([u.ravel(), v.ravel()], -1)
+    rays = np.stack([(q[:, 0] - 640.0) / f, (q[:, 1] - 360.0) / f, np.ones(len(q))], -1)
+    through_b = cv2.projectPoints(rays, np.zeros(3), np.zeros(3), K, dist_b)[0].reshape(-1, 2)
+    moved = np.linalg.norm(through_b - q, axis=1)
+    assert sh["raw_px"]["rms"] == pytest.approx(np.sqrt(np.mean(moved**2)), rel=1e-6)
+    assert sh["raw_px"]["max"] == pytest.approx(moved.max(), rel=1e-6) and moved.max() > 1.0
