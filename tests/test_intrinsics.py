@@ -292,3 +292,19 @@ def test_rejection_never_leaves_fewer_than_the_minimum_of_views():
     res = calibrate(views, CAM.image_size_px, model="k1k2p1p2")
     assert sorted(res.views_used) == sorted(v.name for v in views) and res.views_rejected == []
     assert res.solution.rms_px > 0.5
+
+
+def test_a_decentering_term_three_and_a_half_sigmas_from_zero_is_kept():
+    """p1 of 1.25e-3: the full model finds it 3.5 of its sigmas from zero (more than the 3 that count
+    as shown), though held-out RMS alone cannot tell (a narrow field of view trades it against the
+    principal point): the model keeps p1 and p2 rather than the simpler k1k2 that fixes them."""
+    from calib.intrinsics import choose_model
+
+    cam = CameraModel((1280, 720), 2950.0, 2962.0, 652.3, 349.8, (-0.08, 0.25, 1.25e-3, 0.0, 0.0))
+    views = views_for(cam, 16, np.random.default_rng(9))
+    full = solve(views, cam.image_size_px, "k1k2p1p2k3")
+    z = np.array(full.camera.dist[2:5]) / np.array([full.std[t] for t in ("p1", "p2", "k3")])
+    assert 3.2 < z[0] < 3.8 and (abs(z[1:]) < 3).all(), z
+    model, scores = choose_model(views, cam.image_size_px, None)
+    assert model == "k1k2p1p2"
+    assert "k1k2" not in scores and "k1k2k3" not in scores  # not even scored: they fix a term the data show
