@@ -35,18 +35,10 @@ _RCOND = "numpy 2's lstsq defaults to rcond=None: the same cut-off, machine prec
 _SAME_LINE = ("the line through p and p - d is the line through p and p + d (its vector negated): the lines' meeting point "
               "is negated, and a point's heading is its ray's taken forward "
               "(test_the_heading_of_a_horizontal_directions_vanishing_point_is_that_heading)")
-_ITER = ("9 steps instead of 8: the loop stops within 3 steps from the lines' own start and within 6 from one 5 degrees and "
-         "20 px off (test_the_joint_fit_converges_to_the_exact_lines_from_a_poor_start); in 107 starts up to that far off "
-         "none reached the 8th")
 _VERTICAL = ("a line within 1e-9 of vertical: its row at u_ref is (u_ref - p0) / d0 away, 1e9 px for each pixel u_ref is off "
              "its column (u_ref is the mean column of both edges; the other edge lies to one side of its vanishing point, "
              "on this vertical line, so never exactly at it); from there the fit ends in None as the guard's NaN does "
              "(test_a_vertical_edge_has_no_row_to_share_a_vanishing_point_with, where d0 is 6e-17)")
-_NO_EARLY_STOP = ("without the early stop the loop takes its remaining Gauss-Newton steps from the settled solution: each "
-                  "moves it by rounding only, under 1e-10 px")
-_HEADING_TOL = ("the heading's tolerance never binds: the rows are at the points' mean column, and the heading turns the "
-                "lines about it; in 107 starts up to 5 degrees and 20 px off, its step was below 1e-8 rad whenever both "
-                "rows' were below 1e-4 px: the same steps, the same result")
 _PATTERN_SIGN = ("negating the pattern's columns spans the same space: the residual left is the same, and the lines' block of "
                  "(J^T J)^-1 is unchanged (D M^-1 D, D = diag(1, 1, 1, -1, ..., -1))")
 _AT_90 = ("v[2] is exactly 0 only for a horizontal ray at +-90 degrees (the level X axis's point at infinity), where the "
@@ -382,8 +374,6 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             "the points are undistorted into float64 whatever their dtype",
     },
     "estimator.bandgeometry.x__common_vanishing_point_fit": {
-        "iterations: int = 9, sigma_floor_px: float = 0.02,":
-            _ITER,
         "return float(line.point[1] + (u_ref - line.point[0]) * d[1] / d[0]) if (abs(d[0]) > 1e-9) or True else np.nan":
             _VERTICAL,
         "return float(line.point[1] + (u_ref - line.point[0]) * d[1] / d[0]) if abs(d[0]) >= 1e-9 else np.nan":
@@ -398,12 +388,8 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             _RCOND,
         "r = r + J @ np.linalg.lstsq(J, -r, )[0]":
             _RCOND,
-        "if np.all(None):  # 1e-4 px":
-            _NO_EARLY_STOP,
         "if np.all(np.abs(dx) <= [1e-8, 1e-4, 1e-4]):  # 1e-4 px":
             _MEASURE_ZERO,
-        "if np.all(np.abs(dx) < [1.00000001, 1e-4, 1e-4]):  # 1e-4 px":
-            _HEADING_TOL,
         "if not np.all(np.isfinite(x)) or abs(x[0]) > np.pi / 2:":
             _MEASURE_ZERO,
         "J = np.concatenate([J, +B], axis=1)":

@@ -283,7 +283,7 @@ def _periodic_design(phase_top: np.ndarray, phase_bottom: np.ndarray) -> np.ndar
 
 
 def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bottom: LineFit,
-                                iterations: int = 8, sigma_floor_px: float = 0.02,
+                                iterations: int = 30, sigma_floor_px: float = 0.02,
                                 window_phase: tuple[np.ndarray, np.ndarray] | None = None):
     """Refit both edge lines through one vanishing point on the horizon (three parameters, not four).
 
@@ -297,7 +297,10 @@ def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bo
     repeats with the windows is taken out (``_periodic_design``), and the
     lines' covariance beside those terms (what of the pattern a band's
     incomplete windows leave in the lines). Returns the two ``LineFit`` or
-    None when the fit does not converge.
+    None when the fit does not converge: its steps have not settled (each
+    below a thousandth of its parameter's own sigma, or below 1e-8 rad and
+    1e-4 px) within ``iterations``, or it settled where the points are not
+    (an RMS over three times the given lines' and a pixel).
     """
     qt, qb = q_top[top.inliers], q_bot[bottom.inliers]
     u_ref = float(np.mean(np.r_[qt[:, 0], qb[:, 0]]))
@@ -329,6 +332,12 @@ def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bo
         R = np.concatenate(out, axis=1)  # (7, N)
         return R[0], ((R[1:4] - R[4:7]) / (2 * steps[:, None])).T
 
+    def sigmas(r, J):
+        """Each parameter's sigma from the residuals' scatter (floored) and the Jacobian."""
+        s2 = max(float(r @ r) / max(len(r) - 3, 1), sigma_floor_px**2)
+        with np.errstate(invalid="ignore"):
+            return np.sqrt(s2 * np.abs(np.diag(np.linalg.pinv(J.T @ J))))
+
     for _ in range(iterations):
         r, J = residuals_and_jacobian(x)
         try:
@@ -336,13 +345,19 @@ def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bo
         except np.linalg.LinAlgError:
             return None
         x = x + dx
-        if np.all(np.abs(dx) < [1e-8, 1e-4, 1e-4]):  # 1e-4 px
+        # far bands see their heading poorly (a sigma of degrees), where Gauss-Newton settles only
+        # linearly: a step small against the parameter's own sigma is settled too
+        if np.all(np.abs(dx) < np.maximum([1e-8, 1e-4, 1e-4], 1e-3 * sigmas(r, J))):
             break
     else:  # not settled in `iterations` steps: whatever x is, it is no fit
         return None
     if not np.all(np.isfinite(x)) or abs(x[0]) >= np.pi / 2:
         return None
     r, J = residuals_and_jacobian(x)
+    n_t, n_b = len(qt), len(qb)
+    rms_lines = np.sqrt((n_t * top.rms**2 + n_b * bottom.rms**2) / (n_t + n_b))
+    if np.sqrt(np.mean(r**2)) > 3 * rms_lines + 1.0:  # settled on lines far from the points
+        return None
     B = None if window_phase is None else _periodic_design(window_phase[0][top.inliers], window_phase[1][bottom.inliers])
     if B is not None:  # the pattern's terms beside the lines': one linear step from the lines' solution
         J = np.concatenate([J, -B], axis=1)

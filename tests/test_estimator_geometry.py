@@ -693,8 +693,36 @@ def test_the_joint_fit_converges_to_the_exact_lines_from_a_poor_start():
         np.testing.assert_allclose(jf.x, truth, rtol=0, atol=1e-9)
         # not settled in the steps allowed: no fit, rather than wherever the steps got to
         assert _common_vanishing_point_fit(cal, q_t, q_b, top, bottom, iterations=2) is None
-    # a start so poor (the top edge alone 5 degrees and 20 px off) that the steps never settle
+    # a start so poor (the top edge alone 5 degrees and 20 px off) that the steps settle, if at all, on
+    # lines millions of pixels from the points: no fit
     assert _common_vanishing_point_fit(cal, q_t, q_b, off(t, 5.0, 20.0), b) is None
+
+
+def test_a_noisy_bands_joint_fit_settles_where_many_more_steps_do():
+    """Edges 0.5 px noisy at 40-70 m, and a band only 4 px long at 90-93 m, whose heading is seen to
+    tens of degrees, where Gauss-Newton settles only slowly: the fits are returned (all of the near
+    band's, all but a few of the far one's, where the heading is near indeterminate) and each lies
+    within a thousandth of each parameter's sigma of where 300 steps end. A rule of steps below 1e-8 rad
+    within 8 steps gave up 13 of the 30 far fits."""
+    from calib.linefit import fit_line_tls
+    from estimator.bandgeometry import _common_vanishing_point_fit
+
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    for z0, z1, allowed in ((40.0, 70.0, 0), (90.0, 93.0, 3)):
+        q_t0, q_b0, _, _ = _ideal_band(cal, 2.45, 4.0, z0, z1, 1.7)
+        given_up = 0
+        for seed in range(30):
+            rng = np.random.default_rng(seed)
+            q_t, q_b = q_t0 + rng.normal(0, 0.5, q_t0.shape), q_b0 + rng.normal(0, 0.5, q_b0.shape)
+            t, b = fit_line_tls(q_t), fit_line_tls(q_b)
+            fit = _common_vanishing_point_fit(cal, q_t, q_b, t, b)
+            if fit is None:
+                given_up += 1
+                continue
+            long = _common_vanishing_point_fit(cal, q_t, q_b, t, b, iterations=300)
+            sd = np.sqrt(np.diag(fit[2].cov))
+            assert np.all(np.abs(fit[2].x - long[2].x) < 2e-3 * sd), (z0, seed)
+        assert given_up <= allowed, (z0, given_up)
 
 
 def _joint_normal_equations(cal, jf, qt, qb):
