@@ -196,13 +196,17 @@ def _rms_with_true_intrinsics(cam, v):
 
 
 def test_outlier_views_are_rejected_with_reasons():
-    # v3 and v11 gone wrong, v7 a board bowed by 12 mm; v5 1.5 times as noisy as the rest, still fine
-    views = views_for(CAM, 16, np.random.default_rng(3), bad=(3, 11), bow_m={7: 0.012}, noisier={5: 1.5 * NOISE_PX})
+    # v3 and v11 gone wrong, v7 a board bowed by 12 mm; v5 twice as noisy as the rest, still fine
+    views = views_for(CAM, 16, np.random.default_rng(3), bad=(3, 11), bow_m={7: 0.012}, noisier={5: 2 * NOISE_PX})
     assert len(views) == 16
     res = calibrate(views, CAM.image_size_px)
     assert sorted(r["view"] for r in res.views_rejected) == ["v11", "v3", "v7"]
     assert sorted(res.views_used) == sorted(f"v{i}" for i in range(16) if i not in (3, 7, 11))
-    assert res.corners_rejected == 0  # a view wrong all over goes as a view, not corner by corner
+    # a view wrong all over goes as a view, not corner by corner; v5's corners are 3 of its own sigmas
+    # at the 0.3 px threshold (5 of the session's): it may lose its worst one, no other view any
+    n_in = {v.name: len(v.ids) for v in views}
+    lost = {n: n_in[n] - len(r) for n, r in zip(res.views_used, res.solution.residuals) if n_in[n] != len(r)}
+    assert res.corners_rejected == sum(lost.values()) <= 1 and set(lost) <= {"v5"}, lost
     by_name = {v.name: v for v in views}
     for r in res.views_rejected:
         m = _REASON.fullmatch(r["reason"])
@@ -225,7 +229,8 @@ def test_too_few_views_is_a_clear_error():
 def test_the_initial_camera_is_the_given_focal_length_else_the_boards_else_a_default():
     """The solver's seed (_K0): the lens's focal length when known, used as is; else OpenCV's
     estimate from the boards' homographies, within a few % of the truth for a tilted session; else
-    (no views, or boards seen face on, whose homographies say nothing of f) 1.2 x the image width.
+    (no views, or a board seen exactly face on, whose homography gives OpenCV an infinite f: a
+    noisy face-on board gives a finite, wrong one) 1.2 x the image width.
     The principal point starts at the image centre, (w - 1) / 2 and (h - 1) / 2 in pixel centres."""
     from calib.intrinsics import _K0
 
@@ -273,7 +278,7 @@ def test_views_off_by_their_rms_alone_or_their_share_of_corners_alone_are_reject
 
 def test_a_view_with_exactly_a_tenth_of_its_corners_off_loses_those_corners_not_the_view():
     """5 of a view's 50 corners 0.6 px off (12 sigmas): at most 10 % of a view's corners off is a few bad
-    corners, dropped one by one; the view stays."""
+    corners, dropped (all five in one round); the view stays."""
     views = views_for(CAM, 12, np.random.default_rng(1))
     v = views[4]
     q = v.q_px[:50].copy()
@@ -286,12 +291,16 @@ def test_a_view_with_exactly_a_tenth_of_its_corners_off_loses_those_corners_not_
 
 def test_rejection_never_leaves_fewer_than_the_minimum_of_views():
     """Four views, one gone wrong: with min_views 4 none can be spared, so it stays (and the verdict
-    then fails the session on its reprojection RMS, not on a missing view)."""
+    then fails the session on its reprojection RMS)."""
+    from calib.intrinsics import verdict
+
     views = views_for(CAM, 4, np.random.default_rng(4), bad=(1,))
     assert len(views) == 4
     res = calibrate(views, CAM.image_size_px, model="k1k2p1p2")
     assert sorted(res.views_used) == sorted(v.name for v in views) and res.views_rejected == []
     assert res.solution.rms_px > 0.5
+    ok, problems = verdict(res)
+    assert ok is False and any(p.startswith("reprojection RMS") for p in problems), problems
 
 
 def test_a_decentering_term_three_and_a_half_sigmas_from_zero_is_kept():

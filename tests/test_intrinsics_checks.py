@@ -393,12 +393,13 @@ def test_split_half_removes_the_rotation_that_best_aligns_the_two_cameras_rays()
 
 
 def test_split_half_of_two_identical_halves_is_nil_not_nan():
-    """The same camera twice: nothing to remove. The rotation's cosine, (trace R - 1) / 2, rounds to
-    a hair above 1 for this camera: it must read as 0 deg, not as the arccos of a number above 1."""
+    """The same camera twice: nothing to remove. The rotation's cosine, (trace R - 1) / 2, may round to
+    a hair above 1 (it does for this camera with numpy's LAPACK here): it must read as about 0 deg, not
+    as the arccos of a number above 1 (NaN)."""
     K = np.array([[8800.0 / 13, 0.0, 651.3], [0.0, 8800.0 / 13, 355.2], [0.0, 0.0, 1.0]])
     views = [View(f"v{i}", np.arange(1), np.zeros((1, 3)), np.zeros((1, 2))) for i in range(6)]
     sh = split_half(views, (1280, 720), "k1k2", None, fits={("k1k2", 0): (K, np.zeros(5)), ("k1k2", 1): (K.copy(), np.zeros(5))})
-    assert sh["rotation_deg"] == 0.0
+    assert np.isfinite(sh["rotation_deg"]) and sh["rotation_deg"] < 1e-5
     assert sh["raw_px"]["max"] < 1e-9 and sh["after_rotation_px"]["max"] < 1e-9  # a pixel there and back: rounding
 
 
@@ -432,3 +433,16 @@ def test_split_half_takes_each_halfs_distortion():
     moved = np.linalg.norm(through_b - q, axis=1)
     assert sh["raw_px"]["rms"] == pytest.approx(np.sqrt(np.mean(moved**2)), rel=1e-6)
     assert sh["raw_px"]["max"] == pytest.approx(moved.max(), rel=1e-6) and moved.max() > 1.0
+
+
+def test_the_corner_threshold_is_five_robust_sigmas_of_the_residuals():
+    """Corners 0.2 px noisy per axis: the radial residuals' median is 1.1774 sigma (a 2-D normal's),
+    so the corner threshold is 5 x 0.2 px, less what the fit takes up (a few %), not the 0.3 px floor
+    nor 1.48 times it (the 1-D MAD's factor applied again)."""
+    from calib.intrinsics import _thresholds, solve
+
+    sol = solve(views_for(CAM, 12, np.random.default_rng(1), noise_px=0.2), CAM.image_size_px, "k1k2p1p2k3",
+                with_std=False)
+    corner_thr, view_thr, med = _thresholds(sol)
+    assert 0.93 < corner_thr < 1.0
+    assert med == pytest.approx(0.2 * np.sqrt(2), rel=0.08) and view_thr == pytest.approx(2.5 * med)

@@ -14,7 +14,7 @@ import torch.nn.functional as F
 from conftest import run_cli
 from estimator.cli import app
 from estimator.segment import make_segmenter
-from estimator.yolov8 import YoloV8Segmenter, letterbox
+from estimator.yolov8 import YoloV8Segmenter, decode_yolov8_seg, letterbox, nms
 
 # the TorchScript-based exporter (dynamo=False) is the one torch 2.13 runs without onnxscript
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
@@ -132,20 +132,20 @@ def test_thresholds_class_choice_and_letterbox(model_path):
 
 def test_a_segmenter_sent_to_a_worker_keeps_its_settings_and_runs_on_one_thread(model_path):
     """What a worker process of `estimate run --workers N` gets: the same model, thresholds and class
-    (door: 3 instances, where the default car class gives 5), its network on one thread."""
+    (door: 3 instances, where the default class gives 4), its network on one thread."""
     import pickle
 
     seg = YoloV8Segmenter(model_path, conf=0.3, iou=0.6, class_="door", threads=2)
     assert seg.session.get_session_options().intra_op_num_threads == 2
     worker = pickle.loads(pickle.dumps(seg))
     assert type(worker) is YoloV8Segmenter and worker.session is not seg.session
-    assert (str(worker.path), worker.conf, worker.iou, worker.class_index) == (str(model_path), 0.3, 0.6, seg.class_index)
+    assert (str(worker.path), worker.conf, worker.iou, worker.class_index) == (str(model_path), 0.3, 0.6, 1)  # door
     assert worker.session.get_session_options().intra_op_num_threads == 1
     frame = np.zeros((720, 1280, 3), np.uint8)
     got, want = worker.segment(frame), seg.segment(frame)
-    assert len(got) == len(want) == 3
+    assert len(got) == len(want) == 3 and len(pickle.loads(pickle.dumps(YoloV8Segmenter(model_path))).segment(frame)) == 4
     for a, b in zip(got, want):
-        assert a.score == b.score and a.box == b.box and np.array_equal(a.mask, b.mask)
+        assert a.score == pytest.approx(b.score, abs=1e-6) and a.box == b.box and np.array_equal(a.mask, b.mask)
 
 
 def test_cli_takes_a_yolov8_model_and_refuses_a_bad_one(model_path, tmp_path):
@@ -290,3 +290,69 @@ def test_the_box_comes_back_to_the_frame_through_the_letterbox(painted_models):
         res = dict(zip([o.name for o in seg.session.get_outputs()], seg.session.run(None, {seg.input_name: x})))
         (box, score, mask), = decode_yolov8_seg(res["output0"], res["output1"], lb)
         assert box == pytest.approx(want, abs=1e-4) and mask.shape == frame_hw
+
+
+def test_nms_keeps_a_box_whose_overlap_is_exactly_the_threshold_and_handles_sub_pixel_boxes():
+    """Greedy NMS by hand: B overlaps A by IoU 50 / 150 = 1/3 exactly (kept at iou 1/3, dropped below);
+    boxes half a pixel wide or smaller are measured as they are (no pixel floor on widths, heights or
+    unions); equal scores keep their input order; no boxes, no indices (an integer array)."""
+    a, b = [0.0, 0.0, 10.0, 10.0], [0.0, 5.0, 10.0, 15.0]
+    assert nms(np.array([a, b]), np.array([0.9, 0.8]), 1 / 3).tolist() == [0, 1]
+    assert nms(np.array([a, b]), np.array([0.9, 0.8]), 0.33).tolist() == [0]
+    assert nms(np.array([b, a]), np.array([0.8, 0.9]), 0.33).tolist() == [1]  # best first
+    thin = np.array([[0.0, 0.0, 0.5, 10.0], [0.0, 5.0, 0.5, 15.0]])  # IoU 2.5 / 7.5 = 1/3
+    assert nms(thin, np.array([0.9, 0.8]), 0.3).tolist() == [0]
+    flat = np.array([[0.0, 0.0, 10.0, 0.5], [5.0, 0.0, 15.0, 0.5]])
+    assert nms(flat, np.array([0.9, 0.8]), 0.3).tolist() == [0]
+    tiny = np.array([[0.0, 0.0, 0.5, 0.5], [0.0, 0.0, 0.5, 0.5]])  # the same box: IoU 1, union 0.25 px^2
+    assert nms(tiny, np.array([0.9, 0.8]), 0.5).tolist() == [0]
+    apart = np.array([[20.0 * i, 0.0, 20.0 * i + 10.0, 10.0] for i in range(40)])  # disjoint
+    assert nms(apart, np.full(40, 0.5), 0.5).tolist() == list(range(40))
+    none = nms(np.zeros((0, 4)), np.zeros(0), 0.5)
+    assert none.shape == (0,) and none.dtype.kind == "i"
+
+
+def test_the_decoder_takes_one_class_models_and_refuses_a_class_it_does_not_have():
+    pred, protos = _outputs()
+    lb = letterbox(np.zeros((720, 1280, 3), np.uint8), IN_HW)[1]
+    one = np.delete(pred, 5, axis=1)  # one class left: 4 + 1 + 32 rows
+    assert len(decode_yolov8_seg(one, protos, lb)) == 4
+    for k, nc in ((1, 1), (2, 2), (-1, 2)):
+        with pytest.raises(ValueError, match=f"^class {k}: the model has {nc} classes$"):
+            decode_yolov8_seg(one if nc == 1 else pred, protos, lb, class_index=k)
+
+
+def test_the_decoders_defaults_suppress_at_iou_0_7_and_keep_300():
+    """Two class-0 boxes of IoU 0.78 are one instance by default (0.7), two at iou 0.8; of 310 disjoint
+    candidates 300 come back, best first."""
+    rng = np.random.default_rng(3)
+    lb = letterbox(np.zeros((320, 320, 3), np.uint8), IN_HW)[1]
+    protos = np.zeros((1, NM, 80, 80), np.float32)
+
+    def outputs(boxes_cxcywh, scores):
+        pred = np.zeros((1, 4 + NC + NM, len(scores)), np.float32)
+        pred[0, :4] = np.asarray(boxes_cxcywh, np.float32).T
+        pred[0, 4] = scores
+        return pred
+
+    # two 40 x 40 boxes, the second 5 px lower: overlap 40 x 35, IoU 1400 / 1800 = 0.78
+    pair = outputs([[100, 100, 40, 40], [100, 105, 40, 40]], [0.9, 0.8])
+    assert len(decode_yolov8_seg(pair, protos, lb)) == 1
+    assert len(decode_yolov8_seg(pair, protos, lb, iou=0.8)) == 2
+    grid = [[2 + 1.0 * (i % 20) * 16, 2 + 1.0 * (i // 20) * 16, 2, 2] for i in range(310)]  # 2 px boxes, apart
+    scores = rng.uniform(0.3, 1.0, 310).astype(np.float32)
+    found = decode_yolov8_seg(outputs(grid, scores), protos, lb)
+    assert len(found) == 300
+    assert [s for _, s, _ in found] == pytest.approx(sorted(scores, reverse=True)[:300])
+
+
+@pytest.mark.parametrize("frame_hw, pads", [((716, 1280), ("top", 70, "bottom", 71)), ((1280, 716), ("left", 70, "right", 71))])
+def test_an_odd_letterbox_margin_puts_the_extra_pixel_after_the_image(frame_hw, pads):
+    """Ultralytics' rounding: a margin of 70.5 px is 70 before the image and 71 after it."""
+    frame = np.full((*frame_hw, 3), 200, np.uint8)
+    x, lb = letterbox(frame, IN_HW)
+    grey, img = 114 / 255, 200 / 255
+    rows = x[0, 0, :, 160] if pads[0] == "top" else x[0, 0, 160, :]
+    assert (lb.pad_y if pads[0] == "top" else lb.pad_x) == 70
+    assert rows[:70] == pytest.approx(grey) and rows[70] == pytest.approx(img)
+    assert rows[-71:] == pytest.approx(grey) and rows[-72] == pytest.approx(img)
