@@ -120,14 +120,22 @@ def _sync(src: Path, dst: Path) -> None:
             _sync(s, d)
 
 
+def _results_behind(work: Path, module: str) -> bool:
+    """Whether mutmut's mutated copy of ``module`` has no results file, or one older than itself."""
+    mutated = work / "mutants" / module
+    meta = mutated.with_name(mutated.name + ".meta")
+    return mutated.exists() and (not meta.exists() or meta.stat().st_mtime < mutated.stat().st_mtime)
+
+
 def run(module: str, max_children: int) -> int:
     work = _prepare(module)
     mutmut = Path(sys.executable).with_name("mutmut")
-    mutated = work / "mutants" / module
-    if mutated.exists() and not mutated.with_name(mutated.name + ".meta").exists():
+    if _results_behind(work, module):
         # a run stopped between writing the mutants and their results file: mutmut would take the
-        # module as generated and run none of its mutants, so start that module's work over
-        sys.stderr.write(f"{mutated}: mutants without results (a stopped first run): generating them again\n")
+        # module as generated and run none of its mutants (or keep the old code's verdicts), so start
+        # that module's work over
+        sys.stderr.write(f"{work / 'mutants' / module}: mutants newer than their results (a stopped run): "
+                         "generating them again\n")
         shutil.rmtree(work / "mutants")
     sys.stderr.write(f"mutmut on {module} in {work}\n")
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")

@@ -91,3 +91,21 @@ def test_a_module_is_met_only_at_the_score_with_no_survivor_left(monkeypatch):
     assert text.index("b.x_f__mutmut_2`") < text.index("b.x_f__mutmut_9`") < text.index("b.x_f__mutmut_10`")
     for judged in (["b.py"], ["c.py"], ["d.py"], ["a.py", "b.py"]):
         assert mutate.report(judged)[1] == 3, judged
+
+
+def test_mutants_without_results_or_newer_than_them_are_generated_again(tmp_path):
+    import os
+
+    work = tmp_path / "pkg.mod"
+    assert mutate._results_behind(work, "pkg/mod.py") is False  # never run
+    mutated = work / "mutants" / "pkg" / "mod.py"
+    mutated.parent.mkdir(parents=True)
+    mutated.write_text(MUTATED)
+    assert mutate._results_behind(work, "pkg/mod.py") is True  # stopped before its results were written
+    meta = mutated.with_name("mod.py.meta")
+    meta.write_text("{}")
+    os.utime(mutated, (1000, 1000))
+    os.utime(meta, (2000, 2000))
+    assert mutate._results_behind(work, "pkg/mod.py") is False
+    os.utime(mutated, (3000, 3000))  # regenerated for changed code, stopped before the results caught up
+    assert mutate._results_behind(work, "pkg/mod.py") is True
