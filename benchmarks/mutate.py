@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/mutate.py MODULE [--max-children 1]   # e.g. calib/camera.py
     .venv/bin/python benchmarks/mutate.py all
     .venv/bin/python benchmarks/mutate.py --report                   # README block from kept results
-    .venv/bin/python benchmarks/mutate.py MODULE --recheck           # survivors against today's tests
+    .venv/bin/python benchmarks/mutate.py MODULE --recheck [--also TEST_ID...]  # survivors against new tests
 
 ``make mutate MODULE=calib/camera.py`` runs it (``make mutate`` runs every core module).
 Each module has a work folder of its own under ``out/mutate/<module>/`` (git-ignored):
@@ -142,12 +142,14 @@ def run(module: str, max_children: int) -> int:
     return subprocess.run([str(mutmut), "run", "--max-children", str(max_children)], cwd=work, env=env).returncode
 
 
-def recheck(module: str, timeout_s: float = 600.0) -> int:
+def recheck(module: str, timeout_s: float = 600.0, also: tuple[str, ...] = ()) -> int:
     """Re-test a module's surviving mutants against today's tests, without a whole new run.
 
-    mutmut resets every result of a module when its tests change; after a change that only adds
-    tests, this runs each survivor (``MUTANT_UNDER_TEST``, as mutmut does) against the module's
-    test files as they are now, and records the ones the tests kill. Returns how many it killed.
+    mutmut re-tests a module's mutants when its tests change; after a change that only adds
+    tests, this runs each survivor (``MUTANT_UNDER_TEST``, as mutmut does) against the tests added
+    since mutmut last collected the module's tests (its ``mutmut-stats.json``: the others ran on
+    every survivor already), and records the ones they kill. A test changed in place is not among
+    them: name it in ``also`` (test ids), or run the module again. Returns how many it killed.
     """
     work = _prepare(module)
     mutants = work / "mutants"
@@ -163,11 +165,13 @@ def recheck(module: str, timeout_s: float = 600.0) -> int:
     if clean.returncode != 0:  # the mutated copy is of older code than today's tests test: a whole run is needed
         raise SystemExit(f"{module}: today's tests fail on the code mutmut mutated (it changed since): "
                          f"run `make mutate MODULE={module}` instead\n{clean.stdout[-2000:]}")
+    new = _new_tests(mutants, tests) + [t for t in also if t not in _new_tests(mutants, tests)]
+    sys.stderr.write(f"{module}: {len(new)} tests added since the last run\n")
     killed = []
-    for name in r["survived"]:
+    for name in r["survived"] if new else []:
         env = dict(os.environ, MUTANT_UNDER_TEST=name, PYTHONDONTWRITEBYTECODE="1")
         try:
-            rc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+            rc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *new],
                                 cwd=mutants, env=env, capture_output=True, timeout=timeout_s).returncode
         except subprocess.TimeoutExpired:
             rc = 36  # mutmut's "timeout", which counts as killed
@@ -182,6 +186,15 @@ def recheck(module: str, timeout_s: float = 600.0) -> int:
         tmp.write_text(json.dumps(data))
         os.replace(tmp, meta)
     return len(killed)
+
+
+def _new_tests(mutants: Path, tests: list[str]) -> list[str]:
+    """Test ids of ``tests`` (files) that mutmut's last stats collection did not know."""
+    known = set(json.loads((mutants / "mutmut-stats.json").read_text()).get("duration_by_test", {}))
+    listed = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider", *tests],
+                            cwd=mutants, env=dict(os.environ, MUTANT_UNDER_TEST="", PYTHONDONTWRITEBYTECODE="1"),
+                            capture_output=True, text=True).stdout
+    return [t for t in listed.splitlines() if "::" in t and t not in known]
 
 
 def _function_bodies(mutants_py: str) -> dict[str, list[str]]:
@@ -305,7 +318,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--report", action="store_true", help="only write the report from kept results")
     ap.add_argument("--no-readme", action="store_true")
     ap.add_argument("--recheck", action="store_true",
-                    help="re-test the module's surviving mutants against today's tests (no new run)")
+                    help="re-test the module's surviving mutants against the tests added since its run (no new run)")
+    ap.add_argument("--also", nargs="+", default=(), metavar="TEST_ID",
+                    help="with --recheck: tests changed in place to run as well (tests/test_x.py::test_y)")
     a = ap.parse_args(argv)
     if not a.report and a.module is None:
         ap.error("a module, 'all' or --report")
@@ -315,7 +330,7 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"{m}: not a core module ({', '.join(CORE)})")
     if a.recheck:
         for m in modules:
-            sys.stderr.write(f"{m}: {recheck(m)} surviving mutants killed by today's tests\n")
+            sys.stderr.write(f"{m}: {recheck(m, also=tuple(a.also))} surviving mutants killed by today's tests\n")
     elif not a.report:
         for m in modules:
             rc = run(m, a.max_children)
