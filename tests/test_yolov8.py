@@ -307,7 +307,8 @@ def test_nms_keeps_a_box_whose_overlap_is_exactly_the_threshold_and_handles_sub_
     tiny = np.array([[0.0, 0.0, 0.5, 0.5], [0.0, 0.0, 0.5, 0.5]])  # the same box: IoU 1, union 0.25 px^2
     assert nms(tiny, np.array([0.9, 0.8]), 0.5).tolist() == [0]
     apart = np.array([[20.0 * i, 0.0, 20.0 * i + 10.0, 10.0] for i in range(40)])  # disjoint
-    assert nms(apart, np.full(40, 0.5), 0.5).tolist() == list(range(40))
+    tied = np.r_[np.full(20, 0.5), np.full(20, 0.7)]  # two groups of equal scores
+    assert nms(apart, tied, 0.5).tolist() == list(range(20, 40)) + list(range(20))
     none = nms(np.zeros((0, 4)), np.zeros(0), 0.5)
     assert none.shape == (0,) and none.dtype.kind == "i"
 
