@@ -71,6 +71,7 @@ def test_a_clean_session_passes_the_verdict(clean):
     ok, messages = verdict(clean)
     assert ok is True, messages
     assert not any(_SPLIT.fullmatch(m) for m in messages)
+    assert clean.warnings == [] and clean.coverage["covered_fraction"] > 0.6 and clean.coverage["tilt_deg_max"] > 20
     sh = clean.split_half
     for name in ("fx", "fy", "cx", "cy"):
         for value in sh[f"{name}_px"]:
@@ -341,30 +342,35 @@ def test_the_model_scores_are_two_fold_held_out_rms():
         assert scores[model] == pytest.approx(np.sqrt(np.mean(sq)), rel=2e-3), model
 
 
-def test_a_session_of_boards_seen_nearly_face_on_is_warned_about():
-    """Boards tilted 4 to 16 deg from face on (about the horizontal, then the vertical axis): the
-    solution's poses give the largest tilt, 16 deg to a fraction of a degree, and the session is
-    warned about (focal length trades against distance below 20 deg); the tilted session is not."""
+def _tilted_views(tilts, seed=8):
+    """Views of the 9x6 board 6 m away, each tilted from face on by its angle in ``tilts`` (degrees)
+    about an axis in the board's plane (a tilt of exactly that), 0.05 px noise."""
     from test_intrinsics import GEO
 
-    rng = np.random.default_rng(8)
-    tilts = [4.0, 7.0, 10.0, 12.0, 14.0, 16.0, 9.0, 6.0]
+    rng = np.random.default_rng(seed)
     views = []
     for i, tilt in enumerate(tilts):
-        a = np.radians(tilt)
-        axis = np.array([np.cos(i), np.sin(i), 0.0])  # in the board plane: a tilt of exactly `tilt`
-        R = cv2.Rodrigues(axis * a)[0]
-        centre = GEO.corners_m.mean(axis=0)
-        t = np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.03, 0.03), 6.0]) - R @ centre
+        R = cv2.Rodrigues(np.array([np.cos(i), np.sin(i), 0.0]) * np.radians(tilt))[0]
+        t = np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.03, 0.03), 6.0]) - R @ GEO.corners_m.mean(axis=0)
         q = project_points(CAM, GEO.corners_m @ R.T + t) + rng.normal(0, NOISE_PX, (len(GEO.corner_ids), 2))
         views.append(View(f"f{i}", GEO.corner_ids, GEO.corners_m, q))
+    return views
+
+
+def test_a_session_of_boards_seen_nearly_face_on_is_warned_about():
+    """Boards tilted 4 to 16 deg from face on: the solution's poses give the largest tilt, 16 deg to a
+    fraction of a degree, and the session is warned about (focal length trades against distance below
+    20 deg); tilted up to 20.6 deg it is not."""
+    tilts = [4.0, 7.0, 10.0, 12.0, 14.0, 16.0, 9.0, 6.0]
+    views = _tilted_views(tilts)
     res = calibrate(views, CAM.image_size_px, model="k1k2")
     assert sorted(res.views_used) == sorted(v.name for v in views)
     assert res.coverage["tilt_deg_max"] == pytest.approx(16.0, abs=0.5)
     assert res.coverage["tilt_deg_median"] == pytest.approx(float(np.median(tilts)), abs=0.5)
     assert "boards tilt at most 16 deg: focal length trades against distance; add views tilted 30-40 deg" in res.warnings
-    tilted = calibrate(views_for(CAM, 12, np.random.default_rng(1)), CAM.image_size_px, model="k1k2p1p2k3")
-    assert tilted.coverage["tilt_deg_max"] > 20 and not any(w.startswith("boards tilt") for w in tilted.warnings)
+    just = calibrate(_tilted_views([8.0, 12.0, 16.0, 20.6, 14.0, 18.0, 10.0, 6.0]), CAM.image_size_px, model="k1k2")
+    assert 20.1 < just.coverage["tilt_deg_max"] < 21.0
+    assert not any(w.startswith("boards tilt") for w in just.warnings), just.warnings
 
 
 def test_split_half_removes_the_rotation_that_best_aligns_the_two_cameras_rays():
@@ -446,3 +452,15 @@ def test_the_corner_threshold_is_five_robust_sigmas_of_the_residuals():
     corner_thr, view_thr, med = _thresholds(sol)
     assert 0.93 < corner_thr < 1.0
     assert med == pytest.approx(0.2 * np.sqrt(2), rel=0.08) and view_thr == pytest.approx(2.5 * med)
+
+
+
+def test_the_view_threshold_of_a_near_noiseless_session_is_its_median_plus_0_03_px():
+    """Corners 0.005 px noisy: 2.5 x the median view RMS would be 0.02 px, tighter than the views'
+    own scatter can be judged by, so the view threshold is the median plus 0.03 px."""
+    from calib.intrinsics import _thresholds, solve
+
+    sol = solve(views_for(CAM, 12, np.random.default_rng(1), noise_px=0.005), CAM.image_size_px, "k1k2p1p2k3",
+                with_std=False)
+    _, view_thr, med = _thresholds(sol)
+    assert med < 0.01 and view_thr == pytest.approx(med + 0.03)
