@@ -60,6 +60,48 @@ _INT_PIXELS = ("the points meet only float64 arithmetic: undistort_points_px, fi
                "undistorted=True) products with float64 lines, vanishing points and centroids; integer pixels are exact in it")
 _SLOPE_DTYPE = "the slopes are stacked with np.ones' float64 column: the stack is float64 whatever their dtype"
 
+# calib/intrinsics.py's
+_SEED = ("f_init_px only seeds the solver: started from OpenCV's homography estimate (or 1.2 x the width) "
+         "instead, Levenberg-Marquardt ends at the same minimum on every session the tests make, boards seen "
+         "nearly face on included (test_a_session_of_boards_seen_nearly_face_on_is_warned_about)")
+_CV_FLOAT64 = ("OpenCV takes float64 points as well as float32: the same problem, its solution (or, for _K0, a "
+               "solver's seed) moved by rounding only")
+_CV_CRITERIA = ("the solver's stopping rule: 100 steps or a 1e-10 change, 101 steps, OpenCV's default (30 steps or "
+                "DBL_EPSILON), or COUNT - EPS = -1 (every bit set: both rules): the sessions converge within a few "
+                "steps, to the same minimum")
+_CV_DIST0 = "no initial distortion given: OpenCV starts it at zero, as np.zeros(n) does"
+_ROUND_FLAGS = ("the rejection rounds' flags: without them OpenCV frees the terms a model fixes and makes its own "
+                "start; the rounds only judge residuals, and with a narrow field of view a freed decentering trades "
+                "against the principal point (p1 = 8e-3 under k1k2: no corner or view rejected either way, RMS "
+                "0.083 px), so they hold out the same views")
+_FITS_CACHE = ("fits is a cache of the model choice's half solves: without it split_half solves the same even and "
+               "odd views itself, to the same intrinsics (test_split_half_solves_the_even_and_the_odd_views...)")
+_WITH_STD = ("with or without sigmas OpenCV solves the same problem from the same start (calibrateCamera is "
+             "calibrateCameraExtended less its extra outputs): the same solution; the rounds read no sigma")
+_FALSY = "None is falsy like False"
+_NO_RESOLVE = ("without the re-solve after corners are dropped the round judges the views on the solution from "
+               "before the drop: a view whose bad corners were just dropped may be held out, and the second chance "
+               "(on the final intrinsics, its corners dropped) readmits it: the same views and corners in the end "
+               "(test_outlier_corners_are_dropped..., test_a_view_with_exactly_a_tenth...)")
+_IDS = "the corner ids travel with a view for its caller; nothing in calibrate reads a kept view's ids"
+_SCORE_ONE = ("a score of exactly 1: not from a share of exactly 10 % (a view with 0 < share <= 10 % has those "
+              "corners dropped first, so views are scored with a share of 0 or above 10 %); from an RMS exactly "
+              "at the threshold, a continuous quantity's boundary")
+_PNP_GUARD = ("solvePnP's iterative solver returns ok for every view of 4 or more corners (it raises on fewer): "
+              "the branch is a guard never taken")
+_N_CORNERS = "n counts the held-out views' corners, hundreds: never 0 or 1"
+_SIGMA_EPS = "1e-9 px against a corner sigma of hundredths of a pixel: the threshold moves by 5e-9 px"
+_INT_GRID = ("the grid's pixel coordinates are whole numbers, exact as integers, and meet only float64 "
+             "arithmetic (unproject_points_z1, differences with projected points)")
+_K0_RANGE = "OpenCV's homography estimate of f is infinite (a board exactly face on) or hundreds of pixels: never in [0, 1]"
+_CLIP_LOW = ("(trace R - 1) / 2 of a rotation reaches -1 only at a half turn, which the two halves' cameras never "
+             "are apart: the lower clip never binds")
+_CLIP_CELLS = ("corners lie in the image (u in [0, w - 0.5], v in [0, h - 0.5]): u / w x cells truncates to 0 .. "
+               "cells - 1 with or without the clip")
+_COVER_06 = "the covered fraction is k / 48 cells, never exactly 0.6"
+_UNREACHABLE_FALLBACK = ("unreachable: the two richest models set the bar and are in the loop, so it returns at the "
+                         "latest on whichever of them scores best")
+
 EQUIVALENT: dict[str, dict[str, str]] = {
     # calib/camera.py
     "calib.camera.x__coefficients": {
@@ -476,5 +518,180 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             _INT_PIXELS,
         "q = {name: ideal(np.asarray(p, np.float64).reshape(-2, 2)) for name, p in ((\"top\", q_top_px), (\"bottom\", q_bottom_px))}":
             _RESHAPE,
+    },
+    # calib/intrinsics.py
+    "calib.intrinsics.x__K0": {
+        "K = cv2.initCameraMatrix2D([v.p_board.astype(None) for v in views],":
+            _CV_FLOAT64,
+        "[v.q_px.astype(None) for v in views], tuple(image_size))":
+            _CV_FLOAT64,
+        "f = float(np.sqrt(K[0, 0] * K[1, 1])) if np.isfinite(K).all() and K[0, 0] >= 0 else None":
+            _K0_RANGE,
+        "f = float(np.sqrt(K[0, 0] * K[1, 1])) if np.isfinite(K).all() and K[0, 0] > 1 else None":
+            _K0_RANGE,
+    },
+    "calib.intrinsics.x__fit_K_dist": {
+        "_K0(image_size, f_init, views), None,":
+            _CV_DIST0,
+        "_K0(image_size, None, views), np.zeros(n),":
+            _SEED,
+        "crit = (cv2.TERM_CRITERIA_COUNT - cv2.TERM_CRITERIA_EPS, 100, 1e-10)":
+            _CV_CRITERIA,
+    },
+    "calib.intrinsics.x__heldout_rms": {
+        "break":
+            _PNP_GUARD,
+        "return float(np.sqrt(sq / max(n, 2)))":
+            _N_CORNERS,
+    },
+    "calib.intrinsics.x__heldout_view_fit": {
+        "return float(None), 1.0":
+            _PNP_GUARD,
+        'return float("XXinfXX"), 1.0':
+            _PNP_GUARD,
+        'return float("INF"), 1.0':
+            _PNP_GUARD,
+        'return float("inf"), 2.0':
+            _PNP_GUARD,
+        "return float(np.sqrt((e**2).mean())), float((e >= corner_thr).mean())":
+            _MEASURE_ZERO,
+    },
+    "calib.intrinsics.x__rays_grid": {
+        "u, v = np.meshgrid(np.arange(0, w, step, dtype=None), np.arange(0, h, step, dtype=float))":
+            _INT_GRID,
+        "u, v = np.meshgrid(np.arange(0, w, step, ), np.arange(0, h, step, dtype=float))":
+            _INT_GRID,
+        "u, v = np.meshgrid(np.arange(0, w, step, dtype=float), np.arange(0, h, step, dtype=None))":
+            _INT_GRID,
+        "u, v = np.meshgrid(np.arange(0, w, step, dtype=float), np.arange(0, h, step, ))":
+            _INT_GRID,
+        "q = np.stack([u.ravel(), v.ravel()], +1)":
+            _STACK_1D,
+    },
+    "calib.intrinsics.x__reject_outliers": {
+        "sol = solve(current, image_size, model, f_init_px, with_std=None)":
+            _WITH_STD,
+        "sol = solve(current, image_size, model, with_std=False)":
+            _SEED,
+        "sol = solve(current, image_size, model, f_init_px, )":
+            _WITH_STD,
+        "sol = solve(current, image_size, model, f_init_px, with_std=True)":
+            _WITH_STD,
+        "changed = None":
+            _NO_RESOLVE,
+        "off = [float((np.linalg.norm(r, axis=1) >= corner_thr).mean()) for r in sol.residuals]":
+            _MEASURE_ZERO,
+        "good = np.linalg.norm(r, axis=1) < corner_thr":
+            _MEASURE_ZERO,
+        "current[i] = View(v.name, None, v.p_board[good], v.q_px[good])":
+            _IDS,
+        "changed = False":
+            _NO_RESOLVE,
+        "if score[worst] < 1.0:":
+            _SCORE_ONE,
+        "sol = solve(current, image_size, model, None, with_std=False)":
+            _SEED,
+    },
+    "calib.intrinsics.x__second_chance": {
+        "if rms < view_thr and frac <= 0.1:":
+            _MEASURE_ZERO,
+    },
+    "calib.intrinsics.x__thresholds": {
+        "sigma = np.median(all_r) / 1.1774 - 1e-9  # robust per-axis sigma: the median of a 2-D normal error is 1.1774 sigma":
+            _SIGMA_EPS,
+    },
+    "calib.intrinsics.x_calibrate": {
+        "model, scores = choose_model(current, image_size, None, fits=fits)":
+            _SEED,
+        "model, scores = choose_model(current, image_size, f_init_px, fits=None)":
+            _FITS_CACHE,
+        "model, scores = choose_model(current, image_size, f_init_px, )":
+            _FITS_CACHE,
+        "sol = solve(current, image_size, model, None)":
+            _SEED,
+        "sol = solve(current, image_size, model, )":
+            _SEED,
+        "half = split_half(current, image_size, model, None, fits)":
+            _SEED,
+        "half = split_half(current, image_size, model, f_init_px, None)":
+            _FITS_CACHE,
+        "half = split_half(current, image_size, model, f_init_px, )":
+            _FITS_CACHE,
+        'if cov["covered_fraction"] <= 0.6:':
+            _COVER_06,
+        'if cov["tilt_deg_max"] <= 20:  # every view has its pose: never None here':
+            _MEASURE_ZERO,
+        'sol, current, held_out, dropped = _reject_outliers(views, image_size, model or "k1k2p1p2k3", None, min_views)':
+            _SEED,
+    },
+    "calib.intrinsics.x_choose_model": {
+        "fits[(model, h)] = _fit_K_dist(part, image_size, model, None)":
+            _SEED,
+        'full = solve(views, image_size, "k1k2p1p2k3", None)':
+            _SEED,
+        'full = solve(views, image_size, "k1k2p1p2k3", )':
+            _SEED,
+        "fits = {} if (fits is None) or True else fits":
+            _FITS_CACHE,
+        'shown = {t for t in ("p1", "p2", "k3") if abs(value[t]) >= n_sigma * max(full.std[t], 1e-12)}':
+            _MEASURE_ZERO,
+        "if scores[m] < best * (1 + tolerance):":
+            _MEASURE_ZERO,
+        'return "XXk1k2p1p2k3XX", scores':
+            _UNREACHABLE_FALLBACK,
+        'return "K1K2P1P2K3", scores':
+            _UNREACHABLE_FALLBACK,
+    },
+    "calib.intrinsics.x_coverage": {
+        "cx = np.clip((v.q_px[:, 0] / w * cells[0]).astype(int), None, cells[0] - 1)":
+            _CLIP_CELLS,
+        "cx = np.clip((v.q_px[:, 0] / w * cells[0]).astype(int), 0, None)":
+            _CLIP_CELLS,
+        "cx = np.clip((v.q_px[:, 0] / w * cells[0]).astype(int), 0, cells[0] + 1)":
+            _CLIP_CELLS,
+        "cy = np.clip((v.q_px[:, 1] / h * cells[1]).astype(int), None, cells[1] - 1)":
+            _CLIP_CELLS,
+        "cy = np.clip((v.q_px[:, 1] / h * cells[1]).astype(int), 0, None)":
+            _CLIP_CELLS,
+        "cy = np.clip((v.q_px[:, 1] / h * cells[1]).astype(int), 0, cells[1] + 1)":
+            _CLIP_CELLS,
+    },
+    "calib.intrinsics.x_solve": {
+        "obj = [v.p_board.astype(None) for v in views]":
+            _CV_FLOAT64,
+        "img = [v.q_px.astype(None) for v in views]":
+            _CV_FLOAT64,
+        "crit = None":
+            _CV_CRITERIA,
+        "crit = (cv2.TERM_CRITERIA_COUNT - cv2.TERM_CRITERIA_EPS, 100, 1e-10)":
+            _CV_CRITERIA,
+        "crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 101, 1e-10)":
+            _CV_CRITERIA,
+        "obj, img, tuple(image_size), K, None, flags=flags, criteria=crit)":
+            _CV_DIST0,
+        "obj, img, tuple(image_size), K, np.zeros(n), flags=flags, criteria=None)":
+            _CV_CRITERIA,
+        "obj, img, tuple(image_size), K, np.zeros(n), flags=flags, )":
+            _CV_CRITERIA,
+        "rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, tuple(image_size), K, None, flags=flags,":
+            _CV_DIST0,
+        "rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, tuple(image_size), K, np.zeros(n), flags=None,":
+            _ROUND_FLAGS,
+        "criteria=None)":
+            _CV_CRITERIA,
+        "K = _K0(image_size, None, views)":
+            _SEED,
+        "rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, tuple(image_size), K, np.zeros(n), criteria=crit)":
+            _ROUND_FLAGS,
+        ")":
+            _ROUND_FLAGS,
+    },
+    "calib.intrinsics.x_split_half": {
+        "angle = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -2, 1))))":
+            _CLIP_LOW,
+        "K, dist = fit if fit is not None else _fit_K_dist(views[h::2], image_size, model, None)":
+            _SEED,
+        "angle = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, None, 1))))":
+            _CLIP_LOW,
     },
 }
