@@ -1063,3 +1063,87 @@ def test_a_bottom_line_along_the_verticals_has_no_partner_point_and_warns_of_not
         warnings.simplefilter("error")
         p = _vertical_partner(cal, 0.0, 0.0, np.array([[300.0, 100.0], [700.0, 200.0]]), bottom)
     assert p.shape == (2, 2) and not np.isfinite(p).any()
+
+
+def _joint_rms_by_scipy(cal, qt, qb, x0):
+    """RMS of the points' distances from two lines through one horizon point (the heading's, by the pinhole
+    projection of the direction) at the joint optimum, found by scipy from x0 = (heading, row_t, row_b) at the
+    points' mean column."""
+    from dataclasses import replace
+
+    from scipy.optimize import least_squares
+
+    pin = replace(cal.camera, dist=())
+    u_ref = np.mean(np.r_[qt[:, 0], qb[:, 0]])
+
+    def residuals(x):
+        vp = project_level_points(pin, np.array([[np.sin(x[0]), 0.0, np.cos(x[0])]]), cal.pitch_rad, cal.roll_rad)[0]
+        out = []
+        for q, row in ((qt, x[1]), (qb, x[2])):
+            e = (vp - [u_ref, row]) / np.linalg.norm(vp - [u_ref, row])
+            out.append(e[0] * (q[:, 1] - row) - e[1] * (q[:, 0] - u_ref))
+        return np.concatenate(out)
+
+    sol = least_squares(residuals, x0, x_scale=[1e-2, 1.0, 1.0], xtol=1e-12, ftol=1e-12)
+    return float(np.sqrt(np.mean(sol.fun**2)))
+
+
+def test_edges_that_cannot_share_a_horizon_point_give_no_joint_fit_beyond_three_times_their_own_rms_and_a_pixel():
+    """The bottom edge turned about its centre (0.3 px noise on both): the edges then meet off the horizon, and
+    the best lines through one horizon point leave an RMS (found here by scipy) that grows with the turn. The
+    joint fit is returned while that RMS is within 3 x the edges' own RMS + 1 px, and is none beyond it (0.15 px
+    either side of the limit)."""
+    from calib.linefit import fit_line_tls
+    from estimator.bandgeometry import _common_vanishing_point_fit
+
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t0, q_b0, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 40.0, 1.7)
+    rng = np.random.default_rng(4)
+    n_t, n_b = rng.normal(0, 0.3, q_t0.shape), rng.normal(0, 0.3, q_b0.shape)
+    c = q_b0.mean(axis=0)
+
+    def case(turn_deg):
+        a = np.radians(turn_deg)
+        q_b = (q_b0 - c) @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]) + c + n_b
+        q_t = q_t0 + n_t
+        t, b = fit_line_tls(q_t), fit_line_tls(q_b)
+        limit = 3 * np.sqrt((len(q_t) * t.rms**2 + len(q_b) * b.rms**2) / (len(q_t) + len(q_b))) + 1.0
+        u_ref = np.mean(np.r_[q_t[:, 0], q_b[:, 0]])
+        rms = _joint_rms_by_scipy(cal, q_t, q_b, [np.radians(4.0), _rows_at(q_t, u_ref), _rows_at(q_b, u_ref)])
+        return rms - limit, _common_vanishing_point_fit(cal, q_t, q_b, t, b)
+
+    def turn_at(excess):  # bisection for the turn whose joint RMS is `excess` px beyond the limit
+        lo, hi = 0.0, 20.0
+        for _ in range(40):
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if case(mid)[0] < excess else (lo, mid)
+        return (lo + hi) / 2
+
+    below, above = case(turn_at(-0.15)), case(turn_at(0.15))
+    assert below[0] == pytest.approx(-0.15, abs=0.01) and above[0] == pytest.approx(0.15, abs=0.01)
+    assert below[1] is not None and above[1] is None
+    assert case(0.0)[1] is not None
+
+
+def test_a_noisy_bands_joint_fit_from_a_poor_start_settles_where_many_more_steps_do():
+    """Edges 0.3 px noisy at 25-40 m, each line started 2 degrees and 6 px off its fit: the steps stop only
+    once each parameter's step is small against its own sigma (or below 1e-8 rad and 1e-4 px), within a
+    thousandth of each sigma of where 300 steps end, the heading among them."""
+    from calib.linefit import LineFit, fit_line_tls
+    from estimator.bandgeometry import _common_vanishing_point_fit
+
+    cal = Calibration(CAM, np.radians(8.0), np.radians(0.35))
+    q_t0, q_b0, _, _ = _ideal_band(cal, 2.45, 4.0, 25.0, 40.0, 1.7)
+
+    def off(fit, deg, px):
+        c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+        return LineFit(fit.point + px * fit.normal, np.array([[c, -s], [s, c]]) @ fit.direction, fit.rms, fit.inliers)
+
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        q_t, q_b = q_t0 + rng.normal(0, 0.3, q_t0.shape), q_b0 + rng.normal(0, 0.3, q_b0.shape)
+        top, bottom = off(fit_line_tls(q_t), 2.0, 6.0), off(fit_line_tls(q_b), -2.0, -6.0)
+        fit, long = (_common_vanishing_point_fit(cal, q_t, q_b, top, bottom, iterations=n) for n in (30, 300))
+        assert fit is not None and long is not None, seed
+        sd = np.sqrt(np.diag(fit[2].cov))
+        assert np.all(np.abs(fit[2].x - long[2].x) < 2e-3 * sd), (seed, (fit[2].x - long[2].x) / sd)
