@@ -60,6 +60,19 @@ _INT_PIXELS = ("the points meet only float64 arithmetic: undistort_points_px, fi
                "undistorted=True) products with float64 lines, vanishing points and centroids; integer pixels are exact in it")
 _SLOPE_DTYPE = "the slopes are stacked with np.ones' float64 column: the stack is float64 whatever their dtype"
 
+_STOP_SCALE = ("the stopping tolerance's scale (a thousandth of each parameter's sigma, that sigma from a different "
+               "dof, floor or formula): Gauss-Newton converges quadratically from the lines' own start and from "
+               "starts 2 degrees and 6 px off, so a tolerance many times looser or tighter stops a step earlier or "
+               "later at the same point, within 2e-3 sigma of 300 steps "
+               "(test_a_noisy_bands_joint_fit_from_a_poor_start..., test_a_noisy_bands_joint_fit_settles...)")
+_HEADING_FLOOR = ("the heading's absolute floor raised to 1 rad: the rows at the points' mean column settle with the "
+                  "heading, so the fit stops at most a step earlier, within 2e-3 sigma of 300 steps in the noisy, "
+                  "poorly started and far-band tests")
+_STEPS_31 = ("31 steps instead of 30: fits settle within 20 steps in every test; one still moving at 30 has a heading "
+             "near indeterminate (a band 4 px long at 90 m) and does not settle in 1000 either")
+_ABS_SQRT = ("np.abs keeps the square root's argument non-negative: there is no invalid value to silence unless J is "
+             "not finite, when lstsq's step and the finiteness check end the fit anyway")
+
 # calib/intrinsics.py's
 _SEED = ("f_init_px only seeds the solver: started from OpenCV's homography estimate (or 1.2 x the width) "
          "instead, Levenberg-Marquardt ends at the same minimum on every session the tests make, boards seen "
@@ -416,6 +429,30 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             "the points are undistorted into float64 whatever their dtype",
     },
     "estimator.bandgeometry.x__common_vanishing_point_fit": {
+        "iterations: int = 31, sigma_floor_px: float = 0.02,":
+            _STEPS_31,
+        "s2 = max(float(r @ r) * max(len(r) - 3, 1), sigma_floor_px**2)":
+            _STOP_SCALE,
+        "s2 = max(float(r @ r) / max(len(r) + 3, 1), sigma_floor_px**2)":
+            _STOP_SCALE,
+        "s2 = max(float(r @ r) / max(len(r) - 4, 1), sigma_floor_px**2)":
+            _STOP_SCALE,
+        "s2 = max(float(r @ r) / max(len(r) - 3, 2), sigma_floor_px**2)":
+            _STOP_SCALE,
+        "s2 = max(float(r @ r) / max(len(r) - 3, 1), sigma_floor_px * 2)":
+            _STOP_SCALE,
+        "s2 = max(float(r @ r) / max(len(r) - 3, 1), sigma_floor_px**3)":
+            _STOP_SCALE,
+        "with np.errstate(invalid=None):":
+            _ABS_SQRT,
+        "return np.sqrt(s2 / np.abs(np.diag(np.linalg.pinv(J.T @ J))))":
+            _STOP_SCALE,
+        "if np.all(np.abs(dx) <= np.maximum([1e-8, 1e-4, 1e-4], 1e-3 * sigmas(r, J))):":
+            _MEASURE_ZERO,
+        "if np.all(np.abs(dx) < np.maximum([1.00000001, 1e-4, 1e-4], 1e-3 * sigmas(r, J))):":
+            _HEADING_FLOOR,
+        "if np.sqrt(np.mean(r**2)) >= 3 * rms_lines + 1.0:  # settled on lines far from the points":
+            _MEASURE_ZERO,
         "return float(line.point[1] + (u_ref - line.point[0]) * d[1] / d[0]) if (abs(d[0]) > 1e-9) or True else np.nan":
             _VERTICAL,
         "return float(line.point[1] + (u_ref - line.point[0]) * d[1] / d[0]) if abs(d[0]) >= 1e-9 else np.nan":
@@ -430,8 +467,6 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             _RCOND,
         "r = r + J @ np.linalg.lstsq(J, -r, )[0]":
             _RCOND,
-        "if np.all(np.abs(dx) <= [1e-8, 1e-4, 1e-4]):  # 1e-4 px":
-            _MEASURE_ZERO,
         "if not np.all(np.isfinite(x)) or abs(x[0]) > np.pi / 2:":
             _MEASURE_ZERO,
         "J = np.concatenate([J, +B], axis=1)":
