@@ -357,3 +357,85 @@ def test_an_odd_letterbox_margin_puts_the_extra_pixel_after_the_image(frame_hw, 
     assert (lb.pad_y if pads[0] == "top" else lb.pad_x) == 70
     assert rows[:70] == pytest.approx(grey) and rows[70] == pytest.approx(img)
     assert rows[-71:] == pytest.approx(grey) and rows[-72] == pytest.approx(img)
+
+
+def _with_names(src, dst, names):
+    m = onnx.load(str(src))
+    del m.metadata_props[:]
+    if names is not None:
+        entry = m.metadata_props.add()
+        entry.key, entry.value = "names", names
+    onnx.save(m, str(dst))
+    return dst
+
+
+def test_classes_by_name_or_index_and_models_that_name_none(model_path, tmp_path):
+    from calib.errors import InputError
+
+    seg = YoloV8Segmenter(model_path)
+    assert seg.names == {0: "window_band", 1: "door"} and seg.class_index == 0
+    assert seg.session.get_session_options().intra_op_num_threads == 2  # the default
+    assert YoloV8Segmenter(model_path, class_=1).class_index == 1
+    assert YoloV8Segmenter(model_path, class_="1").class_index == 1  # an index written as text
+    assert YoloV8Segmenter(model_path, class_="door").class_index == 1
+    with pytest.raises(InputError, match=r"best\.onnx: no class named 'roof' \(the model has \['door', 'window_band'\]\)$"):
+        YoloV8Segmenter(model_path, class_="roof")
+    for names in (None, "['window_band', 'door']", "not python"):  # none, a list, garbage: no names
+        assert YoloV8Segmenter(_with_names(model_path, tmp_path / "m.onnx", names)).names == {}
+    with pytest.raises(InputError, match=r"nothere\.onnx: no such ONNX model$"):
+        YoloV8Segmenter(tmp_path / "nothere.onnx")
+
+
+class _OneOutput(torch.nn.Module):
+    def forward(self, x):
+        return x.mean(dim=(2, 3))
+
+
+@pytest.mark.parametrize("dynamic", [{2: "h"}, {3: "w"}, {2: "h", 3: "w"}])
+def test_a_model_without_a_fixed_input_size_or_without_prototypes_is_refused(model_path, tmp_path, dynamic):
+    from calib.errors import InputError
+
+    path = tmp_path / "dyn.onnx"
+    torch.onnx.export(FakeYoloSeg(), torch.zeros(1, 3, *IN_HW), str(path), input_names=["images"],
+                      output_names=["output1", "output0"], dynamo=False, opset_version=17,
+                      dynamic_axes={"images": dynamic})
+    with pytest.raises(InputError, match=r"dyn\.onnx: input images has shape \[.*\]; need 1x3xHxW with a fixed H and W$"):
+        YoloV8Segmenter(path)
+    one = tmp_path / "one.onnx"
+    torch.onnx.export(_OneOutput(), torch.zeros(1, 3, *IN_HW), str(one), input_names=["images"], dynamo=False,
+                      opset_version=17)
+    with pytest.raises(InputError, match=r"one\.onnx: outputs \{.*\} are not a YOLOv8-seg export's \(one of rank 3: "
+                                         r"boxes, one of rank 4: mask prototypes\)$"):
+        YoloV8Segmenter(one)
+
+
+def test_the_edge_tolerance_is_a_prototype_pixel_in_frame_pixels_and_two_more(model_path):
+    """Prototypes at a quarter of the input, the input 320 px for a 1280 px frame: a prototype pixel is 16 frame
+    pixels; the edges of a mask are trusted to that and 2 px."""
+    assert YoloV8Segmenter(model_path).edge_tolerance_px == pytest.approx(4 * 1280 / 320 + 2)
+
+
+def test_the_mask_is_cropped_to_its_box_on_prototype_pixel_edges_and_the_box_to_the_frame():
+    """Prototypes +1 everywhere, one candidate's box [40, 80) x [100, 140) input px: exactly prototype
+    columns 10-19 and rows 25-34 (a quarter). Zero outside the crop, so a pixel is in the mask wherever
+    either bilinear resize gives it any weight of the crop: input column u samples prototype column
+    (u + 0.5) / 4 - 0.5, inside for u in 38..81; frame column U samples input column (U + 0.5) / 4 - 0.5,
+    inside for U in 150..329; rows likewise 98..141 in the input, 28..71 once the 70 px padding is taken
+    off, 110..289 in the frame. A crop a prototype pixel wider or narrower moves an edge by 16 frame px. A
+    box running off the frame comes back clipped to it; a score exactly at the threshold is kept."""
+    lb = letterbox(np.zeros((720, 1280, 3), np.uint8), IN_HW)[1]
+    protos = np.ones((1, NM, 80, 80), np.float32)
+    pred = np.zeros((1, 4 + NC + NM, 2), np.float32)
+    pred[0, :4, 0] = [60, 120, 40, 40]  # cx, cy, w, h
+    pred[0, :4, 1] = [300, 200, 60, 300]  # runs off the frame's right and the padding above and below
+    pred[0, 4] = [0.9, 0.25]  # the second exactly at conf
+    pred[0, 4 + NC] = 1.0  # one prototype, weight 1
+    found = decode_yolov8_seg(pred, protos, lb)
+    assert len(found) == 2
+    box, score, mask = found[0]
+    rows, cols = np.nonzero(mask)
+    assert (cols.min(), cols.max(), rows.min(), rows.max()) == (150, 329, 110, 289)
+    assert mask.sum() == (329 - 150 + 1) * (289 - 110 + 1)  # the whole rectangle
+    np.testing.assert_allclose(box, [160, 120, 320, 280])
+    assert found[1][1] == pytest.approx(0.25)
+    np.testing.assert_allclose(found[1][0], [(270 - 0) * 4, 0, 1280, 720])
