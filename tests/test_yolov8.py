@@ -309,6 +309,9 @@ def test_nms_keeps_a_box_whose_overlap_is_exactly_the_threshold_and_handles_sub_
     apart = np.array([[20.0 * i, 0.0, 20.0 * i + 10.0, 10.0] for i in range(40)])  # disjoint
     tied = np.r_[np.full(20, 0.5), np.full(20, 0.7)]  # two groups of equal scores
     assert nms(apart, tied, 0.5).tolist() == list(range(20, 40)) + list(range(20))
+    beside = np.array([[0.0, 0.0, 10.0, 10.0], [20.0, 0.0, 30.0, 10.0]])  # apart: no overlap at all
+    assert nms(beside, np.array([0.9, 0.8]), 0.01).tolist() == [0, 1]
+    assert nms(beside[:, [1, 0, 3, 2]], np.array([0.9, 0.8]), 0.01).tolist() == [0, 1]  # apart vertically
     none = nms(np.zeros((0, 4)), np.zeros(0), 0.5)
     assert none.shape == (0,) and none.dtype.kind == "i"
 
