@@ -73,6 +73,17 @@ _STEPS_31 = ("31 steps instead of 30: fits settle within 20 steps in every test;
 _ABS_SQRT = ("np.abs keeps the square root's argument non-negative: there is no invalid value to silence unless J is "
              "not finite, when lstsq's step and the finiteness check end the fit anyway")
 
+# estimator/yolov8.py's
+_NO_NAMES = ("without a names entry the default is parsed to {} or, mutated, fails to parse: either way the model "
+             "names no class, {}")
+_LOGIT_F64 = ("the logits resized in float64 rather than float32: the same bilinear weights; only a value within "
+              "float32 rounding of 0 could change its sign")
+_INTER_DEFAULT = "cv2.resize's default interpolation is INTER_LINEAR"
+_SAME_SIZE = "a resize to the image's own size with INTER_LINEAR copies it unchanged (byte for byte)"
+_BORDER0 = "borderType None is 0, cv2.BORDER_CONSTANT"
+_PAD4 = "a fourth border value for a three-channel image is not used: the same grey border"
+_STABLE_CASE = "numpy reads the sort kind case-blind: 'STABLE' is 'stable' (the same order of tied scores)"
+
 # calib/intrinsics.py's
 _SEED = ("f_init_px only seeds the solver: started from OpenCV's homography estimate (or 1.2 x the width) "
          "instead, Levenberg-Marquardt ends at the same minimum on every session the tests make, boards seen "
@@ -728,5 +739,44 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             _SEED,
         "angle = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, None, 1))))":
             _CLIP_LOW,
+    },
+    # estimator/yolov8.py
+    "estimator.yolov8.x__class_names": {
+        'names = ast.literal_eval(meta.get("names", "XX{}XX"))':
+            _NO_NAMES,
+        'names = ast.literal_eval(meta.get("names", None))':
+            _NO_NAMES,
+        'names = ast.literal_eval(meta.get("names", ))':
+            _NO_NAMES,
+    },
+    "estimator.yolov8.x_decode_yolov8_seg": {
+        "logit = np.where(inside, logit, 0.0).astype(None)  # Ultralytics' crop_mask: zero outside":
+            _LOGIT_F64,
+        "up = cv2.resize(logit, (W, H), interpolation=None)":
+            _INTER_DEFAULT,
+        "up = cv2.resize(logit, (W, H), )":
+            _INTER_DEFAULT,
+        "frame_logit = cv2.resize(up[y0:y0 + nh, x0:x0 + nw], (fw, fh), interpolation=None)":
+            _INTER_DEFAULT,
+        "frame_logit = cv2.resize(up[y0:y0 + nh, x0:x0 + nw], (fw, fh), )":
+            _INTER_DEFAULT,
+        "boxes = np.stack([cx - bw / 2, cy - bh / 2, cx + bw / 2, cy + bh / 2], +1)":
+            _STACK_1D,
+    },
+    "estimator.yolov8.x_letterbox": {
+        "img = image_bgr if ((nw, nh) == (w, h)) and False else cv2.resize(image_bgr, (nw, nh), interpolation=cv2.INTER_LINEAR)":
+            _SAME_SIZE,
+        "img = image_bgr if (nw, nh) == (w, h) else cv2.resize(image_bgr, (nw, nh), interpolation=None)":
+            _INTER_DEFAULT,
+        "img = image_bgr if (nw, nh) == (w, h) else cv2.resize(image_bgr, (nw, nh), )":
+            _INTER_DEFAULT,
+        "img = cv2.copyMakeBorder(img, top, bottom, left, right, None, value=(PAD_VALUE,) * 3)":
+            _BORDER0,
+        "img = cv2.copyMakeBorder(img, top, bottom, left, right, cv2.BORDER_CONSTANT, value=(PAD_VALUE,) * 4)":
+            _PAD4,
+    },
+    "estimator.yolov8.x_nms": {
+        'order = np.argsort(-scores, kind="STABLE")':
+            _STABLE_CASE,
     },
 }
