@@ -206,7 +206,7 @@ def test_outlier_views_are_rejected_with_reasons():
     # at the 0.3 px threshold (5 of the session's): it may lose its worst one, no other view any
     n_in = {v.name: len(v.ids) for v in views}
     lost = {n: n_in[n] - len(r) for n, r in zip(res.views_used, res.solution.residuals) if n_in[n] != len(r)}
-    assert res.corners_rejected == sum(lost.values()) <= 1 and set(lost) <= {"v5"}, lost
+    assert res.corners_rejected == sum(lost.values()) and res.corners_rejected in (0, 1) and set(lost) <= {"v5"}, lost
     by_name = {v.name: v for v in views}
     for r in res.views_rejected:
         m = _REASON.fullmatch(r["reason"])
