@@ -8,7 +8,7 @@ Layout of ``synth scene --out DIR``::
 
 ``--format yolo`` writes an Ultralytics YOLO segmentation dataset instead:
 ``images/{train,val,test}/``, ``labels/{train,val,test}/`` (one line per band:
-class 0 and the polygon normalized to [0, 1]), and ``data.yaml``; frames are
+class 0 and its outline normalized to [0, 1], a band seen in pieces joined into one), and ``data.yaml``; frames are
 split 6:2:2 as in the seed paper, shuffled with the seed.
 """
 
@@ -25,7 +25,7 @@ from sim.rig import Rig
 from sim.scene import Scene, TrainGeometry
 from sim.turnout import render_scene
 
-__all__ = ["FORMATS", "write_scene", "frame_truth", "yolo_label_lines", "split_indices", "CLASS_NAME"]
+__all__ = ["FORMATS", "write_scene", "frame_truth", "join_pieces", "yolo_label_lines", "split_indices", "CLASS_NAME"]
 
 FORMATS = ("png", "jpg", "mp4", "yolo")
 CLASS_NAME = "window_band"
@@ -51,14 +51,41 @@ def split_indices(n: int, rng: np.random.Generator) -> dict[str, list[int]]:
             "test": sorted(order[n_train + n_val:].tolist())}
 
 
+def join_pieces(polygons: list) -> np.ndarray:
+    """One outline (N, 2) for a band seen in pieces (a pillar in front of its car).
+
+    The pieces, left to right, are joined where each comes nearest the next, by a bridge walked
+    there and back (no area: the outline holds the pieces' pixels and no other's centre), as
+    Ultralytics' converters merge a split object's segments into one label line.
+    """
+    pieces = sorted((np.asarray(p, np.float64).reshape(-1, 2) for p in polygons), key=lambda p: float(p[:, 0].min()))
+    links = []
+    for a, b in zip(pieces, pieces[1:]):
+        d = ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)
+        links.append(np.unravel_index(int(np.argmin(d)), d.shape))
+
+    def walk(i: int, start: int) -> list:
+        """Piece i all round from ``start`` back to it, the later pieces entered at its link."""
+        p, out = pieces[i], []
+        for k in range(len(p) + 1):
+            j = (start + k) % len(p)
+            out.append(p[j])
+            if i < len(links) and k < len(p) and j == links[i][0]:
+                out += walk(i + 1, int(links[i][1]))
+                out.append(p[j])
+        return out
+
+    return np.array(walk(0, 0)[:-1])  # the outline closes itself: no repeat of its first point
+
+
 def yolo_label_lines(instances: list, width: int, height: int) -> list[str]:
-    """Ultralytics segmentation labels: ``0 x1 y1 x2 y2 ...`` normalized, one line per polygon."""
+    """Ultralytics segmentation labels: ``0 x1 y1 x2 y2 ...`` normalized, one line per band (car): a band
+    seen in pieces is one outline (``join_pieces``), as ``truth.jsonl`` counts it once."""
     lines = []
     for inst in instances:
-        for poly in inst["polygons"]:
-            p = np.asarray(poly, dtype=np.float64)
-            p = np.clip((p + 0.5) / [width, height], 0.0, 1.0)  # pixel centres -> edges of the image
-            lines.append("0 " + " ".join(f"{x:.6f} {y:.6f}" for x, y in p))
+        p = join_pieces(inst["polygons"])
+        p = np.clip((p + 0.5) / [width, height], 0.0, 1.0)  # pixel centres -> edges of the image
+        lines.append("0 " + " ".join(f"{x:.6f} {y:.6f}" for x, y in p))
     return lines
 
 

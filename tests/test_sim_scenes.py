@@ -162,3 +162,44 @@ def test_synth_scene_mp4_reads_back(tmp_path):
     assert n == 3
     truth = [json.loads(ln) for ln in (tmp_path / "v" / "truth.jsonl").read_text().splitlines()]
     assert [t["file"] for t in truth] == ["scene.mp4#0", "scene.mp4#1", "scene.mp4#2"]
+
+
+def test_a_band_seen_in_pieces_is_one_yolo_label_line_holding_every_piece(frames):
+    """A car split by the pillar is one instance in truth.jsonl: the YOLO export writes one line for it, the
+    pieces' joined outline, which holds exactly the pixels of its pieces (the joins add no pixel centre)."""
+    from estimator.segment import rasterize
+    from sim.dataset import join_pieces, yolo_label_lines
+
+    split = 0
+    for rig, rendered in frames.values():
+        w, h = rig.camera.image_size_px
+        for fr in rendered:
+            lines = yolo_label_lines(fr.instances, w, h)
+            assert len(lines) == len(fr.instances)
+            for inst, line in zip(fr.instances, lines):
+                joined = join_pieces(inst["polygons"])
+                p = np.array([float(x) for x in line.split()[1:]]).reshape(-1, 2) * [w, h] - 0.5
+                np.testing.assert_allclose(p, joined, atol=1e-3)  # 6 decimals of the image size
+                pieces = np.zeros((h, w), bool)
+                for q in inst["polygons"]:
+                    pieces |= rasterize(np.array(q, np.float64), (h, w))
+                assert np.array_equal(rasterize(joined, (h, w)), pieces)
+                split += len(inst["polygons"]) > 1
+    assert split > 0  # the pillar did split some car
+
+
+def test_pieces_are_joined_left_to_right_into_one_outline_of_their_union():
+    from estimator.segment import rasterize
+    from sim.dataset import join_pieces
+
+    a = [[10, 5], [20, 5], [20, 15], [10, 15]]
+    b = [[40, 6], [50, 6], [50, 16], [40, 16]]
+    c = [[70, 4], [75, 4], [75, 12], [70, 12]]
+    union = np.zeros((30, 100), bool)
+    for p in (a, b, c):
+        union |= rasterize(np.array(p, np.float64), (30, 100))
+    for order in ((a, b, c), (c, a, b), (b, c, a)):
+        joined = join_pieces(list(order))
+        assert len(joined) == 4 + 4 + 4 + 2 * 2  # every corner once, each join's two ends twice
+        assert np.array_equal(rasterize(joined, (30, 100)), union)
+    np.testing.assert_array_equal(join_pieces([a]), a)
