@@ -104,6 +104,7 @@ class EstimatorSettings:
     min_contrast: float = 0.04  # linear step height of a window edge, as a fraction of full scale
     check_vertical: bool = True
     camera_height_above_rail_m: float | None = None  # the train's mounting.height_above_rail_m (second-look bands need it)
+    max_candidates: int = 12  # instances a frame examines, best scores first: a frame's time is bounded whatever it holds
 
     def __post_init__(self):
         if self.range_model not in RANGE_MODELS:
@@ -112,6 +113,8 @@ class EstimatorSettings:
             raise ValueError(f"edge_method: must be one of {', '.join(EDGE_METHODS)}, got {self.edge_method!r}")
         if not self.stocks:
             raise ValueError("stocks: at least one target stock is needed")
+        if self.max_candidates < 1:
+            raise ValueError(f"max_candidates: must be at least 1, got {self.max_candidates}")
 
 
 class FrameResult(NamedTuple):
@@ -120,10 +123,12 @@ class FrameResult(NamedTuple):
     detections: list[dict]
     warnings: list[str]
     unranged: list[dict]
+    capped: dict | None = None  # {"candidates": n, "examined": k} when the frame held more instances than it examined
 
     def record(self, **fields) -> dict:
         """The frame's JSON object (docs/estimator.md): ``fields`` (frame, source, time) and the results."""
-        return {**fields, "detections": self.detections, "unranged": self.unranged, "warnings": self.warnings}
+        out = {**fields, "detections": self.detections, "unranged": self.unranged, "warnings": self.warnings}
+        return out if self.capped is None else {**out, "capped": self.capped}
 
 
 @dataclass(frozen=True)
@@ -368,6 +373,12 @@ class Estimator:
         warnings: list[str] = []
         found, unranged = [], []
         self._frame += 1
+        cap = self.settings.max_candidates
+        capped = None
+        if len(instances) > cap:  # a frame full of lamps and signs: its best-scored candidates only
+            capped = {"candidates": len(instances), "examined": cap}
+            warnings.append(f"{len(instances)} candidate bands: the {cap} best scored examined, the rest not")
+            instances = sorted(instances, key=lambda i: -i.score)[:cap]
         for inst in sorted(instances, key=lambda i: i.box[0] - i.box[2]):  # widest first
             got, cut, warn = self._instance(image_bgr, inst, MAX_CAR_SPLITS)
             warnings += warn
@@ -385,7 +396,7 @@ class Estimator:
                           key=lambda b: b["polygon"][0][0])
         for k, band in enumerate(unranged):
             band["id"] = len(detections) + k  # ids are the frame's: ranged and unranged bands apart
-        return FrameResult(detections, warnings, unranged)
+        return FrameResult(detections, warnings, unranged, capped)
 
     # ------------------------------------------------- cars and pieces
 

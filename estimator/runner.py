@@ -162,7 +162,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             t_first = t_first or time.perf_counter()
             t_last = time.perf_counter()
             dets = result.detections
-            record = result.record(frame=fr.index, source=fr.source, time_s=fr.time_s)
+            record = result.record(frame=fr.index, source=fr.source, time_s=fr.time_s, process_ms=round(dt * 1e3, 2))
             f.write(json.dumps(record, allow_nan=False) + "\n")
             if live:
                 f.flush()

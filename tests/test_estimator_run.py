@@ -131,10 +131,12 @@ def test_workers_give_the_same_results_as_one_process(scene_dir, train, tmp_path
         r = estimate("run", scene_dir, "--train-config", train, "--out", out, "--workers", w, "--json")
         assert r.exit_code == 0, r.stderr
         assert json.loads(r.stdout)["workers"] == w
-        outs.append(out.read_text())
-    assert outs[0] == outs[1]
+        records = [json.loads(x) for x in out.read_text().splitlines()]
+        assert all(0 < r.pop("process_ms") < 60e3 for r in records)  # each frame's own time, in its worker
+        outs.append(records)
+    assert outs[0] == outs[1]  # the same results, whatever the timing
     # ... and right, not only alike
-    s = score_scene(scene_dir / "truth.jsonl", [json.loads(x) for x in outs[1].splitlines()])
+    s = score_scene(scene_dir / "truth.jsonl", outs[1])
     assert s["recall"] == 1.0 and s["rmse_m"] < 0.15 and s["frames"] == 3
     empty = tmp_path / "empty"
     empty.mkdir()
@@ -391,3 +393,41 @@ def test_a_camera_rolled_from_its_calibration_is_warned_of_every_25_frames():
     right = Estimator(EstimatorSettings(Calibration(rolled.camera, rolled.pitch_rad, rolled.roll_rad), STOCK),
                       ClassicalSegmenter())
     assert not any("check pitch and roll" in w for w in right.process(image).warnings)
+
+
+class _LitterSegmenter:
+    """The classical segmenter's instances and ``n`` small junk ones of score ``score`` (lamps, signs) in the sky."""
+
+    name = "littered"
+
+    def __init__(self, n, score):
+        self.inner, self.n, self.score = ClassicalSegmenter(), n, score
+
+    def segment(self, image):
+        from estimator.segment import Instance
+
+        junk = []
+        for k in range(self.n):
+            u0, v0 = 20 + 30 * k, 10
+            poly = np.array([[u0, v0], [u0 + 11, v0], [u0 + 11, v0 + 5], [u0, v0 + 5]], np.float64)
+            junk.append(Instance((u0, v0, u0 + 12, v0 + 6), np.ones((6, 12), bool), poly, self.score))
+        return self.inner.segment(image) + junk
+
+
+def test_a_frame_examines_at_most_its_cap_of_candidates_best_scored_first(scene_dir):
+    """12 candidates a frame by default: with 20 junk instances scored below the car's, the car is still
+    ranged and the frame records that the cap bit; with 12 junk scored above it, the car is not examined."""
+    frame = cv2.imread(str(sorted(scene_dir.glob("frame_*.jpg"))[0]))
+    plain = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter()).process(frame)
+    n_real = len(ClassicalSegmenter().segment(frame))
+    assert len(plain.detections) == 1 and plain.capped is None and "capped" not in plain.record()
+    low = Estimator(EstimatorSettings(CAL, STOCK), _LitterSegmenter(20, 0.01)).process(frame)
+    assert [d["range_m"] for d in low.detections] == [d["range_m"] for d in plain.detections]
+    assert low.capped == {"candidates": n_real + 20, "examined": 12} and low.record()["capped"] == low.capped
+    assert f"{n_real + 20} candidate bands: the 12 best scored examined, the rest not" in low.warnings
+    high = Estimator(EstimatorSettings(CAL, STOCK), _LitterSegmenter(12, 1.0)).process(frame)
+    assert high.detections == [] and high.capped == {"candidates": n_real + 12, "examined": 12}
+    roomy = Estimator(EstimatorSettings(CAL, STOCK, max_candidates=40), _LitterSegmenter(20, 0.01)).process(frame)
+    assert roomy.capped is None and len(roomy.detections) == 1
+    with pytest.raises(ValueError, match="^max_candidates: must be at least 1, got 0$"):
+        EstimatorSettings(CAL, STOCK, max_candidates=0)
