@@ -347,7 +347,8 @@ def _common_vanishing_point_fit(cal: Calibration, q_top, q_bot, top: LineFit, bo
         x = x + dx
         # far bands see their heading poorly (a sigma of degrees), where Gauss-Newton settles only
         # linearly: a step small against the parameter's own sigma is settled too
-        if np.all(np.abs(dx) < np.maximum([1e-8, 1e-4, 1e-4], 1e-3 * sigmas(r, J))):
+        small = np.abs(dx) < [1e-8, 1e-4, 1e-4]
+        if small.all() or np.all(small | (np.abs(dx) < 1e-3 * sigmas(r, J))):  # the sigmas only when needed
             break
     else:  # not settled in `iterations` steps: whatever x is, it is no fit
         return None
