@@ -68,6 +68,9 @@ _STOP_SCALE = ("the stopping tolerance's scale (a thousandth of each parameter's
 _HEADING_FLOOR = ("the heading's absolute floor raised to 1 rad: the rows at the points' mean column settle with the "
                   "heading, so the fit stops at most a step earlier, within 2e-3 sigma of 300 steps in the noisy, "
                   "poorly started and far-band tests")
+_ABS_ONLY = ("the absolute tolerance alone (1e-8 rad, 1e-4 px): within the 30 steps allowed the fits settle as well, "
+             "a few steps later, at the same point within 2e-3 sigma, and the same ones are given up (2, 9 and 2 of 30 "
+             "noisy bands at 90, 100 and 120 m either way): the sigma test saves steps, not results")
 _STEPS_31 = ("31 steps instead of 30: fits settle within 20 steps in every test; one still moving at 30 has a heading "
              "near indeterminate (a band 4 px long at 90 m) and does not settle in 1000 either")
 _ABS_SQRT = ("np.abs keeps the square root's argument non-negative: there is no invalid value to silence unless J is "
@@ -440,6 +443,18 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             "the points are undistorted into float64 whatever their dtype",
     },
     "estimator.bandgeometry.x__common_vanishing_point_fit": {
+        "small = np.abs(dx) <= [1e-8, 1e-4, 1e-4]":
+            _MEASURE_ZERO,
+        "small = np.abs(dx) < [1.00000001, 1e-4, 1e-4]":
+            _HEADING_FLOOR,
+        "if small.all() and np.all(small | (np.abs(dx) < 1e-3 * sigmas(r, J))):  # the sigmas only when needed":
+            _ABS_ONLY,
+        "if small.all() or np.all(None):  # the sigmas only when needed":
+            _ABS_ONLY,
+        "if small.all() or np.all(small & (np.abs(dx) < 1e-3 * sigmas(r, J))):  # the sigmas only when needed":
+            _ABS_ONLY,
+        "if small.all() or np.all(small | (np.abs(dx) <= 1e-3 * sigmas(r, J))):  # the sigmas only when needed":
+            _MEASURE_ZERO,
         "iterations: int = 31, sigma_floor_px: float = 0.02,":
             _STEPS_31,
         "s2 = max(float(r @ r) * max(len(r) - 3, 1), sigma_floor_px**2)":
@@ -458,10 +473,6 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             _ABS_SQRT,
         "return np.sqrt(s2 / np.abs(np.diag(np.linalg.pinv(J.T @ J))))":
             _STOP_SCALE,
-        "if np.all(np.abs(dx) <= np.maximum([1e-8, 1e-4, 1e-4], 1e-3 * sigmas(r, J))):":
-            _MEASURE_ZERO,
-        "if np.all(np.abs(dx) < np.maximum([1.00000001, 1e-4, 1e-4], 1e-3 * sigmas(r, J))):":
-            _HEADING_FLOOR,
         "if np.sqrt(np.mean(r**2)) >= 3 * rms_lines + 1.0:  # settled on lines far from the points":
             _MEASURE_ZERO,
         "return float(line.point[1] + (u_ref - line.point[0]) * d[1] / d[0]) if (abs(d[0]) > 1e-9) or True else np.nan":
