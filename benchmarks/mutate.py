@@ -165,7 +165,8 @@ def recheck(module: str, timeout_s: float = 600.0, also: tuple[str, ...] = ()) -
     if clean.returncode != 0:  # the mutated copy is of older code than today's tests test: a whole run is needed
         raise SystemExit(f"{module}: today's tests fail on the code mutmut mutated (it changed since): "
                          f"run `make mutate MODULE={module}` instead\n{clean.stdout[-2000:]}")
-    new = _new_tests(mutants, tests) + [t for t in also if t not in _new_tests(mutants, tests)]
+    added = _new_tests(mutants, tests)  # one pytest collection
+    new = added + [t for t in also if t not in added]
     sys.stderr.write(f"{module}: {len(new)} tests added since the last run\n")
     killed = []
     for name in r["survived"] if new else []:
@@ -248,7 +249,8 @@ def results(module: str) -> dict | None:
     prefix = _slug(module) + "."
     line_of = {k: (k.rsplit("__mutmut_", 1)[0], _mutated_line(bodies, k)) for k in codes}  # (function, line)
     accounted = [k for k in survivors if line_of[k][1] is not None and line_of[k][1] in EQUIVALENT.get(line_of[k][0], {})]
-    live = [k for k in survivors if k not in set(accounted)]
+    accounted_set = set(accounted)
+    live = [k for k in survivors if k not in accounted_set]
     mutated = set(line_of.values())
     stale = [f"{fn}: {line}" for fn, lines in EQUIVALENT.items() if fn.startswith(prefix)
              for line in lines if (fn, line) not in mutated]
