@@ -73,13 +73,17 @@ def run(
         if getattr(seg, "second", False) and settings.camera_height_above_rail_m is None:
             sys.stderr.write(f"note: {train_config}: mounting.height_above_rail_m is not set: far bands the network "
                              "misses (its second look, docs/estimator.md) are not reported\n")
+        no_heights = settings.limits.height_check_missing(settings.stocks)
+        if no_heights:
+            sys.stderr.write(f"note: {train_config}: {no_heights}: bands are not checked against the stock's window "
+                             "heights above the rail (docs/estimator.md, plausibility)\n")
         if any(is_live(i) for i in inputs):
             workers = 1
         elif workers == 0:
             workers = max(1, min(2, os.cpu_count() or 1))
         frames = iter_frames(inputs, max_frames, defer_images=workers > 1)
         summary = run_frames(est, frames, out, annotate, workers)
-    summary.update({"ok": True, "train_id": train.train_id, "out": str(out), "segmenter": est.segmenter.name,
+    summary.update({"ok": True, "train_id": train.train_id, "height_check": no_heights is None, "out": str(out), "segmenter": est.segmenter.name,
                     "range_model": range_model, "edges": edges, "annotate": annotate})
     if json_:
         emit_json(summary)

@@ -40,7 +40,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from calib.level import depression_tan, rays_level
+from calib.level import rays_level
 from calib.linefit import LineFit, fit_line_robust, fit_line_tls
 from calib.ranging import range_approx_pinhole, vertical_direction_px
 from estimator.bandgeometry import (
@@ -55,6 +55,7 @@ from estimator.bandgeometry import (
 )
 from estimator.corners import WindowLayout, edge_cut_m, window_phase_m
 from estimator.edges import band_columns, linearize_lut, locate_edges
+from estimator.plausibility import Limits, edge_heights_above_rail_m, rejection, windows_seen
 from estimator.segment import Instance, Segmenter, brightest_channel, merge_instances, split_instance
 from estimator.stock import (
     DECISION_CONFIDENCE,
@@ -85,8 +86,6 @@ CAR_GAP_DARK_REL = 0.25  # ... and darker than this share of the band's median l
 FRAGMENT_OFFSET_M = 0.5  # two pieces of one car lie on one side line within this
 MAX_CAR_SPLITS = 3
 SECOND_LOOK_HEIGHT_TOL_M = 0.75  # a band the second look found has its windows' lower edge this near the stock's height
-MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
-MAX_REL_SIGMA = 0.2  # a range less certain than this is no range
 DEFAULT_BLUR_PX = 0.8  # a straight edge's blur where no step fit gives one
 CUT_EDGE_RMS_PX = 0.5  # the one visible edge of a band cut by the border lies on a line within this
 CUT_EDGE_MATCH_PX = 2.0  # ... and on the same edge's line of a ranged car of its train within this
@@ -103,7 +102,9 @@ class EstimatorSettings:
     edge_method: str = "subpixel"
     min_contrast: float = 0.04  # linear step height of a window edge, as a fraction of full scale
     check_vertical: bool = True
-    camera_height_above_rail_m: float | None = None  # the train's mounting.height_above_rail_m (second-look bands need it)
+    camera_height_above_rail_m: float | None = None  # the train's mounting.height_above_rail_m (the height check needs it)
+    camera_height_std_m: float = 0.05  # mounting.height_above_rail_std_m: the camera's bounce in service
+    max_lateral_offset_m: float = 8.0  # the train config's: no track (no target's side) lies farther left or right
     max_candidates: int = 12  # instances a frame examines, best scores first: a frame's time is bounded whatever it holds
 
     def __post_init__(self):
@@ -116,18 +117,26 @@ class EstimatorSettings:
         if self.max_candidates < 1:
             raise ValueError(f"max_candidates: must be at least 1, got {self.max_candidates}")
 
+    @property
+    def limits(self) -> Limits:
+        """Where a target's band can be (``estimator.plausibility``)."""
+        return Limits(self.camera_height_above_rail_m, self.camera_height_std_m, self.max_lateral_offset_m)
+
 
 class FrameResult(NamedTuple):
-    """One frame's ranged bands (``detections``), warnings, and bands in view that could not be ranged."""
+    """One frame's ranged bands (``detections``), warnings, bands in view that could not be ranged, and
+    bands ranged but rejected as implausible (``rejected``: outline, check, reason)."""
 
     detections: list[dict]
     warnings: list[str]
     unranged: list[dict]
+    rejected: list[dict] = []
     capped: dict | None = None  # {"candidates": n, "examined": k} when the frame held more instances than it examined
 
     def record(self, **fields) -> dict:
         """The frame's JSON object (docs/estimator.md): ``fields`` (frame, source, time) and the results."""
-        out = {**fields, "detections": self.detections, "unranged": self.unranged, "warnings": self.warnings}
+        out = {**fields, "detections": self.detections, "unranged": self.unranged, "rejected": self.rejected,
+               "warnings": self.warnings}
         return out if self.capped is None else {**out, "capped": self.capped}
 
 
@@ -261,35 +270,20 @@ def _at_window_height(cal: Calibration, unit: BandRanges, stock: StockCandidate,
     What tells a far car seen along its side (one lit parallelogram) from a
     lamp of the same size in the image: ranged as a band, a lamp near the
     horizon puts its "windows" a metre or more too high. Unknown heights:
-    no.
+    no. (A first look, before the corner model; every band passes the
+    plausibility checks after it.)
     """
     if camera_height_m is None or stock.window_bottom_above_rail_m is None:
         return False
-    v = rays_level(cal.camera, np.stack([unit.u, unit.v_bottom], -1), cal.pitch_rad, cal.roll_rad)
-    below_m = np.hypot(unit.p_xz_m[:, 0], unit.p_xz_m[:, 1]) * height_m * depression_tan(v)
-    bottom_m = camera_height_m - float(np.median(below_m))
+    rng = np.hypot(unit.p_xz_m[:, 0], unit.p_xz_m[:, 1]) * height_m
+    bottom_m = float(np.median(edge_heights_above_rail_m(cal, unit.u, unit.v_bottom, rng, camera_height_m)))
     return abs(bottom_m - stock.window_bottom_above_rail_m) <= SECOND_LOOK_HEIGHT_TOL_M
 
 
-def _plausible(found: list) -> tuple[list, list[str]]:
-    """The detections a user can act on, and a warning for each one dropped.
-
-    A range beyond ``MAX_RANGE_M`` (far past what a telephoto ranges a band
-    at) or with a sigma over ``MAX_REL_SIGMA`` of itself comes from edges that
-    are not a band's (a mask on the wrong thing, a sliver): reported, not
-    passed on as a distance.
-    """
-    kept, warnings = [], []
-    for item in found:
-        det = item[0]
-        rel = det.get("range_sigma_m", 0.0) / max(det["range_m"], 1e-9)
-        if det["range_m"] > MAX_RANGE_M or rel > MAX_REL_SIGMA:
-            u = det["samples"][0]["u"], det["samples"][-1]["u"]
-            warnings.append(f"band at u={u[0]:.0f}..{u[1]:.0f}: range {det['range_m']:.1f} m with sigma "
-                            f"{det.get('range_sigma_m', float('nan')):.1f} m is not plausible; dropped")
-            continue
-        kept.append(item)
-    return kept, warnings
+def _rejected_entry(det: dict, check: str, reason: str) -> dict:
+    """The frame's ``rejected`` object of a ranged band that failed a plausibility check."""
+    return {"id": 0, "score": det["score"], "polygon": det["polygon"], "range_m": det["range_m"], "check": check,
+            "reason": reason}
 
 
 def _cut_band(inst: Instance, edges: _EdgeColumns, height: int) -> _CutBand | None:
@@ -385,18 +379,23 @@ class Estimator:
             found += got
             unranged += cut
         found = self._merge_fragments(image_bgr, found)
-        found, dropped = _plausible(found)
-        warnings += dropped
-        detections = []
+        detections, rejected = [], []
+        limits = self.settings.limits
         for det, *_ in found:
+            why = rejection(det, self._stock_by_id(det["stock"]), self.settings.calibration, limits)
+            if why is not None:
+                rejected.append(_rejected_entry(det, *why))
+                continue
             det["id"] = len(detections)
             detections.append(det)
         # a cut band counts when it is the next car of a ranged one's train (not a lit body's edge, a lamp)
         unranged = sorted((c.entry for c in unranged if any(c.on_edge_of(d) for d in detections)),
                           key=lambda b: b["polygon"][0][0])
         for k, band in enumerate(unranged):
-            band["id"] = len(detections) + k  # ids are the frame's: ranged and unranged bands apart
-        return FrameResult(detections, warnings, unranged, capped)
+            band["id"] = len(detections) + k  # ids are the frame's: ranged, unranged and rejected bands apart
+        for k, band in enumerate(rejected):
+            band["id"] = len(detections) + len(unranged) + k
+        return FrameResult(detections, warnings, unranged, rejected, capped)
 
     # ------------------------------------------------- cars and pieces
 
@@ -678,6 +677,10 @@ class Estimator:
         # the outline covers the band where it is in view, also where one edge is off the image
         outline = (unit.u, np.clip(unit.v_top, -0.5, H_img - 0.5), np.clip(unit.v_bottom, -0.5, H_img - 0.5))
         det = self._detection(inst, ut, vt, vb, rng, sig, p, side, stock.stock_id, confidence, height, outline)
+        seen = windows_seen(len(runs), *(None if x is None else x * height for x in (evidence.window_width_per_m,
+                                                                                        evidence.window_pitch_per_m)),
+                            evidence.windows)
+        det["windows"] = seen
         if len(s.stocks) > 1:
             det["stock_confidence"] = round(confidence, 3)
             if confidence < DECISION_CONFIDENCE:
@@ -687,7 +690,7 @@ class Estimator:
 
     def _evidence(self, unit: BandRanges, u, runs, occluded: bool, H_img: int) -> BandEvidence:
         """Window width, spacing and count in metres per metre of assumed window height."""
-        if len(self.settings.stocks) == 1 or not runs:
+        if not runs:
             return BandEvidence(None, None, None)
         col_to_p = {int(c): p for c, p in zip(unit.u, unit.p_xz_m)}
         starts, widths = [], []
@@ -698,12 +701,13 @@ class Estimator:
             starts.append(pa)
             if 0 < i < len(runs) - 1 or len(runs) == 1:
                 widths.append(float(np.hypot(*(pb - pa))))
-        pitches = [float(np.hypot(*(b - a))) for a, b in zip(starts, starts[1:])]
+        # from the second run on: the first may begin beyond the image border or behind an occluder
+        pitches = [float(np.hypot(*(b - a))) for a, b in zip(starts[1:], starts[2:])]
         gaps = _gaps(runs)
         whole = (not occluded and u[runs[0][0]] > 1 and u[runs[-1][1] - 1] < self.settings.calibration.camera.image_size_px[0] - 2
                  and np.all(unit.v_top >= 0) and np.all(unit.v_bottom <= H_img - 1))
         separated = bool(gaps) and float(np.median(gaps)) >= 2
-        return BandEvidence(float(np.median(widths)) if widths and separated else None,
+        return BandEvidence(float(np.median(widths)) if widths and (separated or len(runs) == 1) else None,
                             float(np.median(pitches)) if len(pitches) >= 2 and separated else None,
                             len(runs) if whole and separated else None)
 

@@ -144,6 +144,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     out.parent.mkdir(parents=True, exist_ok=True)
     writer = AnnotationWriter(annotate) if annotate else None
     n = n_det = n_cut = 0
+    rejected: dict[str, int] = {}
     skipped = []
     latencies = []
     live = False
@@ -171,6 +172,8 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             n += 1
             n_det += len(dets)
             n_cut += len(result.unranged)
+            for band in result.rejected:
+                rejected[band["check"]] = rejected.get(band["check"], 0) + 1
             progress(n + len(skipped), n_det, dt * 1e3)
     if writer is not None:
         writer.close()
@@ -187,5 +190,6 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                "process_ms_max": round(1e3 * lat[-1], 2) if lat else None}
     if n == 0 and not skipped:
         raise InputError("no frames were read from the inputs")
-    return {"frames": n, "detections": n_det, "unranged": n_cut, "skipped_frames": len(skipped), "skipped": skipped[:50],
+    return {"frames": n, "detections": n_det, "unranged": n_cut, "rejected": sum(rejected.values()),
+            "rejected_by_check": dict(sorted(rejected.items())), "skipped_frames": len(skipped), "skipped": skipped[:50],
             "live": live, "workers": workers, "timings": timings}

@@ -31,6 +31,12 @@ class StockCandidate:
     window_pitch_m: float | None = None
     window_corner_radius_m: float | None = None
     window_bottom_above_rail_m: float | None = None
+    # as-built tolerances (the catalogue's ``*_tol_m``; these defaults are the schema's)
+    window_height_tol_m: float = 0.01
+    window_bottom_above_rail_tol_m: float = 0.06
+    window_width_tol_m: float = 0.02
+    window_pitch_tol_m: float = 0.01
+    window_corner_radius_tol_m: float = 0.02
 
     @property
     def band_length_m(self) -> float | None:
@@ -46,8 +52,12 @@ class StockCandidate:
 
     @classmethod
     def of(cls, stock_id: str, geometry) -> StockCandidate:
-        """The candidate from any object with the catalogue's window fields (a ``RollingStock``, a rendered train)."""
-        return cls(stock_id, **{f.name: getattr(geometry, f.name, None) for f in fields(cls) if f.name != "stock_id"})
+        """The candidate from any object with the catalogue's window fields (a ``RollingStock``, a rendered train).
+
+        A field the object lacks (a rendered train has no tolerances) takes its default here.
+        """
+        return cls(stock_id, **{f.name: getattr(geometry, f.name) for f in fields(cls)
+                                if f.name != "stock_id" and hasattr(geometry, f.name)})
 
 
 @dataclass(frozen=True)

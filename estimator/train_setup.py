@@ -44,5 +44,7 @@ def settings_from_train_config(path, fleet_option=None, **options):
         st = fleet.load_stock(sid).model
         stocks.append(StockCandidate.of(st.stock_id, st))
     settings = EstimatorSettings(cal, tuple(stocks), response_gamma=train.camera.response_gamma,
-                                 camera_height_above_rail_m=train.mounting.height_above_rail_m, **options)
+                                 camera_height_above_rail_m=train.mounting.height_above_rail_m,
+                                 camera_height_std_m=train.mounting.height_above_rail_std_m,
+                                 max_lateral_offset_m=train.max_lateral_offset_m, **options)
     return settings, train

@@ -16,7 +16,7 @@ import numpy as np
 
 from calib.config.schema import RollingStock
 
-__all__ = ["TrainGeometry", "Track", "Lighting", "Occluder", "Scene", "train_geometry_from_stock"]
+__all__ = ["TrainGeometry", "Track", "Lighting", "Occluder", "Panel", "Weather", "Scene", "train_geometry_from_stock"]
 
 
 @dataclass(frozen=True)
@@ -84,6 +84,12 @@ class Lighting:
     third_train_light: float = 0.0  # extra light on the target's body from a third train
     own_headlights: bool = True  # the camera train's headlights light the near scene
     exposure: float = 1.0  # drops when headlights glare
+    sky: float = 0.004  # open air: the sky's radiance (night 0.004; daylight about 0.6-1.0)
+    # the band itself: what real windows do besides glowing evenly
+    window_reflection: float = 0.0  # the sky and surroundings mirrored in the glass (daylight), added
+    glass_dirt: float = 0.0  # tinted or dirty glass: 0 clean, 1 blotches that halve the light
+    blinds: float = 0.0  # share of windows with a blind drawn part way down (an edge inside the window)
+    passengers: float = 0.0  # share of windows with a standing passenger's dark silhouette
 
 
 @dataclass(frozen=True)
@@ -96,6 +102,38 @@ class Occluder:
     z1_m: float
     height_m: float = 6.0
     radiance: float = 0.02
+
+
+@dataclass(frozen=True)
+class Panel:
+    """A flat, axis-aligned, self-lit rectangle: a light strip, a sign, a platform edge, a building's face.
+
+    ``plane``: "x" (a wall parallel to the track, at X = ``at_m``; spans Z ``a``, height ``b``), "h" (a
+    ceiling, floor or platform top at height ``at_m`` above the rail; spans X ``a``, Z ``b``), or "z" (facing
+    the camera at Z = ``at_m``; spans X ``a``, height ``b``). ``cells`` (na, nb) divide it into a grid of lit
+    rectangles ``fill`` of each cell's size (window-like panels, building windows); outside them the
+    panel shows ``frame`` times its radiance.
+    """
+
+    plane: str
+    at_m: float
+    a_m: tuple[float, float]
+    b_m: tuple[float, float]
+    radiance: float
+    colour: tuple[float, float, float] = (0.9, 0.95, 1.0)  # BGR
+    cells: tuple[int, int] = (1, 1)
+    fill: float = 1.0
+    frame: float = 0.1
+    kind: str = "panel"  # what it stands for (truth and docs only)
+
+
+@dataclass(frozen=True)
+class Weather:
+    """Image-space streaks of rain or flakes of snow lit by the scene's lights, and lens flare."""
+
+    rain: float = 0.0  # streaks per 1000 pixels of the frame
+    snow: float = 0.0  # flakes per 1000 pixels
+    flare: float = 0.0  # strength of the ghosts bright lights throw across the frame (0: none)
 
 
 @dataclass(frozen=True)
@@ -112,6 +150,16 @@ class Scene:
     tunnel_right_x_m: float = 7.5
     tunnel_height_m: float = 5.2
     seed: int = 0  # fixes the per-window brightness and texture
+    panels: tuple[Panel, ...] = ()  # clutter: lights, signs, platform edges, buildings (sim.clutter)
+    weather: Weather | None = None
+
+    @property
+    def cluttered(self) -> bool:
+        return bool(self.panels) or self.weather is not None
+
+    def uncluttered(self) -> Scene:
+        """The same trains, lights and occluders without the clutter: a cluttered frame's twin."""
+        return replace(self, panels=(), weather=None)
 
     @property
     def has_train(self) -> bool:

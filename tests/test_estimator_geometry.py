@@ -146,17 +146,6 @@ def test_average_precision_of_known_rankings():
     assert average_precision([], 0) is None
 
 
-def test_implausible_ranges_are_dropped_with_a_warning():
-    from estimator.pipeline import _plausible
-
-    def det(r, s):
-        return ({"range_m": r, "range_sigma_m": s, "samples": [{"u": 10.0}, {"u": 20.0}]}, None, None)
-
-    kept, warnings = _plausible([det(30.0, 0.1), det(600.0, 5.0), det(40.0, 12.0)])
-    assert [k[0]["range_m"] for k in kept] == [30.0]
-    assert len(warnings) == 2 and "not plausible" in warnings[0]
-
-
 def test_homogeneous_cross_is_numpys_and_the_joint_heights_are_the_lines():
     from estimator.bandgeometry import _cross, _horizontal_vanishing_point, _joint_heights
 

@@ -169,6 +169,25 @@ def test_a_train_without_its_camera_height_is_ranged_with_a_note_that_the_second
     r = estimate("run", scene_dir, "--train-config", train, "--out", tmp_path / "b.jsonl", "--json")
     assert r.exit_code == 0, r.stderr
     assert "mounting.height_above_rail_m is not set" in r.stderr and json.loads(r.stdout)["detections"] == 3
+    # and the window-height check is off: said once a run (not once a frame), and in the summary
+    assert r.stderr.count("not checked against the stock's window heights") == 1
+    assert json.loads(r.stdout)["height_check"] is False
+
+
+def test_the_summary_counts_rejected_bands_by_check_and_the_records_list_them(scene_dir, train, fleet, tmp_path):
+    ok = estimate("run", scene_dir, "--train-config", train, "--out", tmp_path / "a.jsonl", "--json")
+    s = json.loads(ok.stdout)
+    assert s["height_check"] is True and s["rejected"] == 0 and s["rejected_by_check"] == {}
+    assert "window heights" not in ok.stderr
+    # the camera said to sit 1.5 m higher than it does: every car's windows seem 1.5 m too high
+    assert fleet("set", "TWL-EXAMPLE-A", "mounting.height_above_rail_m=5.0").exit_code == 0
+    r = estimate("run", scene_dir, "--train-config", train, "--out", tmp_path / "b.jsonl", "--json")
+    s = json.loads(r.stdout)
+    assert s["detections"] == 0 and s["rejected"] == 3 and s["rejected_by_check"] == {"height": 3}
+    recs = [json.loads(x) for x in (tmp_path / "b.jsonl").read_text().splitlines()]
+    rej = [b for rec in recs for b in rec["rejected"]]
+    assert len(rej) == 3 and all(b["check"] == "height" and "above the stock's 1.85 m" in b["reason"] for b in rej)
+    assert all(len(b["polygon"]) >= 4 and b["range_m"] > 0 for b in rej)
 
 
 def test_uncalibrated_train_is_refused(scene_dir, fleet_dir, tmp_path):

@@ -42,7 +42,7 @@ __all__ = [
 
 #: Version of the file formats written by this code. Older files are migrated
 #: on load by the functions in ``MIGRATIONS``; newer ones are refused.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 ID_PATTERN = r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}"
 _ID_HELP = "must be 1-64 letters, digits, '_', '-' or '.', starting with a letter or digit"
@@ -85,6 +85,18 @@ class RollingStock(Model):
         "radius of the window's rounded corners (ranging corrects the edges they pull in)", default=None, unit="m",
         ge=0.0, le=0.5)
     car_length_m: float | None = spec_field("length of one car over couplers", default=None, unit="m", ge=5.0, le=40.0)
+    # as-built tolerances (version 2): how far a car of this stock may differ from the figures above; the
+    # estimator's plausibility checks (docs/estimator.md) allow them on top of what it measures
+    window_height_tol_m: float = spec_field(
+        "tolerance of window_height_m: as built, the windows' height lies within this of it", default=0.01, unit="m",
+        ge=0.0, le=0.2)
+    window_bottom_above_rail_tol_m: float = spec_field(
+        "tolerance of window_bottom_above_rail_m (wheel wear, load on the suspension)", default=0.06, unit="m",
+        ge=0.0, le=0.5)
+    window_width_tol_m: float = spec_field("tolerance of window_width_m", default=0.02, unit="m", ge=0.0, le=0.5)
+    window_pitch_tol_m: float = spec_field("tolerance of window_pitch_m", default=0.01, unit="m", ge=0.0, le=0.5)
+    window_corner_radius_tol_m: float = spec_field("tolerance of window_corner_radius_m", default=0.02, unit="m",
+                                                   ge=0.0, le=0.2)
     source: str | None = spec_field("where the figures come from (drawing, paper, measurement)", default=None)
     notes: str | None = spec_field("free text", default=None)
     last_write: WriteRecord | None = spec_field("written by the tools", default=None, managed=True)
@@ -178,6 +190,9 @@ class Mounting(Model):
     roll_std_deg: float | None = spec_field("std dev of the measured roll", default=None, unit="deg", ge=0.0)
     height_above_rail_m: float | None = spec_field("optical centre above the rail top", default=None, unit="m",
                                                    ge=0.5, le=6.0)
+    height_above_rail_std_m: float = spec_field(
+        "how far the optical centre's height moves in service, one sigma (suspension, wheel wear); "
+        "the estimator's height check allows it", default=0.05, unit="m", ge=0.0, le=0.5)
     method: str | None = spec_field("how pitch and roll were measured", default=None,
                                     choices=("plumb", "level", "manual"))
     measured_at: str | None = spec_field("UTC time of the pitch measurement", default=None, timestamp=True)
@@ -220,6 +235,9 @@ class Train(Model):
     description: str | None = spec_field("free text", default=None)
     camera: Camera | None = spec_field("intrinsics; absent until calibrated", default=None)
     mounting: Mounting = spec_field("camera mounting", default_factory=Mounting)
+    max_lateral_offset_m: float = spec_field(
+        "farthest left or right of the camera a target's side can be (level frame X at the band): no track "
+        "lies beyond; a band ranged farther out is rejected", default=8.0, unit="m", gt=0.0, le=50.0)
     history: tuple[HistoryEntry, ...] = spec_field("earlier calibrations, oldest first", default=(), managed=True)
     last_write: WriteRecord | None = spec_field("written by the tools", default=None, managed=True)
 
@@ -300,6 +318,15 @@ class CharucoTarget(Model):
 
 TARGET_TYPES = {"aprilgrid": AprilGridTarget, "checkerboard": CheckerboardTarget, "charuco": CharucoTarget}
 
+
+
+def _v1_to_v2(node):
+    """Version 2 adds fields that have defaults (stock tolerances, the camera's height sigma, the lateral
+    limit): a version-1 file means the same with them at their defaults. The version goes up so that an
+    older tool refuses a file that uses them with one clear line ("newer than this tool reads")."""
+    return node
+
+
 #: ``MIGRATIONS[kind][n]`` turns a version-n mapping node into version n+1
-#: (kind: "train", "rolling_stock", "target"). Empty while only version 1 exists.
-MIGRATIONS: dict[str, dict] = {"train": {}, "rolling_stock": {}, "target": {}}
+#: (kind: "train", "rolling_stock", "target").
+MIGRATIONS: dict[str, dict] = {"train": {1: _v1_to_v2}, "rolling_stock": {1: _v1_to_v2}, "target": {1: _v1_to_v2}}

@@ -1,7 +1,7 @@
 # Rolling stock: the window geometry that ranging relies on.
-# Schema version 1; field reference: docs/configuration.md.
+# Schema version 2; field reference: docs/configuration.md.
 # Comments are regenerated from the schema on each write: keep notes in a notes/description field.
-schema_version: 1  # file format version
+schema_version: 2  # file format version
 stock_id: "mtr-m-train-twl"  # stock id; must match the file name
 name: "MTR M-Train, Tsuen Wan Line"  # human-readable name
 window_height_m: 0.793  # [m] height of a side window (the ranging scale)
@@ -11,7 +11,12 @@ window_width_m: 1.2  # [m] width of one side window
 window_pitch_m: 2.1  # [m] centre-to-centre spacing of neighbouring windows
 window_corner_radius_m: 0.12  # [m] radius of the window's rounded corners (ranging corrects the edges they pull in)
 car_length_m: 22.0  # [m] length of one car over couplers
+window_height_tol_m: 0.01  # [m] tolerance of window_height_m: as built, the windows' height lies within this of it
+window_bottom_above_rail_tol_m: 0.06  # [m] tolerance of window_bottom_above_rail_m (wheel wear, load on the suspension)
+window_width_tol_m: 0.02  # [m] tolerance of window_width_m
+window_pitch_tol_m: 0.01  # [m] tolerance of window_pitch_m
+window_corner_radius_tol_m: 0.02  # [m] tolerance of window_corner_radius_m
 source: "window height and count: Hao, Tang & Gao, Sensors 2023, 23, 8778; window bottom height, width, pitch, corner radius and car length: typical values, to be confirmed from the vehicle drawing"  # where the figures come from (drawing, paper, measurement)
 last_write:  # written by the tools
-  at: "2026-12-13T12:27:55Z"  # UTC time of the write
-  command: "catalogue edit: window width, pitch and corner radius (typical values)"  # the command line that wrote it
+  at: "2026-12-17T09:48:54Z"  # UTC time of the write
+  command: "schema version 2: as-built tolerances (typical values, to be confirmed from the vehicle drawing)"  # the command line that wrote it

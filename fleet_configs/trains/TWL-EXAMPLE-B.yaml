@@ -1,7 +1,7 @@
 # Train camera config: intrinsics, mounting, stocks it ranges against.
-# Schema version 1; field reference: docs/configuration.md.
+# Schema version 2; field reference: docs/configuration.md.
 # Comments are regenerated from the schema on each write: keep notes in a notes/description field.
-schema_version: 1  # file format version
+schema_version: 2  # file format version
 train_id: "TWL-EXAMPLE-B"  # train id; must match the file name
 stock: "mtr-m-train-twl"  # this train's own stock (rolling_stock/<id>.yaml)
 target_stocks: ["mtr-m-train-twl"]  # stocks this train may range against
@@ -10,7 +10,9 @@ mounting:  # camera mounting
   nominal_pitch_deg: 8.0  # [deg] design pitch, positive = optical axis below the horizon
   pitch_tolerance_deg: 0.5  # [deg] allowed |measured - nominal| pitch
   height_above_rail_m: 3.5  # [m] optical centre above the rail top
+  height_above_rail_std_m: 0.05  # [m] how far the optical centre's height moves in service, one sigma (suspension, wheel wear); the estimator's height check allows it
+max_lateral_offset_m: 8.0  # [m] farthest left or right of the camera a target's side can be (level frame X at the band): no track lies beyond; a band ranged farther out is rejected
 history: []  # earlier calibrations, oldest first
 last_write:  # written by the tools
-  at: "2026-12-13T09:26:05Z"  # UTC time of the write
-  command: "fleet new (example)"  # the command line that wrote it
+  at: "2026-12-17T09:48:54Z"  # UTC time of the write
+  command: "schema version 2: mounting.height_above_rail_std_m and max_lateral_offset_m (defaults)"  # the command line that wrote it

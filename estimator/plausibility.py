@@ -1,0 +1,205 @@
+"""Is a ranged band a carriage's window band, where one can be? (Pure: numpy and the level frame.)
+
+A band is ranged by assuming it is a stock's window band: its two edge lines
+are the windows' upper and lower edges, ``window_height_m`` apart on a
+vertical side. What else in a frame looks like a band (a ceiling's light
+strip, a lit sign, a platform edge, a building's windows, the sky between two
+structures) ranges too, to some distance. Real geometry tells them apart:
+
+- **heights**: at the range found, the edge lines' rays meet heights above the
+  rail (the camera's height above the rail minus the range times the ray's
+  depression); both must be the stock's window heights, within the stock's
+  as-built tolerance plus ``HEIGHT_SIGMAS`` of what the range's sigma, the
+  camera's height in service (suspension) and the pitch's sigma allow. A
+  ceiling strip lies metres higher, a platform edge lower. Needs the camera's
+  height above the rail and the stock's window bottom height;
+- **lateral**: the side must lie where a track can be: no farther left or right
+  of the camera than the train config's ``max_lateral_offset_m``;
+- **windows**: where the band's windows are resolved, their width and pitch
+  must be the stock's within its tolerances plus ``LAYOUT_SIGMAS`` of the
+  measurement's (a window's ends are found to about a column; the range's
+  sigma scales every length), and one car shows no more windows than the stock
+  has. Resolved: a window and the gap between two span ``RESOLVED_PX``
+  columns each at the band's far end (below that, blur joins neighbouring
+  windows' runs); the width is judged on any run (a lit strip without gaps
+  is one run, as wide as itself), the spacing over at least ``MIN_RUNS`` runs,
+  and then their ratio, which neither the range nor the side's heading
+  scales (lengths along a side seen at a grazing angle are uncertain by
+  ``HEADING_SIGMA_RAD`` times the cotangent of the angle);
+- **range**: a range beyond ``MAX_RANGE_M`` or with a sigma over
+  ``MAX_REL_SIGMA`` of itself comes from edges that are not a band's.
+
+``rejection`` returns the first check a band fails, as ``(check, reason)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib.level import depression_tan, rays_level
+from estimator.bandgeometry import Calibration
+from estimator.stock import StockCandidate
+
+__all__ = ["CHECKS", "MAX_RANGE_M", "MAX_REL_SIGMA", "Limits", "edge_heights_above_rail_m", "rejection",
+           "windows_seen"]
+
+CHECKS = ("range", "lateral", "height", "windows")
+MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
+MAX_REL_SIGMA = 0.2  # a range less certain than this is no range
+HEIGHT_SIGMAS = 4.0
+LAYOUT_SIGMAS = 4.0
+WINDOW_END_PX = 1.0  # where a window's run of columns begins or ends, one sigma, in columns
+RESOLVED_PX = 6.0  # windows are resolved where a window and the gap between two span this many columns each
+HEADING_SIGMA_RAD = float(np.radians(2.0))  # the side line's heading, one sigma, for lengths along a band
+MIN_RUNS = 4  # ... and the band shows this many runs of window columns (three spacings) to measure them by
+SEED_REL_SIGMA = 0.05  # the range's relative sigma where the method gives none (the seed's)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What the train config knows of where a target's band can be."""
+
+    camera_height_above_rail_m: float | None = None  # mounting.height_above_rail_m
+    camera_height_std_m: float = 0.05  # mounting.height_above_rail_std_m
+    max_lateral_offset_m: float = 8.0  # the train config's max_lateral_offset_m
+
+    def height_check_missing(self, stocks) -> str | None:
+        """Why the height check cannot run (what is not configured), or None when it can."""
+        if self.camera_height_above_rail_m is None:
+            return "mounting.height_above_rail_m is not set"
+        missing = [s.stock_id for s in stocks if s.window_bottom_above_rail_m is None]
+        if missing:
+            return f"window_bottom_above_rail_m is not set for {', '.join(missing)}"
+        return None
+
+
+def edge_heights_above_rail_m(cal: Calibration, u: np.ndarray, v: np.ndarray, range_m: np.ndarray,
+                              camera_height_m: float) -> np.ndarray:
+    """Height above the rail where the rays through pixels ``(u, v)`` reach horizontal range ``range_m``."""
+    rays = rays_level(cal.camera, np.stack([u, v], -1), cal.pitch_rad, cal.roll_rad)
+    return camera_height_m - np.asarray(range_m) * depression_tan(rays)
+
+
+def windows_seen(runs: int, width_m: float | None, pitch_m: float | None, count: int | None) -> dict:
+    """The detection's ``windows`` object: what of its windows the band shows (absent: not measurable).
+
+    ``runs``: runs of window columns along the band; ``count``: windows of a band seen whole.
+    """
+    out = {"runs": runs, "width_m": width_m, "pitch_m": pitch_m, "count": count}
+    return {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out.items() if v is not None}
+
+
+def _columns(det: dict, key: str) -> np.ndarray:
+    return np.array([s[key] for s in det["samples"]], np.float64)
+
+
+def _range_check(det: dict):
+    rel = det.get("range_sigma_m", 0.0) / max(det["range_m"], 1e-9)
+    if det["range_m"] > MAX_RANGE_M or rel > MAX_REL_SIGMA:
+        return "range", (f"range {det['range_m']:.1f} m with sigma {det.get('range_sigma_m', float('nan')):.1f} m "
+                         f"is not plausible")
+    return None
+
+
+def _lateral_check(det: dict, limits: Limits):
+    x = float(np.median(_columns(det, "x_m")))
+    if abs(x) > limits.max_lateral_offset_m:
+        side = "right" if x > 0 else "left"
+        return "lateral", (f"its side lies {abs(x):.1f} m to the {side}, beyond where a track can be "
+                           f"(max_lateral_offset_m {limits.max_lateral_offset_m:g} m)")
+    return None
+
+
+def _rel_sigma(det: dict) -> float:
+    sig = det.get("range_sigma_m")
+    return SEED_REL_SIGMA if sig is None else sig / max(det["range_m"], 1e-9)
+
+
+def _height_check(det: dict, stock: StockCandidate, cal: Calibration, limits: Limits):
+    cam_h, bottom = limits.camera_height_above_rail_m, stock.window_bottom_above_rail_m
+    if cam_h is None or bottom is None:
+        return None
+    u, rng = _columns(det, "u"), _columns(det, "range_m")
+    rel = _rel_sigma(det)
+    worst = None
+    for key, nominal, tol in (("v_bottom", bottom, stock.window_bottom_above_rail_tol_m),
+                              ("v_top", bottom + stock.window_height_m,
+                               stock.window_bottom_above_rail_tol_m + stock.window_height_tol_m)):
+        h = edge_heights_above_rail_m(cal, u, _columns(det, key), rng, cam_h)
+        r, below = float(np.median(rng)), float(np.median(cam_h - h))  # range, and how far the edge lies below the camera
+        # the range's sigma moves the edge's depth below the camera with it; the pitch's sigma tilts the ray
+        sigma = float(np.sqrt((below * rel) ** 2 + limits.camera_height_std_m**2 + (r * cal.pitch_std_rad) ** 2))
+        off = float(np.median(h)) - nominal
+        allowed = tol + HEIGHT_SIGMAS * sigma
+        if abs(off) > allowed and (worst is None or abs(off) - allowed > worst[0]):
+            edge = "lower" if key == "v_bottom" else "upper"
+            worst = (abs(off) - allowed, f"its {edge} edge lies {float(np.median(h)):.2f} m above the rail, "
+                                         f"{abs(off):.2f} m {'above' if off > 0 else 'below'} the stock's "
+                                         f"{nominal:.2f} m (allowed {allowed:.2f} m)")
+    return None if worst is None else ("height", worst[1])
+
+
+def _m_per_column(det: dict) -> float:
+    """Metres along the side per image column at the band's far end (the most over its samples)."""
+    p = np.stack([_columns(det, "x_m"), _columns(det, "z_m")], -1)
+    du = np.diff(_columns(det, "u"))
+    if len(du) == 0:
+        return np.inf
+    return float(np.max(np.linalg.norm(np.diff(p, axis=0), axis=1) / np.maximum(np.abs(du), 1e-9)))
+
+
+def _grazing_rel(det: dict) -> float:
+    """Relative error of lengths along the band from its side line's heading (``HEADING_SIGMA_RAD``).
+
+    A length along the side between two rays is inversely proportional to the sine of the angle theta
+    between the rays and the side: a heading off by delta scales it by about 1 - delta cot(theta), much
+    where the side is seen at a grazing angle.
+    """
+    sl = det.get("side_line")
+    if not sl:
+        return 0.0
+    h = np.radians(sl["heading_deg"])
+    side = np.array([np.sin(h), np.cos(h)])
+    p = np.stack([_columns(det, "x_m"), _columns(det, "z_m")], -1)
+    ray = p / np.maximum(np.linalg.norm(p, axis=1, keepdims=True), 1e-9)
+    sin_t = float(np.clip(np.min(np.abs(ray[:, 0] * side[1] - ray[:, 1] * side[0])), 1e-3, 1.0))
+    return HEADING_SIGMA_RAD * np.sqrt(1.0 - sin_t**2) / sin_t
+
+
+def _windows_check(det: dict, stock: StockCandidate):
+    seen = det.get("windows") or {}
+    if seen.get("count") is not None and seen["count"] > stock.windows_per_car:
+        return "windows", f"{seen['count']} windows in one car; the stock has {stock.windows_per_car}"
+    if stock.window_width_m is None or stock.window_pitch_m is None:
+        return None
+    m_px = _m_per_column(det)
+    if min(stock.window_width_m, stock.window_pitch_m - stock.window_width_m) < RESOLVED_PX * m_px:
+        return None  # the windows blur into each other: their runs of columns are not theirs
+    rel = float(np.hypot(_rel_sigma(det), _grazing_rel(det)))  # every length along the band scales with these
+    end = np.sqrt(2.0) * WINDOW_END_PX * m_px  # a run's two ends
+    width, pitch = seen.get("width_m"), seen.get("pitch_m") if seen.get("runs", 0) >= MIN_RUNS else None
+    # a window's width from any run (one lit strip with no gaps is one run, as wide as itself); the spacing from
+    # at least MIN_RUNS runs (a median of two or three spacings is one gap's chance)
+    for value, nominal, tol, name in ((width, stock.window_width_m, stock.window_width_tol_m, "width"),
+                                      (pitch, stock.window_pitch_m, stock.window_pitch_tol_m, "pitch")):
+        if value is None:
+            continue
+        allowed = tol + LAYOUT_SIGMAS * float(np.hypot(end, rel * nominal))
+        if abs(value - nominal) > allowed:
+            return "windows", f"window {name} {value:.2f} m, the stock's {nominal:.2f} m (allowed {allowed:.2f} m)"
+    if width is not None and pitch is not None:  # their ratio: what neither the range nor the heading scales
+        nominal = stock.window_width_m / stock.window_pitch_m
+        tol = nominal * (stock.window_width_tol_m / stock.window_width_m + stock.window_pitch_tol_m / stock.window_pitch_m)
+        allowed = tol + LAYOUT_SIGMAS * nominal * float(np.hypot(end / width, end / pitch))
+        if abs(width / pitch - nominal) > allowed:
+            return "windows", (f"windows {width / pitch:.2f} of their spacing wide, the stock's {nominal:.2f} "
+                               f"(allowed {allowed:.2f})")
+    return None
+
+
+def rejection(det: dict, stock: StockCandidate, cal: Calibration, limits: Limits) -> tuple[str, str] | None:
+    """``(check, reason)`` of the first check (``CHECKS``) the detection fails, or None when it passes them all."""
+    return (_range_check(det) or _lateral_check(det, limits) or _height_check(det, stock, cal, limits)
+            or _windows_check(det, stock))

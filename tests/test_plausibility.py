@@ -1,0 +1,158 @@
+"""Plausibility of a ranged band (estimator.plausibility): heights above the rail, lateral offset, windows, range.
+
+The detections here are built from world points projected into the camera
+(``project_level_points``), not from the checks' own inverse: a band on a
+vertical side at known heights and lateral offset, its samples' ranges the
+true horizontal ranges.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from calib.level import project_level_points
+from estimator.bandgeometry import Calibration
+from estimator.plausibility import (
+    HEIGHT_SIGMAS,
+    LAYOUT_SIGMAS,
+    MAX_RANGE_M,
+    RESOLVED_PX,
+    Limits,
+    rejection,
+    windows_seen,
+)
+from estimator.stock import StockCandidate
+from sim.rig import default_rig
+
+RIG = default_rig(8.0)
+CAL = Calibration(RIG.camera, RIG.pitch_rad, RIG.roll_rad)
+CAM_H = RIG.height_above_rail_m
+STOCK = StockCandidate("s", 0.793, 9, window_width_m=1.2, window_pitch_m=2.1, window_corner_radius_m=0.12,
+                       window_bottom_above_rail_m=1.85)
+LIMITS = Limits(CAM_H, 0.05, 8.0)
+
+
+def band(x_m=4.0, z0=25.0, z1=40.0, bottom_m=1.85, height_m=0.793, rel_sigma=0.01, n=40, windows=None):
+    """A detection of a band on the vertical plane X = ``x_m``, edges at ``bottom_m`` and ``bottom_m + height_m``."""
+    z = np.linspace(z0, z1, n)
+    pts = lambda h: np.stack([np.full(n, x_m), np.full(n, CAM_H - h), z], -1)  # level frame: Y down from the camera
+    q_b = project_level_points(CAL.camera, pts(bottom_m), CAL.pitch_rad, CAL.roll_rad)
+    q_t = project_level_points(CAL.camera, pts(bottom_m + height_m), CAL.pitch_rad, CAL.roll_rad)
+    r = np.hypot(x_m, z)
+    samples = [{"u": float(a[0]), "v_top": float(b[1]), "v_bottom": float(a[1]), "range_m": float(rr),
+                "range_sigma_m": float(rr * rel_sigma), "x_m": x_m, "z_m": float(zz)}
+               for a, b, rr, zz in zip(q_b, q_t, r, z)]
+    # the columns of the bottom and top points differ a little (the verticals lean): the check reads each edge's row
+    return {"range_m": float(np.median(r)), "range_sigma_m": float(np.median(r) * rel_sigma), "stock": "s",
+            "window_height_m": height_m, "samples": samples, "windows": windows or {}}
+
+
+def test_a_band_at_the_stocks_window_heights_where_a_track_can_be_passes():
+    assert rejection(band(), STOCK, CAL, LIMITS) is None
+    assert rejection(band(x_m=-4.0), STOCK, CAL, LIMITS) is None
+
+
+def test_a_ceiling_strip_or_a_platform_edge_is_rejected_by_its_height_above_the_rail():
+    high = rejection(band(bottom_m=4.2), STOCK, CAL, LIMITS)
+    assert high[0] == "height" and "above the stock's 1.85 m" in high[1]
+    low = rejection(band(bottom_m=0.9), STOCK, CAL, LIMITS)
+    assert low[0] == "height" and "below the stock's" in low[1]
+
+
+def test_the_height_tolerance_is_the_stocks_plus_sigmas_of_the_camera_height_range_and_pitch():
+    # a band raised by dh, ranged right: both edges lie dh high. With a relative range sigma rel and no other,
+    # an edge e lying b_e below the camera when in place is allowed tol_e + K rel (b_e - dh): the band is
+    # rejected from dh* = (tol_e + K rel b_e) / (1 + K rel), the least over both edges (the upper: nearer the
+    # camera's height, a range error moves it less)
+    rel, k = 0.05, HEIGHT_SIGMAS
+    edges = ((STOCK.window_bottom_above_rail_tol_m, CAM_H - 1.85),
+             (STOCK.window_bottom_above_rail_tol_m + STOCK.window_height_tol_m, CAM_H - 1.85 - 0.793))
+    dh_star = min((tol + k * rel * b) / (1 + k * rel) for tol, b in edges)
+    still = Limits(CAM_H, 0.0, 8.0)
+    inside = band(z0=30.0, z1=30.0, bottom_m=1.85 + 0.97 * dh_star, n=3, rel_sigma=rel)
+    outside = band(z0=30.0, z1=30.0, bottom_m=1.85 + 1.03 * dh_star, n=3, rel_sigma=rel)
+    assert rejection(inside, STOCK, CAL, still) is None
+    assert rejection(outside, STOCK, CAL, still)[0] == "height"
+    assert "upper edge" in rejection(outside, STOCK, CAL, still)[1]
+    # lowered, an edge lies farther below the camera: it is allowed tol_e + K rel (b_e + dh)
+    dh_low = min((tol + k * rel * b) / (1 - k * rel) for tol, b in edges)
+    assert rejection(band(z0=30.0, z1=30.0, bottom_m=1.85 - 0.97 * dh_low, n=3, rel_sigma=rel), STOCK, CAL, still) is None
+    assert rejection(band(z0=30.0, z1=30.0, bottom_m=1.85 - 1.03 * dh_low, n=3, rel_sigma=rel), STOCK, CAL, still)[0] == "height"
+    # a camera that bounces allows its height's sigma; a pitch sigma allows the range times it
+    assert rejection(outside, STOCK, CAL, Limits(CAM_H, 0.08, 8.0)) is None
+    pitchy = Calibration(CAL.camera, CAL.pitch_rad, CAL.roll_rad, pitch_std_rad=0.002)
+    assert rejection(outside, STOCK, pitchy, still) is None
+    assert rejection(band(bottom_m=1.85 + 1.0), STOCK, pitchy, still)[0] == "height"
+
+
+def test_without_the_heights_the_height_check_does_not_run_and_says_why():
+    high = band(bottom_m=4.2)
+    assert rejection(high, STOCK, CAL, Limits(None)) is None
+    assert Limits(None).height_check_missing([STOCK]) == "mounting.height_above_rail_m is not set"
+    no_bottom = StockCandidate("t", 0.793, 9)
+    assert rejection(high, no_bottom, CAL, LIMITS) is None
+    assert LIMITS.height_check_missing([STOCK, no_bottom]) == "window_bottom_above_rail_m is not set for t"
+    assert LIMITS.height_check_missing([STOCK]) is None
+
+
+def test_a_side_beyond_where_a_track_can_be_is_rejected():
+    far = rejection(band(x_m=9.0), STOCK, CAL, LIMITS)
+    assert far[0] == "lateral" and "9.0 m to the right" in far[1]
+    assert rejection(band(x_m=-9.0), STOCK, CAL, LIMITS)[1].count("to the left") == 1
+    assert rejection(band(x_m=9.0), STOCK, CAL, Limits(CAM_H, 0.05, 10.0)) is None
+
+
+def _m_per_px(det) -> float:
+    p = np.array([[s["x_m"], s["z_m"]] for s in det["samples"]])
+    u = np.array([s["u"] for s in det["samples"]])
+    return float(np.max(np.linalg.norm(np.diff(p, axis=0), axis=1) / np.abs(np.diff(u))))
+
+
+def test_resolved_windows_must_have_the_stocks_width_and_pitch_and_one_car_no_more_windows_than_it_has():
+    near = band(z0=12.0, z1=20.0)
+    m_px = _m_per_px(near)
+    assert RESOLVED_PX * m_px < 0.9  # resolved: a window and a gap span enough columns
+    sigma = np.hypot(np.sqrt(2) * m_px, 0.01 * 1.2)
+    allowed_w = STOCK.window_width_tol_m + LAYOUT_SIGMAS * sigma
+    ok = dict(near, windows=windows_seen(6, 1.2 + 0.95 * allowed_w, 2.1, None))
+    assert rejection(ok, STOCK, CAL, LIMITS) is None
+    wide = rejection(dict(near, windows=windows_seen(6, 1.2 + 1.05 * allowed_w, 2.1, None)), STOCK, CAL, LIMITS)
+    assert wide[0] == "windows" and "window width" in wide[1]
+    allowed_p = STOCK.window_pitch_tol_m + LAYOUT_SIGMAS * np.hypot(np.sqrt(2) * m_px, 0.01 * 2.1)
+    assert rejection(dict(near, windows=windows_seen(6, 1.2, 2.1 - 0.95 * allowed_p, None)), STOCK, CAL, LIMITS) is None
+    assert "window pitch" in rejection(dict(near, windows=windows_seen(6, 1.2, 2.1 - 1.05 * allowed_p, None)),
+                                       STOCK, CAL, LIMITS)[1]
+    # a spacing over too few runs is not judged; a width is, on any run (a lit strip without gaps is one run)
+    assert rejection(dict(near, windows=windows_seen(3, 1.2, 3.0, None)), STOCK, CAL, LIMITS) is None
+    assert "window width 6.00 m" in rejection(dict(near, windows=windows_seen(1, 6.0, None, None)), STOCK, CAL, LIMITS)[1]
+    # more windows than a car has, resolved or not
+    ten = rejection(dict(near, windows=windows_seen(10, None, None, 10)), STOCK, CAL, LIMITS)
+    assert ten == ("windows", "10 windows in one car; the stock has 9")
+    assert rejection(dict(near, windows=windows_seen(9, None, None, 9)), STOCK, CAL, LIMITS) is None
+
+
+def test_windows_not_resolved_at_the_bands_far_end_are_not_judged():
+    far = band(z0=60.0, z1=110.0)
+    assert RESOLVED_PX * _m_per_px(far) > 0.9
+    assert rejection(dict(far, windows=windows_seen(8, 3.0, 6.0, None)), STOCK, CAL, LIMITS) is None
+
+
+def test_an_implausible_range_or_sigma_is_rejected_first():
+    d = band()
+    assert rejection(dict(d, range_m=MAX_RANGE_M + 1), STOCK, CAL, LIMITS)[0] == "range"
+    assert rejection(dict(d, range_sigma_m=0.21 * d["range_m"]), STOCK, CAL, LIMITS)[0] == "range"
+    assert rejection(dict(d, range_sigma_m=0.19 * d["range_m"]), STOCK, CAL, LIMITS) is None
+
+
+def test_lengths_along_a_side_seen_at_a_grazing_angle_are_allowed_its_headings_error_but_not_their_ratio():
+    near = band(z0=12.0, z1=20.0)
+    grazing = dict(near, side_line={"x_m": 4.0, "z_m": 0.0, "heading_deg": 0.0})  # the side along Z: rays meet it at 12-18 deg
+    # both lengths 15 % long (a heading error scales every length along the band): plausible on a side seen so,
+    # not where nothing makes lengths uncertain but the range's 1 %
+    scaled = windows_seen(6, 1.2 * 1.15, 2.1 * 1.15, None)
+    assert rejection(dict(grazing, windows=scaled), STOCK, CAL, LIMITS) is None
+    assert rejection(dict(near, windows=scaled), STOCK, CAL, LIMITS)[0] == "windows"
+    # a width 30 % wide at the stock's spacing: the ratio, which the heading does not scale, is off
+    wide = rejection(dict(grazing, windows=windows_seen(6, 1.2 * 1.3, 2.1, None)), STOCK, CAL, LIMITS)
+    assert wide[0] == "windows" and "of their spacing wide, the stock's 0.57" in wide[1]
+    assert rejection(dict(grazing, windows=windows_seen(6, 1.2 * 1.05, 2.1, None)), STOCK, CAL, LIMITS) is None
