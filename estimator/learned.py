@@ -27,7 +27,7 @@ import numpy as np
 from calib.errors import InputError
 from estimator.onnx_session import WORKER_THREADS, open_session
 from estimator.edges import SATURATED
-from estimator.segment import Instance, brightest_channel, instance_from_mask, instance_from_polygon, pixel_hull, second_look
+from estimator.segment import Instance, brightest_channel, dark_band, instance_from_mask, instance_from_polygon, pixel_hull, second_look
 
 __all__ = ["MODEL_CARD", "MODEL_FILE", "SHIPPED_MODEL_DIR", "ModelSegmenter", "instances_from_maps", "preprocess",
            "snap_to_image"]
@@ -82,7 +82,8 @@ def snap_to_image(inst: Instance, image_bgr: np.ndarray, grow_px: int) -> Instan
 
     Lit: above Otsu's level among the pixels of the mask grown by ``grow_px``
     (the network's pixel size in the frame), and not saturated (a headlight
-    beside the band is not the band). The instance is kept as it is when
+    beside the band is not the band); below it where the band is darker
+    than its surroundings (``dark_band``: windows by day). The instance is kept as it is when
     too few lit pixels are found (a band too dim to threshold).
     """
     H, W = image_bgr.shape[:2]
@@ -97,7 +98,12 @@ def snap_to_image(inst: Instance, image_bgr: np.ndarray, grow_px: int) -> Instan
     if vals.size < 16 or int(vals.max()) - int(vals.min()) < 16:
         return inst
     t, _ = cv2.threshold(vals.reshape(1, -1), 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
-    lit = region & (roi > t) & (brightest_channel(crop) < SATURATED)
+    inner = np.zeros_like(region)
+    inner[v0 - V0:v1 - V0, u0 - U0:u1 - U0] = inst.mask
+    if dark_band(roi, inner, region & ~inner):  # by day: the band's pixels are the dark ones
+        lit = region & (roi < t)
+    else:
+        lit = region & (roi > t) & (brightest_channel(crop) < SATURATED)
     if np.count_nonzero(lit) < 0.3 * np.count_nonzero(inst.mask):
         return inst
     hull = pixel_hull(lit, (U0, V0))

@@ -56,7 +56,7 @@ from estimator.bandgeometry import (
 from estimator.corners import WindowLayout, edge_cut_m, window_phase_m
 from estimator.edges import band_columns, linearize_lut, locate_edges
 from estimator.plausibility import Limits, edge_heights_above_rail_m, rejection, windows_seen
-from estimator.segment import Instance, Segmenter, brightest_channel, merge_instances, split_instance
+from estimator.segment import Instance, Segmenter, brightest_channel, dark_band, merge_instances, split_instance
 from estimator.stock import (
     DECISION_CONFIDENCE,
     BandEvidence,
@@ -89,6 +89,7 @@ SECOND_LOOK_HEIGHT_TOL_M = 0.75  # a band the second look found has its windows'
 DEFAULT_BLUR_PX = 0.8  # a straight edge's blur where no step fit gives one
 CUT_EDGE_RMS_PX = 0.5  # the one visible edge of a band cut by the border lies on a line within this
 CUT_EDGE_MATCH_PX = 2.0  # ... and on the same edge's line of a ranged car of its train within this
+DARK_BAND_REF = 1.1  # a dark band is ranged on this much of its surroundings' median level less its own
 VERTICAL_CHECK_DEG = 2.0  # warn when the image's verticals disagree with the calibration by more
 VERTICAL_CHECK_EVERY = 25  # frames between two checks (a camera's mounting moves slowly; about a second)
 
@@ -542,6 +543,10 @@ class Estimator:
         if s.edge_method == "seed":
             return None, self._seed(inst, u, top + ov, bottom + ov, seen_deg, slope, H_img), warnings
         lin = self._linear(roi)
+        if dark_band(lin, mask, ~mask):
+            # windows darker than the body (by day): ranged on the light they lack, the body's level less theirs,
+            # so that what follows sees bright windows on a dark body (a step's centre is the same either way)
+            lin = np.maximum(np.float32(DARK_BAND_REF) * np.float32(np.median(lin[~mask])) - lin, np.float32(0.0))
         raw_max = brightest_channel(roi)
         e = locate_edges(lin, raw_max, cols.astype(np.float64), top - 0.5, bottom + 0.5, slope, min_contrast=s.min_contrast,
                          search_px=self._edge_tolerance_px)

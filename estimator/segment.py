@@ -31,7 +31,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-__all__ = ["SEGMENTERS", "ClassicalSegmenter", "brightest_channel", "instance_from_mask", "Instance", "Segmenter", "make_segmenter", "merge_instances",
+__all__ = ["SEGMENTERS", "ClassicalSegmenter", "brightest_channel", "dark_band", "instance_from_mask", "Instance", "Segmenter", "make_segmenter", "merge_instances",
            "rasterize", "second_look", "split_instance"]
 
 
@@ -82,6 +82,17 @@ def brightest_channel(image: np.ndarray) -> np.ndarray:
     if image.ndim == 2:
         return image
     return np.maximum(np.maximum(image[..., 0], image[..., 1]), image[..., 2])
+
+
+def dark_band(image: np.ndarray, inside: np.ndarray, outside: np.ndarray) -> bool:
+    """Whether a band is darker than what surrounds it: windows by day, darker than a sunlit body.
+
+    ``image``: one channel (8-bit or linear); ``inside`` / ``outside``: masks of the band and of what
+    lies around it. By night a band's lit windows are brighter than the body (and most of its pixels are
+    window); by day most of them are darker glass.
+    """
+    a, b = image[inside], image[outside]
+    return bool(a.size and b.size and float(np.median(a)) < float(np.median(b)))
 
 
 def rasterize(polygon_px: np.ndarray, shape_hw: tuple[int, int]) -> np.ndarray:

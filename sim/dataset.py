@@ -35,7 +35,10 @@ def frame_truth(rig: Rig, scene: Scene, preset: str, frame: int, file: str, inst
                 time_s: float) -> dict:
     lighting = scene.lighting
     info = {"preset": preset, "has_train": scene.has_train, "n_cars": scene.n_cars if scene.has_train else 0,
-            "lighting": lighting.__dict__, "occluders": len(scene.occluders)}
+            "lighting": lighting.__dict__, "occluders": len(scene.occluders),
+            "clutter": {"panels": len(scene.panels),
+                        "kinds": {k: sum(p.kind == k for p in scene.panels) for k in sorted({p.kind for p in scene.panels})},
+                        "weather": scene.weather.__dict__ if scene.weather is not None else None}}
     if scene.has_train:
         info.update({"track": scene.track.__dict__, "front_m": scene.front_m, "window_height_m": scene.geometry.window_height_m})
     return {"file": file, "frame": frame, "time_s": time_s, "camera": rig.as_dict(), "scene": info,

@@ -20,10 +20,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from calib.level import rays_level
+from calib.level import project_level_points, rays_level
+from sim.artifacts import add_weather
 from sim.rays import downsample, level_rays
 from sim.rig import Rig
-from sim.scene import Scene
+from sim.scene import Panel, Scene
 from sim.sensor import Sensor, apply_sensor, lens_blur_supersampled
 
 __all__ = ["RenderedFrame", "render_scene", "band_truth", "side_line"]
@@ -103,8 +104,9 @@ def _tunnel(scene: Scene, d: np.ndarray, cam_h: float, hits: _Hits) -> None:
     level = np.float32(L.ambient) * (np.float32(0.75) + np.float32(0.25) * np.sin(z * np.float32(1.7)))
     if L.own_headlights:  # the camera train's own headlights light the near scene
         level = level * (1.0 + 60.0 / np.maximum(s, 3.0) ** 2)
-    if not L.tunnel:
-        level = np.where(finite, level, np.float32(0.004))
+    if not L.tunnel:  # the sky: brightest near the horizon
+        sky = np.float32(L.sky) * (np.float32(0.75) + np.float32(0.25) * np.exp(np.minimum(dy, 0) * np.float32(8.0)))
+        level = np.where(finite, level, sky)
     rad = level[:, None] * TUNNEL_BGR
     if L.tunnel and L.wall_lamps:
         wall = np.flatnonzero(np.isfinite(s_wall) & (s_wall <= s))
@@ -152,9 +154,125 @@ def _train(scene: Scene, d: np.ndarray, cam_h: float, hits: _Hits, window_rng_se
         var = 1.0 + L.window_variation * (2 * _hash01(window_rng_seed, car[glass], jj) - 1)
         top = (h[glass] - wb) / H  # brighter towards the ceiling lights
         inner = 0.85 + 0.15 * np.sin(rel[glass] * 7.0 + jj) * np.cos(h[glass] * 11.0)
-        rad[glass] = (L.window * var * (0.8 + 0.35 * top) * inner)[:, None] * WINDOW_BGR
+        level = L.window * var * (0.8 + 0.35 * top) * inner
+        level = level * _window_details(L, window_rng_seed, car[glass], jj, rel[glass] - (g.window_width_m / 2 + jj * g.window_pitch_m),
+                                        top, g.window_width_m)
+        rad[glass] = level[:, None] * WINDOW_BGR
+        if L.window_reflection > 0:  # the sky and the surroundings mirrored in the glass, streaked along the car
+            refl = L.window_reflection * (0.7 + 0.3 * np.sin(rel[glass] * 0.45 + 2.0 * top))
+            rad[glass] += refl[:, None].astype(np.float32) * TUNNEL_BGR
     hits.take(idx, s, rad.astype(np.float32), band_id)
     _end_faces(scene, d, cam_h, hits)
+
+
+def _window_details(L, seed: int, car: np.ndarray, window: np.ndarray, x_m: np.ndarray, top: np.ndarray,
+                    width_m: float) -> np.ndarray:
+    """A factor on the light of glass samples: dirt, blinds drawn part way, passengers' silhouettes.
+
+    ``x_m``: across the window from its centre; ``top``: 0 at its lower edge, 1 at its upper.
+    """
+    f = np.ones(len(car))
+    if L.glass_dirt > 0:  # blotches: smooth, fixed to the glass
+        blotch = 0.5 + 0.5 * np.sin(x_m * 9.0 + window * 1.7 + car) * np.sin(top * 5.0 + window * 0.9)
+        f *= 1.0 - 0.5 * L.glass_dirt * blotch
+    if L.blinds > 0:  # a blind drawn down to ``depth`` of the window from its top: cloth, lit from behind
+        drawn = _hash01(seed, car, window, 7) < L.blinds
+        depth = 0.2 + 0.5 * _hash01(seed, car, window, 8)
+        f = np.where(drawn & (top > 1.0 - depth), f * 0.45, f)
+    if L.passengers > 0:  # a standing passenger: shoulders from the window's foot, a head above
+        there = _hash01(seed, car, window, 9) < L.passengers
+        cx = (_hash01(seed, car, window, 10) - 0.5) * 0.5 * width_m
+        head = ((x_m - cx) / 0.11) ** 2 + ((top - 0.62) / 0.16) ** 2 < 1.0
+        body = (np.abs(x_m - cx) < 0.24) & (top < 0.45)
+        f = np.where(there & (head | body), f * 0.12, f)
+    return f
+
+
+def _panels(scene: Scene, grid: np.ndarray, rig: Rig, ss: int, hits: _Hits) -> None:
+    """Draw the scene's self-lit panels (``sim.scene.Panel``), each on the samples its image box holds.
+
+    A panel long in depth (a light strip, a platform edge) is drawn in pieces of growing depth, so each
+    piece's box in the image stays tight (the whole strip's box would hold half the frame).
+    """
+    cam_h = rig.height_above_rail_m
+    for p in scene.panels:
+        (a0, a1), (b0, b1) = sorted(p.a_m), sorted(p.b_m)
+        for z0, z1 in _depth_pieces(p):
+            corners = _panel_points(p, cam_h, z0, z1)
+            if corners is None:
+                continue
+            box = _image_box(rig, corners, ss, grid.shape[:2])
+            if box is None:
+                continue
+            (r0, r1), (c0, c1) = box
+            d = grid[r0:r1, c0:c1].reshape(-1, 3)
+            idx = (np.arange(r0, r1)[:, None] * grid.shape[1] + np.arange(c0, c1)[None, :]).ravel()
+            with np.errstate(divide="ignore", invalid="ignore"):
+                if p.plane == "x":
+                    s = np.float32(p.at_m) / d[:, 0]
+                    a, b, z = s * d[:, 2], cam_h - s * d[:, 1], s * d[:, 2]
+                elif p.plane == "h":
+                    s = np.float32(cam_h - p.at_m) / d[:, 1]
+                    a, b = s * d[:, 0], s * d[:, 2]
+                    z = b
+                else:
+                    s = np.float32(p.at_m) / d[:, 2]
+                    a, b = s * d[:, 0], cam_h - s * d[:, 1]
+                    z = np.full(len(s), p.at_m, np.float32)
+            on = np.flatnonzero(np.isfinite(s) & (s > 0) & (a >= a0) & (a <= a1) & (b >= b0) & (b <= b1)
+                                & (z >= z0) & (z <= z1))
+            if len(on) == 0:
+                continue
+            level = np.full(len(on), p.radiance, np.float32)
+            if p.cells != (1, 1) or p.fill < 1.0:
+                fa = (a[on] - a0) / (a1 - a0) * p.cells[0]
+                fb = (b[on] - b0) / (b1 - b0) * p.cells[1]
+                half = p.fill / 2
+                lit = (np.abs(fa - np.floor(fa) - 0.5) <= half) & (np.abs(fb - np.floor(fb) - 0.5) <= half)
+                level = np.where(lit, level, np.float32(p.radiance * p.frame))
+            hits.take(idx[on], s[on].astype(np.float32), level[:, None] * np.asarray(p.colour, np.float32))
+
+
+def _depth_pieces(p: Panel, near_m: float = 0.5, growth: float = 1.35) -> list[tuple[float, float]]:
+    """Depth (Z) intervals to draw a panel in: one for a panel facing the camera, else growing pieces."""
+    if p.plane == "z":
+        return [(p.at_m, p.at_m)]
+    z0, z1 = sorted(p.a_m if p.plane == "x" else p.b_m)
+    z0 = max(z0, near_m)
+    out = []
+    while z0 < z1:
+        nxt = min(max(z0 * growth, z0 + 1.0), z1)
+        out.append((z0, nxt))
+        z0 = nxt
+    return out
+
+
+def _image_box(rig: Rig, pts: np.ndarray, ss: int, shape) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    """(rows, columns) of the sample grid that the projections of ``pts`` span (2 samples' margin), or None."""
+    q = project_level_points(rig.camera, pts, rig.pitch_rad, rig.roll_rad)
+    q = q[np.all(np.isfinite(q), axis=1)]
+    if len(q) == 0:
+        return None
+    (u0, v0), (u1, v1) = (q.min(0) + 0.5) * ss - 2, (q.max(0) + 0.5) * ss + 2
+    c0, c1 = int(np.clip(np.floor(u0), 0, shape[1])), int(np.clip(np.ceil(u1), 0, shape[1]))
+    r0, r1 = int(np.clip(np.floor(v0), 0, shape[0])), int(np.clip(np.ceil(v1), 0, shape[0]))
+    return ((r0, r1), (c0, c1)) if c1 > c0 and r1 > r0 else None
+
+
+def _panel_points(p: Panel, cam_h: float, z0: float, z1: float) -> np.ndarray | None:
+    """Level-frame points outlining a panel's piece between depths ``z0`` and ``z1`` (corners, edge points)."""
+    (a0, a1), (b0, b1) = sorted(p.a_m), sorted(p.b_m)
+    t = np.linspace(0.0, 1.0, 5)
+    if p.plane == "x":  # a: Z, b: height
+        aa, bb = np.meshgrid(z0 + t * (z1 - z0), b0 + t * (b1 - b0))
+        return np.stack([np.full(aa.size, p.at_m), cam_h - bb.ravel(), aa.ravel()], -1)
+    if p.plane == "h":  # a: X, b: Z
+        aa, bb = np.meshgrid(a0 + t * (a1 - a0), z0 + t * (z1 - z0))
+        return np.stack([aa.ravel(), np.full(aa.size, cam_h - p.at_m), bb.ravel()], -1)
+    if p.at_m <= 0.5:  # a: X, b: height, at Z: behind or beside the camera
+        return None
+    aa, bb = np.meshgrid(a0 + t * (a1 - a0), b0 + t * (b1 - b0))
+    return np.stack([aa.ravel(), cam_h - bb.ravel(), np.full(aa.size, p.at_m)], -1)
 
 
 def _end_faces(scene: Scene, d: np.ndarray, cam_h: float, hits: _Hits) -> None:
@@ -242,9 +360,12 @@ def render_scene(rig: Rig, scene: Scene, rng: np.random.Generator, *, ss: int = 
     if scene.has_train:
         _train(scene, d, cam_h, hits, scene.seed)
     _occluders(scene, d, cam_h, hits)
+    _panels(scene, grid, rig, ss, hits)
     sensor = sensor or Sensor()
     radiance = _bloom(hits.radiance.reshape(shape + (3,)), ss)
     radiance = downsample(lens_blur_supersampled(radiance, sensor.lens_psf_sigma_px, ss), ss)
+    if scene.weather is not None:
+        radiance = add_weather(radiance, scene.weather, np.random.default_rng(scene.seed + 17))
     s = Sensor(**{**sensor.__dict__, "exposure": sensor.exposure * scene.lighting.exposure})
     image = apply_sensor(radiance, s, rng)
     mask = np.zeros(image.shape[:2], np.uint8)

@@ -142,7 +142,7 @@ def test_synth_cli_bad_input_is_one_line(tmp_path):
     from sim.cli import app
 
     r = run_cli(app, "synth", ["scene", "--preset", "sunny", "--out", str(tmp_path / "x")])
-    assert r.exit_code == 1 and r.stderr.strip() == "error: --preset: must be one of parallel, glare, windows-only, single-car, random, got 'sunny'"
+    assert r.exit_code == 1 and r.stderr.strip() == "error: --preset: must be one of parallel, glare, windows-only, single-car, station, open-air-day, random, got 'sunny'"
     r = run_cli(app, "synth", ["calib", "--target", str(tmp_path / "none.yaml"), "--kind", "plumb", "--views", "2",
                                "--out", str(tmp_path / "c")])
     assert r.exit_code == 1 and "none.yaml: file not found" in r.stderr
