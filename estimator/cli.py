@@ -53,6 +53,11 @@ def run(
     iou: Annotated[float, typer.Option("--iou", help="yolov8: NMS IoU threshold")] = 0.7,
     class_: Annotated[Optional[str], typer.Option("--class", help="yolov8: the window-band class, by name or index [default: 0]")] = None,
     max_frames: Annotated[int | None, typer.Option("--max-frames", help="stop after this many frames")] = None,
+    max_candidates: Annotated[int, typer.Option("--max-candidates", min=1, help="candidate bands a frame examines at most, "
+                                                "best scored first (a frame's time stays bounded whatever it holds)")] = 12,
+    frame_budget_ms: Annotated[float, typer.Option("--frame-budget-ms", min=1.0, help="live sources: a frame's time budget; "
+                                                   "candidates not begun by then are left (recorded in the frame). "
+                                                   "Files have none")] = 100.0,
     workers: Annotated[int, typer.Option("--workers", min=0, help="processes ranging frames side by side (files and videos; "
                                          "a live source uses one, for latency); 0: one per core, at most 2")] = 0,
     fleet: Annotated[Path | None, typer.Option("--fleet", help="fleet directory [default: the train file's]")] = None,
@@ -68,7 +73,8 @@ def run(
             segmenter = f"model:{SHIPPED_MODEL_DIR}" if (SHIPPED_MODEL_DIR / MODEL_FILE).is_file() else "classical"
         # the network on one thread: beside the geometry of the frame before (one process), or in each worker
         seg = make_segmenter(segmenter, conf=conf, iou=iou, class_=class_, threads=1)
-        settings, train = settings_from_train_config(train_config, fleet, range_model=range_model, edge_method=edges)
+        settings, train = settings_from_train_config(train_config, fleet, range_model=range_model, edge_method=edges,
+                                                     max_candidates=max_candidates)
         est = Estimator(settings, seg)
         if getattr(seg, "second", False) and settings.camera_height_above_rail_m is None:
             sys.stderr.write(f"note: {train_config}: mounting.height_above_rail_m is not set: far bands the network "
@@ -82,7 +88,7 @@ def run(
         elif workers == 0:
             workers = max(1, min(2, os.cpu_count() or 1))
         frames = iter_frames(inputs, max_frames, defer_images=workers > 1)
-        summary = run_frames(est, frames, out, annotate, workers)
+        summary = run_frames(est, frames, out, annotate, workers, frame_budget_ms=frame_budget_ms)
     summary.update({"ok": True, "train_id": train.train_id, "height_check": no_heights is None, "out": str(out), "segmenter": est.segmenter.name,
                     "range_model": range_model, "edges": edges, "annotate": annotate})
     if json_:

@@ -34,6 +34,7 @@ image, Hough vertical direction, ``D = H f / h``): the baseline of the benchmark
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -133,12 +134,16 @@ class FrameResult(NamedTuple):
     unranged: list[dict]
     rejected: list[dict] = []
     capped: dict | None = None  # {"candidates": n, "examined": k} when the frame held more instances than it examined
+    budget: dict | None = None  # {"candidates": n, "examined": k} when a live frame's time budget ran out
 
     def record(self, **fields) -> dict:
         """The frame's JSON object (docs/estimator.md): ``fields`` (frame, source, time) and the results."""
         out = {**fields, "detections": self.detections, "unranged": self.unranged, "rejected": self.rejected,
                "warnings": self.warnings}
-        return out if self.capped is None else {**out, "capped": self.capped}
+        for key in ("capped", "budget"):
+            if getattr(self, key) is not None:
+                out[key] = getattr(self, key)
+        return out
 
 
 @dataclass(frozen=True)
@@ -363,8 +368,13 @@ class Estimator:
             raise ValueError(f"image size {w}x{h} differs from the calibration's {cam.image_size_px[0]}x{cam.image_size_px[1]}")
         return self.segmenter.segment(image_bgr)
 
-    def range(self, image_bgr: np.ndarray, instances: list[Instance]) -> FrameResult:
-        """The frame's results from its instances (the second half of ``process``)."""
+    def range(self, image_bgr: np.ndarray, instances: list[Instance], deadline: float | None = None) -> FrameResult:
+        """The frame's results from its instances (the second half of ``process``).
+
+        ``deadline`` (a ``time.perf_counter()`` value; live frames only): the instances are examined best
+        scored first, and none is begun after it; the frame then records ``budget`` (candidates, examined).
+        Without one every instance is examined (file runs: the same results whatever the machine's load).
+        """
         warnings: list[str] = []
         found, unranged = [], []
         self._frame += 1
@@ -374,7 +384,14 @@ class Estimator:
             capped = {"candidates": len(instances), "examined": cap}
             warnings.append(f"{len(instances)} candidate bands: the {cap} best scored examined, the rest not")
             instances = sorted(instances, key=lambda i: -i.score)[:cap]
-        for inst in sorted(instances, key=lambda i: i.box[0] - i.box[2]):  # widest first
+        budget = None
+        # widest first (the verticals' check takes the first band); against a deadline, best scored first
+        order = sorted(instances, key=(lambda i: -i.score) if deadline is not None else (lambda i: i.box[0] - i.box[2]))
+        for k, inst in enumerate(order):
+            if deadline is not None and time.perf_counter() > deadline:
+                budget = {"candidates": len(order), "examined": k}
+                warnings.append(f"frame time budget spent: {k} of {len(order)} candidate bands examined")
+                break
             got, cut, warn = self._instance(image_bgr, inst, MAX_CAR_SPLITS)
             warnings += warn
             found += got
@@ -396,7 +413,7 @@ class Estimator:
             band["id"] = len(detections) + k  # ids are the frame's: ranged, unranged and rejected bands apart
         for k, band in enumerate(rejected):
             band["id"] = len(detections) + len(unranged) + k
-        return FrameResult(detections, warnings, unranged, rejected, capped)
+        return FrameResult(detections, warnings, unranged, rejected, capped, budget)
 
     # ------------------------------------------------- cars and pieces
 

@@ -47,9 +47,14 @@ def _init_worker(est: Estimator) -> None:
     _WORKER = est
 
 
-def _process(est: Estimator, fr):
-    """``(frame, FrameResult, seconds, problem)`` of one frame (problem: why it was skipped)."""
-    return _ranged(est, *_segmented(est, fr))
+def _process(est: Estimator, fr, budget_s: float | None = None):
+    """``(frame, FrameResult, seconds, problem)`` of one frame (problem: why it was skipped).
+
+    ``budget_s``: a live frame's time budget (segmentation and ranging); files have none.
+    """
+    t0 = time.perf_counter()
+    deadline = t0 + budget_s if budget_s is not None and fr.live else None
+    return _ranged(est, *_segmented(est, fr), deadline=deadline)
 
 
 def _segmented(est: Estimator, fr):
@@ -65,7 +70,7 @@ def _segmented(est: Estimator, fr):
     return fr, instances, time.perf_counter() - t0, None
 
 
-def _pipelined(est: Estimator, frames):
+def _pipelined(est: Estimator, frames, budget_s: float | None = None):
     """One process, two stages: while frame N is ranged, frame N + 1 is read and segmented in a thread.
 
     Decoding and the network (OpenCV, onnxruntime) let the interpreter go, so
@@ -83,14 +88,14 @@ def _pipelined(est: Estimator, frames):
                 yield _ranged(est, *pending.result())
             pending = ahead
             if fr is not None and fr.live:
-                yield _process(est, fr)
+                yield _process(est, fr, budget_s)
 
 
-def _ranged(est: Estimator, fr, instances, seconds: float, problem):
+def _ranged(est: Estimator, fr, instances, seconds: float, problem, deadline: float | None = None):
     if problem is not None:
         return fr, None, 0.0, problem
     t0 = time.perf_counter()
-    result = est.range(fr.image, instances)
+    result = est.range(fr.image, instances, deadline)
     return fr, result, seconds + time.perf_counter() - t0, None
 
 
@@ -100,14 +105,14 @@ def _work(fr):
     return out
 
 
-def _processed(est: Estimator, frames, workers: int):
+def _processed(est: Estimator, frames, workers: int, budget_s: float | None = None):
     """The frames' results in order; with ``workers`` > 1, from that many processes, else pipelined in this one.
 
     Deferred image files (``iter_frames(defer_images=True)``) are read by
     the workers; other frames travel to them decoded.
     """
     if workers <= 1:
-        yield from _pipelined(est, frames)
+        yield from _pipelined(est, frames, budget_s)
         return
     ctx = multiprocessing.get_context("spawn")  # fork would copy OpenCV's threads
     window = threading.Semaphore(4 * workers)  # frames in flight: a long video is not read ahead into memory
@@ -132,18 +137,21 @@ def _keeping_images(frames, images: dict):
         yield fr
 
 
-def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, workers: int = 1) -> dict:
+def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, workers: int = 1,
+               frame_budget_ms: float | None = None) -> dict:
     """Range every frame of ``frames`` (``estimator.sources.Frame``), write results (JSON lines) to ``out``.
 
     Unreadable frames, and frames that do not fit the calibration, are
     skipped and reported; live frames are flushed as they are written.
     ``workers`` > 1 ranges frames in that many processes (throughput on
-    several cores; results stay in order). Returns the run's summary
-    (frames, detections, skipped, timings).
+    several cores; results stay in order). ``frame_budget_ms``: each live
+    frame's time budget (``Estimator.range``'s deadline; files have none: a
+    file run's results do not depend on the machine's load). Returns the
+    run's summary (frames, detections, skipped, timings).
     """
     out.parent.mkdir(parents=True, exist_ok=True)
     writer = AnnotationWriter(annotate) if annotate else None
-    n = n_det = n_cut = 0
+    n = n_det = n_cut = dropped = over_budget = 0
     rejected: dict[str, int] = {}
     skipped = []
     latencies = []
@@ -152,8 +160,10 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     t_start = time.perf_counter()
     t_first = t_last = None
     with open(out, "w") as f:
-        for fr, result, dt, problem in _processed(est, frames, workers):
+        budget_s = None if frame_budget_ms is None else frame_budget_ms / 1e3
+        for fr, result, dt, problem in _processed(est, frames, workers, budget_s):
             live = live or fr.live
+            dropped += fr.dropped
             progress = progress or _Progress(live)
             if problem is not None:
                 skipped.append({"frame": fr.index, "source": fr.source, "reason": problem})
@@ -163,7 +173,9 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             t_first = t_first or time.perf_counter()
             t_last = time.perf_counter()
             dets = result.detections
-            record = result.record(frame=fr.index, source=fr.source, time_s=fr.time_s, process_ms=round(dt * 1e3, 2))
+            record = result.record(frame=fr.index, source=fr.source, time_s=fr.time_s, process_ms=round(dt * 1e3, 2),
+                                   **({"dropped_before": fr.dropped} if fr.dropped else {}))
+            over_budget += result.budget is not None
             f.write(json.dumps(record, allow_nan=False) + "\n")
             if live:
                 f.flush()
@@ -192,4 +204,5 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
         raise InputError("no frames were read from the inputs")
     return {"frames": n, "detections": n_det, "unranged": n_cut, "rejected": sum(rejected.values()),
             "rejected_by_check": dict(sorted(rejected.items())), "skipped_frames": len(skipped), "skipped": skipped[:50],
+            "dropped_stale_frames": dropped, "frames_over_budget": over_budget,
             "live": live, "workers": workers, "timings": timings}

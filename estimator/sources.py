@@ -3,13 +3,17 @@
 Files and videos are read by ``calib.captures.gather_captures`` (images as
 8-bit BGR). A live source is a camera index (``0``) or a stream URL
 (``rtsp://``, ``http://``...), read through OpenCV's VideoCapture; its frames
-carry the wall time since the start. A frame that cannot be read is yielded
+carry the wall time since the start. A live source is read by a thread of its
+own as fast as it delivers, and the newest frame is the one ranged: frames
+that arrived while the last one was being ranged are stale and dropped (each
+frame says how many were dropped before it), not queued behind it. A frame that cannot be read is yielded
 with ``image=None`` and the reason, never raised: one bad frame must not
 stop a run.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +24,7 @@ import numpy as np
 from calib.captures import VIDEO_SUFFIXES, expand_inputs, gather_captures
 from calib.errors import InputError
 
-__all__ = ["Frame", "is_live", "iter_frames"]
+__all__ = ["Frame", "LatestFrame", "is_live", "iter_frames"]
 
 LIVE_RETRIES = 3  # consecutive missing frames a live source may have before the run ends
 
@@ -34,6 +38,7 @@ class Frame:
     problem: str | None = None
     live: bool = False
     path: str | None = None  # an image file not read yet (``defer_images``): whoever ranges it reads it
+    dropped: int = 0  # live: stale frames of the source dropped since the frame before this one
 
     def read(self) -> Frame:
         """This frame with its picture read (a deferred image file), or as it is."""
@@ -49,26 +54,77 @@ def is_live(item: str) -> bool:
     return item.isdigit() or "://" in item
 
 
-def _live(item: str, start: int, max_frames: int | None):
-    cap = cv2.VideoCapture(int(item) if item.isdigit() else item)
-    if not cap.isOpened():
+class LatestFrame:
+    """Reads a capture (``read() -> (ok, image)``, ``release()``) in a thread, keeping only its newest frame.
+
+    ``take()`` waits for a frame newer than the last one taken and returns ``(ok, image, seq, dropped)``:
+    the source's frame number and how many frames came and went unranged since the last one taken.
+    ``(False, None, seq, dropped)`` once the source has failed ``LIVE_RETRIES`` times in a row.
+    """
+
+    def __init__(self, capture) -> None:
+        self._cap = capture
+        self._cond = threading.Condition()
+        self._latest: tuple[bool, np.ndarray | None, int] | None = None
+        self._taken = -1
+        self._stop = False
+        self._ended = False
+        self._thread = threading.Thread(target=self._grab, daemon=True)
+        self._thread.start()
+
+    def _grab(self) -> None:
+        seq = misses = 0
+        while not self._stop:
+            ok, img = self._cap.read()
+            misses = 0 if ok else misses + 1
+            with self._cond:
+                self._latest = (bool(ok), img if ok else None, seq)
+                self._ended = misses > LIVE_RETRIES
+                self._cond.notify_all()
+            seq += 1
+            if self._ended:
+                return
+
+    def take(self) -> tuple[bool, np.ndarray | None, int, int]:
+        with self._cond:
+            self._cond.wait_for(lambda: self._ended or (self._latest is not None and self._latest[2] > self._taken))
+            ok, img, seq = self._latest
+            if self._ended and seq <= self._taken:
+                return False, None, seq, 0
+            dropped = seq - self._taken - 1
+            self._taken = seq
+            return ok, img, seq, dropped
+
+    @property
+    def ended(self) -> bool:
+        return self._ended
+
+    def close(self) -> None:
+        self._stop = True
+        self._thread.join(timeout=2.0)
+        self._cap.release()
+
+
+def _live(item: str, start: int, max_frames: int | None, capture=None):
+    cap = capture if capture is not None else cv2.VideoCapture(int(item) if item.isdigit() else item)
+    if capture is None and not cap.isOpened():
         raise InputError(f"{item}: cannot open the live source")
     t0 = time.perf_counter()
-    i = misses = 0
+    latest = LatestFrame(cap)
+    i = 0
     try:
         while max_frames is None or i < max_frames:
-            ok, img = cap.read()
+            ok, img, seq, dropped = latest.take()
+            if latest.ended and not ok:
+                return
+            t = time.perf_counter() - t0
             if not ok:
-                misses += 1
-                if misses > LIVE_RETRIES:
-                    return
-                yield Frame(start + i, f"{item}#{i}", time.perf_counter() - t0, None, "no frame from the source", True)
+                yield Frame(start + i, f"{item}#{seq}", t, None, "no frame from the source", True, dropped=dropped)
             else:
-                misses = 0
-                yield Frame(start + i, f"{item}#{i}", time.perf_counter() - t0, img, live=True)
+                yield Frame(start + i, f"{item}#{seq}", t, img, live=True, dropped=dropped)
             i += 1
     finally:
-        cap.release()
+        latest.close()
 
 
 def _decoded(item: str, start: int, left: int | None):

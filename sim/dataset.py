@@ -25,7 +25,7 @@ from sim.rig import Rig
 from sim.scene import Scene, TrainGeometry
 from sim.turnout import render_scene
 
-__all__ = ["FORMATS", "write_scene", "frame_truth", "join_pieces", "yolo_label_lines", "split_indices", "CLASS_NAME"]
+__all__ = ["FORMATS", "write_scene", "write_frames", "frame_truth", "join_pieces", "yolo_label_lines", "split_indices", "CLASS_NAME"]
 
 FORMATS = ("png", "jpg", "mp4", "yolo")
 CLASS_NAME = "window_band"
@@ -97,9 +97,18 @@ def write_scene(out_dir, rig: Rig, geometry: TrainGeometry, preset: str, n_frame
     """Render a preset sequence into ``out_dir``; returns a summary."""
     if fmt not in FORMATS:
         raise ValueError(f"format: must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    seq = preset_sequence(preset, rig, geometry, n_frames, rng)
+    return write_frames(out_dir, rig, seq, preset, rng, fmt=fmt, ss=ss, progress=progress)
+
+
+def write_frames(out_dir, rig: Rig, seq: list, preset: str, rng: np.random.Generator, *, fmt: str = "png", ss: int = 2,
+                 progress=None) -> dict:
+    """Render ``(scene, sensor)`` pairs into ``out_dir`` as ``write_scene`` does (``preset``: their name in the truth)."""
+    if fmt not in FORMATS:
+        raise ValueError(f"format: must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    n_frames = len(seq)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    seq = preset_sequence(preset, rig, geometry, n_frames, rng)
     w, h = rig.camera.image_size_px
     splits = split_indices(n_frames, rng) if fmt == "yolo" else None
     split_of = {i: name for name, idx in (splits or {}).items() for i in idx}

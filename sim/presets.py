@@ -37,9 +37,10 @@ from sim.rig import Rig
 from sim.scene import Lighting, Occluder, Scene, Track, TrainGeometry
 from sim.sensor import Sensor
 
-__all__ = ["PRESETS", "preset_sequence", "range_interval_m"]
+__all__ = ["PRESETS", "SETTINGS", "preset_sequence", "random_frame", "range_interval_m", "daylight"]
 
 PRESETS = ("parallel", "glare", "windows-only", "single-car", "station", "open-air-day", "random")
+SETTINGS = ("plain", "station", "tunnel", "open-air-day")  # the random sampler's places, drawn 50 / 20 / 15 / 15 %
 TURNOUT_1_IN_9_DEG = float(np.degrees(np.arctan(1 / 9)))
 TRACK_SPACING_M = 4.0
 FRAME_RATE_HZ = 25.0
@@ -118,11 +119,12 @@ def preset_sequence(name: str, rig: Rig, geometry: TrainGeometry, n_frames: int,
         scenes = _sequence(geometry, track, light, n_frames, lo, hi, 3, poles, seed, panels=panels,
                            weather=clutter.weather(rng, outdoors=True))
     else:
-        return [_random_frame(rig, geometry, rng) for _ in range(n_frames)]
+        return [random_frame(rig, geometry, rng) for _ in range(n_frames)]
     return [(s, Sensor()) for s in scenes]
 
 
-def _random_frame(rig: Rig, geometry: TrainGeometry, rng: np.random.Generator):
+def random_frame(rig: Rig, geometry: TrainGeometry, rng: np.random.Generator, setting: str | None = None):
+    """One frame of the random sampler: ``(scene, sensor)``; ``setting`` (one of ``SETTINGS``) fixes the place."""
     sensor = Sensor(full_well_e=float(rng.uniform(2000, 12000)), read_noise_e=float(rng.uniform(2, 15)),
                     lens_psf_sigma_px=float(rng.uniform(0.5, 1.2)),
                     motion_blur_px=float(rng.choice([0.0, rng.uniform(1, 6)], p=[0.7, 0.3])),
@@ -133,7 +135,10 @@ def _random_frame(rig: Rig, geometry: TrainGeometry, rng: np.random.Generator):
                      lamp_spacing_m=float(rng.uniform(10, 30)), tail_lights=bool(rng.uniform() < 0.3),
                      third_train_light=float(rng.choice([0.0, rng.uniform(0.01, 0.1)], p=[0.8, 0.2])),
                      own_headlights=bool(rng.uniform() < 0.6))
-    setting = str(rng.choice(["plain", "station", "tunnel", "open-air-day"], p=[0.5, 0.2, 0.15, 0.15]))
+    if setting is None:
+        setting = str(rng.choice(SETTINGS, p=[0.5, 0.2, 0.15, 0.15]))
+    elif setting not in SETTINGS:
+        raise ValueError(f"setting: must be one of {', '.join(SETTINGS)}, got {setting!r}")
     side = float(rng.choice([-1.0, 1.0]))
     scene, sensor = _random_train(rig, geometry, rng, sensor, daylight(rng) if setting == "open-air-day" else light, side)
     if setting == "plain":

@@ -450,3 +450,82 @@ def test_a_frame_examines_at_most_its_cap_of_candidates_best_scored_first(scene_
     assert roomy.capped is None and len(roomy.detections) == 1
     with pytest.raises(ValueError, match="^max_candidates: must be at least 1, got 0$"):
         EstimatorSettings(CAL, STOCK, max_candidates=0)
+
+
+def test_a_live_frames_budget_stops_examining_candidates_best_scored_first_and_is_recorded(scene_dir):
+    import time
+
+    frame = cv2.imread(str(sorted(scene_dir.glob("frame_*.jpg"))[0]))
+    est = Estimator(EstimatorSettings(CAL, STOCK), _LitterSegmenter(3, 0.01))
+    order = []
+    examine = est._instance
+
+    def slow(image, inst, splits, edges=None):  # each candidate takes 60 ms
+        order.append(inst.score)
+        time.sleep(0.06)
+        return examine(image, inst, splits, edges)
+
+    est._instance = slow
+    instances = est.segment(frame)
+    res = est.range(frame, instances, deadline=time.perf_counter() + 0.03)
+    assert order == [max(i.score for i in instances)]  # the best scored only: the deadline passed during it
+    assert res.budget == {"candidates": len(instances), "examined": 1} and res.record()["budget"] == res.budget
+    assert len(res.detections) == 1 and "frame time budget spent: 1 of" in res.warnings[0]
+    order.clear()
+    full = est.range(frame, instances)  # no deadline (files): all, widest first
+    assert len(order) == len(instances) and full.budget is None and "budget" not in full.record()
+
+
+class _FakeCamera:
+    """A live source delivering one frame every ``period_s`` (its image numbered in its first pixel)."""
+
+    def __init__(self, image, period_s, n):
+        self.image, self.period_s, self.n, self.i = image, period_s, n, 0
+
+    def read(self):
+        import time
+
+        time.sleep(self.period_s)
+        self.i += 1
+        if self.i > self.n:
+            return False, None
+        return True, self.image.copy()
+
+    def release(self):
+        pass
+
+
+def test_a_live_source_yields_its_newest_frame_and_drops_the_stale_ones():
+    import time
+
+    from estimator.sources import _live
+
+    cam = _FakeCamera(np.zeros((4, 4, 3), np.uint8), 0.005, 400)
+    frames = _live("cam", 0, 6, capture=cam)
+    got = []
+    for fr in frames:
+        got.append((fr.source, fr.dropped, cam.i))
+        time.sleep(0.04)  # ranging takes 8 of the source's frame periods
+    seqs = [int(s.split("#")[1]) for s, _, _ in got]
+    assert len(got) == 6 and all(fr_ok.startswith("cam#") for fr_ok, _, _ in got)
+    # each frame is the newest when taken (at most one more came while it was handed over), the rest dropped
+    assert all(i - (q + 1) <= 1 for q, (_, _, i) in zip(seqs, got))
+    assert all(d == b - a - 1 for (a, b), d in zip(zip(seqs, seqs[1:]), [d for _, d, _ in got[1:]]))
+    assert sum(d for _, d, _ in got[1:]) >= 5 * 4  # about 7 stale frames dropped before each
+
+
+def test_live_records_say_what_was_dropped_and_budgeted_and_files_never_are(scene_dir, tmp_path):
+    from estimator.runner import run_frames
+    from estimator.sources import _live, iter_frames
+
+    image = cv2.imread(str(sorted(scene_dir.glob("frame_*.jpg"))[0]))
+    est = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter())
+    s = run_frames(est, _live("cam", 0, 4, capture=_FakeCamera(image, 0.01, 100)), tmp_path / "live.jsonl",
+                   frame_budget_ms=0.001)
+    recs = [json.loads(x) for x in (tmp_path / "live.jsonl").read_text().splitlines()]
+    assert s["live"] and s["frames_over_budget"] == 4 and all(r["budget"]["examined"] == 0 for r in recs)
+    assert s["dropped_stale_frames"] == sum(r.get("dropped_before", 0) for r in recs) > 0
+    files = run_frames(est, iter_frames([str(scene_dir)], 3), tmp_path / "files.jsonl", frame_budget_ms=0.001)
+    recs = [json.loads(x) for x in (tmp_path / "files.jsonl").read_text().splitlines()]
+    assert files["frames_over_budget"] == 0 and files["dropped_stale_frames"] == 0
+    assert all("budget" not in r and "dropped_before" not in r and r["detections"] for r in recs)
