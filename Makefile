@@ -46,7 +46,7 @@ demo: setup
 # Each benchmark judges its own targets (exit 3 on a miss) and writes its block of
 # benchmarks/README.md; all run, then `make bench` fails if any missed. bench_learned's
 # held-out frames are the model's test split (model-data, rendered once and kept).
-BENCHES := camera render calib estimator learned speed
+BENCHES := camera render calib estimator learned speed clutter
 bench: setup model-data
 	@failed=""; for b in $(BENCHES); do $(PY) benchmarks/bench_$$b.py || failed="$$failed $$b"; done; \
 	if [ -n "$$failed" ]; then echo "benchmarks that missed a target or failed:$$failed" >&2; exit 3; fi
@@ -73,10 +73,11 @@ bench-peer: setup $(PEER_STAMP)
 	$(PY) benchmarks/bench_peer.py out/bench-peer/yolov8n-seg.onnx
 
 # The shipped segmentation model (estimator/models/bandnet, see its MODEL_CARD.md):
-# render the training set once (4 random-scene parts, 8 and 5 deg pitch; kept in
-# $(MODEL_DATA) and reused), then train. A stopped run continues with
-# `make model RESUME=--resume`.
-MODEL_DATA   := out/model-data
+# render the training set once (4 random-scene parts, 8 and 5 deg pitch, half of the
+# frames cluttered; kept in $(MODEL_DATA) and reused), then train. A stopped run
+# continues with `make model RESUME=--resume`. (out/model-data, if there, is the set
+# of the model before issue 17: no clutter.)
+MODEL_DATA   := out/model-data-v2
 MODEL_FRAMES ?= 500
 MODEL_OUT    ?= out/models/bandnet-shipped
 model-data: setup
@@ -89,7 +90,7 @@ model-data: setup
 	done; wait
 model: model-data
 	$(VENV)/bin/estimate train $(foreach p,1 2 3 4,--data $(MODEL_DATA)/part$(p)) --out $(MODEL_OUT) \
-	  --epochs 32 --patience 8 --imgsz 480 --batch 8 --seed 0 --time-limit-min 58 $(RESUME)
+	  --epochs 13 --patience 8 --imgsz 480 --batch 8 --seed 0 --time-limit-min 50 $(RESUME)
 
 # Regenerate the docs that derive from code (checked by the test suite).
 docs: setup

@@ -70,8 +70,13 @@ def _frames(rig, setting: str, n: int, seed: int) -> list:
     out = []
     while len(out) < n:
         scene, sensor = random_frame(rig, GEOMETRY, rng, setting)
-        if scene.has_train and scene.side_visible and (setting == "open-air-day" or scene.cluttered):
-            out.append((scene, sensor))
+        if not (scene.has_train and scene.side_visible and (setting == "open-air-day" or scene.cluttered)):
+            continue
+        # in a tunnel the sampler may put a left-hand train behind the tunnel's wall (no band in view): not here
+        side_x = scene.side_plane()[0][0]
+        if scene.lighting.tunnel and not scene.tunnel_left_x_m < side_x < scene.tunnel_right_x_m:
+            continue
+        out.append((scene, sensor))
     return out
 
 

@@ -231,7 +231,7 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", type=Path, default=SHIPPED_MODEL_DIR)
     ap.add_argument("--data", type=Path, default=Path("out/bench-estimator"))
-    ap.add_argument("--heldout", type=Path, default=Path("out/model-data"))
+    ap.add_argument("--heldout", type=Path, default=Path("out/model-data-v2"))
     ap.add_argument("--skip-scenes", action="store_true", help="held-out frames only")
     add_readme_flag(ap)
     args = ap.parse_args()

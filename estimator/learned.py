@@ -100,7 +100,7 @@ def snap_to_image(inst: Instance, image_bgr: np.ndarray, grow_px: int) -> Instan
     t, _ = cv2.threshold(vals.reshape(1, -1), 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
     inner = np.zeros_like(region)
     inner[v0 - V0:v1 - V0, u0 - U0:u1 - U0] = inst.mask
-    if dark_band(roi, inner, region & ~inner):  # by day: the band's pixels are the dark ones
+    if dark_band(roi, inner.astype(bool)):  # by day: the band's pixels are the dark ones
         lit = region & (roi < t)
     else:
         lit = region & (roi > t) & (brightest_channel(crop) < SATURATED)

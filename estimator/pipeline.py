@@ -56,7 +56,7 @@ from estimator.bandgeometry import (
 )
 from estimator.corners import WindowLayout, edge_cut_m, window_phase_m
 from estimator.edges import band_columns, linearize_lut, locate_edges
-from estimator.plausibility import Limits, edge_heights_above_rail_m, rejection, windows_seen
+from estimator.plausibility import Limits, edge_heights_above_rail_m, rejection, scaled_detection, windows_seen
 from estimator.segment import Instance, Segmenter, brightest_channel, dark_band, merge_instances, split_instance
 from estimator.stock import (
     DECISION_CONFIDENCE,
@@ -107,6 +107,7 @@ class EstimatorSettings:
     camera_height_above_rail_m: float | None = None  # the train's mounting.height_above_rail_m (the height check needs it)
     camera_height_std_m: float = 0.05  # mounting.height_above_rail_std_m: the camera's bounce in service
     max_lateral_offset_m: float = 8.0  # the train config's: no track (no target's side) lies farther left or right
+    pitch_in_service_std_deg: float = 0.1  # mounting.pitch_in_service_std_deg: the body's pitch on its suspension
     max_candidates: int = 12  # instances a frame examines, best scores first: a frame's time is bounded whatever it holds
 
     def __post_init__(self):
@@ -122,7 +123,8 @@ class EstimatorSettings:
     @property
     def limits(self) -> Limits:
         """Where a target's band can be (``estimator.plausibility``)."""
-        return Limits(self.camera_height_above_rail_m, self.camera_height_std_m, self.max_lateral_offset_m)
+        return Limits(self.camera_height_above_rail_m, self.camera_height_std_m, self.max_lateral_offset_m,
+                      float(np.radians(self.pitch_in_service_std_deg)))
 
 
 class FrameResult(NamedTuple):
@@ -132,7 +134,7 @@ class FrameResult(NamedTuple):
     detections: list[dict]
     warnings: list[str]
     unranged: list[dict]
-    rejected: list[dict] = []
+    rejected: list[dict]
     capped: dict | None = None  # {"candidates": n, "examined": k} when the frame held more instances than it examined
     budget: dict | None = None  # {"candidates": n, "examined": k} when a live frame's time budget ran out
 
@@ -372,7 +374,9 @@ class Estimator:
         """The frame's results from its instances (the second half of ``process``).
 
         ``deadline`` (a ``time.perf_counter()`` value; live frames only): the instances are examined best
-        scored first, and none is begun after it; the frame then records ``budget`` (candidates, examined).
+        scored first, and none but the best is begun after it; the frame then records ``budget``
+        (candidates, examined). The budget is checked between candidates: one candidate's ranging (its
+        cuts between cars included) is not interrupted.
         Without one every instance is examined (file runs: the same results whatever the machine's load).
         """
         warnings: list[str] = []
@@ -385,10 +389,11 @@ class Estimator:
             warnings.append(f"{len(instances)} candidate bands: the {cap} best scored examined, the rest not")
             instances = sorted(instances, key=lambda i: -i.score)[:cap]
         budget = None
-        # widest first (the verticals' check takes the first band); against a deadline, best scored first
+        # widest first (the verticals' check takes the first band); against a deadline, best scored first, and
+        # the best one whatever the time (a frame whose segmentation took the budget still reports its best band)
         order = sorted(instances, key=(lambda i: -i.score) if deadline is not None else (lambda i: i.box[0] - i.box[2]))
         for k, inst in enumerate(order):
-            if deadline is not None and time.perf_counter() > deadline:
+            if deadline is not None and k >= 1 and time.perf_counter() > deadline:
                 budget = {"candidates": len(order), "examined": k}
                 warnings.append(f"frame time budget spent: {k} of {len(order)} candidate bands examined")
                 break
@@ -400,7 +405,7 @@ class Estimator:
         detections, rejected = [], []
         limits = self.settings.limits
         for det, *_ in found:
-            why = rejection(det, self._stock_by_id(det["stock"]), self.settings.calibration, limits)
+            why = self._rejection(det, limits)
             if why is not None:
                 rejected.append(_rejected_entry(det, *why))
                 continue
@@ -414,6 +419,21 @@ class Estimator:
         for k, band in enumerate(rejected):
             band["id"] = len(detections) + len(unranged) + k
         return FrameResult(detections, warnings, unranged, rejected, capped, budget)
+
+    def _rejection(self, det: dict, limits) -> tuple[str, str] | None:
+        """The plausibility checks' verdict (``estimator.plausibility``): with several stocks, a band is
+        rejected only when it fails them as every stock (its ranges scaled by each one's window height);
+        the reason given is the chosen stock's."""
+        s = self.settings
+        chosen = self._stock_by_id(det["stock"])
+        why = rejection(det, chosen, s.calibration, limits)
+        if why is None or len(s.stocks) == 1:
+            return why
+        for other in s.stocks:
+            if other is not chosen and rejection(scaled_detection(det, other.window_height_m / chosen.window_height_m),
+                                                 other, s.calibration, limits) is None:
+                return None
+        return why
 
     # ------------------------------------------------- cars and pieces
 
@@ -560,7 +580,7 @@ class Estimator:
         if s.edge_method == "seed":
             return None, self._seed(inst, u, top + ov, bottom + ov, seen_deg, slope, H_img), warnings
         lin = self._linear(roi)
-        if dark_band(lin, mask, ~mask):
+        if dark_band(lin, mask):
             # windows darker than the body (by day): ranged on the light they lack, the body's level less theirs,
             # so that what follows sees bright windows on a dark body (a step's centre is the same either way)
             lin = np.maximum(np.float32(DARK_BAND_REF) * np.float32(np.median(lin[~mask])) - lin, np.float32(0.0))
@@ -699,8 +719,8 @@ class Estimator:
         # the outline covers the band where it is in view, also where one edge is off the image
         outline = (unit.u, np.clip(unit.v_top, -0.5, H_img - 0.5), np.clip(unit.v_bottom, -0.5, H_img - 0.5))
         det = self._detection(inst, ut, vt, vb, rng, sig, p, side, stock.stock_id, confidence, height, outline)
-        seen = windows_seen(len(runs), *(None if x is None else x * height for x in (evidence.window_width_per_m,
-                                                                                        evidence.window_pitch_per_m)),
+        width = evidence.window_width_per_m if evidence.window_width_per_m is not None else evidence.lone_run_width_per_m
+        seen = windows_seen(len(runs), *(None if x is None else x * height for x in (width, evidence.window_pitch_per_m)),
                             evidence.windows)
         det["windows"] = seen
         if len(s.stocks) > 1:
@@ -729,9 +749,11 @@ class Estimator:
         whole = (not occluded and u[runs[0][0]] > 1 and u[runs[-1][1] - 1] < self.settings.calibration.camera.image_size_px[0] - 2
                  and np.all(unit.v_top >= 0) and np.all(unit.v_bottom <= H_img - 1))
         separated = bool(gaps) and float(np.median(gaps)) >= 2
-        return BandEvidence(float(np.median(widths)) if widths and (separated or len(runs) == 1) else None,
+        return BandEvidence(float(np.median(widths)) if widths and separated else None,
                             float(np.median(pitches)) if len(pitches) >= 2 and separated else None,
-                            len(runs) if whole and separated else None)
+                            len(runs) if whole and separated else None,
+                            # one run, neither end cut by the border or an occluder (the plausibility checks')
+                            widths[0] if len(runs) == 1 and widths and whole else None)
 
     def _seed(self, inst, u, top, bottom, seen_deg, slope, H_img):
         """The seed paper's method: mask-contour edges, distorted-image lines, Hough vertical, D = H f / h."""

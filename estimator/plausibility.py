@@ -10,7 +10,8 @@ structures) ranges too, to some distance. Real geometry tells them apart:
   rail (the camera's height above the rail minus the range times the ray's
   depression); both must be the stock's window heights, within the stock's
   as-built tolerance plus ``HEIGHT_SIGMAS`` of what the range's sigma, the
-  camera's height in service (suspension) and the pitch's sigma allow. A
+  camera's height in service (suspension), the pitch's measured sigma and the
+  body's pitch in service allow. A
   ceiling strip lies metres higher, a platform edge lower. Needs the camera's
   height above the rail and the stock's window bottom height;
 - **lateral**: the side must lie where a track can be: no farther left or right
@@ -19,7 +20,7 @@ structures) ranges too, to some distance. Real geometry tells them apart:
   must be the stock's within its tolerances plus ``LAYOUT_SIGMAS`` of the
   measurement's (a window's ends are found to about a column; the range's
   sigma scales every length), and one car shows no more windows than the stock
-  has. Resolved: a window and the gap between two span ``RESOLVED_PX``
+  has (one more: a window split by a passenger). Resolved: a window and the gap between two span ``RESOLVED_PX``
   columns each at the band's far end (below that, blur joins neighbouring
   windows' runs); the width is judged on any run (a lit strip without gaps
   is one run, as wide as itself), the spacing over at least ``MIN_RUNS`` runs,
@@ -43,7 +44,7 @@ from estimator.bandgeometry import Calibration
 from estimator.stock import StockCandidate
 
 __all__ = ["CHECKS", "MAX_RANGE_M", "MAX_REL_SIGMA", "Limits", "edge_heights_above_rail_m", "rejection",
-           "windows_seen"]
+           "scaled_detection", "windows_seen"]
 
 CHECKS = ("range", "lateral", "height", "windows")
 MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
@@ -53,6 +54,7 @@ LAYOUT_SIGMAS = 4.0
 WINDOW_END_PX = 1.0  # where a window's run of columns begins or ends, one sigma, in columns
 RESOLVED_PX = 6.0  # windows are resolved where a window and the gap between two span this many columns each
 HEADING_SIGMA_RAD = float(np.radians(2.0))  # the side line's heading, one sigma, for lengths along a band
+COUNT_TOL = 1  # a whole car may show one run more than its windows (a window split by a passenger, a mullion)
 MIN_RUNS = 4  # ... and the band shows this many runs of window columns (three spacings) to measure them by
 SEED_REL_SIGMA = 0.05  # the range's relative sigma where the method gives none (the seed's)
 
@@ -64,6 +66,7 @@ class Limits:
     camera_height_above_rail_m: float | None = None  # mounting.height_above_rail_m
     camera_height_std_m: float = 0.05  # mounting.height_above_rail_std_m
     max_lateral_offset_m: float = 8.0  # the train config's max_lateral_offset_m
+    pitch_in_service_std_rad: float = float(np.radians(0.1))  # mounting.pitch_in_service_std_deg
 
     def height_check_missing(self, stocks) -> str | None:
         """Why the height check cannot run (what is not configured), or None when it can."""
@@ -129,8 +132,10 @@ def _height_check(det: dict, stock: StockCandidate, cal: Calibration, limits: Li
                                stock.window_bottom_above_rail_tol_m + stock.window_height_tol_m)):
         h = edge_heights_above_rail_m(cal, u, _columns(det, key), rng, cam_h)
         r, below = float(np.median(rng)), float(np.median(cam_h - h))  # range, and how far the edge lies below the camera
-        # the range's sigma moves the edge's depth below the camera with it; the pitch's sigma tilts the ray
-        sigma = float(np.sqrt((below * rel) ** 2 + limits.camera_height_std_m**2 + (r * cal.pitch_std_rad) ** 2))
+        # the range's sigma moves the edge's depth below the camera with it; the pitch's sigmas (the
+        # measurement's, and the body's on its suspension in service) tilt the ray
+        pitch = np.hypot(cal.pitch_std_rad, limits.pitch_in_service_std_rad)
+        sigma = float(np.sqrt((below * rel) ** 2 + limits.camera_height_std_m**2 + (r * pitch) ** 2))
         off = float(np.median(h)) - nominal
         allowed = tol + HEIGHT_SIGMAS * sigma
         if abs(off) > allowed and (worst is None or abs(off) - allowed > worst[0]):
@@ -170,7 +175,7 @@ def _grazing_rel(det: dict) -> float:
 
 def _windows_check(det: dict, stock: StockCandidate):
     seen = det.get("windows") or {}
-    if seen.get("count") is not None and seen["count"] > stock.windows_per_car:
+    if seen.get("count") is not None and seen["count"] > stock.windows_per_car + COUNT_TOL:
         return "windows", f"{seen['count']} windows in one car; the stock has {stock.windows_per_car}"
     if stock.window_width_m is None or stock.window_pitch_m is None:
         return None
@@ -197,6 +202,22 @@ def _windows_check(det: dict, stock: StockCandidate):
             return "windows", (f"windows {width / pitch:.2f} of their spacing wide, the stock's {nominal:.2f} "
                                f"(allowed {allowed:.2f})")
     return None
+
+
+def scaled_detection(det: dict, factor: float) -> dict:
+    """The detection as another stock would range it: every range and length along it times ``factor``
+    (the ratio of the window heights)."""
+    out = dict(det, range_m=det["range_m"] * factor,
+               samples=[{**s, **{k: s[k] * factor for k in ("range_m", "range_sigma_m", "x_m", "z_m") if k in s}}
+                        for s in det["samples"]])
+    if "range_sigma_m" in det:
+        out["range_sigma_m"] = det["range_sigma_m"] * factor
+    if det.get("windows"):
+        out["windows"] = {k: (v * factor if k.endswith("_m") else v) for k, v in det["windows"].items()}
+    if det.get("side_line"):
+        out["side_line"] = {**det["side_line"], "x_m": det["side_line"]["x_m"] * factor,
+                            "z_m": det["side_line"]["z_m"] * factor}
+    return out
 
 
 def rejection(det: dict, stock: StockCandidate, cal: Calibration, limits: Limits) -> tuple[str, str] | None:

@@ -84,15 +84,20 @@ def brightest_channel(image: np.ndarray) -> np.ndarray:
     return np.maximum(np.maximum(image[..., 0], image[..., 1]), image[..., 2])
 
 
-def dark_band(image: np.ndarray, inside: np.ndarray, outside: np.ndarray) -> bool:
+DARK_RING_PX = 4  # the ring around a band that ``dark_band`` compares it with
+
+
+def dark_band(image: np.ndarray, inside: np.ndarray) -> bool:
     """Whether a band is darker than what surrounds it: windows by day, darker than a sunlit body.
 
-    ``image``: one channel (8-bit or linear); ``inside`` / ``outside``: masks of the band and of what
-    lies around it. By night a band's lit windows are brighter than the body (and most of its pixels are
-    window); by day most of them are darker glass.
+    ``image``: one channel (8-bit or linear); ``inside``: the band's mask (bool, same shape). The band's
+    mean against the mean of a ring ``DARK_RING_PX`` wide around it (the body above and below): a band
+    is a share f of glass and 1 - f of body (between windows), so its mean lies below the body's exactly
+    when its glass is darker than the body, whatever the share.
     """
-    a, b = image[inside], image[outside]
-    return bool(a.size and b.size and float(np.median(a)) < float(np.median(b)))
+    ring = cv2.dilate(inside.astype(np.uint8), np.ones((2 * DARK_RING_PX + 1,) * 2, np.uint8)).astype(bool) & ~inside
+    a, b = image[inside], image[ring]
+    return bool(a.size and b.size and float(a.mean()) < float(b.mean()))
 
 
 def rasterize(polygon_px: np.ndarray, shape_hw: tuple[int, int]) -> np.ndarray:

@@ -57,43 +57,52 @@ def is_live(item: str) -> bool:
 class LatestFrame:
     """Reads a capture (``read() -> (ok, image)``, ``release()``) in a thread, keeping only its newest frame.
 
-    ``take()`` waits for a frame newer than the last one taken and returns ``(ok, image, seq, dropped)``:
-    the source's frame number and how many frames came and went unranged since the last one taken.
-    ``(False, None, seq, dropped)`` once the source has failed ``LIVE_RETRIES`` times in a row.
+    ``take()`` waits for a frame newer than the last one taken and returns ``(ok, image, seq, dropped, t)``:
+    the source's frame number, how many frames came and went unranged since the last one taken, and the
+    ``time.perf_counter()`` when it was read. ``ok`` False with ``image`` None: a failed read;
+    ``ended`` once the source has failed ``LIVE_RETRIES`` times in a row (or its reading raised), and
+    then ``take()`` returns ``(False, None, seq, 0, t)`` at once. The capture is released by the reading
+    thread itself when it stops (never while a read is in progress).
     """
 
     def __init__(self, capture) -> None:
         self._cap = capture
         self._cond = threading.Condition()
-        self._latest: tuple[bool, np.ndarray | None, int] | None = None
+        self._latest: tuple[bool, np.ndarray | None, int, float] | None = None
         self._taken = -1
         self._stop = False
         self._ended = False
+        self.error: str | None = None  # why the reading stopped, when a read raised
         self._thread = threading.Thread(target=self._grab, daemon=True)
         self._thread.start()
 
     def _grab(self) -> None:
         seq = misses = 0
-        while not self._stop:
-            ok, img = self._cap.read()
-            misses = 0 if ok else misses + 1
+        try:
+            while not self._stop and misses <= LIVE_RETRIES:
+                ok, img = self._cap.read()
+                misses = 0 if ok else misses + 1
+                with self._cond:
+                    self._latest = (bool(ok), img if ok else None, seq, time.perf_counter())
+                    self._cond.notify_all()
+                seq += 1
+        except Exception as exc:  # a capture backend's failure ends the source, it must not hang the run
+            self.error = f"{type(exc).__name__}: {exc}"
+        finally:
             with self._cond:
-                self._latest = (bool(ok), img if ok else None, seq)
-                self._ended = misses > LIVE_RETRIES
+                self._ended = True
                 self._cond.notify_all()
-            seq += 1
-            if self._ended:
-                return
+            self._cap.release()
 
-    def take(self) -> tuple[bool, np.ndarray | None, int, int]:
+    def take(self) -> tuple[bool, np.ndarray | None, int, int, float]:
         with self._cond:
             self._cond.wait_for(lambda: self._ended or (self._latest is not None and self._latest[2] > self._taken))
-            ok, img, seq = self._latest
-            if self._ended and seq <= self._taken:
-                return False, None, seq, 0
+            if self._latest is None or self._latest[2] <= self._taken:  # ended, nothing new
+                return False, None, self._taken, 0, time.perf_counter()
+            ok, img, seq, t = self._latest
             dropped = seq - self._taken - 1
             self._taken = seq
-            return ok, img, seq, dropped
+            return ok, img, seq, dropped, t
 
     @property
     def ended(self) -> bool:
@@ -102,7 +111,6 @@ class LatestFrame:
     def close(self) -> None:
         self._stop = True
         self._thread.join(timeout=2.0)
-        self._cap.release()
 
 
 def _live(item: str, start: int, max_frames: int | None, capture=None):
@@ -111,17 +119,19 @@ def _live(item: str, start: int, max_frames: int | None, capture=None):
         raise InputError(f"{item}: cannot open the live source")
     t0 = time.perf_counter()
     latest = LatestFrame(cap)
-    i = 0
+    i = misses = 0
     try:
         while max_frames is None or i < max_frames:
-            ok, img, seq, dropped = latest.take()
-            if latest.ended and not ok:
+            ok, img, seq, dropped, t = latest.take()
+            if not ok and (latest.ended or misses >= LIVE_RETRIES):
+                if latest.error:
+                    yield Frame(start + i, f"{item}#{seq + 1}", t - t0, None, f"the source failed: {latest.error}", True)
                 return
-            t = time.perf_counter() - t0
+            misses = 0 if ok else misses + 1
             if not ok:
-                yield Frame(start + i, f"{item}#{seq}", t, None, "no frame from the source", True, dropped=dropped)
+                yield Frame(start + i, f"{item}#{seq}", t - t0, None, "no frame from the source", True, dropped=dropped)
             else:
-                yield Frame(start + i, f"{item}#{seq}", t, img, live=True, dropped=dropped)
+                yield Frame(start + i, f"{item}#{seq}", t - t0, img, live=True, dropped=dropped)
             i += 1
     finally:
         latest.close()

@@ -46,5 +46,6 @@ def settings_from_train_config(path, fleet_option=None, **options):
     settings = EstimatorSettings(cal, tuple(stocks), response_gamma=train.camera.response_gamma,
                                  camera_height_above_rail_m=train.mounting.height_above_rail_m,
                                  camera_height_std_m=train.mounting.height_above_rail_std_m,
+                                 pitch_in_service_std_deg=train.mounting.pitch_in_service_std_deg,
                                  max_lateral_offset_m=train.max_lateral_offset_m, **options)
     return settings, train

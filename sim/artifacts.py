@@ -6,9 +6,9 @@ before the sensor (so the sensor's noise and tone curve apply to them):
 - rain: short, thin, nearly vertical streaks (drops moving during the
   exposure), lit by the scene: brighter where the scene is bright;
 - snow: small soft flakes, the same;
-- flare: each bright light (a saturated blob) throws ghosts along the line
-  through it and the image centre, on the far side of the centre (soft discs
-  of its colour, weaker the farther out) and a faint veil over the frame.
+- flare: each of the brightest lights (saturated blobs) throws ghosts along
+  the line through it and the image centre: two on the far side of the centre,
+  one on its own side (soft discs of its colour, weaker the farther out).
 """
 
 from __future__ import annotations

@@ -16,7 +16,9 @@ the camera's level frame (X right, Z forward; heights above the rail):
 
 ``weather``: rain or snow streaks and lens flare, each with some probability.
 The target's side is at lateral ``side`` (+1 right, -1 left); platforms and
-walls are placed so that no panel stands inside a track's clearance.
+walls stand beside our track and beyond the target's nominal one (4 m); a
+target drawn nearer or farther may overlap an island platform's edge (its
+body then hides it).
 """
 
 from __future__ import annotations

@@ -90,7 +90,8 @@ def test_by_day_the_windows_are_darker_than_the_body_and_people_and_blinds_darke
     rows = np.flatnonzero(band.any(axis=1))
     cols = np.flatnonzero(band.any(axis=0))
     around[rows[0] - 12:rows[0] - 3, cols[0]:cols[-1]] = True  # the body just above the windows
-    assert dark_band(gray, band, around) and np.median(gray[band]) < 0.6 * np.median(gray[around])
+    assert dark_band(gray, band) and np.median(gray[band]) < 0.6 * np.median(gray[around])
+    assert not dark_band(_render(replace(scene, lighting=Lighting())).image.mean(axis=2), band)  # by night: lit
     # passengers in every window: part of each window's light is gone (by night, where glass is bright)
     lit = replace(scene, lighting=Lighting())
     plain, people = _render(lit), _render(replace(lit, lighting=Lighting(passengers=1.0)))
@@ -123,8 +124,8 @@ def test_a_door_header_strip_at_window_height_is_not_reported_as_a_train():
     est = Estimator(EstimatorSettings(CAL, STOCK, camera_height_above_rail_m=RIG.height_above_rail_m), None)
     res = est.range(fr.image, [inst])
     assert res.detections == []
-    # ranged as a band it would be metres off: its rejection says why
-    assert all(b["check"] in ("height", "windows", "lateral", "range") for b in res.rejected)
+    # ranged as a band its edges lie far below the windows' heights (it is thin, so it ranges far): rejected, saying so
+    assert [b["check"] for b in res.rejected] == ["height"] and "below the stock's 1.85 m" in res.rejected[0]["reason"]
 
 
 @pytest.mark.parametrize("name", ["station", "open-air-day"])

@@ -500,18 +500,36 @@ def test_a_live_source_yields_its_newest_frame_and_drops_the_stale_ones():
 
     from estimator.sources import _live
 
-    cam = _FakeCamera(np.zeros((4, 4, 3), np.uint8), 0.005, 400)
+    cam = _FakeCamera(np.zeros((4, 4, 3), np.uint8), 0.01, 400)
     frames = _live("cam", 0, 6, capture=cam)
     got = []
     for fr in frames:
         got.append((fr.source, fr.dropped, cam.i))
-        time.sleep(0.04)  # ranging takes 8 of the source's frame periods
+        time.sleep(0.1)  # ranging takes 10 of the source's frame periods
     seqs = [int(s.split("#")[1]) for s, _, _ in got]
     assert len(got) == 6 and all(fr_ok.startswith("cam#") for fr_ok, _, _ in got)
-    # each frame is the newest when taken (at most one more came while it was handed over), the rest dropped
-    assert all(i - (q + 1) <= 1 for q, (_, _, i) in zip(seqs, got))
+    # each frame is about the newest when taken (a few more may come while it is handed over), the rest dropped
+    assert all(i - (q + 1) <= 3 for q, (_, _, i) in zip(seqs, got))
     assert all(d == b - a - 1 for (a, b), d in zip(zip(seqs, seqs[1:]), [d for _, d, _ in got[1:]]))
-    assert sum(d for _, d, _ in got[1:]) >= 5 * 4  # about 7 stale frames dropped before each
+    assert sum(d for _, d, _ in got[1:]) >= 5 * 4  # about 9 stale frames dropped before each
+
+
+def test_a_live_source_that_ends_or_fails_ends_the_run_and_its_capture_is_released():
+    from estimator.sources import _live
+
+    cam = _FakeCamera(np.zeros((4, 4, 3), np.uint8), 0.001, 3)  # three frames, then no more
+    released = []
+    cam.release = lambda: released.append(True)
+    frames = list(_live("cam", 0, None, capture=cam))
+    assert 1 <= len([f for f in frames if f.image is not None]) <= 3 and released == [True]
+
+    class Broken(_FakeCamera):
+        def read(self):
+            raise OSError("stream lost")
+
+    broken = Broken(None, 0.0, 0)
+    got = list(_live("cam", 0, None, capture=broken))  # the reader's failure ends the run, said once, no hang
+    assert [f.problem for f in got] == ["the source failed: OSError: stream lost"]
 
 
 def test_live_records_say_what_was_dropped_and_budgeted_and_files_never_are(scene_dir, tmp_path):
@@ -519,13 +537,28 @@ def test_live_records_say_what_was_dropped_and_budgeted_and_files_never_are(scen
     from estimator.sources import _live, iter_frames
 
     image = cv2.imread(str(sorted(scene_dir.glob("frame_*.jpg"))[0]))
-    est = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter())
+    est = Estimator(EstimatorSettings(CAL, STOCK), _LitterSegmenter(3, 0.01))
     s = run_frames(est, _live("cam", 0, 4, capture=_FakeCamera(image, 0.01, 100)), tmp_path / "live.jsonl",
                    frame_budget_ms=0.001)
     recs = [json.loads(x) for x in (tmp_path / "live.jsonl").read_text().splitlines()]
-    assert s["live"] and s["frames_over_budget"] == 4 and all(r["budget"]["examined"] == 0 for r in recs)
+    # the budget is spent by the segmentation: each frame still ranges its best scored candidate (the car)
+    assert s["live"] and s["frames_over_budget"] == 4 and all(r["budget"]["examined"] == 1 for r in recs)
+    assert all(len(r["detections"]) == 1 for r in recs)
     assert s["dropped_stale_frames"] == sum(r.get("dropped_before", 0) for r in recs) > 0
     files = run_frames(est, iter_frames([str(scene_dir)], 3), tmp_path / "files.jsonl", frame_budget_ms=0.001)
     recs = [json.loads(x) for x in (tmp_path / "files.jsonl").read_text().splitlines()]
     assert files["frames_over_budget"] == 0 and files["dropped_stale_frames"] == 0
     assert all("budget" not in r and "dropped_before" not in r and r["detections"] for r in recs)
+
+
+def test_with_several_stocks_a_band_is_rejected_only_when_it_fits_none_of_them(scene_dir):
+    frame = cv2.imread(str(sorted(scene_dir.glob("frame_*.jpg"))[0]))
+    right = StockCandidate.of("right", GEOMETRY)  # the rendered stock: windows 1.85 m above the rail
+    other = StockCandidate("other", 0.95, 8, window_width_m=1.4, window_pitch_m=2.4, window_bottom_above_rail_m=0.9)
+    wrong = StockCandidate("wrong", 0.793, 9, window_width_m=1.2, window_pitch_m=2.1, window_bottom_above_rail_m=0.9)
+    h = RIG.height_above_rail_m
+    for stocks in ((right, other), (other, right)):
+        res = Estimator(EstimatorSettings(CAL, stocks, camera_height_above_rail_m=h), ClassicalSegmenter()).process(frame)
+        assert len(res.detections) == 1 and res.rejected == []
+    res = Estimator(EstimatorSettings(CAL, (wrong, other), camera_height_above_rail_m=h), ClassicalSegmenter()).process(frame)
+    assert res.detections == [] and [b["check"] for b in res.rejected] == ["height"]

@@ -68,7 +68,7 @@ def test_the_height_tolerance_is_the_stocks_plus_sigmas_of_the_camera_height_ran
     edges = ((STOCK.window_bottom_above_rail_tol_m, CAM_H - 1.85),
              (STOCK.window_bottom_above_rail_tol_m + STOCK.window_height_tol_m, CAM_H - 1.85 - 0.793))
     dh_star = min((tol + k * rel * b) / (1 + k * rel) for tol, b in edges)
-    still = Limits(CAM_H, 0.0, 8.0)
+    still = Limits(CAM_H, 0.0, 8.0, 0.0)
     inside = band(z0=30.0, z1=30.0, bottom_m=1.85 + 0.97 * dh_star, n=3, rel_sigma=rel)
     outside = band(z0=30.0, z1=30.0, bottom_m=1.85 + 1.03 * dh_star, n=3, rel_sigma=rel)
     assert rejection(inside, STOCK, CAL, still) is None
@@ -78,11 +78,21 @@ def test_the_height_tolerance_is_the_stocks_plus_sigmas_of_the_camera_height_ran
     dh_low = min((tol + k * rel * b) / (1 - k * rel) for tol, b in edges)
     assert rejection(band(z0=30.0, z1=30.0, bottom_m=1.85 - 0.97 * dh_low, n=3, rel_sigma=rel), STOCK, CAL, still) is None
     assert rejection(band(z0=30.0, z1=30.0, bottom_m=1.85 - 1.03 * dh_low, n=3, rel_sigma=rel), STOCK, CAL, still)[0] == "height"
-    # a camera that bounces allows its height's sigma; a pitch sigma allows the range times it
-    assert rejection(outside, STOCK, CAL, Limits(CAM_H, 0.08, 8.0)) is None
+    # a camera that bounces allows its height's sigma; a pitch sigma (measured, or the body's in service)
+    # allows the range times it
+    assert rejection(outside, STOCK, CAL, Limits(CAM_H, 0.08, 8.0, 0.0)) is None
     pitchy = Calibration(CAL.camera, CAL.pitch_rad, CAL.roll_rad, pitch_std_rad=0.002)
     assert rejection(outside, STOCK, pitchy, still) is None
+    assert rejection(outside, STOCK, CAL, Limits(CAM_H, 0.0, 8.0, 0.002)) is None
     assert rejection(band(bottom_m=1.85 + 1.0), STOCK, pitchy, still)[0] == "height"
+
+
+def test_a_far_band_raised_as_the_bodys_pitch_in_service_raises_it_is_not_rejected():
+    # 0.2 deg at 100 m raises the band 0.35 m: within 4 sigmas of a 0.1 deg in-service pitch there
+    dh = 100.0 * np.tan(np.radians(0.2))
+    far = band(z0=95.0, z1=105.0, bottom_m=1.85 + dh)
+    assert rejection(far, STOCK, CAL, LIMITS) is None
+    assert rejection(far, STOCK, CAL, Limits(CAM_H, 0.05, 8.0, 0.0))[0] == "height"
 
 
 def test_without_the_heights_the_height_check_does_not_run_and_says_why():
@@ -126,9 +136,9 @@ def test_resolved_windows_must_have_the_stocks_width_and_pitch_and_one_car_no_mo
     assert rejection(dict(near, windows=windows_seen(3, 1.2, 3.0, None)), STOCK, CAL, LIMITS) is None
     assert "window width 6.00 m" in rejection(dict(near, windows=windows_seen(1, 6.0, None, None)), STOCK, CAL, LIMITS)[1]
     # more windows than a car has, resolved or not
-    ten = rejection(dict(near, windows=windows_seen(10, None, None, 10)), STOCK, CAL, LIMITS)
-    assert ten == ("windows", "10 windows in one car; the stock has 9")
-    assert rejection(dict(near, windows=windows_seen(9, None, None, 9)), STOCK, CAL, LIMITS) is None
+    eleven = rejection(dict(near, windows=windows_seen(11, None, None, 11)), STOCK, CAL, LIMITS)
+    assert eleven == ("windows", "11 windows in one car; the stock has 9")
+    assert rejection(dict(near, windows=windows_seen(10, None, None, 10)), STOCK, CAL, LIMITS) is None  # one split
 
 
 def test_windows_not_resolved_at_the_bands_far_end_are_not_judged():
@@ -156,3 +166,16 @@ def test_lengths_along_a_side_seen_at_a_grazing_angle_are_allowed_its_headings_e
     wide = rejection(dict(grazing, windows=windows_seen(6, 1.2 * 1.3, 2.1, None)), STOCK, CAL, LIMITS)
     assert wide[0] == "windows" and "of their spacing wide, the stock's 0.57" in wide[1]
     assert rejection(dict(grazing, windows=windows_seen(6, 1.2 * 1.05, 2.1, None)), STOCK, CAL, LIMITS) is None
+
+
+def test_a_detection_scaled_to_another_stock_scales_every_range_and_length():
+    from estimator.plausibility import scaled_detection
+
+    d = dict(band(), windows=windows_seen(6, 1.2, 2.1, 9), side_line={"x_m": 4.0, "z_m": 0.0, "heading_deg": 0.0})
+    s = scaled_detection(d, 1.25)
+    assert s["range_m"] == 1.25 * d["range_m"] and s["range_sigma_m"] == 1.25 * d["range_sigma_m"]
+    for a, b in zip(d["samples"], s["samples"]):
+        assert [b[k] for k in ("range_m", "range_sigma_m", "x_m", "z_m")] == [1.25 * a[k] for k in ("range_m", "range_sigma_m", "x_m", "z_m")]
+        assert (b["u"], b["v_top"], b["v_bottom"]) == (a["u"], a["v_top"], a["v_bottom"])
+    assert s["windows"] == {"runs": 6, "width_m": 1.5, "pitch_m": 2.1 * 1.25, "count": 9}
+    assert s["side_line"]["x_m"] == 5.0 and d["samples"][0]["range_m"] != s["samples"][0]["range_m"]

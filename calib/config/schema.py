@@ -193,6 +193,10 @@ class Mounting(Model):
     height_above_rail_std_m: float = spec_field(
         "how far the optical centre's height moves in service, one sigma (suspension, wheel wear); "
         "the estimator's height check allows it", default=0.05, unit="m", ge=0.0, le=0.5)
+    pitch_in_service_std_deg: float = spec_field(
+        "how far the camera's pitch moves in service, one sigma (the body on its suspension: braking, load; "
+        "a change of gradient); the estimator's height check allows it times the range", default=0.1, unit="deg",
+        ge=0.0, le=2.0)
     method: str | None = spec_field("how pitch and roll were measured", default=None,
                                     choices=("plumb", "level", "manual"))
     measured_at: str | None = spec_field("UTC time of the pitch measurement", default=None, timestamp=True)

@@ -24,11 +24,12 @@ mounting:  # camera mounting
   roll_deg: 0.0  # [deg] measured roll, positive = image's right side down
   height_above_rail_m: 3.5  # [m] optical centre above the rail top
   height_above_rail_std_m: 0.05  # [m] how far the optical centre's height moves in service, one sigma (suspension, wheel wear); the estimator's height check allows it
+  pitch_in_service_std_deg: 0.1  # [deg] how far the camera's pitch moves in service, one sigma (the body on its suspension: braking, load; a change of gradient); the estimator's height check allows it times the range
   method: "manual"  # how pitch and roll were measured
   measured_at: "2026-12-01T10:30:00Z"  # UTC time of the pitch measurement
   intrinsics_id: "7de5df40ee0c"  # camera.intrinsics_id the pitch was measured with
 max_lateral_offset_m: 8.0  # [m] farthest left or right of the camera a target's side can be (level frame X at the band): no track lies beyond; a band ranged farther out is rejected
 history: []  # earlier calibrations, oldest first
 last_write:  # written by the tools
-  at: "2026-12-17T09:48:54Z"  # UTC time of the write
-  command: "schema version 2: mounting.height_above_rail_std_m and max_lateral_offset_m (defaults)"  # the command line that wrote it
+  at: "2026-12-17T10:39:33Z"  # UTC time of the write
+  command: "schema version 2: mounting.height_above_rail_std_m, pitch_in_service_std_deg and max_lateral_offset_m (defaults)"  # the command line that wrote it
