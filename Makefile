@@ -80,6 +80,9 @@ bench-peer: setup $(PEER_STAMP)
 MODEL_DATA   := out/model-data-v2
 MODEL_FRAMES ?= 500
 MODEL_OUT    ?= out/models/bandnet-shipped
+# fine-tuned from the model shipped before issue 17 (trained on the uncluttered set, out/model-data):
+# git show 72aad30:estimator/models/bandnet/model.onnx
+MODEL_INIT   ?= out/models/bandnet-v1.onnx
 model-data: setup
 	for part in 1:8 2:8 3:5 4:5; do \
 	  seed=$${part%%:*}; pitch=$${part##*:}; \
@@ -88,9 +91,11 @@ model-data: setup
 	    --pitch-deg $$pitch --out $(MODEL_DATA)/part$$seed & \
 	  test $$seed = 2 && wait; \
 	done; wait
-model: model-data
+$(MODEL_INIT):
+	mkdir -p $(dir $(MODEL_INIT)) && git show 72aad30:estimator/models/bandnet/model.onnx > $(MODEL_INIT)
+model: model-data $(MODEL_INIT)
 	$(VENV)/bin/estimate train $(foreach p,1 2 3 4,--data $(MODEL_DATA)/part$(p)) --out $(MODEL_OUT) \
-	  --epochs 13 --patience 8 --imgsz 480 --batch 8 --seed 0 --time-limit-min 50 $(RESUME)
+	  --init $(MODEL_INIT) --lr 1e-3 --epochs 6 --patience 6 --imgsz 480 --batch 8 --seed 0 --time-limit-min 30 $(RESUME)
 
 # Regenerate the docs that derive from code (checked by the test suite).
 docs: setup

@@ -108,6 +108,8 @@ def train_(
     batch: Annotated[int, typer.Option("--batch", min=1, help="frames per step")] = 8,
     seed: Annotated[int, typer.Option("--seed", help="random seed: the same seed trains the same model")] = 0,
     resume: Annotated[bool, typer.Option("--resume", help="continue from MODEL_DIR/last.pt")] = False,
+    init: Annotated[Optional[Path], typer.Option("--init", help="start from this exported model's weights (a model.onnx: fine-tuning)")] = None,
+    lr: Annotated[float, typer.Option("--lr", min=1e-6, help="the learning rate at the start (cosine to 0 over the epochs)")] = 3e-3,
     max_steps: Annotated[Optional[int], typer.Option("--max-steps", min=1, help="at most this many steps an epoch")] = None,
     time_limit_min: Annotated[Optional[float], typer.Option("--time-limit-min", min=0.0, help="start no epoch after this many minutes of training")] = None,
     json_: JsonOpt = False,
@@ -117,7 +119,7 @@ def train_(
 
     with reporting(json_):
         card = train(TrainOptions(data=tuple(data), out=out, epochs=epochs, patience=patience, imgsz=imgsz, batch=batch,
-                                  seed=seed, resume=resume, max_steps=max_steps, time_limit_s=None if time_limit_min is None else 60 * time_limit_min,
+                                  seed=seed, resume=resume, init=init, lr=lr, max_steps=max_steps, time_limit_s=None if time_limit_min is None else 60 * time_limit_min,
                                   command=command_line("estimate")))
     if json_:
         emit_json({"ok": True, "out": str(out), **card})

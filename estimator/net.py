@@ -14,10 +14,11 @@ Inference does not need torch: the trained model is exported to ONNX
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 
-__all__ = ["BandNet", "export_onnx"]
+__all__ = ["BandNet", "export_onnx", "freeze_norm_statistics", "load_onnx_weights"]
 
 
 def _dw(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
@@ -58,6 +59,47 @@ class BandNet(nn.Module):
         y = self.d2(torch.cat([self._up_to(y, x2), x2], 1))
         y = self.d1(torch.cat([self._up_to(y, x1), x1], 1))
         return self.head(y)
+
+
+def load_onnx_weights(model: BandNet, path) -> None:
+    """Start ``model`` from an exported model's weights (a shipped ``model.onnx``: fine-tuning it).
+
+    The export folds each batch norm into the convolution before it; here each convolution takes the
+    folded weights and its batch norm the folded bias with unit scale and the identity's statistics,
+    so the network computes what the ONNX model computes, and training goes on from there (with the
+    batch norms' statistics held: ``freeze_norm_statistics``). The convolutions are matched in order
+    and by shape (a model of another width is refused).
+    """
+    import onnx
+    from onnx import numpy_helper
+
+    inits = onnx.load(str(path)).graph.initializer
+    named = {i.name: numpy_helper.to_array(i) for i in inits}
+    folded = [numpy_helper.to_array(i) for i in inits if not i.name.startswith("head.")]
+    convs = [m for name, m in model.named_modules() if isinstance(m, nn.Conv2d) and not name.startswith("head")]
+    bns = [m for m in model.modules() if isinstance(m, nn.BatchNorm2d)]
+    if len(folded) != 2 * len(convs) or len(bns) != len(convs):
+        raise ValueError(f"{path}: {len(folded) // 2} folded convolutions, the network has {len(convs)}")
+    with torch.no_grad():
+        for k, (conv, bn) in enumerate(zip(convs, bns)):
+            w, b = folded[2 * k], folded[2 * k + 1]
+            if tuple(w.shape) != tuple(conv.weight.shape):
+                raise ValueError(f"{path}: convolution {k} is {tuple(w.shape)}, the network's {tuple(conv.weight.shape)}")
+            conv.weight.copy_(torch.from_numpy(np.array(w)))
+            bn.weight.fill_(1.0)
+            bn.bias.copy_(torch.from_numpy(np.array(b)))
+            bn.running_mean.zero_()
+            bn.running_var.fill_(1.0 - bn.eps)
+        model.head.weight.copy_(torch.from_numpy(np.array(named["head.weight"])))
+        model.head.bias.copy_(torch.from_numpy(np.array(named["head.bias"])))
+
+
+def freeze_norm_statistics(model: nn.Module) -> None:
+    """Batch norms in eval mode (their statistics held, their scale and shift still trained): fine-tuning
+    from folded weights, whose statistics are the identity, keeps the function it starts from."""
+    for m in model.modules():
+        if isinstance(m, nn.BatchNorm2d):
+            m.eval()
 
 
 def export_onnx(model: BandNet, path, input_hw: tuple[int, int]) -> None:

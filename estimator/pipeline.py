@@ -108,6 +108,7 @@ class EstimatorSettings:
     camera_height_std_m: float = 0.05  # mounting.height_above_rail_std_m: the camera's bounce in service
     max_lateral_offset_m: float = 8.0  # the train config's: no track (no target's side) lies farther left or right
     pitch_in_service_std_deg: float = 0.1  # mounting.pitch_in_service_std_deg: the body's pitch on its suspension
+    max_track_heading_deg: float = 8.0  # the train config's: the steepest a track in the area may diverge from ours
     max_candidates: int = 12  # instances a frame examines, best scores first: a frame's time is bounded whatever it holds
 
     def __post_init__(self):
@@ -124,7 +125,7 @@ class EstimatorSettings:
     def limits(self) -> Limits:
         """Where a target's band can be (``estimator.plausibility``)."""
         return Limits(self.camera_height_above_rail_m, self.camera_height_std_m, self.max_lateral_offset_m,
-                      float(np.radians(self.pitch_in_service_std_deg)))
+                      float(np.radians(self.pitch_in_service_std_deg)), float(np.radians(self.max_track_heading_deg)))
 
 
 class FrameResult(NamedTuple):
@@ -721,7 +722,8 @@ class Estimator:
         det = self._detection(inst, ut, vt, vb, rng, sig, p, side, stock.stock_id, confidence, height, outline)
         width = evidence.window_width_per_m if evidence.window_width_per_m is not None else evidence.lone_run_width_per_m
         seen = windows_seen(len(runs), *(None if x is None else x * height for x in (width, evidence.window_pitch_per_m)),
-                            evidence.windows)
+                            evidence.windows,
+                            None if evidence.length_per_m is None else evidence.length_per_m * height)
         det["windows"] = seen
         if len(s.stocks) > 1:
             det["stock_confidence"] = round(confidence, 3)
@@ -753,7 +755,14 @@ class Estimator:
                             float(np.median(pitches)) if len(pitches) >= 2 and separated else None,
                             len(runs) if whole and separated else None,
                             # one run, neither end cut by the border or an occluder (the plausibility checks')
-                            widths[0] if len(runs) == 1 and widths and whole else None)
+                            widths[0] if len(runs) == 1 and widths and whole else None,
+                            self._length(col_to_p, u, runs) if whole else None)
+
+    @staticmethod
+    def _length(col_to_p: dict, u, runs) -> float | None:
+        """From the first run's first column to the last run's last, along the band (per metre of height)."""
+        pa, pb = col_to_p.get(int(u[runs[0][0]])), col_to_p.get(int(u[runs[-1][1] - 1]))
+        return None if pa is None or pb is None else float(np.hypot(*(pb - pa)))
 
     def _seed(self, inst, u, top, bottom, seen_deg, slope, H_img):
         """The seed paper's method: mask-contour edges, distorted-image lines, Hough vertical, D = H f / h."""

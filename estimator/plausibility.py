@@ -15,7 +15,15 @@ structures) ranges too, to some distance. Real geometry tells them apart:
   ceiling strip lies metres higher, a platform edge lower. Needs the camera's
   height above the rail and the stock's window bottom height;
 - **lateral**: the side must lie where a track can be: no farther left or right
-  of the camera than the train config's ``max_lateral_offset_m``;
+  of the camera than the train config's ``max_lateral_offset_m`` plus, at depth
+  Z, Z times the tangent of its ``max_track_heading_deg`` (a track diverging
+  from ours ahead);
+- **length**: a band seen whole (neither end at the image border or behind an
+  occluder it shows) spans, from its first window's outer edge to its last's,
+  between ``CAR_SHARE_MIN`` of a car's band (a pillar beside its end may hide
+  some) and ``CAR_LENGTH_TOL`` more than it, give or take the range's and
+  the heading's errors: a lit sign or panel at window height is a few metres
+  long, whatever its distance;
 - **windows**: where the band's windows are resolved, their width and pitch
   must be the stock's within its tolerances plus ``LAYOUT_SIGMAS`` of the
   measurement's (a window's ends are found to about a column; the range's
@@ -46,7 +54,7 @@ from estimator.stock import StockCandidate
 __all__ = ["CHECKS", "MAX_RANGE_M", "MAX_REL_SIGMA", "Limits", "edge_heights_above_rail_m", "rejection",
            "scaled_detection", "windows_seen"]
 
-CHECKS = ("range", "lateral", "height", "windows")
+CHECKS = ("range", "lateral", "height", "length", "windows")
 MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
 MAX_REL_SIGMA = 0.2  # a range less certain than this is no range
 HEIGHT_SIGMAS = 4.0
@@ -54,6 +62,8 @@ LAYOUT_SIGMAS = 4.0
 WINDOW_END_PX = 1.0  # where a window's run of columns begins or ends, one sigma, in columns
 RESOLVED_PX = 6.0  # windows are resolved where a window and the gap between two span this many columns each
 HEADING_SIGMA_RAD = float(np.radians(2.0))  # the side line's heading, one sigma, for lengths along a band
+CAR_SHARE_MIN = 0.4  # a band seen whole spans at least this share of a car's band (a pillar may hide its end)
+CAR_LENGTH_TOL = 0.15  # ... and at most this much more than it (a longer one is cut between cars before)
 COUNT_TOL = 1  # a whole car may show one run more than its windows (a window split by a passenger, a mullion)
 MIN_RUNS = 4  # ... and the band shows this many runs of window columns (three spacings) to measure them by
 SEED_REL_SIGMA = 0.05  # the range's relative sigma where the method gives none (the seed's)
@@ -67,6 +77,7 @@ class Limits:
     camera_height_std_m: float = 0.05  # mounting.height_above_rail_std_m
     max_lateral_offset_m: float = 8.0  # the train config's max_lateral_offset_m
     pitch_in_service_std_rad: float = float(np.radians(0.1))  # mounting.pitch_in_service_std_deg
+    max_track_heading_rad: float = float(np.radians(8.0))  # the train config's max_track_heading_deg
 
     def height_check_missing(self, stocks) -> str | None:
         """Why the height check cannot run (what is not configured), or None when it can."""
@@ -85,12 +96,14 @@ def edge_heights_above_rail_m(cal: Calibration, u: np.ndarray, v: np.ndarray, ra
     return camera_height_m - np.asarray(range_m) * depression_tan(rays)
 
 
-def windows_seen(runs: int, width_m: float | None, pitch_m: float | None, count: int | None) -> dict:
+def windows_seen(runs: int, width_m: float | None, pitch_m: float | None, count: int | None,
+                 length_m: float | None = None) -> dict:
     """The detection's ``windows`` object: what of its windows the band shows (absent: not measurable).
 
-    ``runs``: runs of window columns along the band; ``count``: windows of a band seen whole.
+    ``runs``: runs of window columns along the band; ``count``: windows of a band seen whole;
+    ``length_m``: a band seen whole, from its first window's outer edge to its last's.
     """
-    out = {"runs": runs, "width_m": width_m, "pitch_m": pitch_m, "count": count}
+    out = {"runs": runs, "width_m": width_m, "pitch_m": pitch_m, "count": count, "length_m": length_m}
     return {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out.items() if v is not None}
 
 
@@ -108,10 +121,14 @@ def _range_check(det: dict):
 
 def _lateral_check(det: dict, limits: Limits):
     x = float(np.median(_columns(det, "x_m")))
-    if abs(x) > limits.max_lateral_offset_m:
+    z = float(np.median(_columns(det, "z_m")))
+    # a track beside ours, or one diverging from it (at most max_track_heading from our heading) ahead
+    allowed = limits.max_lateral_offset_m + max(z, 0.0) * float(np.tan(limits.max_track_heading_rad))
+    if abs(x) > allowed:
         side = "right" if x > 0 else "left"
-        return "lateral", (f"its side lies {abs(x):.1f} m to the {side}, beyond where a track can be "
-                           f"(max_lateral_offset_m {limits.max_lateral_offset_m:g} m)")
+        return "lateral", (f"its side lies {abs(x):.1f} m to the {side} at {z:.0f} m, beyond where a track can be "
+                           f"({allowed:.1f} m: max_lateral_offset_m {limits.max_lateral_offset_m:g} m and "
+                           f"max_track_heading_deg {np.degrees(limits.max_track_heading_rad):g})")
     return None
 
 
@@ -153,6 +170,19 @@ def _m_per_column(det: dict) -> float:
     if len(du) == 0:
         return np.inf
     return float(np.max(np.linalg.norm(np.diff(p, axis=0), axis=1) / np.maximum(np.abs(du), 1e-9)))
+
+
+def _length_check(det: dict, stock: StockCandidate):
+    length = (det.get("windows") or {}).get("length_m")
+    if length is None or stock.band_length_m is None:
+        return None
+    nominal = stock.band_length_m
+    slack = nominal * float(np.hypot(_rel_sigma(det), _grazing_rel(det))) * LAYOUT_SIGMAS
+    lo, hi = CAR_SHARE_MIN * nominal - slack, (1.0 + CAR_LENGTH_TOL) * nominal + slack
+    if not lo <= length <= hi:
+        return "length", (f"seen whole, its windows span {length:.1f} m; one car's span {nominal:.1f} m "
+                          f"(allowed {max(lo, 0.0):.1f}-{hi:.1f} m)")
+    return None
 
 
 def _grazing_rel(det: dict) -> float:
@@ -223,4 +253,4 @@ def scaled_detection(det: dict, factor: float) -> dict:
 def rejection(det: dict, stock: StockCandidate, cal: Calibration, limits: Limits) -> tuple[str, str] | None:
     """``(check, reason)`` of the first check (``CHECKS``) the detection fails, or None when it passes them all."""
     return (_range_check(det) or _lateral_check(det, limits) or _height_check(det, stock, cal, limits)
-            or _windows_check(det, stock))
+            or _length_check(det, stock) or _windows_check(det, stock))

@@ -72,6 +72,7 @@ class BandEvidence:
     window_pitch_per_m: float | None
     windows: int | None  # counted on a band seen whole (not clipped), else None
     lone_run_width_per_m: float | None = None  # a band of one run of window columns, seen whole: its width
+    length_per_m: float | None = None  # a band seen whole: from its first window's outer edge to its last's
 
 
 def choose_stock(candidates: list[StockCandidate], evidence: BandEvidence):

@@ -35,7 +35,7 @@ import torch
 
 from calib.errors import InputError
 from estimator.learned import INFERENCE_MARGIN_PX, MODEL_CARD, MODEL_FILE, OUTLINE_REACH_OUT_PX, downscale, preprocess
-from estimator.net import BandNet, export_onnx
+from estimator.net import BandNet, export_onnx, freeze_norm_statistics, load_onnx_weights
 from estimator.evaluate import segmentation_metrics
 from estimator.yolo_data import instance_map, yolo_items
 
@@ -56,6 +56,7 @@ class TrainOptions:
     width: int = 16
     seed: int = 0
     resume: bool = False
+    init: Path | None = None  # start from this exported model's weights (model.onnx: fine-tuning)
     max_steps: int | None = None  # per epoch (smoke tests)
     threads: int = 2
     time_limit_s: float | None = None  # no epoch starts after this much training time
@@ -254,6 +255,9 @@ def train(opt: TrainOptions, log=None) -> dict:
     log.write(f"data: {len(loaded['train'])} train, {len(loaded['val'])} val, {len(loaded['test'])} test frames "
               f"at {hw[1]}x{hw[0]} ({time.perf_counter() - t0:.1f} s)\n")
     model = BandNet(opt.width)
+    if opt.init is not None and not opt.resume:
+        load_onnx_weights(model, opt.init)
+        log.write(f"starting from {opt.init}\n")
     optim = torch.optim.AdamW(model.parameters(), lr=opt.lr, weight_decay=1e-4)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(optim, T_max=max(opt.epochs, 1))
     history, best, start, bad, spent = [], -1.0, 0, 0, 0.0
@@ -276,6 +280,8 @@ def train(opt: TrainOptions, log=None) -> dict:
         rng = np.random.default_rng([opt.seed, epoch])
         torch.manual_seed(opt.seed * 1000 + epoch)
         model.train()
+        if opt.init is not None:
+            freeze_norm_statistics(model)
         order = rng.permutation(n_train)
         steps = max(1, n_train // opt.batch)
         if opt.max_steps is not None:

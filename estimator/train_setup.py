@@ -47,5 +47,6 @@ def settings_from_train_config(path, fleet_option=None, **options):
                                  camera_height_above_rail_m=train.mounting.height_above_rail_m,
                                  camera_height_std_m=train.mounting.height_above_rail_std_m,
                                  pitch_in_service_std_deg=train.mounting.pitch_in_service_std_deg,
-                                 max_lateral_offset_m=train.max_lateral_offset_m, **options)
+                                 max_lateral_offset_m=train.max_lateral_offset_m,
+                                 max_track_heading_deg=train.max_track_heading_deg, **options)
     return settings, train

@@ -517,7 +517,7 @@ def test_a_live_source_yields_its_newest_frame_and_drops_the_stale_ones():
 def test_a_live_source_that_ends_or_fails_ends_the_run_and_its_capture_is_released():
     from estimator.sources import _live
 
-    cam = _FakeCamera(np.zeros((4, 4, 3), np.uint8), 0.001, 3)  # three frames, then no more
+    cam = _FakeCamera(np.zeros((4, 4, 3), np.uint8), 0.02, 3)  # three frames, then no more
     released = []
     cam.release = lambda: released.append(True)
     frames = list(_live("cam", 0, None, capture=cam))

@@ -156,3 +156,42 @@ def test_a_segmenter_sent_to_a_worker_runs_its_network_on_one_thread():
     assert worker.session.get_session_options().intra_op_num_threads == 1
     frame = np.zeros((720, 1280, 3), np.uint8)
     np.testing.assert_array_equal(worker.maps(frame)[0], seg.maps(frame)[0])
+
+
+def test_a_network_started_from_an_exported_model_computes_what_it_computes():
+    import onnxruntime as ort
+    import torch
+
+    from estimator.net import BandNet, freeze_norm_statistics, load_onnx_weights
+
+    path = SHIPPED_MODEL_DIR / "model.onnx"
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    shape = sess.get_inputs()[0].shape
+    x = np.random.default_rng(0).random((1, 3, shape[2], shape[3]), dtype=np.float32)
+    want = sess.run(None, {sess.get_inputs()[0].name: x})[0]
+    net = BandNet(16)
+    load_onnx_weights(net, path)
+    net.train()
+    freeze_norm_statistics(net)  # as fine-tuning trains it: the statistics held
+    with torch.no_grad():
+        got = net(torch.from_numpy(x)).numpy()
+    np.testing.assert_allclose(got, want, atol=2e-4)
+    with pytest.raises(ValueError, match="folded convolutions|convolution 0 is"):
+        load_onnx_weights(BandNet(8), path)
+
+
+def test_fine_tuning_from_an_exported_model_starts_from_it(dataset, tmp_path):
+    first = tmp_path / "a"
+    assert estimate("train", "--data", dataset, "--out", first, "--epochs", 1, "--imgsz", 160, "--batch", 2,
+                    "--max-steps", 2).exit_code == 0
+    r = estimate("train", "--data", dataset, "--out", tmp_path / "b", "--epochs", 1, "--imgsz", 160, "--batch", 2,
+                 "--max-steps", 2, "--init", first / "model.onnx", "--lr", "1e-6", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert "starting from" in r.stderr
+    # at a learning rate of about nothing the weights stay what they were: the same maps
+    a, b = (make_segmenter(f"model:{d}").maps(np.full((720, 1280, 3), 40, np.uint8))[0] for d in (first, tmp_path / "b"))
+    np.testing.assert_allclose(a, b, atol=1e-3)
+    scratch = tmp_path / "c"  # (from scratch, another seed's start: other maps)
+    assert estimate("train", "--data", dataset, "--out", scratch, "--epochs", 1, "--imgsz", 160, "--batch", 2,
+                    "--max-steps", 2, "--seed", 1).exit_code == 0
+    assert np.abs(make_segmenter(f"model:{scratch}").maps(np.full((720, 1280, 3), 40, np.uint8))[0] - a).max() > 1e-3

@@ -106,10 +106,14 @@ def test_without_the_heights_the_height_check_does_not_run_and_says_why():
 
 
 def test_a_side_beyond_where_a_track_can_be_is_rejected():
-    far = rejection(band(x_m=9.0), STOCK, CAL, LIMITS)
-    assert far[0] == "lateral" and "9.0 m to the right" in far[1]
-    assert rejection(band(x_m=-9.0), STOCK, CAL, LIMITS)[1].count("to the left") == 1
-    assert rejection(band(x_m=9.0), STOCK, CAL, Limits(CAM_H, 0.05, 10.0)) is None
+    # at 25-40 m (median 32.5 m) a track diverging at up to 8 deg lies within 8 + 32.5 tan(8 deg) = 12.6 m
+    allowed = 8.0 + 32.5 * np.tan(np.radians(8.0))
+    far = rejection(band(x_m=allowed + 0.2), STOCK, CAL, LIMITS)
+    assert far[0] == "lateral" and f"{allowed + 0.2:.1f} m to the right at 32 m" in far[1]
+    assert rejection(band(x_m=allowed - 0.2), STOCK, CAL, LIMITS) is None
+    assert rejection(band(x_m=-allowed - 0.2), STOCK, CAL, LIMITS)[1].count("to the left") == 1
+    assert rejection(band(x_m=9.0), STOCK, CAL, Limits(CAM_H, 0.05, 8.0, max_track_heading_rad=0.0))[0] == "lateral"
+    assert rejection(band(x_m=9.0), STOCK, CAL, Limits(CAM_H, 0.05, 10.0, max_track_heading_rad=0.0)) is None
 
 
 def _m_per_px(det) -> float:

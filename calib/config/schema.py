@@ -242,6 +242,10 @@ class Train(Model):
     max_lateral_offset_m: float = spec_field(
         "farthest left or right of the camera a target's side can be (level frame X at the band): no track "
         "lies beyond; a band ranged farther out is rejected", default=8.0, unit="m", gt=0.0, le=50.0)
+    max_track_heading_deg: float = spec_field(
+        "the steepest a track in this train's area diverges from its own (a 1:9 turnout: 6.3 deg): at depth Z a "
+        "target's side may lie max_lateral_offset_m + Z tan(this) to either side", default=8.0, unit="deg",
+        ge=0.0, le=45.0)
     history: tuple[HistoryEntry, ...] = spec_field("earlier calibrations, oldest first", default=(), managed=True)
     last_write: WriteRecord | None = spec_field("written by the tools", default=None, managed=True)
 

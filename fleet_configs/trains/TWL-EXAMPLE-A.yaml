@@ -29,7 +29,8 @@ mounting:  # camera mounting
   measured_at: "2026-12-01T10:30:00Z"  # UTC time of the pitch measurement
   intrinsics_id: "7de5df40ee0c"  # camera.intrinsics_id the pitch was measured with
 max_lateral_offset_m: 8.0  # [m] farthest left or right of the camera a target's side can be (level frame X at the band): no track lies beyond; a band ranged farther out is rejected
+max_track_heading_deg: 8.0  # [deg] the steepest a track in this train's area diverges from its own (a 1:9 turnout: 6.3 deg): at depth Z a target's side may lie max_lateral_offset_m + Z tan(this) to either side
 history: []  # earlier calibrations, oldest first
 last_write:  # written by the tools
-  at: "2026-12-17T10:39:33Z"  # UTC time of the write
-  command: "schema version 2: mounting.height_above_rail_std_m, pitch_in_service_std_deg and max_lateral_offset_m (defaults)"  # the command line that wrote it
+  at: "2026-12-17T10:54:16Z"  # UTC time of the write
+  command: "schema version 2: mounting.height_above_rail_std_m, pitch_in_service_std_deg, max_lateral_offset_m and max_track_heading_deg (defaults)"  # the command line that wrote it

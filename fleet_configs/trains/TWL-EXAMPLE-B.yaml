@@ -13,7 +13,8 @@ mounting:  # camera mounting
   height_above_rail_std_m: 0.05  # [m] how far the optical centre's height moves in service, one sigma (suspension, wheel wear); the estimator's height check allows it
   pitch_in_service_std_deg: 0.1  # [deg] how far the camera's pitch moves in service, one sigma (the body on its suspension: braking, load; a change of gradient); the estimator's height check allows it times the range
 max_lateral_offset_m: 8.0  # [m] farthest left or right of the camera a target's side can be (level frame X at the band): no track lies beyond; a band ranged farther out is rejected
+max_track_heading_deg: 8.0  # [deg] the steepest a track in this train's area diverges from its own (a 1:9 turnout: 6.3 deg): at depth Z a target's side may lie max_lateral_offset_m + Z tan(this) to either side
 history: []  # earlier calibrations, oldest first
 last_write:  # written by the tools
-  at: "2026-12-17T10:39:33Z"  # UTC time of the write
-  command: "schema version 2: mounting.height_above_rail_std_m, pitch_in_service_std_deg and max_lateral_offset_m (defaults)"  # the command line that wrote it
+  at: "2026-12-17T10:54:16Z"  # UTC time of the write
+  command: "schema version 2: mounting.height_above_rail_std_m, pitch_in_service_std_deg, max_lateral_offset_m and max_track_heading_deg (defaults)"  # the command line that wrote it
