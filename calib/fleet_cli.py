@@ -43,6 +43,7 @@ from calib.config.schema import (
     AprilGridTarget,
     CharucoTarget,
     CheckerboardTarget,
+    Line,
     Mounting,
     RollingStock,
     Train,
@@ -60,7 +61,8 @@ SCHEMA_KINDS = {"train": (Train, "Train file: trains/<train_id>.yaml"),
                 "rolling_stock": (RollingStock, "Rolling stock file: rolling_stock/<stock_id>.yaml"),
                 "aprilgrid": (AprilGridTarget, "Target: Kalibr AprilGrid"),
                 "checkerboard": (CheckerboardTarget, "Target: Kalibr checkerboard"),
-                "charuco": (CharucoTarget, "Target: ChArUco board")}
+                "charuco": (CharucoTarget, "Target: ChArUco board"),
+                "line": (Line, "Line file: lines/<line_id>.yaml")}
 
 
 REFERENCE_HEADER = """# Configuration reference
@@ -210,7 +212,8 @@ def validate(
     with reporting(json_):
         fd, _ = _fleet(directory or fleet)
         errors, warnings = validate_fleet(fd)
-    counts = {"rolling_stock": len(fd.stock_files()), "trains": len(fd.train_files()), "targets": len(fd.target_files())}
+    counts = {"rolling_stock": len(fd.stock_files()), "trains": len(fd.train_files()), "targets": len(fd.target_files()),
+              "lines": len(fd.line_files())}
     for w in warnings:
         typer.echo(f"warning: {w}", err=True)
     if errors:
@@ -221,7 +224,7 @@ def validate(
                    "errors": [e.as_dict() for e in errors], "warnings": [w.as_dict() for w in warnings]})
     elif not errors:
         say(f"ok: {fd.root}: {counts['rolling_stock']} rolling stock, {counts['trains']} trains, "
-            f"{counts['targets']} targets, {len(warnings)} warning(s)")
+            f"{counts['targets']} targets, {counts['lines']} lines, {len(warnings)} warning(s)")
     if errors:
         raise typer.Exit(EXIT_BAD_INPUT)
 

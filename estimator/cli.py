@@ -28,7 +28,7 @@ from estimator.pipeline import EDGE_METHODS, RANGE_MODELS, Estimator
 from estimator.runner import run_frames
 from estimator.segment import SEGMENTERS, make_segmenter
 from estimator.sources import is_live, iter_frames
-from estimator.train_setup import settings_from_train_config
+from estimator.train_setup import AT_PATTERN, settings_from_train_config
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="Range another train's carriages from their window bands; score results against truth.")
@@ -61,6 +61,10 @@ def run(
     workers: Annotated[int, typer.Option("--workers", min=0, help="processes ranging frames side by side (files and videos; "
                                          "a live source uses one, for latency); 0: one per core, at most 2")] = 0,
     fleet: Annotated[Path | None, typer.Option("--fleet", help="fleet directory [default: the train file's]")] = None,
+    line: Annotated[Optional[Path], typer.Option("--line", help="the line's geometry (lines/<line_id>.yaml): a band's side "
+                                                 "must lie beside one of its tracks (needs --at)")] = None,
+    at: Annotated[Optional[str], typer.Option("--at", help="where the camera train stands on --line: TRACK:CHAINAGE_M, "
+                                              "facing increasing chainage, or TRACK:CHAINAGE_M:down")] = None,
     json_: JsonOpt = False,
 ):
     """Range every visible carriage in each frame; write results.jsonl (docs/estimator.md)."""
@@ -72,9 +76,13 @@ def run(
         if segmenter == "auto":  # the shipped model when the package has one, else the classical segmenter
             segmenter = f"model:{SHIPPED_MODEL_DIR}" if (SHIPPED_MODEL_DIR / MODEL_FILE).is_file() else "classical"
         # the network on one thread: beside the geometry of the frame before (one process), or in each worker
+        if (line is None) != (at is None):
+            raise typer.BadParameter("--line and --at go together: the line, and where on it the camera stands")
+        if at is not None and AT_PATTERN.match(at) is None:
+            raise typer.BadParameter(f"expected TRACK:CHAINAGE_M or TRACK:CHAINAGE_M:down, got {at!r}", param_hint="--at")
         seg = make_segmenter(segmenter, conf=conf, iou=iou, class_=class_, threads=1)
-        settings, train = settings_from_train_config(train_config, fleet, range_model=range_model, edge_method=edges,
-                                                     max_candidates=max_candidates)
+        settings, train, line_record = settings_from_train_config(train_config, fleet, line, at, range_model=range_model,
+                                                                  edge_method=edges, max_candidates=max_candidates)
         est = Estimator(settings, seg)
         if getattr(seg, "second", False) and settings.camera_height_above_rail_m is None:
             sys.stderr.write(f"note: {train_config}: mounting.height_above_rail_m is not set: far bands the network "
@@ -89,7 +97,8 @@ def run(
             workers = max(1, min(2, os.cpu_count() or 1))
         frames = iter_frames(inputs, max_frames, defer_images=workers > 1)
         summary = run_frames(est, frames, out, annotate, workers, frame_budget_ms=frame_budget_ms)
-    summary.update({"ok": True, "train_id": train.train_id, "height_check": no_heights is None, "out": str(out), "segmenter": est.segmenter.name,
+    summary.update({"ok": True, "train_id": train.train_id, "height_check": no_heights is None, "line": line_record,
+                    "out": str(out), "segmenter": est.segmenter.name,
                     "range_model": range_model, "edges": edges, "annotate": annotate})
     if json_:
         emit_json(summary)

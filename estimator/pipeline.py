@@ -56,7 +56,7 @@ from estimator.bandgeometry import (
 )
 from estimator.corners import WindowLayout, edge_cut_m, window_phase_m
 from estimator.edges import band_columns, linearize_lut, locate_edges
-from estimator.plausibility import Limits, edge_heights_above_rail_m, rejection, scaled_detection, windows_seen
+from estimator.plausibility import Limits, TrackSides, edge_heights_above_rail_m, rejection, scaled_detection, windows_seen
 from estimator.segment import Instance, Segmenter, brightest_channel, dark_band, merge_instances, split_instance
 from estimator.stock import (
     DECISION_CONFIDENCE,
@@ -109,6 +109,7 @@ class EstimatorSettings:
     max_lateral_offset_m: float = 8.0  # the train config's: no track (no target's side) lies farther left or right
     pitch_in_service_std_deg: float = 0.1  # mounting.pitch_in_service_std_deg: the body's pitch on its suspension
     max_track_heading_deg: float = 8.0  # the train config's: the steepest a track in the area may diverge from ours
+    line: TrackSides | None = None  # the line's tracks seen from the camera: the lateral check's (plausibility)
     max_candidates: int = 12  # instances a frame examines, best scores first: a frame's time is bounded whatever it holds
 
     def __post_init__(self):
@@ -125,7 +126,8 @@ class EstimatorSettings:
     def limits(self) -> Limits:
         """Where a target's band can be (``estimator.plausibility``)."""
         return Limits(self.camera_height_above_rail_m, self.camera_height_std_m, self.max_lateral_offset_m,
-                      float(np.radians(self.pitch_in_service_std_deg)), float(np.radians(self.max_track_heading_deg)))
+                      float(np.radians(self.pitch_in_service_std_deg)), float(np.radians(self.max_track_heading_deg)),
+                      self.line)
 
 
 class FrameResult(NamedTuple):

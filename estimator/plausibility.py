@@ -14,10 +14,15 @@ structures) ranges too, to some distance. Real geometry tells them apart:
   body's pitch in service allow. A
   ceiling strip lies metres higher, a platform edge lower. Needs the camera's
   height above the rail and the stock's window bottom height;
-- **lateral**: the side must lie where a track can be: no farther left or right
-  of the camera than the train config's ``max_lateral_offset_m`` plus, at depth
-  Z, Z times the tangent of its ``max_track_heading_deg`` (a track diverging
-  from ours ahead);
+- **lateral**: the side must lie where a track can be. With the line's geometry
+  and the camera's place on it (``TrackSides``): beside one of the line's
+  tracks, half the stock's body width from its centre line on the side facing
+  the camera, within ``LINE_SIGMAS`` of what the range's sigma, the camera's
+  lateral offset and yaw sigmas and a body's sway on its track allow (a band
+  beyond every modelled track's ends is judged as without a line). Without a
+  line: no farther left or right of the camera than the train config's
+  ``max_lateral_offset_m`` plus, at depth Z, Z times the tangent of its
+  ``max_track_heading_deg`` (a track diverging from ours ahead);
 - **length**: a band seen whole (neither end at the image border or behind an
   occluder it shows) spans, from its first window's outer edge to its last's,
   between ``CAR_SHARE_MIN`` of a car's band (a pillar beside its end may hide
@@ -48,16 +53,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib.level import depression_tan, rays_level
+from calib.track_geometry import CameraOnTrack, TrackPath
 from estimator.bandgeometry import Calibration
 from estimator.stock import StockCandidate
 
-__all__ = ["CHECKS", "MAX_RANGE_M", "MAX_REL_SIGMA", "Limits", "edge_heights_above_rail_m", "rejection",
+__all__ = ["CHECKS", "MAX_RANGE_M", "MAX_REL_SIGMA", "Limits", "TrackSides", "edge_heights_above_rail_m", "rejection",
            "scaled_detection", "windows_seen"]
 
 CHECKS = ("range", "lateral", "height", "length", "windows")
 MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
 MAX_REL_SIGMA = 0.2  # a range less certain than this is no range
 HEIGHT_SIGMAS = 4.0
+LINE_SIGMAS = 4.0
+BODY_SWAY_M = 0.05  # a body's lateral play about its track's centre line (wheelsets, wear, suspension), one sigma
+ANY_BODY_HALF_WIDTH_M = (1.2, 1.7)  # a stock without body_width_m: any metro body's, 2.4 to 3.4 m wide
 LAYOUT_SIGMAS = 4.0
 WINDOW_END_PX = 1.0  # where a window's run of columns begins or ends, one sigma, in columns
 RESOLVED_PX = 6.0  # windows are resolved where a window and the gap between two span this many columns each
@@ -70,14 +79,29 @@ SEED_REL_SIGMA = 0.05  # the range's relative sigma where the method gives none 
 
 
 @dataclass(frozen=True)
+class TrackSides:
+    """The line's tracks seen from the camera: where a target's side can lie (the lateral check with a line).
+
+    ``tracks``: ``(track_id, centre line)``; ``camera``: the optical centre's place and heading in the
+    line's ground frame; the sigmas: the mounting's lateral offset and yaw.
+    """
+
+    camera: CameraOnTrack
+    tracks: tuple[tuple[str, TrackPath], ...]
+    lateral_std_m: float = 0.03
+    yaw_std_rad: float = float(np.radians(0.2))
+
+
+@dataclass(frozen=True)
 class Limits:
-    """What the train config knows of where a target's band can be."""
+    """What the train config (and the line, when given) knows of where a target's band can be."""
 
     camera_height_above_rail_m: float | None = None  # mounting.height_above_rail_m
     camera_height_std_m: float = 0.05  # mounting.height_above_rail_std_m
     max_lateral_offset_m: float = 8.0  # the train config's max_lateral_offset_m
     pitch_in_service_std_rad: float = float(np.radians(0.1))  # mounting.pitch_in_service_std_deg
     max_track_heading_rad: float = float(np.radians(8.0))  # the train config's max_track_heading_deg
+    line: TrackSides | None = None  # the line's tracks and the camera's place among them
 
     def height_check_missing(self, stocks) -> str | None:
         """Why the height check cannot run (what is not configured), or None when it can."""
@@ -119,7 +143,52 @@ def _range_check(det: dict):
     return None
 
 
-def _lateral_check(det: dict, limits: Limits):
+def _line_check(det: dict, sides: TrackSides, stock: StockCandidate):
+    """``(judged, why)``: the lateral check against the line's tracks (not judged: the band lies beyond
+    every track's ends)."""
+    X, Z = _columns(det, "x_m"), _columns(det, "z_m")
+    gx, gy = sides.camera.to_ground(X, Z)
+    ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], -1)
+    r = np.maximum(np.linalg.norm(ray, axis=1), 1e-9)
+    ray = ray / r[:, None]
+    rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in det["samples"]], np.float64)
+    if stock.body_width_m is not None:
+        lo = hi = stock.body_width_m / 2
+    else:
+        lo, hi = ANY_BODY_HALF_WIDTH_M
+    best, judged = None, False
+    for track_id, path in sides.tracks:
+        s, lat, h = path.nearest(gx, gy)
+        on = (s > path.chainage0_m + 1e-6) & (s < path.chainage_end_m - 1e-6)  # feet inside the track, not at its ends
+        if not np.any(on):
+            continue
+        judged = True
+        _, cam_lat, _ = path.nearest(sides.camera.x_m, sides.camera.y_m)
+        sign = np.sign(cam_lat) if abs(float(cam_lat)) >= lo else np.sign(np.median(lat[on]))  # the facing side
+        off = sign * lat[on]  # > 0: on the camera's side of the centre line
+        miss = np.maximum(lo - off, 0.0) + np.maximum(off - hi, 0.0)
+        normal = np.stack([-np.sin(h[on]), np.cos(h[on])], -1)
+        across = np.abs(np.sum(ray[on] * normal, axis=1))  # a range error moves the point along its ray
+        along = np.sqrt(np.maximum(1.0 - across**2, 0.0))  # a yaw error moves it across its ray
+        sigma = np.sqrt((rs[on] * across) ** 2 + sides.lateral_std_m**2 + (sides.yaw_std_rad * r[on] * along) ** 2
+                        + BODY_SWAY_M**2)
+        m, sg = float(np.median(miss)), float(np.median(sigma))
+        if m <= LINE_SIGMAS * sg:
+            return True, None
+        if best is None or m - LINE_SIGMAS * sg < best[0]:
+            width = f"{2 * lo:.2f} m" if lo == hi else f"{2 * lo:.1f} to {2 * hi:.1f} m"
+            best = (m - LINE_SIGMAS * sg, f"its side lies {m:.2f} m from where a body {width} wide on track "
+                                          f"{track_id!r} (the nearest) has its side (allowed {LINE_SIGMAS * sg:.2f} m)")
+    if not judged:
+        return False, None
+    return True, ("lateral", best[1])
+
+
+def _lateral_check(det: dict, limits: Limits, stock: StockCandidate):
+    if limits.line is not None:
+        judged, why = _line_check(det, limits.line, stock)
+        if judged:
+            return why
     x = float(np.median(_columns(det, "x_m")))
     z = float(np.median(_columns(det, "z_m")))
     # a track beside ours, or one diverging from it (at most max_track_heading from our heading) ahead
@@ -252,5 +321,5 @@ def scaled_detection(det: dict, factor: float) -> dict:
 
 def rejection(det: dict, stock: StockCandidate, cal: Calibration, limits: Limits) -> tuple[str, str] | None:
     """``(check, reason)`` of the first check (``CHECKS``) the detection fails, or None when it passes them all."""
-    return (_range_check(det) or _lateral_check(det, limits) or _height_check(det, stock, cal, limits)
+    return (_range_check(det) or _lateral_check(det, limits, stock) or _height_check(det, stock, cal, limits)
             or _length_check(det, stock) or _windows_check(det, stock))

@@ -31,6 +31,7 @@ class StockCandidate:
     window_pitch_m: float | None = None
     window_corner_radius_m: float | None = None
     window_bottom_above_rail_m: float | None = None
+    body_width_m: float | None = None  # where its side lies beside its track (the lateral check with a line)
     # as-built tolerances (the catalogue's ``*_tol_m``; these defaults are the schema's)
     window_height_tol_m: float = 0.01
     window_bottom_above_rail_tol_m: float = 0.06

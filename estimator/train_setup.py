@@ -9,13 +9,23 @@ from __future__ import annotations
 
 import numpy as np
 
+import dataclasses
+import hashlib
+import re
+
+from calib.config.files import load_line, read_config_text
 from calib.config.fleet import open_train_config, require_camera
 from calib.errors import InputError
+from calib.track_geometry import CameraOnTrack
 from estimator.bandgeometry import Calibration
 from estimator.pipeline import EstimatorSettings
+from estimator.plausibility import TrackSides
 from estimator.stock import StockCandidate
 
-__all__ = ["calibration_of", "settings_from_train_config"]
+__all__ = ["AT_PATTERN", "calibration_of", "settings_from_train_config", "track_sides_of"]
+
+#: ``--at TRACK:CHAINAGE_M[:up|down]``: where the camera train stands, and which way it faces
+AT_PATTERN = re.compile(r"^(?P<track>[^:]+):(?P<chainage>[-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)(?::(?P<facing>up|down))?$")
 
 
 def calibration_of(train, file: str) -> Calibration:
@@ -33,8 +43,34 @@ def calibration_of(train, file: str) -> Calibration:
                        roll_std_rad=float(np.radians(m.roll_std_deg or 0.0)))
 
 
-def settings_from_train_config(path, fleet_option=None, **options):
-    """``(settings, train)`` for ``estimate run`` from a train config file and its fleet's catalogue."""
+def track_sides_of(line_path, at: str, mounting) -> tuple[TrackSides, dict]:
+    """The line's tracks seen from the camera standing at ``at`` (``TRACK:CHAINAGE_M[:up|down]``), and the
+    line's record (``line_id``, ``sha256`` of the file, where the camera stands)."""
+    m = AT_PATTERN.match(at)
+    if m is None:
+        raise ValueError(f"--at: expected TRACK:CHAINAGE_M or TRACK:CHAINAGE_M:up|down, got {at!r}")
+    line = load_line(line_path).model
+    ids = [t.track_id for t in line.tracks]
+    if m["track"] not in ids:
+        raise InputError(f"{line_path}: tracks: no track {m['track']!r} (named by --at; tracks: {', '.join(ids)})")
+    track = line.track(m["track"])
+    chainage = float(m["chainage"])
+    if not track.start_chainage_m <= chainage <= track.end_chainage_m:
+        raise InputError(f"{line_path}: tracks[{ids.index(track.track_id)}]: --at chainage {chainage:g} m lies off track "
+                         f"{track.track_id!r} ({track.start_chainage_m:g} to {track.end_chainage_m:g} m)")
+    up = m["facing"] != "down"
+    camera = CameraOnTrack.on(track.path(), chainage, up, mounting.lateral_offset_m, float(np.radians(mounting.yaw_deg)))
+    sides = TrackSides(camera, tuple((t.track_id, t.path()) for t in line.tracks), mounting.lateral_offset_std_m,
+                       float(np.radians(mounting.yaw_std_deg)))
+    digest = hashlib.sha256(read_config_text(line_path).encode("utf-8")).hexdigest()
+    return sides, {"line_id": line.line_id, "sha256": digest, "track": track.track_id, "chainage_m": chainage,
+                   "facing": "up" if up else "down"}
+
+
+def settings_from_train_config(path, fleet_option=None, line=None, at=None, **options):
+    """``(settings, train, line_record)`` for ``estimate run`` from a train config file and its fleet's
+    catalogue; with ``line`` (a line file) and ``at`` (where the camera stands on it) the lateral check
+    takes the line's tracks (``line_record``: the line's id and hash; None without)."""
     loaded, fleet = open_train_config(path, fleet_option)
     require_camera(loaded)
     train = loaded.model
@@ -49,4 +85,8 @@ def settings_from_train_config(path, fleet_option=None, **options):
                                  pitch_in_service_std_deg=train.mounting.pitch_in_service_std_deg,
                                  max_lateral_offset_m=train.max_lateral_offset_m,
                                  max_track_heading_deg=train.max_track_heading_deg, **options)
-    return settings, train
+    record = None
+    if line is not None:
+        sides, record = track_sides_of(line, at, train.mounting)
+        settings = dataclasses.replace(settings, line=sides)
+    return settings, train, record

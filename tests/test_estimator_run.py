@@ -190,6 +190,42 @@ def test_the_summary_counts_rejected_bands_by_check_and_the_records_list_them(sc
     assert all(len(b["polygon"]) >= 4 and b["range_m"] > 0 for b in rej)
 
 
+def test_with_the_line_a_band_beside_no_track_is_rejected(scene_dir, train, fleet_dir, tmp_path):
+    # the single-car preset: the car on the track 4 m right of the camera's, as T2 of the example line lies of T1
+    line = fleet_dir / "lines" / "turnout-example.yaml"
+    ok = estimate("run", scene_dir, "--train-config", train, "--out", tmp_path / "a.jsonl", "--line", line, "--at", "T1:0",
+                  "--json")
+    s = json.loads(ok.stdout)
+    assert ok.exit_code == 0 and s["detections"] == 3 and s["rejected"] == 0
+    assert s["line"]["line_id"] == "turnout-example" and len(s["line"]["sha256"]) == 64 and s["line"]["track"] == "T1"
+    # said to stand on T2 instead: no track lies 4 m to its right (T1 lies 4 m to its left)
+    r = estimate("run", scene_dir, "--train-config", train, "--out", tmp_path / "b.jsonl", "--line", line, "--at", "T2:0",
+                 "--json")
+    s = json.loads(r.stdout)
+    assert s["detections"] == 0 and s["rejected_by_check"] == {"lateral": 3}
+    # facing down T2 at chainage 0, T1 lies to the right, 4 m: the car passes again
+    r = estimate("run", scene_dir, "--train-config", train, "--out", tmp_path / "c.jsonl", "--line", line, "--at",
+                 "T2:0:down", "--json")
+    assert json.loads(r.stdout)["detections"] == 3
+
+
+@pytest.mark.parametrize("args, code, message", [
+    (["--line", "LINE"], 2, "--line and --at"),
+    (["--at", "T1:0"], 2, "--line and --at"),
+    (["--line", "LINE", "--at", "T1"], 2, "TRACK:CHAINAGE_M"),
+    (["--line", "LINE", "--at", "T7:0"], 1, "no track 'T7'"),
+    (["--line", "LINE", "--at", "T1:900"], 1, "lies off track 'T1'"),
+])
+def test_line_options_that_do_not_fit_are_usage_or_input_errors(scene_dir, train, fleet_dir, tmp_path, args, code, message):
+    line = str(fleet_dir / "lines" / "turnout-example.yaml")
+    out = tmp_path / "r.jsonl"
+    r = estimate("run", scene_dir, "--train-config", train, "--out", out, *[line if a == "LINE" else a for a in args])
+    assert r.exit_code == code and message in r.stderr, r.stderr
+    if code == 1:
+        assert r.stderr.startswith(f"error: {line}:") and len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
 def test_uncalibrated_train_is_refused(scene_dir, fleet_dir, tmp_path):
     out = tmp_path / "r.jsonl"
     r = estimate("run", scene_dir, "--train-config", fleet_dir / "trains" / "TWL-EXAMPLE-B.yaml", "--out", out)

@@ -12,7 +12,7 @@ from conftest import snapshot
 
 def test_validate_and_list_the_shipped_fleet(fleet):
     out = fleet.json("validate")
-    assert out["ok"] is True and out["errors"] == [] and out["checked"] == {"rolling_stock": 1, "trains": 2, "targets": 4}
+    assert out["ok"] is True and out["errors"] == [] and out["checked"] == {"rolling_stock": 1, "trains": 2, "targets": 4, "lines": 1}
     rows = {r["train_id"]: r for r in fleet.json("list")["trains"]}
     assert rows["TWL-EXAMPLE-A"]["calibrated"] is True and rows["TWL-EXAMPLE-A"]["within_tolerance"] is True
     assert rows["TWL-EXAMPLE-B"]["attention"] == ["uncalibrated", "pitch not measured"]

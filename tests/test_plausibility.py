@@ -183,3 +183,78 @@ def test_a_detection_scaled_to_another_stock_scales_every_range_and_length():
         assert (b["u"], b["v_top"], b["v_bottom"]) == (a["u"], a["v_top"], a["v_bottom"])
     assert s["windows"] == {"runs": 6, "width_m": 1.5, "pitch_m": 2.1 * 1.25, "count": 9}
     assert s["side_line"]["x_m"] == 5.0 and d["samples"][0]["range_m"] != s["samples"][0]["range_m"]
+
+
+# ------------------------------------------------------------------ the lateral check with a line
+
+
+def _line_limits(at="T1:0", **mounting):
+    from dataclasses import replace
+
+    from calib.config.schema import Mounting
+    from estimator.train_setup import track_sides_of
+
+    sides, _ = track_sides_of(SHIPPED_LINE, at, Mounting(**mounting))
+    return replace(LIMITS, line=sides)
+
+
+SHIPPED_LINE = __import__("pathlib").Path(__file__).parents[1] / "fleet_configs/lines/turnout-example.yaml"
+WIDE = StockCandidate("s", 0.793, 9, window_width_m=1.2, window_pitch_m=2.1, window_corner_radius_m=0.12,
+                      window_bottom_above_rail_m=1.85, body_width_m=3.1)
+
+
+def test_with_the_line_a_side_must_lie_beside_one_of_its_tracks():
+    # the example line: T2 4 m right of T1 (the camera's). A 3.1 m body on T2 shows its side 2.45 m right
+    on_line = _line_limits()
+    assert rejection(band(x_m=2.45), WIDE, CAL, on_line) is None
+    for x in (5.5, -2.45, 4.0):  # a wall's panel, nothing on our left, T2's centre line
+        assert rejection(band(x_m=x), WIDE, CAL, LIMITS) is None  # the limit without a line lets them all pass
+        why = rejection(band(x_m=x), WIDE, CAL, on_line)
+        assert why[0] == "lateral" and "track" in why[1], (x, why)
+    # facing down the line, T2 lies on the left; a camera mounted 0.5 m right sees T2's side 0.5 m nearer
+    assert rejection(band(x_m=-2.45), WIDE, CAL, _line_limits("T1:200:down")) is None
+    assert rejection(band(x_m=2.45), WIDE, CAL, _line_limits("T1:200:down"))[0] == "lateral"
+    assert rejection(band(x_m=1.95), WIDE, CAL, _line_limits(lateral_offset_m=0.5)) is None
+    assert rejection(band(x_m=2.45), WIDE, CAL, _line_limits(lateral_offset_m=0.5, lateral_offset_std_m=0.0)) is None
+    assert rejection(band(x_m=2.95), WIDE, CAL, _line_limits(lateral_offset_m=0.5))[0] == "lateral"
+
+
+def test_the_line_tolerance_is_sigmas_of_the_cameras_offset_and_yaw_and_a_bodys_sway():
+    from estimator.plausibility import BODY_SWAY_M, LINE_SIGMAS
+
+    z = 30.0  # a band at one depth: its point's yaw error moves it about yaw_std * z across the track
+    yaw = np.radians(0.5)
+    lim = _line_limits(lateral_offset_std_m=0.1, yaw_std_deg=0.5)
+    x_side = 2.45
+    r = np.hypot(x_side, z)
+    # no range sigma: what is left of the point's lateral sigma, across the track
+    sigma = np.sqrt(0.1**2 + (yaw * r * z / r) ** 2 + BODY_SWAY_M**2)
+    # (outwards from T2's side: inwards, 1.1 m nearer the camera, lies near where a body on our own track,
+    # seen on a curve, has its side: that passes)
+    inside = band(x_m=x_side + 0.97 * LINE_SIGMAS * sigma, z0=z, z1=z, n=3, rel_sigma=0.0)
+    outside = band(x_m=x_side + 1.03 * LINE_SIGMAS * sigma, z0=z, z1=z, n=3, rel_sigma=0.0)
+    assert rejection(inside, WIDE, CAL, lim) is None
+    assert rejection(outside, WIDE, CAL, lim)[0] == "lateral"
+    # a range sigma rel * r moves the point along its ray: across the track by its share X / r, rel * X in all;
+    # at X = x_side + d the limit is d = K sqrt(sigma^2 + rel^2 (x_side + d)^2), a quadratic in d
+    rel, k = 0.05, LINE_SIGMAS
+    a, b, c = 1 - k**2 * rel**2, -2 * k**2 * rel**2 * x_side, -k**2 * (sigma**2 + rel**2 * x_side**2)
+    d = (-b + np.sqrt(b * b - 4 * a * c)) / (2 * a)
+    assert rejection(band(x_m=x_side + 0.98 * d, z0=z, z1=z, n=3, rel_sigma=rel), WIDE, CAL, lim) is None
+    assert rejection(band(x_m=x_side + 1.02 * d, z0=z, z1=z, n=3, rel_sigma=rel), WIDE, CAL, lim)[0] == "lateral"
+
+
+def test_a_stock_without_a_body_width_may_have_any_metro_bodys():
+    lim = _line_limits()
+    for x in (4.0 - 1.25, 4.0 - 1.65):  # 2.5 and 3.3 m wide bodies on T2
+        assert rejection(band(x_m=x), STOCK, CAL, lim) is None
+    assert rejection(band(x_m=4.0 - 0.6), STOCK, CAL, lim)[0] == "lateral"
+
+
+def test_a_band_beyond_every_modelled_track_is_judged_by_the_limit_without_a_line():
+    lim = _line_limits()
+    # T1 and T2 end at chainage 400: a band at 430-440 m ahead lies beyond them (but within the range limit)
+    far = band(x_m=2.45, z0=200.0, z1=210.0)
+    assert rejection(far, WIDE, CAL, lim) is None
+    beyond = band(x_m=2.45 + 2.0, z0=405.0, z1=410.0, rel_sigma=0.001)
+    assert rejection(beyond, WIDE, CAL, LIMITS) == rejection(beyond, WIDE, CAL, lim)

@@ -138,22 +138,24 @@ def test_a_plain_kalibr_target_file_loads(tmp_path):
 
 def test_newer_schema_version_is_refused(tmp_path):
     p = tmp_path / "s.yaml"
-    p.write_text("schema_version: 3\nstock_id: s\nname: n\nwindow_height_m: 0.8\n")
-    with pytest.raises(Exception, match=r"s.yaml:1: schema_version: is 3, newer than this tool reads \(2\)"):
+    p.write_text("schema_version: 4\nstock_id: s\nname: n\nwindow_height_m: 0.8\n")
+    with pytest.raises(Exception, match=r"s.yaml:1: schema_version: is 4, newer than this tool reads \(3\)"):
         load_stock(p)
 
 
-def test_a_version_1_stock_and_train_load_as_version_2_with_the_new_fields_at_their_defaults(tmp_path):
+def test_a_version_1_stock_and_train_load_as_version_3_with_the_new_fields_at_their_defaults(tmp_path):
     p = tmp_path / "s.yaml"
     p.write_text("schema_version: 1\nstock_id: s\nname: \"n\"\nwindow_height_m: 0.8\n")
     st = load_stock(p).model
-    assert st.schema_version == 2
+    assert st.schema_version == 3 and st.body_width_m is None
     assert (st.window_height_tol_m, st.window_bottom_above_rail_tol_m, st.window_width_tol_m, st.window_pitch_tol_m,
             st.window_corner_radius_tol_m) == (0.01, 0.06, 0.02, 0.01, 0.02)
     t = tmp_path / "t.yaml"
     t.write_text("schema_version: 1\ntrain_id: t\nstock: s\ntarget_stocks: [s]\n")
     tr = load_train(t).model
-    assert tr.schema_version == 2 and tr.mounting.height_above_rail_std_m == 0.05 and tr.max_lateral_offset_m == 8.0
+    assert tr.schema_version == 3 and tr.mounting.height_above_rail_std_m == 0.05 and tr.max_lateral_offset_m == 8.0
+    m = tr.mounting
+    assert (m.lateral_offset_m, m.lateral_offset_std_m, m.yaw_deg, m.yaw_std_deg) == (0.0, 0.03, 0.0, 0.2)
 
 
 def test_migrations_run_on_older_files(tmp_path, monkeypatch):
@@ -163,12 +165,12 @@ def test_migrations_run_on_older_files(tmp_path, monkeypatch):
         node.items["window_height_m"] = node.items.pop("window_h_m")
         return node
 
-    monkeypatch.setattr(files, "SCHEMA_VERSION", 3)
-    monkeypatch.setitem(MIGRATIONS, "rolling_stock", {1: MIGRATIONS["rolling_stock"][1], 2: v1_to_v2})
+    monkeypatch.setattr(files, "SCHEMA_VERSION", 4)
+    monkeypatch.setitem(MIGRATIONS, "rolling_stock", {**MIGRATIONS["rolling_stock"], 3: v1_to_v2})
     p = tmp_path / "s.yaml"
     p.write_text("schema_version: 1\nstock_id: s\nname: n\nwindow_h_m: 0.8\n")
     node = parse_config_text(p.read_text(), str(p), "rolling_stock")
-    assert node.items["schema_version"] == Scalar("3", False, 1)
+    assert node.items["schema_version"] == Scalar("4", False, 1)
     assert node.items["window_height_m"].text == "0.8"
 
 

@@ -15,6 +15,7 @@ from calib.config.schema import (
     MIGRATIONS,
     SCHEMA_VERSION,
     TARGET_TYPES,
+    Line,
     RollingStock,
     Train,
     WriteRecord,
@@ -28,6 +29,7 @@ __all__ = [
     "load_train",
     "load_stock",
     "load_target",
+    "load_line",
     "write_config",
     "config_kind",
     "utc_now_iso",
@@ -37,6 +39,7 @@ _HEADERS = {
     "train": "Train camera config: intrinsics, mounting, stocks it ranges against.",
     "rolling_stock": "Rolling stock: the window geometry that ranging relies on.",
     "target": "Calibration target (Kalibr's target format).",
+    "line": "Line: track geometry in a local ground frame, turnouts, protected zones, fixed occluders.",
 }
 
 
@@ -131,11 +134,18 @@ def load_target(path) -> Loaded:
     return _load(path, "target")
 
 
+def load_line(path) -> Loaded:
+    """Load ``lines/<line_id>.yaml``."""
+    return _load(path, "line", Line)
+
+
 def config_kind(model) -> str:
     if isinstance(model, Train):
         return "train"
     if isinstance(model, RollingStock):
         return "rolling_stock"
+    if isinstance(model, Line):
+        return "line"
     return "target"
 
 

@@ -5,6 +5,7 @@ Layout (docs/configuration.md)::
     <fleet>/rolling_stock/<stock_id>.yaml
     <fleet>/trains/<train_id>.yaml
     <fleet>/targets/<name>.yaml
+    <fleet>/lines/<line_id>.yaml
 
 The fleet directory is ``--fleet DIR``, else ``$FLEET_CONFIGS``, else
 ``./fleet_configs``; for a ``--train-config`` file it is the file's
@@ -24,6 +25,7 @@ from calib.config.errors import ConfigError, ConfigErrors
 from calib.config.fields import ModelInvalid, flatten, load_model, model_fields, to_plain, to_yaml
 from calib.config.files import (
     Loaded,
+    load_line,
     load_stock,
     load_target,
     load_train,
@@ -31,7 +33,7 @@ from calib.config.files import (
     utc_now_iso,
     write_config,
 )
-from calib.config.schema import HistoryEntry, Mounting, RollingStock, Train
+from calib.config.schema import HistoryEntry, Line, Mounting, RollingStock, Train
 from calib.config.strict_yaml import Mapping, Scalar, parse_yaml
 
 __all__ = [
@@ -118,6 +120,10 @@ class FleetDir:
     def targets_dir(self) -> Path:
         return self.root / "targets"
 
+    @property
+    def lines_dir(self) -> Path:
+        return self.root / "lines"
+
     def train_path(self, train_id: str) -> Path:
         return self.trains_dir / f"{train_id}.yaml"
 
@@ -141,6 +147,9 @@ class FleetDir:
 
     def target_files(self) -> list[Path]:
         return self._files(self.targets_dir)
+
+    def line_files(self) -> list[Path]:
+        return self._files(self.lines_dir)
 
     def stock_ids(self) -> list[str]:
         return [p.stem for p in self.stock_files()]
@@ -170,6 +179,8 @@ def _id_field(model) -> str | None:
         return "train_id"
     if isinstance(model, RollingStock):
         return "stock_id"
+    if isinstance(model, Line):
+        return "line_id"
     return None
 
 
@@ -203,7 +214,8 @@ def validate_fleet(fleet: FleetDir) -> tuple[list[ConfigError], list[ConfigError
     stocks: dict[str, Path] = {}
     broken: set[str] = set()  # files that exist but do not load: reported once, not again per reference
     trains: list[Loaded] = []
-    groups = ((fleet.stock_files(), load_stock), (fleet.train_files(), load_train), (fleet.target_files(), load_target))
+    groups = ((fleet.stock_files(), load_stock), (fleet.train_files(), load_train), (fleet.target_files(), load_target),
+              (fleet.line_files(), load_line))
     for files, loader in groups:
         seen: dict[str, Path] = {}
         for path in files:
@@ -223,7 +235,7 @@ def validate_fleet(fleet: FleetDir) -> tuple[list[ConfigError], list[ConfigError
                 stocks[loaded.model.stock_id] = path
             elif isinstance(loaded.model, Train):
                 trains.append(loaded)
-    for d in (fleet.stock_dir, fleet.trains_dir, fleet.targets_dir):
+    for d in (fleet.stock_dir, fleet.trains_dir, fleet.targets_dir, fleet.lines_dir):
         if d.is_dir():
             for p in sorted(d.iterdir()):
                 if p.is_file() and p.suffix not in _YAML_SUFFIXES and not p.name.startswith("."):

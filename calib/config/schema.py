@@ -5,7 +5,9 @@ Three kinds of file live in a fleet directory (docs/configuration.md):
 - ``rolling_stock/<stock_id>.yaml``: a ``RollingStock``;
 - ``trains/<train_id>.yaml``: a ``Train`` (its camera and mounting);
 - ``targets/<name>.yaml``: a calibration target in Kalibr's format
-  (``AprilGridTarget``, ``CheckerboardTarget``) or ``CharucoTarget``.
+  (``AprilGridTarget``, ``CheckerboardTarget``) or ``CharucoTarget``;
+- ``lines/<line_id>.yaml``: a ``Line`` (track geometry in a local ground frame,
+  turnouts, protected zones, fixed occluders).
 
 Loader, writer, template, JSON Schema, reference docs and validation all derive
 from these declarations (``calib.config.fields``). Units are in the names
@@ -19,7 +21,10 @@ import hashlib
 import json
 from dataclasses import dataclass
 
+import numpy as np
+
 from calib.camera import DIST_LENGTHS, CameraModel
+from calib.track_geometry import TrackPath, polygon_is_simple, wrap_angle
 from calib.config.fields import Model, spec_field
 
 __all__ = [
@@ -36,13 +41,20 @@ __all__ = [
     "CheckerboardTarget",
     "CharucoTarget",
     "TARGET_TYPES",
+    "GroundPoint",
+    "TrackPiece",
+    "Track",
+    "Turnout",
+    "Zone",
+    "FixedOccluder",
+    "Line",
     "ARUCO_DICTIONARIES",
     "MIGRATIONS",
 ]
 
 #: Version of the file formats written by this code. Older files are migrated
 #: on load by the functions in ``MIGRATIONS``; newer ones are refused.
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 ID_PATTERN = r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}"
 _ID_HELP = "must be 1-64 letters, digits, '_', '-' or '.', starting with a letter or digit"
@@ -85,6 +97,9 @@ class RollingStock(Model):
         "radius of the window's rounded corners (ranging corrects the edges they pull in)", default=None, unit="m",
         ge=0.0, le=0.5)
     car_length_m: float | None = spec_field("length of one car over couplers", default=None, unit="m", ge=5.0, le=40.0)
+    body_width_m: float | None = spec_field(
+        "width of the car body at the windows (version 3): where its side lies beside its track's centre line; "
+        "absent: the estimator allows any metro body's, 2.4 to 3.4 m", default=None, unit="m", ge=1.5, le=4.5)
     # as-built tolerances (version 2): how far a car of this stock may differ from the figures above; the
     # estimator's plausibility checks (docs/estimator.md) allow them on top of what it measures
     window_height_tol_m: float = spec_field(
@@ -197,6 +212,16 @@ class Mounting(Model):
         "how far the camera's pitch moves in service, one sigma (the body on its suspension: braking, load; "
         "a change of gradient); the estimator's height check allows it times the range", default=0.1, unit="deg",
         ge=0.0, le=2.0)
+    lateral_offset_m: float = spec_field(
+        "the optical centre's offset from its own track's centre line (version 3), positive to the right "
+        "(level frame X)", default=0.0, unit="m", abs_lt=3.0)
+    lateral_offset_std_m: float = spec_field("std dev of lateral_offset_m (its measurement and the body's sway)",
+                                             default=0.03, unit="m", ge=0.0, le=1.0)
+    yaw_deg: float = spec_field(
+        "the optical axis's heading against its own track's direction of travel (version 3), positive to the "
+        "right", default=0.0, unit="deg", abs_lt=30.0)
+    yaw_std_deg: float = spec_field("std dev of yaw_deg (its measurement and the body's yaw on its bogies)",
+                                    default=0.2, unit="deg", ge=0.0, le=5.0)
     method: str | None = spec_field("how pitch and roll were measured", default=None,
                                     choices=("plumb", "level", "manual"))
     measured_at: str | None = spec_field("UTC time of the pitch measurement", default=None, timestamp=True)
@@ -328,13 +353,227 @@ TARGET_TYPES = {"aprilgrid": AprilGridTarget, "checkerboard": CheckerboardTarget
 
 
 
-def _v1_to_v2(node):
-    """Version 2 adds fields that have defaults (stock tolerances, the camera's height sigma, the lateral
+def _same(node):
+    """A migration that changes nothing but the version: the new version's fields have defaults.
+
+    Version 2 adds fields that have defaults (stock tolerances, the camera's height sigma, the lateral
     limit): a version-1 file means the same with them at their defaults. The version goes up so that an
-    older tool refuses a file that uses them with one clear line ("newer than this tool reads")."""
+    older tool refuses a file that uses them with one clear line ("newer than this tool reads").
+    Version 3 adds the camera's lateral offset and yaw on its track (mounting) and the stock's body width,
+    and line files."""
     return node
 
 
+# ------------------------------------------------------------------- lines
+
+TURNOUT_MEET_TOL_M = 0.05  # a branch's end lies this close to the point of the track it leaves or joins
+TURNOUT_MEET_TOL_DEG = 0.5  # ... and runs parallel to it within this (a switch leaves tangentially)
+CROSSING_TOL_DEG = 0.5  # a turnout's 1:N: the branch's heading against the track within this of atan(1/N)
+
+
+@dataclass(frozen=True, kw_only=True)
+class GroundPoint(Model):
+    """A point in the line's ground frame (docs/conventions.md, "Ground frame")."""
+
+    x_m: float = spec_field("ground frame x", unit="m")
+    y_m: float = spec_field("ground frame y (to the left of x)", unit="m")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrackPiece(Model):
+    """One piece of a track's centre line: straight, or a circular arc."""
+
+    length_m: float = spec_field("length along the centre line", unit="m", gt=0.0, le=20000.0)
+    radius_m: float | None = spec_field(
+        "an arc's radius, positive when it curves to the left (towards increasing heading), negative to the "
+        "right; absent: straight", default=None, unit="m")
+
+    def check(self):
+        if self.radius_m is not None and abs(self.radius_m) < 50.0:
+            yield "radius_m", f"must be at least 50 m either way (tightest metro curves are about 60 m), got {self.radius_m}"
+
+    @property
+    def curvature_per_m(self) -> float:
+        return 0.0 if self.radius_m is None else 1.0 / self.radius_m
+
+
+@dataclass(frozen=True, kw_only=True)
+class Track(Model):
+    """A named track: where its centre line starts, its pieces, and its rail height."""
+
+    track_id: str = _id_field("track name, unique in the line")
+    start: GroundPoint = spec_field("the centre line's first point")
+    start_heading_deg: float = spec_field(
+        "direction of increasing chainage at the start, from ground x towards ground y", unit="deg", abs_lt=360.0)
+    start_chainage_m: float = spec_field("chainage at the start", default=0.0, unit="m")
+    pieces: tuple[TrackPiece, ...] = spec_field("the centre line's pieces in order of chainage", min_items=1)
+    rail_height_m: float = spec_field("height of the rail top above the ground frame's origin at the start",
+                                      default=0.0, unit="m", abs_lt=1000.0)
+    gradient_permille: float = spec_field("rise of the rail top per 1000 m of chainage (negative: falling)",
+                                          default=0.0, abs_lt=80.0)
+
+    def path(self) -> TrackPath:
+        """The centre line as geometry (``calib.track_geometry.TrackPath``)."""
+        return TrackPath(self.start.x_m, self.start.y_m, float(np.radians(self.start_heading_deg)),
+                         self.start_chainage_m, tuple((p.length_m, p.curvature_per_m) for p in self.pieces))
+
+    @property
+    def end_chainage_m(self) -> float:
+        return self.start_chainage_m + sum(p.length_m for p in self.pieces)
+
+    def rail_height_at(self, chainage_m):
+        return self.rail_height_m + (np.asarray(chainage_m, np.float64) - self.start_chainage_m) * self.gradient_permille / 1000.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class Turnout(Model):
+    """Where a branch track leaves (or joins) a track: a switch. A crossover is two turnouts, one at each
+    end of the branch that joins two tracks."""
+
+    turnout_id: str = _id_field("turnout name, unique in the line")
+    track: str = _id_field("the track the branch leaves or joins (a track_id of this line)")
+    chainage_m: float = spec_field("the switch's point on that track (where the branch meets it)", unit="m")
+    branch: str = _id_field("the branch track (a track_id of this line)")
+    branch_end: str = spec_field("which end of the branch meets the track", default="start", choices=("start", "end"))
+    ratio_n: float | None = spec_field(
+        "the crossing's 1:N (9 for a 1:9 turnout): the branch's heading against the track's, where it is "
+        "steepest, is atan(1/N); absent: not checked", default=None, gt=1.0, le=100.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Zone(Model):
+    """A protected zone: a track interval between fouling points, or a ground polygon."""
+
+    zone_id: str = _id_field("zone name, unique in the line")
+    description: str | None = spec_field("free text (what it protects)", default=None)
+    track: str | None = spec_field("the zone as an interval of this track (a track_id of this line)", default=None,
+                                   pattern=ID_PATTERN, pattern_help=_ID_HELP)
+    from_chainage_m: float | None = spec_field("the interval's first fouling point", default=None, unit="m")
+    to_chainage_m: float | None = spec_field("the interval's second fouling point", default=None, unit="m")
+    half_width_m: float = spec_field(
+        "half the zone's width about the track's centre line (the kinematic envelope)", default=1.9, unit="m",
+        gt=0.5, le=5.0)
+    polygon: tuple[GroundPoint, ...] = spec_field("the zone as a ground polygon (instead of a track interval)",
+                                                  default=())
+
+    def check(self):
+        interval = self.track is not None or self.from_chainage_m is not None or self.to_chainage_m is not None
+        if interval == bool(self.polygon):
+            yield "track", "give the zone either as a track interval (track, from_chainage_m, to_chainage_m) or as a polygon"
+            return
+        if interval:
+            for name in ("track", "from_chainage_m", "to_chainage_m"):
+                if getattr(self, name) is None:
+                    yield name, "required for a zone given as a track interval"
+            if self.from_chainage_m is not None and self.to_chainage_m is not None and self.to_chainage_m <= self.from_chainage_m:
+                yield "to_chainage_m", f"must exceed from_chainage_m ({self.from_chainage_m} m), got {self.to_chainage_m}"
+        elif not polygon_is_simple([(p.x_m, p.y_m) for p in self.polygon]):
+            yield "polygon", "must be a simple polygon: at least 3 corners, no crossing or touching edges, an area"
+
+
+@dataclass(frozen=True, kw_only=True)
+class FixedOccluder(Model):
+    """Something fixed that hides what is behind it from the camera: a pillar, a wall, a building."""
+
+    occluder_id: str = _id_field("occluder name, unique in the line")
+    kind: str = spec_field("what it is", default="pillar", choices=("pillar", "wall", "building", "structure"))
+    footprint: tuple[GroundPoint, ...] = spec_field("its outline on the ground (a simple polygon)", min_items=3)
+    top_m: float = spec_field("its top's height in the ground frame", unit="m", abs_lt=1000.0)
+
+    def check(self):
+        if not polygon_is_simple([(p.x_m, p.y_m) for p in self.footprint]):
+            yield "footprint", "must be a simple polygon: no crossing or touching edges, an area"
+
+
+@dataclass(frozen=True, kw_only=True)
+class Line(Model):
+    """A line's track geometry around its turnouts, in a local ground frame: tracks, turnouts, protected
+    zones, fixed occluders."""
+
+    schema_version: int = _version_field()
+    line_id: str = _id_field("line id; must match the file name")
+    name: str = spec_field("human-readable name")
+    ground_frame: str = spec_field(
+        "where the ground frame's origin is and where its x points (a survey mark, a track plan's datum)")
+    tracks: tuple[Track, ...] = spec_field("the tracks", min_items=1)
+    turnouts: tuple[Turnout, ...] = spec_field("switches between the tracks", default=())
+    zones: tuple[Zone, ...] = spec_field("protected zones", default=())
+    occluders: tuple[FixedOccluder, ...] = spec_field("known fixed occluders", default=())
+    source: str | None = spec_field("where the geometry comes from (track plan, survey)", default=None)
+    notes: str | None = spec_field("free text", default=None)
+    last_write: WriteRecord | None = spec_field("written by the tools", default=None, managed=True)
+
+    def track(self, track_id: str) -> Track:
+        for t in self.tracks:
+            if t.track_id == track_id:
+                return t
+        raise KeyError(track_id)
+
+    def check(self):
+        for name, items, key in (("tracks", self.tracks, "track_id"), ("turnouts", self.turnouts, "turnout_id"),
+                                 ("zones", self.zones, "zone_id"), ("occluders", self.occluders, "occluder_id")):
+            seen = set()
+            for i, it in enumerate(items):
+                v = getattr(it, key)
+                if v in seen:
+                    yield f"{name}[{i}].{key}", f"{v!r} is used twice"
+                seen.add(v)
+        tracks = {t.track_id: t for t in self.tracks}
+        known = ", ".join(tracks)
+        for i, z in enumerate(self.zones):
+            if z.track is None:
+                continue
+            t = tracks.get(z.track)
+            if t is None:
+                yield f"zones[{i}].track", f"no track {z.track!r} in this line (tracks: {known})"
+                continue
+            for name in ("from_chainage_m", "to_chainage_m"):
+                v = getattr(z, name)
+                if v is not None and not t.start_chainage_m <= v <= t.end_chainage_m:
+                    yield f"zones[{i}].{name}", (f"{v} m lies off track {t.track_id!r} (chainage {t.start_chainage_m:g} "
+                                                 f"to {t.end_chainage_m:g} m)")
+        for i, tu in enumerate(self.turnouts):
+            yield from self._turnout_problems(f"turnouts[{i}]", tu, tracks, known)
+
+    @staticmethod
+    def _turnout_problems(path: str, tu: Turnout, tracks: dict, known: str):
+        for name in ("track", "branch"):
+            if getattr(tu, name) not in tracks:
+                yield f"{path}.{name}", f"no track {getattr(tu, name)!r} in this line (tracks: {known})"
+                return
+        if tu.track == tu.branch:
+            yield f"{path}.branch", "must be another track than track"
+            return
+        t, b = tracks[tu.track], tracks[tu.branch]
+        if not t.start_chainage_m <= tu.chainage_m <= t.end_chainage_m:
+            yield f"{path}.chainage_m", (f"{tu.chainage_m} m lies off track {t.track_id!r} (chainage "
+                                         f"{t.start_chainage_m:g} to {t.end_chainage_m:g} m)")
+            return
+        tx, ty, th = (float(v) for v in t.path().pose(tu.chainage_m))
+        bs = b.start_chainage_m if tu.branch_end == "start" else b.end_chainage_m
+        bx, by, bh = (float(v) for v in b.path().pose(bs))
+        gap = float(np.hypot(bx - tx, by - ty))
+        if gap > TURNOUT_MEET_TOL_M:
+            yield f"{path}.chainage_m", (f"the branch {b.track_id!r}'s {tu.branch_end} lies {gap:.2f} m from track "
+                                         f"{t.track_id!r} at {tu.chainage_m:g} m: the tracks do not meet")
+            return
+        turn = float(np.degrees(abs(wrap_angle(bh - th))))
+        if min(turn, 180.0 - turn) > TURNOUT_MEET_TOL_DEG:
+            yield f"{path}.branch", (f"the branch {b.track_id!r} meets track {t.track_id!r} at {min(turn, 180 - turn):.2f} deg: "
+                                     f"a switch leaves its track tangentially (within {TURNOUT_MEET_TOL_DEG:g} deg)")
+            return
+        if tu.ratio_n is not None:
+            s = np.linspace(b.start_chainage_m, b.end_chainage_m, 201)
+            _, _, h = b.path().pose(s)
+            dev = np.abs(wrap_angle(h - bh))
+            steepest = float(np.degrees(np.max(np.minimum(dev, np.pi - dev))))
+            want = float(np.degrees(np.arctan(1.0 / tu.ratio_n)))
+            if abs(steepest - want) > CROSSING_TOL_DEG:
+                yield f"{path}.ratio_n", (f"1:{tu.ratio_n:g} crosses at {want:.2f} deg, but the branch turns at most "
+                                          f"{steepest:.2f} deg from its switch")
+
+
 #: ``MIGRATIONS[kind][n]`` turns a version-n mapping node into version n+1
-#: (kind: "train", "rolling_stock", "target").
-MIGRATIONS: dict[str, dict] = {"train": {1: _v1_to_v2}, "rolling_stock": {1: _v1_to_v2}, "target": {1: _v1_to_v2}}
+#: (kind: "train", "rolling_stock", "target", "line").
+MIGRATIONS: dict[str, dict] = {"train": {1: _same, 2: _same}, "rolling_stock": {1: _same, 2: _same},
+                               "target": {1: _same, 2: _same}, "line": {}}

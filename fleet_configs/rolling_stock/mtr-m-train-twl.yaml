@@ -1,7 +1,7 @@
 # Rolling stock: the window geometry that ranging relies on.
-# Schema version 2; field reference: docs/configuration.md.
+# Schema version 3; field reference: docs/configuration.md.
 # Comments are regenerated from the schema on each write: keep notes in a notes/description field.
-schema_version: 2  # file format version
+schema_version: 3  # file format version
 stock_id: "mtr-m-train-twl"  # stock id; must match the file name
 name: "MTR M-Train, Tsuen Wan Line"  # human-readable name
 window_height_m: 0.793  # [m] height of a side window (the ranging scale)

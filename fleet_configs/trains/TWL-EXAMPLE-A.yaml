@@ -1,7 +1,7 @@
 # Train camera config: intrinsics, mounting, stocks it ranges against.
-# Schema version 2; field reference: docs/configuration.md.
+# Schema version 3; field reference: docs/configuration.md.
 # Comments are regenerated from the schema on each write: keep notes in a notes/description field.
-schema_version: 2  # file format version
+schema_version: 3  # file format version
 train_id: "TWL-EXAMPLE-A"  # train id; must match the file name
 stock: "mtr-m-train-twl"  # this train's own stock (rolling_stock/<id>.yaml)
 target_stocks: ["mtr-m-train-twl"]  # stocks this train may range against
@@ -25,6 +25,10 @@ mounting:  # camera mounting
   height_above_rail_m: 3.5  # [m] optical centre above the rail top
   height_above_rail_std_m: 0.05  # [m] how far the optical centre's height moves in service, one sigma (suspension, wheel wear); the estimator's height check allows it
   pitch_in_service_std_deg: 0.1  # [deg] how far the camera's pitch moves in service, one sigma (the body on its suspension: braking, load; a change of gradient); the estimator's height check allows it times the range
+  lateral_offset_m: 0.0  # [m] the optical centre's offset from its own track's centre line (version 3), positive to the right (level frame X)
+  lateral_offset_std_m: 0.03  # [m] std dev of lateral_offset_m (its measurement and the body's sway)
+  yaw_deg: 0.0  # [deg] the optical axis's heading against its own track's direction of travel (version 3), positive to the right
+  yaw_std_deg: 0.2  # [deg] std dev of yaw_deg (its measurement and the body's yaw on its bogies)
   method: "manual"  # how pitch and roll were measured
   measured_at: "2026-12-01T10:30:00Z"  # UTC time of the pitch measurement
   intrinsics_id: "7de5df40ee0c"  # camera.intrinsics_id the pitch was measured with

@@ -1,7 +1,7 @@
 # Train camera config: intrinsics, mounting, stocks it ranges against.
-# Schema version 2; field reference: docs/configuration.md.
+# Schema version 3; field reference: docs/configuration.md.
 # Comments are regenerated from the schema on each write: keep notes in a notes/description field.
-schema_version: 2  # file format version
+schema_version: 3  # file format version
 train_id: "TWL-EXAMPLE-B"  # train id; must match the file name
 stock: "mtr-m-train-twl"  # this train's own stock (rolling_stock/<id>.yaml)
 target_stocks: ["mtr-m-train-twl"]  # stocks this train may range against
@@ -12,6 +12,10 @@ mounting:  # camera mounting
   height_above_rail_m: 3.5  # [m] optical centre above the rail top
   height_above_rail_std_m: 0.05  # [m] how far the optical centre's height moves in service, one sigma (suspension, wheel wear); the estimator's height check allows it
   pitch_in_service_std_deg: 0.1  # [deg] how far the camera's pitch moves in service, one sigma (the body on its suspension: braking, load; a change of gradient); the estimator's height check allows it times the range
+  lateral_offset_m: 0.0  # [m] the optical centre's offset from its own track's centre line (version 3), positive to the right (level frame X)
+  lateral_offset_std_m: 0.03  # [m] std dev of lateral_offset_m (its measurement and the body's sway)
+  yaw_deg: 0.0  # [deg] the optical axis's heading against its own track's direction of travel (version 3), positive to the right
+  yaw_std_deg: 0.2  # [deg] std dev of yaw_deg (its measurement and the body's yaw on its bogies)
 max_lateral_offset_m: 8.0  # [m] farthest left or right of the camera a target's side can be (level frame X at the band): no track lies beyond; a band ranged farther out is rejected
 max_track_heading_deg: 8.0  # [deg] the steepest a track in this train's area diverges from its own (a 1:9 turnout: 6.3 deg): at depth Z a target's side may lie max_lateral_offset_m + Z tan(this) to either side
 history: []  # earlier calibrations, oldest first

@@ -1,0 +1,211 @@
+"""Track geometry in a line's ground frame: straight pieces and circular arcs (pure: no I/O).
+
+The ground frame (docs/conventions.md, "Ground frame"): ``x_g``, ``y_g`` horizontal, ``z_g``
+up; a track's heading is the angle of its direction of increasing chainage from ``x_g``,
+positive towards ``y_g`` (counter-clockwise seen from above). A piece's curvature is positive
+when it curves to the left (towards increasing heading); a straight piece has curvature 0.
+
+A ``TrackPath`` is a track's centre line: where it starts (a point, a heading, a chainage)
+and its pieces in order. ``pose`` gives the point and heading at chainages, ``nearest`` the
+chainage and signed lateral offset (positive to the left) of ground points.
+
+``CameraOnTrack`` is where the ranging camera stands: on a track at a chainage, facing up
+(increasing chainage) or down, with its mounting's lateral offset and yaw; it maps the level
+frame's horizontal plane (X right, Z forward) into the ground frame and back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["TrackPath", "CameraOnTrack", "polygon_is_simple", "point_in_polygon", "wrap_angle"]
+
+
+def wrap_angle(a):
+    """Angles wrapped into [-pi, pi)."""
+    return (np.asarray(a, np.float64) + np.pi) % (2 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class TrackPath:
+    """A track's centre line: a start pose and pieces of constant curvature.
+
+    ``pieces``: ``(length_m, curvature_per_m)`` in order along increasing chainage.
+    """
+
+    x0_m: float
+    y0_m: float
+    heading0_rad: float
+    chainage0_m: float
+    pieces: tuple[tuple[float, float], ...]
+
+    def __post_init__(self) -> None:
+        if not self.pieces:
+            raise ValueError("a track needs at least one piece")
+        if any(length <= 0 for length, _ in self.pieces):
+            raise ValueError("every piece needs a positive length")
+        starts = [(self.x0_m, self.y0_m, self.heading0_rad)]
+        for length, k in self.pieces:
+            starts.append(_advance(*starts[-1], length, k))
+        object.__setattr__(self, "_starts", tuple(starts))
+
+    @property
+    def length_m(self) -> float:
+        return float(sum(length for length, _ in self.pieces))
+
+    @property
+    def chainage_end_m(self) -> float:
+        return self.chainage0_m + self.length_m
+
+    def pose(self, chainage_m):
+        """``(x_m, y_m, heading_rad)`` at chainages (arrays of their shape); beyond the ends the end pieces
+        are continued (callers clamp where that is wrong)."""
+        s = np.asarray(chainage_m, np.float64) - self.chainage0_m
+        x = np.empty_like(s)
+        y = np.empty_like(s)
+        h = np.empty_like(s)
+        edges = np.cumsum([0.0] + [length for length, _ in self.pieces])
+        idx = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, len(self.pieces) - 1)
+        for i, (_, k) in enumerate(self.pieces):
+            sel = idx == i
+            if np.any(sel):
+                x[sel], y[sel], h[sel] = _advance(*self._starts[i], s[sel] - edges[i], k)
+        return x, y, h
+
+    def nearest(self, x_m, y_m):
+        """``(chainage_m, lateral_m, heading_rad)`` of each ground point's foot on the track: the chainage
+        of the nearest centre-line point (clamped to the track), the signed distance to it (positive to
+        the left of the direction of increasing chainage) and the track's heading there."""
+        px = np.asarray(x_m, np.float64)
+        py = np.asarray(y_m, np.float64)
+        best_d = np.full(px.shape, np.inf)
+        best_s = np.zeros(px.shape)
+        edges = np.cumsum([0.0] + [length for length, _ in self.pieces])
+        for i, (length, k) in enumerate(self.pieces):
+            x0, y0, h0 = self._starts[i]
+            if abs(k) < 1e-12:
+                t = np.clip((px - x0) * np.cos(h0) + (py - y0) * np.sin(h0), 0.0, length)
+            else:
+                r = 1.0 / k  # signed: the centre lies to the left for k > 0
+                cx, cy = x0 - r * np.sin(h0), y0 + r * np.cos(h0)
+                # angle swept from the start, in the direction of travel
+                a0 = np.arctan2(y0 - cy, x0 - cx)
+                a = np.arctan2(py - cy, px - cx)
+                swept = wrap_angle((a - a0) * np.sign(k)) % (2 * np.pi)
+                span = length * abs(k)
+                # beyond the arc's end: the nearer end (over the unswept part of the circle)
+                past = swept > span
+                back = 2 * np.pi - swept
+                swept = np.where(past & (swept - span > back), 0.0, np.where(past, span, swept))
+                t = swept / abs(k)
+            fx, fy, _ = _advance(x0, y0, h0, t, k)
+            d = np.hypot(px - fx, py - fy)
+            better = d < best_d
+            best_d = np.where(better, d, best_d)
+            best_s = np.where(better, edges[i] + t, best_s)
+        s = best_s + self.chainage0_m
+        fx, fy, fh = self.pose(s)
+        lateral = -(px - fx) * np.sin(fh) + (py - fy) * np.cos(fh)
+        return s, lateral, fh
+
+
+@dataclass(frozen=True)
+class CameraOnTrack:
+    """The camera's optical centre and forward heading in the ground frame.
+
+    ``x_m, y_m``: the optical centre; ``heading_rad``: the level frame's Z axis (forward), from
+    ground x towards ground y. Level X (right) is then ``(sin h, -cos h)``, level Z ``(cos h, sin h)``.
+    """
+
+    x_m: float
+    y_m: float
+    heading_rad: float
+
+    @classmethod
+    def on(cls, path: TrackPath, chainage_m: float, facing_up: bool = True, lateral_offset_right_m: float = 0.0,
+           yaw_right_rad: float = 0.0) -> CameraOnTrack:
+        """A camera on ``path`` at ``chainage_m``, facing increasing chainage (``facing_up``) or decreasing,
+        its optical centre ``lateral_offset_right_m`` right of the centre line and its axis turned
+        ``yaw_right_rad`` to the right of the direction of travel."""
+        x, y, h = (float(v) for v in path.pose(chainage_m))
+        if not facing_up:
+            h += np.pi
+        h = float(wrap_angle(h))
+        right = np.array([np.sin(h), -np.cos(h)])
+        return cls(float(x + lateral_offset_right_m * right[0]), float(y + lateral_offset_right_m * right[1]),
+                   float(wrap_angle(h - yaw_right_rad)))
+
+    def to_ground(self, x_level, z_level):
+        """Ground ``(x_m, y_m)`` of level-frame horizontal points ``(X, Z)``."""
+        X = np.asarray(x_level, np.float64)
+        Z = np.asarray(z_level, np.float64)
+        c, s = np.cos(self.heading_rad), np.sin(self.heading_rad)
+        return self.x_m + X * s + Z * c, self.y_m - X * c + Z * s
+
+    def to_level(self, x_m, y_m):
+        """Level-frame ``(X, Z)`` of ground points."""
+        dx = np.asarray(x_m, np.float64) - self.x_m
+        dy = np.asarray(y_m, np.float64) - self.y_m
+        c, s = np.cos(self.heading_rad), np.sin(self.heading_rad)
+        return dx * s - dy * c, dx * c + dy * s
+
+
+def _advance(x0, y0, h0, t, k):
+    """The pose ``t`` metres on from ``(x0, y0, h0)`` along constant curvature ``k``."""
+    t = np.asarray(t, np.float64)
+    if abs(k) < 1e-12:
+        return x0 + t * np.cos(h0), y0 + t * np.sin(h0), h0 + 0.0 * t
+    h = h0 + k * t
+    return x0 + (np.sin(h) - np.sin(h0)) / k, y0 - (np.cos(h) - np.cos(h0)) / k, h
+
+
+def _segments_cross(p1, p2, q1, q2) -> bool:
+    """Whether closed segments p1-p2 and q1-q2 share a point."""
+    def orient(a, b, c):
+        v = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        return 0 if abs(v) < 1e-12 else (1 if v > 0 else -1)
+
+    def on(a, b, c):  # c on segment a-b, given collinear
+        return min(a[0], b[0]) - 1e-12 <= c[0] <= max(a[0], b[0]) + 1e-12 and \
+            min(a[1], b[1]) - 1e-12 <= c[1] <= max(a[1], b[1]) + 1e-12
+
+    o1, o2, o3, o4 = orient(p1, p2, q1), orient(p1, p2, q2), orient(q1, q2, p1), orient(q1, q2, p2)
+    if o1 != o2 and o3 != o4:
+        return True
+    return (o1 == 0 and on(p1, p2, q1)) or (o2 == 0 and on(p1, p2, q2)) or \
+        (o3 == 0 and on(q1, q2, p1)) or (o4 == 0 and on(q1, q2, p2))
+
+
+def polygon_is_simple(points) -> bool:
+    """Whether a closed polygon (``(n, 2)``, n >= 3, not repeating its first point) has no crossing or
+    touching edges other than neighbours at their shared corner, and a non-zero area."""
+    p = [tuple(map(float, q)) for q in points]
+    n = len(p)
+    if n < 3:
+        return False
+    area = 0.5 * sum(p[i][0] * p[(i + 1) % n][1] - p[(i + 1) % n][0] * p[i][1] for i in range(n))
+    if abs(area) < 1e-9:
+        return False
+    for i in range(n):
+        for j in range(i + 1, n):
+            if j == i + 1 or (i == 0 and j == n - 1):
+                continue  # neighbours share a corner
+            if _segments_cross(p[i], p[(i + 1) % n], p[j], p[(j + 1) % n]):
+                return False
+    return True
+
+
+def point_in_polygon(x_m, y_m, polygon) -> np.ndarray:
+    """Whether ground points lie inside a simple polygon (``(n, 2)``), by the even-odd rule."""
+    px = np.asarray(x_m, np.float64)
+    py = np.asarray(y_m, np.float64)
+    poly = np.asarray(polygon, np.float64)
+    inside = np.zeros(px.shape, bool)
+    for (x1, y1), (x2, y2) in zip(poly, np.roll(poly, -1, axis=0)):
+        crosses = (y1 > py) != (y2 > py)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xi = x1 + (py - y1) * (x2 - x1) / (y2 - y1)
+        inside ^= crosses & (px < xi)
+    return inside

@@ -1,0 +1,117 @@
+"""Line files (fleet_configs/lines): track geometry, strict loading, cross references, bad input.
+
+Expected positions are derived independently of ``calib.track_geometry``: an arc's points from its
+centre and angle, a crossover's lateral shift from its radius and crossing angle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from calib.config.files import load_line
+from calib.track_geometry import CameraOnTrack, TrackPath, point_in_polygon, polygon_is_simple
+from conftest import snapshot
+
+EXAMPLE = "lines/turnout-example.yaml"
+
+
+def test_an_arc_runs_on_its_circle_and_a_straight_on_its_line():
+    r = 190.0
+    path = TrackPath(10.0, -2.0, np.radians(30.0), 100.0, ((20.0, 0.0), (50.0, -1.0 / r)))
+    x, y, h = path.pose([100.0, 110.0, 120.0])
+    assert np.allclose(x, 10.0 + np.array([0, 10, 20]) * np.cos(np.radians(30)))
+    assert np.allclose(y, -2.0 + np.array([0, 10, 20]) * np.sin(np.radians(30)))
+    # the arc curves right: its centre lies r to the right of the straight's end
+    x0, y0 = x[2], y[2]
+    cx, cy = x0 + r * np.sin(np.radians(30)), y0 - r * np.cos(np.radians(30))
+    s = np.linspace(120.0, 170.0, 6)
+    ax, ay, ah = path.pose(s)
+    assert np.allclose(np.hypot(ax - cx, ay - cy), r)
+    assert np.allclose(ah, np.radians(30.0) - (s - 120.0) / r)
+    assert path.chainage_end_m == pytest.approx(170.0)
+
+
+def test_nearest_finds_the_foot_and_the_signed_offset_of_points_beside_the_track():
+    path = TrackPath(0.0, 0.0, 0.0, 0.0, ((30.0, 0.0), (40.0, 1.0 / 150.0), (30.0, 0.0)))
+    s = np.linspace(1.0, 99.0, 25)
+    x, y, h = path.pose(s)
+    for d in (2.5, -1.7):  # left (positive) and right of the direction of travel
+        fs, lat, fh = path.nearest(x - d * np.sin(h), y + d * np.cos(h))
+        assert np.allclose(fs, s, atol=1e-6) and np.allclose(lat, d) and np.allclose(fh, h)
+
+
+def test_the_camera_on_a_track_maps_its_level_frame_to_the_ground_and_back():
+    path = TrackPath(0.0, 0.0, 0.0, 0.0, ((100.0, 0.0),))
+    up = CameraOnTrack.on(path, 10.0)
+    assert np.allclose(up.to_ground(4.0, 20.0), (30.0, -4.0))  # 4 m right of x is -4 in y
+    down = CameraOnTrack.on(path, 10.0, facing_up=False)
+    assert np.allclose(down.to_ground(4.0, 20.0), (-10.0, 4.0))
+    off = CameraOnTrack.on(path, 10.0, lateral_offset_right_m=0.5, yaw_right_rad=np.radians(2.0))
+    assert (off.x_m, off.y_m) == pytest.approx((10.0, -0.5))
+    gx, gy = off.to_ground(0.0, 50.0)  # the axis turned 2 deg to the right
+    assert np.degrees(np.arctan2(gy + 0.5, gx - 10.0)) == pytest.approx(-2.0)
+    assert np.allclose(off.to_level(*off.to_ground([1.0, -3.0], [5.0, 70.0])), ([1.0, -3.0], [5.0, 70.0]))
+
+
+def test_simple_polygons_and_points_inside():
+    square = [(0, 0), (2, 0), (2, 1), (0, 1)]
+    assert polygon_is_simple(square)
+    assert not polygon_is_simple([(0, 0), (2, 1), (2, 0), (0, 1)])  # a bow tie
+    assert not polygon_is_simple([(0, 0), (1, 0), (2, 0)])  # no area
+    assert not polygon_is_simple([(0, 0), (4, 0), (4, 4), (2, 0), (0, 4)])  # a corner touching an edge
+    assert list(point_in_polygon([1.0, 3.0, 0.5], [0.5, 0.5, 1.5], square)) == [True, False, False]
+
+
+def test_the_example_line_is_a_1_in_9_crossover_between_tracks_4_m_apart(fleet_dir):
+    line = load_line(fleet_dir / EXAMPLE).model
+    x1 = line.track("X1")
+    x, y, _ = x1.path().pose([x1.start_chainage_m, x1.end_chainage_m])
+    assert y[0] == pytest.approx(0.0) and y[1] == pytest.approx(-4.0, abs=1e-3)
+    r, th = 190.0, np.arctan(1 / 9)
+    # two switch curves and the straight between: the advance along the tracks
+    advance = 2 * r * np.sin(th) + (4.0 - 2 * r * (1 - np.cos(th))) / np.tan(th)
+    assert x[1] - x[0] == pytest.approx(advance, abs=1e-3)
+    w2 = {t.turnout_id: t for t in line.turnouts}["W2"]
+    assert w2.chainage_m == pytest.approx(x[1], abs=1e-3)
+
+
+@pytest.mark.parametrize("old, new, field, message", [
+    ('track: "T2"\n    from_chainage_m', 'track: "T9"\n    from_chainage_m', "zones[1].track", "no track 'T9'"),
+    ('branch: "X1"\n    branch_end: "end"', 'branch: "X2"\n    branch_end: "end"', "turnouts[1].branch", "no track 'X2'"),
+    ("chainage_m: 117.0464", "chainage_m: 116.5", "turnouts[1].chainage_m", "do not meet"),
+    ("radius_m: 190.0", "radius_m: 150.0", "turnouts[1].chainage_m", "do not meet"),
+    ('branch_end: "start"\n    ratio_n: 9.0', 'branch_end: "start"\n    ratio_n: 12.0', "turnouts[0].ratio_n", "1:12"),
+    ("to_chainage_m: 122.0464", "to_chainage_m: 422.0", "zones[1].to_chainage_m", "lies off track 'T2'"),
+    ('zone_id: "T2-at-W2"', 'zone_id: "crossover"', "zones[1].zone_id", "used twice"),
+    ("      - x_m: 32.5\n        y_m: -1.85\n      - x_m: 32.5\n        y_m: -2.15",
+     "      - x_m: 32.5\n        y_m: -2.15\n      - x_m: 32.5\n        y_m: -1.85", "occluders[0].footprint", "simple polygon"),
+])
+def test_a_broken_line_fails_validation_naming_file_and_field_and_changes_nothing(fleet, old, new, field, message):
+    path = fleet.root / EXAMPLE
+    text = path.read_text()
+    assert text.count(old) == 1, old
+    path.write_text(text.replace(old, new))
+    before = snapshot(fleet.root)
+    out = fleet.json("validate", code=1)
+    errors = [e for e in out["errors"] if e["file"].endswith("turnout-example.yaml")]
+    assert errors and errors[0]["field"] == field and message in errors[0]["message"], out["errors"]
+    assert errors[0]["line"] is not None
+    assert snapshot(fleet.root) == before
+
+
+def test_a_zone_is_a_track_interval_or_a_polygon_not_both(fleet):
+    path = fleet.root / EXAMPLE
+    text = path.read_text()
+    path.write_text(text.replace("    half_width_m: 1.9\n    polygon: []\n  - zone_id: \"T2-at-W2\"",
+                                 "    half_width_m: 1.9\n    polygon: [{x_m: 0, y_m: 0}, {x_m: 1, y_m: 0}, {x_m: 1, y_m: 1}]\n"
+                                 "  - zone_id: \"T2-at-W2\""))
+    out = fleet.json("validate", code=1)
+    assert out["errors"][0]["field"] == "zones[0].track" and "either" in out["errors"][0]["message"]
+
+
+def test_the_line_schema_is_exported_and_documented(fleet):
+    schema = fleet.json("schema", "line")
+    assert {"tracks", "turnouts", "zones", "occluders", "ground_frame"} <= set(schema["properties"])
+    r = fleet("schema", "line", "--markdown")
+    assert r.exit_code == 0 and "radius_m" in r.stdout and "ratio_n" in r.stdout
