@@ -1,0 +1,239 @@
+"""Carriages tracked across frames along the line's tracks (pure: numpy and scipy; issue 18, item 3).
+
+Stage: ranges -> **tracks**. Each ranged band (one car) becomes an ``Observation`` in the
+line's ground frame: which of the line's tracks it lies beside, the chainage of its centre
+along that track with a sigma, and its side's lateral offset (``observe``). A ``Tracker``
+keeps one causal Kalman filter per carriage (no look-ahead: each frame's estimate uses that
+frame and the ones before it only):
+
+- state ``[s, v]``: the car's centre's chainage on its track and its speed along it
+  (positive towards increasing chainage), a constant-velocity model driven by white
+  acceleration of ``accel_std_mps2`` (process noise ``q = a^2 [[dt^4/4, dt^3/2], [dt^3/2,
+  dt^2]]``); the lateral offset of its side is a constant, averaged with its sigma;
+- association: each frame, observations on the same line track are matched to predicted
+  tracks by the Hungarian method on their Mahalanobis distance, gated at
+  ``gate_sigmas``; what matches nothing starts a tentative track;
+- a track is confirmed after ``confirm_hits`` hits within ``confirm_frames`` frames (until
+  then its evidence may make a zone unknown, never clear), survives frames unseen (a
+  pillar, a glare frame) with its id, and ends ``max_unseen_s`` after it was last seen;
+- its stock is decided over its whole life: each observation's candidate scores add to the
+  track's log-likelihoods (``stock_scores``), so that a far car ranged once as the other
+  stock at confidence 0.5 does not switch a car seen as one stock at confidence 1.0.
+
+The camera train stands still here (``--at``); its motion (odometry) is removed before
+observations are formed once it moves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, SEED_REL_SIGMA, TrackSides
+
+__all__ = ["Observation", "TrackerSettings", "CarTrack", "Tracker", "observe"]
+
+LOG_FLOOR = 1e-3  # a candidate score's floor in the stock log-likelihood (one frame cannot veto a stock)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """One ranged band in the ground frame, beside one of the line's tracks."""
+
+    det_id: int
+    track_id: str  # the line's track it lies beside
+    s_m: float  # chainage of the band's centre along that track
+    s_sigma_m: float
+    lateral_m: float  # the side's offset from the track's centre line (positive left)
+    lateral_sigma_m: float
+    whole: bool  # both ends of the band seen: its centre is the car's
+    stock_scores: tuple[tuple[str, float], ...] = ()
+
+
+def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
+            body_half_width_m: float = float(np.mean(ANY_BODY_HALF_WIDTH_M))) -> Observation | None:
+    """The detection as an observation: on the line's track whose centre line its samples lie a body's
+    half width from, most nearly, or None when its feet lie beyond every track's ends.
+
+    The centre's chainage: the midpoint of the samples' feet. A band cut by the image's border or an
+    occluder (no ``windows.length_m``) has its visible part's midpoint: its sigma then holds the half
+    of a car's band (``band_length_m``) the hidden part may be.
+    """
+    X = np.array([s["x_m"] for s in det["samples"]], np.float64)
+    Z = np.array([s["z_m"] for s in det["samples"]], np.float64)
+    rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in det["samples"]], np.float64)
+    gx, gy = sides.camera.to_ground(X, Z)
+    best = None
+    for track_id, path in sides.tracks:
+        s, lat, h = path.nearest(gx, gy)
+        inside = (s > path.chainage0_m + 1e-6) & (s < path.chainage_end_m - 1e-6)
+        if not np.all(inside):
+            continue
+        # a side lies a body's half width from its centre line, all along it: the track by the samples' median
+        # miss (a side parallel to one track, seen where a crossover leaves it, keeps that track's offset)
+        miss = float(np.median(np.abs(np.abs(lat) - body_half_width_m)))
+        if best is None or miss < best[0]:
+            best = (miss, track_id, s, lat, h)
+    if best is None:
+        return None
+    _, track_id, s, lat, h = best
+    ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], -1)
+    ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-9)
+    t = np.stack([np.cos(h), np.sin(h)], -1)
+    n = np.stack([-np.sin(h), np.cos(h)], -1)
+    r = np.hypot(gx - sides.camera.x_m, gy - sides.camera.y_m)
+    # the samples share their edge lines: their range errors move together (a scale along the rays)
+    s_sigma = float(np.median(rs * np.abs(np.sum(ray * t, axis=1))))
+    s_sigma = float(np.hypot(s_sigma, sides.yaw_std_rad * float(np.median(r * np.abs(np.sum(ray * n, axis=1))))))
+    whole = (det.get("windows") or {}).get("length_m") is not None
+    if not whole and band_length_m:
+        s_sigma = float(np.hypot(s_sigma, band_length_m / 2))
+    lat_sigma = float(np.hypot(np.median(rs * np.abs(np.sum(ray * n, axis=1))), sides.lateral_std_m))
+    stock = tuple((c["stock"], float(c["score"])) for c in det.get("candidates", ()))
+    if not stock and det.get("stock"):
+        stock = ((det["stock"], 1.0),)
+    return Observation(int(det.get("id", 0)), track_id, float((s.min() + s.max()) / 2), s_sigma,
+                       float(np.median(lat)), lat_sigma, whole, stock)
+
+
+@dataclass(frozen=True)
+class TrackerSettings:
+    """How tracks start, are confirmed and end; the process noise (docs/estimator.md, "Tracks")."""
+
+    accel_std_mps2: float = 0.6  # white acceleration along the track, one sigma (a metro train brakes at ~1 m/s^2)
+    initial_speed_std_mps: float = 15.0  # a new track's speed, one sigma (unknown: up to ~25 m/s in a turnout area)
+    gate_sigmas: float = 4.0  # Mahalanobis distance of an observation to a track's prediction, at most
+    confirm_hits: int = 3
+    confirm_frames: int = 5
+    max_unseen_s: float = 2.0
+
+
+@dataclass
+class CarTrack:
+    """One carriage's track: its state along a line track, and what it has been seen as."""
+
+    track_id: int
+    line_track: str
+    x: np.ndarray  # [s_m, v_mps]
+    P: np.ndarray  # its covariance (2x2)
+    lateral_m: float
+    lateral_var: float
+    last_seen_s: float
+    hits: list = field(default_factory=list)  # frames it was seen in (their numbers)
+    confirmed: bool = False
+    stock_loglik: dict = field(default_factory=dict)
+    stock_observations: int = 0  # observations that scored stocks
+
+    @property
+    def stock(self) -> str | None:
+        """The stock decided over the track's life (the greatest summed log-likelihood)."""
+        return max(self.stock_loglik, key=self.stock_loglik.get) if self.stock_loglik else None
+
+    def stock_scores(self) -> dict:
+        """The stocks' probabilities over the track's life (normalized likelihoods)."""
+        if not self.stock_loglik:
+            return {}
+        ll = np.array(list(self.stock_loglik.values()))
+        p = np.exp(ll - ll.max())
+        return dict(zip(self.stock_loglik, (p / p.sum()).round(4).tolist()))
+
+    def state(self) -> dict:
+        """The JSON-ready state (``tracks`` of a frame record)."""
+        return {"id": self.track_id, "line_track": self.line_track, "confirmed": self.confirmed,
+                "chainage_m": round(float(self.x[0]), 3), "chainage_sigma_m": round(float(np.sqrt(self.P[0, 0])), 3),
+                "speed_mps": round(float(self.x[1]), 3), "speed_sigma_mps": round(float(np.sqrt(self.P[1, 1])), 3),
+                "lateral_m": round(self.lateral_m, 3), "lateral_sigma_m": round(float(np.sqrt(self.lateral_var)), 3),
+                "last_seen_s": round(self.last_seen_s, 3), "stock": self.stock, "stock_scores": self.stock_scores()}
+
+
+class Tracker:
+    """Causal tracking of carriages along the line's tracks (see the module docstring)."""
+
+    def __init__(self, settings: TrackerSettings | None = None) -> None:
+        self.settings = settings or TrackerSettings()
+        self.tracks: list[CarTrack] = []
+        self._next_id = 0
+        self._time: float | None = None
+        self._frame = -1
+
+    def _predict(self, dt: float) -> None:
+        a2 = self.settings.accel_std_mps2**2
+        F = np.array([[1.0, dt], [0.0, 1.0]])
+        Q = a2 * np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]])
+        for tr in self.tracks:
+            tr.x = F @ tr.x
+            tr.P = F @ tr.P @ F.T + Q
+
+    def update(self, time_s: float, observations: list[Observation]) -> list[CarTrack]:
+        """Advance to ``time_s`` (seconds, non-decreasing), take this frame's observations; the live tracks."""
+        if self._time is not None and time_s < self._time:
+            raise ValueError(f"time runs backwards: {time_s} s after {self._time} s")
+        self._frame += 1
+        if self._time is not None:
+            self._predict(time_s - self._time)
+        self._time = time_s
+        unmatched = list(range(len(observations)))
+        for line_track in {o.track_id for o in observations}:
+            obs = [i for i in unmatched if observations[i].track_id == line_track]
+            trs = [k for k, t in enumerate(self.tracks) if t.line_track == line_track]
+            if not obs or not trs:
+                continue
+            cost = np.full((len(trs), len(obs)), np.inf)
+            for a, k in enumerate(trs):
+                t = self.tracks[k]
+                for b, i in enumerate(obs):
+                    o = observations[i]
+                    var = t.P[0, 0] + o.s_sigma_m**2
+                    cost[a, b] = (o.s_m - t.x[0]) ** 2 / var
+            gate = self.settings.gate_sigmas**2
+            big = 1e9
+            rows, cols = linear_sum_assignment(np.where(np.isfinite(cost) & (cost <= gate), cost, big))
+            for a, b in zip(rows, cols):
+                if cost[a, b] <= gate:
+                    self._correct(self.tracks[trs[a]], observations[obs[b]], time_s)
+                    unmatched.remove(obs[b])
+        for i in unmatched:
+            self._start(observations[i], time_s)
+        s = self.settings
+        for t in self.tracks:
+            recent = [f for f in t.hits if f > self._frame - s.confirm_frames]
+            t.confirmed = t.confirmed or len(recent) >= s.confirm_hits
+        self.tracks = [t for t in self.tracks if time_s - t.last_seen_s <= s.max_unseen_s]
+        return self.tracks
+
+    def _correct(self, t: CarTrack, o: Observation, time_s: float) -> None:
+        H = np.array([1.0, 0.0])
+        S = float(H @ t.P @ H) + o.s_sigma_m**2
+        K = t.P @ H / S
+        t.x = t.x + K * (o.s_m - t.x[0])
+        t.P = (np.eye(2) - np.outer(K, H)) @ t.P
+        w = 1.0 / o.lateral_sigma_m**2
+        t.lateral_m = (t.lateral_m / t.lateral_var + o.lateral_m * w) / (1.0 / t.lateral_var + w)
+        t.lateral_var = 1.0 / (1.0 / t.lateral_var + w)
+        t.last_seen_s = time_s
+        t.hits.append(self._frame)
+        self._add_stock(t, o)
+
+    def _start(self, o: Observation, time_s: float) -> None:
+        t = CarTrack(self._next_id, o.track_id, np.array([o.s_m, 0.0]),
+                     np.diag([o.s_sigma_m**2, self.settings.initial_speed_std_mps**2]), o.lateral_m,
+                     o.lateral_sigma_m**2, time_s, [self._frame])
+        self._next_id += 1
+        self._add_stock(t, o)
+        self.tracks.append(t)
+
+    @staticmethod
+    def _add_stock(t: CarTrack, o: Observation) -> None:
+        """Each observation's candidate scores into the track's log-likelihoods; a stock the observation
+        does not list scores ``LOG_FLOOR`` there (one that a track has not met starts with its floor for
+        every observation before)."""
+        if not o.stock_scores:
+            return
+        scores = dict(o.stock_scores)
+        for stock in set(scores) - set(t.stock_loglik):
+            t.stock_loglik[stock] = t.stock_observations * float(np.log(LOG_FLOOR))
+        for stock in t.stock_loglik:
+            t.stock_loglik[stock] += float(np.log(max(scores.get(stock, 0.0), LOG_FLOOR)))
+        t.stock_observations += 1

@@ -1,0 +1,143 @@
+"""Tracks across frames (estimator.tracking): a causal Kalman filter per carriage along the line's tracks.
+
+The detections here are made from a known motion: a car's side on track T2 of the example line, its
+samples placed on the side and then moved along their rays by one common relative range error a frame
+(the samples of a band share their edge lines), as the estimator's ranges err.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from calib.config.schema import Mounting
+from estimator.tracking import Observation, Tracker, TrackerSettings, observe
+from estimator.train_setup import track_sides_of
+
+LINE = Path(__file__).parents[1] / "fleet_configs/lines/turnout-example.yaml"
+SIDES, _ = track_sides_of(LINE, "T1:0", Mounting())
+BAND_M = 18.0
+FPS = 25.0
+
+
+def detection(s_centre, rel_error=0.0, n=30, lo=None, hi=None, stock=None, det_id=0):
+    """A band of a car on T2 (ground y = -4) with its side 1.55 m towards T1, centred at chainage ``s_centre``
+    (its visible part from ``lo`` to ``hi`` when given), every sample moved by ``rel_error`` along its ray."""
+    a = s_centre - BAND_M / 2 if lo is None else lo
+    b = s_centre + BAND_M / 2 if hi is None else hi
+    gx = np.linspace(a, b, n)
+    gy = np.full(n, -4.0 + 1.55)
+    X, Z = SIDES.camera.to_level(gx, gy)
+    X, Z = X * (1 + rel_error), Z * (1 + rel_error)
+    r = np.hypot(X, Z)
+    samples = [{"x_m": float(x), "z_m": float(z), "range_m": float(rr), "range_sigma_m": float(0.01 * rr)}
+               for x, z, rr in zip(X, Z, r)]
+    det = {"id": det_id, "samples": samples, "windows": {"length_m": BAND_M} if lo is None and hi is None else {}}
+    if stock:
+        det["candidates"] = [{"stock": k, "score": v} for k, v in stock.items()]
+    return det
+
+
+def test_an_observation_is_the_bands_centre_on_the_track_it_runs_beside():
+    o = observe(detection(80.0), SIDES, BAND_M)
+    assert o.track_id == "T2" and o.s_m == pytest.approx(80.0) and o.lateral_m == pytest.approx(1.55)
+    # a range error of 1 % moves the centre along its ray: about 0.8 m at 80 m, within a sigma of what it says
+    far = observe(detection(80.0, rel_error=0.01), SIDES, BAND_M)
+    assert abs(far.s_m - 80.0) == pytest.approx(0.8, abs=0.1) and far.s_sigma_m == pytest.approx(0.8, abs=0.15)
+    # a band cut by the frame's border: its visible part's centre, with half a band's doubt
+    cut = observe(detection(80.0, lo=75.0), SIDES, BAND_M)
+    assert cut.s_m == pytest.approx(82.0) and cut.s_sigma_m > BAND_M / 2
+    assert observe(detection(600.0), SIDES, BAND_M) is None  # beyond the line's tracks
+
+
+def _run(speed=-8.0, s0=120.0, frames=150, rel=0.01, seed=0, gap=()):
+    rng = np.random.default_rng(seed)
+    tr = Tracker()
+    truth, raw, est, ids = [], [], [], []
+    for k in range(frames):
+        t = k / FPS
+        s = s0 + speed * t
+        if k in gap:
+            tr.update(t, [])
+            continue
+        o = observe(detection(s, rel_error=float(rng.normal(0, rel))), SIDES, BAND_M)
+        tracks = tr.update(t, [o])
+        truth.append((s, speed))
+        raw.append(o.s_m)
+        (best,) = [x for x in tracks if x.last_seen_s == t]
+        est.append((best.x[0], best.x[1], np.sqrt(best.P[0, 0]), np.sqrt(best.P[1, 1])))
+        ids.append(best.track_id)
+    return np.array(truth), np.array(raw), np.array(est), ids
+
+
+def test_filtered_chainage_and_speed_beat_single_frames_and_their_sigmas_are_honest():
+    settled = slice(50, None)  # after two seconds
+    zs = []
+    for seed in range(4):
+        truth, raw, est, ids = _run(seed=seed)
+        rmse_raw = np.sqrt(np.mean((raw[settled] - truth[settled, 0]) ** 2))
+        rmse_f = np.sqrt(np.mean((est[settled, 0] - truth[settled, 0]) ** 2))
+        assert rmse_f < 0.5 * rmse_raw
+        assert np.sqrt(np.mean((est[settled, 1] - truth[settled, 1]) ** 2)) < 0.3
+        zs.append((est[settled, 0] - truth[settled, 0]) / est[settled, 2])
+        assert set(ids) == {0}
+    # the sigmas: not optimistic, and not so wide as to say nothing (the car keeps its speed here, the
+    # process noise allows it to brake: somewhat conservative)
+    assert 0.4 < np.sqrt(np.mean(np.concatenate(zs) ** 2)) < 1.3
+
+
+def test_a_car_hidden_for_a_few_frames_keeps_its_id():
+    _, _, _, ids = _run(gap=range(40, 48))
+    assert set(ids) == {0}
+
+
+def test_a_track_is_confirmed_after_three_hits_and_ends_when_unseen_too_long():
+    s = TrackerSettings()
+    tr = Tracker(s)
+    for k in range(3):
+        (t,) = tr.update(k / FPS, [observe(detection(100.0 - 0.3 * k), SIDES, BAND_M)])
+        assert t.confirmed == (k + 1 >= s.confirm_hits)
+    tr.update(2 / FPS + s.max_unseen_s - 0.01, [])
+    assert len(tr.tracks) == 1
+    tr.update(2 / FPS + s.max_unseen_s + 0.05, [])
+    assert tr.tracks == []
+    with pytest.raises(ValueError, match="backwards"):
+        tr.update(0.0, [])
+
+
+def test_two_cars_of_one_train_are_two_tracks_that_keep_their_ids():
+    tr = Tracker()
+    for k in range(60):
+        t = k / FPS
+        front = 100.0 - 6.0 * t
+        obs = [observe(detection(front + 11.4, det_id=0), SIDES, BAND_M),
+               observe(detection(front + 11.4 + 22.8, det_id=1), SIDES, BAND_M)]
+        if k % 2:
+            obs.reverse()  # the frame lists them in any order
+        tracks = tr.update(t, obs)
+    by_s = sorted(tracks, key=lambda x: x.x[0])
+    assert [x.track_id for x in by_s] == [0, 1]
+    assert all(abs(x.x[1] + 6.0) < 0.3 for x in by_s)
+
+
+def test_a_tracks_stock_is_decided_over_its_life_not_by_one_frame():
+    tr = Tracker()
+    for k in range(25):
+        scores = {"a": 1.0, "b": 0.0} if k % 8 else {"a": 0.5, "b": 0.5}
+        if k == 13:
+            scores = {"a": 0.2, "b": 0.8}  # one frame ranged as the other stock
+        (t,) = tr.update(k / FPS, [observe(detection(100.0 - 0.2 * k, stock=scores), SIDES, BAND_M)])
+        if k:  # (the first frame: a tie)
+            assert t.stock == "a"
+    assert t.stock_scores()["a"] > 0.99
+
+
+def test_observations_on_another_track_never_update_this_one():
+    tr = Tracker()
+    o = observe(detection(100.0), SIDES, BAND_M)
+    tr.update(0.0, [o])
+    other = Observation(5, "X1", 100.0, 0.5, 1.5, 0.1, True)
+    tracks = tr.update(0.04, [other])
+    assert sorted(t.line_track for t in tracks) == ["T2", "X1"]
