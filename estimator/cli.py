@@ -12,6 +12,7 @@ from typing import Annotated, Optional
 
 import typer
 
+from calib.captures import VIDEO_SUFFIXES
 from calib.cli_support import (
     InputError,
     JsonOpt,
@@ -65,6 +66,8 @@ def run(
                                                  "must lie beside one of its tracks (needs --at)")] = None,
     at: Annotated[Optional[str], typer.Option("--at", help="where the camera train stands on --line: TRACK:CHAINAGE_M, "
                                               "facing increasing chainage, or TRACK:CHAINAGE_M:down")] = None,
+    fps: Annotated[Optional[float], typer.Option("--fps", min=0.1, help="image inputs: their frame rate (frame n at n / fps "
+                                                 "s): with --line, carriages are tracked across frames")] = None,
     json_: JsonOpt = False,
 ):
     """Range every visible carriage in each frame; write results.jsonl (docs/estimator.md)."""
@@ -96,7 +99,9 @@ def run(
         elif workers == 0:
             workers = max(1, min(2, os.cpu_count() or 1))
         frames = iter_frames(inputs, max_frames, defer_images=workers > 1)
-        summary = run_frames(est, frames, out, annotate, workers, frame_budget_ms=frame_budget_ms)
+        if line is not None and fps is None and not any(is_live(i) or Path(i).suffix.lower() in VIDEO_SUFFIXES for i in inputs):
+            sys.stderr.write("note: image inputs have no time: give --fps to track carriages across frames\n")
+        summary = run_frames(est, frames, out, annotate, workers, frame_budget_ms=frame_budget_ms, fps=fps)
     summary.update({"ok": True, "train_id": train.train_id, "height_check": no_heights is None, "line": line_record,
                     "out": str(out), "segmenter": est.segmenter.name,
                     "range_model": range_model, "edges": edges, "annotate": annotate})

@@ -20,6 +20,7 @@ import cv2
 from calib.errors import InputError
 from estimator.annotate import AnnotationWriter, annotate_frame
 from estimator.pipeline import Estimator
+from estimator.tracking import Tracker, observe
 
 __all__ = ["run_frames"]
 
@@ -138,7 +139,7 @@ def _keeping_images(frames, images: dict):
 
 
 def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, workers: int = 1,
-               frame_budget_ms: float | None = None) -> dict:
+               frame_budget_ms: float | None = None, fps: float | None = None) -> dict:
     """Range every frame of ``frames`` (``estimator.sources.Frame``), write results (JSON lines) to ``out``.
 
     Unreadable frames, and frames that do not fit the calibration, are
@@ -146,7 +147,10 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     ``workers`` > 1 ranges frames in that many processes (throughput on
     several cores; results stay in order). ``frame_budget_ms``: each live
     frame's time budget (``Estimator.range``'s deadline; files have none: a
-    file run's results do not depend on the machine's load). Returns the
+    file run's results do not depend on the machine's load). With the line
+    (the estimator's ``settings.line``) and frame times (a video's, a live
+    source's, or, for images, ``fps``: frame n at n / fps s), each record
+    gets the carriages' ``tracks`` (``estimator.tracking``). Returns the
     run's summary (frames, detections, skipped, timings).
     """
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -159,6 +163,11 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     progress = None
     t_start = time.perf_counter()
     t_first = t_last = None
+    sides = est.settings.line
+    tracker = Tracker() if sides is not None else None
+    band_m = max((c.band_length_m or 0.0 for c in est.settings.stocks), default=0.0) or None
+    track_ids: set[int] = set()
+    untimed = 0
     with open(out, "w") as f:
         budget_s = None if frame_budget_ms is None else frame_budget_ms / 1e3
         for fr, result, dt, problem in _processed(est, frames, workers, budget_s):
@@ -173,8 +182,17 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             t_first = t_first or time.perf_counter()
             t_last = time.perf_counter()
             dets = result.detections
-            record = result.record(frame=fr.index, source=fr.source, time_s=fr.time_s, process_ms=round(dt * 1e3, 2),
-                                   **({"dropped_before": fr.dropped} if fr.dropped else {}))
+            time_s = fr.time_s if fr.time_s is not None else (fr.index / fps if fps else None)
+            extra = {"dropped_before": fr.dropped} if fr.dropped else {}
+            if tracker is not None:
+                if time_s is None:
+                    untimed += 1
+                else:
+                    obs = [o for o in (observe(d, sides, band_m) for d in dets) if o is not None]
+                    extra["tracks"] = [t.state() for t in tracker.update(time_s, obs)]
+                    track_ids.update(t["id"] for t in extra["tracks"] if t["confirmed"])
+            record = result.record(frame=fr.index, source=fr.source, time_s=time_s, process_ms=round(dt * 1e3, 2),
+                                   **extra)
             over_budget += result.budget is not None
             f.write(json.dumps(record, allow_nan=False) + "\n")
             if live:
@@ -205,4 +223,5 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     return {"frames": n, "detections": n_det, "unranged": n_cut, "rejected": sum(rejected.values()),
             "rejected_by_check": dict(sorted(rejected.items())), "skipped_frames": len(skipped), "skipped": skipped[:50],
             "dropped_stale_frames": dropped, "frames_over_budget": over_budget,
+            "confirmed_tracks": len(track_ids) if tracker is not None else None, "untimed_frames": untimed,
             "live": live, "workers": workers, "timings": timings}

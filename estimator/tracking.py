@@ -36,6 +36,8 @@ from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, SEED_REL_SIGMA, TrackS
 __all__ = ["Observation", "TrackerSettings", "CarTrack", "Tracker", "observe"]
 
 LOG_FLOOR = 1e-3  # a candidate score's floor in the stock log-likelihood (one frame cannot veto a stock)
+END_SIGMA_M = 0.15  # a whole band's centre from its two ends (a window's corner, a column each), one sigma
+WHOLE_SHARE = 0.9  # a band is a whole car's when it spans this share of the stock's band at least
 
 
 @dataclass(frozen=True)
@@ -57,9 +59,10 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
     """The detection as an observation: on the line's track whose centre line its samples lie a body's
     half width from, most nearly, or None when its feet lie beyond every track's ends.
 
-    The centre's chainage: the midpoint of the samples' feet. A band cut by the image's border or an
-    occluder (no ``windows.length_m``) has its visible part's midpoint: its sigma then holds the half
-    of a car's band (``band_length_m``) the hidden part may be.
+    The centre's chainage: the midpoint of the samples' feet, to ``END_SIGMA_M`` besides the ranges' sigma.
+    A band cut by the image's border or an occluder (no ``windows.length_m``, or shorter than
+    ``WHOLE_SHARE`` of the stock's ``band_length_m``) has its visible part's midpoint: its sigma then holds
+    the half of a car's band the hidden part may be.
     """
     X = np.array([s["x_m"] for s in det["samples"]], np.float64)
     Z = np.array([s["z_m"] for s in det["samples"]], np.float64)
@@ -87,7 +90,11 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
     # the samples share their edge lines: their range errors move together (a scale along the rays)
     s_sigma = float(np.median(rs * np.abs(np.sum(ray * t, axis=1))))
     s_sigma = float(np.hypot(s_sigma, sides.yaw_std_rad * float(np.median(r * np.abs(np.sum(ray * n, axis=1))))))
-    whole = (det.get("windows") or {}).get("length_m") is not None
+    # a band seen whole (both ends, neither cut by the frame nor hidden), as long as a car's: its centre is the
+    # car's, to about its ends' placing; else its visible part's centre, half a car's band off at worst
+    length = (det.get("windows") or {}).get("length_m")
+    whole = length is not None and (band_length_m is None or length >= WHOLE_SHARE * band_length_m)
+    s_sigma = float(np.hypot(s_sigma, END_SIGMA_M))
     if not whole and band_length_m:
         s_sigma = float(np.hypot(s_sigma, band_length_m / 2))
     lat_sigma = float(np.hypot(np.median(rs * np.abs(np.sum(ray * n, axis=1))), sides.lateral_std_m))
@@ -125,6 +132,7 @@ class CarTrack:
     confirmed: bool = False
     stock_loglik: dict = field(default_factory=dict)
     stock_observations: int = 0  # observations that scored stocks
+    detection: int | None = None  # the frame's detection it was seen as (its ``id``), None when unseen
 
     @property
     def stock(self) -> str | None:
@@ -141,7 +149,7 @@ class CarTrack:
 
     def state(self) -> dict:
         """The JSON-ready state (``tracks`` of a frame record)."""
-        return {"id": self.track_id, "line_track": self.line_track, "confirmed": self.confirmed,
+        return {"id": self.track_id, "line_track": self.line_track, "confirmed": self.confirmed, "detection": self.detection,
                 "chainage_m": round(float(self.x[0]), 3), "chainage_sigma_m": round(float(np.sqrt(self.P[0, 0])), 3),
                 "speed_mps": round(float(self.x[1]), 3), "speed_sigma_mps": round(float(np.sqrt(self.P[1, 1])), 3),
                 "lateral_m": round(self.lateral_m, 3), "lateral_sigma_m": round(float(np.sqrt(self.lateral_var)), 3),
@@ -174,6 +182,8 @@ class Tracker:
         if self._time is not None:
             self._predict(time_s - self._time)
         self._time = time_s
+        for t in self.tracks:
+            t.detection = None
         unmatched = list(range(len(observations)))
         for line_track in {o.track_id for o in observations}:
             obs = [i for i in unmatched if observations[i].track_id == line_track]
@@ -214,12 +224,13 @@ class Tracker:
         t.lateral_var = 1.0 / (1.0 / t.lateral_var + w)
         t.last_seen_s = time_s
         t.hits.append(self._frame)
+        t.detection = o.det_id
         self._add_stock(t, o)
 
     def _start(self, o: Observation, time_s: float) -> None:
         t = CarTrack(self._next_id, o.track_id, np.array([o.s_m, 0.0]),
                      np.diag([o.s_sigma_m**2, self.settings.initial_speed_std_mps**2]), o.lateral_m,
-                     o.lateral_sigma_m**2, time_s, [self._frame])
+                     o.lateral_sigma_m**2, time_s, [self._frame], detection=o.det_id)
         self._next_id += 1
         self._add_stock(t, o)
         self.tracks.append(t)

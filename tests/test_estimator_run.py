@@ -209,6 +209,33 @@ def test_with_the_line_a_band_beside_no_track_is_rejected(scene_dir, train, flee
     assert json.loads(r.stdout)["detections"] == 3
 
 
+def test_with_the_line_and_a_frame_rate_each_record_holds_the_carriages_tracks(tmp_path, train, fleet_dir):
+    # the single-car preset's car moves away from the camera, 6 m a frame: at 4 frames/s, 24 m/s
+    scene = tmp_path / "scene"
+    write_scene(scene, RIG, GEOMETRY, "single-car", 6, np.random.default_rng(3), fmt="jpg")
+    line = fleet_dir / "lines" / "turnout-example.yaml"
+    out = tmp_path / "r.jsonl"
+    r = estimate("run", scene, "--train-config", train, "--out", out, "--line", line, "--at", "T1:0", "--fps", 4,
+                 "--json")
+    s = json.loads(r.stdout)
+    assert r.exit_code == 0 and s["confirmed_tracks"] == 1 and s["untimed_frames"] == 0
+    recs = [json.loads(x) for x in out.read_text().splitlines()]
+    truth = [json.loads(x) for x in (scene / "truth.jsonl").read_text().splitlines()]
+    assert [rec["time_s"] for rec in recs] == pytest.approx([k / 4 for k in range(6)])
+    assert all(len(rec["tracks"]) == 1 and rec["tracks"][0]["id"] == 0 and rec["tracks"][0]["line_track"] == "T2"
+               for rec in recs)
+    assert [rec["tracks"][0]["confirmed"] for rec in recs] == [False, False, True, True, True, True]
+    assert recs[-1]["tracks"][0]["detection"] == recs[-1]["detections"][0]["id"]
+    # the car's speed along T2 from the truth's front positions (the along-track coordinate grows away from us)
+    fronts = [t["scene"]["front_m"] for t in truth]
+    v_true = (fronts[-1] - fronts[0]) / (5 / 4)
+    assert recs[-1]["tracks"][0]["speed_mps"] == pytest.approx(v_true, abs=1.5)
+    # without a frame rate, images have no time: no tracks, and a note says so
+    r = estimate("run", scene, "--train-config", train, "--out", out, "--line", line, "--at", "T1:0", "--json")
+    assert "--fps" in r.stderr and json.loads(r.stdout)["untimed_frames"] == 6
+    assert all("tracks" not in json.loads(x) for x in out.read_text().splitlines())
+
+
 @pytest.mark.parametrize("args, code, message", [
     (["--line", "LINE"], 2, "--line and --at"),
     (["--at", "T1:0"], 2, "--line and --at"),
