@@ -72,14 +72,15 @@ bench-peer: setup $(PEER_STAMP)
 	$(PEER)/bin/python benchmarks/peer_export.py out/bench-peer/yolov8n-seg.onnx
 	$(PY) benchmarks/bench_peer.py out/bench-peer/yolov8n-seg.onnx
 
-# The shipped segmentation model (estimator/models/bandnet, see its MODEL_CARD.md):
-# render the training set once (4 random-scene parts, 8 and 5 deg pitch, half of the
-# frames cluttered; kept in $(MODEL_DATA) and reused), then train. A stopped run
-# continues with `make model RESUME=--resume`. (out/model-data, if there, is the set
-# of the model before issue 17: no clutter.)
+# A candidate for the shipped segmentation model (estimator/models/bandnet, see its
+# MODEL_CARD.md): render the training set once (4 random-scene parts, 8 and 5 deg pitch,
+# half of the frames cluttered; kept in $(MODEL_DATA) and reused), then fine-tune the
+# shipped model on it. A stopped run continues with `make model RESUME=--resume`. The
+# model card says what the candidate scored and why the shipped model is still the one of
+# commit 72aad30 (trained by that commit's `make model` on its uncluttered set).
 MODEL_DATA   := out/model-data-v2
 MODEL_FRAMES ?= 500
-MODEL_OUT    ?= out/models/bandnet-shipped
+MODEL_OUT    ?= out/models/bandnet-candidate
 # fine-tuned from the model shipped before issue 17 (trained on the uncluttered set, out/model-data):
 # git show 72aad30:estimator/models/bandnet/model.onnx
 MODEL_INIT   ?= out/models/bandnet-v1.onnx

@@ -22,6 +22,13 @@ model and scored against its truth (``estimate eval``'s scores). Targets:
   ranged ``REPEAT`` times): cluttered p99 at most twice the twins' median,
   p99.9 at most 150 ms.
 
+The targets are read without a line file (the train config's lateral limit:
+any side within 8 m plus a diverging track's 8 deg). Each set is also ranged
+"with the line" (information, no target): each frame's line holds the camera's
+track and its target train's (from the frame's truth: what a surveyed line of
+that place would say), and a band's side must lie beside one of them
+(docs/lines.md).
+
 Figures are optimistic bounds: these are renders. Real footage has what no
 renderer of ours has thought of.
 """
@@ -32,17 +39,21 @@ import argparse
 import json
 import sys
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from targets import Target, add_readme_flag, finish  # noqa: E402
 
+from calib.track_geometry import CameraOnTrack, TrackPath  # noqa: E402
 from estimator.bandgeometry import Calibration  # noqa: E402
 from estimator.evaluate import score_scene  # noqa: E402
 from estimator.learned import SHIPPED_MODEL_DIR, ModelSegmenter  # noqa: E402
 from estimator.pipeline import Estimator, EstimatorSettings  # noqa: E402
+from estimator.plausibility import TrackSides  # noqa: E402
 from estimator.runner import run_frames  # noqa: E402
 from estimator.sources import iter_frames  # noqa: E402
 from estimator.stock import StockCandidate  # noqa: E402
@@ -126,6 +137,36 @@ def _run(d: Path, model: Path, repeat: int) -> tuple[dict, list[float]]:
     return score, times
 
 
+def _line_of(truth_frame: dict) -> TrackSides:
+    """The frame's line: the camera's own track and its target's, in a ground frame with x along the camera's
+    axis (level Z) and y to its left (level -X); the camera at the origin, heading 0."""
+    own = TrackPath(-100.0, 0.0, 0.0, -100.0, ((600.0, 0.0),))
+    tracks = [("own", own)]
+    t = truth_frame["scene"].get("track")
+    if truth_frame["scene"].get("has_train") and t:
+        h = -np.radians(t["heading_deg"])  # level heading: from Z towards X (right), ground's from x towards y (left)
+        x0, y0 = t["z_m"] - 300.0 * np.cos(h), -t["x_m"] - 300.0 * np.sin(h)
+        tracks.append(("target", TrackPath(float(x0), float(y0), float(h), 0.0, ((600.0, 0.0),))))
+    return TrackSides(CameraOnTrack(0.0, 0.0, 0.0), tuple(tracks))
+
+
+def _run_with_lines(d: Path, model: Path) -> dict:
+    """Scores of a set, each frame ranged once in this process with its own line (``_line_of``)."""
+    truth = [json.loads(x) for x in (d / "truth.jsonl").read_text().splitlines()]
+    cam = truth[0]["camera"]
+    rig = default_rig(cam["pitch_deg"])
+    base = EstimatorSettings(Calibration(rig.camera, rig.pitch_rad, rig.roll_rad), STOCK,
+                             camera_height_above_rail_m=cam["height_above_rail_m"])
+    est = Estimator(base, ModelSegmenter(model, threads=2))
+    recs = []
+    for t in truth:
+        est.settings = replace(base, line=_line_of(t))
+        recs.append(est.process(cv2.imread(str(d / t["file"]))).record(source=str(d / t["file"])))
+    score = score_scene(d / "truth.jsonl", recs)
+    score["frames"] = len(truth)
+    return score
+
+
 def _pct(times, q) -> float:
     return float(np.percentile(times, q)) if times else float("nan")
 
@@ -170,6 +211,15 @@ def main() -> int:
     for name, p in pooled.items():
         lines.append(f"| {name} | {p['frames']} | {p['recall']:.3f} | {p['phantoms_per_frame']:.3f} | {p['rmse_m']:.3f} "
                      f"| {p['p50_ms']:.1f} / {p['p99_ms']:.1f} / {p['p999_ms']:.1f} / {p['max_ms']:.1f} |")
+    lines += ["", "With the line (information: each frame's line holds the camera's track and its target's):", "",
+              "| set | frames | recall | phantoms a frame | RMSE (m) |", "|---|---|---|---|---|"]
+    for name in ("cluttered", "twins", "daylight"):
+        sc = [_run_with_lines(args.data / name / f"pitch{pitch:g}", args.model) for pitch in PITCHES]
+        n, truth = sum(x["frames"] for x in sc), sum(x.get("truth_bands", 0) for x in sc)
+        m = sum(x.get("samples", 0) for x in sc)
+        rmse = float(np.sqrt(sum(x.get("rmse_m", 0.0) ** 2 * x.get("samples", 0) for x in sc) / m)) if m else float("nan")
+        lines.append(f"| {name} | {n} | {sum(x.get('found_bands', 0) for x in sc) / truth if truth else float('nan'):.3f} "
+                     f"| {sum(x['false_positives'] for x in sc) / n:.3f} | {rmse:.3f} |")
     c, t, d = pooled["cluttered"], pooled["twins"], pooled["daylight"]
     targets = [
         Target("cluttered: phantom bands a frame", c["phantoms_per_frame"], "<=", PHANTOMS_MAX, "", "issue 17", ".3f"),
@@ -182,6 +232,7 @@ def main() -> int:
                "issue 17", ".2f"),
         Target("cluttered: process_ms p99.9", c["p999_ms"], "<=", P999_MAX_MS, "ms", "issue 17", ".1f"),
     ]
+    print("\n".join(lines))
     return finish("bench_clutter", "\n".join(lines), targets, readme=not args.no_readme,
                   note=f"model {args.model}, frames from {args.data}, {args.repeat} timed runs a frame")
 
