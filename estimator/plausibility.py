@@ -57,13 +57,15 @@ from calib.track_geometry import CameraOnTrack, TrackPath
 from estimator.bandgeometry import Calibration
 from estimator.stock import StockCandidate
 
-__all__ = ["CHECKS", "MAX_RANGE_M", "MAX_REL_SIGMA", "Limits", "TrackSides", "edge_heights_above_rail_m", "rejection",
+__all__ = ["CHECKS", "MAX_RANGE_M", "MAX_REL_SIGMA", "Limits", "TrackSides", "edge_heights_above_rail_m", "height_rejection",
+           "rejection",
            "scaled_detection", "windows_seen"]
 
 CHECKS = ("range", "lateral", "height", "length", "windows")
 MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
 MAX_REL_SIGMA = 0.2  # a range less certain than this is no range
 HEIGHT_SIGMAS = 4.0
+HEIGHT_COLUMNS = 24  # the height check's medians are taken over this many of a band's columns at most
 LINE_SIGMAS = 4.0
 BODY_SWAY_M = 0.05  # a body's lateral play about its track's centre line (wheelsets, wear, suspension), one sigma
 ANY_BODY_HALF_WIDTH_M = (1.2, 1.7)  # a stock without body_width_m: any metro body's, 2.4 to 3.4 m wide
@@ -207,16 +209,29 @@ def _rel_sigma(det: dict) -> float:
 
 
 def _height_check(det: dict, stock: StockCandidate, cal: Calibration, limits: Limits):
+    return height_rejection(_columns(det, "u"), _columns(det, "v_top"), _columns(det, "v_bottom"),
+                            _columns(det, "range_m"), _rel_sigma(det), stock, cal, limits)
+
+
+def height_rejection(u, v_top, v_bottom, range_m, rel_sigma: float, stock: StockCandidate, cal: Calibration,
+                     limits: Limits) -> tuple[str, str] | None:
+    """The height check on a band's columns (``u``, edge rows, ranges; the range's relative sigma): also a
+    first look before the corner model (``estimator.pipeline``). None when it passes or cannot run."""
     cam_h, bottom = limits.camera_height_above_rail_m, stock.window_bottom_above_rail_m
     if cam_h is None or bottom is None:
         return None
-    u, rng = _columns(det, "u"), _columns(det, "range_m")
-    rel = _rel_sigma(det)
+    rng = np.asarray(range_m, np.float64)
+    # medians over the band's columns: HEIGHT_COLUMNS of them, evenly spread, tell the same (and a ray costs an
+    # undistortion each)
+    sub = np.unique(np.linspace(0, len(rng) - 1, min(len(rng), HEIGHT_COLUMNS)).astype(int))
+    u, v_top, v_bottom, rng = (np.asarray(a, np.float64)[sub] for a in (u, v_top, v_bottom, rng))
+    rel = rel_sigma
     worst = None
-    for key, nominal, tol in (("v_bottom", bottom, stock.window_bottom_above_rail_tol_m),
-                              ("v_top", bottom + stock.window_height_m,
-                               stock.window_bottom_above_rail_tol_m + stock.window_height_tol_m)):
-        h = edge_heights_above_rail_m(cal, u, _columns(det, key), rng, cam_h)
+    n = len(u)
+    both = edge_heights_above_rail_m(cal, np.r_[u, u], np.r_[v_bottom, v_top], np.r_[rng, rng], cam_h)  # one undistortion
+    for h, key, nominal, tol in ((both[:n], "v_bottom", bottom, stock.window_bottom_above_rail_tol_m),
+                                 (both[n:], "v_top", bottom + stock.window_height_m,
+                                  stock.window_bottom_above_rail_tol_m + stock.window_height_tol_m)):
         r, below = float(np.median(rng)), float(np.median(cam_h - h))  # range, and how far the edge lies below the camera
         # the range's sigma moves the edge's depth below the camera with it; the pitch's sigmas (the
         # measurement's, and the body's on its suspension in service) tilt the ray
