@@ -112,6 +112,14 @@ def run(
             f"-> {out}; {summary['timings']['frames_per_s']:.1f} frames/s")
 
 
+@app.command("schema")
+def schema_(json_: JsonOpt = False):
+    """The JSON Schema of a results record (one frame of `estimate run --out`; estimator/records.py)."""
+    from estimator.records import FRAME_RECORD
+
+    emit_json(FRAME_RECORD)
+
+
 @app.command("train")
 def train_(
     data: Annotated[list[Path], typer.Option("--data", help="a YOLO segmentation dataset (images/, labels/ with train/val/test); repeat to train on several")],

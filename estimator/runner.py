@@ -9,6 +9,7 @@ from __future__ import annotations
 import itertools
 import json
 import multiprocessing
+import os
 import sys
 import threading
 import time
@@ -20,6 +21,7 @@ import cv2
 from calib.errors import InputError
 from estimator.annotate import AnnotationWriter, annotate_frame
 from estimator.pipeline import Estimator
+from estimator.records import VALIDATE_ENV, problems
 from estimator.tracking import Tracker, observe
 
 __all__ = ["run_frames"]
@@ -168,6 +170,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     band_m = max((c.band_length_m or 0.0 for c in est.settings.stocks), default=0.0) or None
     track_ids: set[int] = set()
     untimed = 0
+    check_records = bool(os.environ.get(VALIDATE_ENV))  # the test suite's: every record against its schema
     with open(out, "w") as f:
         budget_s = None if frame_budget_ms is None else frame_budget_ms / 1e3
         for fr, result, dt, problem in _processed(est, frames, workers, budget_s):
@@ -194,6 +197,10 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             record = result.record(frame=fr.index, source=fr.source, time_s=time_s, process_ms=round(dt * 1e3, 2),
                                    **extra)
             over_budget += result.budget is not None
+            if check_records:
+                bad = problems(record)
+                if bad:
+                    raise AssertionError(f"{fr.source}: the record departs from estimator.records: {'; '.join(bad[:5])}")
             f.write(json.dumps(record, allow_nan=False) + "\n")
             if live:
                 f.flush()

@@ -1,6 +1,7 @@
 import contextlib
 import io
 import json
+import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -9,6 +10,10 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED_FLEET = REPO / "fleet_configs"
+
+# every results record a test makes (estimate run, in process or in a subprocess) is checked against
+# estimator.records' schema as it is written
+os.environ["ESTIMATOR_VALIDATE_RECORDS"] = "1"
 
 
 @pytest.fixture

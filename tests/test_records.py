@@ -1,0 +1,78 @@
+"""The results record's schema (estimator.records): what estimate run writes conforms, and departures are named."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import pytest
+
+from conftest import run_cli
+from estimator.cli import app
+from estimator.records import FRAME_RECORD, VALIDATE_ENV, problems
+
+DET = {"id": 0, "score": 0.9, "polygon": [[1.0, 2.0], [3.0, 2.0], [3.0, 4.0]], "stock": "s", "window_height_m": 0.793,
+       "range_m": 31.5, "range_sigma_m": 0.04, "side_line": {"x_m": 2.45, "z_m": 0.0, "heading_deg": 0.0},
+       "samples": [{"u": 1.0, "v_top": 2.0, "v_bottom": 4.0, "range_m": 31.5, "range_sigma_m": 0.04, "x_m": 2.4,
+                    "z_m": 31.4}], "windows": {"runs": 9, "count": 9}}
+RECORD = {"frame": 0, "source": "f.jpg", "time_s": None, "process_ms": 20.0, "detections": [DET], "unranged": [],
+          "rejected": [{"id": 1, "score": 0.5, "polygon": [[0, 0], [1, 0], [1, 1]], "range_m": 9.0, "check": "height",
+                        "reason": "r"}], "warnings": []}
+
+
+def test_a_record_as_documented_conforms():
+    assert problems(RECORD) == []
+    assert json.loads(json.dumps(FRAME_RECORD))["$defs"]["detection"]["required"][0] == "id"
+
+
+@pytest.mark.parametrize("change, where", [
+    (lambda r: r.pop("warnings"), "'warnings' is missing"),
+    (lambda r: r.update(extra=1), "'extra' is not a field"),
+    (lambda r: r["detections"][0].update(range_m=-1.0), "$.detections[0].range_m: -1.0 is not above 0"),
+    (lambda r: r["detections"][0]["samples"][0].update(x_m="2"), "$.detections[0].samples[0].x_m: expected number"),
+    (lambda r: r["detections"][0]["samples"][0].update(z_m=float("nan")), "samples[0].z_m: expected number"),
+    (lambda r: r["rejected"][0].update(check="colour"), "is not one of"),
+    (lambda r: r["detections"][0].update(polygon=[[1, 2]]), "1 items, at least 3"),
+    (lambda r: r["detections"][0]["side_line"].update(heading_deg=91.0), "above 90"),
+    (lambda r: r.update(frame=True), "$.frame: expected integer"),
+    (lambda r: r.update(time_s="0"), "$.time_s: expected number or null"),
+])
+def test_a_departure_is_named_with_its_path(change, where):
+    r = copy.deepcopy(RECORD)
+    change(r)
+    found = problems(r)
+    assert any(where in p for p in found), found
+
+
+def test_the_suite_checks_every_record_estimate_run_writes():
+    import os
+
+    assert os.environ.get(VALIDATE_ENV) == "1"
+
+
+def test_estimate_schema_prints_the_schema():
+    r = run_cli(app, "estimate", ["schema", "--json"])
+    assert r.exit_code == 0 and json.loads(r.stdout) == FRAME_RECORD
+
+
+def test_a_record_that_departs_stops_the_run_under_the_suite(tmp_path, monkeypatch):
+    import numpy as np
+
+    from estimator import pipeline
+    from sim.dataset import write_scene
+    from sim.rig import default_rig
+    from sim.scene import TrainGeometry
+
+    scene = tmp_path / "s"
+    write_scene(scene, default_rig(8.0), TrainGeometry(window_height_m=0.793), "single-car", 1,
+                np.random.default_rng(3), fmt="jpg")
+    real = pipeline.FrameResult.record
+    monkeypatch.setattr(pipeline.FrameResult, "record", lambda self, **f: {**real(self, **f), "colour": "red"})
+    from calib.config.files import load_train
+    from conftest import SHIPPED_FLEET
+
+    train = SHIPPED_FLEET / "trains" / "TWL-EXAMPLE-A.yaml"
+    assert load_train(train).model.camera is not None
+    with pytest.raises(AssertionError, match="'colour' is not a field"):
+        run_cli(app, "estimate", ["run", str(scene), "--train-config", str(train), "--out", str(tmp_path / "r.jsonl"),
+                                  "--workers", "1"])
