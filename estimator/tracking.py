@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, SEED_REL_SIGMA, TrackSides
+from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, SEED_REL_SIGMA, TrackSides
 
 __all__ = ["Observation", "TrackerSettings", "CarTrack", "Tracker", "observe"]
 
@@ -52,12 +52,20 @@ class Observation:
     lateral_sigma_m: float
     whole: bool  # both ends of the band seen: its centre is the car's
     stock_scores: tuple[tuple[str, float], ...] = ()
+    track_probabilities: tuple[tuple[str, float], ...] = ()  # (line track, probability) of every track it may be on
 
 
 def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
-            body_half_width_m: float = float(np.mean(ANY_BODY_HALF_WIDTH_M))) -> Observation | None:
-    """The detection as an observation: on the line's track whose centre line its samples lie a body's
-    half width from, most nearly, or None when its feet lie beyond every track's ends.
+            body_half_width_m: float = float(np.mean(ANY_BODY_HALF_WIDTH_M)),
+            body_half_width_sigma_m: float = float(np.ptp(ANY_BODY_HALF_WIDTH_M) / np.sqrt(12.0))) -> Observation | None:
+    """The detection as an observation: on the most probable of the line's tracks, or None when its feet
+    lie beyond every track's ends.
+
+    Which track: on each track whose extent holds the band, the samples' median miss of where a body's
+    side lies (``body_half_width_m`` from the centre line, all along it: a side parallel to T2, seen where
+    a crossover leaves it, keeps T2's offset and misses the crossover's) against its sigma (the range's
+    sigma across that track, the camera's lateral sigma, the body's half width's, a body's sway): a
+    Gaussian likelihood, normalized over the tracks (``track_probabilities``).
 
     The centre's chainage: the midpoint of the samples' feet, to ``END_SIGMA_M`` besides the ranges' sigma.
     A band cut by the image's border or an occluder (no ``windows.length_m``, or shorter than
@@ -68,22 +76,25 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
     Z = np.array([s["z_m"] for s in det["samples"]], np.float64)
     rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in det["samples"]], np.float64)
     gx, gy = sides.camera.to_ground(X, Z)
-    best = None
+    ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], -1)
+    ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-9)
+    candidates = []
     for track_id, path in sides.tracks:
         s, lat, h = path.nearest(gx, gy)
         inside = (s > path.chainage0_m + 1e-6) & (s < path.chainage_end_m - 1e-6)
         if not np.all(inside):
             continue
-        # a side lies a body's half width from its centre line, all along it: the track by the samples' median
-        # miss (a side parallel to one track, seen where a crossover leaves it, keeps that track's offset)
         miss = float(np.median(np.abs(np.abs(lat) - body_half_width_m)))
-        if best is None or miss < best[0]:
-            best = (miss, track_id, s, lat, h)
-    if best is None:
+        across = float(np.median(rs * np.abs(ray[:, 0] * -np.sin(h) + ray[:, 1] * np.cos(h))))
+        sigma = float(np.sqrt(across**2 + sides.lateral_std_m**2 + body_half_width_sigma_m**2 + BODY_SWAY_M**2))
+        candidates.append((-0.5 * (miss / sigma) ** 2, track_id, s, lat, h))
+    if not candidates:
         return None
-    _, track_id, s, lat, h = best
-    ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], -1)
-    ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-9)
+    ll = np.array([c[0] for c in candidates])
+    p = np.exp(ll - ll.max())
+    p /= p.sum()
+    probabilities = tuple((c[1], round(float(q), 4)) for c, q in zip(candidates, p))
+    _, track_id, s, lat, h = candidates[int(np.argmax(ll))]
     t = np.stack([np.cos(h), np.sin(h)], -1)
     n = np.stack([-np.sin(h), np.cos(h)], -1)
     r = np.hypot(gx - sides.camera.x_m, gy - sides.camera.y_m)
@@ -102,7 +113,7 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
     if not stock and det.get("stock"):
         stock = ((det["stock"], 1.0),)
     return Observation(int(det.get("id", 0)), track_id, float((s.min() + s.max()) / 2), s_sigma,
-                       float(np.median(lat)), lat_sigma, whole, stock)
+                       float(np.median(lat)), lat_sigma, whole, stock, probabilities)
 
 
 @dataclass(frozen=True)
@@ -133,6 +144,7 @@ class CarTrack:
     stock_loglik: dict = field(default_factory=dict)
     stock_observations: int = 0  # observations that scored stocks
     detection: int | None = None  # the frame's detection it was seen as (its ``id``), None when unseen
+    line_track_loglik: dict = field(default_factory=dict)  # each line track's summed log-probability
 
     @property
     def stock(self) -> str | None:
@@ -147,13 +159,23 @@ class CarTrack:
         p = np.exp(ll - ll.max())
         return dict(zip(self.stock_loglik, (p / p.sum()).round(4).tolist()))
 
+    def line_track_probabilities(self) -> dict:
+        """Which of the line's tracks it is on, over its life: each observation's probabilities multiplied
+        (a track an observation did not hold scores ``LOG_FLOOR`` there), normalized."""
+        if not self.line_track_loglik:
+            return {}
+        ll = np.array(list(self.line_track_loglik.values()))
+        p = np.exp(ll - ll.max())
+        return dict(zip(self.line_track_loglik, (p / p.sum()).round(4).tolist()))
+
     def state(self) -> dict:
         """The JSON-ready state (``tracks`` of a frame record)."""
         return {"id": self.track_id, "line_track": self.line_track, "confirmed": self.confirmed, "detection": self.detection,
                 "chainage_m": round(float(self.x[0]), 3), "chainage_sigma_m": round(float(np.sqrt(self.P[0, 0])), 3),
                 "speed_mps": round(float(self.x[1]), 3), "speed_sigma_mps": round(float(np.sqrt(self.P[1, 1])), 3),
                 "lateral_m": round(self.lateral_m, 3), "lateral_sigma_m": round(float(np.sqrt(self.lateral_var)), 3),
-                "last_seen_s": round(self.last_seen_s, 3), "stock": self.stock, "stock_scores": self.stock_scores()}
+                "last_seen_s": round(self.last_seen_s, 3), "stock": self.stock, "stock_scores": self.stock_scores(),
+                "line_track_probabilities": self.line_track_probabilities()}
 
 
 class Tracker:
@@ -226,6 +248,7 @@ class Tracker:
         t.hits.append(self._frame)
         t.detection = o.det_id
         self._add_stock(t, o)
+        self._add_track_probabilities(t, o)
 
     def _start(self, o: Observation, time_s: float) -> None:
         t = CarTrack(self._next_id, o.track_id, np.array([o.s_m, 0.0]),
@@ -233,7 +256,17 @@ class Tracker:
                      o.lateral_sigma_m**2, time_s, [self._frame], detection=o.det_id)
         self._next_id += 1
         self._add_stock(t, o)
+        self._add_track_probabilities(t, o)
         self.tracks.append(t)
+
+    @staticmethod
+    def _add_track_probabilities(t: CarTrack, o: Observation) -> None:
+        probs = dict(o.track_probabilities)
+        n_before = len(t.hits) - 1
+        for k in set(probs) - set(t.line_track_loglik):
+            t.line_track_loglik[k] = n_before * float(np.log(LOG_FLOOR))
+        for k in t.line_track_loglik:
+            t.line_track_loglik[k] += float(np.log(max(probs.get(k, 0.0), LOG_FLOOR)))
 
     @staticmethod
     def _add_stock(t: CarTrack, o: Observation) -> None:

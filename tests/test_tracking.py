@@ -141,3 +141,28 @@ def test_observations_on_another_track_never_update_this_one():
     other = Observation(5, "X1", 100.0, 0.5, 1.5, 0.1, True)
     tracks = tr.update(0.04, [other])
     assert sorted(t.line_track for t in tracks) == ["T2", "X1"]
+
+
+def test_which_track_a_car_is_on_is_a_probability_from_its_side_and_the_track_spacing():
+    # beside T2 well before the crossover: T2 (T1's side would lie 2.45 m from where it is)
+    o = observe(detection(30.0), SIDES, BAND_M)
+    p = dict(o.track_probabilities)
+    assert set(p) == {"T1", "T2"} and p["T2"] > 0.999  # X1 starts at 60 m: the band's feet lie beyond its ends
+    # a car on the crossover's straight (its side 1.55 m from X1's centre line, towards the camera)
+    x1 = dict((k, v) for k, v in SIDES.tracks)["X1"]
+    s = np.linspace(24.0, 33.0, 30)  # X1's straight: chainage 21.0 to 36.2
+    x, y, h = x1.pose(s)
+    side_x, side_y = x - 1.55 * np.sin(h), y + 1.55 * np.cos(h)  # to the left of X1: towards T1 and the camera
+    X, Z = SIDES.camera.to_level(side_x, side_y)
+    det = {"id": 0, "samples": [{"x_m": float(a), "z_m": float(b), "range_m": float(np.hypot(a, b)),
+                                 "range_sigma_m": 0.01 * float(np.hypot(a, b))} for a, b in zip(X, Z)],
+           "windows": {"length_m": BAND_M}}
+    o = observe(det, SIDES, BAND_M)
+    p = dict(o.track_probabilities)
+    assert o.track_id == "X1" and p["X1"] > 0.99
+    # over a track's life the probabilities multiply: a frame that could be either does not move it
+    tr = Tracker()
+    for k in range(10):
+        tr.update(k / FPS, [observe(detection(30.0 - 0.1 * k), SIDES, BAND_M)])
+    (t,) = tr.tracks
+    assert t.line_track_probabilities()["T2"] > 0.999 and t.state()["line_track_probabilities"] == t.line_track_probabilities()
