@@ -57,9 +57,8 @@ from calib.track_geometry import CameraOnTrack, TrackPath
 from estimator.bandgeometry import Calibration
 from estimator.stock import StockCandidate
 
-__all__ = ["CHECKS", "MAX_RANGE_M", "MAX_REL_SIGMA", "Limits", "TrackSides", "edge_heights_above_rail_m", "height_rejection",
-           "rejection",
-           "scaled_detection", "windows_seen"]
+__all__ = ["CHECKS", "MAX_RANGE_M", "MAX_REL_SIGMA", "Limits", "TrackFeet", "TrackSides", "edge_heights_above_rail_m",
+           "height_rejection", "rejection", "scaled_detection", "track_feet", "windows_seen"]
 
 CHECKS = ("range", "lateral", "height", "length", "windows")
 MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
@@ -69,6 +68,7 @@ HEIGHT_COLUMNS = 24  # the height check's medians are taken over this many of a 
 LINE_SIGMAS = 4.0
 BODY_SWAY_M = 0.05  # a body's lateral play about its track's centre line (wheelsets, wear, suspension), one sigma
 ANY_BODY_HALF_WIDTH_M = (1.2, 1.7)  # a stock without body_width_m: any metro body's, 2.4 to 3.4 m wide
+END_MARGIN_M = 0.01  # a foot this near a track's end may be one clamped there: beyond the track
 LAYOUT_SIGMAS = 4.0
 WINDOW_END_PX = 1.0  # where a window's run of columns begins or ends, one sigma, in columns
 RESOLVED_PX = 6.0  # windows are resolved where a window and the gap between two span this many columns each
@@ -145,6 +145,35 @@ def _range_check(det: dict):
     return None
 
 
+@dataclass(frozen=True)
+class TrackFeet:
+    """Ground points beside one track: their feet on its centre line and how far each misses where a body's
+    side lies (``track_feet``)."""
+
+    chainage_m: np.ndarray
+    lateral_m: np.ndarray  # positive left of increasing chainage
+    heading_rad: np.ndarray
+    on: np.ndarray  # the feet inside the track (not clamped to an end)
+    miss_m: np.ndarray  # from the side facing the camera of a body ``lo``-``hi`` half wide
+
+
+def track_feet(path: TrackPath, camera: CameraOnTrack, gx, gy, lo: float, hi: float) -> TrackFeet | None:
+    """Ground points ``(gx, gy)`` measured from ``path``: None when no foot lies inside the track (within
+    ``END_MARGIN_M`` of its ends counts as beyond). The side facing the camera is taken at each point: the
+    camera's side of the centre line there (on a curve it changes along a band), or, where the camera stands
+    within the body's half width of it (its own track), the side the point is on."""
+    s, lat, h = path.nearest(gx, gy)
+    on = (s > path.chainage0_m + END_MARGIN_M) & (s < path.chainage_end_m - END_MARGIN_M)
+    if not np.any(on):
+        return None
+    fx, fy, _ = path.pose(s)
+    cam_lat = -(camera.x_m - fx) * np.sin(h) + (camera.y_m - fy) * np.cos(h)
+    sign = np.where(np.abs(cam_lat) >= lo, np.sign(cam_lat), np.sign(lat))
+    off = sign * lat  # > 0: on the camera's side of the centre line
+    miss = np.maximum(lo - off, 0.0) + np.maximum(off - hi, 0.0)
+    return TrackFeet(s, lat, h, on, miss)
+
+
 def _line_check(det: dict, sides: TrackSides, stock: StockCandidate):
     """``(judged, why)``: the lateral check against the line's tracks (not judged: the band lies beyond
     every track's ends)."""
@@ -160,16 +189,12 @@ def _line_check(det: dict, sides: TrackSides, stock: StockCandidate):
         lo, hi = ANY_BODY_HALF_WIDTH_M
     best, judged = None, False
     for track_id, path in sides.tracks:
-        s, lat, h = path.nearest(gx, gy)
-        on = (s > path.chainage0_m + 1e-6) & (s < path.chainage_end_m - 1e-6)  # feet inside the track, not at its ends
-        if not np.any(on):
+        feet = track_feet(path, sides.camera, gx, gy, lo, hi)
+        if feet is None:
             continue
         judged = True
-        _, cam_lat, _ = path.nearest(sides.camera.x_m, sides.camera.y_m)
-        sign = np.sign(cam_lat) if abs(float(cam_lat)) >= lo else np.sign(np.median(lat[on]))  # the facing side
-        off = sign * lat[on]  # > 0: on the camera's side of the centre line
-        miss = np.maximum(lo - off, 0.0) + np.maximum(off - hi, 0.0)
-        normal = np.stack([-np.sin(h[on]), np.cos(h[on])], -1)
+        on, h, miss = feet.on, feet.heading_rad[feet.on], feet.miss_m[feet.on]
+        normal = np.stack([-np.sin(h), np.cos(h)], -1)
         across = np.abs(np.sum(ray[on] * normal, axis=1))  # a range error moves the point along its ray
         along = np.sqrt(np.maximum(1.0 - across**2, 0.0))  # a yaw error moves it across its ray
         sigma = np.sqrt((rs[on] * across) ** 2 + sides.lateral_std_m**2 + (sides.yaw_std_rad * r[on] * along) ** 2

@@ -24,6 +24,8 @@ from estimator.pipeline import Estimator
 from estimator.records import VALIDATE_ENV, problems
 from estimator.tracking import Tracker, observe
 
+BODY_HALF_WIDTH_AS_BUILT_SIGMA_M = 0.02  # a stock's body_width_m known: its half, as built and worn, one sigma
+
 __all__ = ["run_frames"]
 
 
@@ -140,6 +142,13 @@ def _keeping_images(frames, images: dict):
         yield fr
 
 
+def _observe(det: dict, sides, stock):
+    """The detection as a tracking observation, with its stock's band length and body width where known."""
+    if stock is not None and stock.body_width_m is not None:
+        return observe(det, sides, stock.band_length_m, stock.body_width_m / 2, BODY_HALF_WIDTH_AS_BUILT_SIGMA_M)
+    return observe(det, sides, stock.band_length_m if stock is not None else None)
+
+
 def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, workers: int = 1,
                frame_budget_ms: float | None = None, fps: float | None = None) -> dict:
     """Range every frame of ``frames`` (``estimator.sources.Frame``), write results (JSON lines) to ``out``.
@@ -167,7 +176,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     t_first = t_last = None
     sides = est.settings.line
     tracker = Tracker() if sides is not None else None
-    band_m = max((c.band_length_m or 0.0 for c in est.settings.stocks), default=0.0) or None
+    stocks = {c.stock_id: c for c in est.settings.stocks}
     track_ids: set[int] = set()
     untimed = 0
     check_records = bool(os.environ.get(VALIDATE_ENV))  # the test suite's: every record against its schema
@@ -191,7 +200,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                 if time_s is None:
                     untimed += 1
                 else:
-                    obs = [o for o in (observe(d, sides, band_m) for d in dets) if o is not None]
+                    obs = [o for o in (_observe(d, sides, stocks.get(d["stock"])) for d in dets) if o is not None]
                     extra["tracks"] = [t.state() for t in tracker.update(time_s, obs)]
                     track_ids.update(t["id"] for t in extra["tracks"] if t["confirmed"])
             record = result.record(frame=fr.index, source=fr.source, time_s=time_s, process_ms=round(dt * 1e3, 2),

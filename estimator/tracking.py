@@ -10,9 +10,10 @@ frame and the ones before it only):
   (positive towards increasing chainage), a constant-velocity model driven by white
   acceleration of ``accel_std_mps2`` (process noise ``q = a^2 [[dt^4/4, dt^3/2], [dt^3/2,
   dt^2]]``); the lateral offset of its side is a constant, averaged with its sigma;
-- association: each frame, observations on the same line track are matched to predicted
-  tracks by the Hungarian method on their Mahalanobis distance, gated at
-  ``gate_sigmas``; what matches nothing starts a tentative track;
+- association: each frame, observations are matched to predicted tracks by the Hungarian
+  method on their Mahalanobis distance, gated at ``gate_sigmas``, each track on its own line
+  track (an observation that may be on several, where tracks merge at a switch, offers its
+  chainage on each); what matches nothing starts a tentative track on its most probable one;
 - a track is confirmed after ``confirm_hits`` hits within ``confirm_frames`` frames (until
   then its evidence may make a zone unknown, never clear), survives frames unseen (a
   pillar, a glare frame) with its id, and ends ``max_unseen_s`` after it was last seen;
@@ -31,13 +32,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, SEED_REL_SIGMA, TrackSides
+from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, SEED_REL_SIGMA, TrackSides, track_feet
 
 __all__ = ["Observation", "TrackerSettings", "CarTrack", "Tracker", "observe"]
 
 LOG_FLOOR = 1e-3  # a candidate score's floor in the stock log-likelihood (one frame cannot veto a stock)
 END_SIGMA_M = 0.15  # a whole band's centre from its two ends (a window's corner, a column each), one sigma
 WHOLE_SHARE = 0.9  # a band is a whole car's when it spans this share of the stock's band at least
+MIN_ON_TRACK = 0.5  # a band may be on a track when this share of its feet lie inside the track's ends
 
 
 @dataclass(frozen=True)
@@ -53,13 +55,20 @@ class Observation:
     whole: bool  # both ends of the band seen: its centre is the car's
     stock_scores: tuple[tuple[str, float], ...] = ()
     track_probabilities: tuple[tuple[str, float], ...] = ()  # (line track, probability) of every track it may be on
+    chainages: tuple[tuple[str, float], ...] = ()  # (line track, its centre's chainage there) of the same tracks
+
+    def chainage_on(self, line_track: str) -> float | None:
+        """The centre's chainage on ``line_track`` when it may be on it (``s_m`` on its own), else None."""
+        if line_track == self.track_id:
+            return self.s_m
+        return dict(self.chainages).get(line_track)
 
 
 def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
             body_half_width_m: float = float(np.mean(ANY_BODY_HALF_WIDTH_M)),
             body_half_width_sigma_m: float = float(np.ptp(ANY_BODY_HALF_WIDTH_M) / np.sqrt(12.0))) -> Observation | None:
-    """The detection as an observation: on the most probable of the line's tracks, or None when its feet
-    lie beyond every track's ends.
+    """The detection as an observation: on the most probable of the line's tracks, or None when most of its
+    feet lie beyond every track's ends (a band straddling a track's end is on it when half its feet are).
 
     Which track: on each track whose extent holds the band, the samples' median miss of where a body's
     side lies (``body_half_width_m`` from the centre line, all along it: a side parallel to T2, seen where
@@ -78,26 +87,31 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
     gx, gy = sides.camera.to_ground(X, Z)
     ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], -1)
     ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-9)
+    r = np.hypot(gx - sides.camera.x_m, gy - sides.camera.y_m)
     candidates = []
     for track_id, path in sides.tracks:
-        s, lat, h = path.nearest(gx, gy)
-        inside = (s > path.chainage0_m + 1e-6) & (s < path.chainage_end_m - 1e-6)
-        if not np.all(inside):
+        feet = track_feet(path, sides.camera, gx, gy, body_half_width_m, body_half_width_m)
+        if feet is None or feet.on.mean() < MIN_ON_TRACK:
             continue
-        miss = float(np.median(np.abs(np.abs(lat) - body_half_width_m)))
-        across = float(np.median(rs * np.abs(ray[:, 0] * -np.sin(h) + ray[:, 1] * np.cos(h))))
-        sigma = float(np.sqrt(across**2 + sides.lateral_std_m**2 + body_half_width_sigma_m**2 + BODY_SWAY_M**2))
-        candidates.append((-0.5 * (miss / sigma) ** 2, track_id, s, lat, h))
+        on = feet.on
+        s, lat, h = feet.chainage_m[on], feet.lateral_m[on], feet.heading_rad[on]
+        miss = float(np.median(feet.miss_m[on]))
+        across = np.abs(ray[on, 0] * -np.sin(h) + ray[on, 1] * np.cos(h))
+        along = np.sqrt(np.maximum(1.0 - across**2, 0.0))
+        # the range's sigma moves a point along its ray, the yaw's across it; the body's half width and sway
+        sigma = float(np.sqrt(float(np.median(rs[on] * across)) ** 2 + float(np.median(sides.yaw_std_rad * r[on] * along)) ** 2
+                              + sides.lateral_std_m**2 + body_half_width_sigma_m**2 + BODY_SWAY_M**2))
+        candidates.append((-0.5 * (miss / sigma) ** 2, track_id, s, lat, h, on))
     if not candidates:
         return None
     ll = np.array([c[0] for c in candidates])
     p = np.exp(ll - ll.max())
     p /= p.sum()
     probabilities = tuple((c[1], round(float(q), 4)) for c, q in zip(candidates, p))
-    _, track_id, s, lat, h = candidates[int(np.argmax(ll))]
+    _, track_id, s, lat, h, on = candidates[int(np.argmax(ll))]
+    ray, r, rs = ray[on], r[on], rs[on]
     t = np.stack([np.cos(h), np.sin(h)], -1)
     n = np.stack([-np.sin(h), np.cos(h)], -1)
-    r = np.hypot(gx - sides.camera.x_m, gy - sides.camera.y_m)
     # the samples share their edge lines: their range errors move together (a scale along the rays)
     s_sigma = float(np.median(rs * np.abs(np.sum(ray * t, axis=1))))
     s_sigma = float(np.hypot(s_sigma, sides.yaw_std_rad * float(np.median(r * np.abs(np.sum(ray * n, axis=1))))))
@@ -108,12 +122,14 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
     s_sigma = float(np.hypot(s_sigma, END_SIGMA_M))
     if not whole and band_length_m:
         s_sigma = float(np.hypot(s_sigma, band_length_m / 2))
-    lat_sigma = float(np.hypot(np.median(rs * np.abs(np.sum(ray * n, axis=1))), sides.lateral_std_m))
+    lat_sigma = float(np.sqrt(float(np.median(rs * np.abs(np.sum(ray * n, axis=1)))) ** 2 + sides.lateral_std_m**2
+                              + float(np.median(sides.yaw_std_rad * r * np.abs(np.sum(ray * t, axis=1)))) ** 2))
     stock = tuple((c["stock"], float(c["score"])) for c in det.get("candidates", ()))
     if not stock and det.get("stock"):
         stock = ((det["stock"], 1.0),)
+    chainages = tuple((c[1], float((c[2].min() + c[2].max()) / 2)) for c in candidates)
     return Observation(int(det.get("id", 0)), track_id, float((s.min() + s.max()) / 2), s_sigma,
-                       float(np.median(lat)), lat_sigma, whole, stock, probabilities)
+                       float(np.median(lat)), lat_sigma, whole, stock, probabilities, chainages)
 
 
 @dataclass(frozen=True)
@@ -207,25 +223,21 @@ class Tracker:
         for t in self.tracks:
             t.detection = None
         unmatched = list(range(len(observations)))
-        for line_track in {o.track_id for o in observations}:
-            obs = [i for i in unmatched if observations[i].track_id == line_track]
-            trs = [k for k, t in enumerate(self.tracks) if t.line_track == line_track]
-            if not obs or not trs:
-                continue
-            cost = np.full((len(trs), len(obs)), np.inf)
-            for a, k in enumerate(trs):
-                t = self.tracks[k]
-                for b, i in enumerate(obs):
-                    o = observations[i]
-                    var = t.P[0, 0] + o.s_sigma_m**2
-                    cost[a, b] = (o.s_m - t.x[0]) ** 2 / var
+        if observations and self.tracks:
+            # a track meets an observation on its own line track: where two tracks merge at a switch, an
+            # observation that may be on either is matched on the one the track is on (its id goes on)
+            cost = np.full((len(self.tracks), len(observations)), np.inf)
+            for a, t in enumerate(self.tracks):
+                for b, o in enumerate(observations):
+                    s_obs = o.chainage_on(t.line_track)
+                    if s_obs is not None:
+                        cost[a, b] = (s_obs - t.x[0]) ** 2 / (t.P[0, 0] + o.s_sigma_m**2)
             gate = self.settings.gate_sigmas**2
-            big = 1e9
-            rows, cols = linear_sum_assignment(np.where(np.isfinite(cost) & (cost <= gate), cost, big))
+            rows, cols = linear_sum_assignment(np.where(np.isfinite(cost) & (cost <= gate), cost, 1e9))
             for a, b in zip(rows, cols):
                 if cost[a, b] <= gate:
-                    self._correct(self.tracks[trs[a]], observations[obs[b]], time_s)
-                    unmatched.remove(obs[b])
+                    self._correct(self.tracks[a], observations[b], time_s)
+                    unmatched.remove(b)
         for i in unmatched:
             self._start(observations[i], time_s)
         s = self.settings
@@ -239,7 +251,7 @@ class Tracker:
         H = np.array([1.0, 0.0])
         S = float(H @ t.P @ H) + o.s_sigma_m**2
         K = t.P @ H / S
-        t.x = t.x + K * (o.s_m - t.x[0])
+        t.x = t.x + K * (o.chainage_on(t.line_track) - t.x[0])
         t.P = (np.eye(2) - np.outer(K, H)) @ t.P
         w = 1.0 / o.lateral_sigma_m**2
         t.lateral_m = (t.lateral_m / t.lateral_var + o.lateral_m * w) / (1.0 / t.lateral_var + w)
@@ -249,6 +261,7 @@ class Tracker:
         t.detection = o.det_id
         self._add_stock(t, o)
         self._add_track_probabilities(t, o)
+        self._follow_line_track(t, o)
 
     def _start(self, o: Observation, time_s: float) -> None:
         t = CarTrack(self._next_id, o.track_id, np.array([o.s_m, 0.0]),
@@ -258,6 +271,17 @@ class Tracker:
         self._add_stock(t, o)
         self._add_track_probabilities(t, o)
         self.tracks.append(t)
+
+    @staticmethod
+    def _follow_line_track(t: CarTrack, o: Observation) -> None:
+        """Move the track onto the line track its life's evidence now favours (it started where two tracks
+        merge and could be either): its chainage re-read there, by this observation's offset between them."""
+        probs = t.line_track_probabilities()
+        best = max(probs, key=probs.get) if probs else t.line_track
+        here, there = o.chainage_on(t.line_track), o.chainage_on(best)
+        if best != t.line_track and here is not None and there is not None:
+            t.x = np.array([t.x[0] + (there - here), t.x[1]])
+            t.line_track = best
 
     @staticmethod
     def _add_track_probabilities(t: CarTrack, o: Observation) -> None:

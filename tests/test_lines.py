@@ -115,3 +115,27 @@ def test_the_line_schema_is_exported_and_documented(fleet):
     assert {"tracks", "turnouts", "zones", "occluders", "ground_frame"} <= set(schema["properties"])
     r = fleet("schema", "line", "--markdown")
     assert r.exit_code == 0 and "radius_m" in r.stdout and "ratio_n" in r.stdout
+
+
+def _line(branch_pieces, ratio_n=9.0):
+    from calib.config.schema import GroundPoint, Line, Track, TrackPiece, Turnout
+
+    return Line(line_id="l", name="n", ground_frame="g",
+                tracks=(Track(track_id="A", start=GroundPoint(x_m=0.0, y_m=0.0), start_heading_deg=0.0,
+                              pieces=(TrackPiece(length_m=300.0),)),
+                        Track(track_id="B", start=GroundPoint(x_m=50.0, y_m=0.0), start_heading_deg=0.0,
+                              pieces=tuple(TrackPiece(length_m=a, radius_m=b) for a, b in branch_pieces))),
+                turnouts=(Turnout(turnout_id="W", track="A", chainage_m=50.0, branch="B", ratio_n=ratio_n),))
+
+
+def test_a_turnouts_1_in_n_is_read_at_its_crossing_whatever_the_branch_does_beyond():
+    from calib.config.fields import ModelInvalid
+
+    r, th = 190.0, np.arctan(1 / 9)
+    switch = (r * th, -r)
+    # the branch leaves A by a gauge on its straight (the switch curve alone shifts it 1.16 m), then curves on
+    _line([switch, (10.0, None), (60.0, -300.0)])
+    with pytest.raises(ModelInvalid, match="1:12 crosses at 4.76 deg, but the branch meets track 'A' at 6.34 deg"):
+        _line([switch, (10.0, None), (60.0, -300.0)], ratio_n=12.0)
+    with pytest.raises(ModelInvalid, match="never leaves track 'A' by a gauge"):
+        _line([(5.0, -r), (5.0, r)])

@@ -258,3 +258,30 @@ def test_a_band_beyond_every_modelled_track_is_judged_by_the_limit_without_a_lin
     assert rejection(far, WIDE, CAL, lim) is None
     beyond = band(x_m=2.45 + 2.0, z0=405.0, z1=410.0, rel_sigma=0.001)
     assert rejection(beyond, WIDE, CAL, LIMITS) == rejection(beyond, WIDE, CAL, lim)
+
+
+def test_on_a_curve_the_side_facing_the_camera_is_judged_where_each_point_is():
+    from calib.track_geometry import CameraOnTrack, TrackPath
+    from estimator.plausibility import TrackSides
+
+    # a right-hand curve of 300 m; the camera on the outer track T1, T2 4 m inside it
+    t1 = TrackPath(0.0, 0.0, 0.0, 0.0, ((400.0, -1 / 300.0),))
+    t2 = TrackPath(0.0, -4.0, 0.0, 0.0, ((400.0, -1 / 296.0),))
+    cam = CameraOnTrack.on(t1, 0.0)
+    sides = TrackSides(cam, (("T1", t1), ("T2", t2)), 0.03, np.radians(0.05))  # a well-measured yaw: a tight check
+    for s0 in (60.0, 100.0, 150.0):
+        s = np.linspace(s0, s0 + 18.0, 20)
+        x, y, h = t2.pose(s)
+        nl = np.stack([-np.sin(h), np.cos(h)], -1)  # T2's left normal
+        ray = np.stack([x - cam.x_m, y - cam.y_m], -1)
+        facing = np.where(np.sum(nl * ray, axis=1)[:, None] < 0, nl, -nl)  # the side the camera sees
+        for push, verdict in ((0.0, None), (-1.0, "lateral")):  # (1 m towards the camera: where our own track's car has its side)
+            px, py = x + (1.55 + push) * facing[:, 0], y + (1.55 + push) * facing[:, 1]
+            X, Z = cam.to_level(px, py)
+            r = np.hypot(X, Z)
+            # ranged to 0.2 % (on a curve the line of sight crosses the track: a range error moves a point across it)
+            det = {"range_m": float(np.median(r)), "range_sigma_m": float(0.002 * np.median(r)), "windows": {},
+                   "samples": [{"u": 0.0, "v_top": 0.0, "v_bottom": 1.0, "range_m": float(a), "range_sigma_m": 0.002 * float(a),
+                                "x_m": float(b), "z_m": float(c)} for a, b, c in zip(r, X, Z)]}
+            why = rejection(det, WIDE, CAL, Limits(None, 0.05, 8.0, line=sides))
+            assert (why and why[0]) == verdict, (s0, push, why)

@@ -152,17 +152,25 @@ def test_which_track_a_car_is_on_is_a_probability_from_its_side_and_the_track_sp
     x1 = dict((k, v) for k, v in SIDES.tracks)["X1"]
     s = np.linspace(24.0, 33.0, 30)  # X1's straight: chainage 21.0 to 36.2
     x, y, h = x1.pose(s)
-    side_x, side_y = x - 1.55 * np.sin(h), y + 1.55 * np.cos(h)  # to the left of X1: towards T1 and the camera
+    # its right side: the crossover runs off to the right more steeply than the line of sight, so the camera
+    # sees the side away from T1 (the left one faces away from it)
+    side_x, side_y = x + 1.55 * np.sin(h), y - 1.55 * np.cos(h)
     X, Z = SIDES.camera.to_level(side_x, side_y)
     det = {"id": 0, "samples": [{"x_m": float(a), "z_m": float(b), "range_m": float(np.hypot(a, b)),
                                  "range_sigma_m": 0.01 * float(np.hypot(a, b))} for a, b in zip(X, Z)],
            "windows": {"length_m": BAND_M}}
     o = observe(det, SIDES, BAND_M)
     p = dict(o.track_probabilities)
-    assert o.track_id == "X1" and p["X1"] > 0.99
+    assert o.track_id == "X1" and p["X1"] > 0.95
     # over a track's life the probabilities multiply: a frame that could be either does not move it
     tr = Tracker()
     for k in range(10):
         tr.update(k / FPS, [observe(detection(30.0 - 0.1 * k), SIDES, BAND_M)])
     (t,) = tr.tracks
     assert t.line_track_probabilities()["T2"] > 0.999 and t.state()["line_track_probabilities"] == t.line_track_probabilities()
+
+
+def test_a_band_straddling_a_tracks_end_is_on_it_when_half_its_feet_are():
+    # T2 ends at chainage 400
+    assert observe(detection(395.0), SIDES, BAND_M).track_id == "T2"  # 386-404: most feet on T2
+    assert observe(detection(412.0), SIDES, BAND_M) is None  # 403-421: all beyond

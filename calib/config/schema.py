@@ -369,6 +369,7 @@ def _same(node):
 TURNOUT_MEET_TOL_M = 0.05  # a branch's end lies this close to the point of the track it leaves or joins
 TURNOUT_MEET_TOL_DEG = 0.5  # ... and runs parallel to it within this (a switch leaves tangentially)
 CROSSING_TOL_DEG = 0.5  # a turnout's 1:N: the branch's heading against the track within this of atan(1/N)
+FROG_SEPARATION_M = 1.435  # ... at its crossing, where the centre lines lie a standard gauge apart
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -563,14 +564,26 @@ class Line(Model):
                                      f"a switch leaves its track tangentially (within {TURNOUT_MEET_TOL_DEG:g} deg)")
             return
         if tu.ratio_n is not None:
-            s = np.linspace(b.start_chainage_m, b.end_chainage_m, 201)
-            _, _, h = b.path().pose(s)
-            dev = np.abs(wrap_angle(h - bh))
-            steepest = float(np.degrees(np.max(np.minimum(dev, np.pi - dev))))
+            # the crossing (the frog): where the branch's centre line has left the track's by a gauge; the
+            # angle between the two there (the track may curve, the branch may curve on beyond it)
+            s = np.linspace(b.start_chainage_m, b.end_chainage_m, 2001)
+            if tu.branch_end == "end":
+                s = s[::-1]
+            x, y, h = b.path().pose(s)
+            _, lat, th_at = t.path().nearest(x, y)
+            away = np.flatnonzero(np.abs(lat) >= FROG_SEPARATION_M)
             want = float(np.degrees(np.arctan(1.0 / tu.ratio_n)))
-            if abs(steepest - want) > CROSSING_TOL_DEG:
-                yield f"{path}.ratio_n", (f"1:{tu.ratio_n:g} crosses at {want:.2f} deg, but the branch turns at most "
-                                          f"{steepest:.2f} deg from its switch")
+            if len(away) == 0:
+                yield f"{path}.ratio_n", (f"the branch {b.track_id!r} never leaves track {t.track_id!r} by a gauge "
+                                          f"({FROG_SEPARATION_M} m): no crossing to check 1:{tu.ratio_n:g} at")
+                return
+            k = away[0]
+            dev = abs(float(wrap_angle(h[k] - th_at[k])))
+            angle = float(np.degrees(min(dev, np.pi - dev)))
+            if abs(angle - want) > CROSSING_TOL_DEG:
+                yield f"{path}.ratio_n", (f"1:{tu.ratio_n:g} crosses at {want:.2f} deg, but the branch meets track "
+                                          f"{t.track_id!r} at {angle:.2f} deg at its crossing (where their centre "
+                                          f"lines lie a gauge apart)")
 
 
 #: ``MIGRATIONS[kind][n]`` turns a version-n mapping node into version n+1
