@@ -132,6 +132,15 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
                        float(np.median(lat)), lat_sigma, whole, stock, probabilities, chainages)
 
 
+def _normalized(loglik: dict) -> dict:
+    """Summed log-likelihoods as probabilities (to 4 decimals)."""
+    if not loglik:
+        return {}
+    ll = np.array(list(loglik.values()))
+    p = np.exp(ll - ll.max())
+    return dict(zip(loglik, (p / p.sum()).round(4).tolist()))
+
+
 @dataclass(frozen=True)
 class TrackerSettings:
     """How tracks start, are confirmed and end; the process noise (docs/estimator.md, "Tracks")."""
@@ -169,20 +178,12 @@ class CarTrack:
 
     def stock_scores(self) -> dict:
         """The stocks' probabilities over the track's life (normalized likelihoods)."""
-        if not self.stock_loglik:
-            return {}
-        ll = np.array(list(self.stock_loglik.values()))
-        p = np.exp(ll - ll.max())
-        return dict(zip(self.stock_loglik, (p / p.sum()).round(4).tolist()))
+        return _normalized(self.stock_loglik)
 
     def line_track_probabilities(self) -> dict:
         """Which of the line's tracks it is on, over its life: each observation's probabilities multiplied
         (a track an observation did not hold scores ``LOG_FLOOR`` there), normalized."""
-        if not self.line_track_loglik:
-            return {}
-        ll = np.array(list(self.line_track_loglik.values()))
-        p = np.exp(ll - ll.max())
-        return dict(zip(self.line_track_loglik, (p / p.sum()).round(4).tolist()))
+        return _normalized(self.line_track_loglik)
 
     def state(self) -> dict:
         """The JSON-ready state (``tracks`` of a frame record)."""
