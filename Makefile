@@ -72,15 +72,13 @@ bench-peer: setup $(PEER_STAMP)
 	$(PEER)/bin/python benchmarks/peer_export.py out/bench-peer/yolov8n-seg.onnx
 	$(PY) benchmarks/bench_peer.py out/bench-peer/yolov8n-seg.onnx
 
-# A candidate for the shipped segmentation model (estimator/models/bandnet, see its
-# MODEL_CARD.md): render the training set once (4 random-scene parts, 8 and 5 deg pitch,
-# half of the frames cluttered; kept in $(MODEL_DATA) and reused), then fine-tune the
-# shipped model on it. A stopped run continues with `make model RESUME=--resume`. The
-# model card says what the candidate scored and why the shipped model is still the one of
-# commit 72aad30 (trained by that commit's `make model` on its uncluttered set).
+# The shipped segmentation model (estimator/models/bandnet, see its MODEL_CARD.md): render
+# the training set once (4 random-scene parts, 8 and 5 deg pitch, half of the frames
+# cluttered; kept in $(MODEL_DATA) and reused), then fine-tune the model shipped before
+# issue 17 on it (about 30 minutes). A stopped run continues with `make model RESUME=--resume`.
 MODEL_DATA   := out/model-data-v2
 MODEL_FRAMES ?= 500
-MODEL_OUT    ?= out/models/bandnet-candidate
+MODEL_OUT    ?= out/models/bandnet-shipped
 # fine-tuned from the model shipped before issue 17 (trained on the uncluttered set, out/model-data):
 # git show 72aad30:estimator/models/bandnet/model.onnx
 MODEL_INIT   ?= out/models/bandnet-v1.onnx
@@ -96,7 +94,7 @@ $(MODEL_INIT):
 	mkdir -p $(dir $(MODEL_INIT)) && git show 72aad30:estimator/models/bandnet/model.onnx > $(MODEL_INIT)
 model: model-data $(MODEL_INIT)
 	$(VENV)/bin/estimate train $(foreach p,1 2 3 4,--data $(MODEL_DATA)/part$(p)) --out $(MODEL_OUT) \
-	  --init $(MODEL_INIT) --lr 1e-3 --epochs 6 --patience 6 --imgsz 480 --batch 8 --seed 0 --time-limit-min 30 $(RESUME)
+	  --init $(MODEL_INIT) --lr 5e-4 --epochs 16 --patience 16 --imgsz 480 --batch 8 --seed 0 --time-limit-min 42 $(RESUME)
 
 # Regenerate the docs that derive from code (checked by the test suite).
 docs: setup
