@@ -139,3 +139,45 @@ def test_a_turnouts_1_in_n_is_read_at_its_crossing_whatever_the_branch_does_beyo
         _line([switch, (10.0, None), (60.0, -300.0)], ratio_n=12.0)
     with pytest.raises(ModelInvalid, match="never leaves track 'A' by a gauge"):
         _line([(5.0, -r), (5.0, r)])
+
+
+def test_a_track_path_needs_pieces_of_positive_length_and_runs_on_past_its_ends():
+    with pytest.raises(ValueError, match="at least one piece"):
+        TrackPath(0.0, 0.0, 0.0, 0.0, ())
+    with pytest.raises(ValueError, match="positive length"):
+        TrackPath(0.0, 0.0, 0.0, 0.0, ((10.0, 0.0), (0.0, 0.0)))
+    path = TrackPath(1.0, 2.0, 0.0, 5.0, ((10.0, 0.0), (20.0, 1.0 / 100.0)))
+    assert path.length_m == pytest.approx(30.0) and path.chainage_end_m == pytest.approx(35.0)
+    # before its start the first piece runs on backwards; past its end the last (the arc) runs on
+    x, y, h = path.pose([0.0, 15.0, 45.0])
+    assert (x[0], y[0], h[0]) == pytest.approx((-4.0, 2.0, 0.0))
+    assert (x[1], y[1], h[1]) == pytest.approx((11.0, 2.0, 0.0))
+    assert h[2] == pytest.approx(30.0 / 100.0)
+    assert np.hypot(x[2] - 11.0, y[2] - 102.0) == pytest.approx(100.0)  # on the arc's circle, centre 100 m left
+    # a point beyond the ends has its foot at the nearer end (clamped)
+    s, lat, _ = path.nearest([-3.0, 200.0], [2.5, 2.0])
+    assert s[0] == pytest.approx(5.0) and lat[0] == pytest.approx(0.5)
+    assert s[1] == pytest.approx(35.0) or s[1] == pytest.approx(5.0)
+
+
+def test_nearest_on_an_arc_curving_right_and_a_point_past_its_end():
+    r = 80.0
+    path = TrackPath(0.0, 0.0, np.radians(90.0), 0.0, ((np.pi * r / 2, -1.0 / r),))  # a quarter circle to the right
+    # its centre at (80, 0); the arc from (0, 0) heading north to (80, 80) heading east
+    s, lat, h = path.nearest([-2.0, 80.0, 40.0, 120.0], [0.0, 83.0, 40.0, 40.0])
+    assert s[0] == pytest.approx(0.0, abs=1e-9) and lat[0] == pytest.approx(2.0)  # 2 m to the left of its start
+    assert s[1] == pytest.approx(np.pi * r / 2) and lat[1] == pytest.approx(3.0)  # 3 m left of its end (north of it)
+    assert h[1] == pytest.approx(0.0)
+    # (40, 40): 56.6 m from the centre at 135 deg, halfway along the arc and 23.4 m inside it (to the right)
+    assert s[2] == pytest.approx(np.pi * r / 4) and lat[2] == pytest.approx(np.hypot(40, 40) - r)
+    # (120, 40): at 45 deg from the centre, past the arc's end (90 deg): its foot is the end
+    assert s[3] == pytest.approx(np.pi * r / 2)
+
+
+def test_point_in_polygon_and_simple_polygons_edge_cases():
+    tri = [(0.0, 0.0), (4.0, 0.0), (0.0, 3.0)]
+    assert polygon_is_simple(tri) and not polygon_is_simple(tri[:2])
+    assert list(point_in_polygon([1.0, 3.0, -0.1, 1.0], [1.0, 2.0, 1.0, -0.1], tri)) == [True, False, False, False]
+    # collinear overlapping edges (a polygon doubling back on itself) and a repeated corner are not simple
+    assert not polygon_is_simple([(0, 0), (2, 0), (1, 0), (1, 1)])
+    assert not polygon_is_simple([(0, 0), (2, 0), (2, 2), (2, 0), (0, 2)])
