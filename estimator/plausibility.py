@@ -58,7 +58,7 @@ from estimator.bandgeometry import Calibration
 from estimator.stock import StockCandidate
 
 __all__ = ["CHECKS", "MAX_RANGE_M", "MAX_REL_SIGMA", "Limits", "TrackFeet", "TrackSides", "edge_heights_above_rail_m",
-           "height_rejection", "rejection", "scaled_detection", "track_feet", "windows_seen"]
+           "ground_rays", "height_rejection", "rejection", "scaled_detection", "track_feet", "windows_seen"]
 
 CHECKS = ("range", "lateral", "height", "length", "windows")
 MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
@@ -174,15 +174,20 @@ def track_feet(path: TrackPath, camera: CameraOnTrack, gx, gy, lo: float, hi: fl
     return TrackFeet(s, lat, h, on, miss)
 
 
+def ground_rays(det: dict, sides: TrackSides):
+    """A detection's samples in the line's ground frame: ``(gx, gy, ray, r, range_sigma)``, the points, the
+    unit rays from the camera to them (``(n, 2)``), their distances and their ranges' sigmas."""
+    gx, gy = sides.camera.to_ground(_columns(det, "x_m"), _columns(det, "z_m"))
+    ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], -1)
+    r = np.maximum(np.linalg.norm(ray, axis=1), 1e-9)
+    rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in det["samples"]], np.float64)
+    return gx, gy, ray / r[:, None], r, rs
+
+
 def _line_check(det: dict, sides: TrackSides, stock: StockCandidate):
     """``(judged, why)``: the lateral check against the line's tracks (not judged: the band lies beyond
     every track's ends)."""
-    X, Z = _columns(det, "x_m"), _columns(det, "z_m")
-    gx, gy = sides.camera.to_ground(X, Z)
-    ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], -1)
-    r = np.maximum(np.linalg.norm(ray, axis=1), 1e-9)
-    ray = ray / r[:, None]
-    rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in det["samples"]], np.float64)
+    gx, gy, ray, r, rs = ground_rays(det, sides)
     if stock.body_width_m is not None:
         lo = hi = stock.body_width_m / 2
     else:

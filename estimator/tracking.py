@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, SEED_REL_SIGMA, TrackSides, track_feet
+from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, TrackSides, ground_rays, track_feet
 
 __all__ = ["Observation", "TrackerSettings", "CarTrack", "Tracker", "observe"]
 
@@ -81,13 +81,7 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
     ``WHOLE_SHARE`` of the stock's ``band_length_m``) has its visible part's midpoint: its sigma then holds
     the half of a car's band the hidden part may be.
     """
-    X = np.array([s["x_m"] for s in det["samples"]], np.float64)
-    Z = np.array([s["z_m"] for s in det["samples"]], np.float64)
-    rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in det["samples"]], np.float64)
-    gx, gy = sides.camera.to_ground(X, Z)
-    ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], -1)
-    ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-9)
-    r = np.hypot(gx - sides.camera.x_m, gy - sides.camera.y_m)
+    gx, gy, ray, r, rs = ground_rays(det, sides)
     candidates = []
     for track_id, path in sides.tracks:
         feet = track_feet(path, sides.camera, gx, gy, body_half_width_m, body_half_width_m)
