@@ -53,6 +53,8 @@ CORE: dict[str, tuple[str, ...]] = {
                                "tests/test_lines.py"),
     "calib/track_geometry.py": ("tests/test_lines.py", "tests/test_plausibility.py", "tests/test_tracking.py"),
     "estimator/tracking.py": ("tests/test_tracking.py",),
+    "estimator/records.py": ("tests/test_records.py",),
+    "estimator/plausibility.py": ("tests/test_plausibility.py",),
     "calib/config/fields.py": ("tests/test_fields.py", "tests/test_fields_loading.py", "tests/test_schema.py",
                                "tests/test_broken_configs.py", "tests/test_strict_yaml.py"),
     "estimator/yolov8.py": ("tests/test_yolov8.py",),

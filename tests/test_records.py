@@ -76,3 +76,38 @@ def test_a_record_that_departs_stops_the_run_under_the_suite(tmp_path, monkeypat
     with pytest.raises(AssertionError, match="'colour' is not a field"):
         run_cli(app, "estimate", ["run", str(scene), "--train-config", str(train), "--out", str(tmp_path / "r.jsonl"),
                                   "--workers", "1"])
+
+
+def test_the_checker_reads_each_rule_at_its_boundary():
+    s = {"type": "object", "additionalProperties": False, "required": ["a"],
+         "properties": {"a": {"type": "number", "minimum": 0, "maximum": 1}, "b": {"type": "number", "exclusiveMinimum": 0},
+                        "c": {"type": "array", "minItems": 1, "maxItems": 2, "prefixItems": [{"type": "integer"}],
+                              "items": {"type": "string"}},
+                        "d": {"$ref": "#/$defs/d"}, "e": {"enum": [1, "x"]}, "f": {"type": ["boolean", "null"]}},
+         "$defs": {"d": {"type": "string"}}}
+    assert problems({"a": 0, "b": 1e-9, "c": [3], "d": "x", "e": "x", "f": None}, s) == []
+    assert problems({"a": 1, "c": [3, "y"], "f": True}, s) == []
+    assert problems({"a": -1e-9}, s) == ["$.a: -1e-09 is below 0"]
+    assert problems({"a": 1.5}, s) == ["$.a: 1.5 is above 1"]
+    assert problems({"a": 0, "b": 0}, s) == ["$.b: 0 is not above 0"]
+    assert problems({"a": 0, "c": []}, s) == ["$.c: 0 items, at least 1 expected"]
+    assert problems({"a": 0, "c": [1, "y", "z"]}, s) == ["$.c: 3 items, at most 2 expected"]
+    assert problems({"a": 0, "c": ["y"]}, s) == ["$.c[0]: expected integer, got str 'y'"]
+    assert problems({"a": 0, "c": [1, 2]}, s) == ["$.c[1]: expected string, got int 2"]
+    assert problems({"a": 0, "d": 5}, s) == ["$.d: expected string, got int 5"]
+    assert problems({"a": 0, "e": 2}, s) == ["$.e: 2 is not one of [1, 'x']"]
+    assert problems({"a": 0, "f": 0}, s) == ["$.f: expected boolean or null, got int 0"]
+    assert problems({"a": True}, s) == ["$.a: expected number, got bool True"]
+    assert problems({"z": 1}, s) == ["$: 'a' is missing", "$: 'z' is not a field of this object"]
+    assert problems([], s) == ["$: expected object, got list []"]
+    # without a type, numbers still meet their bounds; without additionalProperties, other keys pass
+    assert problems(5, {"minimum": 6}) == ["$: 5 is below 6"]
+    assert problems({"z": 1}, {"type": "object"}) == []
+
+
+def test_every_object_of_the_record_refuses_fields_it_does_not_define():
+    for name, sub in FRAME_RECORD["$defs"].items():
+        assert sub["additionalProperties"] is False and set(sub["required"]) <= set(sub["properties"]), name
+    assert FRAME_RECORD["additionalProperties"] is False
+    assert set(FRAME_RECORD["required"]) == {"frame", "source", "time_s", "process_ms", "detections", "unranged",
+                                             "rejected", "warnings"}
