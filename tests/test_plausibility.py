@@ -285,3 +285,20 @@ def test_on_a_curve_the_side_facing_the_camera_is_judged_where_each_point_is():
                                 "x_m": float(b), "z_m": float(c)} for a, b, c in zip(r, X, Z)]}
             why = rejection(det, WIDE, CAL, Limits(None, 0.05, 8.0, line=sides))
             assert (why and why[0]) == verdict, (s0, push, why)
+
+
+def test_the_length_check_allows_a_share_of_a_car_to_a_little_more_with_the_ranges_sigma():
+    # one car's band: 8 spacings of 2.1 m and a window's 1.2 m; no side line: no heading term; 1 % range sigma
+    from estimator.plausibility import CAR_LENGTH_TOL, CAR_SHARE_MIN
+
+    nominal = 8 * 2.1 + 1.2
+    slack = nominal * 0.01 * LAYOUT_SIGMAS
+    lo, hi = CAR_SHARE_MIN * nominal - slack, (1 + CAR_LENGTH_TOL) * nominal + slack
+    whole = lambda length: band(windows={"runs": 2, "count": 2, "length_m": length})
+    for length in (lo + 0.01, hi - 0.01):
+        assert rejection(whole(length), STOCK, CAL, LIMITS) is None
+    for length in (lo - 0.01, hi + 0.01):
+        assert rejection(whole(length), STOCK, CAL, LIMITS) == (
+            "length", f"seen whole, its windows span {length:.1f} m; one car's span {nominal:.1f} m "
+                      f"(allowed {lo:.1f}-{hi:.1f} m)")
+    assert rejection(band(windows={"runs": 2, "count": 2}), STOCK, CAL, LIMITS) is None  # not whole: no length
