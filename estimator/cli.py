@@ -29,7 +29,7 @@ from estimator.pipeline import EDGE_METHODS, RANGE_MODELS, Estimator
 from estimator.runner import run_frames
 from estimator.segment import SEGMENTERS, make_segmenter
 from estimator.sources import is_live, iter_frames
-from estimator.train_setup import AT_PATTERN, settings_from_train_config
+from estimator.train_setup import AT_PATTERN, settings_from_train_config, zone_decider_of
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="Range another train's carriages from their window bands; score results against truth.")
@@ -63,7 +63,8 @@ def run(
                                          "a live source uses one, for latency); 0: one per core, at most 2")] = 0,
     fleet: Annotated[Path | None, typer.Option("--fleet", help="fleet directory [default: the train file's]")] = None,
     line: Annotated[Optional[Path], typer.Option("--line", help="the line's geometry (lines/<line_id>.yaml): a band's side "
-                                                 "must lie beside one of its tracks (needs --at)")] = None,
+                                                 "must lie beside one of its tracks, and each protected zone is "
+                                                 "decided occupied, clear or unknown every frame (needs --at)")] = None,
     at: Annotated[Optional[str], typer.Option("--at", help="where the camera train stands on --line: TRACK:CHAINAGE_M, "
                                               "facing increasing chainage, or TRACK:CHAINAGE_M:down")] = None,
     fps: Annotated[Optional[float], typer.Option("--fps", min=0.1, help="image inputs: their frame rate (frame n at n / fps "
@@ -101,7 +102,8 @@ def run(
         frames = iter_frames(inputs, max_frames, defer_images=workers > 1)
         if line is not None and fps is None and not any(is_live(i) or Path(i).suffix.lower() in VIDEO_SUFFIXES for i in inputs):
             sys.stderr.write("note: image inputs have no time: give --fps to track carriages across frames\n")
-        summary = run_frames(est, frames, out, annotate, workers, frame_budget_ms=frame_budget_ms, fps=fps)
+        zones = zone_decider_of(line, settings, getattr(seg, "conditions", ())) if line is not None else None
+        summary = run_frames(est, frames, out, annotate, workers, frame_budget_ms=frame_budget_ms, fps=fps, zones=zones)
     summary.update({"ok": True, "train_id": train.train_id, "height_check": no_heights is None, "line": line_record,
                     "out": str(out), "segmenter": est.segmenter.name,
                     "range_model": range_model, "edges": edges, "annotate": annotate})

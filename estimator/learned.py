@@ -172,6 +172,8 @@ class ModelSegmenter:
             raise InputError(f"{card}: margin_px: need two even margins (input pixels) that fit {self.input_hw}")
         self.inner_hw = (self.input_hw[0] - 2 * self.margin_px[1], self.input_hw[1] - 2 * self.margin_px[0])
         self.threshold = float(self.card.get("threshold", 0.5))
+        # the lights it is shown to handle (the card's, set where a benchmark showed them; none unless said)
+        self.conditions = tuple(self.card.get("conditions", ()))
         self.snap = snap  # outlines snapped to the image's lit pixels (snap_to_image)
         self.second = second  # small bands the network misses, by the classical rules (segment.second_look)
         # unsnapped masks come from a map at half the input resolution: their edges are this coarse in

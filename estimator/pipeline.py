@@ -41,7 +41,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from calib.level import rays_level
+from calib.level import project_level_points, rays_level
 from calib.linefit import LineFit, fit_line_robust, fit_line_tls
 from calib.ranging import range_approx_pinhole, vertical_direction_px
 from estimator.bandgeometry import (
@@ -54,10 +54,19 @@ from estimator.bandgeometry import (
     side_line_of,
     undistort_with_steps,
 )
+from estimator.conditions import frame_conditions
 from estimator.corners import WindowLayout, edge_cut_m, window_phase_m
 from estimator.edges import band_columns, linearize_lut, locate_edges
 from estimator.plausibility import Limits, TrackSides, edge_heights_above_rail_m, rejection, scaled_detection, windows_seen
-from estimator.segment import Instance, Segmenter, brightest_channel, dark_band, merge_instances, split_instance
+from estimator.segment import (
+    SECOND_LOOK_MAX_WIDTH_PX,
+    Instance,
+    Segmenter,
+    brightest_channel,
+    dark_band,
+    merge_instances,
+    split_instance,
+)
 from estimator.stock import (
     DECISION_CONFIDENCE,
     BandEvidence,
@@ -87,6 +96,10 @@ CAR_GAP_DARK_REL = 0.25  # ... and darker than this share of the band's median l
 FRAGMENT_OFFSET_M = 0.5  # two pieces of one car lie on one side line within this
 MAX_CAR_SPLITS = 3
 SECOND_LOOK_HEIGHT_TOL_M = 0.75  # a band the second look found has its windows' lower edge this near the stock's height
+# ... and lies where a whole car's band would be at most this wide in the image (the second look is for far
+# cars the network misses, at most SECOND_LOOK_MAX_WIDTH_PX wide; where a car would span more, the network
+# has seen such cars, and a narrow lit blob there is a lamp or a sign, or a car's sliver left to the network)
+SECOND_LOOK_CAR_MAX_WIDTH_PX = 2 * SECOND_LOOK_MAX_WIDTH_PX
 DEFAULT_BLUR_PX = 0.8  # a straight edge's blur where no step fit gives one
 CUT_EDGE_RMS_PX = 0.5  # the one visible edge of a band cut by the border lies on a line within this
 CUT_EDGE_MATCH_PX = 2.0  # ... and on the same edge's line of a ranged car of its train within this
@@ -140,12 +153,13 @@ class FrameResult(NamedTuple):
     rejected: list[dict]
     capped: dict | None = None  # {"candidates": n, "examined": k} when the frame held more instances than it examined
     budget: dict | None = None  # {"candidates": n, "examined": k} when a live frame's time budget ran out
+    conditions: dict | None = None  # the frame's light and glare (estimator.conditions)
 
     def record(self, **fields) -> dict:
         """The frame's JSON object (docs/estimator.md): ``fields`` (frame, source, time) and the results."""
         out = {**fields, "detections": self.detections, "unranged": self.unranged, "rejected": self.rejected,
                "warnings": self.warnings}
-        for key in ("capped", "budget"):
+        for key in ("capped", "budget", "conditions"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
         return out
@@ -291,6 +305,32 @@ def _at_window_height(cal: Calibration, unit: BandRanges, stock: StockCandidate,
     return abs(bottom_m - stock.window_bottom_above_rail_m) <= SECOND_LOOK_HEIGHT_TOL_M
 
 
+def whole_band_width_px(cal: Calibration, unit: BandRanges, stock: StockCandidate, height_m: float,
+                        camera_height_m: float, max_heading_rad: float) -> float | None:
+    """How wide in the image a whole car's band of ``stock`` would be where this band lies (None: unknown).
+
+    The band's place: its samples' median ground point at ``height_m``; the
+    car's band (``stock.band_length_m``, first window to last) centred there
+    at the height of its windows, along the band's side line, whose heading
+    is held within ``max_heading_rad`` of the camera's axis (a track beside
+    ours or diverging from it: a narrow band's heading is poorly measured).
+    Its width in columns; infinite where an end would lie behind the camera.
+    """
+    if stock.band_length_m is None or stock.window_bottom_above_rail_m is None:
+        return None
+    x, z = np.median(unit.p_xz_m, axis=0) * height_m
+    dx, dz = unit.side.direction
+    if dz < 0:
+        dx, dz = -dx, -dz
+    h = float(np.clip(np.arctan2(dx, dz), -max_heading_rad, max_heading_rad))
+    y = camera_height_m - stock.window_bottom_above_rail_m - height_m / 2  # level Y is down
+    half = stock.band_length_m / 2 * np.array([np.sin(h), 0.0, np.cos(h)])
+    mid = np.array([x, y, z])
+    q = project_level_points(cal.camera, np.stack([mid - half, mid + half]), cal.pitch_rad, cal.roll_rad)
+    width = abs(float(q[0, 0] - q[1, 0]))
+    return width if np.isfinite(width) else float("inf")
+
+
 def _rejected_entry(det: dict, check: str, reason: str) -> dict:
     """The frame's ``rejected`` object of a ranged band that failed a plausibility check."""
     return {"id": 0, "score": det["score"], "polygon": det["polygon"], "range_m": det["range_m"], "check": check,
@@ -421,7 +461,7 @@ class Estimator:
             band["id"] = len(detections) + k  # ids are the frame's: ranged, unranged and rejected bands apart
         for k, band in enumerate(rejected):
             band["id"] = len(detections) + len(unranged) + k
-        return FrameResult(detections, warnings, unranged, rejected, capped, budget)
+        return FrameResult(detections, warnings, unranged, rejected, capped, budget, frame_conditions(image_bgr))
 
     def _rejection(self, det: dict, limits) -> tuple[str, str] | None:
         """The plausibility checks' verdict (``estimator.plausibility``): with several stocks, a band is
@@ -694,8 +734,13 @@ class Estimator:
         evidence = self._evidence(unit, u, runs, occluded, H_img)
         stock, confidence, scores = choose_stock(list(s.stocks), evidence)
         height = stock.window_height_m
-        if inst.second_look and not _at_window_height(cal, unit, stock, height, s.camera_height_above_rail_m):
-            return None
+        if inst.second_look:
+            if not _at_window_height(cal, unit, stock, height, s.camera_height_above_rail_m):
+                return None
+            whole = whole_band_width_px(cal, unit, stock, height, s.camera_height_above_rail_m,
+                                        s.limits.max_track_heading_rad)
+            if whole is not None and whole > SECOND_LOOK_CAR_MAX_WIDTH_PX:
+                return None
         if may_split:
             gap = self._car_gap(unit, stock, edges, height)
             if gap is not None:

@@ -54,6 +54,13 @@ _TRACK = _obj({"id": _INT0, "line_track": {"type": "string"}, "confirmed": {"typ
                "chainage_sigma_m": _NONNEG, "speed_mps": _NUM, "speed_sigma_mps": _NONNEG, "lateral_m": _NUM,
                "lateral_sigma_m": _NONNEG, "last_seen_s": _NUM, "stock": {"type": ["string", "null"]},
                "stock_scores": {"type": "object"}, "line_track_probabilities": {"type": "object"}})
+_ZONE = _obj({"zone": {"type": "string"}, "state": {"enum": ["occupied", "clear", "unknown"]},
+              "reason": {"type": ["string", "null"]}},
+             {"probability": {"type": "number", "minimum": 0, "maximum": 1}, "track": _INT0, "lost_track": _INT0,
+              "line_track": {"type": "string"}, "distance_m": _NONNEG, "distance_sigma_m": _NONNEG,
+              "closing_speed_mps": _NUM, "time_to_zone_s": {"type": ["number", "null"], "minimum": 0}})
+_CONDITIONS = _obj({"light": {"enum": ["dark", "bright"]}, "median_level": _NONNEG,
+                    "saturated_share": {"type": "number", "minimum": 0, "maximum": 1}, "glare": {"type": "boolean"}})
 
 #: The JSON Schema of one frame record.
 FRAME_RECORD: dict = {
@@ -66,9 +73,10 @@ FRAME_RECORD: dict = {
             "rejected": {"type": "array", "items": {"$ref": "#/$defs/rejected"}},
             "warnings": {"type": "array", "items": {"type": "string"}}},
            {"capped": _COUNT, "budget": _COUNT, "dropped_before": {"type": "integer", "minimum": 1},
-            "tracks": {"type": "array", "items": {"$ref": "#/$defs/track"}}}),
+            "tracks": {"type": "array", "items": {"$ref": "#/$defs/track"}},
+            "zones": {"type": "array", "items": {"$ref": "#/$defs/zone"}}, "conditions": _CONDITIONS}),
     "$defs": {"sample": _SAMPLE, "detection": _DETECTION, "unranged": _UNRANGED, "rejected": _REJECTED,
-              "track": _TRACK},
+              "track": _TRACK, "zone": _ZONE},
 }
 
 _TYPES = {"object": dict, "array": list, "string": str, "boolean": bool, "null": type(None)}

@@ -23,6 +23,7 @@ from estimator.annotate import AnnotationWriter, annotate_frame
 from estimator.pipeline import Estimator
 from estimator.records import VALIDATE_ENV, problems
 from estimator.tracking import Tracker, observe
+from estimator.zones import ZoneDecider
 
 BODY_HALF_WIDTH_AS_BUILT_SIGMA_M = 0.02  # a stock's body_width_m known: its half, as built and worn, one sigma
 
@@ -150,7 +151,7 @@ def _observe(det: dict, sides, stock):
 
 
 def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, workers: int = 1,
-               frame_budget_ms: float | None = None, fps: float | None = None) -> dict:
+               frame_budget_ms: float | None = None, fps: float | None = None, zones: ZoneDecider | None = None) -> dict:
     """Range every frame of ``frames`` (``estimator.sources.Frame``), write results (JSON lines) to ``out``.
 
     Unreadable frames, and frames that do not fit the calibration, are
@@ -161,8 +162,11 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     file run's results do not depend on the machine's load). With the line
     (the estimator's ``settings.line``) and frame times (a video's, a live
     source's, or, for images, ``fps``: frame n at n / fps s), each record
-    gets the carriages' ``tracks`` (``estimator.tracking``). Returns the
-    run's summary (frames, detections, skipped, timings).
+    gets the carriages' ``tracks`` (``estimator.tracking``), and with
+    ``zones`` (the line's, ``train_setup.zone_decider_of``) each protected
+    zone's decision (``estimator.zones``; ``unknown`` in a frame without a
+    time). Returns the run's summary (frames, detections, skipped, timings,
+    and each zone's frames by state).
     """
     out.parent.mkdir(parents=True, exist_ok=True)
     writer = AnnotationWriter(annotate) if annotate else None
@@ -179,6 +183,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     stocks = {c.stock_id: c for c in est.settings.stocks}
     track_ids: set[int] = set()
     untimed = 0
+    zone_frames: dict[str, dict[str, int]] = {}
     check_records = bool(os.environ.get(VALIDATE_ENV))  # the test suite's: every record against its schema
     with open(out, "w") as f:
         budget_s = None if frame_budget_ms is None else frame_budget_ms / 1e3
@@ -201,8 +206,15 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                     untimed += 1
                 else:
                     obs = [o for o in (_observe(d, sides, stocks.get(d["stock"])) for d in dets) if o is not None]
-                    extra["tracks"] = [t.state() for t in tracker.update(time_s, obs)]
+                    live_tracks = tracker.update(time_s, obs)
+                    extra["tracks"] = [t.state() for t in live_tracks]
                     track_ids.update(t["id"] for t in extra["tracks"] if t["confirmed"])
+            if zones is not None:
+                extra["zones"] = (zones.decide(time_s, live_tracks, result.conditions) if time_s is not None and tracker
+                                  is not None else zones.unknown("the frame has no time (give --fps for images)"))
+                for z in extra["zones"]:
+                    counts = zone_frames.setdefault(z["zone"], {"occupied": 0, "clear": 0, "unknown": 0})
+                    counts[z["state"]] += 1
             record = result.record(frame=fr.index, source=fr.source, time_s=time_s, process_ms=round(dt * 1e3, 2),
                                    **extra)
             over_budget += result.budget is not None
@@ -240,4 +252,5 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             "rejected_by_check": dict(sorted(rejected.items())), "skipped_frames": len(skipped), "skipped": skipped[:50],
             "dropped_stale_frames": dropped, "frames_over_budget": over_budget,
             "confirmed_tracks": len(track_ids) if tracker is not None else None, "untimed_frames": untimed,
+            "zone_frames": zone_frames if zones is not None else None,
             "live": live, "workers": workers, "timings": timings}

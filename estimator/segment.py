@@ -66,7 +66,9 @@ class Instance:
 
 class Segmenter(Protocol):
     """Frames to band instances. A segmenter whose masks are coarse says how coarse in an optional
-    ``edge_tolerance_px`` (frame pixels; the edge search then looks that far)."""
+    ``edge_tolerance_px`` (frame pixels; the edge search then looks that far). ``conditions``: the
+    frames' lights it is shown to handle (``estimator.conditions.CONDITIONS``; a zone is cleared only
+    in those; a segmenter that does not say is shown to handle none)."""
 
     name: str
 
@@ -230,6 +232,7 @@ class ClassicalSegmenter:
     """
 
     name = "classical"
+    conditions = ("dark",)  # lit windows on a darker body: not daylight's dark windows on a bright one
 
     def __init__(self, *, threshold: int | None = None, min_threshold: int = 60, min_height_px: int = 6,
                  min_lone_height_px: int = 8, saturated: int = 250, max_saturated_fraction: float = 0.2) -> None:

@@ -32,6 +32,7 @@ class StockCandidate:
     window_corner_radius_m: float | None = None
     window_bottom_above_rail_m: float | None = None
     body_width_m: float | None = None  # where its side lies beside its track (the lateral check with a line)
+    car_length_m: float | None = None  # over couplers: a carriage's footprint along its track (zone decisions)
     # as-built tolerances (the catalogue's ``*_tol_m``; these defaults are the schema's)
     window_height_tol_m: float = 0.01
     window_bottom_above_rail_tol_m: float = 0.06

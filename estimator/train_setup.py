@@ -21,8 +21,11 @@ from estimator.bandgeometry import Calibration
 from estimator.pipeline import EstimatorSettings
 from estimator.plausibility import TrackSides
 from estimator.stock import StockCandidate
+from estimator.zones import ZoneDecider, ZoneSpec, ZoneView, interval_polygon
 
-__all__ = ["AT_PATTERN", "calibration_of", "settings_from_train_config", "track_sides_of"]
+__all__ = ["AT_PATTERN", "calibration_of", "settings_from_train_config", "track_sides_of", "zone_decider_of"]
+
+CAR_END_M = 2.0  # a car's body beyond its first and last windows, each end, where the stock gives no car length
 
 #: ``--at TRACK:CHAINAGE_M[:up|down]``: where the camera train stands, and which way it faces
 AT_PATTERN = re.compile(r"^(?P<track>[^:]+):(?P<chainage>[-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)(?::(?P<facing>up|down))?$")
@@ -90,3 +93,26 @@ def settings_from_train_config(path, fleet_option=None, line=None, at=None, **op
         sides, record = track_sides_of(line, at, train.mounting)
         settings = dataclasses.replace(settings, line=sides)
     return settings, train, record
+
+
+def zone_decider_of(line_path, settings: EstimatorSettings, conditions_shown) -> ZoneDecider:
+    """The line's protected zones as seen by the camera where ``settings.line`` places it: each zone's view
+    (the train config's first target stock's window heights; its fixed occluders), the footprint of a car
+    (the longest and widest of the target stocks), and the lights the segmenter is shown to handle."""
+    line = load_line(line_path).model
+    sides = settings.line
+    paths = dict(sides.tracks)
+    stock = settings.stocks[0]
+    lengths = [c.car_length_m or (c.band_length_m or 18.0) + 2 * CAR_END_M for c in settings.stocks]
+    halves = [c.body_width_m / 2 for c in settings.stocks if c.body_width_m is not None] or [1.55]
+    occluders = tuple((o.occluder_id, np.array([(p.x_m, p.y_m) for p in o.footprint]), o.top_m) for o in line.occluders)
+    views = []
+    for z in line.zones:
+        if z.polygon:
+            polygon = np.array([(p.x_m, p.y_m) for p in z.polygon])
+        else:
+            polygon = interval_polygon(paths[z.track], z.from_chainage_m, z.to_chainage_m, z.half_width_m)
+        views.append(ZoneView.build(ZoneSpec(z.zone_id, polygon), sides, settings.calibration,
+                                    settings.camera_height_above_rail_m, stock.window_bottom_above_rail_m,
+                                    stock.window_height_m, max(halves), occluders))
+    return ZoneDecider(views, sides, max(lengths), max(halves), tuple(conditions_shown))

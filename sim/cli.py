@@ -27,7 +27,7 @@ from calib.config.files import load_target
 from calib.config.fleet import FleetDir, open_train_config, resolve_fleet_dir
 from sim.calibration import SESSION_KINDS, write_session
 from sim.dataset import FORMATS, write_scene
-from sim.presets import PRESETS
+from sim.presets import PRESETS, SETTINGS
 from sim.rig import default_rig, rig_from_train
 from sim.scene import TrainGeometry, train_geometry_from_stock
 
@@ -104,6 +104,7 @@ def scene(
     out: Annotated[Path, typer.Option("--out", help="output directory")],
     frames: Annotated[int, typer.Option("--frames", help="number of frames")] = 40,
     fmt: Annotated[str, typer.Option("--format", help=f"{' | '.join(FORMATS)}")] = "png",
+    setting: Annotated[Optional[str], typer.Option("--setting", help=f"the random preset's place, every frame: {' | '.join(SETTINGS)} [default: drawn per frame]")] = None,
     stock: Annotated[Optional[str], typer.Option("--stock", help="target stock id from the fleet catalogue [default: the train's first target stock, else the seed paper's stock]")] = None,
     supersampling: Annotated[int, typer.Option(help="samples per pixel along each axis")] = 2,
     seed: SeedOpt = 0,
@@ -116,6 +117,10 @@ def scene(
     with reporting(json_):
         require_choice("--preset", preset, PRESETS)
         require_choice("--format", fmt, FORMATS)
+        if setting is not None:
+            require_choice("--setting", setting, SETTINGS)
+            if preset != "random":
+                raise InputError("--setting: only with --preset random (the other presets are fixed places)")
         require_range("--frames", frames, 1, 100000)
         require_range("--supersampling", supersampling, 1, 4)
         rig, opened = _rig(train_config, pitch_deg, fleet)
@@ -127,8 +132,8 @@ def scene(
         else:
             geometry = TrainGeometry(window_height_m=0.793)  # the seed paper's Tsuen Wan Line stock
         summary = write_scene(out, rig, geometry, preset, frames, np.random.default_rng(seed), fmt=fmt,
-                              ss=supersampling, progress=_progress(f"rendering {preset}"))
-    summary.update({"ok": True, "preset": preset, "camera": rig.as_dict(), "window_height_m": geometry.window_height_m})
+                              ss=supersampling, progress=_progress(f"rendering {preset}"), setting=setting)
+    summary.update({"ok": True, "preset": preset, "setting": setting, "camera": rig.as_dict(), "window_height_m": geometry.window_height_m})
     if json_:
         emit_json(summary)
     else:

@@ -93,11 +93,11 @@ def yolo_label_lines(instances: list, width: int, height: int) -> list[str]:
 
 
 def write_scene(out_dir, rig: Rig, geometry: TrainGeometry, preset: str, n_frames: int, rng: np.random.Generator, *,
-                fmt: str = "png", ss: int = 2, progress=None) -> dict:
-    """Render a preset sequence into ``out_dir``; returns a summary."""
+                fmt: str = "png", ss: int = 2, progress=None, setting: str | None = None) -> dict:
+    """Render a preset sequence into ``out_dir`` (``setting``: the random preset's place); returns a summary."""
     if fmt not in FORMATS:
         raise ValueError(f"format: must be one of {', '.join(FORMATS)}, got {fmt!r}")
-    seq = preset_sequence(preset, rig, geometry, n_frames, rng)
+    seq = preset_sequence(preset, rig, geometry, n_frames, rng, setting)
     return write_frames(out_dir, rig, seq, preset, rng, fmt=fmt, ss=ss, progress=progress)
 
 

@@ -79,10 +79,16 @@ def daylight(rng: np.random.Generator) -> Lighting:
                     blinds=float(rng.uniform(0.0, 0.4)), passengers=float(rng.uniform(0.0, 0.5)))
 
 
-def preset_sequence(name: str, rig: Rig, geometry: TrainGeometry, n_frames: int, rng: np.random.Generator):
-    """``n_frames`` scenes of a preset, with the sensor setting of each frame."""
+def preset_sequence(name: str, rig: Rig, geometry: TrainGeometry, n_frames: int, rng: np.random.Generator,
+                    setting: str | None = None):
+    """``n_frames`` scenes of a preset, with the sensor setting of each frame.
+
+    ``setting`` (one of ``SETTINGS``, the ``random`` preset only) fixes the random sampler's place.
+    """
     if name not in PRESETS:
         raise ValueError(f"preset: must be one of {', '.join(PRESETS)}, got {name!r}")
+    if setting is not None and name != "random":
+        raise ValueError(f"setting: only the random preset draws a place, got preset {name!r}")
     if n_frames < 1:
         raise ValueError(f"frames: must be at least 1, got {n_frames}")
     lo, hi = range_interval_m(rig)
@@ -119,7 +125,7 @@ def preset_sequence(name: str, rig: Rig, geometry: TrainGeometry, n_frames: int,
         scenes = _sequence(geometry, track, light, n_frames, lo, hi, 3, poles, seed, panels=panels,
                            weather=clutter.weather(rng, outdoors=True))
     else:
-        return [random_frame(rig, geometry, rng) for _ in range(n_frames)]
+        return [random_frame(rig, geometry, rng, setting) for _ in range(n_frames)]
     return [(s, Sensor()) for s in scenes]
 
 

@@ -7,10 +7,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from calib.camera import CameraModel
 from calib.level import project_level_points
-from estimator.bandgeometry import Calibration
-from estimator.pipeline import Estimator, EstimatorSettings
-from estimator.segment import dark_band, instance_from_mask
+from calib.linefit import LineFit
+from estimator.bandgeometry import BandRanges, Calibration
+from estimator.pipeline import Estimator, EstimatorSettings, whole_band_width_px
+from estimator.segment import SECOND_LOOK_MAX_WIDTH_PX, dark_band, instance_from_mask
 from estimator.stock import StockCandidate
 from sim import clutter
 from sim.presets import _front_for_band_range, daylight, preset_sequence
@@ -136,3 +138,61 @@ def test_the_new_presets_render_their_target_and_their_clutter(name):
     assert seq[0][0].panels == seq[1][0].panels  # the place does not change between frames
     fr = render_scene(RIG, seq[0][0], rng, ss=1, sensor=seq[0][1])
     assert fr.instances and fr.mask.max() >= 1
+
+
+def _band_at(x_m, z_m, heading_rad, height_m, n=5):
+    """BandRanges of a band whose samples lie on a side line through (x_m, z_m) at heading_rad (ranges at 1 m)."""
+    d = np.array([np.sin(heading_rad), np.cos(heading_rad)])
+    p = (np.array([x_m, z_m]) + np.linspace(-1, 1, n)[:, None] * d) / height_m
+    side = LineFit(p.mean(axis=0), -d, 0.0, np.ones(n, bool))  # a fit's direction may point either way
+    zeros = np.zeros(n)
+    return BandRanges(u=zeros, v_top=zeros, v_bottom=zeros, range_m=np.hypot(p[:, 0], p[:, 1]), range_sigma_m=zeros,
+                      p_xz_m=p, side=side)
+
+
+def test_a_whole_cars_width_in_the_image_is_its_band_ends_projected_along_its_side():
+    cam = CameraModel((1280, 720), 2950.0, 2950.0, 639.5, 359.5)  # a pinhole, level: columns are fx X / Z
+    cal = Calibration(cam, 0.0, 0.0)
+    stock = STOCK[0]
+    L = stock.band_length_m  # 9 windows at 2.1 m pitch, 1.2 m wide: 18 m
+    assert L == pytest.approx(18.0)
+    w = whole_band_width_px(cal, _band_at(4.0, 100.0, 0.0, 0.793), stock, 0.793, 3.5, np.radians(8))
+    assert w == pytest.approx(2950 * 4.0 * (1 / (100 - L / 2) - 1 / (100 + L / 2)), rel=1e-9)
+    # a heading beyond the limit is held at it: 30 deg measured on a narrow band counts as 8
+    h = np.radians(8)
+    ends = [(4.0 + s * L / 2 * np.sin(h), 100.0 + s * L / 2 * np.cos(h)) for s in (-1, 1)]
+    want = 2950 * abs(ends[0][0] / ends[0][1] - ends[1][0] / ends[1][1])
+    assert whole_band_width_px(cal, _band_at(4.0, 100.0, np.radians(30), 0.793), stock, 0.793, 3.5, h) == \
+        pytest.approx(want, rel=1e-9)
+    # an end behind the camera: infinitely wide; no band length known: no answer
+    assert whole_band_width_px(cal, _band_at(4.0, 5.0, 0.0, 0.793), stock, 0.793, 3.5, h) == np.inf
+    assert whole_band_width_px(cal, _band_at(4.0, 100.0, 0.0, 0.793), replace(stock, window_pitch_m=None), 0.793,
+                               3.5, h) is None
+
+
+def test_the_second_look_keeps_far_cars_and_drops_a_narrow_lit_blob_where_a_car_would_span_far_more():
+    est = Estimator(EstimatorSettings(CAL, STOCK, camera_height_above_rail_m=RIG.height_above_rail_m), None)
+
+    def ranged(image, inst):
+        """Detections of the band found by the network, and found by the second look."""
+        return (len(est.range(image, [inst]).detections),
+                len(est.range(image, [replace(inst, second_look=True)]).detections))
+
+    # a lit panel one window wide at the windows' height, where the adjacent track's train has its side, 30 m ahead
+    panel = Panel("x", 2.45, (29.4, 30.6), (1.85, 1.85 + 0.793), 1.0, frame=0.0)
+    fr = _render(Scene(None, lighting=DARK, panels=(panel,)))
+    blob = instance_from_mask(fr.image.max(axis=2) > 60, (0, 0), 0.5)
+    assert blob is not None and blob.box[2] - blob.box[0] < SECOND_LOOK_MAX_WIDTH_PX
+    # the network's find is ranged (it lies where a window can be); the second look's is not: a car of this
+    # stock there spans hundreds of columns, and the network has seen such cars
+    assert ranged(fr.image, blob) == (1, 0)
+    # a car on the adjacent track 95 m ahead, seen by the camera pitched 5 deg down: narrow, and kept either way
+    rig = default_rig(5.0)
+    est = Estimator(EstimatorSettings(Calibration(rig.camera, rig.pitch_rad, rig.roll_rad), STOCK,
+                                      camera_height_above_rail_m=rig.height_above_rail_m), None)
+    track = Track(4.0, 0.0, 0.0)
+    scene = Scene(GEOM, track, front_m=_front_for_band_range(GEOM, track, 95.0, 0), n_cars=1, lighting=DARK)
+    fr = render_scene(rig, scene, np.random.default_rng(0), ss=1)
+    car = instance_from_mask(fr.mask == fr.instances[0]["mask_id"], (0, 0), 0.5)
+    assert car.box[2] - car.box[0] < SECOND_LOOK_MAX_WIDTH_PX
+    assert ranged(fr.image, car) == (1, 1)

@@ -5,6 +5,7 @@ import json
 import cv2
 import numpy as np
 import pytest
+import yaml
 
 from calib.config.files import load_train
 from conftest import run_cli
@@ -625,3 +626,38 @@ def test_with_several_stocks_a_band_is_rejected_only_when_it_fits_none_of_them(s
         assert len(res.detections) == 1 and res.rejected == []
     res = Estimator(EstimatorSettings(CAL, (wrong, other), camera_height_above_rail_m=h), ClassicalSegmenter()).process(frame)
     assert res.detections == [] and [b["check"] for b in res.rejected] == ["height"]
+
+
+def test_with_the_line_each_record_decides_its_zones_and_the_summary_counts_them(tmp_path, train, fleet_dir):
+    # the single-car preset's car on T2, moving away 6 m a frame (4 frames/s); a zone on T2 around its path
+    scene = tmp_path / "scene"
+    write_scene(scene, RIG, GEOMETRY, "single-car", 6, np.random.default_rng(3), fmt="jpg")
+    doc = yaml.safe_load((fleet_dir / "lines" / "turnout-example.yaml").read_text())
+    doc["zones"].append({"zone_id": "T2-test", "track": "T2", "from_chainage_m": 10.0, "to_chainage_m": 90.0})
+    line = tmp_path / "lines" / "turnout-example.yaml"
+    line.parent.mkdir()
+    line.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "r.jsonl"
+    r = estimate("run", scene, "--train-config", train, "--out", out, "--line", line, "--at", "T1:0", "--fps", 4,
+                 "--json")
+    assert r.exit_code == 0, r.stderr
+    recs = [json.loads(x) for x in out.read_text().splitlines()]
+    assert all(10.0 < rec["tracks"][0]["chainage_m"] < 90.0 for rec in recs)
+    zones = [{z["zone"]: z for z in rec["zones"]} for rec in recs]
+    # unknown while its track is tentative, occupied from the frame it is confirmed, with the track as evidence
+    assert [z["T2-test"]["state"] for z in zones] == ["unknown", "unknown", "occupied", "occupied", "occupied", "occupied"]
+    assert "unconfirmed track (0) may be in it" in zones[0]["T2-test"]["reason"]
+    assert zones[2]["T2-test"]["track"] == 0 and zones[2]["T2-test"]["distance_m"] == 0.0
+    # the example's zones: never clear from here (the crossover leaves our own track ahead: end on; T2 at W2 lies
+    # beyond the view of the camera pitched 8 deg down)
+    assert all(z[k]["state"] == "unknown" for z in zones for k in ("crossover", "T2-at-W2"))
+    assert "out of the camera's view" in zones[0]["T2-at-W2"]["reason"]
+    assert all(rec["conditions"]["light"] == "dark" and rec["conditions"]["glare"] is False for rec in recs)
+    s = json.loads(r.stdout)
+    assert s["zone_frames"] == {"crossover": {"occupied": 0, "clear": 0, "unknown": 6},
+                                "T2-at-W2": {"occupied": 0, "clear": 0, "unknown": 6},
+                                "T2-test": {"occupied": 4, "clear": 0, "unknown": 2}}
+    # without a frame rate: no tracks, and every zone unknown for that reason
+    r = estimate("run", scene, "--train-config", train, "--out", out, "--line", line, "--at", "T1:0", "--json")
+    recs = [json.loads(x) for x in out.read_text().splitlines()]
+    assert all(z["state"] == "unknown" and "no time" in z["reason"] for rec in recs for z in rec["zones"])

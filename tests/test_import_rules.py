@@ -78,3 +78,20 @@ def test_the_rule_checker_can_fail(tmp_path):
     bad = tmp_path / "bad.py"
     bad.write_text("import sim.render\nfrom estimator import x\n")
     assert imported(bad) == {"sim.render", "estimator"}
+
+
+#: Data flows one way: frames -> segmentation -> band geometry -> ranges -> tracks -> zone decisions. A stage's
+#: modules import none of a later stage's (the CLIs, the runner and train_setup, which wire them, stand after all).
+LATER_STAGES = {"estimator.tracking": ("estimator.zones",),
+                "estimator.zones": ("estimator.runner", "estimator.cli", "estimator.train_setup")}
+EARLIER = ("estimator.conditions", "estimator.segment", "estimator.learned", "estimator.yolov8", "estimator.edges",
+           "estimator.corners", "estimator.bandgeometry", "estimator.stock", "estimator.pipeline",
+           "estimator.plausibility")
+
+
+@pytest.mark.parametrize("name", list(LATER_STAGES) + list(EARLIER))
+def test_no_stage_imports_a_later_one(name):
+    later = set(LATER_STAGES[name]) if name in LATER_STAGES else {"estimator.tracking", "estimator.zones",
+                                                                   "estimator.runner"}
+    bad = imported(dict(ALL)[name]) & later
+    assert not bad, f"{name} imports the later stage(s) {sorted(bad)}"

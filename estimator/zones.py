@@ -1,0 +1,359 @@
+"""Protected zones: occupied, clear or unknown, each frame (pure: numpy and scipy; issue 18, item 5).
+
+Stage: tracks -> **zone decisions**. A zone (the line's ``zones``: a track interval between
+fouling points, or a ground polygon) is
+
+- ``occupied`` when a confirmed carriage track's body footprint lies in it with probability
+  at least ``occupied_probability`` (the footprint: the car's length along its line track,
+  its body's width across; the probability from the track's chainage sigma and which line
+  track it is on), with its evidence: the track, the nearest end's distance to the zone and
+  its sigma, the closing speed and the time to reach it;
+- ``clear`` only when no train may be in it (every track's probability under
+  ``clear_max_probability``, tentative tracks included) and the camera can see all of it:
+  the camera's place is known; every point where a train in the zone would show its side
+  (the zone's tracks, sampled, at the stock's window heights, on the side facing the
+  camera) lies in the image, within the ranging reach (its band at least
+  ``min_band_height_px`` tall), is seen at least ``min_side_view_deg`` off the track's
+  direction (a train seen end on shows no side: a zone on the camera's own track ahead
+  cannot be cleared by its side), and is hidden by no fixed occluder and no nearer train;
+  the frame is usable (no glare) and fresh, and its light is a condition the segmenter is
+  shown to handle (its model card's ``conditions``);
+- ``unknown`` otherwise, with the reason.
+
+Fail safe over time: a zone turns ``occupied`` or ``unknown`` at once, and ``clear`` only
+after ``clear_frames`` frames in a row that would each be clear (no flicker). A track lost
+while in a zone keeps it ``occupied`` ("lost inside") until the zone has been seen clear for
+``lost_clear_s``: a train does not vanish, and what shows it left is the zone seen empty.
+
+What is static for a standing camera (which points the camera sees, which are behind fixed
+occluders) is computed once (``ZoneView``); each frame adds the trains.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.special import ndtr
+
+from calib.level import project_level_points
+from calib.track_geometry import TrackPath, point_in_polygon
+from estimator.bandgeometry import Calibration
+from estimator.plausibility import TrackSides
+
+__all__ = ["ZoneSpec", "ZoneSettings", "ZoneView", "ZoneDecider", "interval_polygon"]
+
+STATES = ("occupied", "clear", "unknown")
+
+
+@dataclass(frozen=True)
+class ZoneSpec:
+    """A protected zone as a ground polygon (``(N, 2)``); an interval zone's polygon is ``interval_polygon``'s."""
+
+    zone_id: str
+    polygon: np.ndarray
+
+
+@dataclass(frozen=True)
+class ZoneSettings:
+    """How zones are decided (docs/estimator.md, "Zones")."""
+
+    occupied_probability: float = 0.5  # a confirmed track in the zone with this probability: occupied
+    clear_max_probability: float = 0.01  # clear only when every track is in the zone with less
+    clear_frames: int = 3  # frames in a row that would be clear before the zone is
+    lost_clear_s: float = 2.0  # a track lost inside: occupied until the zone has been seen clear this long
+    min_band_height_px: float = 12.0  # the ranging reach: a band at least this tall in the image
+    min_side_view_deg: float = 1.0  # a side seen closer than this to end on is not seen
+    sample_step_m: float = 1.0  # the zone's tracks sampled this often
+    max_age_s: float = 0.5  # a frame older than this (capture to decision) is not fresh
+
+
+def interval_polygon(path: TrackPath, from_m: float, to_m: float, half_width_m: float, step_m: float = 0.5) -> np.ndarray:
+    """The ground polygon within ``half_width_m`` of ``path``'s centre line between two chainages."""
+    s = np.linspace(from_m, to_m, max(int(np.ceil((to_m - from_m) / step_m)) + 1, 2))
+    x, y, h = path.pose(s)
+    nx, ny = -np.sin(h), np.cos(h)  # the left normal
+    left = np.stack([x + half_width_m * nx, y + half_width_m * ny], axis=1)
+    right = np.stack([x - half_width_m * nx, y - half_width_m * ny], axis=1)
+    return np.concatenate([left, right[::-1]])
+
+
+def _intervals(inside: np.ndarray, s: np.ndarray) -> list[tuple[float, float]]:
+    """The chainage intervals of the runs of ``inside`` along the samples ``s``."""
+    out = []
+    idx = np.flatnonzero(np.diff(np.concatenate([[0], inside.astype(np.int8), [0]])))
+    for a, b in zip(idx[::2], idx[1::2]):
+        out.append((float(s[a]), float(s[b - 1])))
+    return out
+
+
+def _segment_crosses_polygon(p0, p1, poly: np.ndarray) -> np.ndarray:
+    """For segments from ``p0`` (2,) to each of ``p1`` (N, 2): whether each crosses (or ends in) the polygon."""
+    p1 = np.asarray(p1, np.float64)
+    d = p1 - p0
+    hit = point_in_polygon(p1[:, 0], p1[:, 1], poly)
+    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
+        e = b - a
+        den = d[:, 0] * e[1] - d[:, 1] * e[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = ((a[0] - p0[0]) * e[1] - (a[1] - p0[1]) * e[0]) / den
+            u = ((a[0] - p0[0]) * d[:, 1] - (a[1] - p0[1]) * d[:, 0]) / den
+        hit |= (np.abs(den) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+    return hit
+
+
+@dataclass
+class ZoneView:
+    """What the standing camera can see of one zone, and where each line track runs through it.
+
+    ``intervals``: per line track, the chainage intervals where a body on it (its centre line and both
+    sides, ``body_half_width_m`` off) overlaps the zone; ``points``: the ground points (N, 2) where a train
+    in the zone shows its side to the camera, with ``static_reason`` the first reason any is unseen
+    (None: all are seen, fixed occluders included).
+    """
+
+    spec: ZoneSpec
+    intervals: dict
+    points: np.ndarray
+    static_reason: str | None
+
+    @classmethod
+    def build(cls, spec: ZoneSpec, sides: TrackSides | None, cal: Calibration, camera_height_m: float | None,
+              window_bottom_m: float | None, window_height_m: float, body_half_width_m: float,
+              occluders: tuple = (), settings: ZoneSettings = ZoneSettings()) -> ZoneView:
+        """``occluders``: ``(occluder_id, footprint (M, 2), top_m)`` of the line's fixed occluders."""
+        intervals, points, facing = {}, [], []
+        if sides is not None:
+            for tid, path in sides.tracks:
+                s = np.arange(path.chainage0_m, path.chainage_end_m + 1e-9, min(settings.sample_step_m, 0.5))
+                x, y, h = path.pose(s)
+                nx, ny = -np.sin(h), np.cos(h)
+                inside = np.zeros(s.shape, bool)
+                for off in (-body_half_width_m, 0.0, body_half_width_m):
+                    inside |= point_in_polygon(x + off * nx, y + off * ny, spec.polygon)
+                if not inside.any():
+                    continue
+                intervals[tid] = _intervals(inside, s)
+                for a, b in intervals[tid]:
+                    ss = np.linspace(a, b, max(int(np.ceil((b - a) / settings.sample_step_m)) + 1, 2))
+                    px, py, ph = path.pose(ss)
+                    # the body's side facing the camera: the left one when the camera is to the track's left
+                    cam_left = (-(sides.camera.x_m - px) * np.sin(ph) + (sides.camera.y_m - py) * np.cos(ph)) > 0
+                    off = np.where(cam_left, body_half_width_m, -body_half_width_m)
+                    points.append(np.stack([px - off * np.sin(ph), py + off * np.cos(ph)], axis=1))
+                    facing.append(ph)
+        pts = np.concatenate(points) if points else np.zeros((0, 2))
+        heads = np.concatenate(facing) if facing else np.zeros(0)
+        view = cls(spec, intervals, pts, None)
+        view.static_reason = view._static_reason(sides, cal, camera_height_m, window_bottom_m, window_height_m, heads,
+                                                 occluders, settings)
+        return view
+
+    def _static_reason(self, sides, cal, camera_height_m, bottom_m, height_m, heads, occluders, settings) -> str | None:
+        if sides is None:
+            return "the camera's place on the line is not known"
+        if not self.intervals:
+            return "no track of the line runs through the zone"
+        if camera_height_m is None:
+            return "mounting.height_above_rail_m is not set: what the camera sees of the zone is unknown"
+        if bottom_m is None:
+            return "the stock's window_bottom_above_rail_m is not set: what the camera sees of the zone is unknown"
+        n = len(self.points)
+        X, Z = sides.camera.to_level(self.points[:, 0], self.points[:, 1])
+        W, H = cal.camera.image_size_px
+        edges = []
+        for above in (bottom_m, bottom_m + height_m):
+            p = np.stack([X, np.full(n, camera_height_m - above), Z], axis=1)
+            edges.append(project_level_points(cal.camera, p, cal.pitch_rad, cal.roll_rad))
+        q_bot, q_top = edges
+        ahead = Z > 0
+        in_view = ahead & np.all(np.isfinite(q_bot) & np.isfinite(q_top), axis=1)
+        with np.errstate(invalid="ignore"):
+            in_view &= (q_bot[:, 0] >= 0) & (q_bot[:, 0] <= W - 1) & (q_top[:, 0] >= 0) & (q_top[:, 0] <= W - 1)
+            in_view &= (q_top[:, 1] >= 0) & (q_bot[:, 1] <= H - 1)
+        if not in_view.all():
+            return f"{n - in_view.sum()} of its {n} points out of the camera's view"
+        tall = q_bot[:, 1] - q_top[:, 1]
+        if np.any(tall < settings.min_band_height_px):
+            far = float(np.max(np.hypot(X, Z)[tall < settings.min_band_height_px]))
+            return (f"beyond the ranging reach: a band {far:.0f} m away is under {settings.min_band_height_px:g} px "
+                    "tall")
+        # the angle between the ray and the track at each point (a side seen end on is not seen)
+        ray = np.arctan2(self.points[:, 1] - sides.camera.y_m, self.points[:, 0] - sides.camera.x_m)
+        off_axis = np.abs(np.sin(ray - heads))
+        if np.any(off_axis < np.sin(np.radians(settings.min_side_view_deg))):
+            return (f"part of it is seen end on (under {settings.min_side_view_deg:g} deg off the track): a train there "
+                    "shows no side")
+        cam = np.array([sides.camera.x_m, sides.camera.y_m])
+        for oid, footprint, top_m in occluders:
+            if top_m >= bottom_m and np.any(_segment_crosses_polygon(cam, self.points, np.asarray(footprint))):
+                return f"part of it is hidden by the fixed occluder {oid}"
+        return None
+
+    def occupancy(self, tracks, paths: dict, car_length_m: float) -> list[tuple[object, float, dict]]:
+        """``(track, probability, evidence)`` of each carriage track on a line track through the zone."""
+        out = []
+        for t in tracks:
+            probs = t.line_track_probabilities() or {t.line_track: 1.0}
+            sx, sy, _ = paths[t.line_track].pose(float(t.x[0]))
+            sigma = float(np.sqrt(t.P[0, 0]))
+            total, best = 0.0, None
+            for tid, p_track in probs.items():
+                if tid not in self.intervals or p_track <= 0:
+                    continue
+                mu = float(t.x[0]) if tid == t.line_track else float(paths[tid].nearest(sx, sy)[0])
+                half = car_length_m / 2
+                p_in = min(sum(float(ndtr((b + half - mu) / sigma) - ndtr((a - half - mu) / sigma))
+                               for a, b in self.intervals[tid]), 1.0)
+                total += p_track * p_in
+                ev = _evidence(mu, sigma, float(t.x[1]), half, self.intervals[tid])
+                if best is None or p_track * p_in > best[0]:
+                    best = (p_track * p_in, {"line_track": tid, **ev})
+            if best is not None:
+                out.append((t, min(total, 1.0), best[1]))
+        return out
+
+    def hidden_by(self, tracks, paths: dict, car_length_m: float, body_half_width_m: float, cam) -> int | None:
+        """The id of a train whose footprint hides part of the zone from the camera, or None."""
+        for t in tracks:
+            path = paths[t.line_track]
+            s = float(t.x[0])
+            foot = interval_polygon(path, s - car_length_m / 2, s + car_length_m / 2, body_half_width_m, 2.0)
+            inside = point_in_polygon(self.points[:, 0], self.points[:, 1], foot)
+            crosses = _segment_crosses_polygon(cam, self.points, foot) & ~inside
+            if crosses.any():
+                return t.track_id
+        return None
+
+
+def _evidence(mu: float, sigma: float, v: float, half: float, intervals) -> dict:
+    """The nearest end's distance to the zone along the track (0 inside), its sigma, closing speed, time to it."""
+    best = None
+    for a, b in intervals:
+        if mu + half < a:
+            d, closing = a - (mu + half), v  # the zone ahead in increasing chainage
+        elif mu - half > b:
+            d, closing = (mu - half) - b, -v
+        else:
+            d, closing = 0.0, 0.0
+        if best is None or d < best[0]:
+            best = (d, closing)
+    d, closing = best
+    ev = {"distance_m": round(d, 2), "distance_sigma_m": round(sigma, 2), "closing_speed_mps": round(closing, 2)}
+    ev["time_to_zone_s"] = round(d / closing, 2) if d > 0 and closing > 0 else None
+    return ev
+
+
+@dataclass
+class _ZoneState:
+    state: str = "unknown"
+    clear_run: int = 0
+    lost: dict = field(default_factory=dict)  # track id -> (its evidence when lost, time)
+    seen_clear_since: float | None = None
+
+
+class ZoneDecider:
+    """Each frame's decision for every zone (see the module docstring)."""
+
+    def __init__(self, views: list[ZoneView], sides: TrackSides | None, car_length_m: float, body_half_width_m: float,
+                 conditions_shown: tuple[str, ...], settings: ZoneSettings = ZoneSettings()) -> None:
+        self.views = views
+        self.sides = sides
+        self.paths = dict(sides.tracks) if sides is not None else {}
+        self.car_length_m = car_length_m
+        self.body_half_width_m = body_half_width_m
+        self.conditions_shown = tuple(conditions_shown)
+        self.settings = settings
+        self._states = {v.spec.zone_id: _ZoneState() for v in views}
+        self._previous: dict[int, tuple[str, ...]] = {}  # track id -> the zones it was last in
+
+    def decide(self, time_s: float, tracks, conditions: dict | None = None, age_s: float | None = None) -> list[dict]:
+        """The zones' decisions (JSON-ready) at ``time_s`` from the live ``tracks`` and the frame's conditions."""
+        cam = np.array([self.sides.camera.x_m, self.sides.camera.y_m]) if self.sides is not None else None
+        live_ids = {t.track_id for t in tracks}
+        frame_reason = self._frame_reason(conditions, age_s)
+        out = []
+        now_in: dict[int, list[str]] = {}
+        for view in self.views:
+            st = self._states[view.spec.zone_id]
+            zid = view.spec.zone_id
+            for tid, zones in self._previous.items():  # confirmed tracks that ended while in this zone
+                if tid not in live_ids and zid in zones:
+                    st.lost[tid] = time_s
+            raw = self._raw(view, tracks, frame_reason, cam, now_in)
+            out.append(self._held(st, raw, time_s))
+        self._previous = {tid: tuple(z) for tid, z in now_in.items()}
+        return out
+
+    def _raw(self, view: ZoneView, tracks, frame_reason, cam, now_in: dict) -> dict:
+        """What this frame alone says of the zone."""
+        s = self.settings
+        occ = view.occupancy(tracks, self.paths, self.car_length_m) if self.paths else []
+        for t, p, _ in occ:
+            if t.confirmed and p >= s.clear_max_probability:
+                now_in.setdefault(t.track_id, []).append(view.spec.zone_id)
+        entry = {"zone": view.spec.zone_id}
+        confirmed = [c for c in occ if c[0].confirmed and c[1] >= s.occupied_probability]
+        doubtful = [c for c in occ if c[1] >= s.clear_max_probability]
+        if confirmed or doubtful:
+            t, p, ev = max(confirmed or doubtful, key=lambda c: c[1])
+            if confirmed:
+                entry.update(state="occupied", reason=None)
+            else:
+                what = "a track" if t.confirmed else "an unconfirmed track"
+                entry.update(state="unknown", reason=f"{what} ({t.track_id}) may be in it (probability {p:.2f})")
+            entry.update(probability=round(p, 4), track=t.track_id, **ev)
+            return entry
+        reason = frame_reason or view.static_reason
+        if reason is None and cam is not None:
+            hider = view.hidden_by([t for t in tracks if t.confirmed], self.paths, self.car_length_m,
+                                   self.body_half_width_m, cam)
+            if hider is not None:
+                reason = f"part of it is hidden by the train of track {hider}"
+        entry.update(state="unknown" if reason else "clear", reason=reason)
+        return entry
+
+    def _held(self, st: _ZoneState, raw: dict, time_s: float) -> dict:
+        """The decision after this frame: ``raw`` with the hysteresis and the tracks lost inside."""
+        s = self.settings
+        out = dict(raw)
+        if raw["state"] != "clear":
+            st.clear_run, st.seen_clear_since = 0, None
+            if raw["state"] == "unknown" and st.lost:
+                tid = max(st.lost, key=st.lost.get)
+                out.update(state="occupied", reason=f"track {tid} was lost inside it ({raw['reason']})", lost_track=tid)
+        else:
+            st.clear_run += 1
+            st.seen_clear_since = time_s if st.seen_clear_since is None else st.seen_clear_since
+            if st.lost and time_s - st.seen_clear_since < s.lost_clear_s:
+                tid = max(st.lost, key=st.lost.get)
+                out.update(state="occupied", reason=f"track {tid} was lost inside it, and it has been seen clear for "
+                           f"{time_s - st.seen_clear_since:.2f} of the {s.lost_clear_s:g} s that show it left",
+                           lost_track=tid)
+            else:
+                st.lost.clear()
+                if st.clear_run < s.clear_frames and st.state != "clear":
+                    out.update(state=st.state, reason=f"seen clear in {st.clear_run} of the {s.clear_frames} frames in "
+                               "a row that clear it")
+        st.state = out["state"]
+        return out
+
+    def unknown(self, reason: str) -> list[dict]:
+        """Every zone ``unknown`` for ``reason`` (a frame the decisions cannot use at all); resets the clear runs."""
+        for st in self._states.values():
+            st.clear_run, st.seen_clear_since = 0, None
+            st.state = "occupied" if st.lost else "unknown"
+        return [{"zone": v.spec.zone_id, "state": self._states[v.spec.zone_id].state, "reason": reason} for v in self.views]
+
+    def _frame_reason(self, conditions: dict | None, age_s: float | None) -> str | None:
+        if conditions is not None:
+            if conditions.get("glare"):
+                return f"the frame is blinded ({conditions['saturated_share']:.0%} of it saturated)"
+            light = conditions.get("light")
+            if light is not None and light not in self.conditions_shown:
+                if not self.conditions_shown:
+                    return f"a {light} frame: the segmenter states no light it is shown to handle"
+                return f"a {light} frame: the segmenter is shown to handle {', '.join(self.conditions_shown)} only"
+        if age_s is not None and age_s > self.settings.max_age_s:
+            return f"the frame is {age_s:.2f} s old (more than {self.settings.max_age_s:g} s)"
+        return None

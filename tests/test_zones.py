@@ -1,0 +1,188 @@
+"""Zone decisions (estimator.zones): occupied, clear or unknown, failing safe.
+
+The camera stands on T1 of the example line (T2 4 m to its right); its train config's rig pitched
+5 deg down sees bands from about 45 m to 100 m. Zones are made here on T2 where that view holds them
+whole, and the example line's own zones are judged as the line lays them out.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from calib.config.files import load_line
+from calib.config.schema import Mounting
+from estimator.bandgeometry import Calibration
+from estimator.tracking import CarTrack
+from estimator.train_setup import track_sides_of
+from estimator.zones import ZoneDecider, ZoneSettings, ZoneSpec, ZoneView, interval_polygon
+from sim.rig import default_rig
+
+LINE = Path(__file__).parents[1] / "fleet_configs/lines/turnout-example.yaml"
+SIDES, _ = track_sides_of(LINE, "T1:0", Mounting())
+PATHS = dict(SIDES.tracks)
+RIG = default_rig(5.0)
+CAL = Calibration(RIG.camera, RIG.pitch_rad, RIG.roll_rad)
+CAR_M, HALF_W = 22.0, 1.55
+BOTTOM_M, HEIGHT_M = 1.85, 0.793
+
+
+def view(spec, sides=SIDES, occluders=(), settings=ZoneSettings(), cal=CAL):
+    return ZoneView.build(spec, sides, cal, RIG.height_above_rail_m, BOTTOM_M, HEIGHT_M, HALF_W, occluders, settings)
+
+
+def t2_zone(a=60.0, b=75.0, zid="Z"):
+    return ZoneSpec(zid, interval_polygon(PATHS["T2"], a, b, 1.9))
+
+
+def car(s, sigma=0.3, v=0.0, confirmed=True, tid=1, line_track="T2"):
+    return CarTrack(tid, line_track, np.array([s, v]), np.diag([sigma**2, 0.2**2]), 1.55, 0.01, 0.0, [0, 1, 2],
+                    confirmed=confirmed, line_track_loglik={line_track: 0.0})
+
+
+def decider(views, shown=("dark",), settings=ZoneSettings(), sides=SIDES):
+    return ZoneDecider(views, sides, CAR_M, HALF_W, shown, settings)
+
+
+DARK = {"light": "dark", "glare": False, "saturated_share": 0.0}
+
+
+def test_an_interval_zone_is_the_band_either_side_of_its_tracks_centre_line():
+    poly = interval_polygon(PATHS["T2"], 60.0, 75.0, 1.9)
+    from calib.track_geometry import point_in_polygon
+    x = np.array([60.5, 74.5, 67.0, 67.0, 59.5, 75.5, 67.0])
+    y = np.array([-4.0, -4.0, -4.0 + 1.85, -4.0 - 1.85, -4.0, -4.0, -4.0 + 1.95])
+    assert point_in_polygon(x, y, poly).tolist() == [True, True, True, True, False, False, False]
+
+
+def test_a_zone_the_camera_sees_whole_is_cleared_after_its_frames_in_a_row_and_only_then():
+    v = view(t2_zone())
+    assert v.static_reason is None and set(v.intervals) == {"T2", "X1"}
+    # a body on T2 overlaps it where the zone is (the interval is the zone's own, to the 0.5 m samples) ...
+    (a, b), = v.intervals["T2"]
+    assert a == pytest.approx(60.0, abs=0.5) and b == pytest.approx(75.0, abs=0.5)
+    # ... and one on the crossover fouls its far end: X1 leaves T1 (y = 0) at x = 60 on a 190 m curve, y = -s^2/380,
+    # and a body's right side (1.55 m off, along the normal: times cos(s / 190)) passes the zone's edge
+    # (y = -4 + 1.9) at s^2 / 380 + 1.55 cos(s / 190) = 2.1, s = 14.52 m: the first 0.5 m sample past it, to x = 75
+    (a, b), = v.intervals["X1"]
+    s_cross = 14.52
+    assert s_cross**2 / 380 + 1.55 * np.cos(s_cross / 190) == pytest.approx(2.1, abs=1e-3)
+    assert a == np.ceil(s_cross / 0.5) * 0.5 and b == pytest.approx(15.0, abs=0.5)
+    d = decider([v])
+    states = [d.decide(k / 25, [], DARK)[0] for k in range(4)]
+    assert [s["state"] for s in states] == ["unknown", "unknown", "clear", "clear"]
+    assert states[0]["reason"] == "seen clear in 1 of the 3 frames in a row that clear it"
+
+
+def test_a_confirmed_car_in_the_zone_occupies_it_at_once_with_its_evidence():
+    d = decider([view(t2_zone())])
+    for k in range(3):
+        d.decide(k / 25, [], DARK)
+    z = d.decide(0.2, [car(70.0)], DARK)[0]
+    assert z["state"] == "occupied" and z["track"] == 1 and z["probability"] == pytest.approx(1.0, abs=1e-4)
+    assert z["distance_m"] == 0.0 and z["line_track"] == "T2"
+    # and the zone stays occupied by hysteresis for two clear frames after the car has left it
+    far = car(140.0)
+    assert [d.decide(0.24 + k / 25, [far], DARK)[0]["state"] for k in range(3)] == ["occupied", "occupied", "clear"]
+
+
+def test_the_probability_of_a_footprint_in_the_zone_is_its_chainages_mass_that_overlaps_it():
+    v = view(t2_zone())
+    (a, b), = v.intervals["T2"]
+    rng = np.random.default_rng(0)
+    for mu, sigma in ((40.0, 3.0), (48.0, 2.0), (90.0, 5.0)):
+        (t, p, ev), = v.occupancy([car(mu, sigma)], PATHS, CAR_M) or [(None, 0.0, None)]
+        s = rng.normal(mu, sigma, 200_000)
+        want = np.mean((s + CAR_M / 2 >= a) & (s - CAR_M / 2 <= b))
+        assert p == pytest.approx(want, abs=0.005)
+    # the nearest end's distance and the time to reach the zone, closing at 5 m/s
+    (_, _, ev), = v.occupancy([car(30.0, 1.0, v=5.0)], PATHS, CAR_M)
+    assert ev["distance_m"] == pytest.approx(a - (30.0 + CAR_M / 2), abs=0.01)
+    assert ev["closing_speed_mps"] == 5.0 and ev["time_to_zone_s"] == pytest.approx(ev["distance_m"] / 5.0, abs=0.01)
+
+
+def test_a_train_that_may_be_in_the_zone_makes_it_unknown_never_clear():
+    d = decider([view(t2_zone())])
+    for k in range(3):
+        d.decide(k / 25, [], DARK)
+    # tentative (not yet confirmed) in it, or confirmed near its edge with a wide sigma
+    z = d.decide(0.2, [car(70.0, confirmed=False)], DARK)[0]
+    assert z["state"] == "unknown" and "unconfirmed track (1) may be in it" in z["reason"]
+    z = d.decide(0.24, [car(42.0, sigma=4.0)], DARK)[0]
+    assert z["state"] == "unknown" and 0.01 < z["probability"] < 0.5
+
+
+def test_frames_the_segmenter_is_not_shown_to_handle_or_blinded_ones_are_unknown():
+    v = view(t2_zone())
+    bright = {"light": "bright", "glare": False, "saturated_share": 0.0}
+    day = decider([v])
+    z = [day.decide(k / 25, [], bright)[0] for k in range(5)][-1]
+    assert z["state"] == "unknown" and "a bright frame: the segmenter is shown to handle dark only" in z["reason"]
+    both = decider([v], shown=("dark", "bright"))
+    assert [both.decide(k / 25, [], bright)[0]["state"] for k in range(3)][-1] == "clear"
+    glare = {"light": "dark", "glare": True, "saturated_share": 0.12}
+    assert "blinded (12% of it saturated)" in decider([v]).decide(0.0, [], glare)[0]["reason"]
+    late = decider([v])
+    old = [late.decide(k / 25, [], DARK, age_s=0.8)[0] for k in range(4)][-1]
+    assert old["state"] == "unknown" and "0.80 s old" in old["reason"]
+
+
+def test_a_track_lost_inside_holds_the_zone_until_it_has_been_seen_clear_long_enough():
+    s = ZoneSettings(lost_clear_s=1.0)
+    d = decider([view(t2_zone())], settings=s)
+    for k in range(3):
+        d.decide(k / 25, [car(70.0)], DARK)
+    states = [(round(k / 25, 2), d.decide(0.12 + k / 25, [], DARK)[0]) for k in range(30)]
+    held = [t for t, z in states if z["state"] == "occupied"]
+    assert states[0][1]["lost_track"] == 1 and "lost inside it" in states[0][1]["reason"]
+    # seen clear from the first frame without it: held for 1 s (25 frames), then clear at once (3 clear frames passed)
+    assert held == [round(k / 25, 2) for k in range(25)] and states[25][1]["state"] == "clear"
+
+
+def test_zones_the_camera_cannot_see_whole_are_unknown_with_the_reason():
+    near = view(t2_zone(5.0, 15.0))  # so near, its windows lie below the view of a camera pitched 5 deg down
+    assert "out of the camera's view" in near.static_reason
+    far = view(t2_zone(60.0, 75.0), settings=ZoneSettings(min_band_height_px=60.0))
+    assert far.static_reason.startswith("beyond the ranging reach")
+    assert "not known" in view(t2_zone(), sides=None).static_reason
+    # the example line's zones from T1:0: the crossover leaves our own track ahead (seen end on there); T2 at W2
+    # holds the crossover's last curve, whose tangent passes the camera (end on too); pitched 8 deg down, the
+    # camera sees neither (its view ends about 45 m ahead)
+    line = load_line(LINE).model
+    rig8 = default_rig(8.0)
+    for z in line.zones:
+        spec = ZoneSpec(z.zone_id, interval_polygon(PATHS[z.track], z.from_chainage_m, z.to_chainage_m, z.half_width_m))
+        assert "seen end on (under 1 deg off the track)" in view(spec).static_reason
+        reason = view(spec, cal=Calibration(rig8.camera, rig8.pitch_rad, rig8.roll_rad)).static_reason
+        n = len(view(spec).points)
+        assert reason == f"{n} of its {n} points out of the camera's view"
+
+
+def test_a_pillar_on_the_line_of_sight_hides_the_zone_behind_it():
+    # the rays to the zone's near side pass y = -1.2 (a third of the way to T2's near side) about 20-25 m ahead
+    v = view(t2_zone(60.0, 75.0))
+    cam = np.array([SIDES.camera.x_m, SIDES.camera.y_m])
+    t = 0.4
+    mid = cam + t * (v.points.mean(axis=0) - cam)
+    pillar = ("P9", mid + np.array([[-0.5, -0.3], [0.5, -0.3], [0.5, 0.3], [-0.5, 0.3]]), 5.0)
+    assert view(t2_zone(60.0, 75.0), occluders=(pillar,)).static_reason == "part of it is hidden by the fixed occluder P9"
+    low = (pillar[0], pillar[1], 1.0)  # a low wall under the windows hides nothing of them
+    assert view(t2_zone(60.0, 75.0), occluders=(low,)).static_reason is None
+
+
+def test_a_nearer_train_between_the_camera_and_the_zone_makes_it_unknown():
+    d = decider([view(t2_zone(85.0, 95.0))])
+    for k in range(3):
+        d.decide(k / 25, [], DARK)
+    # a car on T2 nearer than the zone (49-71 m) hides none of T2's own part of it (the rays to its near side,
+    # 2.45 m right, pass 2.05 m right at 71 m), but the crossover runs through the zone too (X1 25-35 m) and
+    # shows the camera its right side there, about 3.2-3.6 m right: those rays pass through the car
+    v = d.views[0]
+    assert set(v.intervals) == {"T2", "X1"}
+    z = d.decide(0.2, [car(60.0)], DARK)[0]
+    assert z["state"] == "unknown" and "hidden by the train of track 1" in z["reason"]
+    # the same car on the far side of the zone hides nothing
+    assert d.decide(0.24, [car(130.0)], DARK)[0]["state"] == "unknown"  # clear for 1 of 3 frames in a row
+    assert d.decide(0.28, [car(130.0)], DARK)[0]["reason"].startswith("seen clear in 2 of the 3")
