@@ -203,3 +203,21 @@ def test_pieces_are_joined_left_to_right_into_one_outline_of_their_union():
         assert len(joined) == 4 + 4 + 4 + 2 * 2  # every corner once, each join's two ends twice
         assert np.array_equal(rasterize(joined, (30, 100)), union)
     np.testing.assert_array_equal(join_pieces([a]), a)
+
+
+def test_synth_scene_setting_fixes_the_random_samplers_place(tmp_path):
+    from sim.cli import app
+
+    r = run_cli(app, "synth", ["scene", "--preset", "random", "--setting", "open-air-day", "--frames", "4",
+                               "--out", str(tmp_path / "d"), "--supersampling", "1", "--format", "jpg", "--json"])
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["setting"] == "open-air-day"
+    truth = [json.loads(ln) for ln in (tmp_path / "d" / "truth.jsonl").read_text().splitlines()]
+    # by day, every frame: open air (no tunnel), a sky, and no lamps of our own
+    assert all(not t["scene"]["lighting"]["tunnel"] and t["scene"]["lighting"]["sky"] >= 0.5
+               and not t["scene"]["lighting"]["own_headlights"] for t in truth)
+    # a fixed place for the other presets, or an unknown one: one line, nothing written
+    for args, message in ((["--preset", "parallel", "--setting", "tunnel"], "--setting: only with --preset random"),
+                          (["--preset", "random", "--setting", "moon"], "--setting: must be one of plain, station")):
+        r = run_cli(app, "synth", ["scene", *args, "--out", str(tmp_path / "x")])
+        assert r.exit_code == 1 and message in r.stderr and not (tmp_path / "x").exists()
