@@ -150,6 +150,17 @@ def _observe(det: dict, sides, stock):
     return observe(det, sides, stock.band_length_m if stock is not None else None)
 
 
+def zone_change(zone: dict, before: str | None, time_s: float | None) -> str:
+    """One line saying a zone's decision changed (a live run's stderr)."""
+    when = f"{time_s:.2f} s" if time_s is not None else "untimed"
+    why = f" track {zone['track']}" if "track" in zone else ""
+    if "distance_m" in zone:
+        why += f", {zone['distance_m']:.1f} m off"
+    if zone.get("reason"):
+        why += f" ({zone['reason']})"
+    return f"zone {zone['zone']}: {before or 'start'} -> {zone['state']} at {when}{why}"
+
+
 def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, workers: int = 1,
                frame_budget_ms: float | None = None, fps: float | None = None, zones: ZoneDecider | None = None) -> dict:
     """Range every frame of ``frames`` (``estimator.sources.Frame``), write results (JSON lines) to ``out``.
@@ -184,6 +195,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     track_ids: set[int] = set()
     untimed = 0
     zone_frames: dict[str, dict[str, int]] = {}
+    zone_states: dict[str, str] = {}
     check_records = bool(os.environ.get(VALIDATE_ENV))  # the test suite's: every record against its schema
     with open(out, "w") as f:
         budget_s = None if frame_budget_ms is None else frame_budget_ms / 1e3
@@ -215,6 +227,9 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                 for z in extra["zones"]:
                     counts = zone_frames.setdefault(z["zone"], {"occupied": 0, "clear": 0, "unknown": 0})
                     counts[z["state"]] += 1
+                    if live and zone_states.get(z["zone"]) != z["state"]:
+                        sys.stderr.write(f"\n{zone_change(z, zone_states.get(z['zone']), time_s)}\n")
+                    zone_states[z["zone"]] = z["state"]
             record = result.record(frame=fr.index, source=fr.source, time_s=time_s, process_ms=round(dt * 1e3, 2),
                                    **extra)
             over_budget += result.budget is not None

@@ -661,3 +661,30 @@ def test_with_the_line_each_record_decides_its_zones_and_the_summary_counts_them
     r = estimate("run", scene, "--train-config", train, "--out", out, "--line", line, "--at", "T1:0", "--json")
     recs = [json.loads(x) for x in out.read_text().splitlines()]
     assert all(z["state"] == "unknown" and "no time" in z["reason"] for rec in recs for z in rec["zones"])
+
+
+def test_a_live_run_says_each_zone_decision_change_on_stderr(tmp_path, train, fleet_dir, capsys):
+    from estimator.runner import run_frames
+    from estimator.sources import Frame
+    from estimator.train_setup import settings_from_train_config, zone_decider_of
+
+    scene = tmp_path / "scene"
+    write_scene(scene, RIG, GEOMETRY, "single-car", 6, np.random.default_rng(3), fmt="jpg")
+    doc = yaml.safe_load((fleet_dir / "lines" / "turnout-example.yaml").read_text())
+    doc["zones"] = [{"zone_id": "T2-test", "track": "T2", "from_chainage_m": 10.0, "to_chainage_m": 90.0}]
+    line = tmp_path / "lines" / "turnout-example.yaml"
+    line.parent.mkdir()
+    line.write_text(yaml.safe_dump(doc))
+    settings, _, _ = settings_from_train_config(train, None, line, "T1:0")
+    est = Estimator(settings, ClassicalSegmenter())
+    images = [cv2.imread(str(f)) for f in sorted(scene.glob("frame_*.jpg"))]
+    for live in (True, False):
+        frames = [Frame(i, f"cam#{i}", i / 4, im, live=live) for i, im in enumerate(images)]
+        capsys.readouterr()
+        run_frames(est, iter(frames), tmp_path / "r.jsonl", zones=zone_decider_of(line, settings, ("dark",)))
+        said = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("zone ")]
+        if live:  # each change once, as it happens: unknown while the track is tentative, then occupied
+            assert len(said) == 2 and said[0].startswith("zone T2-test: start -> unknown at 0.00 s track 0")
+            assert said[1].startswith("zone T2-test: unknown -> occupied at 0.50 s track 0, 0.0 m off")
+        else:  # file runs keep stderr for their progress
+            assert said == []
