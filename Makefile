@@ -38,9 +38,11 @@ demo: setup
 	$(VENV)/bin/calib check-pitch $(DEMO)/plumb --target $(APRIL) --train-config $(TRAIN) --board plumb --write
 	$(VENV)/bin/calib check-telephoto --train-config $(TRAIN) --plot $(DEMO)/telephoto.png || test $$? -eq 3
 	$(VENV)/bin/synth scene --preset parallel --frames 10 --format jpg --train-config $(TRAIN) --out $(DEMO)/scene
-	$(VENV)/bin/estimate run $(DEMO)/scene --train-config $(TRAIN) --out $(DEMO)/results.jsonl --annotate $(DEMO)/annotated
+	$(VENV)/bin/estimate run $(DEMO)/scene --train-config $(TRAIN) --out $(DEMO)/results.jsonl --annotate $(DEMO)/annotated \
+	  --line $(DEMO)/fleet/lines/turnout-example.yaml --at T1:80 --fps 2
 	$(VENV)/bin/estimate eval $(DEMO)/results.jsonl --truth $(DEMO)/scene/truth.jsonl
 	$(VENV)/bin/fleet list --fleet $(DEMO)/fleet
+	$(VENV)/bin/estimate zones $(DEMO)/results.jsonl
 	@echo "results: $(DEMO)/results.jsonl; annotated pictures: $(DEMO)/annotated/"
 
 # Each benchmark judges its own targets (exit 3 on a miss) and writes its block of

@@ -122,6 +122,31 @@ def schema_(json_: JsonOpt = False):
     emit_json(FRAME_RECORD)
 
 
+@app.command("zones")
+def zones_(
+    results: Annotated[Path, typer.Argument(help="results.jsonl of `estimate run --line ... --at ...`")],
+    json_: JsonOpt = False,
+):
+    """Each protected zone's decision sequence over a run: when it turned occupied, clear or unknown, and why."""
+    from estimator.evaluate import read_jsonl
+    from estimator.records import zone_timeline
+
+    with reporting(json_):
+        timeline = zone_timeline(read_jsonl(results))
+        if not timeline:
+            raise InputError(f"{results}: no zone decisions in it (run `estimate run` with --line and --at)")
+    if json_:
+        emit_json({"ok": True, "zones": timeline})
+        return
+    for zone, seq in timeline.items():
+        say(f"zone {zone}:")
+        for c in seq:
+            when = f"{c['time_s']:.2f} s" if c["time_s"] is not None else "untimed"
+            track = f" track {c['track']}" if c["track"] is not None else ""
+            reason = f" ({c['reason']})" if c["reason"] else ""
+            say(f"  frame {c['frame']} ({when}): {c['state']} for {c['frames']} frame(s){track}{reason}")
+
+
 @app.command("train")
 def train_(
     data: Annotated[list[Path], typer.Option("--data", help="a YOLO segmentation dataset (images/, labels/ with train/val/test); repeat to train on several")],

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["FRAME_RECORD", "VALIDATE_ENV", "problems"]
+__all__ = ["FRAME_RECORD", "VALIDATE_ENV", "problems", "zone_timeline"]
 
 VALIDATE_ENV = "ESTIMATOR_VALIDATE_RECORDS"
 
@@ -137,3 +137,19 @@ def _check(v, s: dict, path: str, root: dict, out: list) -> None:
             sub = prefix[i] if i < len(prefix) else s.get("items")
             if sub is not None:
                 _check(item, sub, f"{path}[{i}]", root, out)
+
+
+def zone_timeline(records: list[dict]) -> dict[str, list[dict]]:
+    """Each zone's decision sequence over a run's records: its changes, ``{"frame", "time_s", "state", "reason",
+    "frames"}`` (``frames``: how many frames the state then held), in the order of the run. Records without
+    ``zones`` (a run without a line) give none."""
+    out: dict[str, list[dict]] = {}
+    for rec in records:
+        for z in rec.get("zones") or ():
+            seq = out.setdefault(z["zone"], [])
+            if seq and seq[-1]["state"] == z["state"]:
+                seq[-1]["frames"] += 1
+                continue
+            seq.append({"frame": rec.get("frame"), "time_s": rec.get("time_s"), "state": z["state"],
+                        "reason": z.get("reason"), "track": z.get("track", z.get("lost_track")), "frames": 1})
+    return out

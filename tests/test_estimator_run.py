@@ -657,6 +657,14 @@ def test_with_the_line_each_record_decides_its_zones_and_the_summary_counts_them
     assert s["zone_frames"] == {"crossover": {"occupied": 0, "clear": 0, "unknown": 6},
                                 "T2-at-W2": {"occupied": 0, "clear": 0, "unknown": 6},
                                 "T2-test": {"occupied": 4, "clear": 0, "unknown": 2}}
+    # the run's decision sequence (estimate zones): each zone's changes, and how long each state held
+    seq = json.loads(estimate("zones", out, "--json").stdout)["zones"]
+    assert [(c["frame"], c["state"], c["frames"], c["track"]) for c in seq["T2-test"]] == \
+        [(0, "unknown", 2, 0), (2, "occupied", 4, 0)]
+    assert [(c["state"], c["frames"]) for c in seq["crossover"]] == [("unknown", 6)]
+    text = estimate("zones", out).stdout
+    assert "zone T2-test:\n  frame 0 (0.00 s): unknown for 2 frame(s) track 0" in text
+    assert "frame 2 (0.50 s): occupied for 4 frame(s) track 0" in text
     # without a frame rate: no tracks, and every zone unknown for that reason
     r = estimate("run", scene, "--train-config", train, "--out", out, "--line", line, "--at", "T1:0", "--json")
     recs = [json.loads(x) for x in out.read_text().splitlines()]

@@ -111,3 +111,22 @@ def test_every_object_of_the_record_refuses_fields_it_does_not_define():
     assert FRAME_RECORD["additionalProperties"] is False
     assert set(FRAME_RECORD["required"]) == {"frame", "source", "time_s", "process_ms", "detections", "unranged",
                                              "rejected", "warnings"}
+
+
+def test_a_runs_zone_timeline_is_each_zones_changes_and_how_long_each_state_held():
+    from estimator.records import zone_timeline
+
+    def rec(k, *states):
+        return {"frame": k, "time_s": k / 10, "zones": [{"zone": z, "state": st, "reason": r, **extra}
+                                                         for z, st, r, extra in states]}
+    recs = [rec(0, ("A", "unknown", "why", {}), ("B", "clear", None, {})),
+            rec(1, ("A", "unknown", "other", {}), ("B", "clear", None, {})),
+            rec(2, ("A", "occupied", None, {"track": 4}), ("B", "occupied", "lost", {"lost_track": 2})),
+            {"frame": 3, "time_s": 0.3, "detections": []},  # a record without zones counts for none
+            rec(4, ("A", "clear", None, {}), ("B", "occupied", None, {"track": 2}))]
+    t = zone_timeline(recs)
+    assert t["A"] == [{"frame": 0, "time_s": 0.0, "state": "unknown", "reason": "why", "track": None, "frames": 2},
+                      {"frame": 2, "time_s": 0.2, "state": "occupied", "reason": None, "track": 4, "frames": 1},
+                      {"frame": 4, "time_s": 0.4, "state": "clear", "reason": None, "track": None, "frames": 1}]
+    assert [(c["state"], c["frames"], c["track"]) for c in t["B"]] == [("clear", 2, None), ("occupied", 2, 2)]
+    assert zone_timeline([{"frame": 0, "detections": []}]) == {}
