@@ -103,7 +103,8 @@ def run(
         if line is not None and fps is None and not any(is_live(i) or Path(i).suffix.lower() in VIDEO_SUFFIXES for i in inputs):
             sys.stderr.write("note: image inputs have no time: give --fps to track carriages across frames\n")
         zones = zone_decider_of(line, settings, getattr(seg, "conditions", ())) if line is not None else None
-        summary = run_frames(est, frames, out, annotate, workers, frame_budget_ms=frame_budget_ms, fps=fps, zones=zones)
+        summary = run_frames(est, frames, out, annotate, workers, frame_budget_ms=frame_budget_ms, fps=fps, zones=zones,
+                             line=line_record)
     summary.update({"ok": True, "train_id": train.train_id, "height_check": no_heights is None, "line": line_record,
                     "out": str(out), "segmenter": est.segmenter.name,
                     "range_model": range_model, "edges": edges, "annotate": annotate})

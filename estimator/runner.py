@@ -162,7 +162,8 @@ def zone_change(zone: dict, before: str | None, time_s: float | None) -> str:
 
 
 def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, workers: int = 1,
-               frame_budget_ms: float | None = None, fps: float | None = None, zones: ZoneDecider | None = None) -> dict:
+               frame_budget_ms: float | None = None, fps: float | None = None, zones: ZoneDecider | None = None,
+               line: dict | None = None) -> dict:
     """Range every frame of ``frames`` (``estimator.sources.Frame``), write results (JSON lines) to ``out``.
 
     Unreadable frames, and frames that do not fit the calibration, are
@@ -176,8 +177,11 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     gets the carriages' ``tracks`` (``estimator.tracking``), and with
     ``zones`` (the line's, ``train_setup.zone_decider_of``) each protected
     zone's decision (``estimator.zones``; ``unknown`` in a frame without a
-    time). Returns the run's summary (frames, detections, skipped, timings,
-    and each zone's frames by state).
+    time). Every record has its ``seq`` (records written before it);
+    live frames their ``age_s`` (capture to record, what the zones'
+    freshness rule reads); with ``line`` (``{"line_id", "sha256"}``) each
+    record names the line it was decided on. Returns the run's summary
+    (frames, detections, skipped, timings, and each zone's frames by state).
     """
     out.parent.mkdir(parents=True, exist_ok=True)
     writer = AnnotationWriter(annotate) if annotate else None
@@ -221,17 +225,23 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                     live_tracks = tracker.update(time_s, obs)
                     extra["tracks"] = [t.state() for t in live_tracks]
                     track_ids.update(t["id"] for t in extra["tracks"] if t["confirmed"])
+            age_s = time.perf_counter() - fr.captured_at if fr.captured_at is not None else None
+            if age_s is not None:
+                extra["age_s"] = round(age_s, 4)
+            if line is not None:
+                extra["line"] = {"line_id": line["line_id"], "sha256": line["sha256"]}
             if zones is not None:
-                extra["zones"] = (zones.decide(time_s, live_tracks, result.conditions) if time_s is not None and tracker
-                                  is not None else zones.unknown("the frame has no time (give --fps for images)"))
+                extra["zones"] = (zones.decide(time_s, live_tracks, result.conditions, age_s)
+                                  if time_s is not None and tracker is not None
+                                  else zones.unknown("the frame has no time (give --fps for images)"))
                 for z in extra["zones"]:
                     counts = zone_frames.setdefault(z["zone"], {"occupied": 0, "clear": 0, "unknown": 0})
                     counts[z["state"]] += 1
                     if live and zone_states.get(z["zone"]) != z["state"]:
                         sys.stderr.write(f"\n{zone_change(z, zone_states.get(z['zone']), time_s)}\n")
                     zone_states[z["zone"]] = z["state"]
-            record = result.record(frame=fr.index, source=fr.source, time_s=time_s, process_ms=round(dt * 1e3, 2),
-                                   **extra)
+            record = result.record(frame=fr.index, seq=n, source=fr.source, time_s=time_s,
+                                   process_ms=round(dt * 1e3, 2), **extra)
             over_budget += result.budget is not None
             if check_records:
                 bad = problems(record)

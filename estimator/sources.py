@@ -39,6 +39,7 @@ class Frame:
     live: bool = False
     path: str | None = None  # an image file not read yet (``defer_images``): whoever ranges it reads it
     dropped: int = 0  # live: stale frames of the source dropped since the frame before this one
+    captured_at: float | None = None  # live: ``time.perf_counter()`` when it was read from the source (its age)
 
     def read(self) -> Frame:
         """This frame with its picture read (a deferred image file), or as it is."""
@@ -131,7 +132,7 @@ def _live(item: str, start: int, max_frames: int | None, capture=None):
             if not ok:
                 yield Frame(start + i, f"{item}#{seq}", t - t0, None, "no frame from the source", True, dropped=dropped)
             else:
-                yield Frame(start + i, f"{item}#{seq}", t - t0, img, live=True, dropped=dropped)
+                yield Frame(start + i, f"{item}#{seq}", t - t0, img, live=True, dropped=dropped, captured_at=t)
             i += 1
     finally:
         latest.close()

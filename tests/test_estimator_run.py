@@ -607,12 +607,14 @@ def test_live_records_say_what_was_dropped_and_budgeted_and_files_never_are(scen
     recs = [json.loads(x) for x in (tmp_path / "live.jsonl").read_text().splitlines()]
     # the budget is spent by the segmentation: each frame still ranges its best scored candidate (the car)
     assert s["live"] and s["frames_over_budget"] == 4 and all(r["budget"]["examined"] == 1 for r in recs)
+    # each record numbered as written, and a live frame's age from its capture to its record
+    assert [r["seq"] for r in recs] == list(range(4)) and all(0 < r["age_s"] < 5 for r in recs)
     assert all(len(r["detections"]) == 1 for r in recs)
     assert s["dropped_stale_frames"] == sum(r.get("dropped_before", 0) for r in recs) > 0
     files = run_frames(est, iter_frames([str(scene_dir)], 3), tmp_path / "files.jsonl", frame_budget_ms=0.001)
     recs = [json.loads(x) for x in (tmp_path / "files.jsonl").read_text().splitlines()]
     assert files["frames_over_budget"] == 0 and files["dropped_stale_frames"] == 0
-    assert all("budget" not in r and "dropped_before" not in r and r["detections"] for r in recs)
+    assert all("budget" not in r and "dropped_before" not in r and "age_s" not in r and r["detections"] for r in recs)
 
 
 def test_with_several_stocks_a_band_is_rejected_only_when_it_fits_none_of_them(scene_dir):
@@ -654,6 +656,9 @@ def test_with_the_line_each_record_decides_its_zones_and_the_summary_counts_them
     assert "out of the camera's view" in zones[0]["T2-at-W2"]["reason"]
     assert all(rec["conditions"]["light"] == "dark" and rec["conditions"]["glare"] is False for rec in recs)
     s = json.loads(r.stdout)
+    # each record names the line it was decided on, by id and content hash, and its place in the run
+    assert all(rec["line"] == {"line_id": "turnout-example", "sha256": s["line"]["sha256"]} for rec in recs)
+    assert [rec["seq"] for rec in recs] == list(range(6))
     assert s["zone_frames"] == {"crossover": {"occupied": 0, "clear": 0, "unknown": 6},
                                 "T2-at-W2": {"occupied": 0, "clear": 0, "unknown": 6},
                                 "T2-test": {"occupied": 4, "clear": 0, "unknown": 2}}
