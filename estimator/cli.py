@@ -99,12 +99,14 @@ def run(
             workers = 1
         elif workers == 0:
             workers = max(1, min(2, os.cpu_count() or 1))
-        frames = iter_frames(inputs, max_frames, defer_images=workers > 1)
+        zones = zone_decider_of(line, settings, getattr(seg, "conditions", ())) if line is not None else None
+        # a live source silent for longer than a frame may be old: a heartbeat record then, its zones unknown
+        heartbeat_s = zones.settings.max_age_s if zones is not None else None
+        frames = iter_frames(inputs, max_frames, defer_images=workers > 1, heartbeat_s=heartbeat_s)
         if line is not None and fps is None and not any(is_live(i) or Path(i).suffix.lower() in VIDEO_SUFFIXES for i in inputs):
             sys.stderr.write("note: image inputs have no time: give --fps to track carriages across frames\n")
-        zones = zone_decider_of(line, settings, getattr(seg, "conditions", ())) if line is not None else None
         summary = run_frames(est, frames, out, annotate, workers, frame_budget_ms=frame_budget_ms, fps=fps, zones=zones,
-                             line=line_record)
+                             line=line_record, heartbeat_s=heartbeat_s)
     summary.update({"ok": True, "train_id": train.train_id, "height_check": no_heights is None, "line": line_record,
                     "out": str(out), "segmenter": est.segmenter.name,
                     "range_model": range_model, "edges": edges, "annotate": annotate})

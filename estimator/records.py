@@ -72,7 +72,7 @@ FRAME_RECORD: dict = {
             "unranged": {"type": "array", "items": {"$ref": "#/$defs/unranged"}},
             "rejected": {"type": "array", "items": {"$ref": "#/$defs/rejected"}},
             "warnings": {"type": "array", "items": {"type": "string"}}},
-           {"seq": _INT0, "age_s": _NONNEG,
+           {"seq": _INT0, "age_s": _NONNEG, "heartbeat": {"enum": [True]},
             "line": _obj({"line_id": {"type": "string"}, "sha256": {"type": "string"}}),
             "capped": _COUNT, "budget": _COUNT, "dropped_before": {"type": "integer", "minimum": 1},
             "tracks": {"type": "array", "items": {"$ref": "#/$defs/track"}},

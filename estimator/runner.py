@@ -58,6 +58,8 @@ def _process(est: Estimator, fr, budget_s: float | None = None):
 
     ``budget_s``: a live frame's time budget (segmentation and ranging); files have none.
     """
+    if fr.heartbeat:  # no frame came: nothing to range
+        return fr, None, 0.0, None
     t0 = time.perf_counter()
     deadline = t0 + budget_s if budget_s is not None and fr.live else None
     return _ranged(est, *_segmented(est, fr), deadline=deadline)
@@ -150,6 +152,18 @@ def _observe(det: dict, sides, stock):
     return observe(det, sides, stock.band_length_m if stock is not None else None)
 
 
+def _heartbeat(fr, seq: int, zones: ZoneDecider | None, line: dict | None, heartbeat_s: float | None) -> dict:
+    """The record standing for a frame that did not come (a live source silent for ``heartbeat_s``)."""
+    why = f"no frame from the source for {heartbeat_s:g} s" if heartbeat_s else "no frame from the source"
+    record = {"frame": fr.index, "seq": seq, "source": fr.source, "time_s": round(fr.time_s, 4), "process_ms": 0.0,
+              "heartbeat": True, "detections": [], "unranged": [], "rejected": [], "warnings": [why]}
+    if line is not None:
+        record["line"] = {"line_id": line["line_id"], "sha256": line["sha256"]}
+    if zones is not None:
+        record["zones"] = zones.unknown(why)
+    return record
+
+
 def zone_change(zone: dict, before: str | None, time_s: float | None) -> str:
     """One line saying a zone's decision changed (a live run's stderr)."""
     when = f"{time_s:.2f} s" if time_s is not None else "untimed"
@@ -163,7 +177,7 @@ def zone_change(zone: dict, before: str | None, time_s: float | None) -> str:
 
 def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, workers: int = 1,
                frame_budget_ms: float | None = None, fps: float | None = None, zones: ZoneDecider | None = None,
-               line: dict | None = None) -> dict:
+               line: dict | None = None, heartbeat_s: float | None = None) -> dict:
     """Range every frame of ``frames`` (``estimator.sources.Frame``), write results (JSON lines) to ``out``.
 
     Unreadable frames, and frames that do not fit the calibration, are
@@ -180,7 +194,10 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     time). Every record has its ``seq`` (records written before it);
     live frames their ``age_s`` (capture to record, what the zones'
     freshness rule reads); with ``line`` (``{"line_id", "sha256"}``) each
-    record names the line it was decided on. Returns the run's summary
+    record names the line it was decided on. A live source's heartbeat
+    frames (no frame came for ``heartbeat_s``, ``sources.iter_frames``)
+    become heartbeat records: no detections, every zone ``unknown``
+    (or held ``occupied`` by a track lost inside). Returns the run's summary
     (frames, detections, skipped, timings, and each zone's frames by state).
     """
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -200,6 +217,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     untimed = 0
     zone_frames: dict[str, dict[str, int]] = {}
     zone_states: dict[str, str] = {}
+    beats = 0
     check_records = bool(os.environ.get(VALIDATE_ENV))  # the test suite's: every record against its schema
     with open(out, "w") as f:
         budget_s = None if frame_budget_ms is None else frame_budget_ms / 1e3
@@ -210,6 +228,19 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             if problem is not None:
                 skipped.append({"frame": fr.index, "source": fr.source, "reason": problem})
                 sys.stderr.write(f"\nskipped {fr.source}: {problem}\n")
+                continue
+            if fr.heartbeat:
+                record = _heartbeat(fr, beats + n, zones, line, heartbeat_s)
+                beats += 1
+                if zones is not None:
+                    for z in record["zones"]:
+                        if zone_states.get(z["zone"]) != z["state"]:
+                            sys.stderr.write(f"\n{zone_change(z, zone_states.get(z['zone']), fr.time_s)}\n")
+                        zone_states[z["zone"]] = z["state"]
+                if check_records and problems(record):
+                    raise AssertionError(f"{fr.source}: the heartbeat departs from estimator.records: {problems(record)[:5]}")
+                f.write(json.dumps(record, allow_nan=False) + "\n")
+                f.flush()
                 continue
             latencies.append(dt)
             t_first = t_first or time.perf_counter()
@@ -240,7 +271,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                     if live and zone_states.get(z["zone"]) != z["state"]:
                         sys.stderr.write(f"\n{zone_change(z, zone_states.get(z['zone']), time_s)}\n")
                     zone_states[z["zone"]] = z["state"]
-            record = result.record(frame=fr.index, seq=n, source=fr.source, time_s=time_s,
+            record = result.record(frame=fr.index, seq=n + beats, source=fr.source, time_s=time_s,
                                    process_ms=round(dt * 1e3, 2), **extra)
             over_budget += result.budget is not None
             if check_records:
@@ -275,7 +306,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
         raise InputError("no frames were read from the inputs")
     return {"frames": n, "detections": n_det, "unranged": n_cut, "rejected": sum(rejected.values()),
             "rejected_by_check": dict(sorted(rejected.items())), "skipped_frames": len(skipped), "skipped": skipped[:50],
-            "dropped_stale_frames": dropped, "frames_over_budget": over_budget,
+            "dropped_stale_frames": dropped, "frames_over_budget": over_budget, "heartbeats": beats,
             "confirmed_tracks": len(track_ids) if tracker is not None else None, "untimed_frames": untimed,
             "zone_frames": zone_frames if zones is not None else None,
             "live": live, "workers": workers, "timings": timings}

@@ -40,6 +40,7 @@ class Frame:
     path: str | None = None  # an image file not read yet (``defer_images``): whoever ranges it reads it
     dropped: int = 0  # live: stale frames of the source dropped since the frame before this one
     captured_at: float | None = None  # live: ``time.perf_counter()`` when it was read from the source (its age)
+    heartbeat: bool = False  # live: no frame came for the heartbeat interval; this stands for the missing one
 
     def read(self) -> Frame:
         """This frame with its picture read (a deferred image file), or as it is."""
@@ -95,9 +96,12 @@ class LatestFrame:
                 self._cond.notify_all()
             self._cap.release()
 
-    def take(self) -> tuple[bool, np.ndarray | None, int, int, float]:
+    def take(self, timeout_s: float | None = None) -> tuple[bool, np.ndarray | None, int, int, float] | None:
+        """The next frame as the class docstring says; None when ``timeout_s`` passed without one."""
         with self._cond:
-            self._cond.wait_for(lambda: self._ended or (self._latest is not None and self._latest[2] > self._taken))
+            if not self._cond.wait_for(lambda: self._ended or (self._latest is not None and self._latest[2] > self._taken),
+                                       timeout_s):
+                return None
             if self._latest is None or self._latest[2] <= self._taken:  # ended, nothing new
                 return False, None, self._taken, 0, time.perf_counter()
             ok, img, seq, t = self._latest
@@ -114,7 +118,9 @@ class LatestFrame:
         self._thread.join(timeout=2.0)
 
 
-def _live(item: str, start: int, max_frames: int | None, capture=None):
+def _live(item: str, start: int, max_frames: int | None, capture=None, heartbeat_s: float | None = None):
+    """A live source's frames; with ``heartbeat_s``, a heartbeat frame (``heartbeat``, no picture) each time
+    that long passes without a new one (heartbeats do not count towards ``max_frames``)."""
     cap = capture if capture is not None else cv2.VideoCapture(int(item) if item.isdigit() else item)
     if capture is None and not cap.isOpened():
         raise InputError(f"{item}: cannot open the live source")
@@ -122,17 +128,26 @@ def _live(item: str, start: int, max_frames: int | None, capture=None):
     latest = LatestFrame(cap)
     i = misses = 0
     try:
+        beats = 0
         while max_frames is None or i < max_frames:
-            ok, img, seq, dropped, t = latest.take()
+            got = latest.take(heartbeat_s)
+            if got is None:
+                yield Frame(start + i + beats, f"{item}#heartbeat", time.perf_counter() - t0, None, live=True,
+                            heartbeat=True)
+                beats += 1
+                continue
+            ok, img, seq, dropped, t = got
             if not ok and (latest.ended or misses >= LIVE_RETRIES):
                 if latest.error:
-                    yield Frame(start + i, f"{item}#{seq + 1}", t - t0, None, f"the source failed: {latest.error}", True)
+                    yield Frame(start + i + beats, f"{item}#{seq + 1}", t - t0, None, f"the source failed: {latest.error}",
+                                True)
                 return
             misses = 0 if ok else misses + 1
             if not ok:
-                yield Frame(start + i, f"{item}#{seq}", t - t0, None, "no frame from the source", True, dropped=dropped)
+                yield Frame(start + i + beats, f"{item}#{seq}", t - t0, None, "no frame from the source", True,
+                            dropped=dropped)
             else:
-                yield Frame(start + i, f"{item}#{seq}", t - t0, img, live=True, dropped=dropped, captured_at=t)
+                yield Frame(start + i + beats, f"{item}#{seq}", t - t0, img, live=True, dropped=dropped, captured_at=t)
             i += 1
     finally:
         latest.close()
@@ -158,11 +173,13 @@ def _deferred(item: str, start: int, left: int | None):
             k += 1
 
 
-def iter_frames(inputs: list[str], max_frames: int | None = None, *, defer_images: bool = False):
+def iter_frames(inputs: list[str], max_frames: int | None = None, *, defer_images: bool = False,
+                heartbeat_s: float | None = None):
     """Yield a ``Frame`` for every input frame, in order.
 
     ``defer_images``: image files are yielded unread (``Frame.read`` reads
-    them), so that worker processes decode them side by side.
+    them), so that worker processes decode them side by side. ``heartbeat_s``:
+    a live source yields a heartbeat frame whenever that long passes without a frame.
     """
     if not inputs:
         raise InputError("no input frames given")
@@ -172,7 +189,7 @@ def iter_frames(inputs: list[str], max_frames: int | None = None, *, defer_image
         if left is not None and left <= 0:
             return
         if is_live(item):
-            frames = _live(item, n, left)
+            frames = _live(item, n, left, heartbeat_s=heartbeat_s)
         elif defer_images:
             if not expand_inputs([item]):  # as gather_captures says it
                 raise InputError(f"no images found in {item}")
@@ -180,5 +197,5 @@ def iter_frames(inputs: list[str], max_frames: int | None = None, *, defer_image
         else:
             frames = _decoded(item, n, left)
         for fr in frames:
-            n += 1
+            n += not fr.heartbeat
             yield fr

@@ -701,3 +701,30 @@ def test_a_live_run_says_each_zone_decision_change_on_stderr(tmp_path, train, fl
             assert said[1].startswith("zone T2-test: unknown -> occupied at 0.50 s track 0, 0.0 m off")
         else:  # file runs keep stderr for their progress
             assert said == []
+
+
+def test_a_silent_live_source_gets_heartbeat_records_whose_zones_are_unknown(tmp_path, train, fleet_dir, scene_dir):
+    from estimator.runner import run_frames
+    from estimator.sources import _live
+    from estimator.train_setup import settings_from_train_config, zone_decider_of
+
+    line = fleet_dir / "lines" / "turnout-example.yaml"
+    settings, _, record = settings_from_train_config(train, None, line, "T1:0")
+    est = Estimator(settings, ClassicalSegmenter())
+    image = cv2.imread(str(sorted(scene_dir.glob("frame_*.jpg"))[0]))
+    # a camera that delivers a frame every 0.35 s, against a heartbeat of 0.1 s: three heartbeats before each frame
+    frames = _live("cam", 0, 2, capture=_FakeCamera(image, 0.35, 2), heartbeat_s=0.1)
+    s = run_frames(est, frames, tmp_path / "live.jsonl", zones=zone_decider_of(line, settings, ("dark",)), line=record,
+                   heartbeat_s=0.1)
+    recs = [json.loads(x) for x in (tmp_path / "live.jsonl").read_text().splitlines()]
+    beats = [r for r in recs if r.get("heartbeat")]
+    assert s["frames"] == 2 and s["heartbeats"] == len(beats) >= 4
+    assert [r["seq"] for r in recs] == list(range(len(recs)))  # heartbeats are numbered with the frames
+    assert all(r["detections"] == [] and r["warnings"] == ["no frame from the source for 0.1 s"] for r in beats)
+    assert all(z["state"] == "unknown" and z["reason"] == "no frame from the source for 0.1 s"
+               for r in beats for z in r["zones"])
+    assert all(r["line"]["line_id"] == "turnout-example" for r in recs)
+    # without a heartbeat interval a source's silence writes nothing
+    quiet = run_frames(est, _live("cam", 0, 2, capture=_FakeCamera(image, 0.35, 2)), tmp_path / "quiet.jsonl",
+                       zones=zone_decider_of(line, settings, ("dark",)))
+    assert quiet["heartbeats"] == 0 and quiet["frames"] == 2
