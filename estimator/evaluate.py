@@ -460,8 +460,68 @@ def merge_label_scores(truth_summary: dict, label_summary: dict) -> dict:
 
 
 def score_scene(truth_path, results: list[dict], name: str | None = None) -> dict:
-    """Score results (frame objects of ``estimate run``) against one truth file."""
-    return scene_score(truth_path, results, name).summary()
+    """Score results (frame objects of ``estimate run``) against one truth file; with zone truth
+    (``synth sequence``), the zone decisions too (``zone_scores``, under ``zones``)."""
+    out = scene_score(truth_path, results, name).summary()
+    truth = read_jsonl(truth_path)
+    if any("zones" in t for t in truth):
+        out["zones"] = zone_scores(truth, results)
+    return out
+
+
+def zone_scores(truth: list[dict], results: list[dict]) -> dict:
+    """The zone decisions of ``results`` against the truth's, per zone-frame (frames matched by file).
+
+    - ``false_clear``: decided clear while the zone is occupied or not wholly visible (target 0);
+    - ``false_occupied_rate``: decided occupied, of the zone-frames truly not occupied;
+    - ``unknown_while_visible_rate``: decided unknown, of the zone-frames truly visible and not occupied;
+    - ``entries``: each time a zone turns truly occupied while a band of the train can be ranged (a
+      rangeable instance in the frame), the frames until it is decided occupied (``latency_frames``,
+      None when it never is while the train is in it);
+    - ``decisions``: zone-frames by decided state, and ``zone_frames`` in all.
+    """
+    by_key = {frame_key(r["source"]): r for r in results}
+    out = {"zone_frames": 0, "false_clear": 0, "false_occupied": 0, "not_occupied": 0, "unknown_while_visible": 0,
+           "visible_empty": 0, "decisions": {"occupied": 0, "clear": 0, "unknown": 0}, "entries": []}
+    open_entries: dict[str, dict] = {}
+    armed: dict[str, bool] = {}  # the zone has been truly empty since its last entry
+    for k, t in enumerate(truth):
+        rec = by_key.get(frame_key(t.get("file", "")))
+        decided = {z["zone"]: z["state"] for z in (rec or {}).get("zones") or ()}
+        rangeable = any(_rangeable(i) for i in t.get("instances") or ())
+        for z in t.get("zones") or ():
+            zid, state = z["zone"], decided.get(z["zone"], "unknown")
+            out["zone_frames"] += 1
+            out["decisions"][state] += 1
+            if state == "clear" and (z["occupied"] or not z["visible"]):
+                out["false_clear"] += 1
+            if not z["occupied"]:
+                out["not_occupied"] += 1
+                out["false_occupied"] += state == "occupied"
+                if z["visible"]:
+                    out["visible_empty"] += 1
+                    out["unknown_while_visible"] += state == "unknown"
+            if not z["occupied"]:
+                armed[zid] = True
+                open_entries.pop(zid, None)
+                continue
+            if armed.get(zid, True) and rangeable:  # an entry: its first occupied frame with a band to range
+                armed[zid] = False
+                open_entries[zid] = {"zone": zid, "frame": t.get("frame", k), "latency_frames": None, "_n": 0}
+                out["entries"].append(open_entries[zid])
+            entry = open_entries.get(zid)
+            if entry is not None and entry["latency_frames"] is None:
+                if state == "occupied":
+                    entry["latency_frames"] = entry["_n"]
+                entry["_n"] += 1
+    for e in out["entries"]:
+        e.pop("_n", None)
+    out["false_occupied_rate"] = _share(out["false_occupied"], out["not_occupied"])
+    out["unknown_while_visible_rate"] = _share(out["unknown_while_visible"], out["visible_empty"])
+    lat = [e["latency_frames"] for e in out["entries"]]
+    out["entries_detected"] = sum(x is not None for x in lat)
+    out["latency_frames_max"] = max((x for x in lat if x is not None), default=None)
+    return out
 
 
 def scene_score(truth_path, results: list[dict], name: str | None = None) -> SceneScore:

@@ -133,6 +133,9 @@ def windows_seen(runs: int, width_m: float | None, pitch_m: float | None, count:
     return {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out.items() if v is not None}
 
 
+GROUND_SAMPLES = 32  # a band's samples taken to the ground frame (the line's checks, tracking): its medians and ends
+
+
 def _columns(det: dict, key: str) -> np.ndarray:
     return np.array([s[key] for s in det["samples"]], np.float64)
 
@@ -174,13 +177,18 @@ def track_feet(path: TrackPath, camera: CameraOnTrack, gx, gy, lo: float, hi: fl
     return TrackFeet(s, lat, h, on, miss)
 
 
-def ground_rays(det: dict, sides: TrackSides):
+def ground_rays(det: dict, sides: TrackSides, max_points: int = GROUND_SAMPLES):
     """A detection's samples in the line's ground frame: ``(gx, gy, ray, r, range_sigma)``, the points, the
-    unit rays from the camera to them (``(n, 2)``), their distances and their ranges' sigmas."""
-    gx, gy = sides.camera.to_ground(_columns(det, "x_m"), _columns(det, "z_m"))
+    unit rays from the camera to them (``(n, 2)``), their distances and their ranges' sigmas; at most
+    ``max_points`` of them, evenly spread over the band, its first and last sample kept (its ends)."""
+    samples = det["samples"]
+    if len(samples) > max_points:
+        samples = [samples[i] for i in np.linspace(0, len(samples) - 1, max_points).round().astype(int)]
+    gx, gy = sides.camera.to_ground(np.array([s["x_m"] for s in samples], np.float64),
+                                    np.array([s["z_m"] for s in samples], np.float64))
     ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], -1)
     r = np.maximum(np.linalg.norm(ray, axis=1), 1e-9)
-    rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in det["samples"]], np.float64)
+    rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in samples], np.float64)
     return gx, gy, ray / r[:, None], r, rs
 
 

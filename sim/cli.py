@@ -5,6 +5,7 @@ Thin: parses, calls ``sim``, formats. See docs/synthetic-data.md.
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 from pathlib import Path
@@ -23,11 +24,12 @@ from calib.cli_support import (
     run_app,
     say,
 )
-from calib.config.files import load_target
+from calib.config.files import load_line, load_target
 from calib.config.fleet import FleetDir, open_train_config, resolve_fleet_dir
 from sim.calibration import SESSION_KINDS, write_session
-from sim.dataset import FORMATS, write_scene
+from sim.dataset import FORMATS, write_scene, write_sequence
 from sim.presets import PRESETS, SETTINGS
+from sim.sequences import SEQUENCES, line_sequence
 from sim.rig import default_rig, rig_from_train
 from sim.scene import TrainGeometry, train_geometry_from_stock
 
@@ -138,6 +140,52 @@ def scene(
         emit_json(summary)
     else:
         say(f"wrote {frames} {preset} frames ({summary['instances']} band instances) to {out}/")
+
+
+@app.command()
+def sequence(
+    line: Annotated[Path, typer.Option("--line", help="the line's geometry (lines/<line_id>.yaml)")],
+    at: Annotated[str, typer.Option("--at", help="where the camera train stands: TRACK:CHAINAGE_M, facing increasing chainage")],
+    name: Annotated[str, typer.Option("--sequence", help=f"{' | '.join(SEQUENCES)}")],
+    out: Annotated[Path, typer.Option("--out", help="output directory")],
+    frames: Annotated[int, typer.Option("--frames", help="number of frames")] = 100,
+    fps: Annotated[float, typer.Option("--fps", help="frames per second")] = 25.0,
+    target: Annotated[Optional[str], typer.Option("--target", help="the target train's track [default: the nearest beside the camera's]")] = None,
+    supersampling: Annotated[int, typer.Option(help="samples per pixel along each axis")] = 2,
+    seed: SeedOpt = 0,
+    train_config: TrainOpt = None,
+    pitch_deg: PitchOpt = 8.0,
+    fleet: FleetOpt = None,
+    json_: JsonOpt = False,
+):
+    """A moving sequence on a line's tracks: frames, masks and truth.jsonl with each zone's truth (sim/sequences.py)."""
+    with reporting(json_):
+        require_choice("--sequence", name, SEQUENCES)
+        require_range("--frames", frames, 3, 100000)
+        require_range("--fps", fps, 0.1, 1000.0)
+        require_range("--supersampling", supersampling, 1, 4)
+        m = AT_RE.match(at)
+        if m is None:
+            raise InputError(f"--at: expected TRACK:CHAINAGE_M, got {at!r}")
+        loaded = load_line(line).model
+        rig, _ = _rig(train_config, pitch_deg, fleet)
+        geometry = TrainGeometry(window_height_m=0.793)
+        try:
+            seq = line_sequence(loaded, m["track"], float(m["chainage"]), rig, geometry, name, frames, fps,
+                                np.random.default_rng(seed), target)
+        except ValueError as exc:
+            raise InputError(f"{line}: {exc}") from None
+        summary = write_sequence(out, rig, seq, loaded.line_id, np.random.default_rng(seed + 1), ss=supersampling,
+                                 progress=_progress(f"rendering {name}"))
+    summary.update({"ok": True, "sequence": name, "fps": fps, "camera": rig.as_dict()})
+    if json_:
+        emit_json(summary)
+    else:
+        say(f"wrote {frames} frames of {name} on {loaded.line_id} (camera at {seq.at}, target on {seq.target_track}) "
+            f"to {out}/")
+
+
+AT_RE = re.compile(r"^(?P<track>[^:]+):(?P<chainage>[-+]?[0-9]*\.?[0-9]+)$")
 
 
 def main() -> None:

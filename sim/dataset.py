@@ -14,6 +14,7 @@ split 6:2:2 as in the seed paper, shuffled with the seed.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import cv2
@@ -25,7 +26,7 @@ from sim.rig import Rig
 from sim.scene import Scene, TrainGeometry
 from sim.turnout import render_scene
 
-__all__ = ["FORMATS", "write_scene", "write_frames", "frame_truth", "join_pieces", "yolo_label_lines", "split_indices", "CLASS_NAME"]
+__all__ = ["FORMATS", "write_scene", "write_frames", "write_sequence", "frame_truth", "join_pieces", "yolo_label_lines", "split_indices", "CLASS_NAME"]
 
 FORMATS = ("png", "jpg", "mp4", "yolo")
 CLASS_NAME = "window_band"
@@ -101,9 +102,27 @@ def write_scene(out_dir, rig: Rig, geometry: TrainGeometry, preset: str, n_frame
     return write_frames(out_dir, rig, seq, preset, rng, fmt=fmt, ss=ss, progress=progress)
 
 
+def write_sequence(out_dir, rig: Rig, seq, line_id: str, rng: np.random.Generator, *, fmt: str = "jpg", ss: int = 2,
+                   progress=None) -> dict:
+    """Render a line sequence (``sim.sequences.line_sequence``) into ``out_dir``: frames, masks and truth with
+    each frame's time, trains and zones, and where the camera stands (``at``)."""
+    pairs = [(scene, sensor) for scene, sensor, _, _ in seq.frames]
+    extra = [{**truth, "line_id": line_id, "at": seq.at} for _, _, _, truth in seq.frames]
+    name = seq.frames[0][3]["sequence"]
+    summary = write_frames(out_dir, rig, pairs, f"line:{name}", rng, fmt=fmt, ss=ss, progress=progress,
+                           times=[t for _, _, t, _ in seq.frames], extra=extra)
+    summary.update({"at": seq.at, "target_track": seq.target_track, "line_id": line_id,
+                    "added_occluders": [{"footprint": fp.round(4).tolist(), "top_m": top} for fp, top in seq.added_occluders]})
+    (Path(out_dir) / "sequence.json").write_text(json.dumps(summary, indent=1) + "\n")
+    return summary
+
+
 def write_frames(out_dir, rig: Rig, seq: list, preset: str, rng: np.random.Generator, *, fmt: str = "png", ss: int = 2,
-                 progress=None) -> dict:
-    """Render ``(scene, sensor)`` pairs into ``out_dir`` as ``write_scene`` does (``preset``: their name in the truth)."""
+                 progress=None, times: list | None = None, extra: list | None = None) -> dict:
+    """Render ``(scene, sensor)`` pairs into ``out_dir`` as ``write_scene`` does (``preset``: their name in the truth).
+
+    ``times``: each frame's time (default: ``FRAME_RATE_HZ`` apart); ``extra``: fields added to each frame's truth.
+    """
     if fmt not in FORMATS:
         raise ValueError(f"format: must be one of {', '.join(FORMATS)}, got {fmt!r}")
     n_frames = len(seq)
@@ -137,7 +156,9 @@ def write_frames(out_dir, rig: Rig, seq: list, preset: str, rng: np.random.Gener
                 write_image(out / file, frame.image, jpeg_quality=92)
             mask_file = f"masks/{stem}.png"
             write_image(out / mask_file, frame.mask)
-            tw.write(frame_truth(rig, scene, preset, i, file, frame.instances, mask_file, i / FRAME_RATE_HZ))
+            t = times[i] if times is not None else i / FRAME_RATE_HZ
+            tw.write({**frame_truth(rig, scene, preset, i, file, frame.instances, mask_file, t),
+                      **(extra[i] if extra is not None else {})})
             n_instances += len(frame.instances)
             if progress:
                 progress(i + 1, n_frames)

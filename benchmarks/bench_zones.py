@@ -1,0 +1,251 @@
+"""Zone decisions on moving sequences with the shipped model (issue 18).
+
+Sequences rendered once into ``out/bench-zones/`` and kept (``synth sequence``'s
+``sim.sequences.line_sequence``): the camera standing on T1 of a copy of the example line
+at chainage 0, pitched 5 deg down, with one zone added where it sees T2 whole
+(``T2-bench``, T2 from 45 m to 75 m); a target train of three cars on T2 passing at a
+steady speed (10 seeds), running in, standing and running on (3), passing behind a pillar
+(3), with headlights and overexposed frames (3), with frames dropped (3): 21 sequences of
+200 frames at 25 frames/s, the train at 8-16 m/s. Each is ranged by ``estimate run``'s loop (``run_frames``,
+2 workers) with the line, each frame at its truth's time, and its zone decisions scored
+against the geometric truth (``estimator.evaluate.zone_scores``). Targets:
+
+- false clear (clear while the zone is occupied or not wholly visible): 0;
+- false occupied: at most 1 % of the zone-frames truly not occupied;
+- unknown while the zone is truly visible (and empty): at most 2 %;
+- latency: every entry decided occupied within 3 frames of its first occupied frame with a
+  rangeable band;
+- cost: tracking and zone decisions at most 1 ms a frame (replayed in one process from the
+  records' detections, median of 3 passes).
+
+Tracks (information): per sequence, the confirmed track ids matched to each true car (a
+switch: more than one), the filtered chainage RMSE beyond 45 m against the single frames'
+(``tracking.observe``), the speed RMSE after the first second.
+
+The example line's own zones are scored too: from T1:0 neither can be cleared (the
+crossover leaves the camera's track ahead: end on), so they test that nothing calls them
+clear. Renders: optimistic bounds (one straight target track, no crossover entries yet).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+sys.path.insert(0, str(Path(__file__).parent))
+from targets import Target, add_readme_flag, finish  # noqa: E402
+
+from calib.config.files import load_line  # noqa: E402
+from calib.config.schema import Mounting  # noqa: E402
+from estimator.bandgeometry import Calibration  # noqa: E402
+from estimator.evaluate import zone_scores  # noqa: E402
+from estimator.learned import SHIPPED_MODEL_DIR, ModelSegmenter  # noqa: E402
+from estimator.pipeline import Estimator, EstimatorSettings  # noqa: E402
+from estimator.runner import _observe, run_frames  # noqa: E402
+from estimator.sources import Frame  # noqa: E402
+from estimator.stock import StockCandidate  # noqa: E402
+from estimator.tracking import Tracker  # noqa: E402
+from estimator.train_setup import track_sides_of, zone_decider_of  # noqa: E402
+from sim.dataset import write_sequence  # noqa: E402
+from sim.rig import default_rig  # noqa: E402
+from sim.scene import TrainGeometry  # noqa: E402
+from sim.sequences import line_sequence  # noqa: E402
+
+EXAMPLE = Path(__file__).parents[1] / "fleet_configs" / "lines" / "turnout-example.yaml"
+GEOMETRY = TrainGeometry(window_height_m=0.793)
+STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
+PITCH = 5.0
+AT = ("T1", 0.0)
+FRAMES, FPS = 200, 25.0
+RUNS = [("passing", k) for k in range(10)] + [(n, k) for n in ("stand", "pillar", "glare", "dropped") for k in range(3)]
+FALSE_OCCUPIED_MAX = 0.01
+UNKNOWN_VISIBLE_MAX = 0.02
+LATENCY_MAX = 3
+COST_MAX_MS = 1.0
+
+
+def bench_line(root: Path) -> Path:
+    """The example line with the benchmark's zone added (its own id and file)."""
+    doc = yaml.safe_load(EXAMPLE.read_text())
+    doc["line_id"] = "bench-zones"
+    doc["zones"].append({"zone_id": "T2-bench", "description": "T2 where the camera at T1:0 pitched 5 deg sees it whole",
+                         "track": "T2", "from_chainage_m": 45.0, "to_chainage_m": 75.0})
+    path = root / "bench-zones.yaml"
+    root.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def render(root: Path, line_path: Path, frames: int) -> list[Path]:
+    line = load_line(line_path).model
+    rig = default_rig(PITCH)
+    dirs = []
+    for name, k in RUNS:
+        d = root / f"{name}-{k}"
+        dirs.append(d)
+        if (d / "truth.jsonl").exists():
+            continue
+        seed = 1000 + 10 * RUNS.index((name, k))
+        seq = line_sequence(line, AT[0], AT[1], rig, GEOMETRY, name, frames, FPS, np.random.default_rng(seed))
+        sys.stderr.write(f"rendering {d.name} ...\n")
+        write_sequence(d, rig, seq, line.line_id, np.random.default_rng(seed + 1), ss=1)
+    return dirs
+
+
+def _estimator(line_path: Path):
+    rig = default_rig(PITCH)
+    settings = EstimatorSettings(Calibration(rig.camera, rig.pitch_rad, rig.roll_rad), STOCK,
+                                 camera_height_above_rail_m=rig.height_above_rail_m,
+                                 line=track_sides_of(line_path, f"{AT[0]}:{AT[1]:g}", Mounting())[0])
+    return settings
+
+
+def sequence_line(d: Path, line_path: Path) -> Path:
+    """The line as surveyed for sequence ``d``: with the occluders its world adds (a pillar sequence's pillar)."""
+    added = json.loads((d / "sequence.json").read_text()).get("added_occluders") or []
+    if not added:
+        return line_path
+    doc = yaml.safe_load(line_path.read_text())
+    for k, o in enumerate(added):
+        doc["occluders"].append({"occluder_id": f"PX{k}", "kind": "pillar", "top_m": o["top_m"],
+                                 "footprint": [{"x_m": x, "y_m": y} for x, y in o["footprint"]]})
+    out = d / "line" / line_path.name
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return out
+
+
+def _run(d: Path, line_path: Path, model: Path) -> tuple[list, list]:
+    truth = [json.loads(x) for x in (d / "truth.jsonl").read_text().splitlines()]
+    line_path = sequence_line(d, line_path)
+    settings = _estimator(line_path)
+    seg = ModelSegmenter(model, threads=1)
+    est = Estimator(settings, seg)
+    zones = zone_decider_of(line_path, settings, seg.conditions)
+    frames = [Frame(i, str(d / t["file"]), t["time_s"], None, path=str(d / t["file"])) for i, t in enumerate(truth)]
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "r.jsonl"
+        run_frames(est, iter(frames), out, workers=2, zones=zones)
+        recs = [json.loads(x) for x in out.read_text().splitlines()]
+    return truth, recs
+
+
+def _replay_ms(line_path: Path, runs: list, model: Path) -> float:
+    """Tracking and zone decisions a frame (ms), replayed from the records' detections in this process."""
+    settings = _estimator(line_path)
+    seg = ModelSegmenter(model, threads=1)
+    stocks = {c.stock_id: c for c in settings.stocks}
+    passes = []
+    for _ in range(3):
+        spent, n = 0.0, 0
+        for d, (truth, recs) in runs:
+            tracker, zones = Tracker(), zone_decider_of(sequence_line(d, line_path), settings, seg.conditions)
+            for t, r in zip(truth, recs):
+                t0 = time.perf_counter()
+                obs = [o for o in (_observe(d, settings.line, stocks.get(d["stock"])) for d in r["detections"])
+                       if o is not None]
+                zones.decide(t["time_s"], tracker.update(t["time_s"], obs), r.get("conditions"))
+                spent += time.perf_counter() - t0
+                n += 1
+        passes.append(1e3 * spent / n)
+    return float(np.median(passes))
+
+
+def _track_figures(truth: list, recs: list) -> dict:
+    """Id switches, filtered vs single-frame chainage RMSE beyond 45 m, speed RMSE after 1 s (against the cars'
+    true centres: the front's chainage less each car's place in the train)."""
+    g = GEOMETRY
+    ids: dict[int, set] = {}
+    err_f, err_1, err_v = [], [], []
+    for t, r in zip(truth, recs):
+        if not t["trains"]:
+            continue
+        tr = t["trains"][0]
+        sign = 1.0 if tr["front_chainage_m"] >= tr["rear_chainage_m"] else -1.0
+        centres = np.array([tr["front_chainage_m"] - sign * (k * (g.car_length_m + g.car_gap_m) + g.car_length_m / 2)
+                            for k in range(3)])
+        for s in r.get("tracks") or ():
+            if not s["confirmed"] or s["line_track"] != tr["line_track"]:
+                continue
+            k = int(np.argmin(np.abs(centres - s["chainage_m"])))
+            if abs(centres[k] - s["chainage_m"]) > 10.0:
+                continue
+            ids.setdefault(k, set()).add(s["id"])
+            if abs(centres[k]) > 45.0:
+                err_f.append(s["chainage_m"] - centres[k])
+            if t["time_s"] > 1.0:
+                err_v.append(s["speed_mps"] - tr["speed_mps"])
+    rms = lambda e: float(np.sqrt(np.mean(np.square(e)))) if e else None  # noqa: E731
+    return {"id_switches": sum(len(v) - 1 for v in ids.values()), "filtered_rmse_beyond_45_m": rms(err_f),
+            "speed_rmse_mps": rms(err_v)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--model", type=Path, default=SHIPPED_MODEL_DIR)
+    ap.add_argument("--data", type=Path, default=Path("out/bench-zones"))
+    ap.add_argument("--frames", type=int, default=FRAMES)
+    add_readme_flag(ap)
+    args = ap.parse_args()
+    line_path = bench_line(args.data / "line")
+    dirs = render(args.data, line_path, args.frames)
+    runs, rows, per_zone = [], [], {}
+    total = {"zone_frames": 0, "false_clear": 0, "false_occupied": 0, "not_occupied": 0, "unknown_while_visible": 0,
+             "visible_empty": 0}
+    entries, tracks = [], {"id_switches": 0}
+    for d in dirs:
+        truth, recs = _run(d, line_path, args.model)
+        runs.append((d, (truth, recs)))
+        sc = zone_scores(truth, recs)
+        for k in total:
+            total[k] += sc[k]
+        entries += sc["entries"]
+        tf = _track_figures(truth, recs)
+        tracks["id_switches"] += tf["id_switches"]
+        rows.append(f"| {d.name} | {len(truth)} | {sc['decisions']['occupied']} / {sc['decisions']['clear']} / "
+                    f"{sc['decisions']['unknown']} | {sc['false_clear']} | {sc['false_occupied']} | "
+                    f"{sc['unknown_while_visible']} of {sc['visible_empty']} | "
+                    f"{', '.join(str(e['latency_frames']) for e in sc['entries']) or '-'} | {tf['id_switches']} | "
+                    f"{tf['speed_rmse_mps'] if tf['speed_rmse_mps'] is None else round(tf['speed_rmse_mps'], 2)} |")
+        for t, r in zip(truth, recs):
+            for z in r.get("zones") or ():
+                per_zone.setdefault(z["zone"], {"occupied": 0, "clear": 0, "unknown": 0})[z["state"]] += 1
+    cost = _replay_ms(line_path, runs, args.model)
+    fo = total["false_occupied"] / total["not_occupied"] if total["not_occupied"] else None
+    uv = total["unknown_while_visible"] / total["visible_empty"] if total["visible_empty"] else None
+    lat = [e["latency_frames"] for e in entries]
+    worst = max((x for x in lat if x is not None), default=None) if all(x is not None for x in lat) else None
+    lines = [f"{len(dirs)} sequences, {sum(len(t) for _, (t, _) in runs)} frames, {total['zone_frames']} zone-frames, "
+             f"{len(entries)} zone entries; the camera at T1:0 pitched {PITCH:g} deg, the shipped model, 2 workers.", "",
+             "| sequence | frames | decided occupied / clear / unknown | false clear | false occupied "
+             "| unknown while visible | entry latency (frames) | id switches | speed RMSE (m/s) |",
+             "|---|---|---|---|---|---|---|---|---|", *rows, "",
+             "| zone | occupied | clear | unknown |", "|---|---|---|---|",
+             *[f"| {z} | {c['occupied']} | {c['clear']} | {c['unknown']} |" for z, c in per_zone.items()], "",
+             f"Tracking and zone decisions: {cost:.3f} ms a frame (replayed, median of 3 passes). "
+             f"Entries never decided occupied: {sum(x is None for x in lat)} of {len(lat)}."]
+    targets = [
+        Target("false clear (zone-frames)", total["false_clear"], "<=", 0, "", "issue 18", ".0f"),
+        Target("false occupied (share of the truly empty zone-frames)", fo, "<=", FALSE_OCCUPIED_MAX, "", "issue 18",
+               ".4f"),
+        Target("unknown while visible (share of the visible empty zone-frames)", uv, "<=", UNKNOWN_VISIBLE_MAX, "",
+               "issue 18", ".4f"),
+        Target("latency: worst entry (frames; unmeasured if any entry is never decided)", worst, "<=", LATENCY_MAX, "",
+               "issue 18", ".0f"),
+        Target("id switches in the sequences", tracks["id_switches"], "<=", 0, "", "issue 18", ".0f"),
+        Target("tracking and decisions a frame", cost, "<=", COST_MAX_MS, "ms", "issue 18", ".3f"),
+    ]
+    print("\n".join(lines))
+    return finish("bench_zones", "\n".join(lines), targets, readme=not args.no_readme,
+                  note=f"model {args.model}, sequences from {args.data}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,266 @@
+"""Moving sequences on a line's tracks, with each zone's truth (issue 18, item 7; first form).
+
+A sequence places the camera train standing on one of the line's tracks (``--at``) and runs a
+target train along another at a known motion; every frame is rendered as a ``Scene`` (the
+target's track turned into the camera's level frame) and its truth gains what the zone
+decisions are scored on, computed from the geometry here, never from the product's output:
+
+- ``trains``: the target's line track, the chainages of its front and rear, its speed;
+- ``zones``: for each of the line's zones, ``occupied`` (any part of the train's body footprint,
+  its cars' length along the track and its body's width across, inside the zone's polygon) and
+  ``visible`` with ``why`` when not (every point where a train in the zone would show its side,
+  the zone's tracks sampled each metre on the body's side facing the camera, at the window
+  heights, lies in the image, its band at least ``MIN_BAND_PX`` tall, at least
+  ``MIN_SIDE_VIEW_DEG`` off end on, and no fixed occluder and no part of the target's body lies
+  between it and the camera).
+
+Sequences (``SEQUENCES``), the target on ``target`` (default: the nearest straight track beside
+the camera's):
+
+- ``passing``: a train passing along its whole length at a steady speed;
+- ``stand``: a train running in, standing for a third of the frames, running on;
+- ``pillar``: ``passing`` with a pillar between the tracks hiding it for some frames;
+- ``glare``: ``passing`` with the target's headlights on and some frames overexposed;
+- ``dropped``: ``passing`` with frames missing (the frame times jump).
+
+First form: straight tracks only (the renderer draws one straight track a frame); a target
+track that curves within the view is refused, and so a train entering the crossover is not
+rendered yet.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from calib.level import project_level_points
+from calib.track_geometry import CameraOnTrack, TrackPath, point_in_polygon
+from sim.rig import Rig
+from sim.scene import Lighting, Occluder, Scene, Track, TrainGeometry
+from sim.sensor import Sensor
+
+__all__ = ["SEQUENCES", "MIN_BAND_PX", "MIN_SIDE_VIEW_DEG", "LineSequence", "line_sequence", "zone_polygon"]
+
+SEQUENCES = ("passing", "stand", "pillar", "glare", "dropped")
+MIN_BAND_PX = 12.0  # a window band this tall at least is within reach (as the product's zones rule says it)
+MIN_SIDE_VIEW_DEG = 1.0
+_STEP_M = 1.0
+
+
+@dataclass(frozen=True)
+class LineSequence:
+    """Rendered-to-be frames: ``(scene, sensor, time_s, truth)`` each, and the camera on the line."""
+
+    frames: list
+    camera: CameraOnTrack
+    at: str  # ``TRACK:CHAINAGE_M[:down]``, as ``estimate run --at`` takes it
+    target_track: str
+    added_occluders: tuple = ()  # ``(footprint (N, 2), top_m)`` in the world but not in the line (a survey adds them)
+
+
+def zone_polygon(zone, paths: dict) -> np.ndarray:
+    """A zone's ground polygon: its own, or its track interval's band of ``half_width_m`` about the centre line."""
+    if zone.polygon:
+        return np.array([(p.x_m, p.y_m) for p in zone.polygon])
+    path = paths[zone.track]
+    s = np.linspace(zone.from_chainage_m, zone.to_chainage_m,
+                    max(int(np.ceil((zone.to_chainage_m - zone.from_chainage_m) / 0.5)) + 1, 2))
+    x, y, h = path.pose(s)
+    nx, ny = -np.sin(h), np.cos(h)
+    return np.concatenate([np.stack([x + zone.half_width_m * nx, y + zone.half_width_m * ny], 1),
+                           np.stack([x - zone.half_width_m * nx, y - zone.half_width_m * ny], 1)[::-1]])
+
+
+def _footprint_points(path: TrackPath, rear_m: float, front_m: float, half_width_m: float) -> np.ndarray:
+    lo, hi = min(rear_m, front_m), max(rear_m, front_m)
+    s = np.linspace(lo, hi, max(int(np.ceil((hi - lo) / 0.25)) + 1, 2))
+    x, y, h = path.pose(s)
+    nx, ny = -np.sin(h), np.cos(h)
+    return np.concatenate([np.stack([x + o * nx, y + o * ny], 1) for o in (-half_width_m, 0.0, half_width_m)])
+
+
+def _crosses(p0, p1: np.ndarray, a, b) -> np.ndarray:
+    """Whether the segments p0 -> p1[i] cross the segment a -> b."""
+    d = p1 - p0
+    e = np.asarray(b, float) - np.asarray(a, float)
+    den = d[:, 0] * e[1] - d[:, 1] * e[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = ((a[0] - p0[0]) * e[1] - (a[1] - p0[1]) * e[0]) / den
+        u = ((a[0] - p0[0]) * d[:, 1] - (a[1] - p0[1]) * d[:, 0]) / den
+    return (np.abs(den) > 1e-12) & (t > 0) & (t < 1) & (u >= 0) & (u <= 1)
+
+
+class _ZoneTruth:
+    """A zone's occupancy and visibility for one camera place (the static part computed once)."""
+
+    def __init__(self, zone, paths: dict, camera: CameraOnTrack, rig: Rig, geometry: TrainGeometry, occluders):
+        self.zone_id = zone.zone_id
+        self.polygon = zone_polygon(zone, paths)
+        half = geometry.body_width_m / 2
+        pts, heads = [], []
+        for path in paths.values():
+            s = np.arange(path.chainage0_m, path.chainage_end_m, _STEP_M)
+            x, y, h = path.pose(s)
+            nx, ny = -np.sin(h), np.cos(h)
+            inside = np.zeros(s.shape, bool)
+            for o in (-half, 0.0, half):
+                inside |= point_in_polygon(x + o * nx, y + o * ny, self.polygon)
+            if not inside.any():
+                continue
+            x, y, h = x[inside], y[inside], h[inside]
+            left = (-(camera.x_m - x) * np.sin(h) + (camera.y_m - y) * np.cos(h)) > 0
+            o = np.where(left, half, -half)
+            pts.append(np.stack([x - o * np.sin(h), y + o * np.cos(h)], 1))
+            heads.append(h)
+        self.points = np.concatenate(pts) if pts else np.zeros((0, 2))
+        self.static_why = self._static_why(np.concatenate(heads) if heads else np.zeros(0), camera, rig, geometry,
+                                           occluders)
+        self.camera = np.array([camera.x_m, camera.y_m])
+
+    def _static_why(self, heads, camera, rig, geometry, occluders) -> str | None:
+        if not len(self.points):
+            return "no track runs through it"
+        X, Z = camera.to_level(self.points[:, 0], self.points[:, 1])
+        W, H = rig.camera.image_size_px
+        rows = []
+        for above in (geometry.window_bottom_above_rail_m, geometry.window_bottom_above_rail_m + geometry.window_height_m):
+            p = np.stack([X, np.full(len(X), rig.height_above_rail_m - above), Z], 1)
+            rows.append(project_level_points(rig.camera, p, rig.pitch_rad, rig.roll_rad))
+        bot, top = rows
+        with np.errstate(invalid="ignore"):
+            seen = (Z > 0) & np.all(np.isfinite(bot) & np.isfinite(top), 1) & (top[:, 1] >= 0) & (bot[:, 1] <= H - 1) \
+                & (bot[:, 0] >= 0) & (bot[:, 0] <= W - 1) & (top[:, 0] >= 0) & (top[:, 0] <= W - 1)
+        if not seen.all():
+            return "out of view"
+        if np.any(bot[:, 1] - top[:, 1] < MIN_BAND_PX):
+            return "beyond reach"
+        ray = np.arctan2(self.points[:, 1] - camera.y_m, self.points[:, 0] - camera.x_m)
+        if np.any(np.abs(np.sin(ray - heads)) < np.sin(np.radians(MIN_SIDE_VIEW_DEG))):
+            return "end on"
+        cam = np.array([camera.x_m, camera.y_m])
+        for footprint, top_m in occluders:
+            if top_m < geometry.window_bottom_above_rail_m:
+                continue
+            for a, b in zip(footprint, np.roll(footprint, -1, axis=0)):
+                if _crosses(cam, self.points, a, b).any():
+                    return "hidden by a fixed occluder"
+        return None
+
+    def truth(self, footprint: np.ndarray | None) -> dict:
+        """``{"zone", "occupied", "visible", "why"}`` with the target's footprint points (None: no train)."""
+        occupied = bool(footprint is not None and point_in_polygon(footprint[:, 0], footprint[:, 1], self.polygon).any())
+        why = self.static_why
+        if why is None and footprint is not None:
+            # the target's body between the camera and a point of the zone (its own points excepted)
+            hull = _outline(footprint)
+            hidden = np.zeros(len(self.points), bool)
+            for a, b in zip(hull, np.roll(hull, -1, axis=0)):
+                hidden |= _crosses(self.camera, self.points, a, b)
+            inside = point_in_polygon(self.points[:, 0], self.points[:, 1], hull)
+            if (hidden & ~inside).any() and not occupied:
+                why = "hidden by the train"
+        return {"zone": self.zone_id, "occupied": occupied, "visible": why is None, "why": why}
+
+
+def _outline(footprint: np.ndarray) -> np.ndarray:
+    """The footprint's outline: its points' left edge forwards, right edge back (they come as three rows)."""
+    n = len(footprint) // 3
+    return np.concatenate([footprint[:n], footprint[2 * n:][::-1]])
+
+
+def _level_track(camera: CameraOnTrack, path: TrackPath, s_ref: float, sign: float) -> Track:
+    x, y, h = (float(v) for v in path.pose(s_ref))
+    X0, Z0 = camera.to_level(x, y)
+    X1, Z1 = camera.to_level(x + sign * np.cos(h), y + sign * np.sin(h))
+    return Track(float(X0), float(Z0), float(np.degrees(np.arctan2(X1 - X0, Z1 - Z0))))
+
+
+def _straight_between(path: TrackPath, a: float, b: float) -> bool:
+    edges = np.cumsum([0.0] + [length for length, _ in path.pieces]) + path.chainage0_m
+    lo, hi = min(a, b), max(a, b)
+    return all(abs(k) < 1e-12 for (length, k), s0, s1 in zip(path.pieces, edges[:-1], edges[1:]) if s1 > lo and s0 < hi)
+
+
+def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry: TrainGeometry, name: str,
+                  n_frames: int, fps: float, rng: np.random.Generator, target: str | None = None,
+                  n_cars: int = 3, lighting: Lighting | None = None) -> LineSequence:
+    """The frames of sequence ``name`` on ``line`` (a loaded ``Line``), the camera standing on ``at_track`` at
+    ``at_chainage_m`` facing increasing chainage."""
+    if name not in SEQUENCES:
+        raise ValueError(f"sequence: must be one of {', '.join(SEQUENCES)}, got {name!r}")
+    if n_frames < 3:
+        raise ValueError(f"frames: a sequence needs at least 3, got {n_frames}")
+    paths = {t.track_id: t.path() for t in line.tracks}
+    if at_track not in paths:
+        raise ValueError(f"--at: no track {at_track!r} on line {line.line_id}")
+    camera = CameraOnTrack.on(paths[at_track], at_chainage_m)
+    if target is None:  # the nearest other track beside the camera's, straight there
+        def distance(k):
+            x, y, _ = paths[k].pose(paths[k].nearest(camera.x_m, camera.y_m)[0])
+            return float(np.hypot(x - camera.x_m, y - camera.y_m))
+        target = min((k for k in paths if k != at_track), key=distance)
+    if target not in paths:
+        raise ValueError(f"target: no track {target!r} on line {line.line_id}")
+    path = paths[target]
+    length = n_cars * geometry.car_length_m + (n_cars - 1) * geometry.car_gap_m
+    # the train runs towards the camera or away from it at a metro's speed in a turnout area, its middle passing
+    # a point in the middle of the camera's view (50-70 m ahead) half way through the sequence (at its stand)
+    s_cam = float(path.nearest(camera.x_m, camera.y_m)[0])
+    sign = -1.0 if rng.uniform() < 0.5 else 1.0
+    speed = float(rng.uniform(8.0, 16.0))
+    duration = (n_frames - 1) / fps
+    stand = (duration / 3, 2 * duration / 3) if name == "stand" else None
+    moving = duration - (stand[1] - stand[0] if stand else 0.0)
+    middle = s_cam + float(rng.uniform(50.0, 70.0))
+    start = middle - sign * speed * moving / 2 + sign * length / 2  # the front's chainage at the start
+    end = start + sign * speed * moving
+    if not _straight_between(path, start - length, end + length):
+        raise ValueError(f"target track {target!r} curves where the train would run: only straight tracks are "
+                         "rendered (a train entering a crossover is not yet)")
+    light = lighting or Lighting(headlights=name == "glare" and sign < 0)
+    occluders, occ_ground = [], []
+    for o in line.occluders:
+        fp = np.array([(p.x_m, p.y_m) for p in o.footprint])
+        occ_ground.append((fp, o.top_m))
+    added = []
+    if name == "pillar":  # a pillar between the tracks 27 m ahead, hiding the target's side 33-36 m ahead
+        mid = camera.to_ground(0.0, 27.0)
+        y = (camera.y_m + float(path.pose(s_cam)[1])) / 2
+        fp = np.array([[mid[0], y + 0.3], [mid[0] + 2.5, y + 0.3], [mid[0] + 2.5, y - 0.3], [mid[0], y - 0.3]])
+        occ_ground.append((fp, 5.0))
+        added.append((fp, 5.0))
+    for fp, top in occ_ground:
+        for a, b in zip(fp, np.roll(fp, -1, axis=0)):
+            (x0, x1), (z0, z1) = camera.to_level(np.array([a[0], b[0]]), np.array([a[1], b[1]]))
+            occluders.append(Occluder(float(x0), float(z0), float(x1), float(z1), top))
+    zones = [_ZoneTruth(z, paths, camera, rig, geometry, occ_ground) for z in line.zones]
+    step = 1.0 / fps
+    times = np.arange(n_frames) * step
+    if name == "dropped":  # a few runs of two to five frames missing: the clock jumps over them
+        keep = np.ones(n_frames + 12, bool)
+        for k in rng.choice(np.arange(5, n_frames), 3, replace=False):
+            keep[k:k + int(rng.integers(2, 6))] = False
+        times = (np.flatnonzero(keep)[:n_frames]) * step
+    glare = set(rng.choice(n_frames, max(n_frames // 12, 1), replace=False).tolist()) if name == "glare" else set()
+    track = _level_track(camera, path, start, sign)
+    seed = int(rng.integers(1 << 30))
+    frames = []
+    for i, t in enumerate(times):
+        if stand and t > stand[0]:
+            moved = speed * (stand[0] + max(t - stand[1], 0.0))
+        else:
+            moved = speed * t
+        s_front = start + sign * moved
+        rear = s_front - sign * length
+        scene = Scene(geometry, track, front_m=moved, n_cars=n_cars, lighting=light, occluders=tuple(occluders),
+                      seed=seed)
+        sensor = Sensor(exposure=4.0 if i in glare else 1.0)
+        foot = _footprint_points(path, rear, s_front, geometry.body_width_m / 2)
+        v = 0.0 if stand and stand[0] < t <= stand[1] else sign * speed
+        truth = {"trains": [{"line_track": target, "front_chainage_m": round(float(s_front), 3),
+                             "rear_chainage_m": round(float(rear), 3), "speed_mps": round(float(v), 3)}],
+                 "zones": [z.truth(foot) for z in zones], "sequence": name, "overexposed": i in glare}
+        frames.append((scene, sensor, float(t), truth))
+    at = f"{at_track}:{at_chainage_m:g}"
+    return LineSequence(frames, camera, at, target, tuple(added))
