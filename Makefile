@@ -76,31 +76,28 @@ bench-peer: setup $(PEER_STAMP)
 
 # The shipped segmentation model (estimator/models/bandnet, see its MODEL_CARD.md): render
 # the training set once (4 random-scene parts, 8 and 5 deg pitch, half of the frames
-# cluttered, and 2 parts open air by day, dark windows on bright bodies; kept in
-# $(MODEL_DATA) and reused), then fine-tune the model shipped before this recipe on it
-# (about 35 minutes). A stopped run continues with `make model RESUME=--resume`.
+# cluttered; kept in $(MODEL_DATA) and reused), then fine-tune the model shipped before
+# issue 17 on it (about 30 minutes). A stopped run continues with `make model RESUME=--resume`.
+# (Two daylight parts added, `synth scene --setting open-air-day`, did not help: MODEL_CARD.md.)
 MODEL_DATA   := out/model-data-v2
 MODEL_FRAMES ?= 500
-DAY_FRAMES   ?= 400
 MODEL_OUT    ?= out/models/bandnet-shipped
-# fine-tuned from the model shipped before (itself fine-tuned on parts 1-4 from the model
-# trained on the uncluttered set): git show 95e562b:estimator/models/bandnet/model.onnx
-MODEL_INIT   ?= out/models/bandnet-ft3.onnx
+# fine-tuned from the model shipped before issue 17 (trained on the uncluttered set, out/model-data):
+# git show 72aad30:estimator/models/bandnet/model.onnx
+MODEL_INIT   ?= out/models/bandnet-v1.onnx
 model-data: setup
-	for part in 1:8:random:$(MODEL_FRAMES) 2:8:random:$(MODEL_FRAMES) 3:5:random:$(MODEL_FRAMES) \
-	    4:5:random:$(MODEL_FRAMES) 5:8:open-air-day:$(DAY_FRAMES) 6:5:open-air-day:$(DAY_FRAMES); do \
-	  set -- $$(echo $$part | tr : ' '); seed=$$1; pitch=$$2; setting=$$3; n=$$4; \
-	  settingopt=$$(test $$setting = random || echo "--setting $$setting"); \
+	for part in 1:8 2:8 3:5 4:5; do \
+	  seed=$${part%%:*}; pitch=$${part##*:}; \
 	  test -f $(MODEL_DATA)/part$$seed/data.yaml || \
-	  $(VENV)/bin/synth scene --preset random $$settingopt --frames $$n --format yolo --seed $$seed \
+	  $(VENV)/bin/synth scene --preset random --frames $(MODEL_FRAMES) --format yolo --seed $$seed \
 	    --pitch-deg $$pitch --out $(MODEL_DATA)/part$$seed & \
-	  case $$seed in 2|4) wait;; esac; \
+	  test $$seed = 2 && wait; \
 	done; wait
 $(MODEL_INIT):
-	mkdir -p $(dir $(MODEL_INIT)) && git show 95e562b:estimator/models/bandnet/model.onnx > $(MODEL_INIT)
+	mkdir -p $(dir $(MODEL_INIT)) && git show 72aad30:estimator/models/bandnet/model.onnx > $(MODEL_INIT)
 model: model-data $(MODEL_INIT)
-	$(VENV)/bin/estimate train $(foreach p,1 2 3 4 5 6,--data $(MODEL_DATA)/part$(p)) --out $(MODEL_OUT) \
-	  --init $(MODEL_INIT) --lr 3e-4 --epochs 12 --patience 12 --imgsz 480 --batch 8 --seed 0 --time-limit-min 42 $(RESUME)
+	$(VENV)/bin/estimate train $(foreach p,1 2 3 4,--data $(MODEL_DATA)/part$(p)) --out $(MODEL_OUT) \
+	  --init $(MODEL_INIT) --lr 5e-4 --epochs 16 --patience 16 --imgsz 480 --batch 8 --seed 0 --time-limit-min 42 $(RESUME)
 
 # Regenerate the docs that derive from code (checked by the test suite).
 docs: setup

@@ -1,0 +1,102 @@
+"""Moving sequences on a line (sim.sequences) and their zone truth, checked against the line's geometry."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from calib.config.files import load_line
+from calib.track_geometry import CameraOnTrack
+from sim.rig import default_rig
+from sim.scene import TrainGeometry
+from sim.sequences import line_sequence
+
+LINE = load_line(Path(__file__).parents[1] / "fleet_configs/lines/turnout-example.yaml").model
+PATHS = {t.track_id: t.path() for t in LINE.tracks}
+GEOM = TrainGeometry(window_height_m=0.793)
+RIG5 = default_rig(5.0)
+
+
+def seq(name="passing", frames=30, seed=0, rig=RIG5, **kw):
+    return line_sequence(LINE, "T1", 0.0, rig, GEOM, name, frames, 25.0, np.random.default_rng(seed), **kw)
+
+
+def test_the_rendered_train_stands_where_its_truth_says_on_the_line():
+    s = seq()
+    cam = CameraOnTrack.on(PATHS["T1"], 0.0)
+    assert s.target_track == "T2" and s.at == "T1:0"
+    for scene, _, _, truth in s.frames[::7]:
+        tr = truth["trains"][0]
+        # the scene's first car's front and its last car's rear, from its own track coordinates to the ground
+        rear = scene.car_spans()[-1][0]
+        for along, want in ((scene.front_m, tr["front_chainage_m"]), (rear, tr["rear_chainage_m"])):
+            X = scene.track.x_m + along * scene.track.direction[0]
+            Z = scene.track.z_m + along * scene.track.direction[1]
+            gx, gy = cam.to_ground(X, Z)
+            s_m, lat, _ = PATHS["T2"].nearest(gx, gy)
+            assert s_m == pytest.approx(want, abs=1e-6) and lat == pytest.approx(0.0, abs=1e-6)
+        assert abs(tr["front_chainage_m"] - tr["rear_chainage_m"]) == pytest.approx(3 * GEOM.car_length_m + 2 * GEOM.car_gap_m)
+
+
+def test_a_passing_train_moves_at_a_steady_metro_speed_and_a_standing_one_stops_for_its_middle_third():
+    s = seq(frames=60)
+    t = np.array([f[2] for f in s.frames])
+    front = np.array([f[3]["trains"][0]["front_chainage_m"] for f in s.frames])
+    v = np.diff(front) / np.diff(t)
+    assert np.allclose(v, v[0], atol=1e-3) and 8.0 <= abs(v[0]) <= 16.0
+    assert all(f[3]["trains"][0]["speed_mps"] == pytest.approx(v[0], abs=1e-3) for f in s.frames)
+    st = seq("stand", frames=61)
+    front = np.array([f[3]["trains"][0]["front_chainage_m"] for f in st.frames])
+    speeds = [f[3]["trains"][0]["speed_mps"] for f in st.frames]
+    assert np.ptp(front[21:40]) == 0.0 and speeds[25] == 0.0 and speeds[5] != 0.0 and speeds[55] != 0.0
+
+
+def test_dropped_frames_make_the_clock_jump_and_the_train_moves_with_the_clock():
+    s = seq("dropped", frames=60, seed=3)
+    t = np.array([f[2] for f in s.frames])
+    gaps = np.round(np.diff(t) * 25).astype(int)
+    assert set(gaps) > {1} and gaps.min() == 1 and gaps.max() <= 6
+    front = np.array([f[3]["trains"][0]["front_chainage_m"] for f in s.frames])
+    v = np.diff(front) / np.diff(t)
+    assert np.allclose(v, v[0], atol=1e-3)
+
+
+def test_a_zone_is_occupied_exactly_when_the_trains_footprint_overlaps_it():
+    s = seq(frames=200, seed=5)
+    # the example line's T2-at-W2 is T2 between 92.05 and 122.05 m, wider (1.9 m each side) than a body (1.55 m):
+    # a train on T2 is in it when its chainages overlap the interval (its footprint is sampled every 0.25 m, so an
+    # overlap under that may go either way)
+    a, b = 92.0464, 122.0464
+    seen = set()
+    for _, _, _, truth in s.frames:
+        tr = truth["trains"][0]
+        lo, hi = sorted((tr["front_chainage_m"], tr["rear_chainage_m"]))
+        overlap = min(hi, b) - max(lo, a)
+        z = {x["zone"]: x for x in truth["zones"]}["T2-at-W2"]
+        if overlap > 0.25 or overlap < 0:
+            assert z["occupied"] == (overlap > 0)
+            seen.add(z["occupied"])
+    assert seen == {True, False}
+
+
+def test_what_the_truth_says_the_camera_sees_of_each_zone():
+    # from T1:0 the crossover leaves the camera's own track (end on); pitched 8 deg down, T2 beyond 45 m is out of view
+    truth = {z["zone"]: z for z in seq(frames=3).frames[0][3]["zones"]}
+    assert truth["crossover"]["why"] == "end on" and truth["crossover"]["visible"] is False
+    far = {z["zone"]: z for z in seq(frames=3, rig=default_rig(8.0)).frames[0][3]["zones"]}
+    assert far["T2-at-W2"]["why"] == "out of view"
+    # a pillar sequence adds its pillar to the world (and says so: a survey would add it to the line)
+    p = seq("pillar", frames=3)
+    assert len(p.added_occluders) == 1 and len(p.frames[0][0].occluders) == 4 * (len(LINE.occluders) + 1)
+
+
+def test_glare_frames_are_overexposed_and_a_curving_target_track_is_refused():
+    g = seq("glare", frames=24)
+    over = [f[3]["overexposed"] for f in g.frames]
+    assert sum(over) == 2 and all(f[1].exposure == (4.0 if o else 1.0) for f, o in zip(g.frames, over))
+    with pytest.raises(ValueError, match="curves where the train would run"):
+        seq(target="X1")
+    with pytest.raises(ValueError, match="sequence: must be one of"):
+        seq("crossover")
