@@ -31,9 +31,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -83,19 +85,26 @@ def bench_line(root: Path) -> Path:
     return path
 
 
-def render(root: Path, line_path: Path, frames: int) -> list[Path]:
+def _render_one(args) -> None:
+    d, line_path, name, seed, frames = args
     line = load_line(line_path).model
     rig = default_rig(PITCH)
-    dirs = []
-    for name, k in RUNS:
+    seq = line_sequence(line, AT[0], AT[1], rig, GEOMETRY, name, frames, FPS, np.random.default_rng(seed))
+    sys.stderr.write(f"rendering {d.name} ...\n")
+    write_sequence(d, rig, seq, line.line_id, np.random.default_rng(seed + 1), ss=1)
+
+
+def render(root: Path, line_path: Path, frames: int) -> list[Path]:
+    """The sequences' folders, rendered where missing (two processes)."""
+    jobs, dirs = [], []
+    for i, (name, k) in enumerate(RUNS):
         d = root / f"{name}-{k}"
         dirs.append(d)
-        if (d / "truth.jsonl").exists():
-            continue
-        seed = 1000 + 10 * RUNS.index((name, k))
-        seq = line_sequence(line, AT[0], AT[1], rig, GEOMETRY, name, frames, FPS, np.random.default_rng(seed))
-        sys.stderr.write(f"rendering {d.name} ...\n")
-        write_sequence(d, rig, seq, line.line_id, np.random.default_rng(seed + 1), ss=1)
+        if not (d / "truth.jsonl").exists():
+            jobs.append((d, line_path, name, 1000 + 10 * i, frames))
+    if jobs:
+        with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+            list(pool.map(_render_one, jobs))
     return dirs
 
 
