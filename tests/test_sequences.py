@@ -36,7 +36,7 @@ def test_the_rendered_train_stands_where_its_truth_says_on_the_line():
             Z = scene.track.z_m + along * scene.track.direction[1]
             gx, gy = cam.to_ground(X, Z)
             s_m, lat, _ = PATHS["T2"].nearest(gx, gy)
-            assert s_m == pytest.approx(want, abs=1e-6) and lat == pytest.approx(0.0, abs=1e-6)
+            assert s_m == pytest.approx(want, abs=6e-4) and lat == pytest.approx(0.0, abs=1e-6)  # truth to 1 mm
         assert abs(tr["front_chainage_m"] - tr["rear_chainage_m"]) == pytest.approx(3 * GEOM.car_length_m + 2 * GEOM.car_gap_m)
 
 
@@ -44,9 +44,9 @@ def test_a_passing_train_moves_at_a_steady_metro_speed_and_a_standing_one_stops_
     s = seq(frames=60)
     t = np.array([f[2] for f in s.frames])
     front = np.array([f[3]["trains"][0]["front_chainage_m"] for f in s.frames])
-    v = np.diff(front) / np.diff(t)
-    assert np.allclose(v, v[0], atol=1e-3) and 8.0 <= abs(v[0]) <= 16.0
-    assert all(f[3]["trains"][0]["speed_mps"] == pytest.approx(v[0], abs=1e-3) for f in s.frames)
+    v = np.diff(front) / np.diff(t)  # the truth's chainages to 1 mm: speeds to 1 mm / 40 ms
+    assert np.allclose(v, np.median(v), atol=0.03) and 8.0 <= abs(np.median(v)) <= 16.0
+    assert all(f[3]["trains"][0]["speed_mps"] == pytest.approx(np.median(v), abs=0.03) for f in s.frames)
     st = seq("stand", frames=61)
     front = np.array([f[3]["trains"][0]["front_chainage_m"] for f in st.frames])
     speeds = [f[3]["trains"][0]["speed_mps"] for f in st.frames]
@@ -60,7 +60,7 @@ def test_dropped_frames_make_the_clock_jump_and_the_train_moves_with_the_clock()
     assert set(gaps) > {1} and gaps.min() == 1 and gaps.max() <= 6
     front = np.array([f[3]["trains"][0]["front_chainage_m"] for f in s.frames])
     v = np.diff(front) / np.diff(t)
-    assert np.allclose(v, v[0], atol=1e-3)
+    assert np.allclose(v, np.median(v), atol=0.03)
 
 
 def test_a_zone_is_occupied_exactly_when_the_trains_footprint_overlaps_it():

@@ -186,3 +186,24 @@ def test_a_nearer_train_between_the_camera_and_the_zone_makes_it_unknown():
     # the same car on the far side of the zone hides nothing
     assert d.decide(0.24, [car(130.0)], DARK)[0]["state"] == "unknown"  # clear for 1 of 3 frames in a row
     assert d.decide(0.28, [car(130.0)], DARK)[0]["reason"].startswith("seen clear in 2 of the 3")
+
+
+def test_zone_scores_count_false_clears_false_occupancy_unknowns_and_each_entrys_latency():
+    from estimator.evaluate import zone_scores
+
+    band = {"columns": [{"edges_visible": True}] * 40}  # a rangeable band in the frame
+    truth_states = [(False, True), (False, True), (True, True), (True, True), (True, True), (True, True),
+                    (False, True), (False, False), (True, False)]
+    decided = ["clear", "unknown", "unknown", "unknown", "occupied", "occupied", "occupied", "clear", "unknown"]
+    truth = [{"file": f"f{k}.jpg", "frame": k, "instances": [band] if occ else [],
+              "zones": [{"zone": "Z", "occupied": occ, "visible": vis}]} for k, (occ, vis) in enumerate(truth_states)]
+    results = [{"source": f"/x/f{k}.jpg", "zones": [{"zone": "Z", "state": st}]} for k, st in enumerate(decided)]
+    sc = zone_scores(truth, results)
+    # frame 7: clear while not visible (false clear); frame 6: occupied while empty (false occupied, 1 of 4 empty);
+    # frame 1: unknown while visible and empty (1 of the 3 visible empty frames)
+    assert sc["false_clear"] == 1 and sc["false_occupied"] == 1 and sc["not_occupied"] == 4
+    assert sc["unknown_while_visible"] == 1 and sc["visible_empty"] == 3
+    # entries: frame 2 (decided occupied 2 frames later), and frame 8 (never, within the frames given)
+    assert [(e["frame"], e["latency_frames"]) for e in sc["entries"]] == [(2, 2), (8, None)]
+    assert sc["entries_detected"] == 1 and sc["latency_frames_max"] == 2
+    assert sc["decisions"] == {"occupied": 3, "clear": 2, "unknown": 4} and sc["zone_frames"] == 9
