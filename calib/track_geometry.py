@@ -209,3 +209,42 @@ def point_in_polygon(x_m, y_m, polygon) -> np.ndarray:
             xi = x1 + (py - y1) * (x2 - x1) / (y2 - y1)
         inside ^= crosses & (px < xi)
     return inside
+
+
+def band_polygon(path: TrackPath, from_m: float, to_m: float, half_width_m: float, step_m: float = 0.5) -> np.ndarray:
+    """The ground polygon (``(N, 2)``) within ``half_width_m`` of ``path``'s centre line between two chainages: its
+    left edge forwards, its right edge back, the centre line sampled at most ``step_m`` apart (ends included)."""
+    s = np.linspace(from_m, to_m, max(int(np.ceil((to_m - from_m) / step_m)) + 1, 2))
+    x, y, h = path.pose(s)
+    nx, ny = -np.sin(h), np.cos(h)  # the left normal
+    left = np.stack([x + half_width_m * nx, y + half_width_m * ny], axis=1)
+    right = np.stack([x - half_width_m * nx, y - half_width_m * ny], axis=1)
+    return np.concatenate([left, right[::-1]])
+
+
+def body_in_polygon(path: TrackPath, chainage_m, half_width_m: float, polygon) -> np.ndarray:
+    """Whether a body on ``path`` at each chainage overlaps a polygon: its centre line or either side inside."""
+    x, y, h = path.pose(chainage_m)
+    nx, ny = -np.sin(h), np.cos(h)
+    inside = np.zeros(np.shape(x), bool)
+    for off in (-half_width_m, 0.0, half_width_m):
+        inside |= point_in_polygon(x + off * nx, y + off * ny, polygon)
+    return inside
+
+
+def segments_cross(p0, p1, polygon) -> np.ndarray:
+    """For the segments from ``p0`` (2,) to each of ``p1`` (N, 2): whether each crosses an edge of ``polygon``
+    (``(M, 2)``, closed; touching counts, parallel edges do not)."""
+    p0 = np.asarray(p0, np.float64)
+    p1 = np.asarray(p1, np.float64).reshape(-1, 2)
+    poly = np.asarray(polygon, np.float64)
+    d = p1 - p0
+    hit = np.zeros(len(p1), bool)
+    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
+        e = b - a
+        den = d[:, 0] * e[1] - d[:, 1] * e[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = ((a[0] - p0[0]) * e[1] - (a[1] - p0[1]) * e[0]) / den
+            u = ((a[0] - p0[0]) * d[:, 1] - (a[1] - p0[1]) * d[:, 0]) / den
+        hit |= (np.abs(den) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+    return hit

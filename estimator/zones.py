@@ -37,7 +37,7 @@ import numpy as np
 from scipy.special import ndtr
 
 from calib.level import project_level_points
-from calib.track_geometry import TrackPath, point_in_polygon
+from calib.track_geometry import TrackPath, band_polygon, body_in_polygon, point_in_polygon, segments_cross
 from estimator.bandgeometry import Calibration
 from estimator.plausibility import TrackSides
 
@@ -70,12 +70,7 @@ class ZoneSettings:
 
 def interval_polygon(path: TrackPath, from_m: float, to_m: float, half_width_m: float, step_m: float = 0.5) -> np.ndarray:
     """The ground polygon within ``half_width_m`` of ``path``'s centre line between two chainages."""
-    s = np.linspace(from_m, to_m, max(int(np.ceil((to_m - from_m) / step_m)) + 1, 2))
-    x, y, h = path.pose(s)
-    nx, ny = -np.sin(h), np.cos(h)  # the left normal
-    left = np.stack([x + half_width_m * nx, y + half_width_m * ny], axis=1)
-    right = np.stack([x - half_width_m * nx, y - half_width_m * ny], axis=1)
-    return np.concatenate([left, right[::-1]])
+    return band_polygon(path, from_m, to_m, half_width_m, step_m)
 
 
 def _intervals(inside: np.ndarray, s: np.ndarray) -> list[tuple[float, float]]:
@@ -90,16 +85,7 @@ def _intervals(inside: np.ndarray, s: np.ndarray) -> list[tuple[float, float]]:
 def _segment_crosses_polygon(p0, p1, poly: np.ndarray) -> np.ndarray:
     """For segments from ``p0`` (2,) to each of ``p1`` (N, 2): whether each crosses (or ends in) the polygon."""
     p1 = np.asarray(p1, np.float64)
-    d = p1 - p0
-    hit = point_in_polygon(p1[:, 0], p1[:, 1], poly)
-    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
-        e = b - a
-        den = d[:, 0] * e[1] - d[:, 1] * e[0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = ((a[0] - p0[0]) * e[1] - (a[1] - p0[1]) * e[0]) / den
-            u = ((a[0] - p0[0]) * d[:, 1] - (a[1] - p0[1]) * d[:, 0]) / den
-        hit |= (np.abs(den) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
-    return hit
+    return point_in_polygon(p1[:, 0], p1[:, 1], poly) | segments_cross(p0, p1, poly)
 
 
 @dataclass
@@ -126,11 +112,7 @@ class ZoneView:
         if sides is not None:
             for tid, path in sides.tracks:
                 s = np.arange(path.chainage0_m, path.chainage_end_m + 1e-9, min(settings.sample_step_m, 0.5))
-                x, y, h = path.pose(s)
-                nx, ny = -np.sin(h), np.cos(h)
-                inside = np.zeros(s.shape, bool)
-                for off in (-body_half_width_m, 0.0, body_half_width_m):
-                    inside |= point_in_polygon(x + off * nx, y + off * ny, spec.polygon)
+                inside = body_in_polygon(path, s, body_half_width_m, spec.polygon)
                 if not inside.any():
                     continue
                 intervals[tid] = _intervals(inside, s)

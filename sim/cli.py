@@ -40,6 +40,9 @@ TrainOpt = Annotated[Optional[Path], typer.Option("--train-config", help="render
 PitchOpt = Annotated[float, typer.Option("--pitch-deg", help="pitch of the default rig (without --train-config)")]
 SeedOpt = Annotated[int, typer.Option("--seed", help="random seed: the same seed renders the same data")]
 FleetOpt = Annotated[Optional[Path], typer.Option("--fleet", help="fleet directory (for --stock)")]
+OutOpt = Annotated[Path, typer.Option("--out", help="output directory")]
+FramesOpt = Annotated[int, typer.Option("--frames", help="number of frames")]
+SupersamplingOpt = Annotated[int, typer.Option(help="samples per pixel along each axis")]
 
 
 def _progress(label: str):
@@ -75,7 +78,7 @@ def calib(
     target: Annotated[Path, typer.Option("--target", help="target YAML")],
     kind: Annotated[str, typer.Option("--kind", help=f"{' | '.join(SESSION_KINDS)}")],
     views: Annotated[int, typer.Option("--views", help="number of captures")],
-    out: Annotated[Path, typer.Option("--out", help="output directory")],
+    out: OutOpt,
     bad_views: Annotated[int, typer.Option(help="captures with a real session's faults (intrinsics only)")] = 0,
     seed: SeedOpt = 0,
     train_config: TrainOpt = None,
@@ -103,12 +106,12 @@ def calib(
 @app.command()
 def scene(
     preset: Annotated[str, typer.Option("--preset", help=f"{' | '.join(PRESETS)}")],
-    out: Annotated[Path, typer.Option("--out", help="output directory")],
-    frames: Annotated[int, typer.Option("--frames", help="number of frames")] = 40,
+    out: OutOpt,
+    frames: FramesOpt = 40,
     fmt: Annotated[str, typer.Option("--format", help=f"{' | '.join(FORMATS)}")] = "png",
     setting: Annotated[Optional[str], typer.Option("--setting", help=f"the random preset's place, every frame: {' | '.join(SETTINGS)} [default: drawn per frame]")] = None,
     stock: Annotated[Optional[str], typer.Option("--stock", help="target stock id from the fleet catalogue [default: the train's first target stock, else the seed paper's stock]")] = None,
-    supersampling: Annotated[int, typer.Option(help="samples per pixel along each axis")] = 2,
+    supersampling: SupersamplingOpt = 2,
     seed: SeedOpt = 0,
     train_config: TrainOpt = None,
     pitch_deg: PitchOpt = 8.0,
@@ -147,11 +150,11 @@ def sequence(
     line: Annotated[Path, typer.Option("--line", help="the line's geometry (lines/<line_id>.yaml)")],
     at: Annotated[str, typer.Option("--at", help="where the camera train stands: TRACK:CHAINAGE_M, facing increasing chainage")],
     name: Annotated[str, typer.Option("--sequence", help=f"{' | '.join(SEQUENCES)}")],
-    out: Annotated[Path, typer.Option("--out", help="output directory")],
-    frames: Annotated[int, typer.Option("--frames", help="number of frames")] = 100,
+    out: OutOpt,
+    frames: FramesOpt = 100,
     fps: Annotated[float, typer.Option("--fps", help="frames per second")] = 25.0,
     target: Annotated[Optional[str], typer.Option("--target", help="the target train's track [default: the nearest beside the camera's]")] = None,
-    supersampling: Annotated[int, typer.Option(help="samples per pixel along each axis")] = 2,
+    supersampling: SupersamplingOpt = 2,
     seed: SeedOpt = 0,
     train_config: TrainOpt = None,
     pitch_deg: PitchOpt = 8.0,

@@ -35,7 +35,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from calib.level import project_level_points
-from calib.track_geometry import CameraOnTrack, TrackPath, point_in_polygon
+from calib.track_geometry import CameraOnTrack, TrackPath, band_polygon, body_in_polygon, point_in_polygon, segments_cross
 from sim.rig import Rig
 from sim.scene import Lighting, Occluder, Scene, Track, TrainGeometry
 from sim.sensor import Sensor
@@ -63,13 +63,7 @@ def zone_polygon(zone, paths: dict) -> np.ndarray:
     """A zone's ground polygon: its own, or its track interval's band of ``half_width_m`` about the centre line."""
     if zone.polygon:
         return np.array([(p.x_m, p.y_m) for p in zone.polygon])
-    path = paths[zone.track]
-    s = np.linspace(zone.from_chainage_m, zone.to_chainage_m,
-                    max(int(np.ceil((zone.to_chainage_m - zone.from_chainage_m) / 0.5)) + 1, 2))
-    x, y, h = path.pose(s)
-    nx, ny = -np.sin(h), np.cos(h)
-    return np.concatenate([np.stack([x + zone.half_width_m * nx, y + zone.half_width_m * ny], 1),
-                           np.stack([x - zone.half_width_m * nx, y - zone.half_width_m * ny], 1)[::-1]])
+    return band_polygon(paths[zone.track], zone.from_chainage_m, zone.to_chainage_m, zone.half_width_m)
 
 
 def _footprint_points(path: TrackPath, rear_m: float, front_m: float, half_width_m: float) -> np.ndarray:
@@ -78,17 +72,6 @@ def _footprint_points(path: TrackPath, rear_m: float, front_m: float, half_width
     x, y, h = path.pose(s)
     nx, ny = -np.sin(h), np.cos(h)
     return np.concatenate([np.stack([x + o * nx, y + o * ny], 1) for o in (-half_width_m, 0.0, half_width_m)])
-
-
-def _crosses(p0, p1: np.ndarray, a, b) -> np.ndarray:
-    """Whether the segments p0 -> p1[i] cross the segment a -> b."""
-    d = p1 - p0
-    e = np.asarray(b, float) - np.asarray(a, float)
-    den = d[:, 0] * e[1] - d[:, 1] * e[0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = ((a[0] - p0[0]) * e[1] - (a[1] - p0[1]) * e[0]) / den
-        u = ((a[0] - p0[0]) * d[:, 1] - (a[1] - p0[1]) * d[:, 0]) / den
-    return (np.abs(den) > 1e-12) & (t > 0) & (t < 1) & (u >= 0) & (u <= 1)
 
 
 class _ZoneTruth:
@@ -101,14 +84,10 @@ class _ZoneTruth:
         pts, heads = [], []
         for path in paths.values():
             s = np.arange(path.chainage0_m, path.chainage_end_m, _STEP_M)
-            x, y, h = path.pose(s)
-            nx, ny = -np.sin(h), np.cos(h)
-            inside = np.zeros(s.shape, bool)
-            for o in (-half, 0.0, half):
-                inside |= point_in_polygon(x + o * nx, y + o * ny, self.polygon)
+            inside = body_in_polygon(path, s, half, self.polygon)
             if not inside.any():
                 continue
-            x, y, h = x[inside], y[inside], h[inside]
+            x, y, h = path.pose(s[inside])
             left = (-(camera.x_m - x) * np.sin(h) + (camera.y_m - y) * np.cos(h)) > 0
             o = np.where(left, half, -half)
             pts.append(np.stack([x - o * np.sin(h), y + o * np.cos(h)], 1))
@@ -142,9 +121,8 @@ class _ZoneTruth:
         for footprint, top_m in occluders:
             if top_m < geometry.window_bottom_above_rail_m:
                 continue
-            for a, b in zip(footprint, np.roll(footprint, -1, axis=0)):
-                if _crosses(cam, self.points, a, b).any():
-                    return "hidden by a fixed occluder"
+            if segments_cross(cam, self.points, footprint).any():
+                return "hidden by a fixed occluder"
         return None
 
     def truth(self, footprint: np.ndarray | None) -> dict:
@@ -154,9 +132,7 @@ class _ZoneTruth:
         if why is None and footprint is not None:
             # the target's body between the camera and a point of the zone (its own points excepted)
             hull = _outline(footprint)
-            hidden = np.zeros(len(self.points), bool)
-            for a, b in zip(hull, np.roll(hull, -1, axis=0)):
-                hidden |= _crosses(self.camera, self.points, a, b)
+            hidden = segments_cross(self.camera, self.points, hull)
             inside = point_in_polygon(self.points[:, 0], self.points[:, 1], hull)
             if (hidden & ~inside).any() and not occupied:
                 why = "hidden by the train"

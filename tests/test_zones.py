@@ -207,3 +207,17 @@ def test_zone_scores_count_false_clears_false_occupancy_unknowns_and_each_entrys
     assert [(e["frame"], e["latency_frames"]) for e in sc["entries"]] == [(2, 2), (8, None)]
     assert sc["entries_detected"] == 1 and sc["latency_frames_max"] == 2
     assert sc["decisions"] == {"occupied": 3, "clear": 2, "unknown": 4} and sc["zone_frames"] == 9
+
+
+def test_segments_cross_a_polygon_where_they_pass_an_edge_and_a_body_overlaps_where_either_side_is_inside():
+    from calib.track_geometry import body_in_polygon, segments_cross
+
+    square = np.array([[10.0, -1.0], [12.0, -1.0], [12.0, 1.0], [10.0, 1.0]])
+    ends = np.array([[20.0, 0.0], [20.0, 5.0], [11.0, 0.0], [5.0, 0.0], [20.0, 1.0]])
+    # through it; past it above (y = 5 x / 20 is 2.5-3 there); ending inside (crosses the near edge);
+    # short of it; grazing its top corner (touching counts)
+    assert segments_cross([0.0, 0.0], ends, square).tolist() == [True, False, True, False, True]
+    # a body 1.55 m either side of T2 (y = -4) meets a polygon reaching down to y = -2.5 where its left side does
+    poly = np.array([[0.0, -2.5], [50.0, -2.5], [50.0, 5.0], [0.0, 5.0]])
+    assert body_in_polygon(PATHS["T2"], np.array([-10.0, 25.0, 60.0]), 1.55, poly).tolist() == [False, True, False]
+    assert body_in_polygon(PATHS["T2"], np.array([25.0]), 1.0, poly).tolist() == [False]
