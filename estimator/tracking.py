@@ -27,14 +27,14 @@ observations are formed once it moves.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, TrackSides, ground_rays, track_feet
 
-__all__ = ["Observation", "TrackerSettings", "CarTrack", "Tracker", "observe"]
+__all__ = ["Observation", "TrackerSettings", "CarTrack", "Tracker", "observe", "predicted"]
 
 LOG_FLOOR = 1e-3  # a candidate score's floor in the stock log-likelihood (one frame cannot veto a stock)
 END_SIGMA_M = 0.15  # a whole band's centre from its two ends (a window's corner, a column each), one sigma
@@ -189,6 +189,20 @@ class CarTrack:
                 "line_track_probabilities": self.line_track_probabilities()}
 
 
+def _motion(dt: float, accel_std_mps2: float) -> tuple[np.ndarray, np.ndarray]:
+    """The constant-velocity model's transition and process noise over ``dt`` seconds."""
+    F = np.array([[1.0, dt], [0.0, 1.0]])
+    Q = accel_std_mps2**2 * np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]])
+    return F, Q
+
+
+def predicted(track: CarTrack, dt: float, accel_std_mps2: float = TrackerSettings.accel_std_mps2) -> CarTrack:
+    """A copy of ``track`` carried ``dt`` seconds on by its motion model (where a track no longer seen may be)."""
+    F, Q = _motion(dt, accel_std_mps2)
+    return replace(track, x=F @ track.x, P=F @ track.P @ F.T + Q, hits=list(track.hits),
+                   stock_loglik=dict(track.stock_loglik), line_track_loglik=dict(track.line_track_loglik))
+
+
 class Tracker:
     """Causal tracking of carriages along the line's tracks (see the module docstring)."""
 
@@ -200,9 +214,7 @@ class Tracker:
         self._frame = -1
 
     def _predict(self, dt: float) -> None:
-        a2 = self.settings.accel_std_mps2**2
-        F = np.array([[1.0, dt], [0.0, 1.0]])
-        Q = a2 * np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]])
+        F, Q = _motion(dt, self.settings.accel_std_mps2)
         for tr in self.tracks:
             tr.x = F @ tr.x
             tr.P = F @ tr.P @ F.T + Q

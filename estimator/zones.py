@@ -40,6 +40,7 @@ from calib.level import project_level_points
 from calib.track_geometry import TrackPath, band_polygon, body_in_polygon, point_in_polygon, segments_cross
 from estimator.bandgeometry import Calibration
 from estimator.plausibility import TrackSides
+from estimator.tracking import predicted
 
 __all__ = ["ZoneSpec", "ZoneSettings", "ZoneView", "ZoneDecider", "interval_polygon"]
 
@@ -61,7 +62,9 @@ class ZoneSettings:
     occupied_probability: float = 0.5  # a confirmed track in the zone with this probability: occupied
     clear_max_probability: float = 0.01  # clear only when every track is in the zone with less
     clear_frames: int = 3  # frames in a row that would be clear before the zone is
-    lost_clear_s: float = 2.0  # a track lost inside: occupied until the zone has been seen clear this long
+    lost_clear_s: float = 2.0  # a track lost inside: occupied until the zone has been seen clear this long ...
+    # ... or until its motion, carried on from when it was lost (its sigma growing), has taken it out
+    end_margin_m: float = 1.0  # a car's footprint this much longer at each end (couplers; its centre's placing)
     min_band_height_px: float = 12.0  # the ranging reach: a band at least this tall in the image
     min_side_view_deg: float = 1.0  # a side seen closer than this to end on is not seen
     sample_step_m: float = 1.0  # the zone's tracks sampled this often
@@ -230,7 +233,7 @@ def _evidence(mu: float, sigma: float, v: float, half: float, intervals) -> dict
 class _ZoneState:
     state: str = "unknown"
     clear_run: int = 0
-    lost: dict = field(default_factory=dict)  # track id -> (its evidence when lost, time)
+    lost: dict = field(default_factory=dict)  # track id -> (the track as last seen, the time it was lost)
     seen_clear_since: float | None = None
 
 
@@ -248,6 +251,7 @@ class ZoneDecider:
         self.settings = settings
         self._states = {v.spec.zone_id: _ZoneState() for v in views}
         self._previous: dict[int, tuple[str, ...]] = {}  # track id -> the zones it was last in
+        self._last: dict[int, tuple[object, float]] = {}  # track id -> (a copy of it, the time) as last decided on
 
     def decide(self, time_s: float, tracks, conditions: dict | None = None, age_s: float | None = None) -> list[dict]:
         """The zones' decisions (JSON-ready) at ``time_s`` from the live ``tracks`` and the frame's conditions."""
@@ -261,16 +265,31 @@ class ZoneDecider:
             zid = view.spec.zone_id
             for tid, zones in self._previous.items():  # confirmed tracks that ended while in this zone
                 if tid not in live_ids and zid in zones:
-                    st.lost[tid] = time_s
+                    st.lost[tid] = self._last[tid]
+            self._release_the_gone(view, st, time_s)
             raw = self._raw(view, tracks, frame_reason, cam, now_in)
             out.append(self._held(st, raw, time_s))
         self._previous = {tid: tuple(z) for tid, z in now_in.items()}
+        self._last = {t.track_id: (predicted(t, 0.0), time_s) for t in tracks if t.track_id in now_in}
         return out
+
+    def _release_the_gone(self, view: ZoneView, st: _ZoneState, time_s: float) -> None:
+        """Forget the tracks lost inside the zone whose motion, carried on from their loss, has surely taken them
+        out of it (probability under ``clear_max_probability``): a train running through a zone the camera cannot
+        see leaves it; one that stood there stays held."""
+        for tid, (track, t_lost) in list(st.lost.items()):
+            now = predicted(track, time_s - t_lost)
+            occ = view.occupancy([now], self.paths, self._footprint_m())
+            if not occ or occ[0][1] < self.settings.clear_max_probability:
+                del st.lost[tid]
+
+    def _footprint_m(self) -> float:
+        return self.car_length_m + 2 * self.settings.end_margin_m
 
     def _raw(self, view: ZoneView, tracks, frame_reason, cam, now_in: dict) -> dict:
         """What this frame alone says of the zone."""
         s = self.settings
-        occ = view.occupancy(tracks, self.paths, self.car_length_m) if self.paths else []
+        occ = view.occupancy(tracks, self.paths, self._footprint_m()) if self.paths else []
         for t, p, _ in occ:
             if t.confirmed and p >= s.clear_max_probability:
                 now_in.setdefault(t.track_id, []).append(view.spec.zone_id)
@@ -302,13 +321,13 @@ class ZoneDecider:
         if raw["state"] != "clear":
             st.clear_run, st.seen_clear_since = 0, None
             if raw["state"] == "unknown" and st.lost:
-                tid = max(st.lost, key=st.lost.get)
+                tid = max(st.lost, key=lambda k: st.lost[k][1])
                 out.update(state="occupied", reason=f"track {tid} was lost inside it ({raw['reason']})", lost_track=tid)
         else:
             st.clear_run += 1
             st.seen_clear_since = time_s if st.seen_clear_since is None else st.seen_clear_since
             if st.lost and time_s - st.seen_clear_since < s.lost_clear_s:
-                tid = max(st.lost, key=st.lost.get)
+                tid = max(st.lost, key=lambda k: st.lost[k][1])
                 out.update(state="occupied", reason=f"track {tid} was lost inside it, and it has been seen clear for "
                            f"{time_s - st.seen_clear_since:.2f} of the {s.lost_clear_s:g} s that show it left",
                            lost_track=tid)

@@ -221,3 +221,28 @@ def test_segments_cross_a_polygon_where_they_pass_an_edge_and_a_body_overlaps_wh
     poly = np.array([[0.0, -2.5], [50.0, -2.5], [50.0, 5.0], [0.0, 5.0]])
     assert body_in_polygon(PATHS["T2"], np.array([-10.0, 25.0, 60.0]), 1.55, poly).tolist() == [False, True, False]
     assert body_in_polygon(PATHS["T2"], np.array([25.0]), 1.0, poly).tolist() == [False]
+
+
+def test_a_car_within_a_metre_of_the_zone_occupies_it_and_one_two_metres_off_does_not():
+    # the footprint is the car's length and 1 m more at each end (couplers, the centre's placing)
+    d = decider([view(t2_zone(60.0, 75.0))])
+    for k in range(3):
+        d.decide(k / 25, [], DARK)
+    assert d.decide(0.12, [car(75.0 + CAR_M / 2 + 0.5, sigma=0.05)], DARK)[0]["state"] == "occupied"
+    z = decider([view(t2_zone(60.0, 75.0))]).decide(0.0, [car(75.0 + CAR_M / 2 + 2.0, sigma=0.05)], DARK)[0]
+    assert z["state"] != "occupied" and "probability" not in z
+
+
+def test_a_track_lost_in_a_zone_the_camera_cannot_see_is_released_once_its_motion_has_taken_it_out():
+    hidden = view(t2_zone(5.0, 15.0))  # below the view: never seen clear
+    assert hidden.static_reason is not None
+    for speed, held_s in ((10.0, (1.0, 3.0)), (0.0, None)):
+        d = decider([hidden])
+        for k in range(3):
+            d.decide(k / 25, [car(10.0, v=speed, sigma=0.2)], DARK)
+        states = [(k / 25, d.decide(0.12 + k / 25, [], DARK)[0]["state"]) for k in range(150)]
+        held = [t for t, s in states if s == "occupied"]
+        if held_s is None:  # standing: held for all of the 6 s
+            assert len(held) == 150
+        else:  # running on at 10 m/s: out of the zone (and its 12 m half footprint) after a second or two
+            assert held_s[0] < max(held) + 0.04 < held_s[1] and all(s == "unknown" for t, s in states if t > max(held))
