@@ -5,7 +5,7 @@ Sequences rendered once into ``out/bench-zones/`` and kept (``synth sequence``'s
 at chainage 0, pitched 5 deg down, with one zone added where it sees T2 whole
 (``T2-bench``, T2 from 45 m to 75 m); a target train of three cars on T2 passing at a
 steady speed (10 seeds), running in, standing and running on (3), passing behind a pillar
-(3), with headlights and overexposed frames (3), with frames dropped (3): 21 sequences of
+(3), with headlights and overexposed frames (3), with frames dropped (3): 22 sequences of
 200 frames at 25 frames/s, the train at 8-16 m/s. Each is ranged by ``estimate run``'s loop (``run_frames``,
 2 workers) with the line, each frame at its truth's time, and its zone decisions scored
 against the geometric truth (``estimator.evaluate.zone_scores``). Targets:
