@@ -23,7 +23,10 @@ fouling points, or a ground polygon) is
 Fail safe over time: a zone turns ``occupied`` or ``unknown`` at once, and ``clear`` only
 after ``clear_frames`` frames in a row that would each be clear (no flicker). A track lost
 while in a zone keeps it ``occupied`` ("lost inside") until the zone has been seen clear for
-``lost_clear_s``: a train does not vanish, and what shows it left is the zone seen empty.
+``lost_clear_s`` (a train does not vanish, and what shows it left is the zone seen empty), or
+until it has surely left: moved on with the cars of its train still tracked (confirmed tracks
+on its line track, on its side line, within a train's span), or, with none, by its own motion
+carried on with its growing sigma.
 
 What is static for a standing camera (which points the camera sees, which are behind fixed
 occluders) is computed once (``ZoneView``); each frame adds the trains.
@@ -45,6 +48,8 @@ from estimator.tracking import predicted
 __all__ = ["ZoneSpec", "ZoneSettings", "ZoneView", "ZoneDecider", "interval_polygon"]
 
 STATES = ("occupied", "clear", "unknown")
+TRAIN_LATERAL_M = 0.5  # cars whose sides lie this near one side line, on one line track, ...
+TRAIN_SPAN_M = 120.0  # ... and this near each other, are taken for cars of one train (a lost car moves with them)
 
 
 @dataclass(frozen=True)
@@ -252,6 +257,7 @@ class ZoneDecider:
         self._states = {v.spec.zone_id: _ZoneState() for v in views}
         self._previous: dict[int, tuple[str, ...]] = {}  # track id -> the zones it was last in
         self._last: dict[int, tuple[object, float]] = {}  # track id -> (a copy of it, the time) as last decided on
+        self._confirmed: list = []  # copies of the frame before's confirmed tracks (a lost car's train)
 
     def decide(self, time_s: float, tracks, conditions: dict | None = None, age_s: float | None = None) -> list[dict]:
         """The zones' decisions (JSON-ready) at ``time_s`` from the live ``tracks`` and the frame's conditions."""
@@ -265,20 +271,36 @@ class ZoneDecider:
             zid = view.spec.zone_id
             for tid, zones in self._previous.items():  # confirmed tracks that ended while in this zone
                 if tid not in live_ids and zid in zones:
-                    st.lost[tid] = self._last[tid]
-            self._release_the_gone(view, st, time_s)
+                    track, t_lost = self._last[tid]
+                    st.lost[tid] = (track, t_lost, self._companions(track))
+            self._release_the_gone(view, st, time_s, {t.track_id: t for t in tracks})
             raw = self._raw(view, tracks, frame_reason, cam, now_in)
             out.append(self._held(st, raw, time_s))
         self._previous = {tid: tuple(z) for tid, z in now_in.items()}
+        self._confirmed = [predicted(t, 0.0) for t in tracks if t.confirmed]
         self._last = {t.track_id: (predicted(t, 0.0), time_s) for t in tracks if t.track_id in now_in}
         return out
 
-    def _release_the_gone(self, view: ZoneView, st: _ZoneState, time_s: float) -> None:
-        """Forget the tracks lost inside the zone whose motion, carried on from their loss, has surely taken them
-        out of it (probability under ``clear_max_probability``): a train running through a zone the camera cannot
-        see leaves it; one that stood there stays held."""
-        for tid, (track, t_lost) in list(st.lost.items()):
-            now = predicted(track, time_s - t_lost)
+    def _companions(self, lost) -> dict:
+        """The confirmed tracks of the frame before that ran beside ``lost`` as cars of its train: on its line
+        track, their sides on its side line (within ``TRAIN_LATERAL_M``), within ``TRAIN_SPAN_M`` of it;
+        ``{track id: chainage then}``."""
+        return {t.track_id: float(t.x[0]) for t in self._confirmed
+                if t.track_id != lost.track_id and t.line_track == lost.line_track
+                and abs(t.lateral_m - lost.lateral_m) <= TRAIN_LATERAL_M and abs(t.x[0] - lost.x[0]) <= TRAIN_SPAN_M}
+
+    def _release_the_gone(self, view: ZoneView, st: _ZoneState, time_s: float, live: dict) -> None:
+        """Forget the tracks lost inside the zone that have surely left it (probability under
+        ``clear_max_probability``): a lost car moves with the cars of its train still tracked (their mean
+        displacement since the loss), or, with none left, by its own motion carried on (its sigma growing). A
+        train running through a zone the camera cannot see leaves it; one that stood there stays held."""
+        for tid, (track, t_lost, companions) in list(st.lost.items()):
+            moved = [live[c].x[0] - then for c, then in companions.items() if c in live and live[c].confirmed]
+            if moved:
+                now = predicted(track, 0.0)
+                now.x = np.array([track.x[0] + float(np.mean(moved)), track.x[1]])
+            else:
+                now = predicted(track, time_s - t_lost)
             occ = view.occupancy([now], self.paths, self._footprint_m())
             if not occ or occ[0][1] < self.settings.clear_max_probability:
                 del st.lost[tid]

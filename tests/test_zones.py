@@ -246,3 +246,28 @@ def test_a_track_lost_in_a_zone_the_camera_cannot_see_is_released_once_its_motio
             assert len(held) == 150
         else:  # running on at 10 m/s: out of the zone (and its 12 m half footprint) after a second or two
             assert held_s[0] < max(held) + 0.04 < held_s[1] and all(s == "unknown" for t, s in states if t > max(held))
+
+
+def test_a_car_lost_in_a_zone_the_camera_cannot_see_leaves_it_with_the_cars_of_its_train():
+    hidden = view(t2_zone(95.0, 125.0, "far"))  # holds the crossover's last curve: seen end on from T1:0
+    assert "end on" in hidden.static_reason
+    # a three-car train on T2 running towards the camera at 10 m/s: its far car (100 m) is lost inside the zone while
+    # its own speed is poorly known (0 +- 5 m/s); its two nearer cars (76 m and 52 m, out of the zone) are still tracked
+    def cars(t):
+        return [car(76.0 - 10 * t, sigma=0.3, v=-10.0, tid=2), car(52.0 - 10 * t, sigma=0.3, v=-10.0, tid=3)]
+    lost = CarTrack(1, "T2", np.array([100.0, 0.0]), np.diag([0.3**2, 5.0**2]), 1.55, 0.01, 0.0, [0, 1, 2],
+                    confirmed=True, line_track_loglik={"T2": 0.0})
+    for alone in (False, True):
+        d = decider([hidden])
+        for k in range(3):
+            d.decide(k / 25, [lost] + (cars(k / 25) if not alone else []), DARK)
+        t0 = 3 / 25
+        states = [d.decide(t0 + k / 25, cars(t0 + k / 25) if not alone else [], DARK)[0]["state"] for k in range(100)]
+        held = [k for k, s in enumerate(states) if s == "occupied"]
+        if not alone:
+            # moving with its train it is out of the zone (95 m less its 12 m half footprint, and a sigma's margin)
+            # after (100 - 83) / 10 = 1.7 s: about 43 frames after its loss; then the zone is unknown (end on)
+            assert held == list(range(len(held))) and 40 <= len(held) <= 48
+            assert all(s == "unknown" for s in states[len(held):])
+        else:  # alone, its own speed (0 +- 5 m/s) keeps it possibly inside for all of the 4 s
+            assert len(held) == 100
