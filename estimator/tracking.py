@@ -145,6 +145,8 @@ class TrackerSettings:
     confirm_hits: int = 3
     confirm_frames: int = 5
     max_unseen_s: float = 2.0
+    merge_m: float = 3.0  # two tracks this near on one line track ... (cars of a train are a car's length apart)
+    merge_speed_mps: float = 3.0  # ... moving this alike are one car's
 
 
 @dataclass
@@ -252,7 +254,27 @@ class Tracker:
             recent = [f for f in t.hits if f > self._frame - s.confirm_frames]
             t.confirmed = t.confirmed or len(recent) >= s.confirm_hits
         self.tracks = [t for t in self.tracks if time_s - t.last_seen_s <= s.max_unseen_s]
+        self._merge_duplicates()
         return self.tracks
+
+    def _merge_duplicates(self) -> None:
+        """Two tracks that have become one car's (on one line track, their chainages within ``merge_m`` and
+        their speeds within ``merge_speed_mps``: a car whose observation once missed its track's gate started a
+        second one) go on as one: the older id, with the state of the one seen last (and its evidence added)."""
+        s = self.settings
+        keep: list[CarTrack] = []
+        for t in sorted(self.tracks, key=lambda t: t.track_id):
+            twin = next((k for k in keep if k.line_track == t.line_track and abs(k.x[0] - t.x[0]) <= s.merge_m
+                         and abs(k.x[1] - t.x[1]) <= s.merge_speed_mps), None)
+            if twin is None:
+                keep.append(t)
+                continue
+            if t.last_seen_s > twin.last_seen_s or (t.last_seen_s == twin.last_seen_s and t.P[0, 0] < twin.P[0, 0]):
+                twin.x, twin.P, twin.last_seen_s, twin.detection = t.x, t.P, t.last_seen_s, t.detection
+                twin.lateral_m, twin.lateral_var = t.lateral_m, t.lateral_var
+            twin.hits = sorted(set(twin.hits) | set(t.hits))
+            twin.confirmed = twin.confirmed or t.confirmed
+        self.tracks = keep
 
     def _correct(self, t: CarTrack, o: Observation, time_s: float) -> None:
         H = np.array([1.0, 0.0])

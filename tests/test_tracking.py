@@ -174,3 +174,26 @@ def test_a_band_straddling_a_tracks_end_is_on_it_when_half_its_feet_are():
     # T2 ends at chainage 400
     assert observe(detection(395.0), SIDES, BAND_M).track_id == "T2"  # 386-404: most feet on T2
     assert observe(detection(412.0), SIDES, BAND_M) is None  # 403-421: all beyond
+
+
+def test_two_tracks_that_have_become_one_cars_go_on_as_the_older_one():
+    from estimator.tracking import CarTrack
+
+    def track(tid, s, v, seen, hits, confirmed=True, line="T2"):
+        return CarTrack(tid, line, np.array([s, v]), np.diag([0.25, 1.0]), 1.55, 0.01, seen, hits, confirmed=confirmed)
+
+    tr = Tracker()
+    tr._time, tr._frame = 1.0, 25
+    # the older (id 3, last seen at 0.9 s) and a younger twin (id 7, seen at 1.0 s, 1 m on, nearly the same speed);
+    # a car of the same train 24 m on, and a car on T1 at the same chainage: neither is a twin
+    tr.tracks = [track(7, 81.0, -10.5, 1.0, [24, 25], confirmed=False), track(3, 80.0, -10.0, 0.9, [20, 21, 22]),
+                 track(9, 104.0, -10.0, 1.0, [23, 24, 25]), track(4, 80.5, -10.0, 1.0, [24, 25], line="T1")]
+    live = tr.update(1.0, [])
+    assert sorted(t.track_id for t in live) == [3, 4, 9]
+    merged = next(t for t in live if t.track_id == 3)
+    # it goes on with the state of the one seen last, its hits joined, confirmed
+    assert merged.x[0] == 81.0 and merged.x[1] == -10.5 and merged.last_seen_s == 1.0
+    assert merged.hits == [20, 21, 22, 24, 25] and merged.confirmed
+    # moving apart in speed (more than 3 m/s): two cars, not one
+    tr.tracks = [track(3, 80.0, -10.0, 1.0, [25]), track(7, 81.0, -14.0, 1.0, [25])]
+    assert len(tr.update(1.0, [])) == 2
