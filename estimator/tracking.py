@@ -142,7 +142,6 @@ class TrackerSettings:
     accel_std_mps2: float = 0.6  # white acceleration along the track, one sigma (a metro train brakes at ~1 m/s^2)
     initial_speed_std_mps: float = 15.0  # a new track's speed, one sigma (unknown: up to ~25 m/s in a turnout area)
     gate_sigmas: float = 4.0  # Mahalanobis distance of an observation to a track's prediction, at most
-    max_jump_m: float = 8.0  # ... and its chainage this near (a third of a car's pitch along a train)
     confirm_hits: int = 3
     confirm_frames: int = 5
     max_unseen_s: float = 2.0
@@ -240,9 +239,7 @@ class Tracker:
             for a, t in enumerate(self.tracks):
                 for b, o in enumerate(observations):
                     s_obs = o.chainage_on(t.line_track)
-                    # and never farther than ``max_jump_m``: a wide sigma (a far car, a new track's speed) must not
-                    # take the next car of the train, a car's length away
-                    if s_obs is not None and abs(s_obs - t.x[0]) <= self.settings.max_jump_m:
+                    if s_obs is not None:
                         cost[a, b] = (s_obs - t.x[0]) ** 2 / (t.P[0, 0] + o.s_sigma_m**2)
             gate = self.settings.gate_sigmas**2
             rows, cols = linear_sum_assignment(np.where(np.isfinite(cost) & (cost <= gate), cost, 1e9))

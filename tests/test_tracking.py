@@ -197,20 +197,3 @@ def test_two_tracks_that_have_become_one_cars_go_on_as_the_older_one():
     # moving apart in speed (more than 3 m/s): two cars, not one
     tr.tracks = [track(3, 80.0, -10.0, 1.0, [25]), track(7, 81.0, -14.0, 1.0, [25])]
     assert len(tr.update(1.0, [])) == 2
-
-
-def test_a_track_with_a_wide_sigma_does_not_take_an_observation_a_cars_length_away():
-    from estimator.tracking import CarTrack
-
-    tr = Tracker()
-    tr._time, tr._frame = 1.0, 25
-    # a far car's new track: chainage sigma 5 m, speed sigma 15 m/s: a 4-sigma gate would reach 20 m and more
-    tr.tracks = [CarTrack(3, "T2", np.array([80.0, 0.0]), np.diag([25.0, 225.0]), 1.55, 0.01, 1.0, [24, 25])]
-    near = Observation(0, "T2", 86.0, 3.0, 1.55, 0.05, True)
-    far = Observation(1, "T2", 104.0, 3.0, 1.55, 0.05, True)
-    live = tr.update(1.04, [far])  # the next car of its train, 24 m on: a track of its own
-    assert sorted(t.track_id for t in live) == [0, 3] and next(t for t in live if t.track_id == 3).detection is None
-    tr2 = Tracker()
-    tr2._time, tr2._frame = 1.0, 25
-    tr2.tracks = [CarTrack(3, "T2", np.array([80.0, 0.0]), np.diag([25.0, 225.0]), 1.55, 0.01, 1.0, [24, 25])]
-    assert [t.detection for t in tr2.update(1.04, [near])] == [0]  # 6 m on: within 8 m, its own
