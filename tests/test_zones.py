@@ -271,3 +271,54 @@ def test_a_car_lost_in_a_zone_the_camera_cannot_see_leaves_it_with_the_cars_of_i
             assert all(s == "unknown" for s in states[len(held):])
         else:  # alone, its own speed (0 +- 5 m/s) keeps it possibly inside for all of the 4 s
             assert len(held) == 100
+
+
+def test_a_frame_the_decisions_cannot_use_makes_every_zone_unknown_and_restarts_the_clear_count():
+    d = decider([view(t2_zone()), view(t2_zone(88.0, 98.0, "Y"))])
+    for k in range(4):
+        d.decide(k / 25, [], DARK)
+    assert [z["state"] for z in d.decide(0.16, [], DARK)] == ["clear", "clear"]
+    assert d.unknown("no time") == [{"zone": "Z", "state": "unknown", "reason": "no time"},
+                                    {"zone": "Y", "state": "unknown", "reason": "no time"}]
+    # clear again only after three clear frames in a row
+    assert [d.decide(0.2 + k / 25, [], DARK)[0]["state"] for k in range(3)] == ["unknown", "unknown", "clear"]
+    # a zone holding a track lost inside stays occupied through such a frame
+    for k in range(3):
+        d.decide(0.4 + k / 25, [car(70.0)], DARK)
+    d.decide(0.52, [], DARK)
+    assert [z["state"] for z in d.unknown("no time")] == ["occupied", "unknown"]
+
+
+def test_the_evidence_of_a_car_beyond_the_zone_says_how_far_and_whether_it_closes():
+    v = view(t2_zone())
+    (a, b), = v.intervals["T2"]
+    # beyond the zone's far end, moving away (+5 m/s) and then towards it (-5 m/s)
+    for speed, closing in ((5.0, -5.0), (-5.0, 5.0)):
+        (_, p, ev), = v.occupancy([car(110.0, 1.0, v=speed)], PATHS, CAR_M)
+        assert ev["distance_m"] == pytest.approx(110.0 - CAR_M / 2 - b, abs=0.01) and ev["distance_sigma_m"] == 1.0
+        assert ev["closing_speed_mps"] == closing
+        assert ev["time_to_zone_s"] == (pytest.approx(ev["distance_m"] / 5.0, abs=0.01) if closing > 0 else None)
+    (_, p, ev), = v.occupancy([car(67.0, 1.0, v=3.0)], PATHS, CAR_M)  # inside: no distance, nothing to close
+    assert ev == {"line_track": "T2", "distance_m": 0.0, "distance_sigma_m": 1.0, "closing_speed_mps": 0.0,
+                  "time_to_zone_s": None} and p == pytest.approx(1.0)
+
+
+def test_what_the_camera_cannot_see_is_said_with_its_numbers():
+    near = view(t2_zone(0.0, 8.0))
+    n = len(near.points)
+    assert near.static_reason == f"{n} of its {n} points out of the camera's view"
+    # partly in view: its windows are below the frame at 5 deg pitch short of about 12 m
+    part = view(t2_zone(8.0, 25.0))
+    assert part.static_reason.endswith(f"of its {len(part.points)} points out of the camera's view")
+    k = int(part.static_reason.split()[0])
+    assert 0 < k < len(part.points)
+    reach = view(t2_zone(60.0, 75.0), settings=ZoneSettings(min_band_height_px=60.0))
+    # the band's height at the zone's far end (75 m, the side 2.45 m right): 2950 px x 0.793 m / 75 m = 31 px < 60
+    assert reach.static_reason == "beyond the ranging reach: a band 75 m away is under 60 px tall"
+    no_h = ZoneView.build(t2_zone(), SIDES, CAL, None, BOTTOM_M, HEIGHT_M, HALF_W)
+    assert no_h.static_reason == "mounting.height_above_rail_m is not set: what the camera sees of the zone is unknown"
+    no_b = ZoneView.build(t2_zone(), SIDES, CAL, RIG.height_above_rail_m, None, HEIGHT_M, HALF_W)
+    assert no_b.static_reason.startswith("the stock's window_bottom_above_rail_m is not set")
+    empty = view(ZoneSpec("E", np.array([[10.0, 20.0], [20.0, 20.0], [20.0, 30.0], [10.0, 30.0]])))
+    assert empty.static_reason == "no track of the line runs through the zone" and empty.intervals == {}
+    assert "no light it is shown to handle" in decider([view(t2_zone())], shown=()).decide(0.0, [], DARK)[0]["reason"]
