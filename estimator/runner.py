@@ -152,16 +152,31 @@ def _observe(det: dict, sides, stock):
     return observe(det, sides, stock.band_length_m if stock is not None else None)
 
 
-def _heartbeat(fr, seq: int, zones: ZoneDecider | None, line: dict | None, heartbeat_s: float | None) -> dict:
+def _heartbeat(fr, seq: int, zones: ZoneDecider | None, line_ref: dict | None, heartbeat_s: float | None) -> dict:
     """The record standing for a frame that did not come (a live source silent for ``heartbeat_s``)."""
     why = f"no frame from the source for {heartbeat_s:g} s" if heartbeat_s else "no frame from the source"
     record = {"frame": fr.index, "seq": seq, "source": fr.source, "time_s": round(fr.time_s, 4), "process_ms": 0.0,
               "heartbeat": True, "detections": [], "unranged": [], "rejected": [], "warnings": [why]}
-    if line is not None:
-        record["line"] = {"line_id": line["line_id"], "sha256": line["sha256"]}
+    if line_ref is not None:
+        record["line"] = line_ref
     if zones is not None:
         record["zones"] = zones.unknown(why)
     return record
+
+
+def _say_zone_changes(decisions: list[dict], states: dict, time_s: float | None) -> None:
+    """Each zone whose decision differs from ``states`` (updated) said on stderr (``zone_change``)."""
+    for z in decisions:
+        if states.get(z["zone"]) != z["state"]:
+            sys.stderr.write(f"\n{zone_change(z, states.get(z['zone']), time_s)}\n")
+        states[z["zone"]] = z["state"]
+
+
+def _check(record: dict, source: str) -> None:
+    """Stop the run at a record that departs from ``estimator.records`` (the test suite's check)."""
+    bad = problems(record)
+    if bad:
+        raise AssertionError(f"{source}: the record departs from estimator.records: {'; '.join(bad[:5])}")
 
 
 def zone_change(zone: dict, before: str | None, time_s: float | None) -> str:
@@ -219,6 +234,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     zone_states: dict[str, str] = {}
     beats = 0
     check_records = bool(os.environ.get(VALIDATE_ENV))  # the test suite's: every record against its schema
+    line_ref = {"line_id": line["line_id"], "sha256": line["sha256"]} if line is not None else None
     with open(out, "w") as f:
         budget_s = None if frame_budget_ms is None else frame_budget_ms / 1e3
         for fr, result, dt, problem in _processed(est, frames, workers, budget_s):
@@ -230,15 +246,12 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                 sys.stderr.write(f"\nskipped {fr.source}: {problem}\n")
                 continue
             if fr.heartbeat:
-                record = _heartbeat(fr, beats + n, zones, line, heartbeat_s)
+                record = _heartbeat(fr, beats + n, zones, line_ref, heartbeat_s)
                 beats += 1
                 if zones is not None:
-                    for z in record["zones"]:
-                        if zone_states.get(z["zone"]) != z["state"]:
-                            sys.stderr.write(f"\n{zone_change(z, zone_states.get(z['zone']), fr.time_s)}\n")
-                        zone_states[z["zone"]] = z["state"]
-                if check_records and problems(record):
-                    raise AssertionError(f"{fr.source}: the heartbeat departs from estimator.records: {problems(record)[:5]}")
+                    _say_zone_changes(record["zones"], zone_states, fr.time_s)
+                if check_records:
+                    _check(record, fr.source)
                 f.write(json.dumps(record, allow_nan=False) + "\n")
                 f.flush()
                 continue
@@ -259,8 +272,8 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             age_s = time.perf_counter() - fr.captured_at if fr.captured_at is not None else None
             if age_s is not None:
                 extra["age_s"] = round(age_s, 4)
-            if line is not None:
-                extra["line"] = {"line_id": line["line_id"], "sha256": line["sha256"]}
+            if line_ref is not None:
+                extra["line"] = line_ref
             if zones is not None:
                 extra["zones"] = (zones.decide(time_s, live_tracks, result.conditions, age_s)
                                   if time_s is not None and tracker is not None
@@ -268,16 +281,13 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                 for z in extra["zones"]:
                     counts = zone_frames.setdefault(z["zone"], {"occupied": 0, "clear": 0, "unknown": 0})
                     counts[z["state"]] += 1
-                    if live and zone_states.get(z["zone"]) != z["state"]:
-                        sys.stderr.write(f"\n{zone_change(z, zone_states.get(z['zone']), time_s)}\n")
-                    zone_states[z["zone"]] = z["state"]
+                if live:
+                    _say_zone_changes(extra["zones"], zone_states, time_s)
             record = result.record(frame=fr.index, seq=n + beats, source=fr.source, time_s=time_s,
                                    process_ms=round(dt * 1e3, 2), **extra)
             over_budget += result.budget is not None
             if check_records:
-                bad = problems(record)
-                if bad:
-                    raise AssertionError(f"{fr.source}: the record departs from estimator.records: {'; '.join(bad[:5])}")
+                _check(record, fr.source)
             f.write(json.dumps(record, allow_nan=False) + "\n")
             if live:
                 f.flush()

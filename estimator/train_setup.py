@@ -21,7 +21,7 @@ from estimator.bandgeometry import Calibration
 from estimator.pipeline import EstimatorSettings
 from estimator.plausibility import TrackSides
 from estimator.stock import StockCandidate
-from estimator.zones import ZoneDecider, ZoneSpec, ZoneView, interval_polygon
+from estimator.zones import ZoneDecider, ZoneSpec, ZoneView
 
 __all__ = ["AT_PATTERN", "calibration_of", "settings_from_train_config", "track_sides_of", "zone_decider_of"]
 
@@ -108,11 +108,7 @@ def zone_decider_of(line_path, settings: EstimatorSettings, conditions_shown) ->
     occluders = tuple((o.occluder_id, np.array([(p.x_m, p.y_m) for p in o.footprint]), o.top_m) for o in line.occluders)
     views = []
     for z in line.zones:
-        if z.polygon:
-            polygon = np.array([(p.x_m, p.y_m) for p in z.polygon])
-        else:
-            polygon = interval_polygon(paths[z.track], z.from_chainage_m, z.to_chainage_m, z.half_width_m)
-        views.append(ZoneView.build(ZoneSpec(z.zone_id, polygon), sides, settings.calibration,
+        views.append(ZoneView.build(ZoneSpec(z.zone_id, z.ground_polygon(paths)), sides, settings.calibration,
                                     settings.camera_height_above_rail_m, stock.window_bottom_above_rail_m,
                                     stock.window_height_m, max(halves), occluders))
     return ZoneDecider(views, sides, max(lengths), max(halves), tuple(conditions_shown))

@@ -40,12 +40,12 @@ import numpy as np
 from scipy.special import ndtr
 
 from calib.level import project_level_points
-from calib.track_geometry import TrackPath, band_polygon, body_in_polygon, point_in_polygon, segments_cross
+from calib.track_geometry import band_polygon, body_in_polygon, point_in_polygon, segments_cross
 from estimator.bandgeometry import Calibration
 from estimator.plausibility import TrackSides
 from estimator.tracking import predicted
 
-__all__ = ["ZoneSpec", "ZoneSettings", "ZoneView", "ZoneDecider", "interval_polygon"]
+__all__ = ["ZoneSpec", "ZoneSettings", "ZoneView", "ZoneDecider"]
 
 STATES = ("occupied", "clear", "unknown")
 TRAIN_LATERAL_M = 0.5  # cars whose sides lie this near one side line, on one line track, ...
@@ -54,7 +54,7 @@ TRAIN_SPAN_M = 120.0  # ... and this near each other, are taken for cars of one 
 
 @dataclass(frozen=True)
 class ZoneSpec:
-    """A protected zone as a ground polygon (``(N, 2)``); an interval zone's polygon is ``interval_polygon``'s."""
+    """A protected zone as a ground polygon (``(N, 2)``); an interval zone's polygon is ``calib.track_geometry.band_polygon``'s."""
 
     zone_id: str
     polygon: np.ndarray
@@ -74,11 +74,6 @@ class ZoneSettings:
     min_side_view_deg: float = 1.0  # a side seen closer than this to end on is not seen
     sample_step_m: float = 1.0  # the zone's tracks sampled this often
     max_age_s: float = 0.5  # a frame older than this (capture to decision) is not fresh
-
-
-def interval_polygon(path: TrackPath, from_m: float, to_m: float, half_width_m: float, step_m: float = 0.5) -> np.ndarray:
-    """The ground polygon within ``half_width_m`` of ``path``'s centre line between two chainages."""
-    return band_polygon(path, from_m, to_m, half_width_m, step_m)
 
 
 def _intervals(inside: np.ndarray, s: np.ndarray) -> list[tuple[float, float]]:
@@ -208,9 +203,9 @@ class ZoneView:
         for t in tracks:
             path = paths[t.line_track]
             s = float(t.x[0])
-            foot = interval_polygon(path, s - car_length_m / 2, s + car_length_m / 2, body_half_width_m, 2.0)
+            foot = band_polygon(path, s - car_length_m / 2, s + car_length_m / 2, body_half_width_m, 2.0)
             inside = point_in_polygon(self.points[:, 0], self.points[:, 1], foot)
-            crosses = _segment_crosses_polygon(cam, self.points, foot) & ~inside
+            crosses = segments_cross(cam, self.points, foot) & ~inside
             if crosses.any():
                 return t.track_id
         return None

@@ -35,12 +35,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from calib.level import project_level_points
-from calib.track_geometry import CameraOnTrack, TrackPath, band_polygon, body_in_polygon, point_in_polygon, segments_cross
+from calib.track_geometry import CameraOnTrack, TrackPath, body_in_polygon, point_in_polygon, segments_cross
 from sim.rig import Rig
 from sim.scene import Lighting, Occluder, Scene, Track, TrainGeometry
 from sim.sensor import Sensor
 
-__all__ = ["SEQUENCES", "MIN_BAND_PX", "MIN_SIDE_VIEW_DEG", "LineSequence", "line_sequence", "zone_polygon"]
+__all__ = ["SEQUENCES", "MIN_BAND_PX", "MIN_SIDE_VIEW_DEG", "LineSequence", "line_sequence"]
 
 SEQUENCES = ("passing", "stand", "pillar", "glare", "dropped")
 MIN_BAND_PX = 12.0  # a window band this tall at least is within reach (as the product's zones rule says it)
@@ -59,13 +59,6 @@ class LineSequence:
     added_occluders: tuple = ()  # ``(footprint (N, 2), top_m)`` in the world but not in the line (a survey adds them)
 
 
-def zone_polygon(zone, paths: dict) -> np.ndarray:
-    """A zone's ground polygon: its own, or its track interval's band of ``half_width_m`` about the centre line."""
-    if zone.polygon:
-        return np.array([(p.x_m, p.y_m) for p in zone.polygon])
-    return band_polygon(paths[zone.track], zone.from_chainage_m, zone.to_chainage_m, zone.half_width_m)
-
-
 def _footprint_points(path: TrackPath, rear_m: float, front_m: float, half_width_m: float) -> np.ndarray:
     lo, hi = min(rear_m, front_m), max(rear_m, front_m)
     s = np.linspace(lo, hi, max(int(np.ceil((hi - lo) / 0.25)) + 1, 2))
@@ -79,7 +72,7 @@ class _ZoneTruth:
 
     def __init__(self, zone, paths: dict, camera: CameraOnTrack, rig: Rig, geometry: TrainGeometry, occluders):
         self.zone_id = zone.zone_id
-        self.polygon = zone_polygon(zone, paths)
+        self.polygon = zone.ground_polygon(paths)
         half = geometry.body_width_m / 2
         pts, heads = [], []
         for path in paths.values():

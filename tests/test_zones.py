@@ -17,7 +17,8 @@ from calib.config.schema import Mounting
 from estimator.bandgeometry import Calibration
 from estimator.tracking import CarTrack
 from estimator.train_setup import track_sides_of
-from estimator.zones import ZoneDecider, ZoneSettings, ZoneSpec, ZoneView, interval_polygon
+from calib.track_geometry import band_polygon as interval_polygon
+from estimator.zones import ZoneDecider, ZoneSettings, ZoneSpec, ZoneView
 from sim.rig import default_rig
 
 LINE = Path(__file__).parents[1] / "fleet_configs/lines/turnout-example.yaml"

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib.camera import DIST_LENGTHS, CameraModel
-from calib.track_geometry import TrackPath, polygon_is_simple, wrap_angle
+from calib.track_geometry import TrackPath, band_polygon, polygon_is_simple, wrap_angle
 from calib.config.fields import Model, spec_field
 
 __all__ = [
@@ -470,6 +470,13 @@ class Zone(Model):
                 yield "to_chainage_m", f"must exceed from_chainage_m ({self.from_chainage_m} m), got {self.to_chainage_m}"
         elif not polygon_is_simple([(p.x_m, p.y_m) for p in self.polygon]):
             yield "polygon", "must be a simple polygon: at least 3 corners, no crossing or touching edges, an area"
+
+    def ground_polygon(self, paths: dict) -> np.ndarray:
+        """The zone as a ground polygon (``(N, 2)``): its own, or its track interval's band of ``half_width_m``
+        about the centre line (``paths``: track id -> ``TrackPath``)."""
+        if self.polygon:
+            return np.array([(p.x_m, p.y_m) for p in self.polygon])
+        return band_polygon(paths[self.track], self.from_chainage_m, self.to_chainage_m, self.half_width_m)
 
 
 @dataclass(frozen=True, kw_only=True)
