@@ -790,4 +790,9 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         'order = np.argsort(-scores, kind="STABLE")':
             _STABLE_CASE,
     },
+    # estimator/conditions.py
+    "estimator.conditions.x_frame_conditions": {
+        'return {"light": "bright" if level >= BRIGHT_MEDIAN else "dark", "median_level": round(level, 2),':
+            "the median of uint8 samples is a whole number or one and a half: one decimal or two give the same",
+    },
 }

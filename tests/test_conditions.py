@@ -30,3 +30,20 @@ def test_glare_is_a_share_of_saturated_pixels_at_least_the_limit():
     img[: 8 * (k - 1)] = SATURATED  # one sample row short of the share
     img[8 * (k - 1): 8 * k] = 20
     assert (k - 1) / rows < GLARE_SHARE and frame_conditions(img)["glare"] is False
+
+
+def test_the_measures_are_taken_per_pixel_and_given_to_their_stated_precision():
+    img = np.zeros((720, 1280, 3), np.uint8)
+    img[:, :, 2] = 10
+    img[:, 640:, 2] = 11  # half the samples at 10, half at 11: the median is 10.5, given to 0.1
+    img[0, 640] = 255  # one saturated sample (on the 11 side) of 90 x 160: a share given to 4 decimals, 0.0001
+    c = frame_conditions(img)
+    assert c["median_level"] == 10.5 and c["saturated_share"] == 0.0001 and c["light"] == "dark"
+    # glare from exactly the share: 8 % of the 14,400 samples
+    grey = np.full((720, 1280), 20, np.uint8)
+    n = int(round(GLARE_SHARE * 90 * 160))
+    rows, rest = divmod(n, 160)
+    grey[: 8 * rows: 8, ::8] = SATURATED
+    grey[8 * rows, : 8 * rest: 8] = SATURATED
+    c = frame_conditions(grey)
+    assert c["saturated_share"] == pytest.approx(GLARE_SHARE, abs=1e-9) and c["glare"] is True
