@@ -181,3 +181,48 @@ def test_point_in_polygon_and_simple_polygons_edge_cases():
     # collinear overlapping edges (a polygon doubling back on itself) and a repeated corner are not simple
     assert not polygon_is_simple([(0, 0), (2, 0), (1, 0), (1, 1)])
     assert not polygon_is_simple([(0, 0), (2, 0), (2, 2), (2, 0), (0, 2)])
+
+
+def test_segments_cross_a_polygon_as_the_orientation_test_says_and_at_its_boundaries():
+    from calib.track_geometry import _segments_cross, segments_cross
+
+    rng = np.random.default_rng(4)
+    p0 = np.array([3.0, -7.0])  # away from the origin, so that no sign slip hides
+    poly = np.array([[10.0, -2.0], [16.0, -5.0], [14.0, 3.0], [9.0, 4.0]])  # convex, oblique edges
+    ends = rng.uniform([-5.0, -15.0], [30.0, 15.0], (400, 2))
+    want = [any(_segments_cross(p0, e, a, b) for a, b in zip(poly, np.roll(poly, -1, axis=0))) for e in ends]
+    got = segments_cross(p0, ends, poly)
+    assert got.tolist() == want and 50 < sum(want) < 350
+    # touching counts: an end exactly on an edge (t = 1), through a corner (u = 0 or 1), starting on an edge (t = 0)
+    square = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0]])
+    assert segments_cross([2.0, -3.0], np.array([[2.0, 0.0]]), square).tolist() == [True]
+    assert segments_cross([-2.0, -2.0], np.array([[6.0, 6.0]]), square).tolist() == [True]
+    assert segments_cross([-2.0, 2.0], np.array([[0.0, 4.0]]), square).tolist() == [True]
+    assert segments_cross([2.0, 0.0], np.array([[2.0, -5.0]]), square).tolist() == [True]
+    assert segments_cross([5.0, -1.0], np.array([[5.0, -3.0], [4.5, 5.0]]), square).tolist() == [False, False]
+    # a segment along an edge's line (parallel) does not count by that edge
+    assert segments_cross([-3.0, 0.0], np.array([[-1.0, 0.0]]), square).tolist() == [False]
+    # integer inputs are taken as floats
+    assert segments_cross(np.array([2, -3]), np.array([[2, 1]]), square.astype(int)).tolist() == [True]
+
+
+def test_a_band_polygon_follows_the_centre_line_either_side_on_a_curve():
+    from calib.track_geometry import TrackPath, band_polygon
+
+    path = TrackPath(10.0, -3.0, 0.4, 0.0, ((30.0, 1 / 50.0),))  # a curve, heading 0.4 rad at its start
+    poly = band_polygon(path, 2.0, 9.5, 1.5, step_m=2.0)
+    s = np.linspace(2.0, 9.5, 5)  # ceil(7.5 / 2) + 1 samples, the ends included
+    x, y, h = path.pose(s)
+    left = np.stack([x - 1.5 * np.sin(h), y + 1.5 * np.cos(h)], 1)
+    right = np.stack([x + 1.5 * np.sin(h), y - 1.5 * np.cos(h)], 1)
+    assert poly.shape == (10, 2)
+    assert np.allclose(poly[:5], left, atol=1e-12) and np.allclose(poly[5:], right[::-1], atol=1e-12)
+    assert band_polygon(path, 2.0, 2.1, 1.0).shape == (4, 2)  # a short interval: its two ends
+
+
+def test_a_body_overlaps_a_polygon_by_its_centre_line_as_well_as_its_sides():
+    from calib.track_geometry import TrackPath, body_in_polygon
+
+    path = TrackPath(0.0, 0.0, 0.0, 0.0, ((100.0, 0.0),))
+    strip = np.array([[10.0, -0.2], [20.0, -0.2], [20.0, 0.2], [10.0, 0.2]])  # narrower than the body
+    assert body_in_polygon(path, np.array([15.0, 25.0]), 1.5, strip).tolist() == [True, False]
