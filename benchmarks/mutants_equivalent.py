@@ -795,4 +795,13 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         'return {"light": "bright" if level >= BRIGHT_MEDIAN else "dark", "median_level": round(level, 2),':
             "the median of uint8 samples is a whole number or one and a half: one decimal or two give the same",
     },
+    # estimator/records.py
+    "estimator.records.x__check": {
+        's = root["$defs"][s["$ref"].rsplit("/", )[-1]]':
+            "a $ref is #/$defs/NAME: its last part after '/' is NAME however many splits are made",
+        's = root["$defs"][s["$ref"].rsplit("/", 2)[-1]]':
+            "a $ref is #/$defs/NAME: its last part after '/' is NAME however many splits are made",
+        's = root["$defs"][s["$ref"].rsplit("/", 1)[+1]]':
+            "one split of #/$defs/NAME gives two parts: [+1] is [-1]",
+    },
 }

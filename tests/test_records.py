@@ -130,3 +130,19 @@ def test_a_runs_zone_timeline_is_each_zones_changes_and_how_long_each_state_held
                       {"frame": 4, "time_s": 0.4, "state": "clear", "reason": None, "track": None, "frames": 1}]
     assert [(c["state"], c["frames"], c["track"]) for c in t["B"]] == [("clear", 2, None), ("occupied", 2, 2)]
     assert zone_timeline([{"frame": 0, "detections": []}]) == {}
+
+
+def test_an_object_schema_is_typed_closed_and_requires_its_fields():
+    from estimator.records import _obj, problems
+
+    s = _obj({"a": {"type": "number"}}, {"b": {"type": "string"}})
+    assert s == {"type": "object", "additionalProperties": False, "required": ["a"],
+                 "properties": {"a": {"type": "number"}, "b": {"type": "string"}}}
+    assert problems(5, s) == ["$: expected object, got int 5"]
+
+
+def test_a_nullable_field_with_a_minimum_takes_null():
+    from estimator.records import problems
+
+    s = {"type": "object", "properties": {"d": {"type": ["integer", "null"], "minimum": 0}}}
+    assert problems({"d": None}, s) == [] and problems({"d": -1}, s) == ["$.d: -1 is below 0"]
