@@ -804,4 +804,15 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         's = root["$defs"][s["$ref"].rsplit("/", 1)[+1]]':
             "one split of #/$defs/NAME gives two parts: [+1] is [-1]",
     },
+    # estimator/plausibility.py's ground_rays
+    "estimator.plausibility.x_ground_rays": {
+        'gx, gy = sides.camera.to_ground(np.array([s["x_m"] for s in samples], None),': "the samples' values are Python floats (JSON numbers): numpy makes them float64 with or without the dtype",
+        'gx, gy = sides.camera.to_ground(np.array([s["x_m"] for s in samples], ),': "the samples' values are Python floats (JSON numbers): numpy makes them float64 with or without the dtype",
+        'np.array([s["z_m"] for s in samples], None))': "the samples' values are Python floats (JSON numbers): numpy makes them float64 with or without the dtype",
+        'np.array([s["z_m"] for s in samples], ))': "the samples' values are Python floats (JSON numbers): numpy makes them float64 with or without the dtype",
+        'rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in samples], None)': "the samples' values are Python floats (JSON numbers): numpy makes them float64 with or without the dtype",
+        'rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in samples], )': "the samples' values are Python floats (JSON numbers): numpy makes them float64 with or without the dtype",
+        'if len(samples) >= max_points:': "with exactly max_points samples the even spread picks every one of them",
+        'ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], +1)': _STACK_1D,
+    },
 }

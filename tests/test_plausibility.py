@@ -9,6 +9,7 @@ true horizontal ranges.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from calib.level import project_level_points
 from estimator.bandgeometry import Calibration
@@ -302,3 +303,23 @@ def test_the_length_check_allows_a_share_of_a_car_to_a_little_more_with_the_rang
             "length", f"seen whole, its windows span {length:.1f} m; one car's span {nominal:.1f} m "
                       f"(allowed {lo:.1f}-{hi:.1f} m)")
     assert rejection(band(windows={"runs": 2, "count": 2}), STOCK, CAL, LIMITS) is None  # not whole: no length
+
+
+def test_a_bands_ground_rays_keep_its_ends_and_an_even_spread_of_at_most_so_many_samples():
+    from calib.track_geometry import CameraOnTrack
+    from estimator.plausibility import SEED_REL_SIGMA, TrackSides, ground_rays
+
+    cam = CameraOnTrack(5.0, 2.0, 0.0)  # off the origin: level X is ground -y, level Z ground x
+    sides = TrackSides(cam, ())
+    samples = [{"x_m": 0.1 * k, "z_m": 0.3 + 0.5 * k, "range_m": 10.0 + k} for k in range(100)]
+    samples[0]["range_sigma_m"] = 0.25  # the others have none: the seed paper's relative sigma
+    gx, gy, ray, r, rs = ground_rays({"samples": samples}, sides, max_points=12)
+    idx = np.round(np.linspace(0, 99, 12)).astype(int)
+    assert idx[0] == 0 and idx[-1] == 99 and len(gx) == 12
+    X = np.array([samples[i]["x_m"] for i in idx])
+    Z = np.array([samples[i]["z_m"] for i in idx])
+    assert np.allclose(gx, 5.0 + Z) and np.allclose(gy, 2.0 - X)
+    assert np.allclose(r, np.hypot(X, Z)) and r[0] == pytest.approx(0.3)  # nearer than a metre: its own distance
+    assert np.allclose(ray, np.stack([Z, -X], 1) / np.hypot(X, Z)[:, None])
+    assert rs[0] == 0.25 and np.allclose(rs[1:], SEED_REL_SIGMA * np.array([samples[i]["range_m"] for i in idx[1:]]))
+    assert len(ground_rays({"samples": samples[:12]}, sides, max_points=12)[0]) == 12  # as many: all of them
