@@ -42,8 +42,8 @@ demo: setup
 	  --line $(DEMO)/fleet/lines/turnout-example.yaml --at T1:80 --fps 2
 	$(VENV)/bin/estimate eval $(DEMO)/results.jsonl --truth $(DEMO)/scene/truth.jsonl
 	$(VENV)/bin/fleet list --fleet $(DEMO)/fleet
-	$(VENV)/bin/estimate zones $(DEMO)/results.jsonl
-	@echo "results: $(DEMO)/results.jsonl; annotated pictures: $(DEMO)/annotated/"
+	$(VENV)/bin/estimate zones $(DEMO)/results.jsonl --pictures $(DEMO)/pictures
+	@echo "results: $(DEMO)/results.jsonl; annotated pictures: $(DEMO)/annotated/; tracks and zones: $(DEMO)/pictures/"
 
 # Each benchmark judges its own targets (exit 3 on a miss) and writes its block of
 # benchmarks/README.md; all run, then `make bench` fails if any missed. bench_learned's

@@ -132,6 +132,7 @@ def sequence_line(d: Path, line_path: Path) -> Path:
 
 
 def _run(d: Path, line_path: Path, model: Path) -> tuple[list, list]:
+    """The sequence ranged by ``estimate run``'s loop; its records kept beside it (``records.jsonl``, for ``--replay``)."""
     truth = [json.loads(x) for x in (d / "truth.jsonl").read_text().splitlines()]
     line_path = sequence_line(d, line_path)
     settings = _estimator(line_path)
@@ -142,27 +143,36 @@ def _run(d: Path, line_path: Path, model: Path) -> tuple[list, list]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "r.jsonl"
         run_frames(est, iter(frames), out, workers=2, zones=zones)
-        recs = [json.loads(x) for x in out.read_text().splitlines()]
-    return truth, recs
+        text = out.read_text()
+    (d / "records.jsonl").write_text(text)
+    return truth, [json.loads(x) for x in text.splitlines()]
 
 
-def _replay_ms(line_path: Path, runs: list, model: Path) -> float:
-    """Tracking and zone decisions a frame (ms), replayed from the records' detections in this process."""
+def _decided(d: Path, line_path: Path, truth: list, recs: list, conditions: tuple) -> tuple[list, float, int]:
+    """Tracking and zone decisions replayed in this process from the records' detections: the records with
+    their ``tracks`` and ``zones`` decided again, the seconds spent and the frames."""
     settings = _estimator(line_path)
-    seg = ModelSegmenter(model, threads=1)
     stocks = {c.stock_id: c for c in settings.stocks}
+    tracker, zones = Tracker(), zone_decider_of(sequence_line(d, line_path), settings, conditions)
+    out, spent = [], 0.0
+    for t, r in zip(truth, recs):
+        t0 = time.perf_counter()
+        obs = [o for o in (_observe(x, settings.line, stocks.get(x["stock"])) for x in r["detections"]) if o is not None]
+        live = tracker.update(t["time_s"], obs)
+        decisions = zones.decide(t["time_s"], live, r.get("conditions"))
+        spent += time.perf_counter() - t0
+        out.append({**r, "tracks": [x.state() for x in live], "zones": decisions})
+    return out, spent, len(recs)
+
+
+def _replay_ms(line_path: Path, runs: list, conditions: tuple) -> float:
+    """Tracking and zone decisions a frame (ms), replayed from the records' detections (median of 3 passes)."""
     passes = []
     for _ in range(3):
         spent, n = 0.0, 0
         for d, (truth, recs) in runs:
-            tracker, zones = Tracker(), zone_decider_of(sequence_line(d, line_path), settings, seg.conditions)
-            for t, r in zip(truth, recs):
-                t0 = time.perf_counter()
-                obs = [o for o in (_observe(d, settings.line, stocks.get(d["stock"])) for d in r["detections"])
-                       if o is not None]
-                zones.decide(t["time_s"], tracker.update(t["time_s"], obs), r.get("conditions"))
-                spent += time.perf_counter() - t0
-                n += 1
+            _, s, k = _decided(d, line_path, truth, recs, conditions)
+            spent, n = spent + s, n + k
         passes.append(1e3 * spent / n)
     return float(np.median(passes))
 
@@ -201,8 +211,11 @@ def main() -> int:
     ap.add_argument("--model", type=Path, default=SHIPPED_MODEL_DIR)
     ap.add_argument("--data", type=Path, default=Path("out/bench-zones"))
     ap.add_argument("--frames", type=int, default=FRAMES)
+    ap.add_argument("--replay", action="store_true",
+                    help="decide again from the records the last run kept (tracking and zones only, no segmenter)")
     add_readme_flag(ap)
     args = ap.parse_args()
+    conditions = ModelSegmenter(args.model, threads=1).conditions
     line_path = bench_line(args.data / "line")
     dirs = render(args.data, line_path, args.frames)
     runs, rows, per_zone = [], [], {}
@@ -210,7 +223,12 @@ def main() -> int:
              "visible_empty": 0}
     entries, tracks = [], {"id_switches": 0}
     for d in dirs:
-        truth, recs = _run(d, line_path, args.model)
+        if args.replay:
+            truth = [json.loads(x) for x in (d / "truth.jsonl").read_text().splitlines()]
+            kept = [json.loads(x) for x in (d / "records.jsonl").read_text().splitlines()]
+            recs = _decided(d, line_path, truth, kept, conditions)[0]
+        else:
+            truth, recs = _run(d, line_path, args.model)
         runs.append((d, (truth, recs)))
         sc = zone_scores(truth, recs)
         for k in total:
@@ -226,7 +244,7 @@ def main() -> int:
         for t, r in zip(truth, recs):
             for z in r.get("zones") or ():
                 per_zone.setdefault(z["zone"], {"occupied": 0, "clear": 0, "unknown": 0})[z["state"]] += 1
-    cost = _replay_ms(line_path, runs, args.model)
+    cost = _replay_ms(line_path, runs, conditions)
     fo = total["false_occupied"] / total["not_occupied"] if total["not_occupied"] else None
     uv = total["unknown_while_visible"] / total["visible_empty"] if total["visible_empty"] else None
     lat = [e["latency_frames"] for e in entries]
@@ -252,7 +270,7 @@ def main() -> int:
         Target("tracking and decisions a frame", cost, "<=", COST_MAX_MS, "ms", "issue 18", ".3f"),
     ]
     print("\n".join(lines))
-    return finish("bench_zones", "\n".join(lines), targets, readme=not args.no_readme,
+    return finish("bench_zones", "\n".join(lines), targets, readme=not (args.no_readme or args.replay),
                   note=f"model {args.model}, sequences from {args.data}")
 
 

@@ -1,4 +1,4 @@
-"""Annotated frames: band outlines, fitted edges, ranges (a picture to look at, not read)."""
+"""Annotated frames: band outlines, fitted edges, ranges, track ids, zone states (a picture to look at, not read)."""
 
 from __future__ import annotations
 
@@ -13,12 +13,28 @@ _COLOURS = [(60, 200, 255), (255, 160, 60), (120, 255, 120), (200, 120, 255), (6
 
 
 _UNRANGED = (160, 160, 160)
+ZONE_COLOURS_BGR = {"occupied": (40, 40, 230), "clear": (60, 190, 60), "unknown": (0, 170, 240)}
+
+
+def _zone_panel(out: np.ndarray, zones: list[dict]) -> None:
+    """Each zone's state as a coloured tag in the frame's top-left corner (with the track behind it)."""
+    for i, z in enumerate(zones):
+        text = f"{z['zone']}: {z['state']}"
+        track = z.get("track", z.get("lost_track"))
+        if z["state"] == "occupied" and track is not None:
+            text += f" (track {track}" + (f", {z['distance_m']:.0f} m" if z.get("distance_m") else "") + ")"
+        (w, h), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.5, 1)
+        y = 8 + 22 * i
+        cv2.rectangle(out, (6, y), (14 + w, y + h + 8), ZONE_COLOURS_BGR[z["state"]], -1)
+        cv2.putText(out, text, (10, y + h + 3), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
 
 
 def annotate_frame(image_bgr: np.ndarray, detections: list[dict], warnings: list[str] = (),
-                   unranged: list[dict] = ()) -> np.ndarray:
-    """A copy of the frame with each detection's band, edges and range drawn on it (unranged bands outlined)."""
+                   unranged: list[dict] = (), tracks: list[dict] = (), zones: list[dict] = ()) -> np.ndarray:
+    """A copy of the frame with each detection's band, edges and range drawn on it (unranged bands outlined),
+    the id of the track each detection fed (``tracks``: the record's), and the zones' states."""
     out = image_bgr.copy()
+    fed = {t["detection"]: t for t in tracks if t.get("detection") is not None}
     for d in unranged:
         polygon = np.asarray(d["polygon"])
         cv2.polylines(out, [np.rint(polygon).astype(np.int32).reshape(-1, 1, 2)], True, _UNRANGED, 1, cv2.LINE_AA)
@@ -43,11 +59,15 @@ def annotate_frame(image_bgr: np.ndarray, detections: list[dict], warnings: list
         v = min(x["v_top"] for x in s)
         sigma = d.get("range_sigma_m")
         text = f"{d['range_m']:.2f} m" + (f" +/- {sigma:.2f}" if sigma is not None else "")
+        track = fed.get(d.get("id"))
+        if track is not None:
+            text = f"#{track['id']}{'' if track['confirmed'] else '?'} " + text
         org = (int(np.clip(u - 60, 2, out.shape[1] - 170)), int(np.clip(v - 8, 16, out.shape[0] - 4)))
         cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 3, cv2.LINE_AA)
         cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.55, col, 1, cv2.LINE_AA)
     for i, w in enumerate(list(warnings)[:3]):
         cv2.putText(out, w[:110], (6, out.shape[0] - 10 - 18 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (80, 80, 255), 1, cv2.LINE_AA)
+    _zone_panel(out, zones)
     return out
 
 

@@ -128,6 +128,8 @@ def schema_(json_: JsonOpt = False):
 @app.command("zones")
 def zones_(
     results: Annotated[Path, typer.Argument(help="results.jsonl of `estimate run --line ... --at ...`")],
+    pictures: Annotated[Path | None, typer.Option("--pictures", help="write tracks.png (range and lateral offset "
+                                                  "over time) and zones.png (the decisions' timeline) here")] = None,
     json_: JsonOpt = False,
 ):
     """Each protected zone's decision sequence over a run: when it turned occupied, clear or unknown, and why."""
@@ -135,12 +137,20 @@ def zones_(
     from estimator.records import zone_timeline
 
     with reporting(json_):
-        timeline = zone_timeline(read_jsonl(results))
+        records = read_jsonl(results)
+        timeline = zone_timeline(records)
         if not timeline:
             raise InputError(f"{results}: no zone decisions in it (run `estimate run` with --line and --at)")
+        written = []
+        if pictures is not None:
+            from estimator.pictures import write_run_pictures
+
+            written = [str(p) for p in write_run_pictures(records, pictures)]
     if json_:
-        emit_json({"ok": True, "zones": timeline})
+        emit_json({"ok": True, "zones": timeline, "pictures": written})
         return
+    for p in written:
+        say(f"picture: {p}")
     for zone, seq in timeline.items():
         say(f"zone {zone}:")
         for c in seq:

@@ -53,7 +53,8 @@ _TRACK = _obj({"id": _INT0, "line_track": {"type": "string"}, "confirmed": {"typ
                "detection": {"type": ["integer", "null"], "minimum": 0}, "chainage_m": _NUM,
                "chainage_sigma_m": _NONNEG, "speed_mps": _NUM, "speed_sigma_mps": _NONNEG, "lateral_m": _NUM,
                "lateral_sigma_m": _NONNEG, "last_seen_s": _NUM, "stock": {"type": ["string", "null"]},
-               "stock_scores": {"type": "object"}, "line_track_probabilities": {"type": "object"}})
+               "stock_scores": {"type": "object"}, "line_track_probabilities": {"type": "object"}},
+              {"range_m": _POS, "range_sigma_m": _NONNEG})
 _ZONE = _obj({"zone": {"type": "string"}, "state": {"enum": ["occupied", "clear", "unknown"]},
               "reason": {"type": ["string", "null"]}},
              {"probability": {"type": "number", "minimum": 0, "maximum": 1}, "track": _INT0, "lost_track": _INT0,

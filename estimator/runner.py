@@ -22,7 +22,7 @@ from calib.errors import InputError
 from estimator.annotate import AnnotationWriter, annotate_frame
 from estimator.pipeline import Estimator
 from estimator.records import VALIDATE_ENV, problems
-from estimator.tracking import Tracker, observe
+from estimator.tracking import Tracker, observe, track_range
 from estimator.zones import ZoneDecider
 
 BODY_HALF_WIDTH_AS_BUILT_SIGMA_M = 0.02  # a stock's body_width_m known: its half, as built and worn, one sigma
@@ -152,6 +152,12 @@ def _observe(det: dict, sides, stock):
     return observe(det, sides, stock.band_length_m if stock is not None else None)
 
 
+def _track_state(track, sides) -> dict:
+    """A track's record: its state, and its range from the camera with that range's sigma."""
+    r, sigma = track_range(track, sides)
+    return {**track.state(), "range_m": round(r, 3), "range_sigma_m": round(sigma, 3)}
+
+
 def _heartbeat(fr, seq: int, zones: ZoneDecider | None, line_ref: dict | None, heartbeat_s: float | None) -> dict:
     """The record standing for a frame that did not come (a live source silent for ``heartbeat_s``)."""
     why = f"no frame from the source for {heartbeat_s:g} s" if heartbeat_s else "no frame from the source"
@@ -267,7 +273,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                 else:
                     obs = [o for o in (_observe(d, sides, stocks.get(d["stock"])) for d in dets) if o is not None]
                     live_tracks = tracker.update(time_s, obs)
-                    extra["tracks"] = [t.state() for t in live_tracks]
+                    extra["tracks"] = [_track_state(t, sides) for t in live_tracks]
                     track_ids.update(t["id"] for t in extra["tracks"] if t["confirmed"])
             age_s = time.perf_counter() - fr.captured_at if fr.captured_at is not None else None
             if age_s is not None:
@@ -292,7 +298,8 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             if live:
                 f.flush()
             if writer is not None:
-                writer.write(fr.source, annotate_frame(fr.read().image, dets, result.warnings, result.unranged))
+                writer.write(fr.source, annotate_frame(fr.read().image, dets, result.warnings, result.unranged,
+                                                       extra.get("tracks", ()), extra.get("zones", ())))
             n += 1
             n_det += len(dets)
             n_cut += len(result.unranged)

@@ -34,7 +34,7 @@ from scipy.optimize import linear_sum_assignment
 
 from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, TrackSides, ground_rays, track_feet
 
-__all__ = ["Observation", "TrackerSettings", "CarTrack", "Tracker", "observe", "predicted"]
+__all__ = ["Observation", "TrackerSettings", "CarTrack", "Tracker", "observe", "predicted", "track_range"]
 
 LOG_FLOOR = 1e-3  # a candidate score's floor in the stock log-likelihood (one frame cannot veto a stock)
 END_SIGMA_M = 0.15  # a whole band's centre from its two ends (a window's corner, a column each), one sigma
@@ -203,6 +203,18 @@ def predicted(track: CarTrack, dt: float, accel_std_mps2: float = TrackerSetting
     F, Q = _motion(dt, accel_std_mps2)
     return replace(track, x=F @ track.x, P=F @ track.P @ F.T + Q, hits=list(track.hits),
                    stock_loglik=dict(track.stock_loglik), line_track_loglik=dict(track.line_track_loglik))
+
+
+def track_range(track: CarTrack, sides: TrackSides) -> tuple[float, float]:
+    """The car's range (the horizontal distance from the optical centre to its side at its centre's chainage, its
+    side ``lateral_m`` off its line track's centre line) and that range's sigma from the track's chainage and
+    lateral variances (the range's gradient along the track and across it)."""
+    x, y, h = (float(v) for v in dict(sides.tracks)[track.line_track].pose(float(track.x[0])))
+    t, n = np.array([np.cos(h), np.sin(h)]), np.array([-np.sin(h), np.cos(h)])
+    d = np.array([x, y]) + track.lateral_m * n - np.array([sides.camera.x_m, sides.camera.y_m])
+    r = float(np.hypot(*d))
+    u = d / r
+    return r, float(np.sqrt(float(u @ t) ** 2 * track.P[0, 0] + float(u @ n) ** 2 * track.lateral_var))
 
 
 class Tracker:

@@ -670,6 +670,19 @@ def test_with_the_line_each_record_decides_its_zones_and_the_summary_counts_them
     text = estimate("zones", out).stdout
     assert "zone T2-test:\n  frame 0 (0.00 s): unknown for 2 frame(s) track 0" in text
     assert "frame 2 (0.50 s): occupied for 4 frame(s) track 0" in text
+    # its pictures: the tracks over time and the decisions' timeline
+    r = estimate("zones", out, "--pictures", tmp_path / "pictures", "--json")
+    assert json.loads(r.stdout)["pictures"] == [str(tmp_path / "pictures" / n) for n in ("tracks.png", "zones.png")]
+    # each track's range: the distance to its side at the car's centre, as the band's ranged ends place it (the
+    # midpoint of its first and last samples, in the level frame) once the band is seen whole
+    whole = [rec for rec in recs if "length_m" in rec["detections"][0].get("windows", {})]
+    assert len(whole) >= 3
+    for rec in whole:
+        t, s0, s1 = rec["tracks"][0], rec["detections"][0]["samples"][0], rec["detections"][0]["samples"][-1]
+        mid = np.hypot((s0["x_m"] + s1["x_m"]) / 2, (s0["z_m"] + s1["z_m"]) / 2)
+        assert t["range_m"] == pytest.approx(mid, rel=0.03)
+    # its sigma: half a car's band while the band is partly cut, a few percent once the filter has settled
+    assert recs[0]["tracks"][0]["range_sigma_m"] > 5.0 and 0 < recs[-1]["tracks"][0]["range_sigma_m"] < 0.03 * 60
     # without a frame rate: no tracks, and every zone unknown for that reason
     r = estimate("run", scene, "--train-config", train, "--out", out, "--line", line, "--at", "T1:0", "--json")
     recs = [json.loads(x) for x in out.read_text().splitlines()]

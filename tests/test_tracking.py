@@ -197,3 +197,17 @@ def test_two_tracks_that_have_become_one_cars_go_on_as_the_older_one():
     # moving apart in speed (more than 3 m/s): two cars, not one
     tr.tracks = [track(3, 80.0, -10.0, 1.0, [25]), track(7, 81.0, -14.0, 1.0, [25])]
     assert len(tr.update(1.0, [])) == 2
+
+
+def test_a_tracks_range_is_the_distance_to_its_side_and_its_sigma_the_ranges_gradient_on_its_variances():
+    from estimator.tracking import CarTrack, track_range
+
+    # T2 runs along ground x at y = -4 from the camera's foot (0, 0); the side 1.55 m to T2's left, at y = -2.45
+    assert (SIDES.camera.x_m, SIDES.camera.y_m) == pytest.approx((0.0, 0.0))
+    t = CarTrack(0, "T2", np.array([80.0, -8.0]), np.diag([0.25, 1.0]), 1.55, 0.04, 0.0)
+    r, sigma = track_range(t, SIDES)
+    assert r == pytest.approx(np.hypot(80.0, 2.45))
+    assert sigma == pytest.approx(np.sqrt((80.0 / r) ** 2 * 0.25 + (2.45 / r) ** 2 * 0.04))
+    # near, the lateral variance weighs more: at 3 m along, its share is about 2.45 / 3.9 of it
+    near = CarTrack(0, "T2", np.array([3.0, 0.0]), np.diag([0.0, 1.0]), 1.55, 0.04, 0.0)
+    assert track_range(near, SIDES) == pytest.approx((np.hypot(3.0, 2.45), 0.2 * 2.45 / np.hypot(3.0, 2.45)))
