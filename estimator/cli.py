@@ -29,7 +29,7 @@ from estimator.pipeline import EDGE_METHODS, RANGE_MODELS, Estimator
 from estimator.runner import run_frames
 from estimator.segment import SEGMENTERS, make_segmenter
 from estimator.sources import is_live, iter_frames
-from estimator.train_setup import AT_PATTERN, settings_from_train_config, zone_decider_of
+from estimator.train_setup import AT_PATTERN, camera_placer_of, settings_from_train_config, zone_decider_of
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="Range another train's carriages from their window bands; score results against truth.")
@@ -69,6 +69,14 @@ def run(
                                               "facing increasing chainage, or TRACK:CHAINAGE_M:down")] = None,
     fps: Annotated[Optional[float], typer.Option("--fps", min=0.1, help="image inputs: their frame rate (frame n at n / fps "
                                                  "s): with --line, carriages are tracked across frames")] = None,
+    odometry: Annotated[Optional[Path], typer.Option("--odometry", help="the camera train moves: its chainage or speed "
+                                                     "on --at's track over time (JSON lines, or .csv; "
+                                                     "docs/estimator.md, \"Odometry\"); --at gives the track, the "
+                                                     "facing and, for speeds, the start")] = None,
+    odometry_offset_s: Annotated[float, typer.Option("--odometry-offset-s", help="the odometry's clock less the "
+                                                     "video's: a frame at t reads the odometry at t + this")] = 0.0,
+    odometry_sigma_m: Annotated[float, typer.Option("--odometry-sigma-m", min=0.0, help="the odometry's chainage "
+                                                    "sigma where its samples give none")] = 0.5,
     json_: JsonOpt = False,
 ):
     """Range every visible carriage in each frame; write results.jsonl (docs/estimator.md)."""
@@ -82,6 +90,8 @@ def run(
         # the network on one thread: beside the geometry of the frame before (one process), or in each worker
         if (line is None) != (at is None):
             raise typer.BadParameter("--line and --at go together: the line, and where on it the camera stands")
+        if odometry is not None and line is None:
+            raise typer.BadParameter("--odometry needs --line and --at: the track the camera train runs on")
         if at is not None and AT_PATTERN.match(at) is None:
             raise typer.BadParameter(f"expected TRACK:CHAINAGE_M or TRACK:CHAINAGE_M:down, got {at!r}", param_hint="--at")
         seg = make_segmenter(segmenter, conf=conf, iou=iou, class_=class_, threads=1)
@@ -100,13 +110,15 @@ def run(
         elif workers == 0:
             workers = max(1, min(2, os.cpu_count() or 1))
         zones = zone_decider_of(line, settings, getattr(seg, "conditions", ())) if line is not None else None
+        placer = (camera_placer_of(line, at, train.mounting, odometry, odometry_offset_s, odometry_sigma_m)
+                  if odometry is not None else None)
         # a live source silent for longer than a frame may be old: a heartbeat record then, its zones unknown
         heartbeat_s = zones.settings.max_age_s if zones is not None else None
         frames = iter_frames(inputs, max_frames, defer_images=workers > 1, heartbeat_s=heartbeat_s)
         if line is not None and fps is None and not any(is_live(i) or Path(i).suffix.lower() in VIDEO_SUFFIXES for i in inputs):
             sys.stderr.write("note: image inputs have no time: give --fps to track carriages across frames\n")
         summary = run_frames(est, frames, out, annotate, workers, frame_budget_ms=frame_budget_ms, fps=fps, zones=zones,
-                             line=line_record, heartbeat_s=heartbeat_s)
+                             line=line_record, heartbeat_s=heartbeat_s, placer=placer)
     summary.update({"ok": True, "train_id": train.train_id, "height_check": no_heights is None, "line": line_record,
                     "out": str(out), "segmenter": est.segmenter.name,
                     "range_model": range_model, "edges": edges, "annotate": annotate})

@@ -34,6 +34,7 @@ image, Hough vertical direction, ``D = H f / h``): the baseline of the benchmark
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -413,8 +414,12 @@ class Estimator:
             raise ValueError(f"image size {w}x{h} differs from the calibration's {cam.image_size_px[0]}x{cam.image_size_px[1]}")
         return self.segmenter.segment(image_bgr)
 
-    def range(self, image_bgr: np.ndarray, instances: list[Instance], deadline: float | None = None) -> FrameResult:
+    def range(self, image_bgr: np.ndarray, instances: list[Instance], deadline: float | None = None,
+              moving: bool = False, line: TrackSides | None = None) -> FrameResult:
         """The frame's results from its instances (the second half of ``process``).
+
+        ``moving``: the camera train moves, and ``line`` is the line seen from where it was at this frame (None:
+        not known, and the bands are checked without the line) instead of ``settings.line``.
 
         ``deadline`` (a ``time.perf_counter()`` value; live frames only): the instances are examined best
         scored first, and none but the best is begun after it; the frame then records ``budget``
@@ -446,7 +451,7 @@ class Estimator:
             unranged += cut
         found = self._merge_fragments(image_bgr, found)
         detections, rejected = [], []
-        limits = self.settings.limits
+        limits = self.settings.limits if not moving else dataclasses.replace(self.settings.limits, line=line)
         for det, *_ in found:
             why = self._rejection(det, limits)
             if why is not None:
@@ -772,6 +777,11 @@ class Estimator:
                             evidence.windows,
                             None if evidence.length_per_m is None else evidence.length_per_m * height)
         det["windows"] = seen
+        # which of its ends run out of view (the image's side border, or its top or bottom at that end): the
+        # others are a window's outer edge, a car's end unless an occluder beside it hides more (tracking)
+        w_img = cal.camera.image_size_px[0]
+        det["out_of_view"] = [side for side, cut in (("left", ut[0] <= 1 or not inside[0]),
+                                                     ("right", ut[-1] >= w_img - 2 or not inside[-1])) if cut]
         if len(s.stocks) > 1:
             det["stock_confidence"] = round(confidence, 3)
             if confidence < DECISION_CONFIDENCE:

@@ -92,6 +92,7 @@ class TrackSides:
     tracks: tuple[tuple[str, TrackPath], ...]
     lateral_std_m: float = 0.03
     yaw_std_rad: float = float(np.radians(0.2))
+    along_std_m: float = 0.0  # the camera's place along its track (odometry's chainage sigma; 0: standing at --at)
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,7 @@ _DETECTION = _obj(
     {"range_sigma_m": _NONNEG,
      "side_line": _obj({"x_m": _NUM, "z_m": _NUM, "heading_deg": {"type": "number", "minimum": -90, "maximum": 90}}),
      "windows": _obj({"runs": _INT0}, {"width_m": _NONNEG, "pitch_m": _NONNEG, "count": _INT0, "length_m": _NONNEG}),
+     "out_of_view": {"type": "array", "maxItems": 2, "items": {"enum": ["left", "right"]}},
      "stock_confidence": {"type": "number", "minimum": 0, "maximum": 1},
      "candidates": {"type": "array", "items": _obj({"stock": {"type": "string"}, "range_m": _POS,
                                                     "score": {"type": "number", "minimum": 0, "maximum": 1}})}})
@@ -77,7 +78,8 @@ FRAME_RECORD: dict = {
             "line": _obj({"line_id": {"type": "string"}, "sha256": {"type": "string"}}),
             "capped": _COUNT, "budget": _COUNT, "dropped_before": {"type": "integer", "minimum": 1},
             "tracks": {"type": "array", "items": {"$ref": "#/$defs/track"}},
-            "zones": {"type": "array", "items": {"$ref": "#/$defs/zone"}}, "conditions": _CONDITIONS}),
+            "zones": {"type": "array", "items": {"$ref": "#/$defs/zone"}}, "conditions": _CONDITIONS,
+            "camera": _obj({"x_m": _NUM, "y_m": _NUM, "heading_deg": _NUM, "along_sigma_m": _NONNEG})}),
     "$defs": {"sample": _SAMPLE, "detection": _DETECTION, "unranged": _UNRANGED, "rejected": _REJECTED,
               "track": _TRACK, "zone": _ZONE},
 }

@@ -17,6 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
+import numpy as np
 
 from calib.errors import InputError
 from estimator.annotate import AnnotationWriter, annotate_frame
@@ -103,7 +104,7 @@ def _ranged(est: Estimator, fr, instances, seconds: float, problem, deadline: fl
     if problem is not None:
         return fr, None, 0.0, problem
     t0 = time.perf_counter()
-    result = est.range(fr.image, instances, deadline)
+    result = est.range(fr.image, instances, deadline, fr.moving, fr.line)
     return fr, result, seconds + time.perf_counter() - t0, None
 
 
@@ -152,6 +153,17 @@ def _observe(det: dict, sides, stock):
     return observe(det, sides, stock.band_length_m if stock is not None else None)
 
 
+def _placed(frames, fps: float | None, placer):
+    """The frames with where the camera was at each (``train_setup.CameraPlacer``: odometry), before they are
+    ranged (the band checks read the line from there)."""
+    for fr in frames:
+        if not fr.heartbeat:
+            time_s = fr.time_s if fr.time_s is not None else (fr.index / fps if fps else None)
+            fr.moving = True
+            fr.line, fr.unplaced = placer.at(time_s)
+        yield fr
+
+
 def _track_state(track, sides) -> dict:
     """A track's record: its state, and its range from the camera with that range's sigma."""
     r, sigma = track_range(track, sides)
@@ -198,7 +210,7 @@ def zone_change(zone: dict, before: str | None, time_s: float | None) -> str:
 
 def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, workers: int = 1,
                frame_budget_ms: float | None = None, fps: float | None = None, zones: ZoneDecider | None = None,
-               line: dict | None = None, heartbeat_s: float | None = None) -> dict:
+               line: dict | None = None, heartbeat_s: float | None = None, placer=None) -> dict:
     """Range every frame of ``frames`` (``estimator.sources.Frame``), write results (JSON lines) to ``out``.
 
     Unreadable frames, and frames that do not fit the calibration, are
@@ -222,6 +234,9 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     (frames, detections, skipped, timings, and each zone's frames by state).
     """
     out.parent.mkdir(parents=True, exist_ok=True)
+    if placer is not None:
+        frames = _placed(frames, fps, placer)
+    unplaced = 0
     writer = AnnotationWriter(annotate) if annotate else None
     n = n_det = n_cut = dropped = over_budget = 0
     rejected: dict[str, int] = {}
@@ -267,13 +282,26 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             dets = result.detections
             time_s = fr.time_s if fr.time_s is not None else (fr.index / fps if fps else None)
             extra = {"dropped_before": fr.dropped} if fr.dropped else {}
+            place = sides  # the line seen from where the camera was: --at's, or the odometry's at this frame
+            if fr.moving:
+                place = fr.line
+                if place is None:
+                    unplaced += 1
+                    result.warnings.append(fr.unplaced)
+                else:
+                    cam = place.camera
+                    extra["camera"] = {"x_m": round(cam.x_m, 3), "y_m": round(cam.y_m, 3),
+                                       "heading_deg": round(float(np.degrees(cam.heading_rad)), 4),
+                                       "along_sigma_m": round(place.along_std_m, 3)}
             if tracker is not None:
                 if time_s is None:
                     untimed += 1
                 else:
-                    obs = [o for o in (_observe(d, sides, stocks.get(d["stock"])) for d in dets) if o is not None]
+                    # the tracks live on in the ground frame; a frame without the camera's place observes nothing
+                    obs = [o for o in (_observe(d, place, stocks.get(d["stock"])) for d in dets) if o is not None] \
+                        if place is not None else []
                     live_tracks = tracker.update(time_s, obs)
-                    extra["tracks"] = [_track_state(t, sides) for t in live_tracks]
+                    extra["tracks"] = [_track_state(t, place) if place is not None else t.state() for t in live_tracks]
                     track_ids.update(t["id"] for t in extra["tracks"] if t["confirmed"])
             age_s = time.perf_counter() - fr.captured_at if fr.captured_at is not None else None
             if age_s is not None:
@@ -281,9 +309,14 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             if line_ref is not None:
                 extra["line"] = line_ref
             if zones is not None:
-                extra["zones"] = (zones.decide(time_s, live_tracks, result.conditions, age_s)
-                                  if time_s is not None and tracker is not None
-                                  else zones.unknown("the frame has no time (give --fps for images)"))
+                if time_s is None or tracker is None:
+                    extra["zones"] = zones.unknown("the frame has no time (give --fps for images)")
+                elif place is None:
+                    extra["zones"] = zones.unknown(fr.unplaced)
+                else:
+                    if fr.moving:
+                        zones.move(place)
+                    extra["zones"] = zones.decide(time_s, live_tracks, result.conditions, age_s)
                 for z in extra["zones"]:
                     counts = zone_frames.setdefault(z["zone"], {"occupied": 0, "clear": 0, "unknown": 0})
                     counts[z["state"]] += 1
@@ -325,5 +358,6 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             "rejected_by_check": dict(sorted(rejected.items())), "skipped_frames": len(skipped), "skipped": skipped[:50],
             "dropped_stale_frames": dropped, "frames_over_budget": over_budget, "heartbeats": beats,
             "confirmed_tracks": len(track_ids) if tracker is not None else None, "untimed_frames": untimed,
+            "unplaced_frames": unplaced if placer is not None else None,
             "zone_frames": zone_frames if zones is not None else None,
             "live": live, "workers": workers, "timings": timings}

@@ -41,6 +41,9 @@ class Frame:
     dropped: int = 0  # live: stale frames of the source dropped since the frame before this one
     captured_at: float | None = None  # live: ``time.perf_counter()`` when it was read from the source (its age)
     heartbeat: bool = False  # live: no frame came for the heartbeat interval; this stands for the missing one
+    moving: bool = False  # the camera train moves (odometry): ``line`` is where it was at this frame
+    line: object | None = None  # the line seen from the camera's place then (``TrackSides``); None: not known
+    unplaced: str | None = None  # moving, and its place not known: why
 
     def read(self) -> Frame:
         """This frame with its picture read (a deferred image file), or as it is."""

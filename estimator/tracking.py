@@ -32,13 +32,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, TrackSides, ground_rays, track_feet
+from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, CAR_LENGTH_TOL, TrackSides, ground_rays, track_feet
 
 __all__ = ["Observation", "TrackerSettings", "CarTrack", "Tracker", "observe", "predicted", "track_range"]
 
 LOG_FLOOR = 1e-3  # a candidate score's floor in the stock log-likelihood (one frame cannot veto a stock)
 END_SIGMA_M = 0.15  # a whole band's centre from its two ends (a window's corner, a column each), one sigma
 WHOLE_SHARE = 0.9  # a band is a whole car's when it spans this share of the stock's band at least
+SEEN_END_SIGMA_M = 1.0  # a band's end in view as its car's end, one sigma (a pillar beside it may hide a window)
 MIN_ON_TRACK = 0.5  # a band may be on a track when this share of its feet lie inside the track's ends
 
 
@@ -77,9 +78,12 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
     Gaussian likelihood, normalized over the tracks (``track_probabilities``).
 
     The centre's chainage: the midpoint of the samples' feet, to ``END_SIGMA_M`` besides the ranges' sigma.
-    A band cut by the image's border or an occluder (no ``windows.length_m``, or shorter than
-    ``WHOLE_SHARE`` of the stock's ``band_length_m``) has its visible part's midpoint: its sigma then holds
-    the half of a car's band the hidden part may be.
+    A band not seen whole (no ``windows.length_m``, or shorter than ``WHOLE_SHARE`` of the stock's
+    ``band_length_m``) with one end out of the image (``out_of_view``) has its centre half a band from the
+    end in view, to ``SEEN_END_SIGMA_M`` more (a car leaving the view keeps its speed: the visible part's
+    midpoint would stand still at the border and drag the track's speed to half or none); one cut at both
+    ends or hidden by an occluder has its visible part's midpoint, its sigma then holding the half of a car's
+    band the hidden part may be.
     """
     gx, gy, ray, r, rs = ground_rays(det, sides)
     candidates = []
@@ -113,17 +117,39 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
     # car's, to about its ends' placing; else its visible part's centre, half a car's band off at worst
     length = (det.get("windows") or {}).get("length_m")
     whole = length is not None and (band_length_m is None or length >= WHOLE_SHARE * band_length_m)
-    s_sigma = float(np.hypot(s_sigma, END_SIGMA_M))
+    s_sigma = float(np.sqrt(s_sigma**2 + END_SIGMA_M**2 + sides.along_std_m**2))  # the camera's own place, too
+    centre = float((s.min() + s.max()) / 2)
     if not whole and band_length_m:
-        s_sigma = float(np.hypot(s_sigma, band_length_m / 2))
+        seen_end = _seen_end(s, det.get("out_of_view"), band_length_m)
+        if seen_end is None:  # both ends cut, or neither by the frame (an occluder): anywhere along the car
+            s_sigma = float(np.hypot(s_sigma, band_length_m / 2))
+        else:  # one end out of view: the car's centre is half its band from the end that is seen
+            centre = seen_end
+            s_sigma = float(np.hypot(s_sigma, SEEN_END_SIGMA_M))
     lat_sigma = float(np.sqrt(float(np.median(rs * np.abs(np.sum(ray * n, axis=1)))) ** 2 + sides.lateral_std_m**2
                               + float(np.median(sides.yaw_std_rad * r * np.abs(np.sum(ray * t, axis=1)))) ** 2))
     stock = tuple((c["stock"], float(c["score"])) for c in det.get("candidates", ()))
     if not stock and det.get("stock"):
         stock = ((det["stock"], 1.0),)
     chainages = tuple((c[1], float((c[2].min() + c[2].max()) / 2)) for c in candidates)
-    return Observation(int(det.get("id", 0)), track_id, float((s.min() + s.max()) / 2), s_sigma,
+    return Observation(int(det.get("id", 0)), track_id, centre, s_sigma,
                        float(np.median(lat)), lat_sigma, whole, stock, probabilities, chainages)
+
+
+def _seen_end(s: np.ndarray, out_of_view, band_length_m: float) -> float | None:
+    """The car's centre from the one end of its band that is seen, or None (both ends cut, neither, or a
+    visible part longer than a car's band: not one car's end).
+
+    ``s``: the samples' chainages in column order; ``out_of_view``: the detection's ends ("left", "right") that
+    run out of the image. The band's end that is in view is its first or last window's outer edge; the
+    centre lies half the stock's band length from it, towards the end that is out of view.
+    """
+    if out_of_view is None or len(out_of_view) != 1:
+        return None
+    seen, cut = (float(s[-1]), float(s[0])) if out_of_view[0] == "left" else (float(s[0]), float(s[-1]))
+    if abs(cut - seen) > band_length_m * (1.0 + CAR_LENGTH_TOL):
+        return None
+    return seen + float(np.sign(cut - seen)) * band_length_m / 2
 
 
 def _normalized(loglik: dict) -> dict:

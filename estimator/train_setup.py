@@ -12,18 +12,21 @@ import numpy as np
 import dataclasses
 import hashlib
 import re
+from dataclasses import dataclass
 
 from calib.config.files import load_line, read_config_text
 from calib.config.fleet import open_train_config, require_camera
 from calib.errors import InputError
 from calib.track_geometry import CameraOnTrack
 from estimator.bandgeometry import Calibration
+from estimator.odometry import Odometry, read_odometry
 from estimator.pipeline import EstimatorSettings
 from estimator.plausibility import TrackSides
 from estimator.stock import StockCandidate
 from estimator.zones import ZoneDecider, ZoneSpec, ZoneView
 
-__all__ = ["AT_PATTERN", "calibration_of", "settings_from_train_config", "track_sides_of", "zone_decider_of"]
+__all__ = ["AT_PATTERN", "CameraPlacer", "calibration_of", "camera_placer_of", "settings_from_train_config",
+           "track_sides_of", "zone_decider_of"]
 
 CAR_END_M = 2.0  # a car's body beyond its first and last windows, each end, where the stock gives no car length
 
@@ -106,9 +109,50 @@ def zone_decider_of(line_path, settings: EstimatorSettings, conditions_shown) ->
     lengths = [c.car_length_m or (c.band_length_m or 18.0) + 2 * CAR_END_M for c in settings.stocks]
     halves = [c.body_width_m / 2 for c in settings.stocks if c.body_width_m is not None] or [1.55]
     occluders = tuple((o.occluder_id, np.array([(p.x_m, p.y_m) for p in o.footprint]), o.top_m) for o in line.occluders)
-    views = []
-    for z in line.zones:
-        views.append(ZoneView.build(ZoneSpec(z.zone_id, z.ground_polygon(paths)), sides, settings.calibration,
-                                    settings.camera_height_above_rail_m, stock.window_bottom_above_rail_m,
-                                    stock.window_height_m, max(halves), occluders))
-    return ZoneDecider(views, sides, max(lengths), max(halves), tuple(conditions_shown))
+    specs = [ZoneSpec(z.zone_id, z.ground_polygon(paths)) for z in line.zones]
+
+    def views_at(place: TrackSides) -> list[ZoneView]:
+        return [ZoneView.build(spec, place, settings.calibration, settings.camera_height_above_rail_m,
+                               stock.window_bottom_above_rail_m, stock.window_height_m, max(halves), occluders)
+                for spec in specs]
+
+    return ZoneDecider(views_at(sides), sides, max(lengths), max(halves), tuple(conditions_shown), views_at=views_at)
+
+
+@dataclass(frozen=True)
+class CameraPlacer:
+    """Where the camera is at each frame of a moving camera train: its track and facing from ``--at``, its
+    chainage from the odometry (``estimator.odometry``), its mounting's offset and yaw as ``--at`` places them."""
+
+    sides: TrackSides  # the line seen from ``--at`` (its tracks, the mounting's sigmas)
+    track_id: str
+    facing_up: bool
+    lateral_offset_m: float
+    yaw_rad: float
+    odometry: Odometry
+
+    def at(self, time_s: float | None) -> tuple[TrackSides | None, str | None]:
+        """The line seen from where the camera was at ``time_s`` (video clock), or None and why not known."""
+        if time_s is None:
+            return None, "the frame has no time: where the camera was is not known (give --fps for images)"
+        fix = self.odometry.at(time_s)
+        if isinstance(fix, str):
+            return None, f"where the camera was is not known: {fix}"
+        path = dict(self.sides.tracks)[self.track_id]
+        if not path.chainage0_m <= fix.chainage_m <= path.chainage_end_m:
+            return None, (f"the odometry's chainage {fix.chainage_m:.1f} m lies off track {self.track_id} "
+                          f"({path.chainage0_m:g} to {path.chainage_end_m:g} m)")
+        camera = CameraOnTrack.on(path, fix.chainage_m, self.facing_up, self.lateral_offset_m, self.yaw_rad)
+        # the odometry's sigma moves the camera along its track: every observation's chainage with it
+        return dataclasses.replace(self.sides, camera=camera, along_std_m=fix.chainage_sigma_m), None
+
+
+def camera_placer_of(line_path, at: str, mounting, odometry_path, clock_offset_s: float,
+                     chainage_sigma_m: float) -> CameraPlacer:
+    """The camera's place at each frame from ``--at`` (its track, facing, and, for speed odometry, the start
+    chainage) and the odometry file (``estimator.odometry.read_odometry``)."""
+    sides, record = track_sides_of(line_path, at, mounting)
+    m = AT_PATTERN.match(at)
+    odo = read_odometry(odometry_path, record["chainage_m"], chainage_sigma_m, clock_offset_s)
+    return CameraPlacer(sides, record["track"], m["facing"] != "down", mounting.lateral_offset_m,
+                        float(np.radians(mounting.yaw_deg)), odo)

@@ -50,6 +50,7 @@ __all__ = ["ZoneSpec", "ZoneSettings", "ZoneView", "ZoneDecider"]
 STATES = ("occupied", "clear", "unknown")
 TRAIN_LATERAL_M = 0.5  # cars whose sides lie this near one side line, on one line track, ...
 TRAIN_SPAN_M = 120.0  # ... and this near each other, are taken for cars of one train (a lost car moves with them)
+MOVE_M, MOVE_RAD = 0.05, 1e-4  # a camera train that moved less than this still sees its zones as it did
 
 
 @dataclass(frozen=True)
@@ -241,8 +242,11 @@ class ZoneDecider:
     """Each frame's decision for every zone (see the module docstring)."""
 
     def __init__(self, views: list[ZoneView], sides: TrackSides | None, car_length_m: float, body_half_width_m: float,
-                 conditions_shown: tuple[str, ...], settings: ZoneSettings = ZoneSettings()) -> None:
+                 conditions_shown: tuple[str, ...], settings: ZoneSettings = ZoneSettings(), views_at=None) -> None:
+        """``views_at``: the zones' views from another camera place (``TrackSides -> list[ZoneView]``), for a
+        camera train that moves (``move``)."""
         self.views = views
+        self.views_at = views_at
         self.sides = sides
         self.paths = dict(sides.tracks) if sides is not None else {}
         self.car_length_m = car_length_m
@@ -253,6 +257,19 @@ class ZoneDecider:
         self._previous: dict[int, tuple[str, ...]] = {}  # track id -> the zones it was last in
         self._last: dict[int, tuple[object, float]] = {}  # track id -> (a copy of it, the time) as last decided on
         self._confirmed: list = []  # copies of the frame before's confirmed tracks (a lost car's train)
+
+    def move(self, sides: TrackSides) -> None:
+        """The camera train has moved: the zones' views from its new place (rebuilt once it has moved
+        ``MOVE_M`` or turned ``MOVE_RAD``; each zone's state and tracks lost inside it kept)."""
+        old = self.sides.camera if self.sides is not None else None
+        cam = sides.camera
+        self.sides = sides
+        if old is not None and np.hypot(cam.x_m - old.x_m, cam.y_m - old.y_m) < MOVE_M \
+                and abs(cam.heading_rad - old.heading_rad) < MOVE_RAD:
+            return
+        if self.views_at is None:
+            raise ValueError("this decider was built for a standing camera (no views_at)")
+        self.views = self.views_at(sides)
 
     def decide(self, time_s: float, tracks, conditions: dict | None = None, age_s: float | None = None) -> list[dict]:
         """The zones' decisions (JSON-ready) at ``time_s`` from the live ``tracks`` and the frame's conditions."""

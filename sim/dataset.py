@@ -113,6 +113,10 @@ def write_sequence(out_dir, rig: Rig, seq, line_id: str, rng: np.random.Generato
                            times=[t for _, _, t, _ in seq.frames], extra=extra)
     summary.update({"at": seq.at, "target_track": seq.target_track, "line_id": line_id,
                     "added_occluders": [{"footprint": fp.round(4).tolist(), "top_m": top} for fp, top in seq.added_occluders]})
+    if seq.odometry:  # a moving camera train: its odometry beside the frames (estimate run --odometry)
+        (Path(out_dir) / "odometry.jsonl").write_text("".join(json.dumps({"time_s": t, "chainage_m": c}) + "\n"
+                                                              for t, c in seq.odometry))
+        summary["odometry"] = "odometry.jsonl"
     (Path(out_dir) / "sequence.json").write_text(json.dumps(summary, indent=1) + "\n")
     return summary
 

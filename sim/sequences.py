@@ -21,7 +21,12 @@ the camera's):
 - ``stand``: a train running in, standing for a third of the frames, running on;
 - ``pillar``: ``passing`` with a pillar between the tracks hiding it for some frames;
 - ``glare``: ``passing`` with the target's headlights on and some frames overexposed;
-- ``dropped``: ``passing`` with frames missing (the frame times jump).
+- ``dropped``: ``passing`` with frames missing (the frame times jump);
+- ``moving``: ``passing`` seen from a camera train standing at a signal for the first quarter
+  of the frames, then moving off along its track (accelerating at ``MOVE_OFF_MPS2`` up to
+  ``MOVE_OFF_MAX_MPS``); its odometry (chainage at ``ODOMETRY_HZ``, with noise of
+  ``ODOMETRY_NOISE_M``) is written beside the frames (``odometry.jsonl``) and each frame's truth
+  says where the camera was (``camera_chainage_m``).
 
 First form: straight tracks only (the renderer draws one straight track a frame); a target
 track that curves within the view is refused, and so a train entering the crossover is not
@@ -42,10 +47,12 @@ from sim.sensor import Sensor
 
 __all__ = ["SEQUENCES", "MIN_BAND_PX", "MIN_SIDE_VIEW_DEG", "LineSequence", "line_sequence"]
 
-SEQUENCES = ("passing", "stand", "pillar", "glare", "dropped")
+SEQUENCES = ("passing", "stand", "pillar", "glare", "dropped", "moving")
 MIN_BAND_PX = 12.0  # a window band this tall at least is within reach (as the product's zones rule says it)
 MIN_SIDE_VIEW_DEG = 1.0
 _STEP_M = 1.0
+MOVE_OFF_MPS2, MOVE_OFF_MAX_MPS = 0.8, 10.0  # a metro train moving off from a signal
+ODOMETRY_HZ, ODOMETRY_NOISE_M = 20.0, 0.02
 
 
 @dataclass(frozen=True)
@@ -57,6 +64,7 @@ class LineSequence:
     at: str  # ``TRACK:CHAINAGE_M[:down]``, as ``estimate run --at`` takes it
     target_track: str
     added_occluders: tuple = ()  # ``(footprint (N, 2), top_m)`` in the world but not in the line (a survey adds them)
+    odometry: tuple = ()  # ``(time_s, chainage_m)`` samples of a moving camera train (empty: it stands)
 
 
 def _footprint_points(path: TrackPath, rear_m: float, front_m: float, half_width_m: float) -> np.ndarray:
@@ -199,11 +207,28 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
         fp = np.array([[mid[0], y + 0.3], [mid[0] + 2.5, y + 0.3], [mid[0] + 2.5, y - 0.3], [mid[0], y - 0.3]])
         occ_ground.append((fp, 5.0))
         added.append((fp, 5.0))
-    for fp, top in occ_ground:
-        for a, b in zip(fp, np.roll(fp, -1, axis=0)):
-            (x0, x1), (z0, z1) = camera.to_level(np.array([a[0], b[0]]), np.array([a[1], b[1]]))
-            occluders.append(Occluder(float(x0), float(z0), float(x1), float(z1), top))
-    zones = [_ZoneTruth(z, paths, camera, rig, geometry, occ_ground) for z in line.zones]
+    cam_path = paths[at_track]
+
+    def camera_chainage(t: float) -> float:
+        """The camera train's chainage at ``t``: standing, or (``moving``) moving off after a quarter of the run."""
+        if name != "moving" or t <= duration / 4:
+            return at_chainage_m
+        run = t - duration / 4
+        t_max = MOVE_OFF_MAX_MPS / MOVE_OFF_MPS2
+        if run <= t_max:
+            return at_chainage_m + 0.5 * MOVE_OFF_MPS2 * run**2
+        return at_chainage_m + 0.5 * MOVE_OFF_MPS2 * t_max**2 + MOVE_OFF_MAX_MPS * (run - t_max)
+
+    def seen_from(cam: CameraOnTrack):
+        """The occluders in the camera's level frame and the zones' truths from ``cam``."""
+        occ = []
+        for fp, top in occ_ground:
+            for a, b in zip(fp, np.roll(fp, -1, axis=0)):
+                (x0, x1), (z0, z1) = cam.to_level(np.array([a[0], b[0]]), np.array([a[1], b[1]]))
+                occ.append(Occluder(float(x0), float(z0), float(x1), float(z1), top))
+        return tuple(occ), [_ZoneTruth(z, paths, cam, rig, geometry, occ_ground) for z in line.zones]
+
+    occluders, zones = seen_from(camera)
     step = 1.0 / fps
     times = np.arange(n_frames) * step
     if name == "dropped":  # a few runs of two to five frames missing: the clock jumps over them
@@ -216,20 +241,30 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
     seed = int(rng.integers(1 << 30))
     frames = []
     for i, t in enumerate(times):
+        s_cam_now = camera_chainage(float(t))
+        if s_cam_now != at_chainage_m:  # the camera train has moved: the world from its place now
+            cam_now = CameraOnTrack.on(cam_path, s_cam_now)
+            occluders, zones = seen_from(cam_now)
+            track = _level_track(cam_now, path, start, sign)
         if stand and t > stand[0]:
             moved = speed * (stand[0] + max(t - stand[1], 0.0))
         else:
             moved = speed * t
         s_front = start + sign * moved
         rear = s_front - sign * length
-        scene = Scene(geometry, track, front_m=moved, n_cars=n_cars, lighting=light, occluders=tuple(occluders),
-                      seed=seed)
+        scene = Scene(geometry, track, front_m=moved, n_cars=n_cars, lighting=light, occluders=occluders, seed=seed)
         sensor = Sensor(exposure=4.0 if i in glare else 1.0)
         foot = _footprint_points(path, rear, s_front, geometry.body_width_m / 2)
         v = 0.0 if stand and stand[0] < t <= stand[1] else sign * speed
         truth = {"trains": [{"line_track": target, "front_chainage_m": round(float(s_front), 3),
                              "rear_chainage_m": round(float(rear), 3), "speed_mps": round(float(v), 3)}],
-                 "zones": [z.truth(foot) for z in zones], "sequence": name, "overexposed": i in glare}
+                 "zones": [z.truth(foot) for z in zones], "sequence": name, "overexposed": i in glare,
+                 "camera_chainage_m": round(s_cam_now, 4)}
         frames.append((scene, sensor, float(t), truth))
     at = f"{at_track}:{at_chainage_m:g}"
-    return LineSequence(frames, camera, at, target, tuple(added))
+    odometry = ()
+    if name == "moving":
+        ts = np.arange(0.0, float(times[-1]) + 0.1 + 1e-9, 1.0 / ODOMETRY_HZ)
+        odometry = tuple((round(float(t), 4), round(camera_chainage(float(t)) + float(rng.normal(0, ODOMETRY_NOISE_M)), 4))
+                         for t in ts)
+    return LineSequence(frames, camera, at, target, tuple(added), odometry)

@@ -675,14 +675,20 @@ def test_with_the_line_each_record_decides_its_zones_and_the_summary_counts_them
     assert json.loads(r.stdout)["pictures"] == [str(tmp_path / "pictures" / n) for n in ("tracks.png", "zones.png")]
     # each track's range: the distance to its side at the car's centre, as the band's ranged ends place it (the
     # midpoint of its first and last samples, in the level frame) once the band is seen whole
-    whole = [rec for rec in recs if "length_m" in rec["detections"][0].get("windows", {})]
-    assert len(whole) >= 3
+    whole = [rec for rec in recs if "length_m" in rec["detections"][0].get("windows", {})
+             and not rec["detections"][0]["out_of_view"]]
+    assert len(whole) >= 2
     for rec in whole:
         t, s0, s1 = rec["tracks"][0], rec["detections"][0]["samples"][0], rec["detections"][0]["samples"][-1]
         mid = np.hypot((s0["x_m"] + s1["x_m"]) / 2, (s0["z_m"] + s1["z_m"]) / 2)
         assert t["range_m"] == pytest.approx(mid, rel=0.03)
-    # its sigma: half a car's band while the band is partly cut, a few percent once the filter has settled
-    assert recs[0]["tracks"][0]["range_sigma_m"] > 5.0 and 0 < recs[-1]["tracks"][0]["range_sigma_m"] < 0.03 * 60
+    # the first frame's band runs out of the image's right: the car's centre is half a band from its left end,
+    # where the car's steady run seen whole in frames 2 and 3 puts it (not the visible part's midpoint, 3 m off)
+    assert recs[0]["detections"][0]["out_of_view"] == ["right"]
+    c2, c3 = (recs[i]["tracks"][0]["chainage_m"] for i in (2, 3))
+    assert recs[0]["tracks"][0]["chainage_m"] == pytest.approx(c2 - 2 * (c3 - c2), abs=0.6)
+    # its sigma: about a metre while the band is cut at one end, a few percent once the filter has settled
+    assert 0.5 < recs[0]["tracks"][0]["range_sigma_m"] < 2.0 and 0 < recs[-1]["tracks"][0]["range_sigma_m"] < 0.03 * 60
     # without a frame rate: no tracks, and every zone unknown for that reason
     r = estimate("run", scene, "--train-config", train, "--out", out, "--line", line, "--at", "T1:0", "--json")
     recs = [json.loads(x) for x in out.read_text().splitlines()]
@@ -741,3 +747,71 @@ def test_a_silent_live_source_gets_heartbeat_records_whose_zones_are_unknown(tmp
     quiet = run_frames(est, _live("cam", 0, 2, capture=_FakeCamera(image, 0.35, 2)), tmp_path / "quiet.jsonl",
                        zones=zone_decider_of(line, settings, ("dark",)))
     assert quiet["heartbeats"] == 0 and quiet["frames"] == 2
+
+
+def test_a_moving_camera_train_is_placed_by_its_odometry_each_frame_and_a_gap_leaves_its_zones_unknown(
+        tmp_path, train, fleet_dir):
+    from calib.config.files import load_line
+    from sim.dataset import write_sequence
+    from sim.sequences import line_sequence
+
+    line_path = fleet_dir / "lines" / "turnout-example.yaml"
+    seq = line_sequence(load_line(line_path).model, "T1", 0.0, RIG, GEOMETRY, "moving", 50, 10.0,
+                        np.random.default_rng(5))
+    d = tmp_path / "moving"
+    write_sequence(d, RIG, seq, "turnout-example", np.random.default_rng(6), ss=1)
+    truth = [json.loads(x) for x in (d / "truth.jsonl").read_text().splitlines()]
+    assert truth[-1]["camera_chainage_m"] > 5.0  # standing 1.2 s, then 3.7 s at 0.8 m/s^2
+    out = tmp_path / "r.jsonl"
+    r = estimate("run", d, "--train-config", train, "--out", out, "--line", line_path, "--at", "T1:0",
+                 "--fps", 10, "--odometry", d / "odometry.jsonl", "--odometry-sigma-m", 0.05, "--json")
+    assert r.exit_code == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["unplaced_frames"] == 0 and s["confirmed_tracks"] >= 1
+    recs = [json.loads(x) for x in out.read_text().splitlines()]
+    # T1 runs along ground x from the origin: the camera's x is its chainage, as the odometry (with its noise) has it
+    assert [rec["camera"]["x_m"] for rec in recs] == pytest.approx([t["camera_chainage_m"] for t in truth], abs=0.1)
+    assert all(rec["camera"]["along_sigma_m"] == 0.05 for rec in recs)
+    # the target's cars in the ground frame do not move with the camera: placed from where the camera is, they
+    # are where the truth has them; ranged as if it stood (``--at`` alone), they are off by its run (2 m and more)
+    length_m, gap_m = GEOMETRY.car_length_m, GEOMETRY.car_gap_m
+
+    def placing_error_m(records):
+        """Over the frames the camera has run 2 m or more: the median of the best-placed seen car's miss."""
+        worst = []
+        for t, rec in zip(truth, records):
+            tr = t["trains"][0]
+            sign = np.sign(tr["front_chainage_m"] - tr["rear_chainage_m"])
+            centres = [tr["front_chainage_m"] - sign * (i * (length_m + gap_m) + length_m / 2) for i in range(3)]
+            seen = [min(abs(k["chainage_m"] - c) for c in centres) for k in rec["tracks"]
+                    if k["confirmed"] and k["detection"] is not None]
+            if t["camera_chainage_m"] >= 2.0 and seen:
+                worst.append(min(seen))
+        assert len(worst) >= 3
+        return float(np.median(worst))
+    assert placing_error_m(recs) < 0.3
+    standing = tmp_path / "standing.jsonl"
+    assert estimate("run", d, "--train-config", train, "--out", standing, "--line", line_path, "--at", "T1:0",
+                    "--fps", 10, "--json").exit_code == 0
+    assert placing_error_m([json.loads(x) for x in standing.read_text().splitlines()]) > 0.7
+    # a gap in the odometry: those frames have no place, their zones are unknown for it, the run goes on
+    rows = [json.loads(x) for x in (d / "odometry.jsonl").read_text().splitlines()]
+    gapped = tmp_path / "gapped.jsonl"
+    gapped.write_text("".join(json.dumps(x) + "\n" for x in rows if not 2.0 < x["time_s"] < 2.8))
+    r = estimate("run", d, "--train-config", train, "--out", out, "--line", line_path, "--at", "T1:0",
+                 "--fps", 10, "--odometry", gapped, "--json")
+    assert r.exit_code == 0, r.stderr
+    recs = [json.loads(x) for x in out.read_text().splitlines()]
+    gap = [rec for rec in recs if 2.0 <= rec["time_s"] <= 2.75]
+    assert json.loads(r.stdout)["unplaced_frames"] == len(gap) == 8
+    assert all("camera" not in rec and any("a gap of" in w for w in rec["warnings"]) for rec in gap)
+    assert all(z["state"] != "clear" and "a gap of" in z["reason"] for rec in gap for z in rec["zones"]
+               if z["state"] == "unknown")
+    assert all("camera" in rec for rec in recs if rec not in gap)
+    # odometry whose time runs backwards cannot mean anything: exit 1 naming the file, the line and the field
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"time_s": 0.0, "chainage_m": 0.0}\n{"time_s": -0.1, "chainage_m": 0.0}\n')
+    r = estimate("run", d, "--train-config", train, "--out", tmp_path / "x.jsonl", "--line", line_path,
+                 "--at", "T1:0", "--fps", 10, "--odometry", bad)
+    assert r.exit_code == 1 and f"{bad}: line 2: time_s" in r.stderr and not (tmp_path / "x.jsonl").exists()
+    assert estimate("run", d, "--train-config", train, "--out", out, "--odometry", bad).exit_code == 2

@@ -100,3 +100,23 @@ def test_glare_frames_are_overexposed_and_a_curving_target_track_is_refused():
         seq(target="X1")
     with pytest.raises(ValueError, match="sequence: must be one of"):
         seq("crossover")
+
+
+def test_a_moving_camera_train_stands_a_quarter_of_the_run_then_moves_off_and_its_odometry_says_where():
+    from sim.sequences import MOVE_OFF_MPS2, ODOMETRY_HZ
+
+    s = seq("moving", frames=101)  # 4 s at 25 frames/s: standing to 1 s, then 0.8 m/s^2
+    cams = np.array([f[3]["camera_chainage_m"] for f in s.frames])
+    times = np.array([f[2] for f in s.frames])
+    assert np.all(cams[times <= 1.0] == 0.0)
+    assert cams[-1] == pytest.approx(0.5 * MOVE_OFF_MPS2 * 3.0**2, abs=1e-3)
+    # the odometry: samples at 20 Hz from the start to past the last frame, the chainage to its noise
+    t_odo, c_odo = np.array(s.odometry).T
+    assert np.diff(t_odo) == pytest.approx(np.full(len(t_odo) - 1, 1 / ODOMETRY_HZ)) and t_odo[-1] >= times[-1]
+    truth = np.interp(times, t_odo, c_odo)
+    assert np.abs(truth - cams).max() < 0.1
+    # the scene follows the camera: the target's (parallel) track drawn from where the camera is, its reference
+    # point as much nearer as the camera moved on
+    first, last = s.frames[0][0].track, s.frames[-1][0].track
+    assert last.x_m == pytest.approx(first.x_m) and last.z_m == pytest.approx(first.z_m - cams[-1])
+    assert seq("passing", frames=101).odometry == ()

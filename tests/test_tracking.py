@@ -52,6 +52,27 @@ def test_an_observation_is_the_bands_centre_on_the_track_it_runs_beside():
     assert observe(detection(600.0), SIDES, BAND_M) is None  # beyond the line's tracks
 
 
+def in_columns(det, out_of_view):
+    """The detection's samples in image column order (the car is right of the camera: its far end leftmost),
+    and which of its ends run out of the image."""
+    return {**det, "samples": det["samples"][::-1], "out_of_view": out_of_view}
+
+
+def test_a_band_running_out_of_the_image_at_one_end_has_its_centre_half_a_band_from_the_end_in_view():
+    # a car leaving the view at the right border (its near end, chainage 71-75, out of view): 80, not 82
+    cut = observe(in_columns(detection(80.0, lo=75.0), ["right"]), SIDES, BAND_M)
+    assert cut.s_m == pytest.approx(80.0, abs=0.05) and not cut.whole and 1.0 <= cut.s_sigma_m < 1.5
+    # its far end out of view at the left (the image's top there): the centre from its near end
+    far = observe(in_columns(detection(80.0, hi=84.0), ["left"]), SIDES, BAND_M)
+    assert far.s_m == pytest.approx(80.0, abs=0.05)
+    # both ends out of view, or neither (an occluder hid part of it): the visible part's midpoint, half a band's doubt
+    for ends in (["left", "right"], []):
+        mid = observe(in_columns(detection(80.0, lo=75.0), ends), SIDES, BAND_M)
+        assert mid.s_m == pytest.approx(82.0) and mid.s_sigma_m > BAND_M / 2
+    # a visible part longer than a car's band is not one car's end
+    assert observe(in_columns(detection(80.0, lo=68.0, hi=95.0), ["right"]), SIDES, BAND_M).s_m == pytest.approx(81.5)
+
+
 def _run(speed=-8.0, s0=120.0, frames=150, rel=0.01, seed=0, gap=()):
     rng = np.random.default_rng(seed)
     tr = Tracker()
