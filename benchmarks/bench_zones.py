@@ -5,7 +5,8 @@ Sequences rendered once into ``out/bench-zones/`` and kept (``synth sequence``'s
 at chainage 0, pitched 5 deg down, with one zone added where it sees T2 whole
 (``T2-bench``, T2 from 45 m to 75 m); a target train of three cars on T2 passing at a
 steady speed (10 seeds), running in, standing and running on (3), passing behind a pillar
-(3), with headlights and overexposed frames (3), with frames dropped (3): 22 sequences of
+(3), with headlights and overexposed frames (3), with frames dropped (3), seen from a camera train
+moving off (3, placed by its odometry as ``estimate run --odometry``): 25 sequences of
 200 frames at 25 frames/s, the train at 8-16 m/s. Each is ranged by ``estimate run``'s loop (``run_frames``,
 2 workers) with the line, each frame at its truth's time, and its zone decisions scored
 against the geometric truth (``estimator.evaluate.zone_scores``). Targets:
@@ -54,7 +55,7 @@ from estimator.runner import _observe, run_frames  # noqa: E402
 from estimator.sources import Frame  # noqa: E402
 from estimator.stock import StockCandidate  # noqa: E402
 from estimator.tracking import Tracker  # noqa: E402
-from estimator.train_setup import track_sides_of, zone_decider_of  # noqa: E402
+from estimator.train_setup import camera_placer_of, track_sides_of, zone_decider_of  # noqa: E402
 from sim.dataset import write_sequence  # noqa: E402
 from sim.rig import default_rig  # noqa: E402
 from sim.scene import TrainGeometry  # noqa: E402
@@ -66,7 +67,9 @@ STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
 PITCH = 5.0
 AT = ("T1", 0.0)
 FRAMES, FPS = 200, 25.0
-RUNS = [("passing", k) for k in range(10)] + [(n, k) for n in ("stand", "pillar", "glare", "dropped") for k in range(3)]
+RUNS = [("passing", k) for k in range(10)] + [(n, k) for n in ("stand", "pillar", "glare", "dropped", "moving")
+                                               for k in range(3)]
+ODOMETRY_SIGMA_M = 0.05  # the moving sequences' odometry (2 cm of noise) as estimate run --odometry-sigma-m
 FALSE_OCCUPIED_MAX = 0.01
 UNKNOWN_VISIBLE_MAX = 0.02
 LATENCY_MAX = 3
@@ -142,22 +145,41 @@ def _run(d: Path, line_path: Path, model: Path) -> tuple[list, list]:
     frames = [Frame(i, str(d / t["file"]), t["time_s"], None, path=str(d / t["file"])) for i, t in enumerate(truth)]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "r.jsonl"
-        run_frames(est, iter(frames), out, workers=2, zones=zones)
+        run_frames(est, iter(frames), out, workers=2, zones=zones, placer=_placer(d, line_path))
         text = out.read_text()
     (d / "records.jsonl").write_text(text)
     return truth, [json.loads(x) for x in text.splitlines()]
 
 
+def _placer(d: Path, line_path: Path):
+    """A moving sequence's camera placer (its odometry, as ``estimate run --odometry`` reads it), else None."""
+    odometry = d / "odometry.jsonl"
+    if not odometry.exists():
+        return None
+    return camera_placer_of(line_path, f"{AT[0]}:{AT[1]:g}", Mounting(), odometry, 0.0, ODOMETRY_SIGMA_M)
+
+
 def _decided(d: Path, line_path: Path, truth: list, recs: list, conditions: tuple) -> tuple[list, float, int]:
     """Tracking and zone decisions replayed in this process from the records' detections: the records with
     their ``tracks`` and ``zones`` decided again, the seconds spent and the frames."""
+    line_path = sequence_line(d, line_path)
     settings = _estimator(line_path)
     stocks = {c.stock_id: c for c in settings.stocks}
-    tracker, zones = Tracker(), zone_decider_of(sequence_line(d, line_path), settings, conditions)
+    tracker, zones = Tracker(), zone_decider_of(line_path, settings, conditions)
+    placer = _placer(d, line_path)
     out, spent = [], 0.0
     for t, r in zip(truth, recs):
         t0 = time.perf_counter()
-        obs = [o for o in (_observe(x, settings.line, stocks.get(x["stock"])) for x in r["detections"]) if o is not None]
+        place = settings.line
+        if placer is not None:
+            place, why = placer.at(t["time_s"])
+            if place is None:
+                out.append({**r, "tracks": [x.state() for x in tracker.update(t["time_s"], [])],
+                            "zones": zones.unknown(why)})
+                spent += time.perf_counter() - t0
+                continue
+            zones.move(place)
+        obs = [o for o in (_observe(x, place, stocks.get(x["stock"])) for x in r["detections"]) if o is not None]
         live = tracker.update(t["time_s"], obs)
         decisions = zones.decide(t["time_s"], live, r.get("conditions"))
         spent += time.perf_counter() - t0
@@ -223,7 +245,7 @@ def main() -> int:
              "visible_empty": 0}
     entries, tracks = [], {"id_switches": 0}
     for d in dirs:
-        if args.replay:
+        if args.replay and (d / "records.jsonl").exists():  # (a sequence without records yet is ranged)
             truth = [json.loads(x) for x in (d / "truth.jsonl").read_text().splitlines()]
             kept = [json.loads(x) for x in (d / "records.jsonl").read_text().splitlines()]
             recs = _decided(d, line_path, truth, kept, conditions)[0]

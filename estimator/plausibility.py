@@ -85,7 +85,8 @@ class TrackSides:
     """The line's tracks seen from the camera: where a target's side can lie (the lateral check with a line).
 
     ``tracks``: ``(track_id, centre line)``; ``camera``: the optical centre's place and heading in the
-    line's ground frame; the sigmas: the mounting's lateral offset and yaw.
+    line's ground frame; the sigmas: the mounting's lateral offset and yaw; ``occluders``: what may hide a
+    band's end (tracking: an end beside one is not its car's).
     """
 
     camera: CameraOnTrack
@@ -93,6 +94,7 @@ class TrackSides:
     lateral_std_m: float = 0.03
     yaw_std_rad: float = float(np.radians(0.2))
     along_std_m: float = 0.0  # the camera's place along its track (odometry's chainage sigma; 0: standing at --at)
+    occluders: tuple = ()  # the line's fixed occluders' ground footprints, each ``((x_m, y_m), ...)``
 
 
 @dataclass(frozen=True)

@@ -34,12 +34,15 @@ from scipy.optimize import linear_sum_assignment
 
 from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, CAR_LENGTH_TOL, TrackSides, ground_rays, track_feet
 
-__all__ = ["Observation", "TrackerSettings", "CarTrack", "Tracker", "observe", "predicted", "track_range"]
+__all__ = ["Observation", "TrackerSettings", "CarTrack", "Tracker", "observe", "occluded_ends", "predicted", "track_range"]
 
 LOG_FLOOR = 1e-3  # a candidate score's floor in the stock log-likelihood (one frame cannot veto a stock)
 END_SIGMA_M = 0.15  # a whole band's centre from its two ends (a window's corner, a column each), one sigma
 WHOLE_SHARE = 0.9  # a band is a whole car's when it spans this share of the stock's band at least
 SEEN_END_SIGMA_M = 1.0  # a band's end in view as its car's end, one sigma (a pillar beside it may hide a window)
+TRAIN_LATERAL_M = 0.5  # cars whose sides lie this near one side line, on one line track, ...
+TRAIN_SPAN_M = 120.0  # ... and this near each other, are taken for cars of one train (they share its speed)
+OCCLUDER_END_RAD = 0.004  # a fixed occluder this near a band's end in the view borders it (a mask's edge: a few px)
 MIN_ON_TRACK = 0.5  # a band may be on a track when this share of its feet lie inside the track's ends
 
 
@@ -78,8 +81,9 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
     Gaussian likelihood, normalized over the tracks (``track_probabilities``).
 
     The centre's chainage: the midpoint of the samples' feet, to ``END_SIGMA_M`` besides the ranges' sigma.
-    A band not seen whole (no ``windows.length_m``, or shorter than ``WHOLE_SHARE`` of the stock's
-    ``band_length_m``) with one end out of the image (``out_of_view``) has its centre half a band from the
+    A band not seen whole (no ``windows.length_m``, shorter than ``WHOLE_SHARE`` of the stock's
+    ``band_length_m``, or an end cut) with one end cut (out of the image, ``out_of_view``, or at the edge of
+    one of the line's fixed occluders, ``occluded_ends``) has its centre half a band from the
     end in view, to ``SEEN_END_SIGMA_M`` more (a car leaving the view keeps its speed: the visible part's
     midpoint would stand still at the border and drag the track's speed to half or none); one cut at both
     ends or hidden by an occluder has its visible part's midpoint, its sigma then holding the half of a car's
@@ -116,11 +120,12 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
     # a band seen whole (both ends, neither cut by the frame nor hidden), as long as a car's: its centre is the
     # car's, to about its ends' placing; else its visible part's centre, half a car's band off at worst
     length = (det.get("windows") or {}).get("length_m")
-    whole = length is not None and (band_length_m is None or length >= WHOLE_SHARE * band_length_m)
+    cut = sorted(set(det.get("out_of_view") or ()) | set(occluded_ends(ray, r, sides)))
+    whole = not cut and length is not None and (band_length_m is None or length >= WHOLE_SHARE * band_length_m)
     s_sigma = float(np.sqrt(s_sigma**2 + END_SIGMA_M**2 + sides.along_std_m**2))  # the camera's own place, too
     centre = float((s.min() + s.max()) / 2)
     if not whole and band_length_m:
-        seen_end = _seen_end(s, det.get("out_of_view"), band_length_m)
+        seen_end = _seen_end(s, cut, band_length_m)
         if seen_end is None:  # both ends cut, or neither by the frame (an occluder): anywhere along the car
             s_sigma = float(np.hypot(s_sigma, band_length_m / 2))
         else:  # one end out of view: the car's centre is half its band from the end that is seen
@@ -136,17 +141,44 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
                        float(np.median(lat)), lat_sigma, whole, stock, probabilities, chainages)
 
 
-def _seen_end(s: np.ndarray, out_of_view, band_length_m: float) -> float | None:
+def occluded_ends(ray: np.ndarray, r: np.ndarray, sides: TrackSides) -> list[str]:
+    """The band's ends ("left": its first sample's, "right": its last's) that a fixed occluder nearer than them
+    borders in the camera's view (within ``OCCLUDER_END_RAD``): such an end is the occluder's edge, not a car's.
+
+    ``ray``, ``r``: the samples' unit rays from the camera in the ground frame and their distances, in column
+    order (``plausibility.ground_rays``).
+    """
+    if not sides.occluders or len(r) < 2:
+        return []
+    cam = np.array([sides.camera.x_m, sides.camera.y_m])
+    ahead = np.array([np.cos(sides.camera.heading_rad), np.sin(sides.camera.heading_rad)])
+    out = []
+    for name, end, other in (("left", 0, -1), ("right", -1, 0)):
+        d, d_other = ray[end], ray[other]
+        inward = np.sign(d[0] * d_other[1] - d[1] * d_other[0])  # which way round the band lies from this end
+        for footprint in sides.occluders:
+            w = np.asarray(footprint, np.float64) - cam
+            if np.any(w @ ahead <= 0.0) or np.min(np.linalg.norm(w, axis=1)) >= r[end]:
+                continue  # behind the camera (in part), or beyond the band's end: hides nothing of it
+            theta = np.arctan2(d[0] * w[:, 1] - d[1] * w[:, 0], w @ d)
+            beyond = -inward * theta  # positive: past the end, away from the band
+            if beyond.max() >= -OCCLUDER_END_RAD and beyond.min() <= OCCLUDER_END_RAD:
+                out.append(name)
+                break
+    return out
+
+
+def _seen_end(s: np.ndarray, cut_ends, band_length_m: float) -> float | None:
     """The car's centre from the one end of its band that is seen, or None (both ends cut, neither, or a
     visible part longer than a car's band: not one car's end).
 
-    ``s``: the samples' chainages in column order; ``out_of_view``: the detection's ends ("left", "right") that
-    run out of the image. The band's end that is in view is its first or last window's outer edge; the
-    centre lies half the stock's band length from it, towards the end that is out of view.
+    ``s``: the samples' chainages in column order; ``cut_ends``: the band's ends ("left", "right") that run out
+    of the image or meet a fixed occluder. The band's other end is its first or last window's outer edge; the
+    centre lies half the stock's band length from it, towards the end that is cut.
     """
-    if out_of_view is None or len(out_of_view) != 1:
+    if len(cut_ends) != 1:
         return None
-    seen, cut = (float(s[-1]), float(s[0])) if out_of_view[0] == "left" else (float(s[0]), float(s[-1]))
+    seen, cut = (float(s[-1]), float(s[0])) if cut_ends[0] == "left" else (float(s[0]), float(s[-1]))
     if abs(cut - seen) > band_length_m * (1.0 + CAR_LENGTH_TOL):
         return None
     return seen + float(np.sign(cut - seen)) * band_length_m / 2
@@ -173,6 +205,7 @@ class TrackerSettings:
     max_unseen_s: float = 2.0
     merge_m: float = 3.0  # two tracks this near on one line track ... (cars of a train are a car's length apart)
     merge_speed_mps: float = 3.0  # ... moving this alike are one car's
+    train_speed_std_mps: float = 0.2  # a car's speed less its train's (couplers: they move together), one sigma
 
 
 @dataclass
@@ -287,6 +320,7 @@ class Tracker:
                     unmatched.remove(b)
         for i in unmatched:
             self._start(observations[i], time_s)
+        self._move_with_trains()
         s = self.settings
         for t in self.tracks:
             recent = [f for f in t.hits if f > self._frame - s.confirm_frames]
@@ -294,6 +328,31 @@ class Tracker:
         self.tracks = [t for t in self.tracks if time_s - t.last_seen_s <= s.max_unseen_s]
         self._merge_duplicates()
         return self.tracks
+
+    def mates(self, t: CarTrack) -> list[CarTrack]:
+        """The confirmed tracks seen this frame that run beside ``t`` as cars of one train: on its line track,
+        their sides on its side line (within ``TRAIN_LATERAL_M``), within ``TRAIN_SPAN_M`` of it."""
+        return [k for k in self.tracks if k is not t and k.confirmed and k.detection is not None
+                and k.line_track == t.line_track and abs(k.lateral_m - t.lateral_m) <= TRAIN_LATERAL_M
+                and abs(k.x[0] - t.x[0]) <= TRAIN_SPAN_M]
+
+    def _move_with_trains(self) -> None:
+        """A car not seen this frame, or first seen in it, moves with its train: its speed is corrected by the
+        median speed of the cars seen beside it (``mates``), to its sigma and ``train_speed_std_mps`` (a car
+        hidden behind a pillar, or one whose band far away does not move in the image, keeps its train's pace
+        rather than standing where it was last seen; a car entering the view starts at its train's speed)."""
+        H = np.array([0.0, 1.0])
+        for t in self.tracks:
+            if t.detection is not None and len(t.hits) > 1:
+                continue
+            mates = self.mates(t)
+            if not mates:
+                continue
+            v = float(np.median([k.x[1] for k in mates]))
+            var = float(np.median([k.P[1, 1] for k in mates])) + self.settings.train_speed_std_mps**2
+            K = t.P @ H / (float(H @ t.P @ H) + var)
+            t.x = t.x + K * (v - t.x[1])
+            t.P = (np.eye(2) - np.outer(K, H)) @ t.P
 
     def _merge_duplicates(self) -> None:
         """Two tracks that have become one car's (on one line track, their chainages within ``merge_m`` and

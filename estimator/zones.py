@@ -43,13 +43,11 @@ from calib.level import project_level_points
 from calib.track_geometry import band_polygon, body_in_polygon, point_in_polygon, segments_cross
 from estimator.bandgeometry import Calibration
 from estimator.plausibility import TrackSides
-from estimator.tracking import predicted
+from estimator.tracking import TRAIN_LATERAL_M, TRAIN_SPAN_M, predicted
 
 __all__ = ["ZoneSpec", "ZoneSettings", "ZoneView", "ZoneDecider"]
 
 STATES = ("occupied", "clear", "unknown")
-TRAIN_LATERAL_M = 0.5  # cars whose sides lie this near one side line, on one line track, ...
-TRAIN_SPAN_M = 120.0  # ... and this near each other, are taken for cars of one train (a lost car moves with them)
 MOVE_M, MOVE_RAD = 0.05, 1e-4  # a camera train that moved less than this still sees its zones as it did
 
 
