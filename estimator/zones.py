@@ -321,12 +321,15 @@ class ZoneDecider:
     def _raw(self, view: ZoneView, tracks, frame_reason, cam, now_in: dict) -> dict:
         """What this frame alone says of the zone."""
         s = self.settings
+        # occupied: the best estimate puts a car's body in it (its length); clear: not even its length with the
+        # margins at its ends may be (couplers, the footprint's own doubt); between the two: unknown
         occ = view.occupancy(tracks, self.paths, self._footprint_m()) if self.paths else []
+        body = view.occupancy([c[0] for c in occ], self.paths, self.car_length_m) if occ else []
         for t, p, _ in occ:
             if t.confirmed and p >= s.clear_max_probability:
                 now_in.setdefault(t.track_id, []).append(view.spec.zone_id)
         entry = {"zone": view.spec.zone_id}
-        confirmed = [c for c in occ if c[0].confirmed and c[1] >= s.occupied_probability]
+        confirmed = [c for c in body if c[0].confirmed and c[1] >= s.occupied_probability]
         doubtful = [c for c in occ if c[1] >= s.clear_max_probability]
         if confirmed or doubtful:
             t, p, ev = max(confirmed or doubtful, key=lambda c: c[1])

@@ -224,14 +224,20 @@ def test_segments_cross_a_polygon_where_they_pass_an_edge_and_a_body_overlaps_wh
     assert body_in_polygon(PATHS["T2"], np.array([25.0]), 1.0, poly).tolist() == [False]
 
 
-def test_a_car_within_a_metre_of_the_zone_occupies_it_and_one_two_metres_off_does_not():
-    # the footprint is the car's length and 1 m more at each end (couplers, the centre's placing)
-    d = decider([view(t2_zone(60.0, 75.0))])
-    for k in range(3):
-        d.decide(k / 25, [], DARK)
-    assert d.decide(0.12, [car(75.0 + CAR_M / 2 + 0.5, sigma=0.05)], DARK)[0]["state"] == "occupied"
-    z = decider([view(t2_zone(60.0, 75.0))]).decide(0.0, [car(75.0 + CAR_M / 2 + 2.0, sigma=0.05)], DARK)[0]
-    assert z["state"] != "occupied" and "probability" not in z
+def test_a_cars_body_in_the_zone_occupies_it_within_its_margins_it_may_and_two_metres_off_it_does_not():
+    # occupied: the best estimate puts the car's body (its length) in it; the footprint that keeps it from being
+    # clear is 1 m longer at each end (couplers, the centre's placing): between the two the zone is unknown
+    def decided(centre_m):
+        d = decider([view(t2_zone(60.0, 75.0))])
+        for k in range(3):
+            d.decide(k / 25, [], DARK)
+        return d.decide(0.12, [car(centre_m, sigma=0.05)], DARK)[0]
+    # (the zone's ends are its tracks' samples, a metre apart: to half a metre)
+    assert decided(75.0 + CAR_M / 2 - 1.0)["state"] == "occupied"  # its end a metre inside
+    z = decided(75.0 + CAR_M / 2 + 0.3)  # its end 0.3 m short of the zone: inside its margin
+    assert z["state"] == "unknown" and "may be in it" in z["reason"] and z["probability"] > 0.5
+    z = decided(75.0 + CAR_M / 2 + 2.0)
+    assert z["state"] != "occupied" and "probability" not in z and "may be in it" not in (z["reason"] or "")
 
 
 def test_a_track_lost_in_a_zone_the_camera_cannot_see_is_released_once_its_motion_has_taken_it_out():
