@@ -111,11 +111,13 @@ def zone_decider_of(line_path, settings: EstimatorSettings, conditions_shown) ->
     halves = [c.body_width_m / 2 for c in settings.stocks if c.body_width_m is not None] or [1.55]
     occluders = tuple((o.occluder_id, np.array([(p.x_m, p.y_m) for p in o.footprint]), o.top_m) for o in line.occluders)
     specs = [ZoneSpec(z.zone_id, z.ground_polygon(paths)) for z in line.zones]
+    intervals = {spec.zone_id: ZoneView.track_intervals(spec, sides.tracks, max(halves)) for spec in specs} \
+        if sides is not None else {}
 
     def views_at(place: TrackSides) -> list[ZoneView]:
         return [ZoneView.build(spec, place, settings.calibration, settings.camera_height_above_rail_m,
-                               stock.window_bottom_above_rail_m, stock.window_height_m, max(halves), occluders)
-                for spec in specs]
+                               stock.window_bottom_above_rail_m, stock.window_height_m, max(halves), occluders,
+                               intervals=intervals.get(spec.zone_id)) for spec in specs]
 
     return ZoneDecider(views_at(sides), sides, max(lengths), max(halves), tuple(conditions_shown), views_at=views_at)
 

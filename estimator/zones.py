@@ -105,20 +105,33 @@ class ZoneView:
     points: np.ndarray
     static_reason: str | None
 
+    @staticmethod
+    def track_intervals(spec: ZoneSpec, tracks, body_half_width_m: float,
+                        settings: ZoneSettings = ZoneSettings()) -> dict:
+        """Per line track (``(track_id, path)``), the chainage intervals where a body on it overlaps the zone
+        (where the camera stands does not change them: a moving camera's views reuse them)."""
+        out = {}
+        for tid, path in tracks:
+            s = np.arange(path.chainage0_m, path.chainage_end_m + 1e-9, min(settings.sample_step_m, 0.5))
+            inside = body_in_polygon(path, s, body_half_width_m, spec.polygon)
+            if inside.any():
+                out[tid] = _intervals(inside, s)
+        return out
+
     @classmethod
     def build(cls, spec: ZoneSpec, sides: TrackSides | None, cal: Calibration, camera_height_m: float | None,
               window_bottom_m: float | None, window_height_m: float, body_half_width_m: float,
-              occluders: tuple = (), settings: ZoneSettings = ZoneSettings()) -> ZoneView:
-        """``occluders``: ``(occluder_id, footprint (M, 2), top_m)`` of the line's fixed occluders."""
-        intervals, points, facing = {}, [], []
+              occluders: tuple = (), settings: ZoneSettings = ZoneSettings(), intervals: dict | None = None) -> ZoneView:
+        """``occluders``: ``(occluder_id, footprint (M, 2), top_m)`` of the line's fixed occluders; ``intervals``:
+        ``track_intervals``' (computed here when not given)."""
+        points, facing = [], []
         if sides is not None:
-            for tid, path in sides.tracks:
-                s = np.arange(path.chainage0_m, path.chainage_end_m + 1e-9, min(settings.sample_step_m, 0.5))
-                inside = body_in_polygon(path, s, body_half_width_m, spec.polygon)
-                if not inside.any():
-                    continue
-                intervals[tid] = _intervals(inside, s)
-                for a, b in intervals[tid]:
+            if intervals is None:
+                intervals = cls.track_intervals(spec, sides.tracks, body_half_width_m, settings)
+            paths = dict(sides.tracks)
+            for tid, spans in intervals.items():
+                path = paths[tid]
+                for a, b in spans:
                     ss = np.linspace(a, b, max(int(np.ceil((b - a) / settings.sample_step_m)) + 1, 2))
                     px, py, ph = path.pose(ss)
                     # the body's side facing the camera: the left one when the camera is to the track's left
@@ -128,7 +141,7 @@ class ZoneView:
                     facing.append(ph)
         pts = np.concatenate(points) if points else np.zeros((0, 2))
         heads = np.concatenate(facing) if facing else np.zeros(0)
-        view = cls(spec, intervals, pts, None)
+        view = cls(spec, intervals or {}, pts, None)
         view.static_reason = view._static_reason(sides, cal, camera_height_m, window_bottom_m, window_height_m, heads,
                                                  occluders, settings)
         return view
