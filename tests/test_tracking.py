@@ -232,3 +232,75 @@ def test_a_tracks_range_is_the_distance_to_its_side_and_its_sigma_the_ranges_gra
     # near, the lateral variance weighs more: at 3 m along, its share is about 2.45 / 3.9 of it
     near = CarTrack(0, "T2", np.array([3.0, 0.0]), np.diag([0.0, 1.0]), 1.55, 0.04, 0.0)
     assert track_range(near, SIDES) == pytest.approx((np.hypot(3.0, 2.45), 0.2 * 2.45 / np.hypot(3.0, 2.45)))
+
+
+def test_a_car_not_seen_moves_with_its_train_and_a_car_entering_the_view_starts_at_its_pace():
+    # a train of two cars at -8 m/s; after 2 s its rear car is hidden (a pillar) for 1 s while its front car is seen
+    def run(with_mate):
+        tr = Tracker()
+        for k in range(75):
+            t = k / FPS
+            front = 100.0 - 8.0 * t
+            obs = [observe(detection(front + 11.4 + 22.8, det_id=1), SIDES, BAND_M)] if k < 50 else []
+            if with_mate:
+                obs.append(observe(detection(front + 11.4, det_id=0), SIDES, BAND_M))
+            tr.update(t, obs)
+        return {t.track_id: t for t in tr.tracks}
+    alone = run(False)[0]
+    both = run(True).values()
+    rear = [t for t in both if t.x[0] > 60.0 and t.detection is None][0]
+    front = [t for t in both if t.detection is not None][0]
+    true_rear = 100.0 - 8.0 * 74 / FPS + 11.4 + 22.8
+    # with its train beside it the hidden car's speed is the train's, to a small sigma; its place follows
+    assert rear.x[1] == pytest.approx(front.x[1], abs=0.05) and front.x[1] == pytest.approx(-8.0, abs=0.2)
+    assert np.sqrt(rear.P[1, 1]) < 0.3 and abs(rear.x[0] - true_rear) < 0.3
+    # alone, it goes on at its own filtered speed, its sigma growing (no train to lean on)
+    assert np.sqrt(alone.P[1, 1]) > np.sqrt(rear.P[1, 1])
+    # a car entering the view beside a tracked train starts at the train's speed, not at rest
+    tr = Tracker()
+    for k in range(30):
+        tr.update(k / FPS, [observe(detection(100.0 - 8.0 * k / FPS, det_id=0), SIDES, BAND_M)])
+    t = 30 / FPS
+    tracks = tr.update(t, [observe(detection(100.0 - 8.0 * t, det_id=0), SIDES, BAND_M),
+                           observe(detection(100.0 - 8.0 * t - 22.8, det_id=1), SIDES, BAND_M)])
+    new = [k for k in tracks if not k.confirmed][0]
+    assert new.x[1] == pytest.approx(-8.0, abs=0.5)
+    # a car on another track, or on another side line, is not of this train
+    other = Tracker()
+    for k in range(30):
+        other.update(k / FPS, [observe(detection(100.0 - 8.0 * k / FPS, det_id=0), SIDES, BAND_M)])
+    far = observe(detection(100.0 - 8.0 * t - 22.8, det_id=1), SIDES, BAND_M)
+    moved = Observation(far.det_id, far.track_id, far.s_m, far.s_sigma_m, far.lateral_m + 1.0, far.lateral_sigma_m,
+                        far.whole, far.stock_scores, far.track_probabilities, far.chainages)
+    tracks = other.update(t, [observe(detection(100.0 - 8.0 * t, det_id=0), SIDES, BAND_M), moved])
+    assert [k for k in tracks if not k.confirmed][0].x[1] == 0.0
+
+
+def test_a_bands_end_at_a_fixed_occluders_edge_is_not_its_cars_end():
+    import dataclasses
+
+    from estimator.plausibility import ground_rays
+    from estimator.tracking import occluded_ends
+
+    # the visible part 75-89 of a car centred at 80, its near end (the right one in the image) at a pillar's edge:
+    # the pillar 40 m ahead between the tracks, from the ray to that end outwards (further right)
+    cam = SIDES.camera
+    det = in_columns(detection(80.0, lo=75.0), [])
+    side_y = -4.0 + 1.55
+
+    def pillar(from_ray_m):
+        y_edge = side_y * 40.0 / (75.0 + from_ray_m)  # where the ray to 75 (+ an offset along the side) crosses x = 40
+        return ((40.0, y_edge), (40.5, y_edge), (40.5, -3.5), (40.0, -3.5))
+    assert cam.x_m == pytest.approx(0.0) and cam.y_m == pytest.approx(0.0)
+    for offset_m, hidden in ((0.0, ["right"]), (-0.2, ["right"]), (-12.0, [])):  # 12 m on: 6 mrad off
+        sides = dataclasses.replace(SIDES, occluders=(pillar(offset_m),))
+        _, _, ray, r, _ = ground_rays(det, sides)
+        assert occluded_ends(ray, r, sides) == hidden
+    sides = dataclasses.replace(SIDES, occluders=(pillar(0.0),))
+    o = observe(det, sides, BAND_M)
+    assert not o.whole and o.s_m == pytest.approx(80.0, abs=0.05)  # from its far end, not the visible part's 82
+    # the same pillar beyond the band (farther than its end) hides nothing of it
+    far = ((140.0, side_y * 140.0 / 75.0), (140.5, side_y * 140.0 / 75.0), (140.5, -9.0), (140.0, -9.0))
+    sides = dataclasses.replace(SIDES, occluders=(far,))
+    _, _, ray, r, _ = ground_rays(det, sides)
+    assert occluded_ends(ray, r, sides) == []
