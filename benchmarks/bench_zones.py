@@ -19,9 +19,9 @@ against the geometric truth (``estimator.evaluate.zone_scores``). Targets:
 - cost: tracking and zone decisions at most 1 ms a frame (replayed in one process from the
   records' detections, median of 3 passes).
 
-Tracks (information): per sequence, the confirmed track ids matched to each true car (a
-switch: more than one), the filtered chainage RMSE beyond 45 m against the single frames'
-(``tracking.observe``), the speed RMSE after the first second.
+Tracks (``estimator.evaluate.track_scores``, as ``estimate eval`` scores them): per sequence, the confirmed
+track ids matched to each true car (a switch: more than one; target 0), the speed RMSE after the first
+second (target, over all sequences: at most 0.3 m/s).
 
 The example line's own zones are scored too: from T1:0 neither can be cleared (the
 crossover leaves the camera's track ahead: end on), so they test that nothing calls them
@@ -48,7 +48,7 @@ from targets import Target, add_readme_flag, finish  # noqa: E402
 from calib.config.files import load_line  # noqa: E402
 from calib.config.schema import Mounting  # noqa: E402
 from estimator.bandgeometry import Calibration  # noqa: E402
-from estimator.evaluate import zone_scores  # noqa: E402
+from estimator.evaluate import track_scores, zone_scores  # noqa: E402
 from estimator.learned import SHIPPED_MODEL_DIR, ModelSegmenter  # noqa: E402
 from estimator.pipeline import Estimator, EstimatorSettings  # noqa: E402
 from estimator.runner import _observe, run_frames  # noqa: E402
@@ -74,6 +74,7 @@ FALSE_OCCUPIED_MAX = 0.01
 UNKNOWN_VISIBLE_MAX = 0.02
 LATENCY_MAX = 3
 COST_MAX_MS = 1.0
+SPEED_RMSE_MAX = 0.3
 
 
 def bench_line(root: Path) -> Path:
@@ -199,35 +200,6 @@ def _replay_ms(line_path: Path, runs: list, conditions: tuple) -> float:
     return float(np.median(passes))
 
 
-def _track_figures(truth: list, recs: list) -> dict:
-    """Id switches, filtered vs single-frame chainage RMSE beyond 45 m, speed RMSE after 1 s (against the cars'
-    true centres: the front's chainage less each car's place in the train)."""
-    g = GEOMETRY
-    ids: dict[int, set] = {}
-    err_f, err_1, err_v = [], [], []
-    for t, r in zip(truth, recs):
-        if not t["trains"]:
-            continue
-        tr = t["trains"][0]
-        sign = 1.0 if tr["front_chainage_m"] >= tr["rear_chainage_m"] else -1.0
-        centres = np.array([tr["front_chainage_m"] - sign * (k * (g.car_length_m + g.car_gap_m) + g.car_length_m / 2)
-                            for k in range(3)])
-        for s in r.get("tracks") or ():
-            if not s["confirmed"] or s["line_track"] != tr["line_track"]:
-                continue
-            k = int(np.argmin(np.abs(centres - s["chainage_m"])))
-            if abs(centres[k] - s["chainage_m"]) > 10.0:
-                continue
-            ids.setdefault(k, set()).add(s["id"])
-            if abs(centres[k]) > 45.0:
-                err_f.append(s["chainage_m"] - centres[k])
-            if t["time_s"] > 1.0:
-                err_v.append(s["speed_mps"] - tr["speed_mps"])
-    rms = lambda e: float(np.sqrt(np.mean(np.square(e)))) if e else None  # noqa: E731
-    return {"id_switches": sum(len(v) - 1 for v in ids.values()), "filtered_rmse_beyond_45_m": rms(err_f),
-            "speed_rmse_mps": rms(err_v)}
-
-
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", type=Path, default=SHIPPED_MODEL_DIR)
@@ -243,7 +215,7 @@ def main() -> int:
     runs, rows, per_zone = [], [], {}
     total = {"zone_frames": 0, "false_clear": 0, "false_occupied": 0, "not_occupied": 0, "unknown_while_visible": 0,
              "visible_empty": 0}
-    entries, tracks = [], {"id_switches": 0}
+    entries, tracks = [], {"id_switches": 0, "speed_sq": 0.0, "speed_n": 0}
     for d in dirs:
         if args.replay and (d / "records.jsonl").exists():  # (a sequence without records yet is ranged)
             truth = [json.loads(x) for x in (d / "truth.jsonl").read_text().splitlines()]
@@ -256,8 +228,11 @@ def main() -> int:
         for k in total:
             total[k] += sc[k]
         entries += sc["entries"]
-        tf = _track_figures(truth, recs)
+        tf = track_scores(truth, recs)
         tracks["id_switches"] += tf["id_switches"]
+        if tf["speed_samples"]:
+            tracks["speed_sq"] += tf["speed_rmse_mps"] ** 2 * tf["speed_samples"]
+            tracks["speed_n"] += tf["speed_samples"]
         rows.append(f"| {d.name} | {len(truth)} | {sc['decisions']['occupied']} / {sc['decisions']['clear']} / "
                     f"{sc['decisions']['unknown']} | {sc['false_clear']} | {sc['false_occupied']} | "
                     f"{sc['unknown_while_visible']} of {sc['visible_empty']} | "
@@ -267,6 +242,7 @@ def main() -> int:
             for z in r.get("zones") or ():
                 per_zone.setdefault(z["zone"], {"occupied": 0, "clear": 0, "unknown": 0})[z["state"]] += 1
     cost = _replay_ms(line_path, runs, conditions)
+    speed_rmse = float(np.sqrt(tracks["speed_sq"] / tracks["speed_n"])) if tracks["speed_n"] else None
     fo = total["false_occupied"] / total["not_occupied"] if total["not_occupied"] else None
     uv = total["unknown_while_visible"] / total["visible_empty"] if total["visible_empty"] else None
     lat = [e["latency_frames"] for e in entries]
@@ -289,6 +265,8 @@ def main() -> int:
         Target("latency: worst entry (frames; unmeasured if any entry is never decided)", worst, "<=", LATENCY_MAX, "",
                "issue 18", ".0f"),
         Target("id switches in the sequences", tracks["id_switches"], "<=", 0, "", "issue 18", ".0f"),
+        Target("tracks' speed RMSE after their first second (all sequences)", speed_rmse, "<=", SPEED_RMSE_MAX, "m/s",
+               "issue 18", ".3f"),
         Target("tracking and decisions a frame", cost, "<=", COST_MAX_MS, "ms", "issue 18", ".3f"),
     ]
     print("\n".join(lines))

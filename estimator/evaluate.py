@@ -461,12 +461,71 @@ def merge_label_scores(truth_summary: dict, label_summary: dict) -> dict:
 
 def score_scene(truth_path, results: list[dict], name: str | None = None) -> dict:
     """Score results (frame objects of ``estimate run``) against one truth file; with zone truth
-    (``synth sequence``), the zone decisions too (``zone_scores``, under ``zones``)."""
+    (``synth sequence``), the zone decisions too (``zone_scores``, under ``zones``), and with train truth
+    and tracks the tracks (``track_scores``, under ``tracks``)."""
     out = scene_score(truth_path, results, name).summary()
     truth = read_jsonl(truth_path)
     if any("zones" in t for t in truth):
         out["zones"] = zone_scores(truth, results)
+    if any(t.get("trains") for t in truth) and any("tracks" in r for r in results):
+        out["tracks"] = track_scores(truth, results)
     return out
+
+
+TRACK_MATCH_M = 10.0  # a confirmed track is a true car's when its centre is this near the car's, on its line track
+FAR_M = 45.0  # the filtered chainage's error is scored beyond this distance from the camera (issue 18)
+SETTLE_S = 1.0  # speeds are scored after this long (a track's first speed is a guess)
+RENDER_CAR_GAP_M = 0.8  # sim.scene.TrainGeometry's gap between cars: truths written before ``car_centres_m``
+
+
+def _car_centres(train: dict, n_cars: int) -> np.ndarray:
+    """The true cars' centre chainages: the truth's ``car_centres_m``, or from the train's ends, its number of
+    cars and the renderer's gap between them."""
+    if "car_centres_m" in train:
+        return np.asarray(train["car_centres_m"], np.float64)
+    front, rear = train["front_chainage_m"], train["rear_chainage_m"]
+    sign = 1.0 if front >= rear else -1.0
+    length = (abs(front - rear) - (n_cars - 1) * RENDER_CAR_GAP_M) / n_cars
+    return np.array([front - sign * (k * (length + RENDER_CAR_GAP_M) + length / 2) for k in range(n_cars)])
+
+
+def track_scores(truth: list[dict], results: list[dict]) -> dict:
+    """The confirmed tracks of ``results`` against the truth's trains (frames matched by file).
+
+    Each confirmed track on a true train's line track is matched to the nearest true car (within
+    ``TRACK_MATCH_M``). ``id_switches``: per true car, the track ids matched to it less one, summed (0: each
+    car kept one id); ``chainage_rmse_beyond_45_m``: the matched tracks' centre error where the car is more
+    than ``FAR_M`` from the camera; ``speed_rmse_mps``: their speed error after ``SETTLE_S``; ``matched``: the
+    track-frames scored.
+    """
+    by_key = {frame_key(r["source"]): r for r in results}
+    ids: dict[tuple, set] = {}
+    err_s, err_v, matched = [], [], 0
+    for t in truth:
+        rec = by_key.get(frame_key(t.get("file", "")))
+        if rec is None:
+            continue
+        cam = t.get("camera_chainage_m", 0.0)
+        for n, train in enumerate(t.get("trains") or ()):
+            centres = _car_centres(train, int((t.get("scene") or {}).get("n_cars", 1)))
+            for s in rec.get("tracks") or ():
+                if not s["confirmed"] or s["line_track"] != train["line_track"]:
+                    continue
+                k = int(np.argmin(np.abs(centres - s["chainage_m"])))
+                if abs(centres[k] - s["chainage_m"]) > TRACK_MATCH_M:
+                    continue
+                matched += 1
+                ids.setdefault((n, k), set()).add(s["id"])
+                if abs(centres[k] - cam) > FAR_M:
+                    err_s.append(s["chainage_m"] - centres[k])
+                if (t.get("time_s") or 0.0) > SETTLE_S:
+                    err_v.append(s["speed_mps"] - train["speed_mps"])
+
+    def rms(e):
+        return round(float(np.sqrt(np.mean(np.square(e)))), 4) if e else None
+    return {"id_switches": sum(len(v) - 1 for v in ids.values()), "cars": len(ids), "matched": matched,
+            "chainage_rmse_beyond_45_m": rms(err_s), "chainage_samples": len(err_s), "speed_rmse_mps": rms(err_v),
+            "speed_samples": len(err_v)}
 
 
 def zone_scores(truth: list[dict], results: list[dict]) -> dict:

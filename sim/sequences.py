@@ -257,7 +257,10 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
         foot = _footprint_points(path, rear, s_front, geometry.body_width_m / 2)
         v = 0.0 if stand and stand[0] < t <= stand[1] else sign * speed
         truth = {"trains": [{"line_track": target, "front_chainage_m": round(float(s_front), 3),
-                             "rear_chainage_m": round(float(rear), 3), "speed_mps": round(float(v), 3)}],
+                             "rear_chainage_m": round(float(rear), 3), "speed_mps": round(float(v), 3),
+                             "car_centres_m": [round(float(s_front - sign * (k * (geometry.car_length_m + geometry.car_gap_m)
+                                                                             + geometry.car_length_m / 2)), 3)
+                                               for k in range(n_cars)]}],
                  "zones": [z.truth(foot) for z in zones], "sequence": name, "overexposed": i in glare,
                  "camera_chainage_m": round(s_cam_now, 4)}
         frames.append((scene, sensor, float(t), truth))

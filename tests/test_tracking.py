@@ -304,3 +304,36 @@ def test_a_bands_end_at_a_fixed_occluders_edge_is_not_its_cars_end():
     sides = dataclasses.replace(SIDES, occluders=(far,))
     _, _, ray, r, _ = ground_rays(det, sides)
     assert occluded_ends(ray, r, sides) == []
+
+
+def test_track_scores_match_confirmed_tracks_to_true_cars_and_count_id_switches_and_errors():
+    from estimator.evaluate import track_scores
+
+    # two cars (centres 100 and 77.2 at t = 0) running at -10 m/s on T2; 3 s at 10 frames/s
+    truth, results = [], []
+    for k in range(30):
+        t = k / 10
+        centres = [100.0 - 10 * t, 77.2 - 10 * t]
+        truth.append({"file": f"f{k}.jpg", "time_s": t, "camera_chainage_m": 0.0, "scene": {"n_cars": 2},
+                      "trains": [{"line_track": "T2", "front_chainage_m": centres[0] + 11.0,
+                                  "rear_chainage_m": centres[1] - 11.0, "speed_mps": -10.0}]})
+        # car 0: track 1, 0.5 m ahead, speed 0.2 m/s fast; car 1: track 2, then from frame 20 track 3 (a switch);
+        # a tentative track, one on T1 and one 20 m off any car are not scored
+        tracks = [{"id": 1, "confirmed": True, "line_track": "T2", "chainage_m": centres[0] + 0.5, "speed_mps": -10.2},
+                  {"id": 2 if k < 20 else 3, "confirmed": True, "line_track": "T2", "chainage_m": centres[1],
+                   "speed_mps": -10.0},
+                  {"id": 4, "confirmed": False, "line_track": "T2", "chainage_m": centres[1], "speed_mps": 0.0},
+                  {"id": 5, "confirmed": True, "line_track": "T1", "chainage_m": centres[1], "speed_mps": 0.0},
+                  {"id": 6, "confirmed": True, "line_track": "T2", "chainage_m": centres[0] + 20.0, "speed_mps": 0.0}]
+        results.append({"source": f"/r/f{k}.jpg", "tracks": tracks})
+    sc = track_scores(truth, results)
+    assert sc["id_switches"] == 1 and sc["cars"] == 2 and sc["matched"] == 60
+    # beyond 45 m along the track: car 0 until its centre passes 45 m (t < 5.5 s: all 30 frames), car 1 while
+    # 77.2 - 10 t > 45 (t < 3.22 s: all 30); errors 0.5 and 0
+    assert sc["chainage_samples"] == 60 and sc["chainage_rmse_beyond_45_m"] == pytest.approx(np.sqrt(0.125), abs=1e-3)
+    # speeds after the first second (frames 11-29: 19 frames a car): errors 0.2 and 0
+    assert sc["speed_samples"] == 38 and sc["speed_rmse_mps"] == pytest.approx(np.sqrt(0.02), abs=1e-3)
+    # truths written before car_centres_m: the centres from the train's ends with the renderer's 0.8 m gap
+    with_centres = [{**t, "trains": [{**t["trains"][0], "car_centres_m": [100.0 - 10 * t["time_s"] + 5.0,
+                                                                          77.2 - 10 * t["time_s"]]}]} for t in truth]
+    assert track_scores(with_centres, results)["chainage_rmse_beyond_45_m"] == pytest.approx(np.sqrt(4.5 ** 2 / 2), abs=1e-3)
