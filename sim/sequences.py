@@ -18,7 +18,8 @@ Sequences (``SEQUENCES``), the target on ``target`` (default: the nearest straig
 the camera's):
 
 - ``passing``: a train passing along its whole length at a steady speed;
-- ``stand``: a train running in, standing for a third of the frames, running on;
+- ``stand``: a train running in, braking at ``STAND_BRAKE_MPS2`` to stand for the middle third of
+  the frames, moving off at that rate and running on (its speed no more than lets it stop in time);
 - ``pillar``: ``passing`` with a pillar between the tracks hiding it for some frames;
 - ``glare``: ``passing`` with the target's headlights on and some frames overexposed;
 - ``dropped``: ``passing`` with frames missing (the frame times jump);
@@ -51,6 +52,7 @@ SEQUENCES = ("passing", "stand", "pillar", "glare", "dropped", "moving")
 MIN_BAND_PX = 12.0  # a window band this tall at least is within reach (as the product's zones rule says it)
 MIN_SIDE_VIEW_DEG = 1.0
 _STEP_M = 1.0
+STAND_BRAKE_MPS2 = 1.0  # a metro's service braking and moving off (stand)
 MOVE_OFF_MPS2, MOVE_OFF_MAX_MPS = 0.8, 10.0  # a metro train moving off from a signal
 ODOMETRY_HZ, ODOMETRY_NOISE_M = 20.0, 0.02
 
@@ -188,10 +190,32 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
     speed = float(rng.uniform(8.0, 16.0))
     duration = (n_frames - 1) / fps
     stand = (duration / 3, 2 * duration / 3) if name == "stand" else None
-    moving = duration - (stand[1] - stand[0] if stand else 0.0)
+    if stand:  # it brakes to stand and moves off at a metro's service rate: no faster than it can stop in time
+        speed = min(speed, STAND_BRAKE_MPS2 * stand[0])
+
+    def run_of(t: float) -> tuple[float, float]:
+        """The train's run (m) since the start and its speed (m/s) at ``t``."""
+        if not stand:
+            return speed * t, speed
+        a, brake = STAND_BRAKE_MPS2, speed / STAND_BRAKE_MPS2
+        t0 = stand[0] - brake  # braking from here to the stand
+        stop = speed * t0 + speed * brake / 2
+        if t <= t0:
+            return speed * t, speed
+        if t <= stand[0]:
+            dt = t - t0
+            return speed * t0 + speed * dt - a * dt**2 / 2, speed - a * dt
+        if t <= stand[1]:
+            return stop, 0.0
+        dt = t - stand[1]
+        if dt <= brake:
+            return stop + a * dt**2 / 2, a * dt
+        return stop + speed * brake / 2 + speed * (dt - brake), speed
+
     middle = s_cam + float(rng.uniform(50.0, 70.0))
-    start = middle - sign * speed * moving / 2 + sign * length / 2  # the front's chainage at the start
-    end = start + sign * speed * moving
+    total = run_of(duration)[0]
+    start = middle - sign * total / 2 + sign * length / 2  # the front's chainage at the start
+    end = start + sign * total
     if not _straight_between(path, start - length, end + length):
         raise ValueError(f"target track {target!r} curves where the train would run: only straight tracks are "
                          "rendered (a train entering a crossover is not yet)")
@@ -246,16 +270,13 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
             cam_now = CameraOnTrack.on(cam_path, s_cam_now)
             occluders, zones = seen_from(cam_now)
             track = _level_track(cam_now, path, start, sign)
-        if stand and t > stand[0]:
-            moved = speed * (stand[0] + max(t - stand[1], 0.0))
-        else:
-            moved = speed * t
+        moved, v = run_of(float(t))
+        v *= sign
         s_front = start + sign * moved
         rear = s_front - sign * length
         scene = Scene(geometry, track, front_m=moved, n_cars=n_cars, lighting=light, occluders=occluders, seed=seed)
         sensor = Sensor(exposure=4.0 if i in glare else 1.0)
         foot = _footprint_points(path, rear, s_front, geometry.body_width_m / 2)
-        v = 0.0 if stand and stand[0] < t <= stand[1] else sign * speed
         truth = {"trains": [{"line_track": target, "front_chainage_m": round(float(s_front), 3),
                              "rear_chainage_m": round(float(rear), 3), "speed_mps": round(float(v), 3),
                              "car_centres_m": [round(float(s_front - sign * (k * (geometry.car_length_m + geometry.car_gap_m)

@@ -51,6 +51,11 @@ def test_a_passing_train_moves_at_a_steady_metro_speed_and_a_standing_one_stops_
     front = np.array([f[3]["trains"][0]["front_chainage_m"] for f in st.frames])
     speeds = [f[3]["trains"][0]["speed_mps"] for f in st.frames]
     assert np.ptp(front[21:40]) == 0.0 and speeds[25] == 0.0 and speeds[5] != 0.0 and speeds[55] != 0.0
+    # it brakes and moves off at a metro's rate (1 m/s^2), its run the integral of its speed: no step
+    t = np.array([f[2] for f in st.frames])
+    assert np.max(np.abs(np.diff(speeds) / np.diff(t))) <= 1.0 + 1e-3
+    mean_v = (np.array(speeds[1:]) + np.array(speeds[:-1])) / 2
+    assert np.allclose(np.diff(front), mean_v * np.diff(t), atol=2e-3)
 
 
 def test_dropped_frames_make_the_clock_jump_and_the_train_moves_with_the_clock():
