@@ -56,6 +56,7 @@ CORE: dict[str, tuple[str, ...]] = {
     "estimator/tracking.py": ("tests/test_tracking.py",),
     "estimator/records.py": ("tests/test_records.py",),
     "estimator/zones.py": ("tests/test_zones.py",),
+    "estimator/odometry.py": ("tests/test_odometry.py",),
     "estimator/conditions.py": ("tests/test_conditions.py",),
     "estimator/plausibility.py": ("tests/test_plausibility.py",),
     "calib/config/fields.py": ("tests/test_fields.py", "tests/test_fields_loading.py", "tests/test_schema.py",

@@ -50,6 +50,7 @@ class TrackPath:
         for length, k in self.pieces:
             starts.append(_advance(*starts[-1], length, k))
         object.__setattr__(self, "_starts", tuple(starts))
+        object.__setattr__(self, "_edges", np.cumsum([0.0] + [length for length, _ in self.pieces]))
 
     @property
     def length_m(self) -> float:
@@ -63,10 +64,13 @@ class TrackPath:
         """``(x_m, y_m, heading_rad)`` at chainages (arrays of their shape); beyond the ends the end pieces
         are continued (callers clamp where that is wrong)."""
         s = np.asarray(chainage_m, np.float64) - self.chainage0_m
+        if len(self.pieces) == 1:
+            x, y, h = _advance(*self._starts[0], s, self.pieces[0][1])
+            return x, y, h
         x = np.empty_like(s)
         y = np.empty_like(s)
         h = np.empty_like(s)
-        edges = np.cumsum([0.0] + [length for length, _ in self.pieces])
+        edges = self._edges
         idx = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, len(self.pieces) - 1)
         for i, (_, k) in enumerate(self.pieces):
             sel = idx == i
@@ -82,7 +86,7 @@ class TrackPath:
         py = np.asarray(y_m, np.float64)
         best_d = np.full(px.shape, np.inf)
         best_s = np.zeros(px.shape)
-        edges = np.cumsum([0.0] + [length for length, _ in self.pieces])
+        edges = self._edges
         for i, (length, k) in enumerate(self.pieces):
             x0, y0, h0 = self._starts[i]
             if abs(k) < 1e-12:

@@ -187,12 +187,20 @@ class ZoneView:
                 return f"part of it is hidden by the fixed occluder {oid}"
         return None
 
-    def occupancy(self, tracks, paths: dict, car_length_m: float) -> list[tuple[object, float, dict]]:
-        """``(track, probability, evidence)`` of each carriage track on a line track through the zone."""
+    def occupancy(self, tracks, paths: dict, car_length_m: float, cache: dict | None = None) -> list[tuple[object, float, dict]]:
+        """``(track, probability, evidence)`` of each carriage track on a line track through the zone.
+
+        ``cache``: a dict kept over one frame's zones (each track's line track probabilities and ground point)."""
         out = []
         for t in tracks:
-            probs = t.line_track_probabilities() or {t.line_track: 1.0}
-            sx, sy, _ = paths[t.line_track].pose(float(t.x[0]))
+            key = (t.track_id, float(t.x[0]))
+            if cache is not None and key in cache:
+                probs, sx, sy = cache[key]
+            else:
+                probs = t.line_track_probabilities() or {t.line_track: 1.0}
+                sx, sy, _ = paths[t.line_track].pose(float(t.x[0]))
+                if cache is not None:
+                    cache[key] = probs, sx, sy
             sigma = float(np.sqrt(t.P[0, 0]))
             total, best = 0.0, None
             for tid, p_track in probs.items():
@@ -268,6 +276,7 @@ class ZoneDecider:
         self._previous: dict[int, tuple[str, ...]] = {}  # track id -> the zones it was last in
         self._last: dict[int, tuple[object, float]] = {}  # track id -> (a copy of it, the time) as last decided on
         self._confirmed: list = []  # copies of the frame before's confirmed tracks (a lost car's train)
+        self._cache: dict = {}
 
     def move(self, sides: TrackSides) -> None:
         """The camera train has moved: the zones' views from its new place (rebuilt once it has moved
@@ -286,6 +295,7 @@ class ZoneDecider:
         """The zones' decisions (JSON-ready) at ``time_s`` from the live ``tracks`` and the frame's conditions."""
         cam = np.array([self.sides.camera.x_m, self.sides.camera.y_m]) if self.sides is not None else None
         live_ids = {t.track_id for t in tracks}
+        self._cache = {}  # this frame's tracks' line track probabilities and places, for every zone
         frame_reason = self._frame_reason(conditions, age_s)
         out = []
         now_in: dict[int, list[str]] = {}
@@ -336,8 +346,8 @@ class ZoneDecider:
         s = self.settings
         # occupied: the best estimate puts a car's body in it (its length); clear: not even its length with the
         # margins at its ends may be (couplers, the footprint's own doubt); between the two: unknown
-        occ = view.occupancy(tracks, self.paths, self._footprint_m()) if self.paths else []
-        body = view.occupancy([c[0] for c in occ], self.paths, self.car_length_m) if occ else []
+        occ = view.occupancy(tracks, self.paths, self._footprint_m(), self._cache) if self.paths else []
+        body = view.occupancy([c[0] for c in occ], self.paths, self.car_length_m, self._cache) if occ else []
         for t, p, _ in occ:
             if t.confirmed and p >= s.clear_max_probability:
                 now_in.setdefault(t.track_id, []).append(view.spec.zone_id)
