@@ -8,6 +8,8 @@ most that look equivalent are not (tests/ shows how the ones that were are kille
 """
 
 # reasons shared by several entries
+_ODO_DTYPE = 'read_odometry gives parse_odometry Python floats (or NaN) only: numpy makes them float64 with or without the dtype, and ints from another caller give the same fixes'
+_ODO_SPOILED = 'a sample that is not finite spoils every interval from the one before it on (bad): the value put in its place is never read'
 _MEASURE_ZERO = "a boundary of a continuous quantity (residual, det J, radial factor) that no input meets exactly"
 _UNIT_G = "g is a unit vector: clipping it to [-1, 1] at one end or not at all changes nothing"
 _PROMOTED = "the other operand is still float64: numpy promotes the difference to float64 all the same"
@@ -814,5 +816,22 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         'rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in samples], )': "the samples' values are Python floats (JSON numbers): numpy makes them float64 with or without the dtype",
         'if len(samples) >= max_points:': "with exactly max_points samples the even spread picks every one of them",
         'ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], +1)': _STACK_1D,
+    },
+    # estimator/odometry.py
+    "estimator.odometry.x_parse_odometry": {
+        't = np.array([r["time_s"] for r in rows], None)': _ODO_DTYPE,
+        't = np.array([r["time_s"] for r in rows], )': _ODO_DTYPE,
+        'value = np.array([r[kind] for r in rows], None)': _ODO_DTYPE,
+        'value = np.array([r[kind] for r in rows], )': _ODO_DTYPE,
+        'sig = np.array([r.get("chainage_sigma_m", chainage_sigma_m) for r in rows], None)': _ODO_DTYPE,
+        'sig = np.array([r.get("chainage_sigma_m", chainage_sigma_m) for r in rows], )': _ODO_DTYPE,
+        'return Odometry(t, np.asarray(chainage, None), sig, tuple(bad), clock_offset_s, source)': _ODO_DTYPE,
+        'return Odometry(t, np.asarray(chainage, ), sig, tuple(bad), clock_offset_s, source)': _ODO_DTYPE,
+        'speed = np.where(ok, value, 1.0)': _ODO_SPOILED,
+        'sig = np.where(ok, sig, 1.0) + DRIFT_SHARE * run': _ODO_SPOILED,
+    },
+    "estimator.odometry.x_read_odometry": {
+        'rows.append({"line": n, **{k: float("NAN") if v is None else _number(v, str(path), n, k)':
+            "float('NAN') is NaN as float('nan') is",
     },
 }

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -82,10 +81,6 @@ class Odometry:
         sigma = max(self.sigma_m[k], self.sigma_m[k + 1])
         v = (self.chainage_m[k + 1] - self.chainage_m[k]) / (ts[k + 1] - ts[k])
         return Fix(float(s), float(sigma), float(v))
-
-
-def _finite(x) -> bool:
-    return x is not None and math.isfinite(x)
 
 
 def parse_odometry(rows: list[dict], source: str, start_chainage_m: float, chainage_sigma_m: float,

@@ -81,3 +81,95 @@ def test_nan_samples_impossible_speeds_and_gaps_leave_the_frames_there_without_a
     odo = read_odometry(p, 0.0, 0.1)
     assert isinstance(odo.at(0.05), Fix) and all("line 4" in odo.at(t) for t in (0.15, 0.25, 0.35))
     assert np.isfinite(odo.chainage_m).all()
+
+
+def test_the_messages_name_the_line_and_what_is_wrong_exactly(tmp_path):
+    # the first row decides the columns: what it holds is said
+    for rows, said in (([{"distance": 1.0}, {"time_s": 0.1, "chainage_m": 2.0}], "line 1: time_s and chainage_m or "
+                        "speed_mps: expected, got distance"),
+                       ([{}, {"time_s": 0.1, "chainage_m": 2.0}], "expected, got nothing"),
+                       ([{"time_s": 0.0, "chainage_m": 1.0}, {"time_s": None, "chainage_m": 2.0}],
+                        "line 2: time_s: not a finite number"),
+                       ([{"time_s": 0.0, "chainage_m": 1.0}, {"time_s": 0.0, "chainage_m": 1.0}],
+                        "line 2: time_s: 0 s does not come after 0 s (time runs backwards or stands)"),
+                       (["[1, 2]"], ": line 1: not a JSON object")):
+        p = _jsonl(tmp_path, rows)
+        with pytest.raises(InputError) as e:
+            read_odometry(p, 0.0, 0.3)
+        assert str(e.value).startswith(f"{p}: ") and str(e.value).endswith(said)
+    with pytest.raises(InputError, match="No such file or directory"):
+        read_odometry(tmp_path / "missing.jsonl", 0.0, 0.3)
+    csv = tmp_path / "odo.csv"
+    csv.write_text("time_s,speed_mps\n0.0,1.0\n0.1,fast\n")
+    with pytest.raises(InputError) as e:
+        read_odometry(csv, 0.0, 0.3)
+    assert str(e.value) == f"{csv}: line 3: speed_mps: not a number ('fast')"
+
+
+def test_reasons_for_no_fix_name_the_file_the_line_and_the_numbers(tmp_path):
+    p = _jsonl(tmp_path, [{"time_s": 0.0, "chainage_m": 0.0}, {"time_s": 0.1, "chainage_m": 1.0},
+                          {"time_s": 0.2, "chainage_m": 6.0}, {"time_s": 0.3, "chainage_m": 7.0},
+                          {"time_s": 1.3, "chainage_m": 17.0}, {"time_s": 1.4, "chainage_m": 18.0}])
+    odo = read_odometry(p, 0.0, 0.3)
+    assert len(odo.bad) == 5
+    assert odo.at(0.15) == f"{p}: line 3: the chainage moves 5.0 m in 0.100 s (more than 40 m/s)"
+    assert odo.at(0.8) == f"{p}: a gap of 1.00 s between samples at 0.3 and 1.3 s (more than 0.5 s)"
+    # a frame at a sample's time that ends a bad interval and begins a good one reads the good one
+    assert odo.at(1.3).chainage_m == pytest.approx(17.0)
+    assert odo.at(0.05).chainage_m == pytest.approx(0.5) and odo.at(0.0).chainage_m == 0.0  # the first sample too
+    # a wider gap allowed: the frames in it are read
+    assert read_odometry(p, 0.0, 0.3, max_gap_s=2.0).at(0.8).chainage_m == pytest.approx(12.0)
+    fast = tmp_path / "fast.csv"
+    fast.write_text("time_s,speed_mps\n0.0,10.0\n0.1,10.0\n0.2,45.0\n0.3,10.0\n")
+    odo = read_odometry(fast, 0.0, 0.3)
+    assert odo.at(0.05).chainage_m == pytest.approx(0.5)
+    assert odo.at(0.15) == f"{fast}: line 4: a speed of 45.0 m/s (more than 40)"
+    assert len(odo.bad) == 3
+
+
+def test_limits_are_inclusive_and_a_sample_may_carry_its_own_sigma(tmp_path):
+    # exactly 40 m/s, a gap of exactly 0.5 s: still read
+    p = _jsonl(tmp_path, [{"time_s": 0.0, "chainage_m": 0.0}, {"time_s": 0.5, "chainage_m": 20.0},
+                          {"time_s": 1.0, "chainage_m": 25.0, "chainage_sigma_m": 0.0},
+                          {"time_s": 1.25, "chainage_m": 26.0, "chainage_sigma_m": 0.0}])
+    odo = read_odometry(p, 0.0, 0.3)
+    assert odo.at(0.25).chainage_m == pytest.approx(10.0) and odo.at(0.25).speed_mps == pytest.approx(40.0)
+    # the samples' own sigmas (0 is a sigma): the larger of the two around the frame
+    assert odo.at(0.75).chainage_sigma_m == 0.3 and odo.at(1.1).chainage_sigma_m == 0.0
+    speed = tmp_path / "speed.csv"
+    speed.write_text("time_s,speed_mps\n0.0,40.0\n0.1,40.0\n")
+    assert read_odometry(speed, 5.0, 0.1).at(0.05).chainage_m == pytest.approx(7.0)
+    # integrated speed starts at the start chainage with the start sigma, the first sample included
+    assert read_odometry(speed, 5.0, 0.1).at(0.0).chainage_m == 5.0
+    assert read_odometry(speed, 5.0, 0.1).sigma_m[0] == 0.1
+    # an empty CSV cell is a value not given (the run's sigma), a blank JSON line is skipped
+    cells = tmp_path / "cells.csv"
+    cells.write_text("time_s,chainage_m,chainage_sigma_m\n0.0,1.0,\n0.1,2.0,0.05\n")
+    assert read_odometry(cells, 0.0, 0.3).at(0.0).chainage_sigma_m == 0.3
+    blank = _jsonl(tmp_path, [{"time_s": 0.0, "chainage_m": 1.0}, "", {"time_s": 0.1, "chainage_m": 2.0}])
+    assert read_odometry(blank, 0.0, 0.3).at(0.1).chainage_m == pytest.approx(2.0)
+
+
+def test_one_sample_is_a_fix_at_its_own_time_only(tmp_path):
+    p = _jsonl(tmp_path, [{"time_s": 2.0, "chainage_m": 40.0, "chainage_sigma_m": 0.2}])
+    odo = read_odometry(p, 0.0, 0.3)
+    assert odo.at(2.0) == Fix(40.0, 0.2, 0.0)
+    assert isinstance(odo.at(2.1), str)
+
+
+def test_parsed_rows_read_on_the_odometrys_own_clock_and_a_bad_speed_spoils_the_rest(tmp_path):
+    from estimator.odometry import parse_odometry
+
+    rows = [{"line": k + 1, "time_s": 0.1 * k, "speed_mps": 5.0} for k in range(5)]
+    fix = parse_odometry(rows, "src", 0.0, 0.3).at(0.0)  # no clock offset unless given
+    assert isinstance(fix, Fix) and fix.chainage_m == 0.0 and fix.speed_mps == 5.0
+    rows[2]["speed_mps"] = float("nan")
+    odo = parse_odometry(rows, "src", 0.0, 0.3)
+    assert len(odo.bad) == 4 and odo.bad[0] is None and all(b is not None for b in odo.bad[1:])
+    assert odo.at(0.35) == "src: line 3: speed_mps or its sigma is not a finite number"
+    with pytest.raises(InputError) as e:
+        parse_odometry([{"line": 1, "distance": 1.0, "speed": 2.0}], "src", 0.0, 0.3)
+    assert str(e.value).endswith("expected, got distance, speed")
+    with pytest.raises(InputError) as e:
+        read_odometry(tmp_path / "missing.jsonl", 0.0, 0.3)
+    assert str(e.value) == f"{tmp_path / 'missing.jsonl'}: cannot read the odometry (No such file or directory)"
