@@ -337,3 +337,103 @@ def test_track_scores_match_confirmed_tracks_to_true_cars_and_count_id_switches_
     with_centres = [{**t, "trains": [{**t["trains"][0], "car_centres_m": [100.0 - 10 * t["time_s"] + 5.0,
                                                                           77.2 - 10 * t["time_s"]]}]} for t in truth]
     assert track_scores(with_centres, results)["chainage_rmse_beyond_45_m"] == pytest.approx(np.sqrt(4.5 ** 2 / 2), abs=1e-3)
+
+
+def test_a_tracks_state_is_its_filter_rounded_to_a_millimetre_with_its_sigmas_and_evidence():
+    from estimator.tracking import CarTrack
+
+    t = CarTrack(7, "T2", np.array([80.123456, -9.87654]), np.array([[0.04, 0.9], [0.9, 0.25]]), 1.5432109, 0.0009,
+                 3.1415926, [1, 2, 3], confirmed=True, stock_loglik={"a": np.log(0.3), "b": np.log(0.1)},
+                 detection=4, line_track_loglik={"T2": np.log(0.6), "X1": np.log(0.2)})
+    assert t.state() == {"id": 7, "line_track": "T2", "confirmed": True, "detection": 4, "chainage_m": 80.123,
+                         "chainage_sigma_m": 0.2, "speed_mps": -9.877, "speed_sigma_mps": 0.5, "lateral_m": 1.543,
+                         "lateral_sigma_m": 0.03, "last_seen_s": 3.142, "stock": "a",
+                         "stock_scores": {"a": 0.75, "b": 0.25}, "line_track_probabilities": {"T2": 0.75, "X1": 0.25}}
+
+
+def _car(tid, s, v, lateral=1.0, line_track="T2", confirmed=True, detection=0, hits=(1, 2, 3), p_v=0.25):
+    from estimator.tracking import CarTrack
+    return CarTrack(tid, line_track, np.array([s, v]), np.diag([0.04, p_v]), lateral, 0.01, 0.0, list(hits),
+                    confirmed=confirmed, detection=detection)
+
+
+def test_a_cars_train_mates_are_the_confirmed_cars_seen_beside_it_within_a_trains_span():
+    tr = Tracker()
+    me = _car(0, 10.0, -8.0, detection=None)
+    ok = [_car(1, 130.0, -8.0, lateral=1.5), _car(2, -110.0, -8.0, lateral=0.5)]  # 120 m and 0.5 m: the limits
+    not_mates = [_car(3, 200.0, -8.0), _car(4, 12.0, -8.0, line_track="T1"), _car(5, 30.0, -8.0, lateral=1.6),
+                 _car(6, 30.0, -8.0, confirmed=False), _car(7, 30.0, -8.0, detection=None), _car(8, 10.5, 30.0)]
+    not_mates[-1].x = np.array([131.0, 10.0])  # its speed (10) is near my chainage (10): speed is not a place
+    tr.tracks = [me, *ok, *not_mates]
+    assert {k.track_id for k in tr.mates(me)} == {1, 2}
+
+
+def test_a_car_takes_its_trains_speed_to_its_sigma_and_a_seen_car_keeps_its_own():
+    tr = Tracker()
+    lone = _car(0, 10.0, 0.0, line_track="T1", detection=None)  # no mates: unchanged (and the others still done)
+    hidden = _car(1, 40.0, 0.0, detection=None, p_v=1.0)
+    seen = _car(2, 60.0, 3.0, detection=1, hits=(2, 3))  # seen this frame, not new: its own speed
+    mates = [_car(3, 80.0, -8.0, p_v=0.09), _car(4, 100.0, -8.2, p_v=0.16), _car(5, 20.0, -7.9, p_v=0.01)]
+    tr.tracks = [lone, hidden, seen, *mates]
+    tr._move_with_trains()
+    assert lone.x[1] == 0.0 and seen.x[1] == 3.0 and seen.P[1, 1] == 0.25
+    # the mates' median speed -8.0 (seen's own 3.0 among them: the median of -8, -8.2, -7.9 and 3 is -7.95),
+    # to their median variance and 0.2 m/s
+    speeds, variances = [-8.0, -8.2, -7.9, 3.0], [0.09, 0.16, 0.01, 0.25]
+    var = float(np.median(variances)) + 0.2**2
+    k = 1.0 / (1.0 + var)
+    assert hidden.x[1] == pytest.approx(k * float(np.median(speeds))) and hidden.P[1, 1] == pytest.approx(1.0 * var / (1.0 + var))
+
+
+def test_occluded_ends_judge_both_ends_from_wherever_the_camera_stands():
+    import dataclasses
+
+    from calib.track_geometry import CameraOnTrack
+    from estimator.tracking import occluded_ends
+
+    cam = CameraOnTrack(5.0, 0.3, 0.02)
+    side_y = -4.0 + 1.55
+
+    def rays(lo, hi, n=20):
+        gx = np.linspace(hi, lo, n)  # column order: the far end first (the car is right of the camera)
+        w = np.stack([gx - cam.x_m, np.full(n, side_y) - cam.y_m], -1)
+        r = np.linalg.norm(w, axis=1)
+        return w / r[:, None], r
+
+    def at_ray(s, x, beyond_m=3.0, towards=-1.0, depth_m=0.5):
+        """A pillar at ground x whose edge lies on the ray from the camera to the side at chainage s, reaching
+        ``beyond_m`` across (towards -y: right, beyond the near end; +y: left, beyond the far end)."""
+        y = cam.y_m + (side_y - cam.y_m) * (x - cam.x_m) / (s - cam.x_m)
+        return ((x, y), (x + depth_m, y), (x + depth_m, y + towards * beyond_m), (x, y + towards * beyond_m))
+    ray, r = rays(75.0, 89.0)
+    sides = lambda *occ: dataclasses.replace(SIDES, camera=cam, occluders=occ)  # noqa: E731
+    assert occluded_ends(ray, r, sides(at_ray(75.0, 40.0))) == ["right"]
+    # beyond the far end (left in the image, nearer the track's direction): its edge on the far end's ray
+    far = at_ray(89.0, 40.0, towards=+1.0, beyond_m=0.5)
+    assert occluded_ends(ray, r, sides(far)) == ["left"]
+    assert occluded_ends(ray, r, sides(at_ray(75.0, 40.0), far)) == ["left", "right"]
+    # a pillar a metre in front of the camera still borders the near end; one partly behind the camera does not
+    assert occluded_ends(ray, r, sides(at_ray(75.0, cam.x_m + 0.6, beyond_m=0.005, depth_m=0.01))) == ["right"]
+    behind = ((cam.x_m - 1.0, cam.y_m), (cam.x_m + 1.0, cam.y_m), (cam.x_m + 1.0, -3.0), (cam.x_m - 1.0, -3.0))
+    assert occluded_ends(ray, r, sides(behind)) == []
+    # a pillar that lies beyond the band's end (farther than it) hides nothing; the next one is still judged
+    beyond = at_ray(75.0, 200.0)
+    assert occluded_ends(ray, r, sides(beyond, at_ray(75.0, 40.0))) == ["right"]
+    # a pillar that covers part of the band's inside at an end borders it; one wholly inside the band does not
+    assert occluded_ends(ray, r, sides(at_ray(77.0, 40.0))) == ["right"]
+    long_ray, long_r = rays(60.0, 100.0)
+    assert occluded_ends(long_ray, long_r, sides(at_ray(80.0, 40.0, towards=+1.0, beyond_m=0.02))) == []
+    # two samples are a band with two ends
+    ray2, r2 = rays(75.0, 89.0, n=2)
+    assert occluded_ends(ray2, r2, sides(at_ray(75.0, 40.0))) == ["right"]
+    assert occluded_ends(ray2[:1], r2[:1], sides(at_ray(75.0, 40.0))) == []
+
+
+def test_a_cut_bands_visible_part_may_be_up_to_its_stocks_tolerance_longer_than_a_cars_band():
+    # 19 m seen of an 18 m band (within 15 %), cut at the near end: still one car's far end, the centre 9 m from it
+    o = observe(in_columns(detection(80.0, lo=70.0, hi=89.0), ["right"]), SIDES, BAND_M)
+    assert o.s_m == pytest.approx(80.0, abs=0.05)
+    # 20.75 m seen (just over 18 m + 15 %, its samples 0.7 m apart): not one car's, whichever end is cut
+    for cut in (["left"], ["right"]):
+        o = observe(in_columns(detection(80.0, lo=69.25, hi=90.0), cut), SIDES, BAND_M)
+        assert o.s_m == pytest.approx((69.25 + 90.0) / 2, abs=0.05)
