@@ -153,16 +153,16 @@ def occluded_ends(ray: np.ndarray, r: np.ndarray, sides: TrackSides) -> list[str
     cam = np.array([sides.camera.x_m, sides.camera.y_m])
     ahead = np.array([np.cos(sides.camera.heading_rad), np.sin(sides.camera.heading_rad)])
     out = []
-    for name, end, other in (("left", 0, -1), ("right", -1, 0)):
-        d, d_other = ray[end], ray[other]
-        inward = np.sign(d[0] * d_other[1] - d[1] * d_other[0])  # which way round the band lies from this end
+    for name, end in (("left", 0), ("right", -1)):
+        d = ray[end]
         for footprint in sides.occluders:
             w = np.asarray(footprint, np.float64) - cam
             if np.any(w @ ahead <= 0.0) or np.min(np.linalg.norm(w, axis=1)) >= r[end]:
                 continue  # behind the camera (in part), or beyond the band's end: hides nothing of it
+            # the occluder's bearings from the end's ray: it borders the end when they come within the margin
+            # of it, on either side (past the end it hides more of the car; inside the band, the end itself)
             theta = np.arctan2(d[0] * w[:, 1] - d[1] * w[:, 0], w @ d)
-            beyond = -inward * theta  # positive: past the end, away from the band
-            if beyond.max() >= -OCCLUDER_END_RAD and beyond.min() <= OCCLUDER_END_RAD:
+            if theta.max() >= -OCCLUDER_END_RAD and theta.min() <= OCCLUDER_END_RAD:
                 out.append(name)
                 break
     return out

@@ -342,12 +342,12 @@ def test_track_scores_match_confirmed_tracks_to_true_cars_and_count_id_switches_
 def test_a_tracks_state_is_its_filter_rounded_to_a_millimetre_with_its_sigmas_and_evidence():
     from estimator.tracking import CarTrack
 
-    t = CarTrack(7, "T2", np.array([80.123456, -9.87654]), np.array([[0.04, 0.9], [0.9, 0.25]]), 1.5432109, 0.0009,
+    t = CarTrack(7, "T2", np.array([80.123456, -9.87654]), np.array([[0.05, 0.09], [0.09, 0.3]]), 1.5432109, 0.001,
                  3.1415926, [1, 2, 3], confirmed=True, stock_loglik={"a": np.log(0.3), "b": np.log(0.1)},
                  detection=4, line_track_loglik={"T2": np.log(0.6), "X1": np.log(0.2)})
     assert t.state() == {"id": 7, "line_track": "T2", "confirmed": True, "detection": 4, "chainage_m": 80.123,
-                         "chainage_sigma_m": 0.2, "speed_mps": -9.877, "speed_sigma_mps": 0.5, "lateral_m": 1.543,
-                         "lateral_sigma_m": 0.03, "last_seen_s": 3.142, "stock": "a",
+                         "chainage_sigma_m": 0.224, "speed_mps": -9.877, "speed_sigma_mps": 0.548, "lateral_m": 1.543,
+                         "lateral_sigma_m": 0.032, "last_seen_s": 3.142, "stock": "a",
                          "stock_scores": {"a": 0.75, "b": 0.25}, "line_track_probabilities": {"T2": 0.75, "X1": 0.25}}
 
 
@@ -437,3 +437,57 @@ def test_a_cut_bands_visible_part_may_be_up_to_its_stocks_tolerance_longer_than_
     for cut in (["left"], ["right"]):
         o = observe(in_columns(detection(80.0, lo=69.25, hi=90.0), cut), SIDES, BAND_M)
         assert o.s_m == pytest.approx((69.25 + 90.0) / 2, abs=0.05)
+
+
+
+def test_a_prediction_carries_the_state_on_at_constant_speed_and_adds_white_acceleration_noise():
+    from estimator.tracking import CarTrack, predicted
+
+    t = CarTrack(1, "T2", np.array([50.0, -8.0]), np.array([[0.3, 0.1], [0.1, 0.2]]), 1.5, 0.01, 0.0, [4, 5],
+                 stock_loglik={"a": -1.0}, line_track_loglik={"T2": -0.5})
+    dt, a = 0.4, 0.7
+    p = predicted(t, dt, a)
+    # x' = x + v dt; P' = F P F^T + a^2 [[dt^4/4, dt^3/2], [dt^3/2, dt^2]], written out
+    assert p.x.tolist() == pytest.approx([50.0 - 8.0 * 0.4, -8.0])
+    p00 = 0.3 + 2 * 0.4 * 0.1 + 0.4**2 * 0.2 + 0.49 * 0.4**4 / 4
+    p01 = 0.1 + 0.4 * 0.2 + 0.49 * 0.4**3 / 2
+    p11 = 0.2 + 0.49 * 0.4**2
+    assert p.P.ravel().tolist() == pytest.approx([p00, p01, p01, p11])
+    # the default noise is the tracker's (0.6 m/s^2)
+    assert predicted(t, dt).P[1, 1] == pytest.approx(0.2 + 0.36 * 0.16)
+    # a copy: the original and its evidence are untouched, and changing the copy's leaves them so
+    assert t.x.tolist() == [50.0, -8.0] and t.P[0, 0] == 0.3
+    p.hits.append(6)
+    p.stock_loglik["a"] = 0.0
+    p.line_track_loglik["T2"] = 0.0
+    assert t.hits == [4, 5] and t.stock_loglik == {"a": -1.0} and t.line_track_loglik == {"T2": -0.5}
+    assert p.track_id == 1 and p.line_track == "T2" and p.lateral_m == 1.5
+
+
+def test_an_observations_sigmas_written_out_on_a_straight_track():
+    import dataclasses
+
+    # T2 runs along ground x (heading 0) 4 m right of the camera at the origin; the band's samples lie on its
+    # side at y = -2.45 from x = 71 to 89, each range with a 1 % sigma: along the track a sample's range sigma
+    # moves it by 0.01 x, across by 0.01 * 2.45; the yaw's sigma moves it across the ray by yaw * r, along the
+    # track by yaw * 2.45 and across it by yaw * x (medians over x: 80)
+    yaw, lat, along = 0.01, 0.05, 0.3
+    sides = dataclasses.replace(SIDES, yaw_std_rad=yaw, lateral_std_m=lat, along_std_m=along)
+    o = observe(detection(80.0), sides, BAND_M)
+    assert o.whole and o.s_m == pytest.approx(80.0)
+    assert o.s_sigma_m == pytest.approx(np.sqrt(0.8**2 + (yaw * 2.45) ** 2 + 0.15**2 + along**2), rel=1e-3)
+    assert o.lateral_sigma_m == pytest.approx(np.sqrt((0.01 * 2.45) ** 2 + lat**2 + (yaw * 80.0) ** 2), rel=1e-3)
+    assert all(round(p, 4) == p for _, p in o.track_probabilities)
+    # cut at both ends: half the band's length more doubt, exactly
+    cut = observe(in_columns(detection(80.0, lo=75.0), ["left", "right"]), sides, BAND_M)
+    base = observe(in_columns({**detection(80.0, lo=75.0), "windows": {"length_m": BAND_M}}, []), sides, BAND_M)
+    assert cut.s_sigma_m == pytest.approx(np.hypot(base.s_sigma_m, BAND_M / 2), rel=1e-6)
+    # a band shorter than 0.9 of the stock's is not whole; without a stock's band length any length is
+    short = {**detection(80.0), "windows": {"length_m": 15.0}}
+    assert not observe(short, sides, BAND_M).whole and observe(short, sides).whole
+    # its id and, without candidates, its stock at score 1
+    plain = {k: v for k, v in detection(80.0).items() if k != "id"}
+    o = observe({**plain, "stock": "m-train"}, sides, BAND_M)
+    assert o.det_id == 0 and o.stock_scores == (("m-train", 1.0),)
+    assert observe(detection(80.0, det_id=3, stock={"a": 0.7, "b": 0.3}), sides, BAND_M).stock_scores == \
+        (("a", 0.7), ("b", 0.3))
