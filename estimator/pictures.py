@@ -82,7 +82,9 @@ def write_run_pictures(records: list[dict], out_dir: Path) -> list[Path]:
                 conf = s["confirmed"]
                 ax.fill_between(s["t"], mid - 2 * sig, mid + 2 * sig, where=conf, color=colour, alpha=0.2, lw=0)
                 ax.plot(s["t"], np.where(conf, mid, np.nan), color=colour, lw=1.5, label=f"track {tid}")
-                ax.plot(s["t"], np.where(conf, np.nan, mid), color=colour, lw=0.8, ls="--")
+                # the tentative stretch runs on to the first confirmed point (no gap between the two)
+                tentative = ~conf | np.r_[False, ~conf[:-1]]
+                ax.plot(s["t"], np.where(tentative, mid, np.nan), color=colour, lw=0.8, ls="--")
         ax_r.set_ylabel("range (m)")
         ax_l.set_ylabel("lateral offset of the side (m)")
         ax_l.set_xlabel(axis_name)
