@@ -84,6 +84,12 @@ class TrackPath:
         the left of the direction of increasing chainage) and the track's heading there."""
         px = np.asarray(x_m, np.float64)
         py = np.asarray(y_m, np.float64)
+        if len(self.pieces) == 1 and abs(self.pieces[0][1]) < 1e-12:  # one straight piece: a projection
+            x0, y0, h0 = self._starts[0]
+            c, s_ = np.cos(h0), np.sin(h0)
+            t = np.clip((px - x0) * c + (py - y0) * s_, 0.0, self.pieces[0][0])
+            fx, fy = x0 + t * c, y0 + t * s_
+            return t + self.chainage0_m, -(px - fx) * s_ + (py - fy) * c, h0 + 0.0 * t
         best_d = np.full(px.shape, np.inf)
         best_s = np.zeros(px.shape)
         edges = self._edges

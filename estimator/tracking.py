@@ -68,6 +68,14 @@ class Observation:
         return dict(self.chainages).get(line_track)
 
 
+def _median(x) -> float:
+    """The median of a few finite values (``np.median``'s, without its per-call machinery: ``observe`` takes a
+    dozen a band)."""
+    a = np.sort(np.ravel(x))
+    n = len(a)
+    return float(a[n // 2]) if n % 2 else float((a[n // 2 - 1] + a[n // 2]) / 2)
+
+
 def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
             body_half_width_m: float = float(np.mean(ANY_BODY_HALF_WIDTH_M)),
             body_half_width_sigma_m: float = float(np.ptp(ANY_BODY_HALF_WIDTH_M) / np.sqrt(12.0))) -> Observation | None:
@@ -97,11 +105,11 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
             continue
         on = feet.on
         s, lat, h = feet.chainage_m[on], feet.lateral_m[on], feet.heading_rad[on]
-        miss = float(np.median(feet.miss_m[on]))
+        miss = float(_median(feet.miss_m[on]))
         across = np.abs(ray[on, 0] * -np.sin(h) + ray[on, 1] * np.cos(h))
         along = np.sqrt(np.maximum(1.0 - across**2, 0.0))
         # the range's sigma moves a point along its ray, the yaw's across it; the body's half width and sway
-        sigma = float(np.sqrt(float(np.median(rs[on] * across)) ** 2 + float(np.median(sides.yaw_std_rad * r[on] * along)) ** 2
+        sigma = float(np.sqrt(float(_median(rs[on] * across)) ** 2 + float(_median(sides.yaw_std_rad * r[on] * along)) ** 2
                               + sides.lateral_std_m**2 + body_half_width_sigma_m**2 + BODY_SWAY_M**2))
         candidates.append((-0.5 * (miss / sigma) ** 2, track_id, s, lat, h, on))
     if not candidates:
@@ -115,8 +123,8 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
     t = np.stack([np.cos(h), np.sin(h)], -1)
     n = np.stack([-np.sin(h), np.cos(h)], -1)
     # the samples share their edge lines: their range errors move together (a scale along the rays)
-    s_sigma = float(np.median(rs * np.abs(np.sum(ray * t, axis=1))))
-    s_sigma = float(np.hypot(s_sigma, sides.yaw_std_rad * float(np.median(r * np.abs(np.sum(ray * n, axis=1))))))
+    s_sigma = float(_median(rs * np.abs(np.sum(ray * t, axis=1))))
+    s_sigma = float(np.hypot(s_sigma, sides.yaw_std_rad * float(_median(r * np.abs(np.sum(ray * n, axis=1))))))
     # a band seen whole (both ends, neither cut by the frame nor hidden), as long as a car's: its centre is the
     # car's, to about its ends' placing; else its visible part's centre, half a car's band off at worst
     length = (det.get("windows") or {}).get("length_m")
@@ -131,14 +139,14 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
         else:  # one end out of view: the car's centre is half its band from the end that is seen
             centre = seen_end
             s_sigma = float(np.hypot(s_sigma, SEEN_END_SIGMA_M))
-    lat_sigma = float(np.sqrt(float(np.median(rs * np.abs(np.sum(ray * n, axis=1)))) ** 2 + sides.lateral_std_m**2
-                              + float(np.median(sides.yaw_std_rad * r * np.abs(np.sum(ray * t, axis=1)))) ** 2))
+    lat_sigma = float(np.sqrt(float(_median(rs * np.abs(np.sum(ray * n, axis=1)))) ** 2 + sides.lateral_std_m**2
+                              + float(_median(sides.yaw_std_rad * r * np.abs(np.sum(ray * t, axis=1)))) ** 2))
     stock = tuple((c["stock"], float(c["score"])) for c in det.get("candidates", ()))
     if not stock and det.get("stock"):
         stock = ((det["stock"], 1.0),)
     chainages = tuple((c[1], float((c[2].min() + c[2].max()) / 2)) for c in candidates)
     return Observation(int(det.get("id", 0)), track_id, centre, s_sigma,
-                       float(np.median(lat)), lat_sigma, whole, stock, probabilities, chainages)
+                       float(_median(lat)), lat_sigma, whole, stock, probabilities, chainages)
 
 
 def occluded_ends(ray: np.ndarray, r: np.ndarray, sides: TrackSides) -> list[str]:
