@@ -491,3 +491,13 @@ def test_an_observations_sigmas_written_out_on_a_straight_track():
     assert o.det_id == 0 and o.stock_scores == (("m-train", 1.0),)
     assert observe(detection(80.0, det_id=3, stock={"a": 0.7, "b": 0.3}), sides, BAND_M).stock_scores == \
         (("a", 0.7), ("b", 0.3))
+
+
+def test_the_observations_median_is_numpys():
+    from estimator.tracking import _median
+
+    rng = np.random.default_rng(4)
+    for n in (1, 2, 3, 4, 7, 30, 31):
+        x = rng.normal(size=n) * 10
+        assert _median(x) == pytest.approx(float(np.median(x)), abs=1e-12)
+    assert _median(np.array([[3.0, 1.0], [2.0, 4.0]])) == 2.5
