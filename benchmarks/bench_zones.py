@@ -51,7 +51,7 @@ from estimator.bandgeometry import Calibration  # noqa: E402
 from estimator.evaluate import track_scores, zone_scores  # noqa: E402
 from estimator.learned import SHIPPED_MODEL_DIR, ModelSegmenter  # noqa: E402
 from estimator.pipeline import Estimator, EstimatorSettings  # noqa: E402
-from estimator.runner import _observe, run_frames  # noqa: E402
+from estimator.runner import observations, run_frames  # noqa: E402
 from estimator.sources import Frame  # noqa: E402
 from estimator.stock import StockCandidate  # noqa: E402
 from estimator.tracking import Tracker  # noqa: E402
@@ -180,7 +180,7 @@ def _decided(d: Path, line_path: Path, truth: list, recs: list, conditions: tupl
                 spent += time.perf_counter() - t0
                 continue
             zones.move(place)
-        obs = [o for o in (_observe(x, place, stocks.get(x["stock"])) for x in r["detections"]) if o is not None]
+        obs = observations(r["detections"], place, stocks)
         live = tracker.update(t["time_s"], obs)
         decisions = zones.decide(t["time_s"], live, r.get("conditions"))
         spent += time.perf_counter() - t0

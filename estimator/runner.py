@@ -153,12 +153,23 @@ def _observe(det: dict, sides, stock):
     return observe(det, sides, stock.band_length_m if stock is not None else None)
 
 
+def observations(dets: list[dict], sides, stocks: dict) -> list:
+    """A frame's detections as tracking observations from where the camera was (``sides``), with their stocks'
+    band lengths and body widths (``stocks``: by id); those beyond every track's ends left out."""
+    return [o for o in (_observe(d, sides, stocks.get(d["stock"])) for d in dets) if o is not None]
+
+
+def _frame_time(fr, fps: float | None) -> float | None:
+    """A frame's time: its own (a video's, a live source's), or its index over ``--fps``, or None."""
+    return fr.time_s if fr.time_s is not None else (fr.index / fps if fps else None)
+
+
 def _placed(frames, fps: float | None, placer):
     """The frames with where the camera was at each (``train_setup.CameraPlacer``: odometry), before they are
     ranged (the band checks read the line from there)."""
     for fr in frames:
         if not fr.heartbeat:
-            time_s = fr.time_s if fr.time_s is not None else (fr.index / fps if fps else None)
+            time_s = _frame_time(fr, fps)
             fr.moving = True
             fr.line, fr.unplaced = placer.at(time_s)
         yield fr
@@ -280,7 +291,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             t_first = t_first or time.perf_counter()
             t_last = time.perf_counter()
             dets = result.detections
-            time_s = fr.time_s if fr.time_s is not None else (fr.index / fps if fps else None)
+            time_s = _frame_time(fr, fps)
             extra = {"dropped_before": fr.dropped} if fr.dropped else {}
             place = sides  # the line seen from where the camera was: --at's, or the odometry's at this frame
             if fr.moving:
@@ -298,8 +309,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                     untimed += 1
                 else:
                     # the tracks live on in the ground frame; a frame without the camera's place observes nothing
-                    obs = [o for o in (_observe(d, place, stocks.get(d["stock"])) for d in dets) if o is not None] \
-                        if place is not None else []
+                    obs = observations(dets, place, stocks) if place is not None else []
                     live_tracks = tracker.update(time_s, obs)
                     extra["tracks"] = [_track_state(t, place) if place is not None else t.state() for t in live_tracks]
                     track_ids.update(t["id"] for t in extra["tracks"] if t["confirmed"])

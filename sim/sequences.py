@@ -161,6 +161,14 @@ def _straight_between(path: TrackPath, a: float, b: float) -> bool:
     return all(abs(k) < 1e-12 for (length, k), s0, s1 in zip(path.pieces, edges[:-1], edges[1:]) if s1 > lo and s0 < hi)
 
 
+def _from_rest(dt: float, accel_mps2: float, top_mps: float) -> tuple[float, float]:
+    """The run (m) and speed (m/s) ``dt`` seconds after moving off from rest at ``accel_mps2`` up to ``top_mps``."""
+    ramp = top_mps / accel_mps2
+    if dt <= ramp:
+        return accel_mps2 * dt**2 / 2, accel_mps2 * dt
+    return top_mps * ramp / 2 + top_mps * (dt - ramp), top_mps
+
+
 def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry: TrainGeometry, name: str,
                   n_frames: int, fps: float, rng: np.random.Generator, target: str | None = None,
                   n_cars: int = 3, lighting: Lighting | None = None) -> LineSequence:
@@ -207,10 +215,8 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
             return speed * t0 + speed * dt - a * dt**2 / 2, speed - a * dt
         if t <= stand[1]:
             return stop, 0.0
-        dt = t - stand[1]
-        if dt <= brake:
-            return stop + a * dt**2 / 2, a * dt
-        return stop + speed * brake / 2 + speed * (dt - brake), speed
+        run, v = _from_rest(t - stand[1], a, speed)
+        return stop + run, v
 
     middle = s_cam + float(rng.uniform(50.0, 70.0))
     total = run_of(duration)[0]
@@ -237,11 +243,7 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
         """The camera train's chainage at ``t``: standing, or (``moving``) moving off after a quarter of the run."""
         if name != "moving" or t <= duration / 4:
             return at_chainage_m
-        run = t - duration / 4
-        t_max = MOVE_OFF_MAX_MPS / MOVE_OFF_MPS2
-        if run <= t_max:
-            return at_chainage_m + 0.5 * MOVE_OFF_MPS2 * run**2
-        return at_chainage_m + 0.5 * MOVE_OFF_MPS2 * t_max**2 + MOVE_OFF_MAX_MPS * (run - t_max)
+        return at_chainage_m + _from_rest(t - duration / 4, MOVE_OFF_MPS2, MOVE_OFF_MAX_MPS)[0]
 
     def seen_from(cam: CameraOnTrack):
         """The occluders in the camera's level frame and the zones' truths from ``cam``."""
