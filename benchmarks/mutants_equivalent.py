@@ -834,4 +834,11 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         'rows.append({"line": n, **{k: float("NAN") if v is None else _number(v, str(path), n, k)':
             "float('NAN') is NaN as float('nan') is",
     },
+    # calib/track_geometry.py's straight fast path in nearest
+    "calib.track_geometry.xǁTrackPathǁnearest": {
+        "if len(self.pieces) == 1 and abs(self.pieces[0][1]) <= 1e-12:  # one straight piece: a projection":
+            _MEASURE_ZERO,
+        "return t + self.chainage0_m, -(px - fx) * s_ + (py - fy) * c, h0 - 0.0 * t":
+            "adding or taking 0.0 * t gives h0 at every point all the same",
+    },
 }

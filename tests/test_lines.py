@@ -226,3 +226,21 @@ def test_a_body_overlaps_a_polygon_by_its_centre_line_as_well_as_its_sides():
     path = TrackPath(0.0, 0.0, 0.0, 0.0, ((100.0, 0.0),))
     strip = np.array([[10.0, -0.2], [20.0, -0.2], [20.0, 0.2], [10.0, 0.2]])  # narrower than the body
     assert body_in_polygon(path, np.array([15.0, 25.0]), 1.5, strip).tolist() == [True, False]
+
+
+def test_a_one_piece_straight_tracks_nearest_points_are_the_general_paths():
+    from calib.track_geometry import TrackPath
+
+    # the same straight line as one piece (projected) and as two (searched piece by piece), headed 0.6 rad
+    one = TrackPath(3.0, -2.0, 0.6, 10.0, ((50.0, 0.0),))
+    two = TrackPath(3.0, -2.0, 0.6, 10.0, ((20.0, 0.0), (30.0, 0.0)))
+    rng = np.random.default_rng(2)
+    x, y = rng.uniform(-40.0, 80.0, 200), rng.uniform(-40.0, 80.0, 200)  # before its start and past its end too
+    got, want = one.nearest(x, y), two.nearest(x, y)
+    for g, w in zip(got, want):
+        assert np.allclose(g, w, atol=1e-9)
+    s, lat, h = got
+    assert s.min() == 10.0 and s.max() == 60.0 and np.all(h == 0.6)
+    # a point 2 m left of the line 5 m on
+    s, lat, _ = one.nearest(3.0 + 5 * np.cos(0.6) - 2 * np.sin(0.6), -2.0 + 5 * np.sin(0.6) + 2 * np.cos(0.6))
+    assert float(s) == pytest.approx(15.0) and float(lat) == pytest.approx(2.0)
