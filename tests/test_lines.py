@@ -244,3 +244,32 @@ def test_a_one_piece_straight_tracks_nearest_points_are_the_general_paths():
     # a point 2 m left of the line 5 m on
     s, lat, _ = one.nearest(3.0 + 5 * np.cos(0.6) - 2 * np.sin(0.6), -2.0 + 5 * np.sin(0.6) + 2 * np.cos(0.6))
     assert float(s) == pytest.approx(15.0) and float(lat) == pytest.approx(2.0)
+
+
+def test_closed_segments_share_a_point_exactly_when_an_exact_parametric_solve_says_so():
+    from fractions import Fraction
+
+    from calib.track_geometry import _segments_cross
+
+    def cross(a, b):
+        return a[0] * b[1] - a[1] * b[0]
+
+    def oracle(p1, p2, q1, q2):
+        p1, p2, q1, q2 = ([Fraction(v) for v in pt] for pt in (p1, p2, q1, q2))
+        d, e, w = (p2[0] - p1[0], p2[1] - p1[1]), (q2[0] - q1[0], q2[1] - q1[1]), (q1[0] - p1[0], q1[1] - p1[1])
+        den = cross(d, e)
+        if den != 0:
+            t, u = cross(w, e) / den, cross(w, d) / den
+            return 0 <= t <= 1 and 0 <= u <= 1
+        if cross(w, d) != 0 or cross(w, e) != 0:
+            return False  # parallel, apart (or a point off the other's line)
+        for k in (0, 1):  # collinear (or points): their extents overlap on both axes
+            if max(min(p1[k], p2[k]), min(q1[k], q2[k])) > min(max(p1[k], p2[k]), max(q1[k], q2[k])):
+                return False
+        return True
+    rng = np.random.default_rng(7)
+    pts = rng.integers(0, 5, size=(3000, 4, 2)).astype(float)  # a small grid: many touching and collinear cases
+    got = [_segments_cross(*c) for c in pts]
+    want = [oracle(*c) for c in pts]
+    assert got == want
+    assert 0.2 < np.mean(want) < 0.8
