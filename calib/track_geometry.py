@@ -16,6 +16,7 @@ frame's horizontal plane (X right, Z forward) into the ground frame and back.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,43 +83,43 @@ class TrackPath:
         """``(chainage_m, lateral_m, heading_rad)`` of each ground point's foot on the track: the chainage
         of the nearest centre-line point (clamped to the track), the signed distance to it (positive to
         the left of the direction of increasing chainage) and the track's heading there."""
+        return self.feet(x_m, y_m)[:3]
+
+    def feet(self, x_m, y_m):
+        """``nearest``'s ``(chainage_m, lateral_m, heading_rad)`` and the feet themselves, ``(x_m, y_m)``."""
         px = np.asarray(x_m, np.float64)
         py = np.asarray(y_m, np.float64)
-        if len(self.pieces) == 1 and abs(self.pieces[0][1]) < 1e-12:  # one straight piece: a projection
-            x0, y0, h0 = self._starts[0]
-            c, s_ = np.cos(h0), np.sin(h0)
-            t = np.clip((px - x0) * c + (py - y0) * s_, 0.0, self.pieces[0][0])
-            fx, fy = x0 + t * c, y0 + t * s_
-            return t + self.chainage0_m, -(px - fx) * s_ + (py - fy) * c, h0 + 0.0 * t
-        best_d = np.full(px.shape, np.inf)
-        best_s = np.zeros(px.shape)
-        edges = self._edges
+        best = None  # (distance, chainage from the start, foot x, foot y, heading) of the nearest piece so far
         for i, (length, k) in enumerate(self.pieces):
             x0, y0, h0 = self._starts[i]
-            if abs(k) < 1e-12:
-                t = np.clip((px - x0) * np.cos(h0) + (py - y0) * np.sin(h0), 0.0, length)
+            c0, s0 = math.cos(h0), math.sin(h0)  # (scalars: math, not numpy's per-call cost)
+            if abs(k) < 1e-12:  # a straight piece: a projection
+                t = np.clip((px - x0) * c0 + (py - y0) * s0, 0.0, length)
+                fx, fy, fh = x0 + t * c0, y0 + t * s0, np.full(t.shape, h0)
             else:
                 r = 1.0 / k  # signed: the centre lies to the left for k > 0
-                cx, cy = x0 - r * np.sin(h0), y0 + r * np.cos(h0)
+                cx, cy = x0 - r * s0, y0 + r * c0
                 # angle swept from the start, in the direction of travel
-                a0 = np.arctan2(y0 - cy, x0 - cx)
+                a0 = math.atan2(y0 - cy, x0 - cx)
                 a = np.arctan2(py - cy, px - cx)
-                swept = wrap_angle((a - a0) * np.sign(k)) % (2 * np.pi)
+                swept = ((a - a0) * math.copysign(1.0, k) + np.pi) % (2 * np.pi) - np.pi
+                swept %= 2 * np.pi
                 span = length * abs(k)
                 # beyond the arc's end: the nearer end (over the unswept part of the circle)
                 past = swept > span
                 back = 2 * np.pi - swept
                 swept = np.where(past & (swept - span > back), 0.0, np.where(past, span, swept))
                 t = swept / abs(k)
-            fx, fy, _ = _advance(x0, y0, h0, t, k)
-            d = np.hypot(px - fx, py - fy)
-            better = d < best_d
-            best_d = np.where(better, d, best_d)
-            best_s = np.where(better, edges[i] + t, best_s)
-        s = best_s + self.chainage0_m
-        fx, fy, fh = self.pose(s)
+                fx, fy, fh = _advance(x0, y0, h0, t, k)
+            here = (np.hypot(px - fx, py - fy), self._edges[i] + t, fx, fy, fh)
+            if best is None:
+                best = here
+            else:
+                better = here[0] < best[0]
+                best = tuple(np.where(better, new, old) for new, old in zip(here, best))
+        _, s, fx, fy, fh = best
         lateral = -(px - fx) * np.sin(fh) + (py - fy) * np.cos(fh)
-        return s, lateral, fh
+        return s + self.chainage0_m, lateral, fh, fx, fy
 
 
 @dataclass(frozen=True)
@@ -165,10 +166,11 @@ class CameraOnTrack:
 def _advance(x0, y0, h0, t, k):
     """The pose ``t`` metres on from ``(x0, y0, h0)`` along constant curvature ``k``."""
     t = np.asarray(t, np.float64)
+    h0 = float(h0)
     if abs(k) < 1e-12:
-        return x0 + t * np.cos(h0), y0 + t * np.sin(h0), h0 + 0.0 * t
+        return x0 + t * math.cos(h0), y0 + t * math.sin(h0), h0 + 0.0 * t
     h = h0 + k * t
-    return x0 + (np.sin(h) - np.sin(h0)) / k, y0 - (np.cos(h) - np.cos(h0)) / k, h
+    return x0 + (np.sin(h) - math.sin(h0)) / k, y0 - (np.cos(h) - math.cos(h0)) / k, h
 
 
 def _segments_cross(p1, p2, q1, q2) -> bool:

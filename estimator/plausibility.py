@@ -58,7 +58,7 @@ from estimator.bandgeometry import Calibration
 from estimator.stock import StockCandidate
 
 __all__ = ["CHECKS", "MAX_RANGE_M", "MAX_REL_SIGMA", "Limits", "TrackFeet", "TrackSides", "edge_heights_above_rail_m",
-           "ground_rays", "height_rejection", "rejection", "scaled_detection", "track_feet", "windows_seen"]
+           "ground_rays", "ground_rays_of", "height_rejection", "rejection", "scaled_detection", "track_feet", "windows_seen"]
 
 CHECKS = ("range", "lateral", "height", "length", "windows")
 MAX_RANGE_M = 250.0  # past this, a band is a few pixels: no range is reported
@@ -168,11 +168,10 @@ def track_feet(path: TrackPath, camera: CameraOnTrack, gx, gy, lo: float, hi: fl
     ``END_MARGIN_M`` of its ends counts as beyond). The side facing the camera is taken at each point: the
     camera's side of the centre line there (on a curve it changes along a band), or, where the camera stands
     within the body's half width of it (its own track), the side the point is on."""
-    s, lat, h = path.nearest(gx, gy)
+    s, lat, h, fx, fy = path.feet(gx, gy)
     on = (s > path.chainage0_m + END_MARGIN_M) & (s < path.chainage_end_m - END_MARGIN_M)
     if not np.any(on):
         return None
-    fx, fy, _ = path.pose(s)
     cam_lat = -(camera.x_m - fx) * np.sin(h) + (camera.y_m - fy) * np.cos(h)
     sign = np.where(np.abs(cam_lat) >= lo, np.sign(cam_lat), np.sign(lat))
     off = sign * lat  # > 0: on the camera's side of the centre line
@@ -184,15 +183,29 @@ def ground_rays(det: dict, sides: TrackSides, max_points: int = GROUND_SAMPLES):
     """A detection's samples in the line's ground frame: ``(gx, gy, ray, r, range_sigma)``, the points, the
     unit rays from the camera to them (``(n, 2)``), their distances and their ranges' sigmas; at most
     ``max_points`` of them, evenly spread over the band, its first and last sample kept (its ends)."""
-    samples = det["samples"]
-    if len(samples) > max_points:
-        samples = [samples[i] for i in np.linspace(0, len(samples) - 1, max_points).round().astype(int)]
-    gx, gy = sides.camera.to_ground(np.array([s["x_m"] for s in samples], np.float64),
-                                    np.array([s["z_m"] for s in samples], np.float64))
+    return tuple(a[0] for a in ground_rays_of([det], sides, max_points)[:5])
+
+
+def ground_rays_of(dets: list[dict], sides: TrackSides, max_points: int = GROUND_SAMPLES):
+    """``ground_rays`` of several detections at once, a row each, padded to the longest with the row's first
+    sample: ``(gx, gy, ray, r, range_sigma, valid)``, each ``(bands, n)`` (``ray``: ``(bands, n, 2)``), ``valid``
+    the samples that are the band's own."""
+    rows = []
+    for det in dets:
+        samples = det["samples"]
+        m = len(samples)
+        if m > max_points:  # evenly spread, both ends kept (rounded half to even, as numpy rounds)
+            samples = [samples[round(i * (m - 1) / (max_points - 1))] for i in range(max_points)]
+        rows.append(samples)
+    n = max(len(row) for row in rows)
+    flat = [s for row in rows for s in row + [row[0]] * (n - len(row))]
+    x, z, rs = np.array([(s["x_m"], s["z_m"], s["range_sigma_m"] if "range_sigma_m" in s else SEED_REL_SIGMA * s["range_m"])
+                         for s in flat], np.float64).reshape(len(rows), n, 3).transpose(2, 0, 1)
+    gx, gy = sides.camera.to_ground(x, z)
     ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], -1)
-    r = np.maximum(np.linalg.norm(ray, axis=1), 1e-9)
-    rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in samples], np.float64)
-    return gx, gy, ray / r[:, None], r, rs
+    r = np.maximum(np.hypot(ray[..., 0], ray[..., 1]), 1e-9)
+    valid = np.arange(n)[None, :] < np.array([len(row) for row in rows])[:, None]
+    return gx, gy, ray / r[..., None], r, rs, valid
 
 
 def _line_check(det: dict, sides: TrackSides, stock: StockCandidate):

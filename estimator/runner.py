@@ -23,7 +23,7 @@ from calib.errors import InputError
 from estimator.annotate import AnnotationWriter, annotate_frame
 from estimator.pipeline import Estimator
 from estimator.records import VALIDATE_ENV, problems
-from estimator.tracking import Tracker, observe, track_range
+from estimator.tracking import ANY_BODY, Tracker, observe_all, track_range
 from estimator.zones import ZoneDecider
 
 BODY_HALF_WIDTH_AS_BUILT_SIGMA_M = 0.02  # a stock's body_width_m known: its half, as built and worn, one sigma
@@ -146,17 +146,19 @@ def _keeping_images(frames, images: dict):
         yield fr
 
 
-def _observe(det: dict, sides, stock):
-    """The detection as a tracking observation, with its stock's band length and body width where known."""
+def _body(stock) -> tuple:
+    """``observe_all``'s body of a detection's stock: its band length, and its body's half width with that
+    width's sigma where known (else ``observe``'s defaults for any body)."""
     if stock is not None and stock.body_width_m is not None:
-        return observe(det, sides, stock.band_length_m, stock.body_width_m / 2, BODY_HALF_WIDTH_AS_BUILT_SIGMA_M)
-    return observe(det, sides, stock.band_length_m if stock is not None else None)
+        return stock.band_length_m, stock.body_width_m / 2, BODY_HALF_WIDTH_AS_BUILT_SIGMA_M
+    return (stock.band_length_m if stock is not None else None, *ANY_BODY)
 
 
 def observations(dets: list[dict], sides, stocks: dict) -> list:
     """A frame's detections as tracking observations from where the camera was (``sides``), with their stocks'
     band lengths and body widths (``stocks``: by id); those beyond every track's ends left out."""
-    return [o for o in (_observe(d, sides, stocks.get(d["stock"])) for d in dets) if o is not None]
+    found = observe_all(dets, sides, [_body(stocks.get(d["stock"])) for d in dets])
+    return [o for o in found if o is not None]
 
 
 def _frame_time(fr, fps: float | None) -> float | None:

@@ -27,14 +27,15 @@ observations are formed once it moves.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, CAR_LENGTH_TOL, TrackSides, ground_rays, track_feet
+from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, CAR_LENGTH_TOL, TrackSides, ground_rays_of, track_feet
 
-__all__ = ["Observation", "TrackerSettings", "CarTrack", "Tracker", "observe", "occluded_ends", "predicted", "track_range"]
+__all__ = ["ANY_BODY", "Observation", "TrackerSettings", "CarTrack", "Tracker", "observe", "observe_all", "occluded_ends", "predicted", "snapshot", "track_range"]
 
 LOG_FLOOR = 1e-3  # a candidate score's floor in the stock log-likelihood (one frame cannot veto a stock)
 END_SIGMA_M = 0.15  # a whole band's centre from its two ends (a window's corner, a column each), one sigma
@@ -44,6 +45,8 @@ TRAIN_LATERAL_M = 0.5  # cars whose sides lie this near one side line, on one li
 TRAIN_SPAN_M = 120.0  # ... and this near each other, are taken for cars of one train (they share its speed)
 OCCLUDER_END_RAD = 0.004  # a fixed occluder this near a band's end in the view borders it (a mask's edge: a few px)
 MIN_ON_TRACK = 0.5  # a band may be on a track when this share of its feet lie inside the track's ends
+# a body of unknown stock: its half width (the middle of the plausible ones) and that half width's sigma (uniform)
+ANY_BODY = (float(np.mean(ANY_BODY_HALF_WIDTH_M)), float(np.ptp(ANY_BODY_HALF_WIDTH_M) / np.sqrt(12.0)))
 
 
 @dataclass(frozen=True)
@@ -68,19 +71,29 @@ class Observation:
         return dict(self.chainages).get(line_track)
 
 
-def _median(x) -> float:
-    """The median of a few finite values (``np.median``'s, without its per-call machinery: ``observe`` takes a
-    dozen a band)."""
-    a = np.sort(np.ravel(x))
-    n = len(a)
-    return float(a[n // 2]) if n % 2 else float((a[n // 2 - 1] + a[n // 2]) / 2)
+def _medians(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Each row's median over its masked-in values (``a``: ``(..., N)``; ``mask`` broadcast to it, every row with
+    one value at least): one sort for all of them (``observe_all`` takes a dozen a band on each track)."""
+    a = np.sort(np.where(mask, a, np.inf), axis=-1)
+    n = np.broadcast_to(mask.sum(axis=-1), a.shape[:-1]).ravel()
+    flat = a.reshape(-1, a.shape[-1])
+    rows = np.arange(len(flat))
+    return ((flat[rows, (n - 1) // 2] + flat[rows, n // 2]) / 2).reshape(a.shape[:-1])
 
 
-def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
-            body_half_width_m: float = float(np.mean(ANY_BODY_HALF_WIDTH_M)),
-            body_half_width_sigma_m: float = float(np.ptp(ANY_BODY_HALF_WIDTH_M) / np.sqrt(12.0))) -> Observation | None:
-    """The detection as an observation: on the most probable of the line's tracks, or None when most of its
-    feet lie beyond every track's ends (a band straddling a track's end is on it when half its feet are).
+def observe(det: dict, sides: TrackSides, band_length_m: float | None = None, body_half_width_m: float = ANY_BODY[0],
+            body_half_width_sigma_m: float = ANY_BODY[1]) -> Observation | None:
+    """One detection as an observation (``observe_all``'s, for one band): ``band_length_m`` its stock's band
+    length (None: unknown), ``body_half_width_m`` with its sigma where its side lies from a track's centre."""
+    return observe_all([det], sides, [(band_length_m, body_half_width_m, body_half_width_sigma_m)])[0]
+
+
+def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> list[Observation | None]:
+    """A frame's detections as observations, each on the most probable of the line's tracks, or None when most of
+    its feet lie beyond every track's ends (a band straddling a track's end is on it when half its feet are).
+    ``bodies``: each detection's ``(band_length_m, body_half_width_m, body_half_width_sigma_m)`` (``observe``'s
+    defaults where its stock is unknown). All bands are taken at once, padded to the longest (a frame's cost is
+    a few dozen array operations, not a few hundred a band).
 
     Which track: on each track whose extent holds the band, the samples' median miss of where a body's
     side lies (``body_half_width_m`` from the centre line, all along it: a side parallel to T2, seen where
@@ -97,56 +110,75 @@ def observe(det: dict, sides: TrackSides, band_length_m: float | None = None,
     ends or hidden by an occluder has its visible part's midpoint, its sigma then holding the half of a car's
     band the hidden part may be.
     """
-    gx, gy, ray, r, rs = ground_rays(det, sides)
-    candidates = []
-    for track_id, path in sides.tracks:
-        feet = track_feet(path, sides.camera, gx, gy, body_half_width_m, body_half_width_m)
-        if feet is None or feet.on.mean() < MIN_ON_TRACK:
-            continue
-        on = feet.on
-        s, lat, h = feet.chainage_m[on], feet.lateral_m[on], feet.heading_rad[on]
-        miss = float(_median(feet.miss_m[on]))
-        across = np.abs(ray[on, 0] * -np.sin(h) + ray[on, 1] * np.cos(h))
-        along = np.sqrt(np.maximum(1.0 - across**2, 0.0))
-        # the range's sigma moves a point along its ray, the yaw's across it; the body's half width and sway
-        sigma = float(np.sqrt(float(_median(rs[on] * across)) ** 2 + float(_median(sides.yaw_std_rad * r[on] * along)) ** 2
-                              + sides.lateral_std_m**2 + body_half_width_sigma_m**2 + BODY_SWAY_M**2))
-        candidates.append((-0.5 * (miss / sigma) ** 2, track_id, s, lat, h, on))
-    if not candidates:
-        return None
-    ll = np.array([c[0] for c in candidates])
-    p = np.exp(ll - ll.max())
-    p /= p.sum()
-    probabilities = tuple((c[1], round(float(q), 4)) for c, q in zip(candidates, p))
-    _, track_id, s, lat, h, on = candidates[int(np.argmax(ll))]
-    ray, r, rs = ray[on], r[on], rs[on]
-    t = np.stack([np.cos(h), np.sin(h)], -1)
-    n = np.stack([-np.sin(h), np.cos(h)], -1)
+    if not dets:
+        return []
+    gx, gy, ray, r, rs, valid = ground_rays_of(dets, sides)
+    half, half_sigma = (np.array([b[k] for b in bodies], np.float64) for k in (1, 2))
+    found = [(track_id, track_feet(path, sides.camera, gx, gy, half[:, None], half[:, None]))
+             for track_id, path in sides.tracks]
+    found = [(track_id, feet) for track_id, feet in found if feet is not None]
+    out: list[Observation | None] = [None] * len(dets)
+    if not found:
+        return out
+    names = [track_id for track_id, _ in found]
+    # every track's feet at once: (tracks, bands, samples)
+    S, LAT, H, MISS = (np.stack([getattr(f, k) for _, f in found]) for k in ("chainage_m", "lateral_m", "heading_rad",
+                                                                            "miss_m"))
+    ON = np.stack([f.on for _, f in found]) & valid
+    held = ON.any(axis=-1) & (ON.sum(axis=-1) >= MIN_ON_TRACK * valid.sum(axis=-1))  # (tracks, bands)
+    sin_h, cos_h = np.sin(H), np.cos(H)
+    ACROSS = np.abs(ray[..., 0] * -sin_h + ray[..., 1] * cos_h)
+    along = np.sqrt(np.maximum(1.0 - ACROSS**2, 0.0))
+    # the range's sigma moves a point along its ray, the yaw's across it; the body's half width and sway
+    miss, range_across, yaw_along = _medians(np.stack([MISS, rs * ACROSS, sides.yaw_std_rad * r * along]),
+                                             ON | ~held[..., None])
+    sigma = np.sqrt(range_across**2 + yaw_along**2 + sides.lateral_std_m**2 + half_sigma**2 + BODY_SWAY_M**2)
+    ll = np.where(held, -0.5 * (miss / sigma) ** 2, -np.inf)  # (tracks, bands)
+    lo_all, hi_all = np.where(ON, S, np.inf).min(axis=-1), np.where(ON, S, -np.inf).max(axis=-1)
+    best = (np.argmax(ll, axis=0), np.arange(len(dets)))  # each band's most probable track
+    on, across, s, lat = ON[best], ACROSS[best], S[best], LAT[best]
+    on = on | ~np.isfinite(ll.max(axis=0))[:, None]  # (a band on no track: a row of values, left out below)
+    along_t = np.abs(ray[..., 0] * cos_h[best] + ray[..., 1] * sin_h[best])
     # the samples share their edge lines: their range errors move together (a scale along the rays)
-    s_sigma = float(_median(rs * np.abs(np.sum(ray * t, axis=1))))
-    s_sigma = float(np.hypot(s_sigma, sides.yaw_std_rad * float(_median(r * np.abs(np.sum(ray * n, axis=1))))))
-    # a band seen whole (both ends, neither cut by the frame nor hidden), as long as a car's: its centre is the
-    # car's, to about its ends' placing; else its visible part's centre, half a car's band off at worst
-    length = (det.get("windows") or {}).get("length_m")
-    cut = sorted(set(det.get("out_of_view") or ()) | set(occluded_ends(ray, r, sides)))
-    whole = not cut and length is not None and (band_length_m is None or length >= WHOLE_SHARE * band_length_m)
-    s_sigma = float(np.sqrt(s_sigma**2 + END_SIGMA_M**2 + sides.along_std_m**2))  # the camera's own place, too
-    centre = float((s.min() + s.max()) / 2)
-    if not whole and band_length_m:
-        seen_end = _seen_end(s, cut, band_length_m)
-        if seen_end is None:  # both ends cut, or neither by the frame (an occluder): anywhere along the car
-            s_sigma = float(np.hypot(s_sigma, band_length_m / 2))
-        else:  # one end out of view: the car's centre is half its band from the end that is seen
-            centre = seen_end
-            s_sigma = float(np.hypot(s_sigma, SEEN_END_SIGMA_M))
-    lat_sigma = float(np.sqrt(float(_median(rs * np.abs(np.sum(ray * n, axis=1)))) ** 2 + sides.lateral_std_m**2
-                              + float(_median(sides.yaw_std_rad * r * np.abs(np.sum(ray * t, axis=1)))) ** 2))
-    stock = tuple((c["stock"], float(c["score"])) for c in det.get("candidates", ()))
-    if not stock and det.get("stock"):
-        stock = ((det["stock"], 1.0),)
-    chainages = tuple((c[1], float((c[2].min() + c[2].max()) / 2)) for c in candidates)
-    return Observation(int(det.get("id", 0)), track_id, centre, s_sigma,
-                       float(_median(lat)), lat_sigma, whole, stock, probabilities, chainages)
+    s_range, s_yaw, l_range, l_yaw, lateral = _medians(
+        np.stack([rs * along_t, r * across, rs * across, sides.yaw_std_rad * r * along_t, lat]), on)
+    s_sigma = np.hypot(s_range, sides.yaw_std_rad * s_yaw)
+    s_sigma = np.sqrt(s_sigma**2 + END_SIGMA_M**2 + sides.along_std_m**2)  # the camera's own place, too
+    lat_sigma = np.sqrt(l_range**2 + sides.lateral_std_m**2 + l_yaw**2)
+    lo, hi = lo_all[best], hi_all[best]
+    # the ends of each band's samples on its track (column order): an end beside a fixed occluder is not its car's
+    first, last = np.argmax(on, axis=1), on.shape[1] - 1 - np.argmax(on[:, ::-1], axis=1)
+    rows = np.arange(len(dets))
+    hidden = _occluded_ends_of(np.stack([ray[rows, first], ray[rows, last]], 1), np.stack([r[rows, first], r[rows, last]], 1),
+                               sides)
+    hidden = [h if n >= 2 else [] for h, n in zip(hidden, on.sum(axis=1))]
+    for i, det in enumerate(dets):
+        k = np.flatnonzero(held[:, i])  # the tracks that may hold it
+        if not len(k):
+            continue
+        p = np.exp(ll[k, i] - ll[k, i].max())
+        p /= p.sum()
+        probabilities = tuple((names[j], round(float(q), 4)) for j, q in zip(k, p))
+        chainages = tuple((names[j], float((lo_all[j, i] + hi_all[j, i]) / 2)) for j in k)
+        band_length_m = bodies[i][0]
+        # a band seen whole (both ends, neither cut by the frame nor hidden), as long as a car's: its centre is
+        # the car's, to about its ends' placing; else its visible part's centre, half a car's band off at worst
+        length = (det.get("windows") or {}).get("length_m")
+        cut = sorted(set(det.get("out_of_view") or ()) | set(hidden[i]))
+        whole = not cut and length is not None and (band_length_m is None or length >= WHOLE_SHARE * band_length_m)
+        centre, centre_sigma = float((lo[i] + hi[i]) / 2), float(s_sigma[i])
+        if not whole and band_length_m:
+            seen_end = _seen_end(s[i][on[i]], cut, band_length_m)
+            if seen_end is None:  # both ends cut, or neither by the frame (an occluder): anywhere along the car
+                centre_sigma = float(np.hypot(centre_sigma, band_length_m / 2))
+            else:  # one end out of view: the car's centre is half its band from the end that is seen
+                centre, centre_sigma = seen_end, float(np.hypot(centre_sigma, SEEN_END_SIGMA_M))
+        stock = tuple((c["stock"], float(c["score"])) for c in det.get("candidates", ()))
+        if not stock and det.get("stock"):
+            stock = ((det["stock"], 1.0),)
+        out[i] = Observation(int(det.get("id", 0)), names[int(best[0][i])], centre, centre_sigma,
+                             float(lateral[i]), float(lat_sigma[i]), whole, stock, probabilities, chainages)
+    return out
 
 
 def occluded_ends(ray: np.ndarray, r: np.ndarray, sides: TrackSides) -> list[str]:
@@ -154,26 +186,33 @@ def occluded_ends(ray: np.ndarray, r: np.ndarray, sides: TrackSides) -> list[str
     borders in the camera's view (within ``OCCLUDER_END_RAD``): such an end is the occluder's edge, not a car's.
 
     ``ray``, ``r``: the samples' unit rays from the camera in the ground frame and their distances, in column
-    order (``plausibility.ground_rays``).
+    order (``plausibility.ground_rays``); a band of one sample has no ends to judge.
     """
-    if not sides.occluders or len(r) < 2:
+    if len(r) < 2:
         return []
+    return _occluded_ends_of(np.stack([ray[0], ray[-1]])[None], np.array([[r[0], r[-1]]]), sides)[0]
+
+
+def _occluded_ends_of(end_rays: np.ndarray, end_r: np.ndarray, sides: TrackSides) -> list[list[str]]:
+    """``occluded_ends`` of several bands at once from their ends' unit rays ``(bands, 2, 2)`` (left end, right
+    end) and distances ``(bands, 2)``: every occluder's corners' bearings against every end's ray in one go."""
+    if not sides.occluders:
+        return [[] for _ in end_r]
     cam = np.array([sides.camera.x_m, sides.camera.y_m])
     ahead = np.array([np.cos(sides.camera.heading_rad), np.sin(sides.camera.heading_rad)])
-    out = []
-    for name, end in (("left", 0), ("right", -1)):
-        d = ray[end]
-        for footprint in sides.occluders:
-            w = np.asarray(footprint, np.float64) - cam
-            if np.any(w @ ahead <= 0.0) or np.min(np.linalg.norm(w, axis=1)) >= r[end]:
-                continue  # behind the camera (in part), or beyond the band's end: hides nothing of it
-            # the occluder's bearings from the end's ray: it borders the end when they come within the margin
-            # of it, on either side (past the end it hides more of the car; inside the band, the end itself)
-            theta = np.arctan2(d[0] * w[:, 1] - d[1] * w[:, 0], w @ d)
-            if theta.max() >= -OCCLUDER_END_RAD and theta.min() <= OCCLUDER_END_RAD:
-                out.append(name)
-                break
-    return out
+    corners = max(len(f) for f in sides.occluders)
+    # the footprints from the camera, each padded with its first corner: (occluders, corners, 2)
+    w = np.stack([np.concatenate([f, np.repeat(f[:1], corners - len(f), axis=0)]) for f in
+                  (np.asarray(f, np.float64) for f in sides.occluders)]) - cam
+    in_front = np.all(w @ ahead > 0.0, axis=1)  # one behind the camera (in part) hides nothing of a band
+    nearest = np.hypot(w[..., 0], w[..., 1]).min(axis=1)
+    d = end_rays[:, :, None, None, :]  # (bands, ends, 1, 1, 2) against (occluders, corners, 2)
+    theta = np.arctan2(d[..., 0] * w[..., 1] - d[..., 1] * w[..., 0], np.sum(w * d, axis=-1))
+    # an occluder borders an end when its bearings come within the margin of the end's ray, on either side
+    # (past the end it hides more of the car; inside the band, the end itself); one beyond the end hides nothing
+    borders = (theta.max(axis=-1) >= -OCCLUDER_END_RAD) & (theta.min(axis=-1) <= OCCLUDER_END_RAD)
+    hidden = np.any(borders & in_front & (nearest < end_r[..., None]), axis=-1)  # (bands, ends)
+    return [[name for name, h in zip(("left", "right"), row) if h] for row in hidden.tolist()]
 
 
 def _seen_end(s: np.ndarray, cut_ends, band_length_m: float) -> float | None:
@@ -196,9 +235,10 @@ def _normalized(loglik: dict) -> dict:
     """Summed log-likelihoods as probabilities (to 4 decimals)."""
     if not loglik:
         return {}
-    ll = np.array(list(loglik.values()))
-    p = np.exp(ll - ll.max())
-    return dict(zip(loglik, (p / p.sum()).round(4).tolist()))
+    top = max(loglik.values())
+    p = {k: math.exp(v - top) for k, v in loglik.items()}  # (a few tracks or stocks: plain floats are faster)
+    total = sum(p.values())
+    return {k: round(v / total, 4) for k, v in p.items()}
 
 
 @dataclass(frozen=True)
@@ -269,6 +309,12 @@ def predicted(track: CarTrack, dt: float, accel_std_mps2: float = TrackerSetting
     """A copy of ``track`` carried ``dt`` seconds on by its motion model (where a track no longer seen may be)."""
     F, Q = _motion(dt, accel_std_mps2)
     return replace(track, x=F @ track.x, P=F @ track.P @ F.T + Q, hits=list(track.hits),
+                   stock_loglik=dict(track.stock_loglik), line_track_loglik=dict(track.line_track_loglik))
+
+
+def snapshot(track: CarTrack) -> CarTrack:
+    """A copy of ``track`` as it is now (``predicted`` over no time, without its arithmetic)."""
+    return replace(track, x=track.x.copy(), P=track.P.copy(), hits=list(track.hits),
                    stock_loglik=dict(track.stock_loglik), line_track_loglik=dict(track.line_track_loglik))
 
 

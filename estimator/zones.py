@@ -34,16 +34,16 @@ occluders) is computed once (``ZoneView``); each frame adds the trains.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.special import ndtr
 
 from calib.level import project_level_points
 from calib.track_geometry import band_polygon, body_in_polygon, point_in_polygon, segments_cross
 from estimator.bandgeometry import Calibration
 from estimator.plausibility import TrackSides
-from estimator.tracking import TRAIN_LATERAL_M, TRAIN_SPAN_M, predicted
+from estimator.tracking import TRAIN_LATERAL_M, TRAIN_SPAN_M, predicted, snapshot
 
 __all__ = ["ZoneSpec", "ZoneSettings", "ZoneView", "ZoneDecider"]
 
@@ -201,14 +201,21 @@ class ZoneView:
                 sx, sy, _ = paths[t.line_track].pose(float(t.x[0]))
                 if cache is not None:
                     cache[key] = probs, sx, sy
-            sigma = float(np.sqrt(t.P[0, 0]))
+            sigma = math.sqrt(float(t.P[0, 0]))
             total, best = 0.0, None
             for tid, p_track in probs.items():
                 if tid not in self.intervals or p_track <= 0:
                     continue
-                mu = float(t.x[0]) if tid == t.line_track else float(paths[tid].nearest(sx, sy)[0])
+                if tid == t.line_track:
+                    mu = float(t.x[0])
+                elif cache is not None and (key, tid) in cache:
+                    mu = cache[key, tid]
+                else:
+                    mu = float(paths[tid].nearest(sx, sy)[0])
+                    if cache is not None:
+                        cache[key, tid] = mu
                 half = car_length_m / 2
-                p_in = min(sum(float(ndtr((b + half - mu) / sigma) - ndtr((a - half - mu) / sigma))
+                p_in = min(sum(_ndtr((b + half - mu) / sigma) - _ndtr((a - half - mu) / sigma)
                                for a, b in self.intervals[tid]), 1.0)
                 total += p_track * p_in
                 ev = _evidence(mu, sigma, float(t.x[1]), half, self.intervals[tid])
@@ -229,6 +236,11 @@ class ZoneView:
             if crosses.any():
                 return t.track_id
         return None
+
+
+def _ndtr(x: float) -> float:
+    """The standard normal distribution function at one point (scipy's ``ndtr`` without a ufunc call's cost)."""
+    return 0.5 * math.erfc(-x / math.sqrt(2.0))
 
 
 def _evidence(mu: float, sigma: float, v: float, half: float, intervals) -> dict:
@@ -275,7 +287,7 @@ class ZoneDecider:
         self._states = {v.spec.zone_id: _ZoneState() for v in views}
         self._previous: dict[int, tuple[str, ...]] = {}  # track id -> the zones it was last in
         self._last: dict[int, tuple[object, float]] = {}  # track id -> (a copy of it, the time) as last decided on
-        self._confirmed: list = []  # copies of the frame before's confirmed tracks (a lost car's train)
+        self._confirmed: list = []  # the frame before's confirmed tracks (id, line track, lateral, chainage)
         self._cache: dict = {}
 
     def move(self, sides: TrackSides) -> None:
@@ -310,17 +322,17 @@ class ZoneDecider:
             raw = self._raw(view, tracks, frame_reason, cam, now_in)
             out.append(self._held(st, raw, time_s))
         self._previous = {tid: tuple(z) for tid, z in now_in.items()}
-        self._confirmed = [predicted(t, 0.0) for t in tracks if t.confirmed]
-        self._last = {t.track_id: (predicted(t, 0.0), time_s) for t in tracks if t.track_id in now_in}
+        self._confirmed = [(t.track_id, t.line_track, t.lateral_m, float(t.x[0])) for t in tracks if t.confirmed]
+        self._last = {t.track_id: (snapshot(t), time_s) for t in tracks if t.track_id in now_in}
         return out
 
     def _companions(self, lost) -> dict:
         """The confirmed tracks of the frame before that ran beside ``lost`` as cars of its train: on its line
         track, their sides on its side line (within ``TRAIN_LATERAL_M``), within ``TRAIN_SPAN_M`` of it;
         ``{track id: chainage then}``."""
-        return {t.track_id: float(t.x[0]) for t in self._confirmed
-                if t.track_id != lost.track_id and t.line_track == lost.line_track
-                and abs(t.lateral_m - lost.lateral_m) <= TRAIN_LATERAL_M and abs(t.x[0] - lost.x[0]) <= TRAIN_SPAN_M}
+        return {tid: s for tid, line_track, lateral_m, s in self._confirmed
+                if tid != lost.track_id and line_track == lost.line_track
+                and abs(lateral_m - lost.lateral_m) <= TRAIN_LATERAL_M and abs(s - lost.x[0]) <= TRAIN_SPAN_M}
 
     def _release_the_gone(self, view: ZoneView, st: _ZoneState, time_s: float, live: dict) -> None:
         """Forget the tracks lost inside the zone that have surely left it (probability under
@@ -330,7 +342,7 @@ class ZoneDecider:
         for tid, (track, t_lost, companions) in list(st.lost.items()):
             moved = [live[c].x[0] - then for c, then in companions.items() if c in live and live[c].confirmed]
             if moved:
-                now = predicted(track, 0.0)
+                now = snapshot(track)
                 now.x = np.array([track.x[0] + float(np.mean(moved)), track.x[1]])
             else:
                 now = predicted(track, time_s - t_lost)

@@ -493,11 +493,16 @@ def test_an_observations_sigmas_written_out_on_a_straight_track():
         (("a", 0.7), ("b", 0.3))
 
 
-def test_the_observations_median_is_numpys():
-    from estimator.tracking import _median
+def test_the_observations_medians_are_numpys():
+    from estimator.tracking import _medians
 
     rng = np.random.default_rng(4)
     for n in (1, 2, 3, 4, 7, 30, 31):
-        x = rng.normal(size=n) * 10
-        assert _median(x) == pytest.approx(float(np.median(x)), abs=1e-12)
-    assert _median(np.array([[3.0, 1.0], [2.0, 4.0]])) == 2.5
+        x = rng.normal(size=(2, 3, n)) * 10
+        mask = rng.random((3, n)) < 0.6
+        mask[:, 0] = True
+        got = _medians(x, mask)
+        for k in range(2):
+            for row in range(3):
+                assert got[k, row] == pytest.approx(float(np.median(x[k, row][mask[row]])), abs=1e-12)
+    assert _medians(np.array([[3.0, 1.0, 9.0], [2.0, 4.0, 0.0]]), np.array([[True, True, False]] * 2)).tolist() == [2.0, 3.0]
