@@ -188,8 +188,8 @@ def ground_rays(det: dict, sides: TrackSides, max_points: int = GROUND_SAMPLES):
 
 def ground_rays_of(dets: list[dict], sides: TrackSides, max_points: int = GROUND_SAMPLES):
     """``ground_rays`` of several detections at once, a row each, padded to the longest with the row's first
-    sample: ``(gx, gy, ray, r, range_sigma, valid)``, each ``(bands, n)`` (``ray``: ``(bands, n, 2)``), ``valid``
-    the samples that are the band's own."""
+    sample: ``(gx, gy, ray, r, range_sigma, u, valid)``, each ``(bands, n)`` (``ray``: ``(bands, n, 2)``), ``u``
+    the samples' image columns (NaN where a sample has none), ``valid`` the samples that are the band's own."""
     rows = []
     for det in dets:
         samples = det["samples"]
@@ -199,13 +199,13 @@ def ground_rays_of(dets: list[dict], sides: TrackSides, max_points: int = GROUND
         rows.append(samples)
     n = max(len(row) for row in rows)
     flat = [s for row in rows for s in row + [row[0]] * (n - len(row))]
-    x, z, rs = np.array([(s["x_m"], s["z_m"], s["range_sigma_m"] if "range_sigma_m" in s else SEED_REL_SIGMA * s["range_m"])
-                         for s in flat], np.float64).reshape(len(rows), n, 3).transpose(2, 0, 1)
+    x, z, rs, u = np.array([(s["x_m"], s["z_m"], s["range_sigma_m"] if "range_sigma_m" in s else SEED_REL_SIGMA * s["range_m"],
+                             s.get("u", np.nan)) for s in flat], np.float64).reshape(len(rows), n, 4).transpose(2, 0, 1)
     gx, gy = sides.camera.to_ground(x, z)
     ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], -1)
     r = np.maximum(np.hypot(ray[..., 0], ray[..., 1]), 1e-9)
     valid = np.arange(n)[None, :] < np.array([len(row) for row in rows])[:, None]
-    return gx, gy, ray / r[..., None], r, rs, valid
+    return gx, gy, ray / r[..., None], r, rs, u, valid
 
 
 def _line_check(det: dict, sides: TrackSides, stock: StockCandidate):

@@ -63,6 +63,7 @@ class Observation:
     stock_scores: tuple[tuple[str, float], ...] = ()
     track_probabilities: tuple[tuple[str, float], ...] = ()  # (line track, probability) of every track it may be on
     chainages: tuple[tuple[str, float], ...] = ()  # (line track, its centre's chainage there) of the same tracks
+    anchored: bool = True  # its centre placed on a car's (a whole band, or one end seen), not anywhere along one
 
     def chainage_on(self, line_track: str) -> float | None:
         """The centre's chainage on ``line_track`` when it may be on it (``s_m`` on its own), else None."""
@@ -112,7 +113,7 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
     """
     if not dets:
         return []
-    gx, gy, ray, r, rs, valid = ground_rays_of(dets, sides)
+    gx, gy, ray, r, rs, u, valid = ground_rays_of(dets, sides)
     half, half_sigma = (np.array([b[k] for b in bodies], np.float64) for k in (1, 2))
     found = [(track_id, track_feet(path, sides.camera, gx, gy, half[:, None], half[:, None]))
              for track_id, path in sides.tracks]
@@ -142,13 +143,19 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
     # the samples share their edge lines: their range errors move together (a scale along the rays)
     s_range, s_yaw, l_range, l_yaw, lateral = _medians(
         np.stack([rs * along_t, r * across, rs * across, sides.yaw_std_rad * r * along_t, lat]), on)
-    s_sigma = np.hypot(s_range, sides.yaw_std_rad * s_yaw)
-    s_sigma = np.sqrt(s_sigma**2 + END_SIGMA_M**2 + sides.along_std_m**2)  # the camera's own place, too
-    lat_sigma = np.sqrt(l_range**2 + sides.lateral_std_m**2 + l_yaw**2)
     lo, hi = lo_all[best], hi_all[best]
     # the ends of each band's samples on its track (column order): an end beside a fixed occluder is not its car's
     first, last = np.argmax(on, axis=1), on.shape[1] - 1 - np.argmax(on[:, ::-1], axis=1)
     rows = np.arange(len(dets))
+    # metres along the track a column spans at each end (far off and at a grazing angle, a column is metres):
+    # an end is placed to half a column, a band's length to a column at each end
+    column_m = [_column_m(s, u, on, rows, end, inner) for end, inner in
+                ((first, np.minimum(first + 1, on.shape[1] - 1)), (last, np.maximum(last - 1, 0)))]
+    ends_m = column_m[0] + column_m[1]
+    s_sigma = np.hypot(s_range, sides.yaw_std_rad * s_yaw)
+    s_sigma = np.sqrt(s_sigma**2 + END_SIGMA_M**2 + (np.hypot(*column_m) / 4) ** 2
+                      + sides.along_std_m**2)  # the camera's own place, too
+    lat_sigma = np.sqrt(l_range**2 + sides.lateral_std_m**2 + l_yaw**2)
     hidden = _occluded_ends_of(np.stack([ray[rows, first], ray[rows, last]], 1), np.stack([r[rows, first], r[rows, last]], 1),
                                sides)
     hidden = [h if n >= 2 else [] for h, n in zip(hidden, on.sum(axis=1))]
@@ -163,22 +170,36 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
         band_length_m = bodies[i][0]
         # a band seen whole (both ends, neither cut by the frame nor hidden), as long as a car's: its centre is
         # the car's, to about its ends' placing; else its visible part's centre, half a car's band off at worst
-        length = (det.get("windows") or {}).get("length_m")
         cut = sorted(set(det.get("out_of_view") or ()) | set(hidden[i]))
-        whole = not cut and length is not None and (band_length_m is None or length >= WHOLE_SHARE * band_length_m)
-        centre, centre_sigma = float((lo[i] + hi[i]) / 2), float(s_sigma[i])
+        length = (det.get("windows") or {}).get("length_m")
+        if length is None and not cut:  # both ends seen (a fixed occluder hides its middle): their feet's span
+            length = float(hi[i] - lo[i])
+        # (one car's: not shorter than WHOLE_SHARE of its band, not longer than CAR_LENGTH_TOL more: two cars'
+        # bands run together far away, their gap under a pixel, are no car's, and their midpoint is a gap's)
+        one_car = length is not None and (band_length_m is None or WHOLE_SHARE * band_length_m - ends_m[i] <= length
+                                          <= (1.0 + CAR_LENGTH_TOL) * band_length_m + ends_m[i])
+        whole = not cut and one_car
+        centre, centre_sigma, anchored = float((lo[i] + hi[i]) / 2), float(s_sigma[i]), True
         if not whole and band_length_m:
             seen_end = _seen_end(s[i][on[i]], cut, band_length_m)
             if seen_end is None:  # both ends cut, or neither by the frame (an occluder): anywhere along the car
-                centre_sigma = float(np.hypot(centre_sigma, band_length_m / 2))
+                centre_sigma, anchored = float(np.hypot(centre_sigma, band_length_m / 2)), False
             else:  # one end out of view: the car's centre is half its band from the end that is seen
                 centre, centre_sigma = seen_end, float(np.hypot(centre_sigma, SEEN_END_SIGMA_M))
         stock = tuple((c["stock"], float(c["score"])) for c in det.get("candidates", ()))
         if not stock and det.get("stock"):
             stock = ((det["stock"], 1.0),)
         out[i] = Observation(int(det.get("id", 0)), names[int(best[0][i])], centre, centre_sigma,
-                             float(lateral[i]), float(lat_sigma[i]), whole, stock, probabilities, chainages)
+                             float(lateral[i]), float(lat_sigma[i]), whole, stock, probabilities, chainages, anchored)
     return out
+
+
+def _column_m(s: np.ndarray, u: np.ndarray, on: np.ndarray, rows: np.ndarray, end: np.ndarray, inner: np.ndarray) -> np.ndarray:
+    """Each band's metres of chainage per image column at one end: between its sample ``end`` and the one
+    inside it (``inner``), both on its track; 0 where not measurable (one sample, or no columns given)."""
+    du = np.abs(u[rows, inner] - u[rows, end])
+    ok = on[rows, inner] & (du > 0)  # (NaN columns compare false)
+    return np.where(ok, np.abs(s[rows, inner] - s[rows, end]) / np.where(ok, du, 1.0), 0.0)
 
 
 def occluded_ends(ray: np.ndarray, r: np.ndarray, sides: TrackSides) -> list[str]:
@@ -245,7 +266,7 @@ def _normalized(loglik: dict) -> dict:
 class TrackerSettings:
     """How tracks start, are confirmed and end; the process noise (docs/estimator.md, "Tracks")."""
 
-    accel_std_mps2: float = 0.6  # white acceleration along the track, one sigma (a metro train brakes at ~1 m/s^2)
+    accel_std_mps2: float = 1.0  # white acceleration along the track, one sigma: a metro train's service braking
     initial_speed_std_mps: float = 15.0  # a new track's speed, one sigma (unknown: up to ~25 m/s in a turnout area)
     gate_sigmas: float = 4.0  # Mahalanobis distance of an observation to a track's prediction, at most
     confirm_hits: int = 3
@@ -268,6 +289,7 @@ class CarTrack:
     lateral_var: float
     last_seen_s: float
     hits: list = field(default_factory=list)  # frames it was seen in (their numbers)
+    placed: list = field(default_factory=list)  # those of them whose band placed a car (``Observation.anchored``)
     confirmed: bool = False
     stock_loglik: dict = field(default_factory=dict)
     stock_observations: int = 0  # observations that scored stocks
@@ -308,13 +330,13 @@ def _motion(dt: float, accel_std_mps2: float) -> tuple[np.ndarray, np.ndarray]:
 def predicted(track: CarTrack, dt: float, accel_std_mps2: float = TrackerSettings.accel_std_mps2) -> CarTrack:
     """A copy of ``track`` carried ``dt`` seconds on by its motion model (where a track no longer seen may be)."""
     F, Q = _motion(dt, accel_std_mps2)
-    return replace(track, x=F @ track.x, P=F @ track.P @ F.T + Q, hits=list(track.hits),
+    return replace(track, x=F @ track.x, P=F @ track.P @ F.T + Q, hits=list(track.hits), placed=list(track.placed),
                    stock_loglik=dict(track.stock_loglik), line_track_loglik=dict(track.line_track_loglik))
 
 
 def snapshot(track: CarTrack) -> CarTrack:
     """A copy of ``track`` as it is now (``predicted`` over no time, without its arithmetic)."""
-    return replace(track, x=track.x.copy(), P=track.P.copy(), hits=list(track.hits),
+    return replace(track, x=track.x.copy(), P=track.P.copy(), hits=list(track.hits), placed=list(track.placed),
                    stock_loglik=dict(track.stock_loglik), line_track_loglik=dict(track.line_track_loglik))
 
 
@@ -372,12 +394,14 @@ class Tracker:
                 if cost[a, b] <= gate:
                     self._correct(self.tracks[a], observations[b], time_s)
                     unmatched.remove(b)
-        for i in unmatched:
-            self._start(observations[i], time_s)
+        for i in unmatched:  # a band that places no car (a part of one, cut at both ends) starts no track
+            if observations[i].anchored:
+                self._start(observations[i], time_s)
         self._move_with_trains()
         s = self.settings
         for t in self.tracks:
-            recent = [f for f in t.hits if f > self._frame - s.confirm_frames]
+            recent = [f for f in t.placed if f > self._frame - s.confirm_frames]  # (a part of a car seen anywhere
+            # along it matches a track within metres: it confirms nothing)
             t.confirmed = t.confirmed or len(recent) >= s.confirm_hits
         self.tracks = [t for t in self.tracks if time_s - t.last_seen_s <= s.max_unseen_s]
         self._merge_duplicates()
@@ -424,6 +448,7 @@ class Tracker:
                 twin.x, twin.P, twin.last_seen_s, twin.detection = t.x, t.P, t.last_seen_s, t.detection
                 twin.lateral_m, twin.lateral_var = t.lateral_m, t.lateral_var
             twin.hits = sorted(set(twin.hits) | set(t.hits))
+            twin.placed = sorted(set(twin.placed) | set(t.placed))
             twin.confirmed = twin.confirmed or t.confirmed
         self.tracks = keep
 
@@ -438,6 +463,8 @@ class Tracker:
         t.lateral_var = 1.0 / (1.0 / t.lateral_var + w)
         t.last_seen_s = time_s
         t.hits.append(self._frame)
+        if o.anchored:
+            t.placed.append(self._frame)
         t.detection = o.det_id
         self._add_stock(t, o)
         self._add_track_probabilities(t, o)
@@ -446,7 +473,7 @@ class Tracker:
     def _start(self, o: Observation, time_s: float) -> None:
         t = CarTrack(self._next_id, o.track_id, np.array([o.s_m, 0.0]),
                      np.diag([o.s_sigma_m**2, self.settings.initial_speed_std_mps**2]), o.lateral_m,
-                     o.lateral_sigma_m**2, time_s, [self._frame], detection=o.det_id)
+                     o.lateral_sigma_m**2, time_s, [self._frame], [self._frame] if o.anchored else [], detection=o.det_id)
         self._next_id += 1
         self._add_stock(t, o)
         self._add_track_probabilities(t, o)

@@ -453,8 +453,8 @@ def test_a_prediction_carries_the_state_on_at_constant_speed_and_adds_white_acce
     p01 = 0.1 + 0.4 * 0.2 + 0.49 * 0.4**3 / 2
     p11 = 0.2 + 0.49 * 0.4**2
     assert p.P.ravel().tolist() == pytest.approx([p00, p01, p01, p11])
-    # the default noise is the tracker's (0.6 m/s^2)
-    assert predicted(t, dt).P[1, 1] == pytest.approx(0.2 + 0.36 * 0.16)
+    # the default noise is the tracker's (1.0 m/s^2: a metro's service braking)
+    assert predicted(t, dt).P[1, 1] == pytest.approx(0.2 + 1.0 * 0.16)
     # a copy: the original and its evidence are untouched, and changing the copy's leaves them so
     assert t.x.tolist() == [50.0, -8.0] and t.P[0, 0] == 0.3
     p.hits.append(6)
@@ -506,3 +506,58 @@ def test_the_observations_medians_are_numpys():
             for row in range(3):
                 assert got[k, row] == pytest.approx(float(np.median(x[k, row][mask[row]])), abs=1e-12)
     assert _medians(np.array([[3.0, 1.0, 9.0], [2.0, 4.0, 0.0]]), np.array([[True, True, False]] * 2)).tolist() == [2.0, 3.0]
+
+
+def with_columns(det, column_m_per_px):
+    """The detection's samples given image columns: one column for every ``column_m_per_px`` of chainage
+    (their feet lie evenly along T2, so each end's metres per column are that)."""
+    step = (det["samples"][-1]["z_m"] - det["samples"][0]["z_m"]) / (len(det["samples"]) - 1)
+    per = abs(step) / column_m_per_px  # columns between neighbouring samples
+    return {**det, "samples": [{**s, "u": 600.0 + k * per} for k, s in enumerate(det["samples"])]}
+
+
+def test_a_band_longer_than_a_cars_by_more_than_its_ends_columns_places_no_car():
+    # two cars' bands run together (their gap under a pixel far away): 30 m against a band of 18 m
+    merged = observe(detection(80.0, lo=65.0, hi=95.0) | {"windows": {"length_m": 30.0}}, SIDES, BAND_M)
+    assert not merged.whole and not merged.anchored and merged.s_sigma_m > BAND_M / 2 - 0.01
+    # as long as a car's band with its tolerance (15 %) and a column at each end: whole, its centre the car's
+    col = 0.5
+    longest = (1 + 0.15) * BAND_M + 2 * col
+    for length, whole in ((longest - 0.05, True), (longest + 0.05, False)):
+        det = with_columns(detection(80.0, lo=80.0 - length / 2, hi=80.0 + length / 2), col)
+        o = observe(det | {"windows": {"length_m": length}}, SIDES, BAND_M)
+        assert o.whole == whole and o.anchored == whole, length
+    # without columns (none measurable) the tolerance is the 15 % alone
+    plain = detection(80.0, lo=80.0 - (longest - 0.05) / 2, hi=80.0 + (longest - 0.05) / 2)
+    assert not observe(plain | {"windows": {"length_m": longest - 0.05}}, SIDES, BAND_M).whole
+
+
+def test_a_whole_bands_centre_sigma_holds_a_quarter_of_its_end_columns():
+    det = detection(80.0)
+    sharp = observe(with_columns(det, 0.01), SIDES, BAND_M).s_sigma_m
+    coarse = observe(with_columns(det, 2.0), SIDES, BAND_M).s_sigma_m
+    # each end to half a column: the centre to a quarter of the two ends' columns in quadrature
+    assert coarse**2 - sharp**2 == pytest.approx((np.hypot(2.0, 2.0) / 4) ** 2 - (np.hypot(0.01, 0.01) / 4) ** 2, rel=1e-6)
+
+
+def test_a_band_seen_at_both_ends_with_its_middle_hidden_is_whole_from_its_feet():
+    # the windows' length not measured (a pillar hides the middle of the band) but both ends are a car's
+    o = observe(detection(80.0, lo=71.0, hi=89.0), SIDES, BAND_M)
+    assert o.whole and o.anchored and o.s_m == pytest.approx(80.0, abs=0.05)
+    assert o.s_sigma_m == pytest.approx(observe(detection(80.0), SIDES, BAND_M).s_sigma_m)  # as a band seen whole
+    # a part of a car (8 m seen, neither end cut): anywhere along it
+    part = observe(detection(80.0, lo=76.0, hi=84.0), SIDES, BAND_M)
+    assert not part.whole and not part.anchored and part.s_sigma_m > BAND_M / 2 - 0.01
+
+
+def test_bands_that_place_no_car_neither_start_nor_confirm_a_track():
+    tr = Tracker()
+    for k in range(6):  # a part of a car, neither end cut, seen frame after frame: no track
+        assert tr.update(k / FPS, [observe(detection(80.0, lo=76.0, hi=84.0), SIDES, BAND_M)]) == []
+    (t,) = tr.update(6 / FPS, [observe(detection(80.0), SIDES, BAND_M)])  # a whole band starts one
+    for k in range(7, 12):  # parts of it after that update it but confirm nothing
+        (t,) = tr.update(k / FPS, [observe(detection(80.0, lo=76.0, hi=84.0), SIDES, BAND_M)])
+        assert not t.confirmed and t.detection == 0
+    for k in range(12, 15):  # three more whole bands within confirm_frames: confirmed
+        (t,) = tr.update(k / FPS, [observe(detection(80.0), SIDES, BAND_M)])
+    assert t.confirmed and len(t.hits) == 9 and len(t.placed) == 4
