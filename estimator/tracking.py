@@ -180,6 +180,8 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
                                           <= (1.0 + CAR_LENGTH_TOL) * band_length_m + ends_m[i])
         whole = not cut and one_car
         centre, centre_sigma, anchored = float((lo[i] + hi[i]) / 2), float(s_sigma[i]), True
+        if whole and band_length_m:  # shorter or longer than the car's band: an end lost or grown, which unknown
+            centre_sigma = float(np.hypot(centre_sigma, abs(length - band_length_m) / 2))
         if not whole and band_length_m:
             seen_end = _seen_end(s[i][on[i]], cut, band_length_m)
             if seen_end is None:  # both ends cut, or neither by the frame (an occluder): anywhere along the car

@@ -561,3 +561,13 @@ def test_bands_that_place_no_car_neither_start_nor_confirm_a_track():
     for k in range(12, 15):  # three more whole bands within confirm_frames: confirmed
         (t,) = tr.update(k / FPS, [observe(detection(80.0), SIDES, BAND_M)])
     assert t.confirmed and len(t.hits) == 9 and len(t.placed) == 4
+
+
+def test_a_whole_band_shorter_than_its_cars_has_its_centre_to_half_the_shortfall():
+    # 16.8 m of an 18 m band seen, both ends a window's edge: which end lost the 1.2 m is unknown
+    length = 16.8
+    short = observe(detection(80.0, lo=80.0 - length / 2, hi=80.0 + length / 2) | {"windows": {"length_m": length}},
+                    SIDES, BAND_M)
+    full = observe(detection(80.0), SIDES, BAND_M)
+    assert short.whole and short.s_m == pytest.approx(80.0, abs=0.05)
+    assert short.s_sigma_m**2 - full.s_sigma_m**2 == pytest.approx(((BAND_M - length) / 2) ** 2, rel=0.02)
