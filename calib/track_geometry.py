@@ -209,18 +209,25 @@ def polygon_is_simple(points) -> bool:
     return True
 
 
+CHUNK = 4096  # points taken at once against every edge of a polygon (memory: points x edges)
+
+
 def point_in_polygon(x_m, y_m, polygon) -> np.ndarray:
-    """Whether ground points lie inside a simple polygon (``(n, 2)``), by the even-odd rule."""
+    """Whether ground points lie inside a simple polygon (``(n, 2)``), by the even-odd rule (every edge at once)."""
     px = np.asarray(x_m, np.float64)
     py = np.asarray(y_m, np.float64)
+    shape = np.broadcast_shapes(px.shape, py.shape)
+    px, py = np.broadcast_to(px, shape).ravel(), np.broadcast_to(py, shape).ravel()
     poly = np.asarray(polygon, np.float64)
+    (x1, y1), (x2, y2) = poly.T, np.roll(poly, -1, axis=0).T
     inside = np.zeros(px.shape, bool)
-    for (x1, y1), (x2, y2) in zip(poly, np.roll(poly, -1, axis=0)):
-        crosses = (y1 > py) != (y2 > py)
+    for k in range(0, len(px), CHUNK):
+        X, Y = px[k:k + CHUNK, None], py[k:k + CHUNK, None]
+        crosses = (y1 > Y) != (y2 > Y)
         with np.errstate(divide="ignore", invalid="ignore"):
-            xi = x1 + (py - y1) * (x2 - x1) / (y2 - y1)
-        inside ^= crosses & (px < xi)
-    return inside
+            xi = x1 + (Y - y1) * (x2 - x1) / (y2 - y1)
+        inside[k:k + CHUNK] = np.count_nonzero(crosses & (X < xi), axis=1) % 2 == 1
+    return inside.reshape(shape)
 
 
 def band_polygon(path: TrackPath, from_m: float, to_m: float, half_width_m: float, step_m: float = 0.5) -> np.ndarray:
@@ -250,13 +257,13 @@ def segments_cross(p0, p1, polygon) -> np.ndarray:
     p0 = np.asarray(p0, np.float64)
     p1 = np.asarray(p1, np.float64).reshape(-1, 2)
     poly = np.asarray(polygon, np.float64)
-    d = p1 - p0
+    a, e = poly, np.roll(poly, -1, axis=0) - poly  # each edge's start and direction
     hit = np.zeros(len(p1), bool)
-    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
-        e = b - a
-        den = d[:, 0] * e[1] - d[:, 1] * e[0]
+    for k in range(0, len(p1), CHUNK):
+        d = (p1[k:k + CHUNK] - p0)[:, None, :]
+        den = d[..., 0] * e[:, 1] - d[..., 1] * e[:, 0]
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = ((a[0] - p0[0]) * e[1] - (a[1] - p0[1]) * e[0]) / den
-            u = ((a[0] - p0[0]) * d[:, 1] - (a[1] - p0[1]) * d[:, 0]) / den
-        hit |= (np.abs(den) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+            t = ((a[:, 0] - p0[0]) * e[:, 1] - (a[:, 1] - p0[1]) * e[:, 0]) / den
+            u = ((a[:, 0] - p0[0]) * d[..., 1] - (a[:, 1] - p0[1]) * d[..., 0]) / den
+        hit[k:k + CHUNK] = np.any((np.abs(den) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1), axis=1)
     return hit

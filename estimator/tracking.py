@@ -365,10 +365,14 @@ class Tracker:
         self._frame = -1
 
     def _predict(self, dt: float) -> None:
-        F, Q = _motion(dt, self.settings.accel_std_mps2)
+        """Every track carried ``dt`` on (``_motion``'s model, written out: a 2x2 in numpy costs more than its sums)."""
+        q = self.settings.accel_std_mps2**2
+        q00, q01, q11 = q * dt**4 / 4, q * dt**3 / 2, q * dt**2
         for tr in self.tracks:
-            tr.x = F @ tr.x
-            tr.P = F @ tr.P @ F.T + Q
+            (s, v), ((p00, p01), (_, p11)) = tr.x.tolist(), tr.P.tolist()
+            tr.x = np.array([s + dt * v, v])
+            c01 = p01 + dt * p11
+            tr.P = np.array([[p00 + dt * p01 + dt * c01 + q00, c01 + q01], [c01 + q01, p11 + q11]])
 
     def update(self, time_s: float, observations: list[Observation]) -> list[CarTrack]:
         """Advance to ``time_s`` (seconds, non-decreasing), take this frame's observations; the live tracks."""

@@ -571,3 +571,14 @@ def test_a_whole_band_shorter_than_its_cars_has_its_centre_to_half_the_shortfall
     full = observe(detection(80.0), SIDES, BAND_M)
     assert short.whole and short.s_m == pytest.approx(80.0, abs=0.05)
     assert short.s_sigma_m**2 - full.s_sigma_m**2 == pytest.approx(((BAND_M - length) / 2) ** 2, rel=0.02)
+
+
+def test_the_trackers_prediction_is_the_motion_models():
+    from estimator.tracking import CarTrack, predicted
+
+    t = CarTrack(1, "T2", np.array([50.0, -8.0]), np.array([[0.3, 0.1], [0.1, 0.2]]), 1.5, 0.01, 0.0, [4, 5])
+    tr = Tracker(TrackerSettings(accel_std_mps2=0.7))
+    tr.tracks = [t]
+    want = predicted(t, 0.4, 0.7)
+    tr._predict(0.4)
+    assert t.x.tolist() == pytest.approx(want.x.tolist()) and t.P.ravel().tolist() == pytest.approx(want.P.ravel().tolist())
