@@ -48,10 +48,10 @@ from targets import Target, add_readme_flag, finish  # noqa: E402
 from calib.config.files import load_line  # noqa: E402
 from calib.config.schema import Mounting  # noqa: E402
 from estimator.bandgeometry import Calibration  # noqa: E402
-from estimator.evaluate import track_scores, zone_scores  # noqa: E402
+from estimator.evaluate import FAR_M, track_errors, track_scores, zone_scores  # noqa: E402
 from estimator.learned import SHIPPED_MODEL_DIR, ModelSegmenter  # noqa: E402
 from estimator.pipeline import Estimator, EstimatorSettings  # noqa: E402
-from estimator.runner import observations, run_frames  # noqa: E402
+from estimator.runner import mark_observed, observations, run_frames  # noqa: E402
 from estimator.sources import Frame  # noqa: E402
 from estimator.stock import StockCandidate  # noqa: E402
 from estimator.tracking import Tracker  # noqa: E402
@@ -75,6 +75,7 @@ UNKNOWN_VISIBLE_MAX = 0.02
 LATENCY_MAX = 3
 COST_MAX_MS = 1.0
 SPEED_RMSE_MAX = 0.3
+FILTERED_RATIO_MAX = 0.5  # the filtered range RMSE beyond 45 m at most half the single-frame RMSE
 
 
 def bench_line(root: Path) -> Path:
@@ -181,6 +182,7 @@ def _decided(d: Path, line_path: Path, truth: list, recs: list, conditions: tupl
                 continue
             zones.move(place)
         obs = observations(r["detections"], place, stocks)
+        mark_observed(r["detections"], obs)
         live = tracker.update(t["time_s"], obs)
         decisions = zones.decide(t["time_s"], live, r.get("conditions"))
         spent += time.perf_counter() - t0
@@ -215,7 +217,7 @@ def main() -> int:
     runs, rows, per_zone = [], [], {}
     total = {"zone_frames": 0, "false_clear": 0, "false_occupied": 0, "not_occupied": 0, "unknown_while_visible": 0,
              "visible_empty": 0}
-    entries, tracks = [], {"id_switches": 0, "speed_sq": 0.0, "speed_n": 0}
+    entries, track_runs = [], []
     for d in dirs:
         if args.replay and (d / "records.jsonl").exists():  # (a sequence without records yet is ranged)
             truth = [json.loads(x) for x in (d / "truth.jsonl").read_text().splitlines()]
@@ -228,11 +230,8 @@ def main() -> int:
         for k in total:
             total[k] += sc[k]
         entries += sc["entries"]
-        tf = track_scores(truth, recs)
-        tracks["id_switches"] += tf["id_switches"]
-        if tf["speed_samples"]:
-            tracks["speed_sq"] += tf["speed_rmse_mps"] ** 2 * tf["speed_samples"]
-            tracks["speed_n"] += tf["speed_samples"]
+        track_runs.append(track_errors(truth, recs))
+        tf = track_scores(truth, runs=track_runs[-1:])
         rows.append(f"| {d.name} | {len(truth)} | {sc['decisions']['occupied']} / {sc['decisions']['clear']} / "
                     f"{sc['decisions']['unknown']} | {sc['false_clear']} | {sc['false_occupied']} | "
                     f"{sc['unknown_while_visible']} of {sc['visible_empty']} | "
@@ -242,7 +241,10 @@ def main() -> int:
             for z in r.get("zones") or ():
                 per_zone.setdefault(z["zone"], {"occupied": 0, "clear": 0, "unknown": 0})[z["state"]] += 1
     cost = _replay_ms(line_path, runs, conditions)
-    speed_rmse = float(np.sqrt(tracks["speed_sq"] / tracks["speed_n"])) if tracks["speed_n"] else None
+    tracks = track_scores([], runs=track_runs)
+    filtered, single = tracks["filtered_rmse_beyond_45_m"], tracks["single_frame_rmse_beyond_45_m"]
+    ratio = filtered / single if filtered is not None and single else None
+    sig = tracks["sigmas"]
     fo = total["false_occupied"] / total["not_occupied"] if total["not_occupied"] else None
     uv = total["unknown_while_visible"] / total["visible_empty"] if total["visible_empty"] else None
     lat = [e["latency_frames"] for e in entries]
@@ -255,7 +257,12 @@ def main() -> int:
              "| zone | occupied | clear | unknown |", "|---|---|---|---|",
              *[f"| {z} | {c['occupied']} | {c['clear']} | {c['unknown']} |" for z, c in per_zone.items()], "",
              f"Tracking and zone decisions: {cost:.3f} ms a frame (replayed, median of 3 passes). "
-             f"Entries never decided occupied: {sum(x is None for x in lat)} of {len(lat)}."]
+             f"Entries never decided occupied: {sum(x is None for x in lat)} of {len(lat)}.", "",
+             f"Tracks beyond {FAR_M:g} m, on the {tracks['paired_samples']} frames a matched track was seen: centre "
+             f"RMSE {filtered} m filtered against {single} m of the frames' own observations. Track sigmas "
+             f"(chainage, after the first second, a track the unit): band z RMS {sig.get('band_z_rms', float('nan')):.2f} "
+             f"over {sig.get('bands', 0)} tracks, {sig.get('band_z_rms_95', [float('nan')] * 2)[0]:.2f}-"
+             f"{sig.get('band_z_rms_95', [float('nan')] * 2)[1]:.2f} were they honest."]
     targets = [
         Target("false clear (zone-frames)", total["false_clear"], "<=", 0, "", "issue 18", ".0f"),
         Target("false occupied (share of the truly empty zone-frames)", fo, "<=", FALSE_OCCUPIED_MAX, "", "issue 18",
@@ -265,8 +272,12 @@ def main() -> int:
         Target("latency: worst entry (frames; unmeasured if any entry is never decided)", worst, "<=", LATENCY_MAX, "",
                "issue 18", ".0f"),
         Target("id switches in the sequences", tracks["id_switches"], "<=", 0, "", "issue 18", ".0f"),
-        Target("tracks' speed RMSE after their first second (all sequences)", speed_rmse, "<=", SPEED_RMSE_MAX, "m/s",
-               "issue 18", ".3f"),
+        Target("tracks' speed RMSE after their first second (all sequences)", tracks["speed_rmse_mps"], "<=",
+               SPEED_RMSE_MAX, "m/s", "issue 18", ".3f"),
+        Target(f"tracks' centre RMSE beyond {FAR_M:g} m, filtered over single frames'", ratio, "<=", FILTERED_RATIO_MAX,
+               "", "issue 18", ".3f"),
+        Target("track sigmas: band z RMS (a track the unit) inside its 95 % interval for honest sigmas",
+               sig.get("band_z_rms"), "in", tuple(sig.get("band_z_rms_95", (0.0, 0.0))), "", "issue 18", ".2f"),
         Target("tracking and decisions a frame", cost, "<=", COST_MAX_MS, "ms", "issue 18", ".3f"),
     ]
     print("\n".join(lines))

@@ -489,23 +489,31 @@ def _car_centres(train: dict, n_cars: int) -> np.ndarray:
     return np.array([front - sign * (k * (length + RENDER_CAR_GAP_M) + length / 2) for k in range(n_cars)])
 
 
-def track_scores(truth: list[dict], results: list[dict]) -> dict:
-    """The confirmed tracks of ``results`` against the truth's trains (frames matched by file).
+@dataclass
+class TrackErrors:
+    """What ``track_errors`` gathers from one run: per true car the track ids matched to it, the errors."""
 
-    Each confirmed track on a true train's line track is matched to the nearest true car (within
-    ``TRACK_MATCH_M``). ``id_switches``: per true car, the track ids matched to it less one, summed (0: each
-    car kept one id); ``chainage_rmse_beyond_45_m``: the matched tracks' centre error where the car is more
-    than ``FAR_M`` from the camera; ``speed_rmse_mps``: their speed error after ``SETTLE_S``; ``matched``: the
-    track-frames scored.
-    """
+    ids: dict = field(default_factory=dict)  # (train, car) -> the confirmed track ids matched to it
+    chainage: list = field(default_factory=list)  # centre errors beyond FAR_M
+    speed: list = field(default_factory=list)  # speed errors after SETTLE_S
+    paired: list = field(default_factory=list)  # (filtered, single-frame) centre errors beyond FAR_M
+    per_track: dict = field(default_factory=dict)  # track id -> [(error, sigma)] after SETTLE_S
+    matched: int = 0
+
+
+def track_errors(truth: list[dict], results: list[dict]) -> TrackErrors:
+    """The confirmed tracks of ``results`` against the truth's trains (frames matched by file): each confirmed
+    track on a true train's line track matched to the nearest true car (within ``TRACK_MATCH_M``), its errors
+    kept (``track_scores`` sums them up)."""
     by_key = {frame_key(r["source"]): r for r in results}
-    ids: dict[tuple, set] = {}
-    err_s, err_v, matched = [], [], 0
+    out = TrackErrors()
     for t in truth:
         rec = by_key.get(frame_key(t.get("file", "")))
         if rec is None:
             continue
         cam = t.get("camera_chainage_m", 0.0)
+        observed = {d.get("id"): d["observation"] for d in rec.get("detections") or () if "observation" in d}
+        settled = (t.get("time_s") or 0.0) > SETTLE_S
         for n, train in enumerate(t.get("trains") or ()):
             centres = _car_centres(train, int((t.get("scene") or {}).get("n_cars", 1)))
             for s in rec.get("tracks") or ():
@@ -514,18 +522,47 @@ def track_scores(truth: list[dict], results: list[dict]) -> dict:
                 k = int(np.argmin(np.abs(centres - s["chainage_m"])))
                 if abs(centres[k] - s["chainage_m"]) > TRACK_MATCH_M:
                     continue
-                matched += 1
-                ids.setdefault((n, k), set()).add(s["id"])
+                out.matched += 1
+                out.ids.setdefault((n, k), set()).add(s["id"])
+                error = s["chainage_m"] - centres[k]
                 if abs(centres[k] - cam) > FAR_M:
-                    err_s.append(s["chainage_m"] - centres[k])
-                if (t.get("time_s") or 0.0) > SETTLE_S:
-                    err_v.append(s["speed_mps"] - train["speed_mps"])
+                    out.chainage.append(error)
+                    o = observed.get(s["detection"]) if s["detection"] is not None else None
+                    if o is not None and o["line_track"] == train["line_track"]:
+                        out.paired.append((error, o["chainage_m"] - centres[k]))
+                if settled:
+                    out.speed.append(s["speed_mps"] - train["speed_mps"])
+                    out.per_track.setdefault(s["id"], []).append((error, s["chainage_sigma_m"]))
+    return out
+
+
+def track_scores(truth: list[dict], results: list[dict] | None = None, runs: list[TrackErrors] | None = None) -> dict:
+    """The confirmed tracks of ``results`` against the truth's trains (``track_errors``), or of several runs'
+    ``TrackErrors`` pooled (``runs``).
+
+    ``id_switches``: per true car, the track ids matched to it less one, summed (0: each car kept one id);
+    ``chainage_rmse_beyond_45_m``: the matched tracks' centre error where the car is more than ``FAR_M`` from
+    the camera; ``speed_rmse_mps``: their speed error after ``SETTLE_S``; ``matched``: the track-frames scored.
+    Filtered against single frames, beyond ``FAR_M``: on the frames where a matched track was seen as a
+    detection that carries its ``observation`` (the frame's own placing of the car's centre), the track's centre
+    error (``filtered_rmse_beyond_45_m``) and the observation's (``single_frame_rmse_beyond_45_m``), paired.
+    ``sigmas``: the tracks' chainage sigmas against their errors after ``SETTLE_S`` (``sigma_consistency``, a
+    track the unit: its errors move together from frame to frame).
+    """
+    runs = runs if runs is not None else [track_errors(truth, results)]
 
     def rms(e):
-        return round(float(np.sqrt(np.mean(np.square(e)))), 4) if e else None
-    return {"id_switches": sum(len(v) - 1 for v in ids.values()), "cars": len(ids), "matched": matched,
-            "chainage_rmse_beyond_45_m": rms(err_s), "chainage_samples": len(err_s), "speed_rmse_mps": rms(err_v),
-            "speed_samples": len(err_v)}
+        return round(float(np.sqrt(np.mean(np.square(e)))), 4) if len(e) else None
+    pairs = np.array([p for r in runs for p in r.paired]).reshape(-1, 2)
+    tracks = [v for r in runs for v in r.per_track.values()]
+    chainage, speed = [e for r in runs for e in r.chainage], [e for r in runs for e in r.speed]
+    return {"id_switches": sum(len(v) - 1 for r in runs for v in r.ids.values()), "cars": sum(len(r.ids) for r in runs),
+            "matched": sum(r.matched for r in runs), "chainage_rmse_beyond_45_m": rms(chainage),
+            "chainage_samples": len(chainage), "speed_rmse_mps": rms(speed), "speed_samples": len(speed),
+            "filtered_rmse_beyond_45_m": rms(pairs[:, 0]), "single_frame_rmse_beyond_45_m": rms(pairs[:, 1]),
+            "paired_samples": len(pairs),
+            "sigmas": sigma_consistency([np.array([e for e, _ in v]) for v in tracks],
+                                        [np.array([g for _, g in v]) for v in tracks])}
 
 
 def zone_scores(truth: list[dict], results: list[dict]) -> dict:

@@ -45,6 +45,8 @@ _DETECTION = _obj(
      "windows": _obj({"runs": _INT0}, {"width_m": _NONNEG, "pitch_m": _NONNEG, "count": _INT0, "length_m": _NONNEG}),
      "out_of_view": {"type": "array", "maxItems": 2, "items": {"enum": ["left", "right"]}},
      "stock_confidence": {"type": "number", "minimum": 0, "maximum": 1},
+     "observation": _obj({"line_track": {"type": "string"}, "chainage_m": _NUM, "chainage_sigma_m": _NONNEG,
+                          "whole": {"type": "boolean"}, "anchored": {"type": "boolean"}}),
      "candidates": {"type": "array", "items": _obj({"stock": {"type": "string"}, "range_m": _POS,
                                                     "score": {"type": "number", "minimum": 0, "maximum": 1}})}})
 _UNRANGED = _obj({"id": _INT0, "score": _NONNEG, "polygon": _POLYGON, "reason": {"type": "string"}})

@@ -161,6 +161,20 @@ def observations(dets: list[dict], sides, stocks: dict) -> list:
     return [o for o in found if o is not None]
 
 
+def mark_observed(dets: list[dict], obs: list) -> None:
+    """Each detection given its observation (``observation``: the car's centre on a line track as this frame
+    alone places it, the evidence the tracks filter), or none where it gave none."""
+    by_id = {o.det_id: o for o in obs}
+    for d in dets:
+        o = by_id.get(d.get("id"))
+        if o is None:
+            d.pop("observation", None)
+        else:
+            d["observation"] = {"line_track": o.track_id, "chainage_m": round(o.s_m, 3),
+                                "chainage_sigma_m": round(o.s_sigma_m, 3), "whole": bool(o.whole),
+                                "anchored": bool(o.anchored)}
+
+
 def _frame_time(fr, fps: float | None) -> float | None:
     """A frame's time: its own (a video's, a live source's), or its index over ``--fps``, or None."""
     return fr.time_s if fr.time_s is not None else (fr.index / fps if fps else None)
@@ -312,6 +326,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                 else:
                     # the tracks live on in the ground frame; a frame without the camera's place observes nothing
                     obs = observations(dets, place, stocks) if place is not None else []
+                    mark_observed(dets, obs)
                     live_tracks = tracker.update(time_s, obs)
                     extra["tracks"] = [_track_state(t, place) if place is not None else t.state() for t in live_tracks]
                     track_ids.update(t["id"] for t in extra["tracks"] if t["confirmed"])

@@ -14,7 +14,8 @@ frame and the ones before it only):
   method on their Mahalanobis distance, gated at ``gate_sigmas``, each track on its own line
   track (an observation that may be on several, where tracks merge at a switch, offers its
   chainage on each); what matches nothing starts a tentative track on its most probable one;
-- a track is confirmed after ``confirm_hits`` hits within ``confirm_frames`` frames (until
+- a track is confirmed after ``confirm_hits`` hits within ``confirm_frames`` frames by bands that
+  place a car (``Observation.anchored``: a part of one seen anywhere along it starts and confirms none; until
   then its evidence may make a zone unknown, never clear), survives frames unseen (a
   pillar, a glare frame) with its id, and ends ``max_unseen_s`` after it was last seen;
 - its stock is decided over its whole life: each observation's candidate scores add to the
@@ -180,8 +181,9 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
                                           <= (1.0 + CAR_LENGTH_TOL) * band_length_m + ends_m[i])
         whole = not cut and one_car
         centre, centre_sigma, anchored = float((lo[i] + hi[i]) / 2), float(s_sigma[i]), True
-        if whole and band_length_m:  # shorter or longer than the car's band: an end lost or grown, which unknown
-            centre_sigma = float(np.hypot(centre_sigma, abs(length - band_length_m) / 2))
+        if whole and band_length_m:  # shorter or longer than the car's band: the miss lies at one end or the other
+            # or split between them, which unknown: the centre anywhere within half of it (uniform)
+            centre_sigma = float(np.hypot(centre_sigma, abs(length - band_length_m) / (2 * np.sqrt(3.0))))
         if not whole and band_length_m:
             seen_end = _seen_end(s[i][on[i]], cut, band_length_m)
             if seen_end is None:  # both ends cut, or neither by the frame (an occluder): anywhere along the car

@@ -325,8 +325,16 @@ def test_track_scores_match_confirmed_tracks_to_true_cars_and_count_id_switches_
                   {"id": 4, "confirmed": False, "line_track": "T2", "chainage_m": centres[1], "speed_mps": 0.0},
                   {"id": 5, "confirmed": True, "line_track": "T1", "chainage_m": centres[1], "speed_mps": 0.0},
                   {"id": 6, "confirmed": True, "line_track": "T2", "chainage_m": centres[0] + 20.0, "speed_mps": 0.0}]
-        results.append({"source": f"/r/f{k}.jpg", "tracks": tracks})
+        # track 1 seen as detection 7 in even frames, which placed the car 2 m ahead (T1's observation is not its)
+        dets = [{"id": 7, "observation": {"line_track": "T2", "chainage_m": centres[0] + 2.0}}] if k % 2 == 0 else []
+        tracks = [{**x, "chainage_sigma_m": 0.5, "detection": 7 if x["id"] == 1 and k % 2 == 0 else None} for x in tracks]
+        results.append({"source": f"/r/f{k}.jpg", "tracks": tracks, "detections": dets})
     sc = track_scores(truth, results)
+    # filtered against the single frames that placed the car, paired on the 15 frames track 1 was seen
+    assert sc["paired_samples"] == 15 and sc["filtered_rmse_beyond_45_m"] == pytest.approx(0.5)
+    assert sc["single_frame_rmse_beyond_45_m"] == pytest.approx(2.0)
+    # the sigmas, a track the unit: track 1 z = 0.5 / 0.5, tracks 2 and 3 z = 0 (after the first second)
+    assert sc["sigmas"]["bands"] == 3 and sc["sigmas"]["band_z_rms"] == pytest.approx(np.sqrt(1 / 3))
     assert sc["id_switches"] == 1 and sc["cars"] == 2 and sc["matched"] == 60
     # beyond 45 m along the track: car 0 until its centre passes 45 m (t < 5.5 s: all 30 frames), car 1 while
     # 77.2 - 10 t > 45 (t < 3.22 s: all 30); errors 0.5 and 0
@@ -563,14 +571,15 @@ def test_bands_that_place_no_car_neither_start_nor_confirm_a_track():
     assert t.confirmed and len(t.hits) == 9 and len(t.placed) == 4
 
 
-def test_a_whole_band_shorter_than_its_cars_has_its_centre_to_half_the_shortfall():
+def test_a_whole_band_shorter_than_its_cars_has_its_centre_anywhere_within_half_the_shortfall():
     # 16.8 m of an 18 m band seen, both ends a window's edge: which end lost the 1.2 m is unknown
     length = 16.8
     short = observe(detection(80.0, lo=80.0 - length / 2, hi=80.0 + length / 2) | {"windows": {"length_m": length}},
                     SIDES, BAND_M)
     full = observe(detection(80.0), SIDES, BAND_M)
     assert short.whole and short.s_m == pytest.approx(80.0, abs=0.05)
-    assert short.s_sigma_m**2 - full.s_sigma_m**2 == pytest.approx(((BAND_M - length) / 2) ** 2, rel=0.02)
+    # the miss at one end, the other or split: the centre uniform within half of it
+    assert short.s_sigma_m**2 - full.s_sigma_m**2 == pytest.approx((BAND_M - length) ** 2 / 12, rel=0.02)
 
 
 def test_the_trackers_prediction_is_the_motion_models():
