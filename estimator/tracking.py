@@ -15,7 +15,7 @@ frame and the ones before it only):
   track (an observation that may be on several, where tracks merge at a switch, offers its
   chainage on each); what matches nothing starts a tentative track on its most probable one;
 - a track is confirmed after ``confirm_hits`` hits within ``confirm_frames`` frames by bands that
-  place a car (``Observation.anchored``: a part of one seen anywhere along it starts and confirms none; until
+  place a car (``Observation.anchored``: a part of one seen anywhere along it confirms nothing; until
   then its evidence may make a zone unknown, never clear), survives frames unseen (a
   pillar, a glare frame) with its id, and ends ``max_unseen_s`` after it was last seen;
 - its stock is decided over its whole life: each observation's candidate scores add to the
@@ -402,9 +402,8 @@ class Tracker:
                 if cost[a, b] <= gate:
                     self._correct(self.tracks[a], observations[b], time_s)
                     unmatched.remove(b)
-        for i in unmatched:  # a band that places no car (a part of one, cut at both ends) starts no track
-            if observations[i].anchored:
-                self._start(observations[i], time_s)
+        for i in unmatched:  # (one that places no car starts a track it cannot confirm: its zones stay unknown)
+            self._start(observations[i], time_s)
         self._move_with_trains()
         s = self.settings
         for t in self.tracks:

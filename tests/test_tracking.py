@@ -558,17 +558,18 @@ def test_a_band_seen_at_both_ends_with_its_middle_hidden_is_whole_from_its_feet(
     assert not part.whole and not part.anchored and part.s_sigma_m > BAND_M / 2 - 0.01
 
 
-def test_bands_that_place_no_car_neither_start_nor_confirm_a_track():
+def test_bands_that_place_no_car_confirm_no_track():
     tr = Tracker()
-    for k in range(6):  # a part of a car, neither end cut, seen frame after frame: no track
-        assert tr.update(k / FPS, [observe(detection(80.0, lo=76.0, hi=84.0), SIDES, BAND_M)]) == []
-    (t,) = tr.update(6 / FPS, [observe(detection(80.0), SIDES, BAND_M)])  # a whole band starts one
+    for k in range(6):  # a part of a car, neither end cut, seen frame after frame: a track, never confirmed
+        (t,) = tr.update(k / FPS, [observe(detection(80.0, lo=76.0, hi=84.0), SIDES, BAND_M)])
+        assert not t.confirmed and t.placed == [] and len(t.hits) == k + 1
+    (t,) = tr.update(6 / FPS, [observe(detection(80.0), SIDES, BAND_M)])  # a whole band: one placing hit
     for k in range(7, 12):  # parts of it after that update it but confirm nothing
         (t,) = tr.update(k / FPS, [observe(detection(80.0, lo=76.0, hi=84.0), SIDES, BAND_M)])
         assert not t.confirmed and t.detection == 0
     for k in range(12, 15):  # three more whole bands within confirm_frames: confirmed
         (t,) = tr.update(k / FPS, [observe(detection(80.0), SIDES, BAND_M)])
-    assert t.confirmed and len(t.hits) == 9 and len(t.placed) == 4
+    assert t.confirmed and len(t.hits) == 15 and len(t.placed) == 4
 
 
 def test_a_whole_band_shorter_than_its_cars_has_its_centre_anywhere_within_half_the_shortfall():
