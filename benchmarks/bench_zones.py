@@ -48,7 +48,7 @@ from targets import Target, add_readme_flag, finish  # noqa: E402
 from calib.config.files import load_line  # noqa: E402
 from calib.config.schema import Mounting  # noqa: E402
 from estimator.bandgeometry import Calibration  # noqa: E402
-from estimator.evaluate import FAR_M, track_errors, track_scores, zone_scores  # noqa: E402
+from estimator.evaluate import FAR_M, TRANSITION_S, WARM_UP_S, track_errors, track_scores, zone_scores  # noqa: E402
 from estimator.learned import SHIPPED_MODEL_DIR, ModelSegmenter  # noqa: E402
 from estimator.pipeline import Estimator, EstimatorSettings  # noqa: E402
 from estimator.runner import mark_observed, observations, run_frames  # noqa: E402
@@ -217,7 +217,7 @@ def main() -> int:
     runs, rows, per_zone = [], [], {}
     total = {"zone_frames": 0, "false_clear": 0, "false_occupied": 0, "not_occupied": 0, "unknown_while_visible": 0,
              "visible_empty": 0}
-    entries, track_runs = [], []
+    entries, track_runs, phases = [], [], {}
     for d in dirs:
         if args.replay and (d / "records.jsonl").exists():  # (a sequence without records yet is ranged)
             truth = [json.loads(x) for x in (d / "truth.jsonl").read_text().splitlines()]
@@ -230,6 +230,8 @@ def main() -> int:
         for k in total:
             total[k] += sc[k]
         entries += sc["entries"]
+        for k, n in sc["unknown_while_visible_by_phase"].items():
+            phases[k] = phases.get(k, 0) + n
         track_runs.append(track_errors(truth, recs))
         tf = track_scores(truth, runs=track_runs[-1:])
         rows.append(f"| {d.name} | {len(truth)} | {sc['decisions']['occupied']} / {sc['decisions']['clear']} / "
@@ -258,6 +260,11 @@ def main() -> int:
              *[f"| {z} | {c['occupied']} | {c['clear']} | {c['unknown']} |" for z, c in per_zone.items()], "",
              f"Tracking and zone decisions: {cost:.3f} ms a frame (replayed, median of 3 passes). "
              f"Entries never decided occupied: {sum(x is None for x in lat)} of {len(lat)}.", "",
+             f"Unknown while visible, by when ({WARM_UP_S:g} s warm-up, {TRANSITION_S:g} s about a true entry or "
+             f"exit): warm-up {phases['warm_up']}, before an entry {phases['before_entry']}, after an exit "
+             f"{phases['after_exit']}, steady {phases['steady']} of {phases['steady_frames']} steady visible empty "
+             "zone-frames. Every sequence starts the product afresh and runs three cars past in 8 s: the rate is "
+             "the transitions' (fail-safe margins), not a steady state's.", "",
              f"Tracks beyond {FAR_M:g} m, on the {tracks['paired_samples']} frames a matched track was seen: centre "
              f"RMSE {filtered} m filtered against {single} m of the frames' own observations. Track sigmas "
              f"(chainage, after the first second, a track the unit): band z RMS {sig.get('band_z_rms', float('nan')):.2f} "

@@ -571,6 +571,8 @@ def zone_scores(truth: list[dict], results: list[dict]) -> dict:
     - ``false_clear``: decided clear while the zone is occupied or not wholly visible (target 0);
     - ``false_occupied_rate``: decided occupied, of the zone-frames truly not occupied;
     - ``unknown_while_visible_rate``: decided unknown, of the zone-frames truly visible and not occupied;
+      ``unknown_while_visible_by_phase`` says when they fall (``_unknown_phases``: the run's warm-up, just
+      before an entry or after an exit, or steady);
     - ``entries``: each time a zone turns truly occupied while a band of the train can be ranged (a
       rangeable instance in the frame), the frames until it is decided occupied (``latency_frames``,
       None when it never is while the train is in it);
@@ -612,11 +614,48 @@ def zone_scores(truth: list[dict], results: list[dict]) -> dict:
                 entry["_n"] += 1
     for e in out["entries"]:
         e.pop("_n", None)
+    out["unknown_while_visible_by_phase"] = _unknown_phases(truth, by_key)
     out["false_occupied_rate"] = _share(out["false_occupied"], out["not_occupied"])
     out["unknown_while_visible_rate"] = _share(out["unknown_while_visible"], out["visible_empty"])
     lat = [e["latency_frames"] for e in out["entries"]]
     out["entries_detected"] = sum(x is not None for x in lat)
     out["latency_frames_max"] = max((x for x in lat if x is not None), default=None)
+    return out
+
+
+WARM_UP_S = 1.0  # a run's first second: its tracks are tentative, its zones' clear runs not yet counted
+TRANSITION_S = 0.3  # a zone-frame this near a true entry or exit is a transition's (a footprint's margins)
+
+
+def _unknown_phases(truth: list[dict], by_key: dict) -> dict:
+    """The visible empty zone-frames decided unknown, by when they fall: in the run's first ``WARM_UP_S``
+    (``warm_up``), within ``TRANSITION_S`` before a true entry (``before_entry``) or after a true exit
+    (``after_exit``), or none of these (``steady``, of ``steady_frames`` visible empty ones)."""
+    out = {"warm_up": 0, "before_entry": 0, "after_exit": 0, "steady": 0, "steady_frames": 0}
+    t0 = next((t["time_s"] for t in truth if t.get("time_s") is not None), 0.0)
+    occupied_at: dict[str, list[float]] = {}
+    for t in truth:
+        for z in t.get("zones") or ():
+            if z["occupied"]:
+                occupied_at.setdefault(z["zone"], []).append(t.get("time_s") or 0.0)
+    for t in truth:
+        rec = by_key.get(frame_key(t.get("file", "")))
+        decided = {z["zone"]: z["state"] for z in (rec or {}).get("zones") or ()}
+        now = t.get("time_s") or 0.0
+        for z in t.get("zones") or ():
+            if z["occupied"] or not z["visible"]:
+                continue
+            unknown = decided.get(z["zone"], "unknown") == "unknown"
+            times = np.array(occupied_at.get(z["zone"], ()))
+            if now - t0 < WARM_UP_S - 1e-9:
+                out["warm_up"] += unknown
+            elif np.any((times > now) & (times - now <= TRANSITION_S + 1e-9)):
+                out["before_entry"] += unknown
+            elif np.any((times < now) & (now - times <= TRANSITION_S + 1e-9)):
+                out["after_exit"] += unknown
+            else:
+                out["steady"] += unknown
+                out["steady_frames"] += 1
     return out
 
 

@@ -210,6 +210,23 @@ def test_zone_scores_count_false_clears_false_occupancy_unknowns_and_each_entrys
     assert sc["decisions"] == {"occupied": 3, "clear": 2, "unknown": 4} and sc["zone_frames"] == 9
 
 
+def test_unknown_while_visible_is_told_by_when_it_falls_warm_up_transitions_or_steady():
+    from estimator.evaluate import TRANSITION_S, WARM_UP_S, zone_scores
+
+    fps = 10.0
+    # 4 s at 10 frames/s: occupied 2.0-2.5 s, visible throughout; decided unknown everywhere but at 1.5 s
+    occupied = [2.0 <= k / fps <= 2.5 for k in range(40)]
+    truth = [{"file": f"f{k}.jpg", "time_s": k / fps, "zones": [{"zone": "Z", "occupied": occ, "visible": True}]}
+             for k, occ in enumerate(occupied)]
+    results = [{"source": f"/x/f{k}.jpg", "zones": [{"zone": "Z", "state": "clear" if k == 15 else "unknown"}]}
+               for k in range(40)]
+    ph = zone_scores(truth, results)["unknown_while_visible_by_phase"]
+    assert (WARM_UP_S, TRANSITION_S) == (1.0, 0.3)
+    # warm-up: 0.0-0.9 s (10 frames); before the entry at 2.0 s: 1.7-1.9 (3); after the exit at 2.5 s: 2.6-2.8 (3);
+    # steady: 1.0-1.6 and 2.9-3.9 (18 frames, 17 of them unknown: 1.5 s was clear)
+    assert ph == {"warm_up": 10, "before_entry": 3, "after_exit": 3, "steady": 17, "steady_frames": 18}
+
+
 def test_segments_cross_a_polygon_where_they_pass_an_edge_and_a_body_overlaps_where_either_side_is_inside():
     from calib.track_geometry import body_in_polygon, segments_cross
 
