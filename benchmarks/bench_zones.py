@@ -21,7 +21,12 @@ against the geometric truth (``estimator.evaluate.zone_scores``). Targets:
 
 Tracks (``estimator.evaluate.track_scores``, as ``estimate eval`` scores them): per sequence, the confirmed
 track ids matched to each true car (a switch: more than one; target 0), the speed RMSE after the first
-second (target, over all sequences: at most 0.3 m/s).
+second (target, over all sequences: at most 0.3 m/s); beyond 45 m, on the frames a matched track was seen,
+its centre RMSE filtered against the frame's own observation's (target: at most half); the tracks' chainage
+sigmas against their errors, a track the unit (target: band z RMS inside its 95 % interval for honest sigmas).
+
+Unknown while visible is also told by when it falls (``unknown_while_visible_by_phase``): the run's first
+second, 0.3 s before a true entry or after an exit, or steady; not a target, the reading of the one above.
 
 The example line's own zones are scored too: from T1:0 neither can be cleared (the
 crossover leaves the camera's track ahead: end on), so they test that nothing calls them
