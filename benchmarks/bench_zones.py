@@ -207,6 +207,15 @@ def _replay_ms(line_path: Path, runs: list, conditions: tuple) -> float:
     return float(np.median(passes))
 
 
+def _clearing_text(exits: list[dict]) -> str:
+    """The frames from each true exit to ``clear``: their median and worst, and the exits never cleared."""
+    n = [e["clearing_frames"] for e in exits if e["clearing_frames"] is not None]
+    if not n:
+        return "none decided clear"
+    return (f"median {float(np.median(n)):g} frames, worst {max(n)} ({max(n) / FPS:.2f} s at {FPS:g} frames/s), "
+            f"{len(exits) - len(n)} not cleared before the zone was entered again, left the view or the sequence ended")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", type=Path, default=SHIPPED_MODEL_DIR)
@@ -222,7 +231,7 @@ def main() -> int:
     runs, rows, per_zone = [], [], {}
     total = {"zone_frames": 0, "false_clear": 0, "false_occupied": 0, "not_occupied": 0, "unknown_while_visible": 0,
              "visible_empty": 0}
-    entries, track_runs, phases = [], [], {}
+    entries, track_runs, phases, exits = [], [], {}, []
     for d in dirs:
         if args.replay and (d / "records.jsonl").exists():  # (a sequence without records yet is ranged)
             truth = [json.loads(x) for x in (d / "truth.jsonl").read_text().splitlines()]
@@ -235,6 +244,7 @@ def main() -> int:
         for k in total:
             total[k] += sc[k]
         entries += sc["entries"]
+        exits += sc["exits"]
         for k, n in sc["unknown_while_visible_by_phase"].items():
             phases[k] = phases.get(k, 0) + n
         track_runs.append(track_errors(truth, recs))
@@ -269,7 +279,8 @@ def main() -> int:
              f"exit): warm-up {phases['warm_up']}, before an entry {phases['before_entry']}, after an exit "
              f"{phases['after_exit']}, steady {phases['steady']} of {phases['steady_frames']} steady visible empty "
              "zone-frames. Every sequence starts the product afresh and runs three cars past in 8 s: the rate is "
-             "the transitions' (fail-safe margins), not a steady state's.", "",
+             "the transitions' (fail-safe margins), not a steady state's. Clearing after a true exit from the "
+             f"wholly visible zone ({len(exits)} exits): {_clearing_text(exits)}.", "",
              f"Tracks beyond {FAR_M:g} m, on the {tracks['paired_samples']} frames a matched track was seen: centre "
              f"RMSE {filtered} m filtered against {single} m of the frames' own observations. Track sigmas "
              f"(chainage, after the first second, a track the unit): band z RMS {sig.get('band_z_rms', float('nan')):.2f} "

@@ -572,7 +572,8 @@ def zone_scores(truth: list[dict], results: list[dict]) -> dict:
     - ``false_occupied_rate``: decided occupied, of the zone-frames truly not occupied;
     - ``unknown_while_visible_rate``: decided unknown, of the zone-frames truly visible and not occupied;
       ``unknown_while_visible_by_phase`` says when they fall (``_unknown_phases``: the run's warm-up, just
-      before an entry or after an exit, or steady);
+      before an entry or after an exit, or steady); ``exits``: each true exit from a wholly visible zone
+      and the frames until it is decided clear (``_clearings``);
     - ``entries``: each time a zone turns truly occupied while a band of the train can be ranged (a
       rangeable instance in the frame), the frames until it is decided occupied (``latency_frames``,
       None when it never is while the train is in it);
@@ -615,6 +616,7 @@ def zone_scores(truth: list[dict], results: list[dict]) -> dict:
     for e in out["entries"]:
         e.pop("_n", None)
     out["unknown_while_visible_by_phase"] = _unknown_phases(truth, by_key)
+    out["exits"] = _clearings(truth, by_key)
     out["false_occupied_rate"] = _share(out["false_occupied"], out["not_occupied"])
     out["unknown_while_visible_rate"] = _share(out["unknown_while_visible"], out["visible_empty"])
     lat = [e["latency_frames"] for e in out["entries"]]
@@ -656,6 +658,33 @@ def _unknown_phases(truth: list[dict], by_key: dict) -> dict:
             else:
                 out["steady"] += unknown
                 out["steady_frames"] += 1
+    return out
+
+
+def _clearings(truth: list[dict], by_key: dict) -> list[dict]:
+    """Each time a zone turns truly empty while wholly visible: the frames until it is decided clear
+    (``clearing_frames``; None when it is not before it is occupied again, leaves the view or the run ends)."""
+    out: list[dict] = []
+    open_: dict[str, dict] = {}
+    was_occupied: dict[str, bool] = {}
+    for k, t in enumerate(truth):
+        rec = by_key.get(frame_key(t.get("file", "")))
+        decided = {z["zone"]: z["state"] for z in (rec or {}).get("zones") or ()}
+        for z in t.get("zones") or ():
+            zid = z["zone"]
+            if z["occupied"] or not z["visible"]:
+                open_.pop(zid, None)
+            elif was_occupied.get(zid) and zid not in open_:
+                open_[zid] = {"zone": zid, "frame": t.get("frame", k), "clearing_frames": None, "_n": 0}
+                out.append(open_[zid])
+            exit_ = open_.get(zid)
+            if exit_ is not None and exit_["clearing_frames"] is None:
+                if decided.get(zid) == "clear":
+                    exit_["clearing_frames"] = exit_["_n"]
+                exit_["_n"] += 1
+            was_occupied[zid] = z["occupied"]
+    for e in out:
+        e.pop("_n", None)
     return out
 
 

@@ -592,3 +592,70 @@ def test_the_trackers_prediction_is_the_motion_models():
     want = predicted(t, 0.4, 0.7)
     tr._predict(0.4)
     assert t.x.tolist() == pytest.approx(want.x.tolist()) and t.P.ravel().tolist() == pytest.approx(want.P.ravel().tolist())
+
+
+def test_a_bands_track_probabilities_and_sigmas_are_its_sides_misses_written_out():
+    from estimator.plausibility import BODY_SWAY_M
+    from estimator.tracking import observe_all
+
+    # a whole band on T2 at 191-209 m (beyond the crossover's end at 117 m: T1 and T2 may hold it), its side
+    # 1.55 m towards T1 from T2's centre line (ground y = -2.45), each sample's range sigma 1 % of its range;
+    # a body 1.4 m half wide (its sigma 0.05): its side misses T2's by 0.15 m and T1's (the camera's own track,
+    # 2.45 m away) by 1.05 m
+    det = detection(200.0, det_id=7) | {"windows": {"length_m": BAND_M}}
+    (o,) = observe_all([det], SIDES, [(BAND_M, 1.4, 0.05)])
+    x = np.linspace(191.0, 209.0, 30) - SIDES.camera.x_m
+    y = -2.45 - SIDES.camera.y_m
+    r = np.hypot(x, y)
+    # across both (straight, along ground x) tracks: |ray . normal| = |y| / r; along them x / r
+    yaw = SIDES.yaw_std_rad
+    sigma = np.sqrt(np.median(0.01 * r * abs(y) / r) ** 2 + np.median(yaw * r * x / r) ** 2 + SIDES.lateral_std_m**2
+                    + 0.05**2 + BODY_SWAY_M**2)
+    ll = {"T1": -0.5 * (1.05 / sigma) ** 2, "T2": -0.5 * (0.15 / sigma) ** 2}
+    p_t2 = 1.0 / (1.0 + np.exp(ll["T1"] - ll["T2"]))
+    assert o.det_id == 7 and o.track_id == "T2" and o.whole and o.anchored
+    assert dict(o.track_probabilities) == {"T1": round(1 - p_t2, 4), "T2": round(p_t2, 4)}
+    assert dict(o.chainages) == pytest.approx({"T1": 200.0, "T2": 200.0})
+    # the centre: the feet's midpoint; its sigma the range's along the track and the yaw's across, the ends' 0.15 m
+    s_sigma = np.sqrt(np.median(0.01 * r * x / r) ** 2 + (yaw * np.median(r * abs(y) / r)) ** 2 + 0.15**2)
+    lat_sigma = np.sqrt(np.median(0.01 * r * abs(y) / r) ** 2 + SIDES.lateral_std_m**2 + np.median(yaw * r * x / r) ** 2)
+    assert o.s_m == pytest.approx(200.0) and o.s_sigma_m == pytest.approx(s_sigma, rel=1e-9)
+    assert o.lateral_m == pytest.approx(1.55) and o.lateral_sigma_m == pytest.approx(lat_sigma, rel=1e-9)
+
+
+def test_a_frames_bands_observed_together_are_each_as_observed_alone():
+    from estimator.tracking import ANY_BODY, observe_all
+
+    dets = [detection(600.0, det_id=1),  # beyond every track's ends: none
+            with_columns(detection(120.0, n=20, det_id=2), 0.8) | {"windows": {"length_m": BAND_M + 1.0}},
+            in_columns(detection(80.0, lo=75.0, det_id=3), ["right"]),
+            detection(95.0, lo=92.0, hi=98.0, det_id=4),  # a part of a car: anywhere along it
+            detection(60.0, det_id=5, stock={"a": 0.6, "b": 0.4})]
+    bodies = [(BAND_M, *ANY_BODY), (BAND_M, 1.4, 0.02), (BAND_M, *ANY_BODY), (None, 1.5, 0.1), (BAND_M, 1.4, 0.02)]
+    together = observe_all(dets, SIDES, bodies)
+    alone = [observe_all([d], SIDES, [b])[0] for d, b in zip(dets, bodies)]
+    assert together[0] is None and alone[0] is None and all(o is not None for o in together[1:])
+    for t, a in zip(together[1:], alone[1:]):
+        assert (t.det_id, t.track_id, t.whole, t.anchored, t.stock_scores) == \
+            (a.det_id, a.track_id, a.whole, a.anchored, a.stock_scores)
+        assert [t.s_m, t.s_sigma_m, t.lateral_m, t.lateral_sigma_m] == \
+            pytest.approx([a.s_m, a.s_sigma_m, a.lateral_m, a.lateral_sigma_m], rel=1e-12)
+        assert t.track_probabilities == a.track_probabilities
+        assert dict(t.chainages) == pytest.approx(dict(a.chainages), rel=1e-12)
+    assert [o.det_id for o in together[1:]] == [2, 3, 4, 5] and together[2].s_m == pytest.approx(80.0, abs=0.05)
+
+
+def test_a_snapshot_is_the_track_as_it_was():
+    from estimator.tracking import CarTrack, snapshot
+
+    t = CarTrack(1, "T2", np.array([50.0, -8.0]), np.array([[0.3, 0.1], [0.1, 0.2]]), 1.5, 0.01, 2.0, [4, 5], [5],
+                 stock_loglik={"a": -1.0}, line_track_loglik={"T2": -0.5}, confirmed=True, detection=3)
+    s = snapshot(t)
+    t.x[0], t.P[0, 0] = 0.0, 9.0
+    t.hits.append(6)
+    t.placed.append(6)
+    t.stock_loglik["a"], t.line_track_loglik["T2"] = 0.0, 0.0
+    assert s.x.tolist() == [50.0, -8.0] and s.P.tolist() == [[0.3, 0.1], [0.1, 0.2]]
+    assert s.hits == [4, 5] and s.placed == [5] and s.stock_loglik == {"a": -1.0} and s.line_track_loglik == {"T2": -0.5}
+    assert (s.track_id, s.line_track, s.lateral_m, s.lateral_var, s.last_seen_s, s.confirmed, s.detection) == \
+        (1, "T2", 1.5, 0.01, 2.0, True, 3)

@@ -227,6 +227,22 @@ def test_unknown_while_visible_is_told_by_when_it_falls_warm_up_transitions_or_s
     assert ph == {"warm_up": 10, "before_entry": 3, "after_exit": 3, "steady": 17, "steady_frames": 18}
 
 
+def test_each_exit_from_a_visible_zone_counts_the_frames_until_it_is_decided_clear():
+    from estimator.evaluate import zone_scores
+
+    # occupied 2-3 and 7; exits at 4 (clear from 6: 2 frames) and at 8 (the run ends unknown: never)
+    occupied = [False, False, True, True, False, False, False, True, False, False]
+    decided = ["clear", "clear", "occupied", "occupied", "occupied", "unknown", "clear", "occupied", "unknown", "unknown"]
+    truth = [{"file": f"f{k}.jpg", "frame": k, "zones": [{"zone": "Z", "occupied": occ, "visible": True}]}
+             for k, occ in enumerate(occupied)]
+    results = [{"source": f"/x/f{k}.jpg", "zones": [{"zone": "Z", "state": st}]} for k, st in enumerate(decided)]
+    assert zone_scores(truth, results)["exits"] == [{"zone": "Z", "frame": 4, "clearing_frames": 2},
+                                                    {"zone": "Z", "frame": 8, "clearing_frames": None}]
+    # an exit out of view is none (nothing to clear while not wholly visible)
+    hidden = [{**t, "zones": [{**t["zones"][0], "visible": k < 4}]} for k, t in enumerate(truth)]
+    assert zone_scores(hidden, results)["exits"] == []
+
+
 def test_segments_cross_a_polygon_where_they_pass_an_edge_and_a_body_overlaps_where_either_side_is_inside():
     from calib.track_geometry import body_in_polygon, segments_cross
 
