@@ -834,11 +834,20 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         'rows.append({"line": n, **{k: float("NAN") if v is None else _number(v, str(path), n, k)':
             "float('NAN') is NaN as float('nan') is",
     },
-    # calib/track_geometry.py's straight fast path in nearest
-    "calib.track_geometry.xǁTrackPathǁnearest": {
-        "if len(self.pieces) == 1 and abs(self.pieces[0][1]) <= 1e-12:  # one straight piece: a projection":
-            _MEASURE_ZERO,
-        "return t + self.chainage0_m, -(px - fx) * s_ + (py - fy) * c, h0 - 0.0 * t":
-            "adding or taking 0.0 * t gives h0 at every point all the same",
+    "estimator.tracking.x_observe_all": {
+        "half, half_sigma = (np.array([b[k] for b in bodies], None) for k in (1, 2))":
+            "the bodies' half widths and sigmas are floats (stocks' and ANY_BODY's): float64 with or without the dtype",
+        "half, half_sigma = (np.array([b[k] for b in bodies], ) for k in (1, 2))":
+            "the bodies' half widths and sigmas are floats (stocks' and ANY_BODY's): float64 with or without the dtype",
+    },
+    "estimator.tracking.x__medians": {
+        "a = np.sort(np.where(mask, a, np.inf), )": "np.sort sorts along the last axis by default",
+        "flat = a.reshape(-2, a.shape[-1])": _RESHAPE.replace("reshape(-2, 2)", "reshape(-2, n)"),
+    },
+    "estimator.tracking.x__column_m": {
+        "return np.where(ok, np.abs(s[rows, inner] - s[rows, end]) / np.where(ok, du, 2.0), 0.0)":
+            "the placeholder divisor is read only where the result is replaced by 0",
+        "ok = on[rows, inner] & (du >= 0)  # (NaN columns compare false)":
+            "a band's samples are distinct image columns (one per column): du is never 0, only NaN or positive",
     },
 }

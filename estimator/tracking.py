@@ -127,7 +127,7 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
     S, LAT, H, MISS = (np.stack([getattr(f, k) for _, f in found]) for k in ("chainage_m", "lateral_m", "heading_rad",
                                                                             "miss_m"))
     ON = np.stack([f.on for _, f in found]) & valid
-    held = ON.any(axis=-1) & (ON.sum(axis=-1) >= MIN_ON_TRACK * valid.sum(axis=-1))  # (tracks, bands)
+    held = ON.sum(axis=-1) >= MIN_ON_TRACK * valid.sum(axis=-1)  # (tracks, bands; a band has a sample at least)
     sin_h, cos_h = np.sin(H), np.cos(H)
     ACROSS = np.abs(ray[..., 0] * -sin_h + ray[..., 1] * cos_h)
     along = np.sqrt(np.maximum(1.0 - ACROSS**2, 0.0))

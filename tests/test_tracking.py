@@ -195,6 +195,11 @@ def test_a_band_straddling_a_tracks_end_is_on_it_when_half_its_feet_are():
     # T2 ends at chainage 400
     assert observe(detection(395.0), SIDES, BAND_M).track_id == "T2"  # 386-404: most feet on T2
     assert observe(detection(412.0), SIDES, BAND_M) is None  # 403-421: all beyond
+    # 30 feet a metre apart, exactly half of them inside the ends (T1's and T2's at 400 m, less 0.01): on; one fewer: not
+    end = 400.0 - 0.01
+    half = observe(detection(0.0, lo=end - 14.5, hi=end + 14.5), SIDES, BAND_M)
+    assert half is not None and half.track_id == "T2"
+    assert observe(detection(0.0, lo=end - 13.5, hi=end + 15.5), SIDES, BAND_M) is None
 
 
 def test_two_tracks_that_have_become_one_cars_go_on_as_the_older_one():
@@ -431,6 +436,12 @@ def test_occluded_ends_judge_both_ends_from_wherever_the_camera_stands():
     assert occluded_ends(ray, r, sides(at_ray(77.0, 40.0))) == ["right"]
     long_ray, long_r = rays(60.0, 100.0)
     assert occluded_ends(long_ray, long_r, sides(at_ray(80.0, 40.0, towards=+1.0, beyond_m=0.02))) == []
+    # each occluder judged on its own: one behind the camera beside one that borders the end; occluders of
+    # different corner counts together
+    assert occluded_ends(ray, r, sides(behind, at_ray(75.0, 40.0))) == ["right"]
+    assert occluded_ends(ray, r, sides(at_ray(75.0, 40.0), behind)) == ["right"]
+    triangle = at_ray(75.0, 40.0)[:3]
+    assert occluded_ends(ray, r, sides(triangle, far)) == ["left", "right"]
     # two samples are a band with two ends
     ray2, r2 = rays(75.0, 89.0, n=2)
     assert occluded_ends(ray2, r2, sides(at_ray(75.0, 40.0))) == ["right"]
@@ -659,3 +670,32 @@ def test_a_snapshot_is_the_track_as_it_was():
     assert s.hits == [4, 5] and s.placed == [5] and s.stock_loglik == {"a": -1.0} and s.line_track_loglik == {"T2": -0.5}
     assert (s.track_id, s.line_track, s.lateral_m, s.lateral_var, s.last_seen_s, s.confirmed, s.detection) == \
         (1, "T2", 1.5, 0.01, 2.0, True, 3)
+
+
+def test_an_observation_does_not_depend_on_where_the_ground_frame_is_put():
+    import dataclasses
+
+    from calib.track_geometry import CameraOnTrack, TrackPath
+    from estimator.tracking import observe_all
+
+    # the line and the camera turned by 35 deg and moved: a detection (level frame, camera-relative) is the same
+    # observation (chainages, offsets, sigmas, probabilities), through the crossover's arcs too
+    a, t = np.radians(35.0), np.array([120.0, -40.0])
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+
+    def moved(p: TrackPath) -> TrackPath:
+        x0, y0 = rot @ np.array([p.x0_m, p.y0_m]) + t
+        return TrackPath(float(x0), float(y0), p.heading0_rad + a, p.chainage0_m, p.pieces)
+    cx, cy = rot @ np.array([SIDES.camera.x_m, SIDES.camera.y_m]) + t
+    turned = dataclasses.replace(SIDES, camera=CameraOnTrack(float(cx), float(cy), SIDES.camera.heading_rad + a),
+                                 tracks=tuple((k, moved(p)) for k, p in SIDES.tracks))
+    dets = [detection(80.0, det_id=1), detection(100.0, lo=94.0, hi=99.0, det_id=2),
+            in_columns(detection(80.0, lo=75.0, det_id=3), ["right"]), with_columns(detection(200.0, det_id=4), 0.6)]
+    bodies = [(BAND_M, 1.4, 0.05)] * len(dets)
+    for here, there in zip(observe_all(dets, SIDES, bodies), observe_all(dets, turned, bodies)):
+        assert (here.track_id, here.whole, here.anchored) == (there.track_id, there.whole, there.anchored)
+        assert [here.s_m, here.s_sigma_m, here.lateral_m, here.lateral_sigma_m] == \
+            pytest.approx([there.s_m, there.s_sigma_m, there.lateral_m, there.lateral_sigma_m], rel=1e-6, abs=1e-6)
+        assert dict(here.track_probabilities) == pytest.approx(dict(there.track_probabilities), abs=2e-4)
+        assert dict(here.chainages) == pytest.approx(dict(there.chainages), abs=1e-5)
+    assert len({o.track_id for o in observe_all(dets, SIDES, bodies)}) >= 1
