@@ -840,6 +840,44 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         "half, half_sigma = (np.array([b[k] for b in bodies], ) for k in (1, 2))":
             "the bodies' half widths and sigmas are floats (stocks' and ANY_BODY's): float64 with or without the dtype",
     },
+    "calib.track_geometry.xǁTrackPathǁfeet": {
+        "px = np.asarray(x_m, None)": "ground points are floats: float64 with or without the dtype",
+        "px = np.asarray(x_m, )": "ground points are floats: float64 with or without the dtype",
+        "py = np.asarray(y_m, None)": "ground points are floats: float64 with or without the dtype",
+        "py = np.asarray(y_m, )": "ground points are floats: float64 with or without the dtype",
+        "swept = ((a - a0) * math.copysign(1.0, k) + np.pi) % (2 * np.pi) + np.pi":
+            "a whole turn more or less: the next line takes the angle modulo a turn",
+        "swept = ((a - a0) * math.copysign(1.0, k) - np.pi) % (2 * np.pi) - np.pi":
+            "a whole turn more or less: the next line takes the angle modulo a turn",
+        "swept = ((a - a0) / math.copysign(1.0, k) + np.pi) % (2 * np.pi) - np.pi":
+            "dividing by +-1 is multiplying by it",
+        "if abs(k) <= 1e-12:  # a straight piece: a projection": _MEASURE_ZERO,
+        "past = swept >= span": "at the arc's end exactly both branches give its end",
+        "better = here[0] <= best[0]": "a tie is a joint of two pieces: both give the same foot (the path is continuous)",
+    },
+    "calib.track_geometry.x_segments_cross": {
+        "p0 = np.asarray(p0, None)": "points are floats: float64 with or without the dtype",
+        "p0 = np.asarray(p0, )": "points are floats: float64 with or without the dtype",
+        "p1 = np.asarray(p1, None).reshape(-1, 2)": "points are floats: float64 with or without the dtype",
+        "p1 = np.asarray(p1, ).reshape(-1, 2)": "points are floats: float64 with or without the dtype",
+        "p1 = np.asarray(p1, np.float64).reshape(-2, 2)": _RESHAPE,
+        "poly = np.asarray(polygon, None)": "points are floats: float64 with or without the dtype",
+        "poly = np.asarray(polygon, )": "points are floats: float64 with or without the dtype",
+        "a, e = poly, np.roll(poly, +1, axis=0) - poly  # each edge's start and direction":
+            "the same edges walked the other way round: whether a segment meets an edge does not depend on its direction",
+        "for k in range(0, CHUNK):": "the chunks past the points are empty: the same answer, slower",
+        "for k in range(0, len(p1), ):": "overlapping chunks write the same answers again: the same answer, slower",
+        'with np.errstate(divide=None, invalid="ignore"):': "floating-point warnings only: the values are the same",
+        'with np.errstate(divide="ignore", invalid=None):': "floating-point warnings only: the values are the same",
+        'with np.errstate(invalid="ignore"):': "floating-point warnings only: the values are the same",
+        'with np.errstate(divide="ignore", ):': "floating-point warnings only: the values are the same",
+        "hit[k:k + CHUNK] = np.any((np.abs(den) >= 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1), axis=1)":
+            _MEASURE_ZERO,
+        "hit[k:k + CHUNK] = np.any((np.abs(den) > 1e-12) & (t >= 0) & (t <= 1) & (u > 0) & (u <= 1), axis=1)":
+            "a polygon is closed: a corner that starts one edge (u = 0) ends the one before (u = 1), which still counts",
+        "hit[k:k + CHUNK] = np.any((np.abs(den) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u < 1), axis=1)":
+            "a polygon is closed: a corner that ends one edge (u = 1) starts the next (u = 0), which still counts",
+    },
     "estimator.tracking.x__medians": {
         "a = np.sort(np.where(mask, a, np.inf), )": "np.sort sorts along the last axis by default",
         "flat = a.reshape(-2, a.shape[-1])": _RESHAPE.replace("reshape(-2, 2)", "reshape(-2, n)"),

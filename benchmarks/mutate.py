@@ -146,6 +146,13 @@ def run(module: str, max_children: int) -> int:
         sys.stderr.write(f"{work / 'mutants' / module}: mutants newer than their results (a stopped run): "
                          "generating them again\n")
         shutil.rmtree(work / "mutants")
+    stats = work / "mutants" / "mutmut-stats.json"
+    if stats.exists() and (REPO / module).stat().st_mtime > stats.stat().st_mtime:
+        # the module changed since mutmut recorded which tests call which of its functions: with its test files
+        # unchanged mutmut keeps that record, and a function new since (or now reached through another) would be
+        # tested by the tests recorded for it alone (a new method that an old one now calls: none of the old
+        # one's tests); have it recorded again (one pass of the module's tests)
+        stats.unlink()
     sys.stderr.write(f"mutmut on {module} in {work}\n")
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
     return subprocess.run([str(mutmut), "run", "--max-children", str(max_children)], cwd=work, env=env).returncode

@@ -251,6 +251,12 @@ def test_segments_cross_a_polygon_where_they_pass_an_edge_and_a_body_overlaps_wh
     # through it; past it above (y = 5 x / 20 is 2.5-3 there); ending inside (crosses the near edge);
     # short of it; grazing its top corner (touching counts)
     assert segments_cross([0.0, 0.0], ends, square).tolist() == [True, False, True, False, True]
+    # a segment that ends on an edge, or starts on one, touches it (the segment's ends count); a small polygon
+    # (edges of 0.1 m, a 1 m segment: their cross products far under 1) is crossed all the same
+    assert segments_cross([0.0, 0.0], np.array([[10.0, 0.0]]), square).tolist() == [True]
+    assert segments_cross([10.0, 0.0], np.array([[5.0, 0.0]]), square).tolist() == [True]
+    small = np.array([[0.5, -0.05], [0.6, -0.05], [0.6, 0.05], [0.5, 0.05]])
+    assert segments_cross([0.0, 0.0], np.array([[1.0, 0.0], [1.0, 0.5]]), small).tolist() == [True, False]
     # a body 1.55 m either side of T2 (y = -4) meets a polygon reaching down to y = -2.5 where its left side does
     poly = np.array([[0.0, -2.5], [50.0, -2.5], [50.0, 5.0], [0.0, 5.0]])
     assert body_in_polygon(PATHS["T2"], np.array([-10.0, 25.0, 60.0]), 1.55, poly).tolist() == [False, True, False]
