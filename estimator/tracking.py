@@ -103,14 +103,16 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
     sigma across that track, the camera's lateral sigma, the body's half width's, a body's sway): a
     Gaussian likelihood, normalized over the tracks (``track_probabilities``).
 
-    The centre's chainage: the midpoint of the samples' feet, to ``END_SIGMA_M`` besides the ranges' sigma.
-    A band not seen whole (no ``windows.length_m``, shorter than ``WHOLE_SHARE`` of the stock's
-    ``band_length_m``, or an end cut) with one end cut (out of the image, ``out_of_view``, or at the edge of
+    The centre's chainage: the midpoint of the samples' feet, to ``END_SIGMA_M`` besides the ranges' sigma, a
+    quarter of the end columns' metres (``_column_m``) and, for a whole band, its length's miss of the stock's
+    band as a uniform shift. Whole: both ends seen and its length (``windows.length_m``, or its feet's span when
+    only its middle is hidden) within ``WHOLE_SHARE`` to 1 + ``CAR_LENGTH_TOL`` of the stock's ``band_length_m``
+    and a column at each end. A band not seen whole with one end cut (out of the image, ``out_of_view``, or at the edge of
     one of the line's fixed occluders, ``occluded_ends``) has its centre half a band from the
     end in view, to ``SEEN_END_SIGMA_M`` more (a car leaving the view keeps its speed: the visible part's
     midpoint would stand still at the border and drag the track's speed to half or none); one cut at both
     ends or hidden by an occluder has its visible part's midpoint, its sigma then holding the half of a car's
-    band the hidden part may be.
+    band the hidden part may be; it places no car (``anchored`` false: it confirms no track).
     """
     if not dets:
         return []
