@@ -699,3 +699,53 @@ def test_an_observation_does_not_depend_on_where_the_ground_frame_is_put():
         assert dict(here.track_probabilities) == pytest.approx(dict(there.track_probabilities), abs=2e-4)
         assert dict(here.chainages) == pytest.approx(dict(there.chainages), abs=1e-5)
     assert len({o.track_id for o in observe_all(dets, SIDES, bodies)}) >= 1
+
+
+def obs_at(s_m, s_sigma_m=0.5, det_id=0, anchored=True, lateral_sigma_m=0.2):
+    """An observation on T2 made directly (its numbers chosen, not ranged)."""
+    return Observation(det_id, "T2", s_m, s_sigma_m, 1.55, lateral_sigma_m, True, (), (("T2", 1.0),), (("T2", s_m),),
+                       anchored)
+
+
+def test_a_new_track_starts_at_its_observation_with_an_unknown_speed_and_counts_its_frames():
+    tr = Tracker()
+    (t,) = tr.update(0.0, [obs_at(80.0, 0.5, det_id=4, lateral_sigma_m=0.2)])
+    s = tr.settings
+    assert t.track_id == 0 and t.detection == 4 and t.x.tolist() == [80.0, 0.0]
+    assert t.P.tolist() == [[0.25, 0.0], [0.0, s.initial_speed_std_mps**2]] and t.lateral_var == pytest.approx(0.04)
+    assert t.hits == [0] and t.placed == [0]
+    for k in (1, 2):
+        (t,) = tr.update(k * 0.1, [obs_at(80.0, det_id=k)])
+    assert t.hits == [0, 1, 2] and t.placed == [0, 1, 2] and t.confirmed
+    # the next track is the next id; one from a band that places no car has no placing hit
+    tracks = tr.update(0.3, [obs_at(80.0), obs_at(150.0, anchored=False), obs_at(250.0)])
+    assert [x.track_id for x in tracks] == [0, 1, 2] and tracks[1].placed == [] and tracks[1].hits == [3]
+
+
+def test_an_observation_joins_a_track_within_its_gate_of_their_combined_sigma_and_starts_one_beyond():
+    s = TrackerSettings()
+    for offset_sigmas, joins in ((s.gate_sigmas - 0.05, True), (s.gate_sigmas + 0.05, False), (4.5, False)):
+        tr = Tracker(s)
+        (t,) = tr.update(0.0, [obs_at(80.0, 1.0)])
+        t.P = np.array([[1.0, 0.9], [0.9, 4.0]])  # off-diagonal and speed terms unlike the chainage's
+        combined = np.sqrt(1.0 + 2.0**2)  # the track's chainage variance and the observation's
+        tracks = tr.update(0.0, [obs_at(80.0 + offset_sigmas * combined, 2.0)])
+        assert (len(tracks) == 1) == joins, offset_sigmas
+
+
+def test_a_track_unseen_for_exactly_its_limit_lives_and_one_a_moment_longer_ends():
+    s = TrackerSettings()
+    tr = Tracker(s)
+    tr.update(0.0, [obs_at(80.0)])
+    assert len(tr.update(s.max_unseen_s, [])) == 1
+    assert tr.update(s.max_unseen_s + 1e-6, []) == []
+
+
+def test_two_tracks_become_one_with_both_their_hits_and_placing_hits():
+    tr = Tracker()
+    tr.update(0.0, [obs_at(80.0, det_id=0)])  # track 0 seen in frames 0 and 2, track 1 in frame 1
+    tr.update(0.1, [obs_at(95.0, det_id=1)])
+    a, b = tr.tracks
+    b.x = a.x.copy() + np.array([1.0, 0.0])  # the second drifts onto the first's car
+    (t,) = tr.update(0.2, [obs_at(80.0, det_id=0)])
+    assert t.track_id == 0 and t.hits == [0, 1, 2] and t.placed == [0, 1, 2]
