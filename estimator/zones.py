@@ -218,11 +218,12 @@ class ZoneView:
                 p_in = min(sum(_ndtr((b + half - mu) / sigma) - _ndtr((a - half - mu) / sigma)
                                for a, b in self.intervals[tid]), 1.0)
                 total += p_track * p_in
-                ev = _evidence(mu, sigma, float(t.x[1]), half, self.intervals[tid])
                 if best is None or p_track * p_in > best[0]:
-                    best = (p_track * p_in, {"line_track": tid, **ev})
-            if best is not None:
-                out.append((t, min(total, 1.0), best[1]))
+                    best = (p_track * p_in, tid, mu, half)
+            if best is not None:  # the evidence of the line track that puts it in the zone most
+                _, tid, mu, half = best
+                ev = {"line_track": tid, **_evidence(mu, sigma, float(t.x[1]), half, self.intervals[tid])}
+                out.append((t, min(total, 1.0), ev))
         return out
 
     def hidden_by(self, tracks, paths: dict, car_length_m: float, body_half_width_m: float, cam) -> int | None:
