@@ -807,15 +807,9 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             "one split of #/$defs/NAME gives two parts: [+1] is [-1]",
     },
     # estimator/plausibility.py's ground_rays
-    "estimator.plausibility.x_ground_rays": {
-        'gx, gy = sides.camera.to_ground(np.array([s["x_m"] for s in samples], None),': "the samples' values are Python floats (JSON numbers): numpy makes them float64 with or without the dtype",
-        'gx, gy = sides.camera.to_ground(np.array([s["x_m"] for s in samples], ),': "the samples' values are Python floats (JSON numbers): numpy makes them float64 with or without the dtype",
-        'np.array([s["z_m"] for s in samples], None))': "the samples' values are Python floats (JSON numbers): numpy makes them float64 with or without the dtype",
-        'np.array([s["z_m"] for s in samples], ))': "the samples' values are Python floats (JSON numbers): numpy makes them float64 with or without the dtype",
-        'rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in samples], None)': "the samples' values are Python floats (JSON numbers): numpy makes them float64 with or without the dtype",
-        'rs = np.array([s.get("range_sigma_m", SEED_REL_SIGMA * s["range_m"]) for s in samples], )': "the samples' values are Python floats (JSON numbers): numpy makes them float64 with or without the dtype",
-        'if len(samples) >= max_points:': "with exactly max_points samples the even spread picks every one of them",
-        'ray = np.stack([gx - sides.camera.x_m, gy - sides.camera.y_m], +1)': _STACK_1D,
+    "estimator.plausibility.x_ground_rays_of": {
+        'if m >= max_points:  # evenly spread, both ends kept':
+            "with exactly max_points samples the even spread picks every one of them",
     },
     # estimator/odometry.py
     "estimator.odometry.x_parse_odometry": {
@@ -865,7 +859,6 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         "poly = np.asarray(polygon, )": "points are floats: float64 with or without the dtype",
         "a, e = poly, np.roll(poly, +1, axis=0) - poly  # each edge's start and direction":
             "the same edges walked the other way round: whether a segment meets an edge does not depend on its direction",
-        "for k in range(0, CHUNK):": "the chunks past the points are empty: the same answer, slower",
         "for k in range(0, len(p1), ):": "overlapping chunks write the same answers again: the same answer, slower",
         'with np.errstate(divide=None, invalid="ignore"):': "floating-point warnings only: the values are the same",
         'with np.errstate(divide="ignore", invalid=None):': "floating-point warnings only: the values are the same",
@@ -885,7 +878,5 @@ EQUIVALENT: dict[str, dict[str, str]] = {
     "estimator.tracking.x__column_m": {
         "return np.where(ok, np.abs(s[rows, inner] - s[rows, end]) / np.where(ok, du, 2.0), 0.0)":
             "the placeholder divisor is read only where the result is replaced by 0",
-        "ok = on[rows, inner] & (du >= 0)  # (NaN columns compare false)":
-            "a band's samples are distinct image columns (one per column): du is never 0, only NaN or positive",
     },
 }

@@ -528,7 +528,8 @@ def track_errors(truth: list[dict], results: list[dict]) -> TrackErrors:
                 if abs(centres[k] - cam) > FAR_M:
                     out.chainage.append(error)
                     o = observed.get(s["detection"]) if s["detection"] is not None else None
-                    if o is not None and o["line_track"] == train["line_track"]:
+                    # (a band that places no car has its visible part's midpoint: no single frame's placing)
+                    if o is not None and o["line_track"] == train["line_track"] and o.get("anchored", True):
                         out.paired.append((error, o["chainage_m"] - centres[k]))
                 if settled:
                     out.speed.append(s["speed_mps"] - train["speed_mps"])
@@ -544,7 +545,7 @@ def track_scores(truth: list[dict], results: list[dict] | None = None, runs: lis
     ``chainage_rmse_beyond_45_m``: the matched tracks' centre error where the car is more than ``FAR_M`` from
     the camera; ``speed_rmse_mps``: their speed error after ``SETTLE_S``; ``matched``: the track-frames scored.
     Filtered against single frames, beyond ``FAR_M``: on the frames where a matched track was seen as a
-    detection that carries its ``observation`` (the frame's own placing of the car's centre), the track's centre
+    detection that carries its ``observation`` and places a car (``anchored``), the track's centre
     error (``filtered_rmse_beyond_45_m``) and the observation's (``single_frame_rmse_beyond_45_m``), paired.
     ``sigmas``: the tracks' chainage sigmas against their errors after ``SETTLE_S`` (``sigma_consistency``, a
     track the unit: its errors move together from frame to frame).

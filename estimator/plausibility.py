@@ -194,7 +194,7 @@ def ground_rays_of(dets: list[dict], sides: TrackSides, max_points: int = GROUND
     for det in dets:
         samples = det["samples"]
         m = len(samples)
-        if m > max_points:  # evenly spread, both ends kept (rounded half to even, as numpy rounds)
+        if m > max_points:  # evenly spread, both ends kept
             samples = [samples[round(i * (m - 1) / (max_points - 1))] for i in range(max_points)]
         rows.append(samples)
     n = max(len(row) for row in rows)

@@ -105,9 +105,10 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
 
     The centre's chainage: the midpoint of the samples' feet, to ``END_SIGMA_M`` besides the ranges' sigma, a
     quarter of the end columns' metres (``_column_m``) and, for a whole band, its length's miss of the stock's
-    band as a uniform shift. Whole: both ends seen and its length (``windows.length_m``, or its feet's span when
-    only its middle is hidden) within ``WHOLE_SHARE`` to 1 + ``CAR_LENGTH_TOL`` of the stock's ``band_length_m``
-    and a column at each end. A band not seen whole with one end cut (out of the image, ``out_of_view``, or at the edge of
+    band as a uniform shift. Whole: both ends seen and its length (``windows.length_m``, or its feet's span where
+    that is not measured) within ``WHOLE_SHARE`` to 1 + ``CAR_LENGTH_TOL`` of the stock's ``band_length_m``
+    and a column at each end; with no band length known, as the pipeline measured it (and every band places a
+    car: a part cannot be told from one). A band not seen whole with one end cut (out of the image, ``out_of_view``, or at the edge of
     one of the line's fixed occluders, ``occluded_ends``) has its centre half a band from the
     end in view, to ``SEEN_END_SIGMA_M`` more (a car leaving the view keeps its speed: the visible part's
     midpoint would stand still at the border and drag the track's speed to half or none); one cut at both
@@ -116,6 +117,10 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
     """
     if not dets:
         return []
+    if not all(det.get("samples") for det in dets):  # a band with no samples is no observation
+        ranged = [i for i, det in enumerate(dets) if det.get("samples")]
+        found = dict(zip(ranged, observe_all([dets[i] for i in ranged], sides, [bodies[i] for i in ranged])))
+        return [found.get(i) for i in range(len(dets))]
     gx, gy, ray, r, rs, u, valid = ground_rays_of(dets, sides)
     half, half_sigma = (np.array([b[k] for b in bodies], np.float64) for k in (1, 2))
     found = [(track_id, track_feet(path, sides.camera, gx, gy, half[:, None], half[:, None]))
@@ -175,8 +180,8 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
         # the car's, to about its ends' placing; else its visible part's centre, half a car's band off at worst
         cut = sorted(set(det.get("out_of_view") or ()) | set(hidden[i]))
         length = (det.get("windows") or {}).get("length_m")
-        if length is None and not cut:  # both ends seen (a fixed occluder hides its middle): their feet's span
-            length = float(hi[i] - lo[i])
+        if length is None and not cut and band_length_m:  # both ends seen, its windows' length not measured (a
+            length = float(hi[i] - lo[i])  # fixed occluder hid its middle, its windows ran together): its feet's span
         # (one car's: not shorter than WHOLE_SHARE of its band, not longer than CAR_LENGTH_TOL more: two cars'
         # bands run together far away, their gap under a pixel, are no car's, and their midpoint is a gap's)
         one_car = length is not None and (band_length_m is None or WHOLE_SHARE * band_length_m - ends_m[i] <= length
@@ -196,7 +201,8 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
         if not stock and det.get("stock"):
             stock = ((det["stock"], 1.0),)
         out[i] = Observation(int(det.get("id", 0)), names[int(best[0][i])], centre, centre_sigma,
-                             float(lateral[i]), float(lat_sigma[i]), whole, stock, probabilities, chainages, anchored)
+                             float(lateral[i]), float(lat_sigma[i]), bool(whole), stock, probabilities, chainages,
+                             anchored)
     return out
 
 

@@ -73,6 +73,7 @@ class ZoneSettings:
     min_side_view_deg: float = 1.0  # a side seen closer than this to end on is not seen
     sample_step_m: float = 1.0  # the zone's tracks sampled this often
     max_age_s: float = 0.5  # a frame older than this (capture to decision) is not fresh
+    hold_hits: int = 3  # a tentative track seen this often (bands that place no car) is held as lost inside too
 
 
 def _intervals(inside: np.ndarray, s: np.ndarray) -> list[tuple[float, float]]:
@@ -361,8 +362,8 @@ class ZoneDecider:
         # margins at its ends may be (couplers, the footprint's own doubt); between the two: unknown
         occ = view.occupancy(tracks, self.paths, self._footprint_m(), self._cache) if self.paths else []
         body = view.occupancy([c[0] for c in occ], self.paths, self.car_length_m, self._cache) if occ else []
-        for t, p, _ in occ:
-            if t.confirmed and p >= s.clear_max_probability:
+        for t, p, _ in occ:  # (a tentative one seen as often as a confirmation takes: a body never placed)
+            if (t.confirmed or len(t.hits) >= s.hold_hits) and p >= s.clear_max_probability:
                 now_in.setdefault(t.track_id, []).append(view.spec.zone_id)
         entry = {"zone": view.spec.zone_id}
         confirmed = [c for c in body if c[0].confirmed and c[1] >= s.occupied_probability]

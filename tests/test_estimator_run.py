@@ -794,7 +794,7 @@ def test_a_moving_camera_train_is_placed_by_its_odometry_each_frame_and_a_gap_le
     ev = json.loads(estimate("eval", out, "--truth", d / "truth.jsonl", "--json").stdout)
     # (the front car shows only a sliver between the image's top and pillar P1, both ends cut: it places no car
     # and confirms no track, where it once confirmed one standing still; the other two are tracked)
-    assert "zones" in ev and ev["tracks"]["matched"] >= 20 and ev["tracks"]["cars"] >= 2
+    assert "zones" in ev and ev["tracks"]["matched"] >= 20 and ev["tracks"]["cars"] == 2
     assert ev["tracks"]["id_switches"] == 0 and ev["tracks"]["speed_rmse_mps"] < 0.3  # the cars keep their train's pace
     standing = tmp_path / "standing.jsonl"
     assert estimate("run", d, "--train-config", train, "--out", standing, "--line", line_path, "--at", "T1:0",

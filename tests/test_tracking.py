@@ -559,8 +559,9 @@ def test_a_whole_bands_centre_sigma_holds_a_quarter_of_its_end_columns():
     assert coarse**2 - sharp**2 == pytest.approx((np.hypot(2.0, 2.0) / 4) ** 2 - (np.hypot(0.01, 0.01) / 4) ** 2, rel=1e-6)
 
 
-def test_a_band_seen_at_both_ends_with_its_middle_hidden_is_whole_from_its_feet():
-    # the windows' length not measured (a pillar hides the middle of the band) but both ends are a car's
+def test_a_band_seen_at_both_ends_whose_windows_length_is_not_measured_is_whole_from_its_feet():
+    # the windows' length not measured (a pillar hid the middle of the band, its windows ran together) but both
+    # ends are a car's
     o = observe(detection(80.0, lo=71.0, hi=89.0), SIDES, BAND_M)
     assert o.whole and o.anchored and o.s_m == pytest.approx(80.0, abs=0.05)
     assert o.s_sigma_m == pytest.approx(observe(detection(80.0), SIDES, BAND_M).s_sigma_m)  # as a band seen whole
@@ -698,7 +699,6 @@ def test_an_observation_does_not_depend_on_where_the_ground_frame_is_put():
             pytest.approx([there.s_m, there.s_sigma_m, there.lateral_m, there.lateral_sigma_m], rel=1e-6, abs=1e-6)
         assert dict(here.track_probabilities) == pytest.approx(dict(there.track_probabilities), abs=2e-4)
         assert dict(here.chainages) == pytest.approx(dict(there.chainages), abs=1e-5)
-    assert len({o.track_id for o in observe_all(dets, SIDES, bodies)}) >= 1
 
 
 def obs_at(s_m, s_sigma_m=0.5, det_id=0, anchored=True, lateral_sigma_m=0.2):
@@ -749,3 +749,17 @@ def test_two_tracks_become_one_with_both_their_hits_and_placing_hits():
     b.x = a.x.copy() + np.array([1.0, 0.0])  # the second drifts onto the first's car
     (t,) = tr.update(0.2, [obs_at(80.0, det_id=0)])
     assert t.track_id == 0 and t.hits == [0, 1, 2] and t.placed == [0, 1, 2]
+
+
+def test_a_band_of_one_sample_or_none_gives_a_finite_observation_or_none():
+    from estimator.tracking import ANY_BODY, observe_all
+
+    one = with_columns(detection(80.0, n=2), 0.5)
+    one = {**one, "samples": one["samples"][:1], "windows": {}}
+    empty = {"id": 9, "samples": []}
+    got = observe_all([empty, one, detection(80.0, det_id=2)], SIDES, [(BAND_M, *ANY_BODY)] * 3)
+    assert got[0] is None and got[2] is not None and got[2].det_id == 2
+    assert got[1] is not None and np.isfinite([got[1].s_m, got[1].s_sigma_m, got[1].lateral_sigma_m]).all()
+    # with no band length known, a part of a car is as the pipeline measured it: not whole without its length
+    part = observe(detection(80.0, lo=76.0, hi=84.0), SIDES, None)
+    assert not part.whole and part.anchored

@@ -142,6 +142,19 @@ def test_a_track_lost_inside_holds_the_zone_until_it_has_been_seen_clear_long_en
     assert held == [round(k / 25, 2) for k in range(25)] and states[25][1]["state"] == "clear"
 
 
+def test_a_tentative_track_seen_as_often_as_a_confirmation_takes_is_held_when_lost_inside_and_a_fleeting_one_is_not():
+    # a body seen only as parts of a car (bands that place none) stays tentative: while it lives the zone is
+    # unknown; once it is gone the zone is held occupied as for a confirmed one, not cleared three frames on
+    for hits, held in (([0, 1, 2], True), ([0, 1], False)):
+        d = decider([view(t2_zone())], settings=ZoneSettings(lost_clear_s=1.0))
+        t = car(70.0, confirmed=False)
+        t.hits = list(hits)
+        assert d.decide(0.0, [t], DARK)[0]["state"] == "unknown"
+        after = [d.decide(0.04 * (k + 1), [], DARK)[0] for k in range(5)]
+        assert (after[-1]["state"] == "occupied" and after[0].get("lost_track") == 1) == held, hits
+        assert held or after[-1]["state"] == "clear"
+
+
 def test_zones_the_camera_cannot_see_whole_are_unknown_with_the_reason():
     near = view(t2_zone(5.0, 15.0))  # so near, its windows lie below the view of a camera pitched 5 deg down
     assert "out of the camera's view" in near.static_reason
@@ -256,6 +269,9 @@ def test_segments_cross_a_polygon_where_they_pass_an_edge_and_a_body_overlaps_wh
     assert segments_cross([0.0, 0.0], np.array([[10.0, 0.0]]), square).tolist() == [True]
     assert segments_cross([10.0, 0.0], np.array([[5.0, 0.0]]), square).tolist() == [True]
     small = np.array([[0.5, -0.05], [0.6, -0.05], [0.6, 0.05], [0.5, 0.05]])
+    # more segments than a chunk takes (and than two): every one judged
+    many = np.tile([[20.0, 0.0], [20.0, 5.0]], (5000, 1))
+    assert segments_cross([0.0, 0.0], many, square).tolist() == [True, False] * 5000
     assert segments_cross([0.0, 0.0], np.array([[1.0, 0.0], [1.0, 0.5]]), small).tolist() == [True, False]
     # a body 1.55 m either side of T2 (y = -4) meets a polygon reaching down to y = -2.5 where its left side does
     poly = np.array([[0.0, -2.5], [50.0, -2.5], [50.0, 5.0], [0.0, 5.0]])
