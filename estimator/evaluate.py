@@ -566,6 +566,12 @@ def track_scores(truth: list[dict], results: list[dict] | None = None, runs: lis
                                         [np.array([g for _, g in v]) for v in tracks])}
 
 
+def _decided(truth_frame: dict, by_key: dict) -> dict:
+    """The zone states the results decided in the truth frame's frame (``{zone: state}``; none without results)."""
+    rec = by_key.get(frame_key(truth_frame.get("file", "")))
+    return {z["zone"]: z["state"] for z in (rec or {}).get("zones") or ()}
+
+
 def zone_scores(truth: list[dict], results: list[dict]) -> dict:
     """The zone decisions of ``results`` against the truth's, per zone-frame (frames matched by file).
 
@@ -586,8 +592,7 @@ def zone_scores(truth: list[dict], results: list[dict]) -> dict:
     open_entries: dict[str, dict] = {}
     armed: dict[str, bool] = {}  # the zone has been truly empty since its last entry
     for k, t in enumerate(truth):
-        rec = by_key.get(frame_key(t.get("file", "")))
-        decided = {z["zone"]: z["state"] for z in (rec or {}).get("zones") or ()}
+        decided = _decided(t, by_key)
         rangeable = any(_rangeable(i) for i in t.get("instances") or ())
         for z in t.get("zones") or ():
             zid, state = z["zone"], decided.get(z["zone"], "unknown")
@@ -642,8 +647,7 @@ def _unknown_phases(truth: list[dict], by_key: dict) -> dict:
             if z["occupied"]:
                 occupied_at.setdefault(z["zone"], []).append(t.get("time_s") or 0.0)
     for t in truth:
-        rec = by_key.get(frame_key(t.get("file", "")))
-        decided = {z["zone"]: z["state"] for z in (rec or {}).get("zones") or ()}
+        decided = _decided(t, by_key)
         now = t.get("time_s") or 0.0
         for z in t.get("zones") or ():
             if z["occupied"] or not z["visible"]:
@@ -669,8 +673,7 @@ def _clearings(truth: list[dict], by_key: dict) -> list[dict]:
     open_: dict[str, dict] = {}
     was_occupied: dict[str, bool] = {}
     for k, t in enumerate(truth):
-        rec = by_key.get(frame_key(t.get("file", "")))
-        decided = {z["zone"]: z["state"] for z in (rec or {}).get("zones") or ()}
+        decided = _decided(t, by_key)
         for z in t.get("zones") or ():
             zid = z["zone"]
             if z["occupied"] or not z["visible"]:

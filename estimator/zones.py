@@ -43,7 +43,7 @@ from calib.level import project_level_points
 from calib.track_geometry import band_polygon, body_in_polygon, point_in_polygon, segments_cross
 from estimator.bandgeometry import Calibration
 from estimator.plausibility import TrackSides
-from estimator.tracking import TRAIN_LATERAL_M, TRAIN_SPAN_M, predicted, snapshot
+from estimator.tracking import TRAIN_LATERAL_M, TRAIN_SPAN_M, TrackerSettings, predicted, snapshot
 
 __all__ = ["ZoneSpec", "ZoneSettings", "ZoneView", "ZoneDecider"]
 
@@ -73,7 +73,8 @@ class ZoneSettings:
     min_side_view_deg: float = 1.0  # a side seen closer than this to end on is not seen
     sample_step_m: float = 1.0  # the zone's tracks sampled this often
     max_age_s: float = 0.5  # a frame older than this (capture to decision) is not fresh
-    hold_hits: int = 3  # a tentative track seen this often (bands that place no car) is held as lost inside too
+    # a tentative track seen as often as a confirmation takes (bands that place no car) is held as lost inside too
+    hold_hits: int = TrackerSettings.confirm_hits
 
 
 def _intervals(inside: np.ndarray, s: np.ndarray) -> list[tuple[float, float]]:
