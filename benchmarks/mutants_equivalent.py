@@ -808,6 +808,14 @@ EQUIVALENT: dict[str, dict[str, str]] = {
     },
     # estimator/plausibility.py's ground_rays
     "estimator.plausibility.x_ground_rays_of": {
+        's.get("u", np.nan)) for s in flat], None).reshape(len(rows), n, 4).transpose(2, 0, 1)':
+            "the samples' values are Python floats (JSON numbers, NaN for a missing column): float64 with or without the dtype",
+        's.get("u", np.nan)) for s in flat], ).reshape(len(rows), n, 4).transpose(2, 0, 1)':
+            "the samples' values are Python floats (JSON numbers, NaN for a missing column): float64 with or without the dtype",
+        's.get("u", None)) for s in flat], np.float64).reshape(len(rows), n, 4).transpose(2, 0, 1)':
+            "numpy makes None NaN in a float64 array: the same missing column",
+        's.get("u", )) for s in flat], np.float64).reshape(len(rows), n, 4).transpose(2, 0, 1)':
+            "numpy makes None NaN in a float64 array: the same missing column",
         'if m >= max_points:  # evenly spread, both ends kept':
             "with exactly max_points samples the even spread picks every one of them",
     },
@@ -870,6 +878,11 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             "a polygon is closed: a corner that starts one edge (u = 0) ends the one before (u = 1), which still counts",
         "hit[k:k + CHUNK] = np.any((np.abs(den) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u < 1), axis=1)":
             "a polygon is closed: a corner that ends one edge (u = 1) starts the next (u = 0), which still counts",
+    },
+    "estimator.plausibility.x_track_feet": {
+        "on = (s > path.chainage0_m + END_MARGIN_M) & (s <= path.chainage_end_m - END_MARGIN_M)": _MEASURE_ZERO,
+        "on = (s >= path.chainage0_m + END_MARGIN_M) & (s < path.chainage_end_m - END_MARGIN_M)": _MEASURE_ZERO,
+        "sign = np.where(np.abs(cam_lat) > lo, np.sign(cam_lat), np.sign(lat))": _MEASURE_ZERO,
     },
     "estimator.tracking.x__medians": {
         "a = np.sort(np.where(mask, a, np.inf), )": "np.sort sorts along the last axis by default",
