@@ -384,3 +384,55 @@ def test_what_the_camera_cannot_see_is_said_with_its_numbers():
     empty = view(ZoneSpec("E", np.array([[10.0, 20.0], [20.0, 20.0], [20.0, 30.0], [10.0, 30.0]])))
     assert empty.static_reason == "no track of the line runs through the zone" and empty.intervals == {}
     assert "no light it is shown to handle" in decider([view(t2_zone())], shown=()).decide(0.0, [], DARK)[0]["reason"]
+
+
+def test_a_tracks_occupancy_sums_its_line_tracks_each_from_its_own_chainage_there():
+    from scipy.special import ndtr
+
+    # T2 either side of switch W2 (T2 117 m, where the crossover X1 ends at its chainage 57.2): a car at T2 110 m
+    # that may be on T2 (0.6) or on X1 (0.4), its centre 0.5 m sigma
+    spec = ZoneSpec("W2", interval_polygon(PATHS["T2"], 92.0, 122.0, 1.9))
+    v = view(spec)
+    t = car(110.0, sigma=0.5, v=-3.0)
+    t.line_track_loglik = {"T2": float(np.log(0.6)), "X1": float(np.log(0.4))}
+    half = CAR_M / 2
+    sx, sy, _ = PATHS["T2"].pose(110.0)
+    mu = {"T2": 110.0, "X1": float(PATHS["X1"].nearest(sx, sy)[0])}
+
+    def p_in(tid):
+        return min(sum(float(ndtr((b + half - mu[tid]) / 0.5) - ndtr((a - half - mu[tid]) / 0.5)) for a, b in v.intervals[tid]),
+                   1.0)
+    assert set(v.intervals) >= {"T2", "X1"} and mu["X1"] < 57.3
+    want = 0.6 * p_in("T2") + 0.4 * p_in("X1")
+    cache: dict = {}
+    for got in (v.occupancy([t], PATHS, CAR_M), v.occupancy([t], PATHS, CAR_M, cache), v.occupancy([t], PATHS, CAR_M, cache)):
+        ((track, p, ev),) = got
+        assert track is t and p == pytest.approx(min(want, 1.0), abs=1e-9)
+        # the evidence is the line track's that puts it in most (T2: its probability and inside)
+        assert ev["line_track"] == "T2" and ev["distance_m"] == 0.0 and ev["time_to_zone_s"] is None
+    # the cache is per place: the same track moved on is worked out again
+    moved = car(200.0, sigma=0.5)
+    moved.line_track_loglik = dict(t.line_track_loglik)
+    sx, sy, _ = PATHS["T2"].pose(200.0)
+    mu = {"T2": 200.0, "X1": float(PATHS["X1"].nearest(sx, sy)[0])}  # (X1's nearest point: its end, inside)
+    ((_, p, _),) = v.occupancy([moved], PATHS, CAR_M, cache)
+    assert p == pytest.approx(0.6 * p_in("T2") + 0.4 * p_in("X1"), abs=1e-9) and p_in("T2") == 0.0
+
+
+def test_the_evidence_of_a_car_outside_a_zone_is_its_nearest_ends_distance_and_its_time_to_it():
+    from estimator.zones import _evidence
+
+    # a car 11 m half long at 50 m closing at 4 m/s on a zone from 70 to 90 m (and another from 200 to 210)
+    ev = _evidence(50.0, 0.34567, 4.0, 11.0, [(200.0, 210.0), (70.0, 90.0)])
+    assert ev == {"distance_m": 9.0, "distance_sigma_m": 0.35, "closing_speed_mps": 4.0, "time_to_zone_s": 2.25}
+    # past it, moving away (the speed towards increasing chainage): closing at minus that speed, no time
+    ev = _evidence(105.0, 0.3, 1.23456, 11.0, [(70.0, 90.0)])
+    assert ev == {"distance_m": 4.0, "distance_sigma_m": 0.3, "closing_speed_mps": -1.23, "time_to_zone_s": None}
+    # touching the zone's start exactly: in it
+    assert _evidence(59.0, 0.3, 4.0, 11.0, [(70.0, 90.0)])["distance_m"] == 0.0
+    # an awkward distance rounds to 2 decimals and its time too
+    ev = _evidence(50.0, 0.3, 3.0, 11.0, [(70.123456, 90.0)])
+    assert ev["distance_m"] == 9.12 and ev["time_to_zone_s"] == round(9.123456 / 3.0, 2)
+    # a car just short of the zone but hardly closing (0.5 m/s): still a time; standing: none
+    assert _evidence(58.5, 0.3, 0.5, 11.0, [(70.0, 90.0)])["time_to_zone_s"] == 1.0
+    assert _evidence(58.5, 0.3, 0.0, 11.0, [(70.0, 90.0)])["time_to_zone_s"] is None
