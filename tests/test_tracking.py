@@ -763,3 +763,31 @@ def test_a_band_of_one_sample_or_none_gives_a_finite_observation_or_none():
     # with no band length known, a part of a car is as the pipeline measured it: not whole without its length
     part = observe(detection(80.0, lo=76.0, hi=84.0), SIDES, None)
     assert not part.whole and part.anchored
+
+
+def test_track_errors_measure_from_the_camera_skip_frames_without_results_and_pair_only_placing_bands():
+    from estimator.evaluate import track_errors, track_scores
+
+    # the camera train at chainage 30: a car centred at 70 is 40 m off (not far), one at 80 is 50 m off (far)
+    truth, results = [], []
+    for k in range(6):
+        truth.append({"file": f"f{k}.jpg", "time_s": 2.0 + k, "camera_chainage_m": 30.0, "scene": {"n_cars": 2},
+                      "trains": [{"line_track": "T2", "front_chainage_m": 91.0, "rear_chainage_m": 59.0,
+                                  "speed_mps": 0.0, "car_centres_m": [80.0, 70.0]}]})
+        if k == 0:
+            continue  # no results for the first frame
+        tracks = [{"id": 9, "confirmed": True, "line_track": "T1", "chainage_m": 80.0, "speed_mps": 0.0,
+                   "chainage_sigma_m": 1.0, "detection": None},  # on another line track: not scored
+                  {"id": 1, "confirmed": True, "line_track": "T2", "chainage_m": 80.5, "speed_mps": 0.1,
+                   "chainage_sigma_m": 0.5, "detection": 3},
+                  {"id": 2, "confirmed": True, "line_track": "T2", "chainage_m": 70.2, "speed_mps": 0.0,
+                   "chainage_sigma_m": 0.5, "detection": 4}]
+        dets = [{"id": 3, "observation": {"line_track": "T2", "chainage_m": 81.0, "anchored": k % 2 == 1}},
+                {"id": 4, "observation": {"line_track": "T2", "chainage_m": 71.0, "anchored": True}}]
+        results.append({"source": f"f{k}.jpg", "tracks": tracks, "detections": dets})
+    e = track_errors(truth, results)
+    assert e.matched == 10 and e.chainage == pytest.approx([0.5] * 5)  # only the far car's, 5 frames
+    # paired only where its band placed the car (frames 1, 3, 5); the near car's frames are not far
+    assert np.allclose(e.paired, [(0.5, 1.0)] * 3) and len(e.paired) == 3
+    sc = track_scores(truth, results)
+    assert sc["cars"] == 2 and sc["id_switches"] == 0 and sc["speed_samples"] == 10
