@@ -79,6 +79,17 @@ class TrackPath:
                 x[sel], y[sel], h[sel] = _advance(*self._starts[i], s[sel] - edges[i], k)
         return x, y, h
 
+    def pieces_between(self, from_m: float, to_m: float) -> list[tuple[float, float]]:
+        """The pieces ``(length_m, curvature_per_m)`` met running from chainage ``from_m`` to ``to_m`` (either
+        way; running towards decreasing chainage, each curvature changes sign): a route's part on this track."""
+        lo, hi = sorted((float(from_m), float(to_m)))
+        out = []
+        for (length, k), s0 in zip(self.pieces, self._edges[:-1] + self.chainage0_m):
+            a, b = max(lo, s0), min(hi, s0 + length)
+            if b - a > 1e-9:
+                out.append((b - a, k))
+        return out if from_m <= to_m else [(length, -k) for length, k in reversed(out)]
+
     def nearest(self, x_m, y_m):
         """``(chainage_m, lateral_m, heading_rad)`` of each ground point's foot on the track: the chainage
         of the nearest centre-line point (clamped to the track), the signed distance to it (positive to

@@ -478,15 +478,23 @@ SETTLE_S = 1.0  # speeds are scored after this long (a track's first speed is a 
 RENDER_CAR_GAP_M = 0.8  # sim.scene.TrainGeometry's gap between cars: truths written before ``car_centres_m``
 
 
-def _car_centres(train: dict, n_cars: int) -> np.ndarray:
-    """The true cars' centre chainages: the truth's ``car_centres_m``, or from the train's ends, its number of
-    cars and the renderer's gap between them."""
+def _true_cars(train: dict, n_cars: int, camera_chainage_m: float) -> list[tuple[str, float, float, float]]:
+    """The true cars' ``(line_track, centre_chainage_m, speed_mps, distance_m)``: the truth's ``cars`` (a train
+    over several tracks: each car on its own, its centre's distance from the camera given), its
+    ``car_centres_m``, or from the train's ends, its number of cars and the renderer's gap between them (the
+    distance along the track from the camera's chainage)."""
+    if "cars" in train:
+        return [(c["line_track"], float(c["centre_chainage_m"]), float(c["speed_mps"]), float(c["distance_m"]))
+                for c in train["cars"]]
     if "car_centres_m" in train:
-        return np.asarray(train["car_centres_m"], np.float64)
-    front, rear = train["front_chainage_m"], train["rear_chainage_m"]
-    sign = 1.0 if front >= rear else -1.0
-    length = (abs(front - rear) - (n_cars - 1) * RENDER_CAR_GAP_M) / n_cars
-    return np.array([front - sign * (k * (length + RENDER_CAR_GAP_M) + length / 2) for k in range(n_cars)])
+        centres = np.asarray(train["car_centres_m"], np.float64)
+    else:
+        front, rear = train["front_chainage_m"], train["rear_chainage_m"]
+        sign = 1.0 if front >= rear else -1.0
+        length = (abs(front - rear) - (n_cars - 1) * RENDER_CAR_GAP_M) / n_cars
+        centres = np.array([front - sign * (k * (length + RENDER_CAR_GAP_M) + length / 2) for k in range(n_cars)])
+    return [(train["line_track"], float(c), float(train["speed_mps"]), abs(float(c) - camera_chainage_m))
+            for c in centres]
 
 
 @dataclass
@@ -515,24 +523,26 @@ def track_errors(truth: list[dict], results: list[dict]) -> TrackErrors:
         observed = {d.get("id"): d["observation"] for d in rec.get("detections") or () if "observation" in d}
         settled = (t.get("time_s") or 0.0) > SETTLE_S
         for n, train in enumerate(t.get("trains") or ()):
-            centres = _car_centres(train, int((t.get("scene") or {}).get("n_cars", 1)))
+            cars = _true_cars(train, int((t.get("scene") or {}).get("n_cars", 1)), cam)
             for s in rec.get("tracks") or ():
-                if not s["confirmed"] or s["line_track"] != train["line_track"]:
+                on = [k for k, car in enumerate(cars) if car[0] == s["line_track"]]
+                if not s["confirmed"] or not on:
                     continue
-                k = int(np.argmin(np.abs(centres - s["chainage_m"])))
-                if abs(centres[k] - s["chainage_m"]) > TRACK_MATCH_M:
+                k = min(on, key=lambda k: abs(cars[k][1] - s["chainage_m"]))
+                line_track, centre, speed, distance = cars[k]
+                if abs(centre - s["chainage_m"]) > TRACK_MATCH_M:
                     continue
                 out.matched += 1
                 out.ids.setdefault((n, k), set()).add(s["id"])
-                error = s["chainage_m"] - centres[k]
-                if abs(centres[k] - cam) > FAR_M:
+                error = s["chainage_m"] - centre
+                if distance > FAR_M:
                     out.chainage.append(error)
                     o = observed.get(s["detection"]) if s["detection"] is not None else None
                     # (a band that places no car has its visible part's midpoint: no single frame's placing)
-                    if o is not None and o["line_track"] == train["line_track"] and o.get("anchored", True):
-                        out.paired.append((error, o["chainage_m"] - centres[k]))
+                    if o is not None and o["line_track"] == line_track and o.get("anchored", True):
+                        out.paired.append((error, o["chainage_m"] - centre))
                 if settled:
-                    out.speed.append(s["speed_mps"] - train["speed_mps"])
+                    out.speed.append(s["speed_mps"] - speed)
                     out.per_track.setdefault(s["id"], []).append((error, s["chainage_sigma_m"]))
     return out
 

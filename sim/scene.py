@@ -152,6 +152,24 @@ class Scene:
     seed: int = 0  # fixes the per-window brightness and texture
     panels: tuple[Panel, ...] = ()  # clutter: lights, signs, platform edges, buildings (sim.clutter)
     weather: Weather | None = None
+    # each car's own straight line, car 0 first, its front end at the line's point (a train on a curve drawn
+    # as chords); empty: every car on ``track``, ``front_m`` along it
+    car_tracks: tuple[Track, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.car_tracks and len(self.car_tracks) != self.n_cars:
+            raise ValueError(f"car_tracks: {len(self.car_tracks)} lines for {self.n_cars} cars")
+
+    def bodies(self) -> list[tuple[int, Scene]]:
+        """``(first car's index, scene)`` of each straight run of cars: this scene itself, or (``car_tracks``)
+        one single-car scene per car, the train's headlights on its first car and tail lights on its last,
+        each car's windows its own."""
+        if not self.car_tracks:
+            return [(0, self)]
+        L, n = self.lighting, self.n_cars
+        return [(k, replace(self, track=t, front_m=0.0, n_cars=1, car_tracks=(), seed=self.seed + 7919 * k,
+                            lighting=replace(L, headlights=L.headlights and k == 0, tail_lights=L.tail_lights and k == n - 1)))
+                for k, t in enumerate(self.car_tracks)]
 
     @property
     def cluttered(self) -> bool:

@@ -48,7 +48,7 @@ from sim.sensor import Sensor
 
 __all__ = ["SEQUENCES", "MIN_BAND_PX", "MIN_SIDE_VIEW_DEG", "LineSequence", "line_sequence"]
 
-SEQUENCES = ("passing", "stand", "pillar", "glare", "dropped", "moving")
+SEQUENCES = ("passing", "stand", "pillar", "glare", "dropped", "moving", "crossover")
 MIN_BAND_PX = 12.0  # a window band this tall at least is within reach (as the product's zones rule says it)
 MIN_SIDE_VIEW_DEG = 1.0
 _STEP_M = 1.0
@@ -142,6 +142,17 @@ class _ZoneTruth:
         return {"zone": self.zone_id, "occupied": occupied, "visible": why is None, "why": why}
 
 
+def _seen_from(cam: CameraOnTrack, occ_ground, line, paths: dict, rig: Rig, geometry: TrainGeometry):
+    """The occluders (``(footprint, top_m)`` in the ground) in the camera's level frame and the zones' truths
+    from ``cam``."""
+    occ = []
+    for fp, top in occ_ground:
+        for a, b in zip(fp, np.roll(fp, -1, axis=0)):
+            (x0, x1), (z0, z1) = cam.to_level(np.array([a[0], b[0]]), np.array([a[1], b[1]]))
+            occ.append(Occluder(float(x0), float(z0), float(x1), float(z1), top))
+    return tuple(occ), [_ZoneTruth(z, paths, cam, rig, geometry, occ_ground) for z in line.zones]
+
+
 def _outline(footprint: np.ndarray) -> np.ndarray:
     """The footprint's outline: its points' left edge forwards, right edge back (they come as three rows)."""
     n = len(footprint) // 3
@@ -169,6 +180,150 @@ def _from_rest(dt: float, accel_mps2: float, top_mps: float) -> tuple[float, flo
     return top_mps * ramp / 2 + top_mps * (dt - ramp), top_mps
 
 
+def _line_occluders(line) -> list:
+    """The line's fixed occluders as ``(footprint (N, 2), top_m)``."""
+    return [(np.array([(p.x_m, p.y_m) for p in o.footprint]), o.top_m) for o in line.occluders]
+
+
+@dataclass(frozen=True)
+class _Route:
+    """A train's way over several of the line's tracks as one path (chainage 0 at its start) and its legs:
+    ``(track_id, route_from_m, route_to_m, line_from_m, direction)``, the line chainage running with the
+    route's (direction +1) or against it (-1)."""
+
+    path: TrackPath
+    legs: tuple
+
+    def on_line(self, r_m: float) -> tuple[str, float, float]:
+        """``(track_id, chainage_m, direction)`` of route chainage ``r_m`` (the last leg continued)."""
+        for track_id, r0, r1, c0, d in self.legs:
+            if r_m < r1 or track_id == self.legs[-1][0]:
+                return track_id, c0 + d * (r_m - r0), d
+        raise AssertionError("unreachable")
+
+
+def crossover_route(line, paths: dict, from_track: str, to_track: str, run_in_m: float = 150.0,
+                    run_out_m: float = 60.0) -> _Route:
+    """The way of a train on ``from_track`` taking the crossover (a branch with a switch on each track) onto
+    ``to_track``: ``run_in_m`` on ``from_track`` up to its switch, the branch, ``run_out_m`` beyond the other."""
+    by_branch: dict = {}
+    for t in line.turnouts:
+        by_branch.setdefault(t.branch, {})[t.track] = t
+    pairs = [(b, ts[from_track], ts[to_track]) for b, ts in by_branch.items() if from_track in ts and to_track in ts]
+    if not pairs:
+        raise ValueError(f"line {line.line_id}: no crossover joins {from_track!r} and {to_track!r}")
+    branch, w_in, w_out = pairs[0]
+    b, t_in, t_out = paths[branch], paths[from_track], paths[to_track]
+    b_from, b_to = (b.chainage_end_m, b.chainage0_m) if w_in.branch_end == "end" else (b.chainage0_m, b.chainage_end_m)
+    d_b = 1.0 if b_to > b_from else -1.0
+
+    def travel_heading(path, s, d):
+        return float(path.pose(s)[2]) + (0.0 if d > 0 else np.pi)
+    d_in = 1.0 if np.cos(travel_heading(b, b_from, d_b) - float(t_in.pose(w_in.chainage_m)[2])) > 0 else -1.0
+    d_out = 1.0 if np.cos(travel_heading(b, b_to, d_b) - float(t_out.pose(w_out.chainage_m)[2])) > 0 else -1.0
+    s0 = float(np.clip(w_in.chainage_m - d_in * run_in_m, t_in.chainage0_m, t_in.chainage_end_m))
+    s1 = float(np.clip(w_out.chainage_m + d_out * run_out_m, t_out.chainage0_m, t_out.chainage_end_m))
+    parts = [(from_track, t_in, s0, w_in.chainage_m, d_in), (branch, b, b_from, b_to, d_b),
+             (to_track, t_out, w_out.chainage_m, s1, d_out)]
+    pieces, legs, r = [], [], 0.0
+    for track_id, path, c0, c1, d in parts:
+        legs.append((track_id, r, r + abs(c1 - c0), c0, d))
+        r += abs(c1 - c0)
+        pieces += [(float(length), float(k)) for length, k in path.pieces_between(c0, c1)]
+    x, y, _ = t_in.pose(s0)
+    return _Route(TrackPath(float(x), float(y), travel_heading(t_in, s0, d_in), 0.0, tuple(pieces)), tuple(legs))
+
+
+BOGIE_PITCH_SHARE = 0.71  # a metro car's bogie centres, as a share of its length (15.7 m of 22 m)
+CROSSOVER_STAND = (0.4, 0.55)  # crossover: the train stands on the crossover over these shares of the run
+
+
+def _car_chords(route: TrackPath, centres: np.ndarray, geometry: TrainGeometry) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each car's body as ``(rear, front)`` ground points: the chord through its bogie centres on the route,
+    the body's length along it about the chord's middle."""
+    half_pitch, half = BOGIE_PITCH_SHARE * geometry.car_length_m / 2, geometry.car_length_m / 2
+    out = []
+    for c in centres:
+        x, y, _ = route.pose(np.array([c - half_pitch, c + half_pitch]))
+        mid = np.array([x.mean(), y.mean()])
+        u = np.array([x[1] - x[0], y[1] - y[0]])
+        u /= np.linalg.norm(u)
+        out.append((mid - u * half, mid + u * half))
+    return out
+
+
+def _chord_footprint(chords: list, half_width_m: float) -> np.ndarray:
+    """``_footprint_points`` of cars on chords (given car 0 first): three rows (left, centre, right), each
+    running from the train's rear to its front car by car."""
+    rows = [[], [], []]
+    for rear, front in reversed(chords):
+        e = front - rear
+        n_pts = max(int(np.ceil(np.linalg.norm(e) / 0.25)) + 1, 2)
+        along = rear + np.linspace(0.0, 1.0, n_pts)[:, None] * e
+        left = np.array([-e[1], e[0]]) / np.linalg.norm(e)
+        for row, o in zip(rows, (-half_width_m, 0.0, half_width_m)):
+            row.append(along + o * left)
+    return np.concatenate([np.concatenate(r) for r in rows])
+
+
+def _crossover(line, paths, at_track, at_chainage_m, camera, target, rig, geometry, n_frames, fps, rng, n_cars,
+               lighting) -> LineSequence:
+    """``crossover``: a train on ``target`` running towards the camera's track takes the crossover, brakes to
+    stand on it (``CROSSOVER_STAND``), then backs out onto ``target`` the way it came."""
+    route = crossover_route(line, paths, target, at_track)
+    legs = route.legs
+    pitch = geometry.car_length_m + geometry.car_gap_m
+    duration = (n_frames - 1) / fps
+    t_stand, t_go = CROSSOVER_STAND[0] * duration, CROSSOVER_STAND[1] * duration
+    speed = min(float(rng.uniform(6.0, 8.0)), STAND_BRAKE_MPS2 * t_stand)
+    brake = speed / STAND_BRAKE_MPS2
+    approach = speed * (t_stand - brake) + speed * brake / 2
+    branch_m = legs[1][2] - legs[1][1]
+    stand_front = legs[1][1] + min(0.8 * approach, branch_m - 8.0)  # the front stands on the crossover
+    start = stand_front - approach
+
+    def run_of(t: float) -> tuple[float, float]:
+        if t <= t_stand - brake:
+            return speed * t, speed
+        if t <= t_stand:
+            dt = t - (t_stand - brake)
+            return speed * (t_stand - brake) + speed * dt - STAND_BRAKE_MPS2 * dt**2 / 2, speed - STAND_BRAKE_MPS2 * dt
+        if t <= t_go:
+            return approach, 0.0
+        back, v = _from_rest(t - t_go, STAND_BRAKE_MPS2, speed)
+        return approach - back, -v
+
+    occ_ground = _line_occluders(line)
+    occluders, zones = _seen_from(camera, occ_ground, line, paths, rig, geometry)
+    light = lighting or Lighting()
+    seed = int(rng.integers(1 << 30))
+    frames = []
+    for t in np.arange(n_frames) / fps:
+        run, v = run_of(float(t))
+        front = start + run
+        centres = front - geometry.car_length_m / 2 - pitch * np.arange(n_cars)
+        chords = _car_chords(route.path, centres, geometry)
+        tracks = []
+        for rear, fr in chords:
+            (X0, X1), (Z0, Z1) = camera.to_level(np.array([rear[0], fr[0]]), np.array([rear[1], fr[1]]))
+            tracks.append(Track(float(X1), float(Z1), float(np.degrees(np.arctan2(X1 - X0, Z1 - Z0)))))
+        scene = Scene(geometry, tracks[0], n_cars=n_cars, lighting=light, occluders=occluders, seed=seed,
+                      car_tracks=tuple(tracks))
+        cars = []
+        for c, (rear, fr) in zip(centres, chords):
+            track_id, chainage, d = route.on_line(float(c))
+            mid = (rear + fr) / 2
+            cars.append({"line_track": track_id, "centre_chainage_m": round(chainage, 3), "speed_mps": round(d * v, 3),
+                         "distance_m": round(float(np.hypot(mid[0] - camera.x_m, mid[1] - camera.y_m)), 3)})
+        foot = _chord_footprint(chords, geometry.body_width_m / 2)
+        truth = {"trains": [{"line_track": cars[0]["line_track"], "speed_mps": cars[0]["speed_mps"], "cars": cars,
+                             "route_front_m": round(float(front), 3)}],
+                 "zones": [z.truth(foot) for z in zones], "sequence": "crossover", "overexposed": False,
+                 "camera_chainage_m": round(float(at_chainage_m), 4)}
+        frames.append((scene, Sensor(), float(t), truth))
+    return LineSequence(frames, camera, f"{at_track}:{at_chainage_m:g}", target)
+
+
 def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry: TrainGeometry, name: str,
                   n_frames: int, fps: float, rng: np.random.Generator, target: str | None = None,
                   n_cars: int = 3, lighting: Lighting | None = None) -> LineSequence:
@@ -189,6 +344,9 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
         target = min((k for k in paths if k != at_track), key=distance)
     if target not in paths:
         raise ValueError(f"target: no track {target!r} on line {line.line_id}")
+    if name == "crossover":
+        return _crossover(line, paths, at_track, at_chainage_m, camera, target, rig, geometry, n_frames, fps, rng,
+                          n_cars, lighting)
     path = paths[target]
     length = n_cars * geometry.car_length_m + (n_cars - 1) * geometry.car_gap_m
     # the train runs towards the camera or away from it at a metro's speed in a turnout area, its middle passing
@@ -226,10 +384,7 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
         raise ValueError(f"target track {target!r} curves where the train would run: only straight tracks are "
                          "rendered (a train entering a crossover is not yet)")
     light = lighting or Lighting(headlights=name == "glare" and sign < 0)
-    occluders, occ_ground = [], []
-    for o in line.occluders:
-        fp = np.array([(p.x_m, p.y_m) for p in o.footprint])
-        occ_ground.append((fp, o.top_m))
+    occ_ground = _line_occluders(line)
     added = []
     if name == "pillar":  # a pillar between the tracks 27 m ahead, hiding the target's side 33-36 m ahead
         mid = camera.to_ground(0.0, 27.0)
@@ -246,13 +401,7 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
         return at_chainage_m + _from_rest(t - duration / 4, MOVE_OFF_MPS2, MOVE_OFF_MAX_MPS)[0]
 
     def seen_from(cam: CameraOnTrack):
-        """The occluders in the camera's level frame and the zones' truths from ``cam``."""
-        occ = []
-        for fp, top in occ_ground:
-            for a, b in zip(fp, np.roll(fp, -1, axis=0)):
-                (x0, x1), (z0, z1) = cam.to_level(np.array([a[0], b[0]]), np.array([a[1], b[1]]))
-                occ.append(Occluder(float(x0), float(z0), float(x1), float(z1), top))
-        return tuple(occ), [_ZoneTruth(z, paths, cam, rig, geometry, occ_ground) for z in line.zones]
+        return _seen_from(cam, occ_ground, line, paths, rig, geometry)
 
     occluders, zones = seen_from(camera)
     step = 1.0 / fps

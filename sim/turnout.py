@@ -117,7 +117,8 @@ def _tunnel(scene: Scene, d: np.ndarray, cam_h: float, hits: _Hits) -> None:
     hits.fill(s.astype(np.float32), rad)
 
 
-def _train(scene: Scene, d: np.ndarray, cam_h: float, hits: _Hits, window_rng_seed: int) -> None:
+def _train(scene: Scene, d: np.ndarray, cam_h: float, hits: _Hits, window_rng_seed: int, car0: int = 0) -> None:
+    """Draw the cars of one straight run (``Scene.bodies``), its first car the train's car ``car0``."""
     g, L = scene.geometry, scene.lighting
     P, n = scene.side_plane()
     u = scene.track.direction
@@ -143,7 +144,7 @@ def _train(scene: Scene, d: np.ndarray, cam_h: float, hits: _Hits, window_rng_se
     starts = np.array([b0 for b0, _ in scene.band_spans()])[car]
     rel = a - starts
     band = (rel >= 0) & (rel <= g.band_length_m) & (h >= wb) & (h <= wb + H)
-    band_id = np.where(band, car, -1).astype(np.int16)
+    band_id = np.where(band, car + car0, -1).astype(np.int16)
     j = np.clip(np.floor(rel / g.window_pitch_m), 0, g.windows_per_car - 1)
     r = g.window_corner_radius_m
     ex = np.abs(rel - (g.window_width_m / 2 + j * g.window_pitch_m)) - (g.window_width_m / 2 - r)
@@ -358,7 +359,8 @@ def render_scene(rig: Rig, scene: Scene, rng: np.random.Generator, *, ss: int = 
     hits.fill(np.repeat(np.repeat(bg.depth.reshape(h_px, w_px), ss, 0), ss, 1).ravel(),
               np.repeat(np.repeat(bg.radiance.reshape(h_px, w_px, 3), ss, 0), ss, 1).reshape(-1, 3))
     if scene.has_train:
-        _train(scene, d, cam_h, hits, scene.seed)
+        for k, body in scene.bodies():
+            _train(body, d, cam_h, hits, body.seed, car0=k)
     _occluders(scene, d, cam_h, hits)
     _panels(scene, grid, rig, ss, hits)
     sensor = sensor or Sensor()
@@ -370,7 +372,7 @@ def render_scene(rig: Rig, scene: Scene, rng: np.random.Generator, *, ss: int = 
     image = apply_sensor(radiance, s, rng)
     mask = np.zeros(image.shape[:2], np.uint8)
     instances = []
-    if scene.has_train and scene.side_visible:
+    if scene.has_train and any(body.side_visible for _, body in scene.bodies()):
         for k in range(scene.n_cars):
             frac = downsample((hits.band == k).reshape(shape).astype(np.float32), ss)
             mask[frac >= 0.5] = k + 1
@@ -444,7 +446,17 @@ def _seen_in_mask(mask: np.ndarray, mask_id: int, us: np.ndarray, v_top: np.ndar
 
 
 def band_truth(rig: Rig, scene: Scene, mask: np.ndarray) -> list[dict]:
-    """Truth of every car band with at least one column in view."""
+    """Truth of every car band with at least one column in view (car by car where the cars have their own
+    lines: ``Scene.bodies``)."""
+    out = []
+    for k0, body in scene.bodies():
+        if body.side_visible:
+            out += _run_truth(rig, body, mask, k0)
+    return out
+
+
+def _run_truth(rig: Rig, scene: Scene, mask: np.ndarray, k0: int) -> list[dict]:
+    """``band_truth`` of one straight run of cars, its first car the train's car ``k0``."""
     W, H = rig.camera.image_size_px
     g = scene.geometry
     us = np.arange(W, dtype=np.float64)
@@ -460,7 +472,7 @@ def band_truth(rig: Rig, scene: Scene, mask: np.ndarray) -> list[dict]:
     occ = _occluded(rig, scene, rays_top, s_top) | _occluded(rig, scene, rays_bot, s_bot)
     inside = ok & (v_top >= -0.5) & (v_bot <= H - 0.5)
     out = []
-    for k, (b0, b1) in enumerate(scene.band_spans()):
+    for k, (b0, b1) in enumerate(scene.band_spans(), start=k0):
         on = ok & (a_mid >= b0) & (a_mid <= b1)
         if not on.any():
             continue

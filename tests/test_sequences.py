@@ -104,7 +104,7 @@ def test_glare_frames_are_overexposed_and_a_curving_target_track_is_refused():
     with pytest.raises(ValueError, match="curves where the train would run"):
         seq(target="X1")
     with pytest.raises(ValueError, match="sequence: must be one of"):
-        seq("crossover")
+        seq("derailing")
 
 
 def test_a_moving_camera_train_stands_a_quarter_of_the_run_then_moves_off_and_its_odometry_says_where():
@@ -125,3 +125,80 @@ def test_a_moving_camera_train_stands_a_quarter_of_the_run_then_moves_off_and_it
     first, last = s.frames[0][0].track, s.frames[-1][0].track
     assert last.x_m == pytest.approx(first.x_m) and last.z_m == pytest.approx(first.z_m - cams[-1])
     assert seq("passing", frames=101).odometry == ()
+
+
+def test_a_crossover_route_runs_on_the_lines_own_tracks_leg_by_leg():
+    from sim.sequences import crossover_route
+
+    r = crossover_route(LINE, PATHS, "T2", "T1")
+    assert [leg[0] for leg in r.legs] == ["T2", "X1", "T1"]
+    # a train on T2 towards the camera's track takes the crossover at W2 (T2:117.05, X1's end) to W1 (T1:60)
+    assert r.legs[0][3] == pytest.approx(117.0464 + 150.0) and r.legs[0][4] == -1.0
+    assert r.legs[1][3] == pytest.approx(57.2250, abs=1e-3) and r.legs[1][4] == -1.0 and r.legs[2][3] == 60.0
+    for s_m in np.linspace(0.0, r.path.length_m, 97):
+        track, c, d = r.on_line(float(s_m))
+        x, y, h = r.path.pose(s_m)
+        lx, ly, lh = PATHS[track].pose(c)  # the route's point and heading are the line track's, run either way
+        # (to 0.1 mm: the line's X1 meets T2 to its survey's rounding, 0.02 mm)
+        assert (float(x), float(y)) == pytest.approx((float(lx), float(ly)), abs=1e-4)
+        assert np.cos(h - lh) == pytest.approx(d, abs=1e-9)
+
+
+def test_a_train_on_the_crossover_is_drawn_car_by_car_on_chords_and_stands_then_backs_out():
+    from sim.sequences import BOGIE_PITCH_SHARE, CROSSOVER_STAND
+
+    n, fps = 401, 25.0  # 16 s: in, standing, out (shorter runs are slower: the train must stop in time)
+    s = seq("crossover", frames=n)
+    cam = CameraOnTrack.on(PATHS["T1"], 0.0)
+    t = np.array([f[2] for f in s.frames])
+    trains = [f[3]["trains"][0] for f in s.frames]
+    v = np.array([tr["speed_mps"] for tr in trains])
+    duration = (n - 1) / fps
+    standing = (t > CROSSOVER_STAND[0] * duration + 1e-6) & (t < CROSSOVER_STAND[1] * duration - 1e-6)
+    assert np.all(v[standing] == 0.0) and v[1] != 0.0 and v[-1] != 0.0
+    front = np.array([tr["route_front_m"] for tr in trains])
+    assert np.all(np.diff(front[t < duration * CROSSOVER_STAND[0]]) > 0) and np.all(np.diff(front[-10:]) < 0)
+    on_x1 = [tr["cars"][0]["line_track"] for tr in trains]
+    assert on_x1[0] == "T2" and "X1" in on_x1 and on_x1[-1] == "T2"  # it enters the crossover and backs out
+    zones = [{z["zone"]: z["occupied"] for z in f[3]["zones"]} for f in s.frames]
+    assert not zones[0]["crossover"] and all(z["crossover"] for z, st in zip(zones, standing) if st)
+    for scene, _, _, truth in s.frames[::10]:
+        assert len(scene.car_tracks) == 3 and scene.track == scene.car_tracks[0]
+        for track, car in zip(scene.car_tracks, truth["trains"][0]["cars"]):
+            # each car's bogie centres lie on its line track: the chord's points at +-pitch/2 of its middle
+            mid = np.array([track.x_m, track.z_m]) - track.direction * GEOM.car_length_m / 2
+            for o in (-1.0, 1.0):
+                X, Z = mid + o * track.direction * BOGIE_PITCH_SHARE * GEOM.car_length_m / 2
+                gx, gy = cam.to_ground(X, Z)
+                best = min(abs(PATHS[k].nearest(gx, gy)[1]) for k in ("T2", "X1"))
+                assert best == pytest.approx(0.0, abs=1e-4)  # (the route meets X1 to 0.02 mm)
+            gx, gy = cam.to_ground(*mid)
+            c, lat, _ = PATHS[car["line_track"]].nearest(gx, gy)
+            assert c == pytest.approx(car["centre_chainage_m"], abs=0.05) and abs(lat) < 0.2  # the chord's sag
+            assert car["distance_m"] == pytest.approx(np.hypot(*mid), abs=1e-3)
+
+
+def test_cars_on_chords_render_where_the_truth_puts_them():
+    from calib.level import rays_level
+    from sim.turnout import render_scene
+
+    s = seq("crossover", frames=401)
+    scene = s.frames[200][0]
+    frame = render_scene(RIG5, scene, np.random.default_rng(0), ss=1)
+    seen = {i["car"] for i in frame.instances}
+    assert seen and seen <= {0, 1, 2}
+    for k, body in scene.bodies():
+        assert body.lighting.headlights == (scene.lighting.headlights and k == 0)
+        if k not in seen or not body.side_visible:
+            continue
+        inst = next(i for i in frame.instances if i["car"] == k)
+        P, nrm = body.side_plane()
+        cols = [c for c in inst["columns"] if c["edges_visible"]]
+        assert cols
+        for c in cols[:: max(len(cols) // 5, 1)]:
+            # the truth's range along its column is the distance to that car's own side plane
+            v = (c["v_top"] + c["v_bottom"]) / 2
+            d = rays_level(RIG5.camera, np.array([[c["u"], v]]), RIG5.pitch_rad, RIG5.roll_rad)[0]
+            s_m = (P @ nrm) / (d[0] * nrm[0] + d[2] * nrm[1])
+            assert c["range_m"] == pytest.approx(np.hypot(s_m * d[0], s_m * d[2]), rel=1e-6)
+            assert frame.mask[int(round(v)), int(c["u"])] == k + 1
