@@ -7,7 +7,9 @@ at chainage 0, pitched 5 deg down, with one zone added where it sees T2 whole
 steady speed (10 seeds), running in, standing and running on (3), passing behind a pillar
 (3), with headlights and overexposed frames (3), with frames dropped (3), seen from a camera train
 moving off (3, placed by its odometry as ``estimate run --odometry``): 25 sequences of
-200 frames at 25 frames/s, the train at 8-16 m/s. Each is ranged by ``estimate run``'s loop (``run_frames``,
+200 frames at 25 frames/s, the train at 8-16 m/s; and a train on T2 coming towards T1 that takes
+the crossover X1, stands on it and backs out (3 sequences of ``CROSSOVER_FRAMES``, each car drawn on
+its chord). Each is ranged by ``estimate run``'s loop (``run_frames``,
 2 workers) with the line, each frame at its truth's time, and its zone decisions scored
 against the geometric truth (``estimator.evaluate.zone_scores``). Targets:
 
@@ -30,7 +32,7 @@ second, 0.3 s before a true entry or after an exit, or steady; not a target, the
 
 The example line's own zones are scored too: from T1:0 neither can be cleared (the
 crossover leaves the camera's track ahead: end on), so they test that nothing calls them
-clear. Renders: optimistic bounds (one straight target track, no crossover entries yet).
+clear. Renders: optimistic bounds (one target train, a tunnel without clutter).
 """
 
 from __future__ import annotations
@@ -72,8 +74,9 @@ STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
 PITCH = 5.0
 AT = ("T1", 0.0)
 FRAMES, FPS = 200, 25.0
-RUNS = [("passing", k) for k in range(10)] + [(n, k) for n in ("stand", "pillar", "glare", "dropped", "moving")
-                                               for k in range(3)]
+RUNS = [("passing", k) for k in range(10)] + [(n, k) for n in ("stand", "pillar", "glare", "dropped", "moving",
+                                                                "crossover") for k in range(3)]
+CROSSOVER_FRAMES = 500  # 20 s: running in to stand on the crossover, standing, backing out (sim.sequences)
 ODOMETRY_SIGMA_M = 0.05  # the moving sequences' odometry (2 cm of noise) as estimate run --odometry-sigma-m
 FALSE_OCCUPIED_MAX = 0.01
 UNKNOWN_VISIBLE_MAX = 0.02
@@ -111,7 +114,7 @@ def render(root: Path, line_path: Path, frames: int) -> list[Path]:
         d = root / f"{name}-{k}"
         dirs.append(d)
         if not (d / "truth.jsonl").exists():
-            jobs.append((d, line_path, name, 1000 + 10 * i, frames))
+            jobs.append((d, line_path, name, 1000 + 10 * i, CROSSOVER_FRAMES if name == "crossover" else frames))
     if jobs:
         with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
             list(pool.map(_render_one, jobs))
@@ -172,7 +175,7 @@ def _decided(d: Path, line_path: Path, truth: list, recs: list, conditions: tupl
     line_path = sequence_line(d, line_path)
     settings = _estimator(line_path)
     stocks = {c.stock_id: c for c in settings.stocks}
-    tracker, zones = Tracker(), zone_decider_of(line_path, settings, conditions)
+    tracker, zones = Tracker(joins=settings.line.joins), zone_decider_of(line_path, settings, conditions)
     placer = _placer(d, line_path)
     out, spent = [], 0.0
     for t, r in zip(truth, recs):

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["TrackPath", "CameraOnTrack", "polygon_is_simple", "point_in_polygon", "wrap_angle"]
+__all__ = ["TrackPath", "CameraOnTrack", "Join", "join_at", "polygon_is_simple", "point_in_polygon", "wrap_angle"]
 
 
 def wrap_angle(a):
@@ -172,6 +172,38 @@ class CameraOnTrack:
         dy = np.asarray(y_m, np.float64) - self.y_m
         c, s = np.cos(self.heading_rad), np.sin(self.heading_rad)
         return dx * s - dy * c, dx * c + dy * s
+
+
+@dataclass(frozen=True)
+class Join:
+    """Where a track ends on another (a branch's end at its switch): a car running off ``track_id`` past
+    ``end_chainage_m`` (its ``beyond``: +1 past the end of increasing chainage, -1 past the start) runs on along
+    ``onto`` from ``onto_chainage_m``, towards its increasing chainage (``direction`` +1) or decreasing (-1)."""
+
+    track_id: str
+    end_chainage_m: float
+    beyond: float
+    onto: str
+    onto_chainage_m: float
+    direction: float
+
+    def carry(self, chainage_m: float, speed_mps: float) -> tuple[float, float] | None:
+        """``(chainage_m, speed_mps)`` on ``onto`` of a car at ``chainage_m`` on ``track_id`` moving at
+        ``speed_mps`` along it, when it has run past the end; None while it has not."""
+        past = self.beyond * (chainage_m - self.end_chainage_m)
+        if past <= 0:
+            return None
+        return self.onto_chainage_m + self.direction * past, self.direction * self.beyond * speed_mps
+
+
+def join_at(branch_id: str, branch: TrackPath, branch_end: str, onto_id: str, onto: TrackPath, chainage_m: float) -> Join:
+    """The ``Join`` of a branch's ``branch_end`` ("start" or "end") with track ``onto`` at ``chainage_m``: the car
+    runs on along ``onto`` the way the branch's heading there points."""
+    beyond = 1.0 if branch_end == "end" else -1.0
+    end = branch.chainage_end_m if beyond > 0 else branch.chainage0_m
+    exit_heading = float(branch.pose(end)[2]) + (0.0 if beyond > 0 else math.pi)
+    direction = 1.0 if math.cos(exit_heading - float(onto.pose(chainage_m)[2])) > 0 else -1.0
+    return Join(branch_id, float(end), beyond, onto_id, float(chainage_m), direction)
 
 
 def _advance(x0, y0, h0, t, k):

@@ -86,7 +86,8 @@ class TrackSides:
 
     ``tracks``: ``(track_id, centre line)``; ``camera``: the optical centre's place and heading in the
     line's ground frame; the sigmas: the mounting's lateral offset and yaw; ``occluders``: what may hide a
-    band's end (tracking: an end beside one is not its car's).
+    band's end (tracking: an end beside one is not its car's); ``joins``: where a track ends on another
+    (``calib.track_geometry.Join``: a tracked car running off a branch's end runs on along the track it joins).
     """
 
     camera: CameraOnTrack
@@ -95,6 +96,7 @@ class TrackSides:
     yaw_std_rad: float = float(np.radians(0.2))
     along_std_m: float = 0.0  # the camera's place along its track (odometry's chainage sigma; 0: standing at --at)
     occluders: tuple = ()  # the line's fixed occluders' ground footprints, each ``((x_m, y_m), ...)``
+    joins: tuple = ()  # the line's turnouts as ``Join``s
 
 
 @dataclass(frozen=True)

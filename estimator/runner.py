@@ -274,7 +274,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     t_start = time.perf_counter()
     t_first = t_last = None
     sides = est.settings.line
-    tracker = Tracker() if sides is not None else None
+    tracker = Tracker(joins=sides.joins) if sides is not None else None
     stocks = {c.stock_id: c for c in est.settings.stocks}
     track_ids: set[int] = set()
     untimed = 0

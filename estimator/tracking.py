@@ -367,8 +367,9 @@ def track_range(track: CarTrack, sides: TrackSides) -> tuple[float, float]:
 class Tracker:
     """Causal tracking of carriages along the line's tracks (see the module docstring)."""
 
-    def __init__(self, settings: TrackerSettings | None = None) -> None:
+    def __init__(self, settings: TrackerSettings | None = None, joins: tuple = ()) -> None:
         self.settings = settings or TrackerSettings()
+        self.joins = joins  # the line's ``Join``s (``TrackSides.joins``): cars run off a branch's end onto its track
         self.tracks: list[CarTrack] = []
         self._next_id = 0
         self._time: float | None = None
@@ -384,6 +385,23 @@ class Tracker:
             c01 = p01 + dt * p11
             tr.P = np.array([[p00 + dt * p01 + dt * c01 + q00, c01 + q01], [c01 + q01, p11 + q11]])
 
+    def _run_on(self) -> None:
+        """A track whose car has run off its line track's end where that track joins another (a crossover's
+        branch at its switch) goes on along the other: its chainage and speed carried over (``Join.carry``:
+        the map's factor is +-1, so the covariance is unchanged), and the life's evidence that it is on the
+        track it left becomes evidence for the one it is on (that one ends there)."""
+        for t in self.tracks:
+            for j in self.joins:
+                carried = j.carry(float(t.x[0]), float(t.x[1])) if j.track_id == t.line_track else None
+                if carried is None:
+                    continue
+                t.x = np.array(carried)
+                ll = t.line_track_loglik
+                floor = (len(t.hits)) * float(np.log(LOG_FLOOR))
+                ll[j.track_id], ll[j.onto] = ll.get(j.onto, floor), ll.get(j.track_id, floor)
+                t.line_track = j.onto
+                break
+
     def update(self, time_s: float, observations: list[Observation]) -> list[CarTrack]:
         """Advance to ``time_s`` (seconds, non-decreasing), take this frame's observations; the live tracks."""
         if self._time is not None and time_s < self._time:
@@ -391,6 +409,7 @@ class Tracker:
         self._frame += 1
         if self._time is not None:
             self._predict(time_s - self._time)
+            self._run_on()
         self._time = time_s
         for t in self.tracks:
             t.detection = None

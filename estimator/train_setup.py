@@ -68,7 +68,8 @@ def track_sides_of(line_path, at: str, mounting) -> tuple[TrackSides, dict]:
     camera = CameraOnTrack.on(track.path(), chainage, up, mounting.lateral_offset_m, float(np.radians(mounting.yaw_deg)))
     sides = TrackSides(camera, tuple((t.track_id, t.path()) for t in line.tracks), mounting.lateral_offset_std_m,
                        float(np.radians(mounting.yaw_std_deg)),
-                       occluders=tuple(tuple((p.x_m, p.y_m) for p in o.footprint) for o in line.occluders))
+                       occluders=tuple(tuple((p.x_m, p.y_m) for p in o.footprint) for o in line.occluders),
+                       joins=line.joins())
     digest = hashlib.sha256(read_config_text(line_path).encode("utf-8")).hexdigest()
     return sides, {"line_id": line.line_id, "sha256": digest, "track": track.track_id, "chainage_m": chainage,
                    "facing": "up" if up else "down"}

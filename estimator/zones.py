@@ -214,8 +214,12 @@ class ZoneView:
                     mu = cache[key, tid]
                 else:
                     mu = float(paths[tid].nearest(sx, sy)[0])
+                    if not paths[tid].chainage0_m < mu < paths[tid].chainage_end_m:
+                        mu = None  # its foot is the track's end: the car is beyond it, not on it
                     if cache is not None:
                         cache[key, tid] = mu
+                if mu is None:
+                    continue
                 half = car_length_m / 2
                 p_in = min(sum(_ndtr((b + half - mu) / sigma) - _ndtr((a - half - mu) / sigma)
                                for a, b in self.intervals[tid]), 1.0)

@@ -29,9 +29,13 @@ the camera's):
   ``ODOMETRY_NOISE_M``) is written beside the frames (``odometry.jsonl``) and each frame's truth
   says where the camera was (``camera_chainage_m``).
 
-First form: straight tracks only (the renderer draws one straight track a frame); a target
-track that curves within the view is refused, and so a train entering the crossover is not
-rendered yet.
+- ``crossover``: a train on ``target`` running towards the camera's track takes the crossover that
+  joins them (``crossover_route``), brakes to stand on it (``CROSSOVER_STAND``) and backs out the way it
+  came; each car is drawn as its own straight body, the chord through its bogie centres on the curved
+  track (``Scene.car_tracks``), and the truth's ``trains`` gives each car's line track (``cars``).
+
+The other sequences run on straight tracks (one straight body for the whole train): a target track
+that curves where the train would run is refused.
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from calib.level import project_level_points
-from calib.track_geometry import CameraOnTrack, TrackPath, body_in_polygon, point_in_polygon, segments_cross
+from calib.track_geometry import CameraOnTrack, TrackPath, body_in_polygon, join_at, point_in_polygon, segments_cross
 from sim.rig import Rig
 from sim.scene import Lighting, Occluder, Scene, Track, TrainGeometry
 from sim.sensor import Sensor
@@ -214,13 +218,11 @@ def crossover_route(line, paths: dict, from_track: str, to_track: str, run_in_m:
         raise ValueError(f"line {line.line_id}: no crossover joins {from_track!r} and {to_track!r}")
     branch, w_in, w_out = pairs[0]
     b, t_in, t_out = paths[branch], paths[from_track], paths[to_track]
-    b_from, b_to = (b.chainage_end_m, b.chainage0_m) if w_in.branch_end == "end" else (b.chainage0_m, b.chainage_end_m)
-    d_b = 1.0 if b_to > b_from else -1.0
-
-    def travel_heading(path, s, d):
-        return float(path.pose(s)[2]) + (0.0 if d > 0 else np.pi)
-    d_in = 1.0 if np.cos(travel_heading(b, b_from, d_b) - float(t_in.pose(w_in.chainage_m)[2])) > 0 else -1.0
-    d_out = 1.0 if np.cos(travel_heading(b, b_to, d_b) - float(t_out.pose(w_out.chainage_m)[2])) > 0 else -1.0
+    # the joins say which way a car runs off the branch onto each track: the route comes the other way on the first
+    j_in = join_at(branch, b, w_in.branch_end, from_track, t_in, w_in.chainage_m)
+    j_out = join_at(branch, b, w_out.branch_end, to_track, t_out, w_out.chainage_m)
+    b_from, b_to, d_b = j_in.end_chainage_m, j_out.end_chainage_m, j_out.beyond
+    d_in, d_out = -j_in.direction, j_out.direction
     s0 = float(np.clip(w_in.chainage_m - d_in * run_in_m, t_in.chainage0_m, t_in.chainage_end_m))
     s1 = float(np.clip(w_out.chainage_m + d_out * run_out_m, t_out.chainage0_m, t_out.chainage_end_m))
     parts = [(from_track, t_in, s0, w_in.chainage_m, d_in), (branch, b, b_from, b_to, d_b),
@@ -230,8 +232,8 @@ def crossover_route(line, paths: dict, from_track: str, to_track: str, run_in_m:
         legs.append((track_id, r, r + abs(c1 - c0), c0, d))
         r += abs(c1 - c0)
         pieces += [(float(length), float(k)) for length, k in path.pieces_between(c0, c1)]
-    x, y, _ = t_in.pose(s0)
-    return _Route(TrackPath(float(x), float(y), travel_heading(t_in, s0, d_in), 0.0, tuple(pieces)), tuple(legs))
+    x, y, h = t_in.pose(s0)
+    return _Route(TrackPath(float(x), float(y), float(h) + (0.0 if d_in > 0 else np.pi), 0.0, tuple(pieces)), tuple(legs))
 
 
 BOGIE_PITCH_SHARE = 0.71  # a metro car's bogie centres, as a share of its length (15.7 m of 22 m)

@@ -7,6 +7,7 @@ samples placed on the side and then moved along their rays by one common relativ
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from estimator.tracking import Observation, Tracker, TrackerSettings, observe
 from estimator.train_setup import track_sides_of
 
 LINE = Path(__file__).parents[1] / "fleet_configs/lines/turnout-example.yaml"
+X1_END = 57.2250  # the example line's crossover X1: its chainage at W2 (its three pieces' lengths summed)
 SIDES, _ = track_sides_of(LINE, "T1:0", Mounting())
 BAND_M = 18.0
 FPS = 25.0
@@ -791,3 +793,43 @@ def test_track_errors_measure_from_the_camera_skip_frames_without_results_and_pa
     assert np.allclose(e.paired, [(0.5, 1.0)] * 3) and len(e.paired) == 3
     sc = track_scores(truth, results)
     assert sc["cars"] == 2 and sc["id_switches"] == 0 and sc["speed_samples"] == 10
+
+
+def test_a_car_running_off_the_crossovers_end_goes_on_along_the_track_it_joins_with_its_id():
+    from calib.config.files import load_line
+
+    line = load_line(LINE).model
+    joins = {(j.track_id, j.beyond): j for j in line.joins()}
+    paths = {t.track_id: t.path() for t in line.tracks}
+    # X1's end meets T2 at W2 (117.05 m), both running +x; X1's start meets T1 at W1 (60 m): off X1's start
+    # (decreasing X1) a car runs towards decreasing T1
+    end, start = joins["X1", 1.0], joins["X1", -1.0]
+    assert (end.onto, end.onto_chainage_m, end.direction) == ("T2", pytest.approx(117.0464), 1.0)
+    assert (start.onto, start.onto_chainage_m, start.direction) == ("T1", 60.0, -1.0)
+    # where the carried car is, is where running on along the branch's last piece puts it (a 190 m arc: 1 m on
+    # bends off the straight by 1 / (2 * 190) m)
+    for j, s, v in ((end, X1_END + 1.0, 5.0), (start, -1.0, -5.0)):
+        (s2, v2) = j.carry(s, v)
+        x, y, _ = paths["X1"].pose(s)
+        x2, y2, _ = paths[j.onto].pose(s2)
+        assert np.hypot(x - x2, y - y2) < 0.004 and v2 == pytest.approx(5.0 if j is end else -5.0)
+    assert end.carry(X1_END - 0.01, 5.0) is None and start.carry(0.01, -5.0) is None
+    # a tracked car on X1 running off its end: the same track, now on T2, its evidence for X1 now T2's
+    tr = Tracker(joins=line.joins())
+    x1 = Observation(0, "X1", X1_END - 2.0, 0.5, 1.55, 0.2, True, (), (("X1", 0.9), ("T2", 0.1)),
+                     (("X1", X1_END - 2.0),), True)
+    for k in range(3):
+        tr.update(k * 0.1, [replace(x1, s_m=X1_END - 2.0 + k * 0.5, chainages=(("X1", X1_END - 2.0 + k * 0.5),))])
+    (t,) = tr.tracks
+    assert t.line_track == "X1" and t.x[1] == pytest.approx(5.0, abs=0.5)
+    P, (s0, v0), tid = t.P.copy(), t.x.tolist(), t.track_id
+    (t2,) = tr.update(1.0, [])  # 0.8 s on at about 5 m/s: some 3 m past X1's end
+    assert t2.track_id == tid and t2.line_track == "T2"
+    assert t2.x.tolist() == pytest.approx([117.0464 + (s0 + 0.8 * v0 - X1_END), v0], abs=1e-3)
+    assert max(t2.line_track_probabilities(), key=t2.line_track_probabilities().get) == "T2"
+    assert np.all(np.diag(t2.P) >= np.diag(P))  # (carried, then grown by 0.7 s of process noise)
+    # without the line's joins the track stays on X1, beyond its end
+    tr = Tracker()
+    for k in range(3):
+        tr.update(k * 0.1, [replace(x1, s_m=X1_END - 2.0 + k * 0.5, chainages=(("X1", X1_END - 2.0 + k * 0.5),))])
+    assert tr.update(1.0, [])[0].line_track == "X1"

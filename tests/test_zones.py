@@ -414,9 +414,12 @@ def test_a_tracks_occupancy_sums_its_line_tracks_each_from_its_own_chainage_ther
     moved = car(200.0, sigma=0.5)
     moved.line_track_loglik = dict(t.line_track_loglik)
     sx, sy, _ = PATHS["T2"].pose(200.0)
-    mu = {"T2": 200.0, "X1": float(PATHS["X1"].nearest(sx, sy)[0])}  # (X1's nearest point: its end, inside)
-    ((_, p, _),) = v.occupancy([moved], PATHS, CAR_M, cache)
-    assert p == pytest.approx(0.6 * p_in("T2") + 0.4 * p_in("X1"), abs=1e-9) and p_in("T2") == 0.0
+    mu = {"T2": 200.0, "X1": float(PATHS["X1"].nearest(sx, sy)[0])}
+    # X1's nearest point is its end (57.2 m, inside the zone): the car lies beyond X1, not on it, and X1's 0.4
+    # puts nothing in the zone (were it read at the end, the car would be in it)
+    assert mu["X1"] == pytest.approx(PATHS["X1"].chainage_end_m) and p_in("X1") > 0.5
+    got = v.occupancy([moved], PATHS, CAR_M, cache)
+    assert p_in("T2") == 0.0 and (got == [] or got[0][1] == 0.0)
 
 
 def test_the_evidence_of_a_car_outside_a_zone_is_its_nearest_ends_distance_and_its_time_to_it():

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib.camera import DIST_LENGTHS, CameraModel
-from calib.track_geometry import TrackPath, band_polygon, polygon_is_simple, wrap_angle
+from calib.track_geometry import TrackPath, band_polygon, join_at, polygon_is_simple, wrap_angle
 from calib.config.fields import Model, spec_field
 
 __all__ = [
@@ -516,6 +516,12 @@ class Line(Model):
             if t.track_id == track_id:
                 return t
         raise KeyError(track_id)
+
+    def joins(self) -> tuple:
+        """Each turnout's ``calib.track_geometry.Join``: where a car running off its branch's end runs on."""
+        paths = {t.track_id: t.path() for t in self.tracks}
+        return tuple(join_at(tu.branch, paths[tu.branch], tu.branch_end, tu.track, paths[tu.track], tu.chainage_m)
+                     for tu in self.turnouts)
 
     def check(self):
         for name, items, key in (("tracks", self.tracks, "track_id"), ("turnouts", self.turnouts, "turnout_id"),
