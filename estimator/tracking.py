@@ -36,7 +36,7 @@ from scipy.optimize import linear_sum_assignment
 
 from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, CAR_LENGTH_TOL, TrackSides, ground_rays_of, track_feet
 
-__all__ = ["ANY_BODY", "Observation", "TrackerSettings", "CarTrack", "Tracker", "observe", "observe_all", "occluded_ends", "predicted", "snapshot", "track_range"]
+__all__ = ["ANY_BODY", "Observation", "TrackerSettings", "CarTrack", "Tracker", "observe", "observe_all", "occluded_ends", "predicted", "run_on", "snapshot", "track_range"]
 
 LOG_FLOOR = 1e-3  # a candidate score's floor in the stock log-likelihood (one frame cannot veto a stock)
 END_SIGMA_M = 0.15  # a whole band's centre from its two ends (a window's corner, a column each), one sigma
@@ -364,6 +364,27 @@ def track_range(track: CarTrack, sides: TrackSides) -> tuple[float, float]:
     return r, float(np.sqrt(float(u @ t) ** 2 * track.P[0, 0] + float(u @ n) ** 2 * track.lateral_var))
 
 
+def run_on(t: CarTrack, joins) -> bool:
+    """Move a track whose car has run off its line track's end where that track joins another (a crossover's
+    branch at its switch, ``joins``: the line's ``Join``s) onto the other: its chainage and speed carried
+    over (``Join.carry``: the map's factor is +-1, so the covariance is unchanged), its side's offset turned
+    with the other's direction of chainage, and the life's evidence that it is on the track it left becomes
+    evidence for the one it is on (that one ends there). Whether it moved."""
+    for j in joins:
+        carried = j.carry(float(t.x[0]), float(t.x[1])) if j.track_id == t.line_track else None
+        if carried is None:
+            continue
+        t.x = np.array(carried)
+        if j.direction * j.beyond < 0:  # chainage now runs the other way: left of it is the other side
+            t.lateral_m = -t.lateral_m
+        ll = t.line_track_loglik
+        floor = len(t.hits) * float(np.log(LOG_FLOOR))
+        ll[j.track_id], ll[j.onto] = ll.get(j.onto, floor), ll.get(j.track_id, floor)
+        t.line_track = j.onto
+        return True
+    return False
+
+
 class Tracker:
     """Causal tracking of carriages along the line's tracks (see the module docstring)."""
 
@@ -386,21 +407,9 @@ class Tracker:
             tr.P = np.array([[p00 + dt * p01 + dt * c01 + q00, c01 + q01], [c01 + q01, p11 + q11]])
 
     def _run_on(self) -> None:
-        """A track whose car has run off its line track's end where that track joins another (a crossover's
-        branch at its switch) goes on along the other: its chainage and speed carried over (``Join.carry``:
-        the map's factor is +-1, so the covariance is unchanged), and the life's evidence that it is on the
-        track it left becomes evidence for the one it is on (that one ends there)."""
+        """Each track whose car has run off a branch's end goes on along the track it joins (``run_on``)."""
         for t in self.tracks:
-            for j in self.joins:
-                carried = j.carry(float(t.x[0]), float(t.x[1])) if j.track_id == t.line_track else None
-                if carried is None:
-                    continue
-                t.x = np.array(carried)
-                ll = t.line_track_loglik
-                floor = (len(t.hits)) * float(np.log(LOG_FLOOR))
-                ll[j.track_id], ll[j.onto] = ll.get(j.onto, floor), ll.get(j.track_id, floor)
-                t.line_track = j.onto
-                break
+            run_on(t, self.joins)
 
     def update(self, time_s: float, observations: list[Observation]) -> list[CarTrack]:
         """Advance to ``time_s`` (seconds, non-decreasing), take this frame's observations; the live tracks."""

@@ -43,7 +43,7 @@ from calib.level import project_level_points
 from calib.track_geometry import band_polygon, body_in_polygon, point_in_polygon, segments_cross
 from estimator.bandgeometry import Calibration
 from estimator.plausibility import TrackSides
-from estimator.tracking import TRAIN_LATERAL_M, TRAIN_SPAN_M, TrackerSettings, predicted, snapshot
+from estimator.tracking import TRAIN_LATERAL_M, TRAIN_SPAN_M, TrackerSettings, predicted, run_on, snapshot
 
 __all__ = ["ZoneSpec", "ZoneSettings", "ZoneView", "ZoneDecider"]
 
@@ -213,13 +213,9 @@ class ZoneView:
                 elif cache is not None and (key, tid) in cache:
                     mu = cache[key, tid]
                 else:
-                    mu = float(paths[tid].nearest(sx, sy)[0])
-                    if not paths[tid].chainage0_m < mu < paths[tid].chainage_end_m:
-                        mu = None  # its foot is the track's end: the car is beyond it, not on it
+                    mu = _chainage_on(paths[tid], sx, sy)
                     if cache is not None:
                         cache[key, tid] = mu
-                if mu is None:
-                    continue
                 half = car_length_m / 2
                 p_in = min(sum(_ndtr((b + half - mu) / sigma) - _ndtr((a - half - mu) / sigma)
                                for a, b in self.intervals[tid]), 1.0)
@@ -243,6 +239,18 @@ class ZoneView:
             if crosses.any():
                 return t.track_id
         return None
+
+
+def _chainage_on(path, x_m: float, y_m: float) -> float:
+    """The chainage of a ground point on ``path``: its foot's, or, where the foot is the track's end (the point
+    lies beyond it), the end's continued along its heading (a car running off a branch's end leaves it by as
+    much as it runs on, so its share of a zone on the branch falls off as it goes)."""
+    s = float(path.nearest(x_m, y_m)[0])
+    for end in (path.chainage0_m, path.chainage_end_m):
+        if abs(s - end) < 1e-9:
+            ex, ey, eh = (float(v) for v in path.pose(end))
+            return end + (x_m - ex) * math.cos(eh) + (y_m - ey) * math.sin(eh)
+    return s
 
 
 def _ndtr(x: float) -> float:
@@ -353,6 +361,7 @@ class ZoneDecider:
                 now.x = np.array([track.x[0] + float(np.mean(moved)), track.x[1]])
             else:
                 now = predicted(track, time_s - t_lost)
+                run_on(now, self.sides.joins if self.sides is not None else ())  # off a branch's end: on the track it joins
             occ = view.occupancy([now], self.paths, self._footprint_m())
             if not occ or occ[0][1] < self.settings.clear_max_probability:
                 del st.lost[tid]

@@ -42,6 +42,8 @@ def frame_truth(rig: Rig, scene: Scene, preset: str, frame: int, file: str, inst
                         "weather": scene.weather.__dict__ if scene.weather is not None else None}}
     if scene.has_train:
         info.update({"track": scene.track.__dict__, "front_m": scene.front_m, "window_height_m": scene.geometry.window_height_m})
+        if scene.car_tracks:  # each car on its own line (a crossover's chords), its front at the line's point
+            info["car_tracks"] = [t.__dict__ for t in scene.car_tracks]
     return {"file": file, "frame": frame, "time_s": time_s, "camera": rig.as_dict(), "scene": info,
             "mask": mask_file, "instances": instances}
 

@@ -271,7 +271,8 @@ def _chord_footprint(chords: list, half_width_m: float) -> np.ndarray:
 def _crossover(line, paths, at_track, at_chainage_m, camera, target, rig, geometry, n_frames, fps, rng, n_cars,
                lighting) -> LineSequence:
     """``crossover``: a train on ``target`` running towards the camera's track takes the crossover, brakes to
-    stand on it (``CROSSOVER_STAND``), then backs out onto ``target`` the way it came."""
+    stand on it (``CROSSOVER_STAND``), then backs out onto ``target`` the way it came (its lights stay where
+    they were: headlights on car 0, tail lights on the last car)."""
     route = crossover_route(line, paths, target, at_track)
     legs = route.legs
     pitch = geometry.car_length_m + geometry.car_gap_m
@@ -283,6 +284,14 @@ def _crossover(line, paths, at_track, at_chainage_m, camera, target, rig, geomet
     branch_m = legs[1][2] - legs[1][1]
     stand_front = legs[1][1] + min(0.8 * approach, branch_m - 8.0)  # the front stands on the crossover
     start = stand_front - approach
+    if stand_front - geometry.car_length_m / 2 < legs[1][1]:  # the first car's centre never on the crossover
+        need = int(np.ceil(np.sqrt(geometry.car_length_m / (0.8 * STAND_BRAKE_MPS2)) / CROSSOVER_STAND[0] * fps)) + 1
+        raise ValueError(f"frames: a train braking at {STAND_BRAKE_MPS2:g} m/s^2 to stand on the crossover needs "
+                         f"at least {need} frames at {fps:g} frames/s, got {n_frames}")
+    train_m = n_cars * pitch - geometry.car_gap_m
+    if start - train_m < 0.0:  # its rear off the route's start (the line's track)
+        raise ValueError(f"frames: {n_frames} frames at {fps:g} frames/s run the train in from beyond the route's "
+                         f"start ({legs[0][0]} at {legs[0][3]:g} m); use fewer")
 
     def run_of(t: float) -> tuple[float, float]:
         if t <= t_stand - brake:
@@ -315,7 +324,7 @@ def _crossover(line, paths, at_track, at_chainage_m, camera, target, rig, geomet
         for c, (rear, fr) in zip(centres, chords):
             track_id, chainage, d = route.on_line(float(c))
             mid = (rear + fr) / 2
-            cars.append({"line_track": track_id, "centre_chainage_m": round(chainage, 3), "speed_mps": round(d * v, 3),
+            cars.append({"line_track": track_id, "centre_chainage_m": round(chainage, 3), "speed_mps": round(d * v, 3) + 0.0,
                          "distance_m": round(float(np.hypot(mid[0] - camera.x_m, mid[1] - camera.y_m)), 3)})
         foot = _chord_footprint(chords, geometry.body_width_m / 2)
         truth = {"trains": [{"line_track": cars[0]["line_track"], "speed_mps": cars[0]["speed_mps"], "cars": cars,
@@ -383,8 +392,8 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
     start = middle - sign * total / 2 + sign * length / 2  # the front's chainage at the start
     end = start + sign * total
     if not _straight_between(path, start - length, end + length):
-        raise ValueError(f"target track {target!r} curves where the train would run: only straight tracks are "
-                         "rendered (a train entering a crossover is not yet)")
+        raise ValueError(f"target track {target!r} curves where the train would run: {name} runs on straight "
+                         "tracks only (--sequence crossover runs a train over the crossover)")
     light = lighting or Lighting(headlights=name == "glare" and sign < 0)
     occ_ground = _line_occluders(line)
     added = []

@@ -273,3 +273,43 @@ def test_closed_segments_share_a_point_exactly_when_an_exact_parametric_solve_sa
     want = [oracle(*c) for c in pts]
     assert got == want
     assert 0.2 < np.mean(want) < 0.8
+
+
+def test_the_pieces_between_two_chainages_retrace_the_track_either_way():
+    # a straight, a left arc and a straight: the pieces met from 12 m to 27 m (3 m, the arc's 10 m, 2 m), and back
+    p = TrackPath(1.0, 2.0, 0.3, 10.0, ((5.0, 0.0), (10.0, 0.1), (5.0, 0.0)))
+    assert p.pieces_between(12.0, 27.0) == [pytest.approx((3.0, 0.0)), pytest.approx((10.0, 0.1)), pytest.approx((2.0, 0.0))]
+    assert p.pieces_between(27.0, 12.0) == [pytest.approx((2.0, 0.0)), pytest.approx((10.0, -0.1)), pytest.approx((3.0, 0.0))]
+    assert p.pieces_between(16.0, 18.5) == [pytest.approx((2.5, 0.1))] and p.pieces_between(13.0, 13.0) == []
+    # run from either end, the pieces land where the track's own pose says, heading along or against it
+    for a, b in ((12.0, 27.0), (27.0, 12.0), (10.0, 30.0), (14.0, 15.5)):
+        x, y, h = (float(v) for v in p.pose(a))
+        back = a > b
+        r = TrackPath(x, y, h + (np.pi if back else 0.0), 0.0, tuple(p.pieces_between(a, b)))
+        xe, ye, he = (float(v) for v in r.pose(r.length_m))
+        x1, y1, h1 = (float(v) for v in p.pose(b))
+        assert (xe, ye) == pytest.approx((x1, y1), abs=1e-9) and np.cos(he - h1) == pytest.approx(-1.0 if back else 1.0)
+        assert r.length_m == pytest.approx(abs(b - a))
+
+
+def test_a_join_continues_a_branch_off_its_end_along_the_track_it_meets_either_way():
+    from calib.track_geometry import join_at
+
+    main = TrackPath(0.0, 0.0, 0.0, 100.0, ((200.0, 0.0),))  # +x from chainage 100
+    # a branch whose start meets the main track at chainage 150 (x = 50), running off to +x, +y at 6 deg
+    h = np.radians(6.0)
+    leaving = TrackPath(50.0, 0.0, h, 0.0, ((30.0, 0.0),))
+    j = join_at("B", leaving, "start", "M", main, 150.0)
+    # off its start (decreasing chainage) a car heads back towards -x: decreasing main chainage
+    assert (j.track_id, j.end_chainage_m, j.beyond, j.onto, j.onto_chainage_m, j.direction) == ("B", 0.0, -1.0, "M", 150.0, -1.0)
+    assert j.carry(-2.0, -3.0) == pytest.approx((148.0, -3.0)) and j.carry(0.0, -3.0) is None and j.carry(1.0, 3.0) is None
+    # a branch whose end meets the main track, arriving heading -x (a track laid the other way): off its end a car
+    # runs on towards decreasing main chainage
+    arriving = TrackPath(80.0, 10.0, np.pi + h, 5.0, ((10.0 / np.sin(h), 0.0),))
+    x, y, _ = arriving.pose(arriving.chainage_end_m)
+    assert (float(x), float(y)) == pytest.approx((80.0 - 10.0 / np.tan(h), 0.0), abs=1e-9)
+    k = join_at("A", arriving, "end", "M", main, 100.0 + 80.0 - 10.0 / np.tan(h))
+    assert (k.end_chainage_m, k.beyond, k.direction) == (pytest.approx(arriving.chainage_end_m), 1.0, -1.0)
+    s2, v2 = k.carry(arriving.chainage_end_m + 4.0, 2.0)
+    assert s2 == pytest.approx(k.onto_chainage_m - 4.0) and v2 == pytest.approx(-2.0)
+    assert k.carry(arriving.chainage_end_m - 0.5, 2.0) is None

@@ -10,7 +10,7 @@ import pytest
 from calib.config.files import load_line
 from calib.track_geometry import CameraOnTrack
 from sim.rig import default_rig
-from sim.scene import TrainGeometry
+from sim.scene import Lighting, TrainGeometry
 from sim.sequences import line_sequence
 
 LINE = load_line(Path(__file__).parents[1] / "fleet_configs/lines/turnout-example.yaml").model
@@ -103,6 +103,10 @@ def test_glare_frames_are_overexposed_and_a_curving_target_track_is_refused():
     assert sum(over) == 2 and all(f[1].exposure == (4.0 if o else 1.0) for f, o in zip(g.frames, over))
     with pytest.raises(ValueError, match="curves where the train would run"):
         seq(target="X1")
+    with pytest.raises(ValueError, match="needs at least 329 frames at 25 frames/s, got 300"):
+        seq("crossover", frames=300)  # too short a run for its first car to reach the crossover
+    with pytest.raises(ValueError, match="from beyond the route's start"):
+        seq("crossover", frames=2000)
     with pytest.raises(ValueError, match="sequence: must be one of"):
         seq("derailing")
 
@@ -182,13 +186,17 @@ def test_cars_on_chords_render_where_the_truth_puts_them():
     from calib.level import rays_level
     from sim.turnout import render_scene
 
-    s = seq("crossover", frames=401)
+    s = seq("crossover", frames=401, lighting=Lighting(headlights=True, tail_lights=True))
     scene = s.frames[200][0]
     frame = render_scene(RIG5, scene, np.random.default_rng(0), ss=1)
     seen = {i["car"] for i in frame.instances}
     assert seen and seen <= {0, 1, 2}
-    for k, body in scene.bodies():
-        assert body.lighting.headlights == (scene.lighting.headlights and k == 0)
+    bodies = scene.bodies()
+    # the train's lights on its ends only: headlights on car 0's front, tail lights on the last car's rear
+    assert [(k, b.lighting.headlights, b.lighting.tail_lights) for k, b in bodies] == [(0, True, False), (1, False, False),
+                                                                                         (2, False, True)]
+    assert len({b.seed for _, b in bodies}) == 3  # each car's windows its own
+    for k, body in bodies:
         if k not in seen or not body.side_visible:
             continue
         inst = next(i for i in frame.instances if i["car"] == k)

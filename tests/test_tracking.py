@@ -795,6 +795,25 @@ def test_track_errors_measure_from_the_camera_skip_frames_without_results_and_pa
     assert sc["cars"] == 2 and sc["id_switches"] == 0 and sc["speed_samples"] == 10
 
 
+def test_track_errors_take_each_car_on_its_own_line_track_with_its_speed_and_distance_on_a_crossover():
+    from estimator.evaluate import track_errors
+
+    # a train over two tracks: car 0 on X1 at 40 m (62 m from the camera, backing at +2 m/s along X1), car 1 on T2
+    # at 140 m (140 m off, -2 m/s along T2); the chainages alone would call car 0 near (40 m from the camera's 0)
+    cars = [{"line_track": "X1", "centre_chainage_m": 40.0, "speed_mps": 2.0, "distance_m": 62.0},
+            {"line_track": "T2", "centre_chainage_m": 140.0, "speed_mps": -2.0, "distance_m": 140.0}]
+    truth = [{"file": "f0.jpg", "time_s": 3.0, "camera_chainage_m": 0.0, "trains": [{"line_track": "X1", "cars": cars}]}]
+    tracks = [{"id": 1, "confirmed": True, "line_track": "X1", "chainage_m": 41.0, "speed_mps": 2.5,
+               "chainage_sigma_m": 0.5, "detection": None},
+              {"id": 2, "confirmed": True, "line_track": "T2", "chainage_m": 139.0, "speed_mps": -1.0,
+               "chainage_sigma_m": 0.5, "detection": None},
+              {"id": 3, "confirmed": True, "line_track": "T2", "chainage_m": 40.0, "speed_mps": 0.0,  # on T2 at 40: no car
+               "chainage_sigma_m": 0.5, "detection": None}]
+    e = track_errors(truth, [{"source": "f0.jpg", "tracks": tracks, "detections": []}])
+    assert e.ids == {(0, 0): {1}, (0, 1): {2}} and e.matched == 2
+    assert e.chainage == pytest.approx([1.0, -1.0]) and e.speed == pytest.approx([0.5, 1.0])
+
+
 def test_a_car_running_off_the_crossovers_end_goes_on_along_the_track_it_joins_with_its_id():
     from calib.config.files import load_line
 
@@ -833,3 +852,22 @@ def test_a_car_running_off_the_crossovers_end_goes_on_along_the_track_it_joins_w
     for k in range(3):
         tr.update(k * 0.1, [replace(x1, s_m=X1_END - 2.0 + k * 0.5, chainages=(("X1", X1_END - 2.0 + k * 0.5),))])
     assert tr.update(1.0, [])[0].line_track == "X1"
+
+
+def test_a_car_carried_onto_a_track_laid_the_other_way_turns_its_speed_and_its_sides_offset():
+    from calib.track_geometry import Join
+    from estimator.tracking import CarTrack, run_on
+
+    # a branch B whose end (100 m) meets track M at 40 m, M's chainage running against the branch's there
+    j = Join("B", 100.0, 1.0, "M", 40.0, -1.0)
+    t = CarTrack(3, "B", np.array([101.5, 6.0]), np.array([[0.3, 0.1], [0.1, 0.5]]), 1.6, 0.01, 0.0, [0, 1, 2],
+                 line_track_loglik={"B": -0.1, "X": -5.0})
+    assert run_on(t, (Join("X", 0.0, -1.0, "M", 0.0, 1.0), j))
+    # 1.5 m past B's end is 1.5 m down M's chainage, moving down it; left of M's direction is right of B's
+    assert (t.line_track, t.x.tolist(), t.lateral_m) == ("M", [38.5, -6.0], -1.6)
+    assert t.P.tolist() == [[0.3, 0.1], [0.1, 0.5]]
+    floor = 3 * float(np.log(1e-3))
+    assert t.line_track_loglik == {"B": floor, "M": -0.1, "X": -5.0}
+    # a car short of the end, or on another track, stays
+    u = CarTrack(4, "B", np.array([99.0, 6.0]), np.eye(2), 1.6, 0.01, 0.0, [0])
+    assert not run_on(u, (j,)) and u.line_track == "B" and u.lateral_m == 1.6

@@ -439,3 +439,42 @@ def test_the_evidence_of_a_car_outside_a_zone_is_its_nearest_ends_distance_and_i
     # a car just short of the zone but hardly closing (0.5 m/s): still a time; standing: none
     assert _evidence(58.5, 0.3, 0.5, 11.0, [(70.0, 90.0)])["time_to_zone_s"] == 1.0
     assert _evidence(58.5, 0.3, 0.0, 11.0, [(70.0, 90.0)])["time_to_zone_s"] is None
+
+
+def test_a_car_lost_on_the_crossover_runs_on_along_the_track_it_joins_and_holds_that_zone_while_there():
+    # a zone on T2 from 100 to 140 m (X1 ends in it at 117.05 m), never seen clear (light the segmenter is not
+    # shown to handle); a car lost on X1 at 45 m running towards W2 at 15 m/s runs off X1's end after 12.2 m,
+    # then along T2: its body (and 1 m margins) leaves the zone once its centre passes 140 + 12 = 152 m, 47.2 m on
+    # (3.1 s). Carried on along X1's last curve instead, it would leave X1's part of the zone (up to X1's end,
+    # 57.2 m) after 57.2 + 12 - 45 = 24.2 m (1.6 s, released at about 1.9 s with its growing sigma)
+    zone = view(ZoneSpec("W2-east", interval_polygon(PATHS["T2"], 100.0, 140.0, 1.9)))
+    assert set(zone.intervals) >= {"T2", "X1"}
+    d = decider([zone], shown=())
+    for k in range(3):
+        d.decide(k / 25, [car(45.0 + 15.0 * k / 25, v=15.0, sigma=0.2, line_track="X1")], DARK)
+    t0 = 2 / 25
+    held = [t for t in np.arange(0.04, 9.0, 0.04) if d.decide(t0 + t, [], DARK)[0]["state"] == "occupied"]
+    # held past its true exit (3.1 s), released when its growing sigma no longer reaches (about 5.5 s)
+    assert 3.2 < max(held) < 7.0 and len(held) == pytest.approx(max(held) / 0.04, abs=2)
+
+
+def test_a_car_just_past_a_branchs_end_keeps_its_share_of_the_branch_falling_off_as_it_runs_on():
+    from scipy.special import ndtr
+
+    spec = ZoneSpec("X", interval_polygon(PATHS["X1"], 40.0, 57.2250, 1.9))  # X1's last 17 m (at W2)
+    v = view(spec)
+    half = CAR_M / 2
+    for s_t2, want_x1 in ((118.0, None), (200.0, 0.0)):
+        t = car(s_t2, sigma=0.5)
+        t.line_track_loglik = {"T2": float(np.log(0.6)), "X1": float(np.log(0.4))}
+        # on X1 continued past its end (heading +x there, as T2): 57.225 + (s - 117.0464)
+        mu = 57.2250 + (s_t2 - 117.0464)
+        p_x1 = sum(float(ndtr((b + half - mu) / 0.5) - ndtr((a - half - mu) / 0.5)) for a, b in v.intervals["X1"])
+        p_t2 = sum(float(ndtr((b + half - s_t2) / 0.5) - ndtr((a - half - s_t2) / 0.5)) for a, b in v.intervals.get("T2", ()))
+        got = v.occupancy([t], PATHS, CAR_M)
+        p = got[0][1] if got else 0.0
+        assert p == pytest.approx(min(0.6 * p_t2 + 0.4 * p_x1, 1.0), abs=1e-3)
+        if want_x1 is None:
+            assert p_x1 > 0.99 and p > 0.9  # half its body still on X1: its share kept
+        else:
+            assert p_x1 == want_x1 and p == 0.0
