@@ -62,6 +62,7 @@ from estimator.runner import mark_observed, observations, run_frames  # noqa: E4
 from estimator.sources import Frame  # noqa: E402
 from estimator.stock import StockCandidate  # noqa: E402
 from estimator.tracking import Tracker  # noqa: E402
+from estimator.trains import TrainGrouper  # noqa: E402
 from estimator.train_setup import camera_placer_of, track_sides_of, zone_decider_of  # noqa: E402
 from sim.dataset import write_sequence  # noqa: E402
 from sim.rig import default_rig  # noqa: E402
@@ -176,6 +177,7 @@ def _decided(d: Path, line_path: Path, truth: list, recs: list, conditions: tupl
     settings = _estimator(line_path)
     stocks = {c.stock_id: c for c in settings.stocks}
     tracker, zones = Tracker(joins=settings.line.joins), zone_decider_of(line_path, settings, conditions)
+    grouper = TrainGrouper()
     placer = _placer(d, line_path)
     out, spent = [], 0.0
     for t, r in zip(truth, recs):
@@ -192,9 +194,10 @@ def _decided(d: Path, line_path: Path, truth: list, recs: list, conditions: tupl
         obs = observations(r["detections"], place, stocks)
         mark_observed(r["detections"], obs)
         live = tracker.update(t["time_s"], obs)
+        trains = grouper.update(live)
         decisions = zones.decide(t["time_s"], live, r.get("conditions"))
         spent += time.perf_counter() - t0
-        out.append({**r, "tracks": [x.state() for x in live], "zones": decisions})
+        out.append({**r, "tracks": [x.state() for x in live], "trains": [x.state() for x in trains], "zones": decisions})
     return out, spent, len(recs)
 
 
@@ -288,7 +291,9 @@ def main() -> int:
              f"RMSE {filtered} m filtered against {single} m of the frames' own observations. Track sigmas "
              f"(chainage, after the first second, a track the unit): band z RMS {sig.get('band_z_rms', float('nan')):.2f} "
              f"over {sig.get('bands', 0)} tracks, {sig.get('band_z_rms_95', [float('nan')] * 2)[0]:.2f}-"
-             f"{sig.get('band_z_rms_95', [float('nan')] * 2)[1]:.2f} were they honest."]
+             f"{sig.get('band_z_rms_95', [float('nan')] * 2)[1]:.2f} were they honest. Trains (`estimator.trains`): "
+             f"{tracks['train_id_switches']} train ids beyond one per true train (its cars in more than one train, "
+             "at once or in turn), not a target."]
     targets = [
         Target("false clear (zone-frames)", total["false_clear"], "<=", 0, "", "issue 18", ".0f"),
         Target("false occupied (share of the truly empty zone-frames)", fo, "<=", FALSE_OCCUPIED_MAX, "", "issue 18",

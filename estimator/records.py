@@ -57,10 +57,13 @@ _TRACK = _obj({"id": _INT0, "line_track": {"type": "string"}, "confirmed": {"typ
                "chainage_sigma_m": _NONNEG, "speed_mps": _NUM, "speed_sigma_mps": _NONNEG, "lateral_m": _NUM,
                "lateral_sigma_m": _NONNEG, "last_seen_s": _NUM, "stock": {"type": ["string", "null"]},
                "stock_scores": {"type": "object"}, "line_track_probabilities": {"type": "object"}},
-              {"range_m": _POS, "range_sigma_m": _NONNEG})
+              {"range_m": _POS, "range_sigma_m": _NONNEG, "train": {"type": ["integer", "null"], "minimum": 0}})
+_TRAIN = _obj({"id": _INT0, "line_track": {"type": "string"}, "cars": {"type": "array", "minItems": 1, "items": _INT0},
+               "centres_m": {"type": "array", "minItems": 1, "items": _NUM}, "speed_mps": _NUM})
 _ZONE = _obj({"zone": {"type": "string"}, "state": {"enum": ["occupied", "clear", "unknown"]},
               "reason": {"type": ["string", "null"]}},
              {"probability": {"type": "number", "minimum": 0, "maximum": 1}, "track": _INT0, "lost_track": _INT0,
+              "train": _INT0,
               "line_track": {"type": "string"}, "distance_m": _NONNEG, "distance_sigma_m": _NONNEG,
               "closing_speed_mps": _NUM, "time_to_zone_s": {"type": ["number", "null"], "minimum": 0}})
 _CONDITIONS = _obj({"light": {"enum": ["dark", "bright"]}, "median_level": _NONNEG,
@@ -80,10 +83,11 @@ FRAME_RECORD: dict = {
             "line": _obj({"line_id": {"type": "string"}, "sha256": {"type": "string"}}),
             "capped": _COUNT, "budget": _COUNT, "dropped_before": {"type": "integer", "minimum": 1},
             "tracks": {"type": "array", "items": {"$ref": "#/$defs/track"}},
+            "trains": {"type": "array", "items": {"$ref": "#/$defs/train"}},
             "zones": {"type": "array", "items": {"$ref": "#/$defs/zone"}}, "conditions": _CONDITIONS,
             "camera": _obj({"x_m": _NUM, "y_m": _NUM, "heading_deg": _NUM, "along_sigma_m": _NONNEG})}),
     "$defs": {"sample": _SAMPLE, "detection": _DETECTION, "unranged": _UNRANGED, "rejected": _REJECTED,
-              "track": _TRACK, "zone": _ZONE},
+              "track": _TRACK, "train": _TRAIN, "zone": _ZONE},
 }
 
 _TYPES = {"object": dict, "array": list, "string": str, "boolean": bool, "null": type(None)}

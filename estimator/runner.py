@@ -24,6 +24,7 @@ from estimator.annotate import AnnotationWriter, annotate_frame
 from estimator.pipeline import Estimator
 from estimator.records import VALIDATE_ENV, problems
 from estimator.tracking import ANY_BODY, Tracker, observe_all, track_range
+from estimator.trains import TrainGrouper
 from estimator.zones import ZoneDecider
 
 BODY_HALF_WIDTH_AS_BUILT_SIGMA_M = 0.02  # a stock's body_width_m known: its half, as built and worn, one sigma
@@ -275,6 +276,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     t_first = t_last = None
     sides = est.settings.line
     tracker = Tracker(joins=sides.joins) if sides is not None else None
+    grouper = TrainGrouper()
     stocks = {c.stock_id: c for c in est.settings.stocks}
     track_ids: set[int] = set()
     untimed = 0
@@ -328,7 +330,9 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                     obs = observations(dets, place, stocks) if place is not None else []
                     mark_observed(dets, obs)
                     live_tracks = tracker.update(time_s, obs)
+                    trains = grouper.update(live_tracks)
                     extra["tracks"] = [_track_state(t, place) if place is not None else t.state() for t in live_tracks]
+                    extra["trains"] = [tr.state() for tr in trains]
                     track_ids.update(t["id"] for t in extra["tracks"] if t["confirmed"])
             age_s = time.perf_counter() - fr.captured_at if fr.captured_at is not None else None
             if age_s is not None:

@@ -307,6 +307,7 @@ class CarTrack:
     stock_observations: int = 0  # observations that scored stocks
     detection: int | None = None  # the frame's detection it was seen as (its ``id``), None when unseen
     line_track_loglik: dict = field(default_factory=dict)  # each line track's summed log-probability
+    train_id: int | None = None  # the train it is a car of this frame (``estimator.trains``), None: none known
 
     @property
     def stock(self) -> str | None:
@@ -329,7 +330,7 @@ class CarTrack:
                 "speed_mps": round(float(self.x[1]), 3), "speed_sigma_mps": round(float(np.sqrt(self.P[1, 1])), 3),
                 "lateral_m": round(self.lateral_m, 3), "lateral_sigma_m": round(float(np.sqrt(self.lateral_var)), 3),
                 "last_seen_s": round(self.last_seen_s, 3), "stock": self.stock, "stock_scores": self.stock_scores(),
-                "line_track_probabilities": self.line_track_probabilities()}
+                "line_track_probabilities": self.line_track_probabilities(), "train": self.train_id}
 
 
 def _motion(dt: float, accel_std_mps2: float) -> tuple[np.ndarray, np.ndarray]:

@@ -390,6 +390,8 @@ class ZoneDecider:
                 what = "a track" if t.confirmed else "an unconfirmed track"
                 entry.update(state="unknown", reason=f"{what} ({t.track_id}) may be in it (probability {p:.2f})")
             entry.update(probability=round(p, 4), track=t.track_id, **ev)
+            if t.train_id is not None:
+                entry["train"] = t.train_id
             return entry
         reason = frame_reason or view.static_reason
         if reason is None and cam is not None:

@@ -227,6 +227,11 @@ def test_with_the_line_and_a_frame_rate_each_record_holds_the_carriages_tracks(t
                for rec in recs)
     assert [rec["tracks"][0]["confirmed"] for rec in recs] == [False, False, True, True, True, True]
     assert recs[-1]["tracks"][0]["detection"] == recs[-1]["detections"][0]["id"]
+    # once confirmed the car is a train of one, its id on the car's track and in the record's trains
+    assert [rec["trains"] for rec in recs[:2]] == [[], []] and [rec["tracks"][0]["train"] for rec in recs[:2]] == [None] * 2
+    assert all(rec["trains"] == [{"id": 0, "line_track": "T2", "cars": [0], "centres_m": [rec["tracks"][0]["chainage_m"]],
+                                  "speed_mps": rec["tracks"][0]["speed_mps"]}] and rec["tracks"][0]["train"] == 0
+               for rec in recs[2:])
     # the car's speed along T2 from the truth's front positions (the along-track coordinate grows away from us)
     fronts = [t["scene"]["front_m"] for t in truth]
     v_true = (fronts[-1] - fronts[0]) / (5 / 4)

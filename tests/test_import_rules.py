@@ -80,9 +80,11 @@ def test_the_rule_checker_can_fail(tmp_path):
     assert imported(bad) == {"sim.render", "estimator"}
 
 
-#: Data flows one way: frames -> segmentation -> band geometry -> ranges -> tracks -> zone decisions. A stage's
-#: modules import none of a later stage's (the CLIs, the runner and train_setup, which wire them, stand after all).
-LATER_STAGES = {"estimator.tracking": ("estimator.zones",),
+#: Data flows one way: frames -> segmentation -> band geometry -> ranges -> tracks -> trains -> zone decisions. A
+#: stage's modules import none of a later stage's (the CLIs, the runner and train_setup, which wire them, stand
+#: after all).
+LATER_STAGES = {"estimator.tracking": ("estimator.trains", "estimator.zones"),
+                "estimator.trains": ("estimator.zones", "estimator.runner", "estimator.cli", "estimator.train_setup"),
                 "estimator.zones": ("estimator.runner", "estimator.cli", "estimator.train_setup")}
 EARLIER = ("estimator.conditions", "estimator.segment", "estimator.learned", "estimator.yolov8", "estimator.edges",
            "estimator.corners", "estimator.bandgeometry", "estimator.stock", "estimator.pipeline",
@@ -91,7 +93,7 @@ EARLIER = ("estimator.conditions", "estimator.segment", "estimator.learned", "es
 
 @pytest.mark.parametrize("name", list(LATER_STAGES) + list(EARLIER))
 def test_no_stage_imports_a_later_one(name):
-    later = set(LATER_STAGES[name]) if name in LATER_STAGES else {"estimator.tracking", "estimator.zones",
-                                                                   "estimator.runner"}
+    later = set(LATER_STAGES[name]) if name in LATER_STAGES else {"estimator.tracking", "estimator.trains",
+                                                                   "estimator.zones", "estimator.runner"}
     bad = imported(dict(ALL)[name]) & later
     assert not bad, f"{name} imports the later stage(s) {sorted(bad)}"

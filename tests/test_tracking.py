@@ -796,7 +796,7 @@ def test_track_errors_measure_from_the_camera_skip_frames_without_results_and_pa
 
 
 def test_track_errors_take_each_car_on_its_own_line_track_with_its_speed_and_distance_on_a_crossover():
-    from estimator.evaluate import track_errors
+    from estimator.evaluate import track_errors, track_scores
 
     # a train over two tracks: car 0 on X1 at 40 m (62 m from the camera, backing at +2 m/s along X1), car 1 on T2
     # at 140 m (140 m off, -2 m/s along T2); the chainages alone would call car 0 near (40 m from the camera's 0)
@@ -809,8 +809,10 @@ def test_track_errors_take_each_car_on_its_own_line_track_with_its_speed_and_dis
                "chainage_sigma_m": 0.5, "detection": None},
               {"id": 3, "confirmed": True, "line_track": "T2", "chainage_m": 40.0, "speed_mps": 0.0,  # on T2 at 40: no car
                "chainage_sigma_m": 0.5, "detection": None}]
+    tracks[0]["train"], tracks[1]["train"], tracks[2]["train"] = 5, 6, 7  # (track 3 matches no car: not counted)
     e = track_errors(truth, [{"source": "f0.jpg", "tracks": tracks, "detections": []}])
-    assert e.ids == {(0, 0): {1}, (0, 1): {2}} and e.matched == 2
+    assert e.ids == {(0, 0): {1}, (0, 1): {2}} and e.matched == 2 and e.train_ids == {0: {5, 6}}
+    assert track_scores(truth, runs=[e])["train_id_switches"] == 1
     assert e.chainage == pytest.approx([1.0, -1.0]) and e.speed == pytest.approx([0.5, 1.0])
 
 

@@ -83,6 +83,10 @@ def test_a_confirmed_car_in_the_zone_occupies_it_at_once_with_its_evidence():
         d.decide(k / 25, [], DARK)
     z = d.decide(0.2, [car(70.0)], DARK)[0]
     assert z["state"] == "occupied" and z["track"] == 1 and z["probability"] == pytest.approx(1.0, abs=1e-4)
+    assert "train" not in z  # (a car of no known train)
+    in_train = car(70.0)
+    in_train.train_id = 4
+    assert d.decide(0.21, [in_train], DARK)[0]["train"] == 4
     assert z["distance_m"] == 0.0 and z["line_track"] == "T2"
     # and the zone stays occupied by hysteresis for two clear frames after the car has left it
     far = car(140.0)
