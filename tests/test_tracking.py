@@ -359,11 +359,12 @@ def test_a_tracks_state_is_its_filter_rounded_to_a_millimetre_with_its_sigmas_an
 
     t = CarTrack(7, "T2", np.array([80.123456, -9.87654]), np.array([[0.05, 0.09], [0.09, 0.3]]), 1.5432109, 0.001,
                  3.1415926, [1, 2, 3], confirmed=True, stock_loglik={"a": np.log(0.3), "b": np.log(0.1)},
-                 detection=4, line_track_loglik={"T2": np.log(0.6), "X1": np.log(0.2)})
+                 detection=4, line_track_loglik={"T2": np.log(0.6), "X1": np.log(0.2)}, train_id=2)
     assert t.state() == {"id": 7, "line_track": "T2", "confirmed": True, "detection": 4, "chainage_m": 80.123,
                          "chainage_sigma_m": 0.224, "speed_mps": -9.877, "speed_sigma_mps": 0.548, "lateral_m": 1.543,
                          "lateral_sigma_m": 0.032, "last_seen_s": 3.142, "stock": "a",
-                         "stock_scores": {"a": 0.75, "b": 0.25}, "line_track_probabilities": {"T2": 0.75, "X1": 0.25}}
+                         "stock_scores": {"a": 0.75, "b": 0.25}, "line_track_probabilities": {"T2": 0.75, "X1": 0.25},
+                         "train": 2}
 
 
 def _car(tid, s, v, lateral=1.0, line_track="T2", confirmed=True, detection=0, hits=(1, 2, 3), p_v=0.25):
