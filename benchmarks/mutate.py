@@ -54,6 +54,7 @@ CORE: dict[str, tuple[str, ...]] = {
     "calib/track_geometry.py": ("tests/test_lines.py", "tests/test_plausibility.py", "tests/test_tracking.py",
                                 "tests/test_zones.py"),
     "estimator/tracking.py": ("tests/test_tracking.py",),
+    "estimator/trains.py": ("tests/test_trains.py",),
     "estimator/records.py": ("tests/test_records.py",),
     "estimator/zones.py": ("tests/test_zones.py",),
     "estimator/evaluate.py": ("tests/test_scoring.py", "tests/test_eval_labels.py", "tests/test_tracking.py",

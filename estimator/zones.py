@@ -26,7 +26,8 @@ while in a zone keeps it ``occupied`` ("lost inside") until the zone has been se
 ``lost_clear_s`` (a train does not vanish, and what shows it left is the zone seen empty), or
 until it has surely left: moved on with the cars of its train still tracked (confirmed tracks
 on its line track, on its side line, within a train's span), or, with none, by its own motion
-carried on with its growing sigma.
+carried on with its growing sigma; in a zone the camera can never clear, also when it is seen again
+(a track started after the loss, within the tracker's gate of its prediction).
 
 What is static for a standing camera (which points the camera sees, which are behind fixed
 occluders) is computed once (``ZoneView``); each frame adds the trains.
@@ -280,7 +281,8 @@ def _evidence(mu: float, sigma: float, v: float, half: float, intervals) -> dict
 class _ZoneState:
     state: str = "unknown"
     clear_run: int = 0
-    lost: dict = field(default_factory=dict)  # track id -> (the track as last seen, the time it was lost)
+    # track id -> (the track as last seen, the time it was lost, its train's cars then, the newest track id then)
+    lost: dict = field(default_factory=dict)
     seen_clear_since: float | None = None
 
 
@@ -332,7 +334,7 @@ class ZoneDecider:
             for tid, zones in self._previous.items():  # confirmed tracks that ended while in this zone
                 if tid not in live_ids and zid in zones:
                     track, t_lost = self._last[tid]
-                    st.lost[tid] = (track, t_lost, self._companions(track))
+                    st.lost[tid] = (track, t_lost, self._companions(track), max(live_ids | {tid}))
             self._release_the_gone(view, st, time_s, {t.track_id: t for t in tracks})
             raw = self._raw(view, tracks, frame_reason, cam, now_in)
             out.append(self._held(st, raw, time_s))
@@ -353,8 +355,11 @@ class ZoneDecider:
         """Forget the tracks lost inside the zone that have surely left it (probability under
         ``clear_max_probability``): a lost car moves with the cars of its train still tracked (their mean
         displacement since the loss), or, with none left, by its own motion carried on (its sigma growing). A
-        train running through a zone the camera cannot see leaves it; one that stood there stays held."""
-        for tid, (track, t_lost, companions) in list(st.lost.items()):
+        train running through a zone the camera cannot see leaves it; one that stood there stays held, unless
+        the zone is one the camera can never clear (``ZoneView.static_reason``) and the car is seen again: a
+        confirmed track started after the loss that its motion could have become (``_reacquired``). There nothing
+        else can show that it left, and a mistake turns the zone from occupied to unknown, never to clear."""
+        for tid, (track, t_lost, companions, newest) in list(st.lost.items()):
             moved = [live[c].x[0] - then for c, then in companions.items() if c in live and live[c].confirmed]
             if moved:
                 now = snapshot(track)
@@ -365,6 +370,26 @@ class ZoneDecider:
             occ = view.occupancy([now], self.paths, self._footprint_m())
             if not occ or occ[0][1] < self.settings.clear_max_probability:
                 del st.lost[tid]
+            elif view.static_reason is not None and self._reacquired(now, newest, live):
+                del st.lost[tid]
+
+    def _reacquired(self, now, newest: int, live: dict) -> bool:
+        """Whether a confirmed live track started after the loss (its id above ``newest``) lies within the
+        tracker's gate of the lost car's prediction ``now``, both read on ``now``'s line track (across a
+        switch by the ground: ``_chainage_on``)."""
+        gate = TrackerSettings.gate_sigmas**2
+        path = self.paths[now.line_track]
+        for t in live.values():
+            if not t.confirmed or t.track_id <= newest:
+                continue
+            if t.line_track == now.line_track:
+                s = float(t.x[0])
+            else:
+                x, y, _ = self.paths[t.line_track].pose(float(t.x[0]))
+                s = _chainage_on(path, float(x), float(y))
+            if (s - float(now.x[0])) ** 2 <= gate * (float(now.P[0, 0]) + float(t.P[0, 0])):
+                return True
+        return False
 
     def _footprint_m(self) -> float:
         return self.car_length_m + 2 * self.settings.end_margin_m

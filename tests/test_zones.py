@@ -482,3 +482,34 @@ def test_a_car_just_past_a_branchs_end_keeps_its_share_of_the_branch_falling_off
             assert p_x1 > 0.99 and p > 0.9  # half its body still on X1: its share kept
         else:
             assert p_x1 == want_x1 and p == 0.0
+
+
+def test_a_car_lost_in_a_zone_the_camera_can_never_clear_is_let_go_when_it_is_seen_again():
+    # T2-at-W2 from T1:0 is never seen clear (end on): a car lost standing on X1 at 45 m is held there until a
+    # track started after the loss lies within the tracker's gate (4 sigma) of its prediction, read on X1 across W2
+    (spec,) = [ZoneSpec(z.zone_id, z.ground_polygon(PATHS)) for z in load_line(LINE).model.zones if z.zone_id == "T2-at-W2"]
+    zone = view(spec)
+    assert zone.static_reason is not None
+
+    def run(new, v=zone, lost_at=(45.0, "X1"), conditions=DARK):
+        d = decider([v])
+        for k in range(3):
+            d.decide(k / 25, [car(lost_at[0], sigma=0.2, line_track=lost_at[1], tid=5)], DARK)
+        states = [d.decide(0.2 + k / 25, [], conditions)[0]["state"] for k in range(50)]  # 2 s unseen: held
+        assert set(states) == {"occupied"}
+        return [d.decide(2.2 + k / 25, [new], conditions)[0] for k in range(3)]
+
+    # seen again on T2 at 150 m (X1 57.2 m continued: 90.2 m, 45 m on) with a 12 m sigma: inside the gate of the
+    # prediction (2.1 s of 1 m/s^2: about 2.3 m sigma), the lost car is let go and the zone is unknown (the new
+    # track's footprint may reach it), no longer held occupied
+    assert [z["state"] for z in run(car(150.0, sigma=12.0, v=5.0, tid=9))] == ["unknown"] * 3
+    # with an 8 m sigma that is outside the gate (4 sqrt(64 + 5.3) = 33 m < 45 m): held
+    assert all(z["state"] == "occupied" and z["lost_track"] == 5 for z in run(car(150.0, sigma=8.0, v=5.0, tid=9)))
+    # a track that was live at the loss (an id not above the newest then) is not one seen again: held
+    assert all(z["state"] == "occupied" and z["lost_track"] == 5 for z in run(car(150.0, sigma=12.0, v=5.0, tid=3)))
+    # in a zone the camera can clear, only the zone seen clear lets a lost car go (here never: light not shown)
+    visible = view(t2_zone(40.0, 75.0))
+    assert visible.static_reason is None
+    unshown = {"light": "bright", "glare": False, "saturated_share": 0.0}
+    got = run(car(95.0, sigma=10.0, v=5.0, tid=9), v=visible, lost_at=(60.0, "T2"), conditions=unshown)
+    assert all(z["state"] == "occupied" and z["lost_track"] == 5 for z in got)
