@@ -16,6 +16,8 @@ _PROMOTED = "the other operand is still float64: numpy promotes the difference t
 _RATIONAL_ONLY = "den is used only when the lens is rational (k4, k5 or k6 set); without them it is 1 anyway"
 _STACK_1D = "stacking two 1-D arrays on axis +1 is stacking them on axis -1"
 _RESHAPE = "reshape(-2, 2): numpy takes any negative size as 'the rest', like -1"
+_PAIRS_ANY_ORDER = ("every pair is still tried once at least, the other way round or with a car against itself "
+                    "(always coupled): union-find joins the same groups")
 _SAME_MINIMUM = "another scaling or solver of the same least-squares problem: the same minimum"
 
 _LMEDS_CANDIDATES = ("which candidate pairs (and scoring points) the least-median search tries: its contract, a start "
@@ -891,5 +893,10 @@ EQUIVALENT: dict[str, dict[str, str]] = {
     "estimator.tracking.x__column_m": {
         "return np.where(ok, np.abs(s[rows, inner] - s[rows, end]) / np.where(ok, du, 2.0), 0.0)":
             "the placeholder divisor is read only where the result is replaced by 0",
+    },
+    "estimator.trains.x_group_cars": {
+        "for j in range(len(cars)):": _PAIRS_ANY_ORDER,
+        "for j in range(i + 1, ):": _PAIRS_ANY_ORDER,
+        "for j in range(i - 1, len(cars)):": _PAIRS_ANY_ORDER,
     },
 }

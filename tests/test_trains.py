@@ -72,3 +72,36 @@ def test_a_trains_state_is_json_ready_with_its_median_speed():
     (t,) = g.update([car(0, 100.0, v=-8.0), car(1, 122.8, v=-8.4), car(2, 145.6123456, v=-8.2)])
     assert t.state() == {"id": 0, "line_track": "T2", "cars": [0, 1, 2], "centres_m": [100.0, 122.8, 145.612],
                          "speed_mps": pytest.approx(-8.2)}
+
+
+def test_the_links_limits_hold_at_their_bounds_and_a_long_chain_is_cut_at_its_widest_gap():
+    # exactly at each limit still coupled (values exact in binary): sides 0.5 m apart, centres 60 m, speeds 1 m/s
+    # apart with no speed doubt; a chain exactly TRAIN_SPAN_M long is not cut
+    assert ids(group_cars([car(0, 100.0, lateral=1.5), car(1, 120.0, lateral=1.5 + TRAIN_LATERAL_M)])) == [[0, 1]]
+    assert ids(group_cars([car(0, 100.0), car(1, 100.0 + LINK_M)])) == [[0, 1]]
+    assert ids(group_cars([car(0, 100.0, v=-8.0, speed_sigma=0.0), car(1, 120.0, v=-8.0 + SPEED_TOL_MPS, speed_sigma=0.0)])) \
+        == [[0, 1]]
+    assert ids(group_cars([car(k, 100.0 + 40.0 * k) for k in range(4)])) == [[0, 1, 2, 3]]  # 120 m
+    # the widest gap last: the chain loses its last car only
+    s = [100.0, 122.0, 145.0, 167.0, 190.0, 240.0]
+    assert ids(group_cars([car(k, x) for k, x in enumerate(s)])) == [[0, 1, 2, 3, 4], [5]]
+
+
+def test_a_split_train_leaves_its_id_with_its_larger_part_and_merged_trains_keep_the_older_id():
+    g = TrainGrouper()
+    g.update([car(1, 100.0), car(2, 122.8), car(3, 145.6)])
+    # its first car's speed parts from the others: the two cars keep id 0, the one a new id
+    trains = g.update([car(1, 100.0, v=-3.0), car(2, 122.8), car(3, 145.6)])
+    assert {t.cars: t.train_id for t in trains} == {(1,): 1, (2, 3): 0}
+    # two trains seen as one (an equal share of each): the older id
+    g = TrainGrouper()
+    g.update([car(1, 100.0), car(2, 300.0)])
+    (t,) = g.update([car(1, 100.0), car(2, 140.0)])
+    assert t.train_id == 0 and t.cars == (1, 2)
+
+
+def test_a_trains_speed_is_its_cars_median_and_its_state_is_rounded_to_a_millimetre():
+    g = TrainGrouper()
+    (t,) = g.update([car(0, 100.0, v=-8.0), car(1, 122.8, v=-8.6), car(2, 145.6, v=-8.4), car(3, 168.4, v=-8.12345)])
+    # four speeds: the upper of the two middle ones (-8.12345, not -8.4 or the mean)
+    assert t.speed_mps == -8.12345 and t.state()["speed_mps"] == -8.123
