@@ -230,16 +230,61 @@ class ZoneView:
         return out
 
     def hidden_by(self, tracks, paths: dict, car_length_m: float, body_half_width_m: float, cam) -> int | None:
-        """The id of a train whose footprint hides part of the zone from the camera, or None."""
+        """The id of a train whose footprint hides part of the zone from the camera, or None (a footprint wholly
+        beside the zone's bearings from the camera, or beyond its farthest point, is passed over: ``_sector``)."""
+        sector = self._sector(float(cam[0]), float(cam[1]))
         for t in tracks:
             path = paths[t.line_track]
             s = float(t.x[0])
+            if sector is not None and not _may_hide(sector, path, s, car_length_m, body_half_width_m, cam):
+                continue
             foot = band_polygon(path, s - car_length_m / 2, s + car_length_m / 2, body_half_width_m, 2.0)
             inside = point_in_polygon(self.points[:, 0], self.points[:, 1], foot)
             crosses = segments_cross(cam, self.points, foot) & ~inside
             if crosses.any():
                 return t.track_id
         return None
+
+
+    def _sector(self, cx: float, cy: float):
+        """The zone's points seen from ``(cx, cy)``: ``(reference bearing, least and greatest bearing about it,
+        farthest distance)``, kept for the last camera place; None when they span half a turn or more."""
+        cached = getattr(self, "_sector_of", None)
+        if cached is not None and cached[0] == (cx, cy):
+            return cached[1]
+        sector = None
+        if len(self.points):
+            dx, dy = self.points[:, 0] - cx, self.points[:, 1] - cy
+            ref = math.atan2(float(dy.mean()), float(dx.mean()))
+            rel = (np.arctan2(dy, dx) - ref + np.pi) % (2 * np.pi) - np.pi
+            if np.ptp(rel) < np.pi / 2:
+                sector = (ref, float(rel.min()), float(rel.max()), float(np.hypot(dx, dy).max()))
+        self._sector_of = ((cx, cy), sector)
+        return sector
+
+
+def _may_hide(sector, path, s: float, car_length_m: float, half_width_m: float, cam) -> bool:
+    """Whether a car's footprint at chainage ``s`` may lie between the camera and the zone's points: not wholly
+    to one side of their bearings, nor wholly beyond the farthest (its corners, 1 m wider and longer than the
+    body: an arc's bulge between them is under that for radii over 60 m)."""
+    ref, lo, hi, far = sector
+    x, y, h = path.pose(np.array([s - car_length_m / 2 - 1.0, s + car_length_m / 2 + 1.0]))
+    cx, cy = float(cam[0]), float(cam[1])
+    corners = [(xe - o * math.sin(he), ye + o * math.cos(he))
+               for (xe, ye, he), side in zip(zip(x.tolist(), y.tolist(), h.tolist()), (1.0, -1.0))
+               for o in (side * (half_width_m + 1.0), -side * (half_width_m + 1.0))]  # (in order round the quad)
+    rels = [(math.atan2(py - cy, px - cx) - ref + math.pi) % (2 * math.pi) - math.pi for px, py in corners]
+    if max(rels) - min(rels) >= math.pi / 2:  # (a car beside or behind the camera: judged in full)
+        return True
+    near = min(_to_segment(cx, cy, *a, *b) for a, b in zip(corners, corners[1:] + corners[:1]))
+    return near <= far and max(rels) >= lo and min(rels) <= hi
+
+
+def _to_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """The distance from a point to a segment."""
+    ex, ey = bx - ax, by - ay
+    t = max(0.0, min(1.0, ((px - ax) * ex + (py - ay) * ey) / max(ex * ex + ey * ey, 1e-18)))
+    return math.hypot(px - ax - t * ex, py - ay - t * ey)
 
 
 def _chainage_on(path, x_m: float, y_m: float) -> float:

@@ -513,3 +513,31 @@ def test_a_car_lost_in_a_zone_the_camera_can_never_clear_is_let_go_when_it_is_se
     unshown = {"light": "bright", "glare": False, "saturated_share": 0.0}
     got = run(car(95.0, sigma=10.0, v=5.0, tid=9), v=visible, lost_at=(60.0, "T2"), conditions=unshown)
     assert all(z["state"] == "occupied" and z["lost_track"] == 5 for z in got)
+
+
+@pytest.mark.parametrize("at", ["T1:0", "T1:40", "T1:110"])
+def test_passing_over_cars_beside_the_zones_bearings_or_beyond_it_never_changes_what_hides_it(at):
+    from estimator.zones import _may_hide
+
+    sides, _ = track_sides_of(LINE, at, Mounting())
+    paths = dict(sides.tracks)
+    cam = np.array([sides.camera.x_m, sides.camera.y_m])
+    zones = [ZoneSpec(z.zone_id, z.ground_polygon(paths)) for z in load_line(LINE).model.zones]
+    zones.append(ZoneSpec("T2-near", interval_polygon(paths["T2"], 50.0, 80.0, 1.9)))
+    skipped = hiding = 0
+    for spec in zones:
+        v = view(spec, sides=sides)
+        if not len(v.points):
+            continue
+        for line_track, path in paths.items():
+            for s in np.arange(path.chainage0_m, path.chainage_end_m, 3.0):
+                t = car(float(s), tid=1, line_track=line_track)
+                fast = v.hidden_by([t], paths, CAR_M, HALF_W, cam)
+                v._sector_of = ((float(cam[0]), float(cam[1])), None)  # judged in full, every car
+                full = v.hidden_by([t], paths, CAR_M, HALF_W, cam)
+                del v._sector_of
+                assert fast == full, (spec.zone_id, line_track, s)
+                hiding += full is not None
+                sector = v._sector(float(cam[0]), float(cam[1]))
+                skipped += sector is not None and not _may_hide(sector, path, float(s), CAR_M, HALF_W, cam)
+    assert hiding > 0 and skipped > 100  # (both kinds met: the test is not vacuous)
