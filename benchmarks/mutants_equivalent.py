@@ -899,4 +899,16 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         "for j in range(i + 1, ):": _PAIRS_ANY_ORDER,
         "for j in range(i - 1, len(cars)):": _PAIRS_ANY_ORDER,
     },
+    "estimator.zones.x__chainage_on": {
+        "if abs(s - end) <= 1e-9:": _MEASURE_ZERO,
+    },
+    "estimator.zones.xǁZoneDeciderǁ_reacquired": {
+        "if (s - float(now.x[0])) ** 2 < gate * (float(now.P[0, 0]) + float(t.P[0, 0])):": _MEASURE_ZERO,
+    },
+    "estimator.zones.xǁZoneDeciderǁ_release_the_gone": {
+        "if not occ or occ[0][1] <= self.settings.clear_max_probability:": _MEASURE_ZERO,
+        "run_on(now, self.sides.joins if (self.sides is not None) or True else ())  # off a branch's end: on the track it joins":
+            "without the line's tracks (sides None) no track is ever in a zone (occupancy needs their paths): none is "
+            "lost inside, and this line is never reached",
+    },
 }

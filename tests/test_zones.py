@@ -337,6 +337,12 @@ def test_a_car_lost_in_a_zone_the_camera_cannot_see_leaves_it_with_the_cars_of_i
             assert all(s == "unknown" for s in states[len(held):])
         else:  # alone, its own speed (0 +- 5 m/s) keeps it possibly inside for all of the 4 s
             assert len(held) == 100
+    # a car of its train that is itself lost later moves it no more: the one still tracked does
+    d = decider([hidden])
+    for k in range(3):
+        d.decide(k / 25, [lost] + cars(k / 25), DARK)
+    states = [d.decide(3 / 25 + k / 25, cars(3 / 25 + k / 25)[:1], DARK)[0]["state"] for k in range(100)]
+    assert 40 <= states.index("unknown") <= 48 and states[states.index("unknown"):] == ["unknown"] * (100 - states.index("unknown"))
 
 
 def test_a_frame_the_decisions_cannot_use_makes_every_zone_unknown_and_restarts_the_clear_count():
@@ -445,7 +451,8 @@ def test_the_evidence_of_a_car_outside_a_zone_is_its_nearest_ends_distance_and_i
     assert _evidence(58.5, 0.3, 0.0, 11.0, [(70.0, 90.0)])["time_to_zone_s"] is None
 
 
-def test_a_car_lost_on_the_crossover_runs_on_along_the_track_it_joins_and_holds_that_zone_while_there():
+@pytest.mark.parametrize("start_s", [0.0, 10.0])
+def test_a_car_lost_on_the_crossover_runs_on_along_the_track_it_joins_and_holds_that_zone_while_there(start_s):
     # a zone on T2 from 100 to 140 m (X1 ends in it at 117.05 m), never seen clear (light the segmenter is not
     # shown to handle); a car lost on X1 at 45 m running towards W2 at 15 m/s runs off X1's end after 12.2 m,
     # then along T2: its body (and 1 m margins) leaves the zone once its centre passes 140 + 12 = 152 m, 47.2 m on
@@ -455,8 +462,8 @@ def test_a_car_lost_on_the_crossover_runs_on_along_the_track_it_joins_and_holds_
     assert set(zone.intervals) >= {"T2", "X1"}
     d = decider([zone], shown=())
     for k in range(3):
-        d.decide(k / 25, [car(45.0 + 15.0 * k / 25, v=15.0, sigma=0.2, line_track="X1")], DARK)
-    t0 = 2 / 25
+        d.decide(start_s + k / 25, [car(45.0 + 15.0 * k / 25, v=15.0, sigma=0.2, line_track="X1")], DARK)
+    t0 = start_s + 2 / 25
     held = [t for t in np.arange(0.04, 9.0, 0.04) if d.decide(t0 + t, [], DARK)[0]["state"] == "occupied"]
     # held past its true exit (3.1 s), released when its growing sigma no longer reaches (about 5.5 s)
     assert 3.2 < max(held) < 7.0 and len(held) == pytest.approx(max(held) / 0.04, abs=2)
@@ -541,3 +548,52 @@ def test_passing_over_cars_beside_the_zones_bearings_or_beyond_it_never_changes_
                 sector = v._sector(float(cam[0]), float(cam[1]))
                 skipped += sector is not None and not _may_hide(sector, path, float(s), CAR_M, HALF_W, cam)
     assert hiding > 0 and skipped > 100  # (both kinds met: the test is not vacuous)
+
+
+def test_a_points_chainage_past_a_tracks_end_runs_on_along_the_ends_heading():
+    from estimator.zones import _chainage_on
+
+    from calib.track_geometry import TrackPath
+    h = np.radians(30.0)
+    p = TrackPath(0.0, 0.0, 0.0, 10.0, ((20.0, 1 / 50.0), (10.0, 0.0)))  # an arc, then a straight to 40 m
+    ex, ey, eh = (float(v) for v in p.pose(40.0))
+    assert abs(eh - 0.4) < 1e-9  # (20 m of a 50 m radius: 0.4 rad; the straight keeps it)
+    # beyond the end, 3 m along its heading and 2 m to its left: 43 m; before the start (heading 0), 5 m back: 5 m
+    x, y = ex + 3 * np.cos(eh) - 2 * np.sin(eh), ey + 3 * np.sin(eh) + 2 * np.cos(eh)
+    assert _chainage_on(p, x, y) == pytest.approx(43.0, abs=1e-9)
+    assert _chainage_on(p, -5.0, 1.0) == pytest.approx(5.0, abs=1e-9)
+    # a point whose foot lies inside, just short of an end on an arc: its foot's chainage, not the end's run on
+    q = TrackPath(0.0, 0.0, h, 0.0, ((30.0, 1 / 40.0),))
+    fx, fy, fh = (float(v) for v in q.pose(29.5))
+    x, y = fx - 4.0 * np.sin(fh), fy + 4.0 * np.cos(fh)
+    assert _chainage_on(q, x, y) == pytest.approx(float(q.nearest(x, y)[0]), abs=1e-9)
+    assert abs(_chainage_on(q, x, y) - 29.5) < 1e-6
+
+
+def test_only_a_track_started_after_the_loss_and_inside_the_gate_is_the_lost_car_seen_again():
+    from estimator.tracking import predicted
+
+    (spec,) = [ZoneSpec(z.zone_id, z.ground_polygon(PATHS)) for z in load_line(LINE).model.zones if z.zone_id == "T2-at-W2"]
+    zone = view(spec)
+
+    def held_after(new_tracks, other_at_loss=None):
+        d = decider([zone])
+        lost = car(100.0, sigma=0.2, tid=5)
+        for k in range(3):
+            d.decide(k / 25, [lost] + ([other_at_loss] if other_at_loss else []), DARK)
+        d.decide(3 / 25, [other_at_loss] if other_at_loss else [], DARK)  # lost here
+        z = d.decide(1.0, new_tracks, DARK)[0]
+        assert z["state"] != "clear"
+        return z.get("lost_track") == 5
+
+    # the gate on T2 (both on the lost car's own line track): 4 sigma of the prediction's and the new track's (a
+    # 12 m sigma: its footprint beyond the zone may reach it, so the zone is unknown, not occupied by it)
+    prediction = predicted(car(100.0, sigma=0.2, tid=5), 1.0 - 2 / 25)
+    bound = 4.0 * np.sqrt(prediction.P[0, 0] + 12.0**2)
+    assert 100.0 + bound - 12.0 > 122.0
+    assert not held_after([car(100.0 + bound - 0.05, sigma=12.0, v=5.0, tid=9)])
+    assert held_after([car(100.0 + bound + 0.05, sigma=12.0, v=5.0, tid=9)])
+    # an older track first, then one seen again: still let go (every live track is looked at)
+    assert not held_after([car(300.0, sigma=0.5, tid=2), car(100.0 + bound - 0.05, sigma=12.0, v=5.0, tid=9)])
+    # a track live at the loss (the newest id then: 7) is not one seen again, even inside the gate
+    assert held_after([car(100.0 + bound - 0.05, sigma=12.0, v=5.0, tid=7)], other_at_loss=car(300.0, tid=7))
