@@ -9,7 +9,7 @@ steady speed (10 seeds), running in, standing and running on (3), passing behind
 moving off (3, placed by its odometry as ``estimate run --odometry``): 25 sequences of
 200 frames at 25 frames/s, the train at 8-16 m/s; and a train on T2 coming towards T1 that takes
 the crossover X1, stands on it and backs out (3 sequences of ``CROSSOVER_FRAMES``, each car drawn on
-its chord). Each is ranged by ``estimate run``'s loop (``run_frames``,
+its chord); two trains on T2 coming towards the camera, the second 40-60 m behind the first (3). Each is ranged by ``estimate run``'s loop (``run_frames``,
 2 workers) with the line, each frame at its truth's time, and its zone decisions scored
 against the geometric truth (``estimator.evaluate.zone_scores``). Targets:
 
@@ -76,7 +76,7 @@ PITCH = 5.0
 AT = ("T1", 0.0)
 FRAMES, FPS = 200, 25.0
 RUNS = [("passing", k) for k in range(10)] + [(n, k) for n in ("stand", "pillar", "glare", "dropped", "moving",
-                                                                "crossover") for k in range(3)]
+                                                                "crossover", "following") for k in range(3)]
 CROSSOVER_FRAMES = 500  # 20 s: running in to stand on the crossover, standing, backing out (sim.sequences)
 ODOMETRY_SIGMA_M = 0.05  # the moving sequences' odometry (2 cm of noise) as estimate run --odometry-sigma-m
 FALSE_OCCUPIED_MAX = 0.01

@@ -29,6 +29,9 @@ the camera's):
   ``ODOMETRY_NOISE_M``) is written beside the frames (``odometry.jsonl``) and each frame's truth
   says where the camera was (``camera_chainage_m``).
 
+- ``following``: ``passing`` towards the camera with a second train as long 40-60 m behind the first at its
+  speed (at most 10 m/s: the second could stop in that gap); two trains on one track, each car drawn as a body
+  of its own, a footprint each in the zones' truth;
 - ``crossover``: a train on ``target`` running towards the camera's track takes the crossover that
   joins them (``crossover_route``), brakes to stand on it (``CROSSOVER_STAND``) and backs out the way it
   came; each car is drawn as its own straight body, the chord through its bogie centres on the curved
@@ -52,7 +55,7 @@ from sim.sensor import Sensor
 
 __all__ = ["SEQUENCES", "MIN_BAND_PX", "MIN_SIDE_VIEW_DEG", "LineSequence", "line_sequence"]
 
-SEQUENCES = ("passing", "stand", "pillar", "glare", "dropped", "moving", "crossover")
+SEQUENCES = ("passing", "stand", "pillar", "glare", "dropped", "moving", "crossover", "following")
 MIN_BAND_PX = 12.0  # a window band this tall at least is within reach (as the product's zones rule says it)
 MIN_SIDE_VIEW_DEG = 1.0
 _STEP_M = 1.0
@@ -132,17 +135,20 @@ class _ZoneTruth:
                 return "hidden by a fixed occluder"
         return None
 
-    def truth(self, footprint: np.ndarray | None) -> dict:
-        """``{"zone", "occupied", "visible", "why"}`` with the target's footprint points (None: no train)."""
-        occupied = bool(footprint is not None and point_in_polygon(footprint[:, 0], footprint[:, 1], self.polygon).any())
+    def truth(self, footprint) -> dict:
+        """``{"zone", "occupied", "visible", "why"}`` with the target's footprint points (None: no train; a list:
+        one footprint a train)."""
+        feet = [] if footprint is None else footprint if isinstance(footprint, list) else [footprint]
+        occupied = any(point_in_polygon(f[:, 0], f[:, 1], self.polygon).any() for f in feet)
         why = self.static_why
-        if why is None and footprint is not None:
-            # the target's body between the camera and a point of the zone (its own points excepted)
-            hull = _outline(footprint)
-            hidden = segments_cross(self.camera, self.points, hull)
-            inside = point_in_polygon(self.points[:, 0], self.points[:, 1], hull)
-            if (hidden & ~inside).any() and not occupied:
-                why = "hidden by the train"
+        if why is None and not occupied:
+            for f in feet:  # a train's body between the camera and a point of the zone (its own points excepted)
+                hull = _outline(f)
+                hidden = segments_cross(self.camera, self.points, hull)
+                inside = point_in_polygon(self.points[:, 0], self.points[:, 1], hull)
+                if (hidden & ~inside).any():
+                    why = "hidden by the train"
+                    break
         return {"zone": self.zone_id, "occupied": occupied, "visible": why is None, "why": why}
 
 
@@ -359,12 +365,15 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
         return _crossover(line, paths, at_track, at_chainage_m, camera, target, rig, geometry, n_frames, fps, rng,
                           n_cars, lighting)
     path = paths[target]
-    length = n_cars * geometry.car_length_m + (n_cars - 1) * geometry.car_gap_m
+    pitch = geometry.car_length_m + geometry.car_gap_m
+    length = n_cars * pitch - geometry.car_gap_m
     # the train runs towards the camera or away from it at a metro's speed in a turnout area, its middle passing
     # a point in the middle of the camera's view (50-70 m ahead) half way through the sequence (at its stand)
     s_cam = float(path.nearest(camera.x_m, camera.y_m)[0])
     sign = -1.0 if rng.uniform() < 0.5 else 1.0
     speed = float(rng.uniform(8.0, 16.0))
+    if name == "following":
+        sign, speed = -1.0, min(speed, 10.0)
     duration = (n_frames - 1) / fps
     stand = (duration / 3, 2 * duration / 3) if name == "stand" else None
     if stand:  # it brakes to stand and moves off at a metro's service rate: no faster than it can stop in time
@@ -391,7 +400,10 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
     total = run_of(duration)[0]
     start = middle - sign * total / 2 + sign * length / 2  # the front's chainage at the start
     end = start + sign * total
-    if not _straight_between(path, start - length, end + length):
+    # following: a second train as long 40-60 m behind the first (both coming towards the camera), at its speed (at
+    # most 10 m/s: braking at 1 m/s^2 it could stop in that distance)
+    behind = -(length + float(rng.uniform(40.0, 60.0))) if name == "following" else 0.0
+    if not _straight_between(path, min(start, end) - length - abs(behind), max(start, end) + length + abs(behind)):
         raise ValueError(f"target track {target!r} curves where the train would run: {name} runs on straight "
                          "tracks only (--sequence crossover runs a train over the crossover)")
     light = lighting or Lighting(headlights=name == "glare" and sign < 0)
@@ -437,14 +449,18 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
         s_front = start + sign * moved
         rear = s_front - sign * length
         scene = Scene(geometry, track, front_m=moved, n_cars=n_cars, lighting=light, occluders=occluders, seed=seed)
+        fronts = [s_front] + ([s_front - behind] if behind else [])
+        if behind:  # two trains on one straight track: each car a body of its own (Scene.car_tracks)
+            here = cam_now if s_cam_now != at_chainage_m else camera
+            cars = [_level_track(here, path, f - sign * k * pitch, sign) for f in fronts for k in range(n_cars)]
+            scene = replace(scene, n_cars=len(cars), car_tracks=tuple(cars), track=cars[0], front_m=0.0)
         sensor = Sensor(exposure=4.0 if i in glare else 1.0)
-        foot = _footprint_points(path, rear, s_front, geometry.body_width_m / 2)
-        truth = {"trains": [{"line_track": target, "front_chainage_m": round(float(s_front), 3),
-                             "rear_chainage_m": round(float(rear), 3), "speed_mps": round(float(v), 3),
-                             "car_centres_m": [round(float(s_front - sign * (k * (geometry.car_length_m + geometry.car_gap_m)
-                                                                             + geometry.car_length_m / 2)), 3)
-                                               for k in range(n_cars)]}],
-                 "zones": [z.truth(foot) for z in zones], "sequence": name, "overexposed": i in glare,
+        feet = [_footprint_points(path, f - sign * length, f, geometry.body_width_m / 2) for f in fronts]
+        truth = {"trains": [{"line_track": target, "front_chainage_m": round(float(f), 3),
+                             "rear_chainage_m": round(float(f - sign * length), 3), "speed_mps": round(float(v), 3),
+                             "car_centres_m": [round(float(f - sign * (k * pitch + geometry.car_length_m / 2)), 3)
+                                               for k in range(n_cars)]} for f in fronts],
+                 "zones": [z.truth(feet) for z in zones], "sequence": name, "overexposed": i in glare,
                  "camera_chainage_m": round(s_cam_now, 4)}
         frames.append((scene, sensor, float(t), truth))
     at = f"{at_track}:{at_chainage_m:g}"

@@ -210,3 +210,31 @@ def test_cars_on_chords_render_where_the_truth_puts_them():
             s_m = (P @ nrm) / (d[0] * nrm[0] + d[2] * nrm[1])
             assert c["range_m"] == pytest.approx(np.hypot(s_m * d[0], s_m * d[2]), rel=1e-6)
             assert frame.mask[int(round(v)), int(c["u"])] == k + 1
+
+
+def test_a_following_train_runs_its_gap_behind_the_first_and_each_trains_footprint_fills_the_zones():
+    s = seq("following", frames=100)
+    pitch = GEOM.car_length_m + GEOM.car_gap_m
+    length = 3 * pitch - GEOM.car_gap_m
+    cam = CameraOnTrack.on(PATHS["T1"], 0.0)
+    gaps = set()
+    for scene, _, _, truth in s.frames[::9]:
+        a, b = truth["trains"]
+        assert a["speed_mps"] == b["speed_mps"] < 0 and abs(a["speed_mps"]) <= 10.0  # towards the camera, together
+        gap = b["front_chainage_m"] - a["front_chainage_m"] - length
+        assert 40.0 <= gap <= 60.0
+        gaps.add(round(gap, 6))
+        # six bodies, car by car, each on T2 where its train's truth puts it (its centre half a car behind its front)
+        assert scene.n_cars == 6 and len(scene.car_tracks) == 6
+        want = a["car_centres_m"] + b["car_centres_m"]
+        for track, centre in zip(scene.car_tracks, want):
+            mid = np.array([track.x_m, track.z_m]) - track.direction * GEOM.car_length_m / 2
+            c, lat, _ = PATHS["T2"].nearest(*cam.to_ground(*mid))
+            assert c == pytest.approx(centre, abs=1e-3) and lat == pytest.approx(0.0, abs=1e-6)
+        # a zone is occupied when either train's footprint lies in it: T2 45-75 m against each train's ends
+        (z,) = [x for x in truth["zones"] if x["zone"] == "T2-at-W2"]
+        in_w2 = [min(t["front_chainage_m"], t["rear_chainage_m"]) < 122.0 + 0.25 and
+                 max(t["front_chainage_m"], t["rear_chainage_m"]) > 92.0 - 0.25 for t in (a, b)]
+        assert z["occupied"] == any(in_w2)
+    assert len(gaps) == 1  # one gap for the whole run
+    assert any(any(z["occupied"] for z in f[3]["zones"] if z["zone"] == "T2-at-W2") for f in s.frames)
