@@ -597,3 +597,42 @@ def test_only_a_track_started_after_the_loss_and_inside_the_gate_is_the_lost_car
     assert not held_after([car(300.0, sigma=0.5, tid=2), car(100.0 + bound - 0.05, sigma=12.0, v=5.0, tid=9)])
     # a track live at the loss (the newest id then: 7) is not one seen again, even inside the gate
     assert held_after([car(100.0 + bound - 0.05, sigma=12.0, v=5.0, tid=7)], other_at_loss=car(300.0, tid=7))
+
+
+def test_a_points_distance_to_a_segment_is_to_its_nearest_point():
+    from estimator.zones import _to_segment
+
+    assert _to_segment(0.0, 0.0, 3.0, 4.0, 3.0, -4.0) == pytest.approx(3.0)  # the foot inside
+    assert _to_segment(0.0, 0.0, 1.0, 0.0, 0.0, 1.0) == pytest.approx(np.sqrt(0.5))  # a slanted segment's middle
+    assert _to_segment(0.0, 0.0, 1.0, 1.0, 2.0, 3.0) == pytest.approx(np.sqrt(2.0))  # past its start: the start
+    assert _to_segment(5.0, 1.0, 1.0, 1.0, 2.0, 2.0) == pytest.approx(np.hypot(3.0, 1.0))  # past its end: the end
+    assert _to_segment(-1.0, 2.0, 3.0, 5.0, 3.0, 5.0) == pytest.approx(5.0)  # a point of a segment
+    assert _to_segment(2.0, -3.0, -1.0, -1.0, 5.0, -1.0) == pytest.approx(2.0)
+
+
+def test_a_zones_sector_is_its_points_bearings_and_farthest_distance_from_the_camera():
+    from estimator.zones import _may_hide
+
+    v = view(t2_zone(50.0, 80.0))
+    cx, cy = SIDES.camera.x_m, SIDES.camera.y_m
+    ref, lo, hi, far = v._sector(cx, cy)
+    dx, dy = v.points[:, 0] - cx, v.points[:, 1] - cy
+    bearings = np.arctan2(dy, dx)
+    assert ref == pytest.approx(np.arctan2(dy.mean(), dx.mean()))
+    assert (lo, hi) == pytest.approx((float((bearings - ref).min()), float((bearings - ref).max())))
+    assert far == pytest.approx(float(np.hypot(dx, dy).max())) and lo < 0 < hi
+    # kept for the camera's place; another place, another sector
+    assert v._sector(cx, cy) is v._sector(cx, cy) and v._sector(cx + 10.0, cy)[3] == pytest.approx(far - 10.0, abs=0.5)
+    # points all round the camera span half a turn or more: no sector
+    ring = ZoneView(v.spec, v.intervals, np.array([[10.0, 0.0], [0.0, 10.0], [-10.0, 0.0], [0.0, -10.0]]), None)
+    assert ring._sector(0.0, 0.0) is None
+    # a car nearer than the zone in its bearings may hide it; one beyond it, or beside its bearings, cannot; one
+    # beside the camera (its corners half a turn apart) is judged in full
+    sector, cam = v._sector(cx, cy), np.array([cx, cy])
+    t1, t2 = PATHS["T1"], PATHS["T2"]
+    assert _may_hide(sector, t2, 20.0, CAR_M, HALF_W, cam)  # on T2 nearer: in the bearings (4 m off, 20 m on)
+    assert not _may_hide(sector, t2, 130.0, CAR_M, HALF_W, cam)  # beyond the zone's farthest point
+    assert not _may_hide(sector, t2, 15.0, CAR_M, HALF_W, cam)  # on T2 near, its inner edge 1 deg right of them
+    assert not _may_hide(sector, t1, 200.0, CAR_M, HALF_W, cam)  # on T1 far ahead: beside and beyond
+    assert _may_hide(sector, t1, 65.0, CAR_M, HALF_W, cam)  # on T1 ahead: its bearings overlap (judged in full)
+    assert _may_hide(sector, t2, 0.0, CAR_M, HALF_W, cam)  # beside the camera: half a turn of bearings
