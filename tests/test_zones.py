@@ -636,3 +636,45 @@ def test_a_zones_sector_is_its_points_bearings_and_farthest_distance_from_the_ca
     assert not _may_hide(sector, t1, 200.0, CAR_M, HALF_W, cam)  # on T1 far ahead: beside and beyond
     assert _may_hide(sector, t1, 65.0, CAR_M, HALF_W, cam)  # on T1 ahead: its bearings overlap (judged in full)
     assert _may_hide(sector, t2, 0.0, CAR_M, HALF_W, cam)  # beside the camera: half a turn of bearings
+
+
+def test_a_moving_camera_trains_zones_are_seen_anew_once_it_has_moved_or_turned_enough():
+    from dataclasses import replace as dc_replace
+
+    from calib.track_geometry import CameraOnTrack
+    from estimator.zones import MOVE_M, MOVE_RAD
+
+    built = []
+
+    def views_at(sides):
+        built.append(sides.camera)
+        return [view(t2_zone(), sides=sides)]
+
+    first = view(t2_zone())
+    d = ZoneDecider([first], SIDES, CAR_M, HALF_W, ("dark",), views_at=views_at)
+    cam = SIDES.camera
+
+    def at(dx=0.0, dy=0.0, dh=0.0):
+        return dc_replace(SIDES, camera=CameraOnTrack(cam.x_m + dx, cam.y_m + dy, cam.heading_rad + dh))
+
+    for small in (at(dx=MOVE_M * 0.6), at(dy=-MOVE_M * 0.6), at(dh=MOVE_RAD * 0.9), at(dh=-MOVE_RAD * 0.9)):
+        d.move(small)
+        assert built == [] and d.views[0] is first and d.sides is small  # the same views, the new place kept
+        d.sides = SIDES
+    for far in (at(dx=MOVE_M * 1.01), at(dy=-MOVE_M * 1.01), at(dh=MOVE_RAD * 1.01), at(dh=-MOVE_RAD * 1.01)):
+        d = ZoneDecider([first], SIDES, CAR_M, HALF_W, ("dark",), views_at=views_at)
+        d.move(far)
+        assert built[-1] is far.camera and d.views[0] is not first and d.sides is far
+    # 0.6 MOVE_M along both axes: 0.85 MOVE_M in all, under the limit (a distance, not each axis)
+    d = ZoneDecider([first], SIDES, CAR_M, HALF_W, ("dark",), views_at=views_at)
+    n = len(built)
+    d.move(at(dx=MOVE_M * 0.6, dy=MOVE_M * 0.6))
+    assert len(built) == n
+    # built for a standing camera (no views_at): moving it is refused, saying why
+    standing = ZoneDecider([first], SIDES, CAR_M, HALF_W, ("dark",))
+    with pytest.raises(ValueError, match="this decider was built for a standing camera \\(no views_at\\)"):
+        standing.move(at(dx=1.0))
+    # a decider that did not know the camera's place takes the first one it is given
+    unplaced = ZoneDecider([first], None, CAR_M, HALF_W, ("dark",), views_at=views_at)
+    unplaced.move(at(dx=MOVE_M * 0.1))
+    assert built[-1] == at(dx=MOVE_M * 0.1).camera and unplaced.sides.camera == built[-1]
