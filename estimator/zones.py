@@ -49,6 +49,7 @@ from estimator.tracking import TRAIN_LATERAL_M, TRAIN_SPAN_M, TrackerSettings, p
 __all__ = ["ZoneSpec", "ZoneSettings", "ZoneView", "ZoneDecider"]
 
 STATES = ("occupied", "clear", "unknown")
+REACQUIRE_S = 5.0  # a car lost inside a zone the camera can never clear may be seen again within this of its loss
 MOVE_M, MOVE_RAD = 0.05, 1e-4  # a camera train that moved less than this still sees its zones as it did
 
 
@@ -231,24 +232,23 @@ class ZoneView:
 
     def hidden_by(self, tracks, paths: dict, car_length_m: float, body_half_width_m: float, cam) -> int | None:
         """The id of a train whose footprint hides part of the zone from the camera, or None (a footprint wholly
-        beside the zone's bearings from the camera, or beyond its farthest point, is passed over: ``_sector``)."""
+        beside the zone's bearings from the camera, or beyond its farthest point, is passed over: ``_may_hide``)."""
         sector = self._sector(float(cam[0]), float(cam[1]))
         for t in tracks:
             path = paths[t.line_track]
             s = float(t.x[0])
-            if sector is not None and not _may_hide(sector, path, s, car_length_m, body_half_width_m, cam):
-                continue
             foot = band_polygon(path, s - car_length_m / 2, s + car_length_m / 2, body_half_width_m, 2.0)
+            if sector is not None and not _may_hide(sector, foot, cam):
+                continue
             inside = point_in_polygon(self.points[:, 0], self.points[:, 1], foot)
             crosses = segments_cross(cam, self.points, foot) & ~inside
             if crosses.any():
                 return t.track_id
         return None
 
-
     def _sector(self, cx: float, cy: float):
         """The zone's points seen from ``(cx, cy)``: ``(reference bearing, least and greatest bearing about it,
-        farthest distance)``, kept for the last camera place; None when they span half a turn or more."""
+        farthest distance)``, kept for the last camera place; None when they span a quarter turn or more."""
         cached = getattr(self, "_sector_of", None)
         if cached is not None and cached[0] == (cx, cy):
             return cached[1]
@@ -263,28 +263,25 @@ class ZoneView:
         return sector
 
 
-def _may_hide(sector, path, s: float, car_length_m: float, half_width_m: float, cam) -> bool:
-    """Whether a car's footprint at chainage ``s`` may lie between the camera and the zone's points: not wholly
-    to one side of their bearings, nor wholly beyond the farthest (its corners, 1 m wider and longer than the
-    body: an arc's bulge between them is under that for radii over 60 m)."""
+def _may_hide(sector, foot: np.ndarray, cam) -> bool:
+    """Whether a footprint polygon ``foot`` (N, 2) may lie between the camera and the zone's points: not wholly
+    to one side of their bearings (a polygon's bearings from a point outside it span its vertices'), nor
+    wholly beyond the farthest of them (its nearest point: on one of its edges)."""
     ref, lo, hi, far = sector
-    x, y, h = path.pose(np.array([s - car_length_m / 2 - 1.0, s + car_length_m / 2 + 1.0]))
     cx, cy = float(cam[0]), float(cam[1])
-    corners = [(xe - o * math.sin(he), ye + o * math.cos(he))
-               for (xe, ye, he), side in zip(zip(x.tolist(), y.tolist(), h.tolist()), (1.0, -1.0))
-               for o in (side * (half_width_m + 1.0), -side * (half_width_m + 1.0))]  # (in order round the quad)
-    rels = [(math.atan2(py - cy, px - cx) - ref + math.pi) % (2 * math.pi) - math.pi for px, py in corners]
-    if max(rels) - min(rels) >= math.pi / 2:  # (a car beside or behind the camera: judged in full)
+    dx, dy = foot[:, 0] - cx, foot[:, 1] - cy
+    rel = (np.arctan2(dy, dx) - ref + np.pi) % (2 * np.pi) - np.pi
+    if float(rel.max() - rel.min()) >= np.pi / 2:  # (a car beside or behind the camera: judged in full)
         return True
-    near = min(_to_segment(cx, cy, *a, *b) for a, b in zip(corners, corners[1:] + corners[:1]))
-    return near <= far and max(rels) >= lo and min(rels) <= hi
+    return _distance_to_polygon(foot, cx, cy) <= far and float(rel.max()) >= lo and float(rel.min()) <= hi
 
 
-def _to_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
-    """The distance from a point to a segment."""
-    ex, ey = bx - ax, by - ay
-    t = max(0.0, min(1.0, ((px - ax) * ex + (py - ay) * ey) / max(ex * ex + ey * ey, 1e-18)))
-    return math.hypot(px - ax - t * ex, py - ay - t * ey)
+def _distance_to_polygon(poly: np.ndarray, x_m: float, y_m: float) -> float:
+    """The distance from a point to a polygon's outline (its nearest edge's nearest point)."""
+    dx, dy = poly[:, 0] - x_m, poly[:, 1] - y_m
+    ex, ey = np.roll(dx, -1) - dx, np.roll(dy, -1) - dy
+    t = np.clip(-(dx * ex + dy * ey) / np.maximum(ex * ex + ey * ey, 1e-18), 0.0, 1.0)
+    return float(np.min(np.hypot(dx + t * ex, dy + t * ey)))
 
 
 def _chainage_on(path, x_m: float, y_m: float) -> float:
@@ -323,11 +320,22 @@ def _evidence(mu: float, sigma: float, v: float, half: float, intervals) -> dict
 
 
 @dataclass
+class _Lost:
+    """A track lost inside a zone: as last seen and when, its train's cars then (``{id: chainage}``), the newest
+    track id then, and whether it may have been seen again since (``_reacquired``)."""
+
+    track: object
+    t_lost: float
+    companions: dict
+    newest: int
+    seen_again: int | None = None  # the track it may have been seen again as
+
+
+@dataclass
 class _ZoneState:
     state: str = "unknown"
     clear_run: int = 0
-    # track id -> (the track as last seen, the time it was lost, its train's cars then, the newest track id then)
-    lost: dict = field(default_factory=dict)
+    lost: dict = field(default_factory=dict)  # track id -> its ``_Lost``
     seen_clear_since: float | None = None
 
 
@@ -379,7 +387,7 @@ class ZoneDecider:
             for tid, zones in self._previous.items():  # confirmed tracks that ended while in this zone
                 if tid not in live_ids and zid in zones:
                     track, t_lost = self._last[tid]
-                    st.lost[tid] = (track, t_lost, self._companions(track), max(live_ids | {tid}))
+                    st.lost[tid] = _Lost(track, t_lost, self._companions(track), max(live_ids | {tid}))
             self._release_the_gone(view, st, time_s, {t.track_id: t for t in tracks})
             raw = self._raw(view, tracks, frame_reason, cam, now_in)
             out.append(self._held(st, raw, time_s))
@@ -401,11 +409,12 @@ class ZoneDecider:
         ``clear_max_probability``): a lost car moves with the cars of its train still tracked (their mean
         displacement since the loss), or, with none left, by its own motion carried on (its sigma growing). A
         train running through a zone the camera cannot see leaves it; one that stood there stays held, unless
-        the zone is one the camera can never clear (``ZoneView.static_reason``) and the car is seen again: a
-        confirmed track started after the loss that its motion could have become (``_reacquired``). There nothing
-        else can show that it left, and a mistake turns the zone from occupied to unknown, never to clear."""
-        for tid, (track, t_lost, companions, newest) in list(st.lost.items()):
-            moved = [live[c].x[0] - then for c, then in companions.items() if c in live and live[c].confirmed]
+        the zone is one the camera can never clear (``ZoneView.static_reason``) and the car may have been seen
+        again (``_reacquired``): then it holds the zone unknown, no longer occupied, and like any car lost inside
+        it keeps it from clear until the zone has been seen clear for ``lost_clear_s``."""
+        for tid, lost in list(st.lost.items()):
+            track, t_lost = lost.track, lost.t_lost
+            moved = [live[c].x[0] - then for c, then in lost.companions.items() if c in live and live[c].confirmed]
             if moved:
                 now = snapshot(track)
                 now.x = np.array([track.x[0] + float(np.mean(moved)), track.x[1]])
@@ -415,26 +424,34 @@ class ZoneDecider:
             occ = view.occupancy([now], self.paths, self._footprint_m())
             if not occ or occ[0][1] < self.settings.clear_max_probability:
                 del st.lost[tid]
-            elif view.static_reason is not None and self._reacquired(now, newest, live):
-                del st.lost[tid]
+            elif lost.seen_again is None and view.static_reason is not None and time_s - t_lost <= REACQUIRE_S:
+                lost.seen_again = self._reacquired(now, lost.newest, live)
 
-    def _reacquired(self, now, newest: int, live: dict) -> bool:
-        """Whether a confirmed live track started after the loss (its id above ``newest``) lies within the
-        tracker's gate of the lost car's prediction ``now``, both read on ``now``'s line track (across a
-        switch by the ground: ``_chainage_on``)."""
+    def _reacquired(self, now, newest: int, live: dict) -> int | None:
+        """The id of a confirmed live track started after the loss (its id above ``newest``) that the lost car's
+        prediction ``now`` may have become: on its line track (its side within ``TRAIN_LATERAL_M`` of the lost
+        car's) or on one a switch joins to it, its chainage there (across a switch by the ground:
+        ``_chainage_on``) and its speed within the tracker's gate of the prediction's; None when none is."""
         gate = TrackerSettings.gate_sigmas**2
         path = self.paths[now.line_track]
+        joins = self.sides.joins if self.sides is not None else ()
         for t in live.values():
             if not t.confirmed or t.track_id <= newest:
                 continue
             if t.line_track == now.line_track:
-                s = float(t.x[0])
+                if abs(t.lateral_m - now.lateral_m) > TRAIN_LATERAL_M:
+                    continue
+                s, v = float(t.x[0]), float(t.x[1])
             else:
+                join = next((j for j in joins if {j.track_id, j.onto} == {now.line_track, t.line_track}), None)
+                if join is None:
+                    continue
                 x, y, _ = self.paths[t.line_track].pose(float(t.x[0]))
-                s = _chainage_on(path, float(x), float(y))
-            if (s - float(now.x[0])) ** 2 <= gate * (float(now.P[0, 0]) + float(t.P[0, 0])):
-                return True
-        return False
+                s, v = _chainage_on(path, float(x), float(y)), join.direction * join.beyond * float(t.x[1])
+            if (s - float(now.x[0])) ** 2 <= gate * (float(now.P[0, 0]) + float(t.P[0, 0])) \
+                    and (v - float(now.x[1])) ** 2 <= gate * (float(now.P[1, 1]) + float(t.P[1, 1])):
+                return t.track_id
+        return None
 
     def _footprint_m(self) -> float:
         return self.car_length_m + 2 * self.settings.end_margin_m
@@ -478,17 +495,24 @@ class ZoneDecider:
         out = dict(raw)
         if raw["state"] != "clear":
             st.clear_run, st.seen_clear_since = 0, None
-            if raw["state"] == "unknown" and st.lost:
-                tid = max(st.lost, key=lambda k: st.lost[k][1])
+            held = {k: v for k, v in st.lost.items() if v.seen_again is None}
+            if raw["state"] == "unknown" and held:
+                tid = max(held, key=lambda k: held[k].t_lost)
                 out.update(state="occupied", reason=f"track {tid} was lost inside it ({raw['reason']})", lost_track=tid)
+            elif raw["state"] == "unknown" and st.lost:
+                tid = max(st.lost, key=lambda k: st.lost[k].t_lost)
+                out.update(reason=f"track {tid} was lost inside it and may have been seen again as track "
+                           f"{st.lost[tid].seen_again} ({raw['reason']})", lost_track=tid)
         else:
             st.clear_run += 1
             st.seen_clear_since = time_s if st.seen_clear_since is None else st.seen_clear_since
             if st.lost and time_s - st.seen_clear_since < s.lost_clear_s:
-                tid = max(st.lost, key=lambda k: st.lost[k][1])
-                out.update(state="occupied", reason=f"track {tid} was lost inside it, and it has been seen clear for "
-                           f"{time_s - st.seen_clear_since:.2f} of the {s.lost_clear_s:g} s that show it left",
-                           lost_track=tid)
+                tid = max(st.lost, key=lambda k: st.lost[k].t_lost)
+                again = st.lost[tid].seen_again
+                out.update(state="occupied" if again is None else "unknown",
+                           reason=f"track {tid} was lost inside it{'' if again is None else f' (seen again as {again}?)'}"
+                           f", and it has been seen clear for {time_s - st.seen_clear_since:.2f} of the "
+                           f"{s.lost_clear_s:g} s that show it left", lost_track=tid)
             else:
                 st.lost.clear()
                 if st.clear_run < s.clear_frames and st.state != "clear":
@@ -501,7 +525,7 @@ class ZoneDecider:
         """Every zone ``unknown`` for ``reason`` (a frame the decisions cannot use at all); resets the clear runs."""
         for st in self._states.values():
             st.clear_run, st.seen_clear_since = 0, None
-            st.state = "occupied" if st.lost else "unknown"
+            st.state = "occupied" if any(v.seen_again is None for v in st.lost.values()) else "unknown"
         return [{"zone": v.spec.zone_id, "state": self._states[v.spec.zone_id].state, "reason": reason} for v in self.views]
 
     def _frame_reason(self, conditions: dict | None, age_s: float | None) -> str | None:

@@ -546,7 +546,8 @@ def test_passing_over_cars_beside_the_zones_bearings_or_beyond_it_never_changes_
                 assert fast == full, (spec.zone_id, line_track, s)
                 hiding += full is not None
                 sector = v._sector(float(cam[0]), float(cam[1]))
-                skipped += sector is not None and not _may_hide(sector, path, float(s), CAR_M, HALF_W, cam)
+                foot = interval_polygon(path, float(s) - CAR_M / 2, float(s) + CAR_M / 2, HALF_W, 2.0)
+                skipped += sector is not None and not _may_hide(sector, foot, cam)
     assert hiding > 0 and skipped > 100  # (both kinds met: the test is not vacuous)
 
 
@@ -583,31 +584,36 @@ def test_only_a_track_started_after_the_loss_and_inside_the_gate_is_the_lost_car
             d.decide(k / 25, [lost] + ([other_at_loss] if other_at_loss else []), DARK)
         d.decide(3 / 25, [other_at_loss] if other_at_loss else [], DARK)  # lost here
         z = d.decide(1.0, new_tracks, DARK)[0]
-        assert z["state"] != "clear"
-        return z.get("lost_track") == 5
+        assert z["state"] != "clear" and z.get("lost_track") == 5  # (seen again or not, it keeps the zone from clear)
+        return z["state"] == "occupied"
 
     # the gate on T2 (both on the lost car's own line track): 4 sigma of the prediction's and the new track's (a
     # 12 m sigma: its footprint beyond the zone may reach it, so the zone is unknown, not occupied by it)
     prediction = predicted(car(100.0, sigma=0.2, tid=5), 1.0 - 2 / 25)
     bound = 4.0 * np.sqrt(prediction.P[0, 0] + 12.0**2)
     assert 100.0 + bound - 12.0 > 122.0
-    assert not held_after([car(100.0 + bound - 0.05, sigma=12.0, v=5.0, tid=9)])
-    assert held_after([car(100.0 + bound + 0.05, sigma=12.0, v=5.0, tid=9)])
+    assert not held_after([car(100.0 + bound - 0.05, sigma=12.0, v=1.0, tid=9)])
+    assert held_after([car(100.0 + bound + 0.05, sigma=12.0, v=1.0, tid=9)])
     # an older track first, then one seen again: still let go (every live track is looked at)
-    assert not held_after([car(300.0, sigma=0.5, tid=2), car(100.0 + bound - 0.05, sigma=12.0, v=5.0, tid=9)])
+    assert not held_after([car(300.0, sigma=0.5, tid=2), car(100.0 + bound - 0.05, sigma=12.0, v=1.0, tid=9)])
     # a track live at the loss (the newest id then: 7) is not one seen again, even inside the gate
-    assert held_after([car(100.0 + bound - 0.05, sigma=12.0, v=5.0, tid=7)], other_at_loss=car(300.0, tid=7))
+    assert held_after([car(100.0 + bound - 0.05, sigma=12.0, v=1.0, tid=7)], other_at_loss=car(300.0, tid=7))
 
 
-def test_a_points_distance_to_a_segment_is_to_its_nearest_point():
-    from estimator.zones import _to_segment
+def test_a_points_distance_to_a_polygon_is_to_its_nearest_edge():
+    from estimator.zones import _distance_to_polygon
 
-    assert _to_segment(0.0, 0.0, 3.0, 4.0, 3.0, -4.0) == pytest.approx(3.0)  # the foot inside
-    assert _to_segment(0.0, 0.0, 1.0, 0.0, 0.0, 1.0) == pytest.approx(np.sqrt(0.5))  # a slanted segment's middle
-    assert _to_segment(0.0, 0.0, 1.0, 1.0, 2.0, 3.0) == pytest.approx(np.sqrt(2.0))  # past its start: the start
-    assert _to_segment(5.0, 1.0, 1.0, 1.0, 2.0, 2.0) == pytest.approx(np.hypot(3.0, 1.0))  # past its end: the end
-    assert _to_segment(-1.0, 2.0, 3.0, 5.0, 3.0, 5.0) == pytest.approx(5.0)  # a point of a segment
-    assert _to_segment(2.0, -3.0, -1.0, -1.0, 5.0, -1.0) == pytest.approx(2.0)
+    def d(x, y, *pts):
+        return _distance_to_polygon(np.array(pts, np.float64), x, y)
+    assert d(0.0, 0.0, (3.0, 4.0), (3.0, -4.0)) == pytest.approx(3.0)  # a segment: the foot inside
+    assert d(0.0, 0.0, (1.0, 0.0), (0.0, 1.0)) == pytest.approx(np.sqrt(0.5))  # a slanted one's middle
+    assert d(0.0, 0.0, (1.0, 1.0), (2.0, 3.0)) == pytest.approx(np.sqrt(2.0))  # past its start: the start
+    assert d(5.0, 1.0, (1.0, 1.0), (2.0, 2.0)) == pytest.approx(np.hypot(3.0, 1.0))  # past its end: the end
+    assert d(-1.0, 2.0, (3.0, 5.0), (3.0, 5.0)) == pytest.approx(5.0)  # a point
+    # a square from outside: its nearest edge, or corner; the closing edge (last vertex to first) counts
+    square = ((0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0))
+    assert d(-3.0, 1.0, *square) == pytest.approx(3.0) and d(5.0, 6.0, *square) == pytest.approx(5.0)
+    assert d(1.0, -0.5, *square) == pytest.approx(0.5)
 
 
 def test_a_zones_sector_is_its_points_bearings_and_farthest_distance_from_the_camera():
@@ -629,13 +635,17 @@ def test_a_zones_sector_is_its_points_bearings_and_farthest_distance_from_the_ca
     # a car nearer than the zone in its bearings may hide it; one beyond it, or beside its bearings, cannot; one
     # beside the camera (its corners half a turn apart) is judged in full
     sector, cam = v._sector(cx, cy), np.array([cx, cy])
+
+    def foot(path, s):
+        return interval_polygon(path, s - CAR_M / 2, s + CAR_M / 2, HALF_W, 2.0)
     t1, t2 = PATHS["T1"], PATHS["T2"]
-    assert _may_hide(sector, t2, 20.0, CAR_M, HALF_W, cam)  # on T2 nearer: in the bearings (4 m off, 20 m on)
-    assert not _may_hide(sector, t2, 130.0, CAR_M, HALF_W, cam)  # beyond the zone's farthest point
-    assert not _may_hide(sector, t2, 15.0, CAR_M, HALF_W, cam)  # on T2 near, its inner edge 1 deg right of them
-    assert not _may_hide(sector, t1, 200.0, CAR_M, HALF_W, cam)  # on T1 far ahead: beside and beyond
-    assert _may_hide(sector, t1, 65.0, CAR_M, HALF_W, cam)  # on T1 ahead: its bearings overlap (judged in full)
-    assert _may_hide(sector, t2, 0.0, CAR_M, HALF_W, cam)  # beside the camera: half a turn of bearings
+    assert _may_hide(sector, foot(t2, 40.0), cam)  # on T2 nearer, its near end in the bearings
+    assert not _may_hide(sector, foot(t2, 20.0), cam)  # on T2 nearer, all of it seen 4.5 deg or more off  # on T2 nearer: in the bearings (4 m off, 20 m on)
+    assert not _may_hide(sector, foot(t2, 130.0), cam)  # beyond the zone's farthest point
+    assert not _may_hide(sector, foot(t2, 15.0), cam)  # on T2 near, its inner edge 1 deg right of them
+    assert not _may_hide(sector, foot(t1, 200.0), cam)  # on T1 far ahead: beside and beyond
+    assert _may_hide(sector, foot(t1, 65.0), cam)  # on T1 ahead: its bearings overlap (judged in full)
+    assert _may_hide(sector, foot(t2, 0.0), cam)  # beside the camera: half a turn of bearings
 
 
 def test_a_moving_camera_trains_zones_are_seen_anew_once_it_has_moved_or_turned_enough():
@@ -678,3 +688,55 @@ def test_a_moving_camera_trains_zones_are_seen_anew_once_it_has_moved_or_turned_
     unplaced = ZoneDecider([first], None, CAR_M, HALF_W, ("dark",), views_at=views_at)
     unplaced.move(at(dx=MOVE_M * 0.1))
     assert built[-1] == at(dx=MOVE_M * 0.1).camera and unplaced.sides.camera == built[-1]
+
+
+def test_passing_over_cars_never_changes_what_hides_a_zone_on_a_tight_curve_either():
+    # a 60 m radius curve across the lines of sight to a zone on a straight track (the corners of a car there
+    # are not its outline: its outer side bulges 0.7 m past them)
+    from calib.track_geometry import CameraOnTrack, TrackPath
+    from estimator.plausibility import TrackSides
+
+    straight = TrackPath(-10.0, -4.0, 0.0, 0.0, ((300.0, 0.0),))
+    curve = TrackPath(30.0, 15.0, -np.pi / 2, 0.0, ((90.0, 1 / 60.0),))
+    sides = TrackSides(CameraOnTrack(0.0, 0.0, 0.0), (("S", straight), ("C", curve)))
+    v = view(ZoneSpec("far", interval_polygon(straight, 60.0, 90.0, 1.9)), sides=sides)
+    assert len(v.points) and v._sector(0.0, 0.0) is not None
+    cam, paths, hiding = np.zeros(2), dict(sides.tracks), 0
+    for s in np.arange(0.0, 90.0, 0.5):
+        t = car(float(s), tid=1, line_track="C")
+        fast = v.hidden_by([t], paths, 26.0, HALF_W, cam)
+        v._sector_of = ((0.0, 0.0), None)
+        full = v.hidden_by([t], paths, 26.0, HALF_W, cam)
+        del v._sector_of
+        assert fast == full, s
+        hiding += full is not None
+    assert 0 < hiding < 180
+
+
+def test_a_lost_car_is_seen_again_only_on_its_own_or_a_joined_track_at_its_side_and_speed_and_soon():
+    from estimator.zones import REACQUIRE_S
+
+    (spec,) = [ZoneSpec(z.zone_id, z.ground_polygon(PATHS)) for z in load_line(LINE).model.zones if z.zone_id == "T2-at-W2"]
+    zone = view(spec)
+
+    def state_after(new, after_s=1.0):
+        d = decider([zone])
+        for k in range(3):
+            d.decide(k / 25, [car(100.0, sigma=0.2, tid=5)], DARK)
+        d.decide(3 / 25, [], DARK)  # lost here
+        z = d.decide(3 / 25 + after_s, [new], DARK)[0]
+        return z["state"], z.get("reason") or ""
+
+    seen = car(140.0, sigma=12.0, v=1.0, tid=9)
+    st, why = state_after(seen)
+    assert st == "unknown" and "may have been seen again as track 9" in why
+    # on T1 (no switch joins it to T2): not the lost car, however near
+    assert state_after(car(140.0, sigma=12.0, v=1.0, tid=9, line_track="T1"))[0] == "occupied"
+    # on T2 but its side on another side line (0.6 m off the lost car's)
+    other_side = car(140.0, sigma=12.0, v=1.0, tid=9)
+    other_side.lateral_m = 1.55 + 0.6
+    assert state_after(other_side)[0] == "occupied"
+    # at a speed the lost car could not have reached (the gate on speed: 4 sqrt(0.04 + 0.04 + 1.0^2 x 0.9^2) m/s)
+    assert state_after(car(140.0, sigma=12.0, v=4.5, tid=9))[0] == "occupied"
+    # seen again too late after the loss
+    assert state_after(car(140.0, sigma=12.0, v=1.0, tid=9), after_s=REACQUIRE_S + 0.5)[0] == "occupied"
