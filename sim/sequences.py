@@ -30,8 +30,8 @@ the camera's):
   says where the camera was (``camera_chainage_m``).
 
 - ``following``: ``passing`` towards the camera with a second train as long 40-60 m behind the first at its
-  speed (at most 10 m/s: the second could stop in that gap); two trains on one track, each car drawn as a body
-  of its own, a footprint each in the zones' truth;
+  speed (no faster than service braking at ``STAND_BRAKE_MPS2`` stops the second within that gap); two trains
+  on one track, each car drawn as a body of its own, a footprint each in the zones' truth;
 - ``crossover``: a train on ``target`` running towards the camera's track takes the crossover that
   joins them (``crossover_route``), brakes to stand on it (``CROSSOVER_STAND``) and backs out the way it
   came; each car is drawn as its own straight body, the chord through its bogie centres on the curved
@@ -372,8 +372,9 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
     s_cam = float(path.nearest(camera.x_m, camera.y_m)[0])
     sign = -1.0 if rng.uniform() < 0.5 else 1.0
     speed = float(rng.uniform(8.0, 16.0))
-    if name == "following":
-        sign, speed = -1.0, min(speed, 10.0)
+    gap = float(rng.uniform(40.0, 60.0)) if name == "following" else 0.0
+    if name == "following":  # a second train ``gap`` behind the first at its speed: no faster than service braking
+        sign, speed = -1.0, min(speed, float(np.sqrt(2 * STAND_BRAKE_MPS2 * gap)))  # stops it within that gap
     duration = (n_frames - 1) / fps
     stand = (duration / 3, 2 * duration / 3) if name == "stand" else None
     if stand:  # it brakes to stand and moves off at a metro's service rate: no faster than it can stop in time
@@ -400,9 +401,7 @@ def line_sequence(line, at_track: str, at_chainage_m: float, rig: Rig, geometry:
     total = run_of(duration)[0]
     start = middle - sign * total / 2 + sign * length / 2  # the front's chainage at the start
     end = start + sign * total
-    # following: a second train as long 40-60 m behind the first (both coming towards the camera), at its speed (at
-    # most 10 m/s: braking at 1 m/s^2 it could stop in that distance)
-    behind = -(length + float(rng.uniform(40.0, 60.0))) if name == "following" else 0.0
+    behind = -(length + gap) if name == "following" else 0.0  # the second train's front behind the first's
     if not _straight_between(path, min(start, end) - length - abs(behind), max(start, end) + length + abs(behind)):
         raise ValueError(f"target track {target!r} curves where the train would run: {name} runs on straight "
                          "tracks only (--sequence crossover runs a train over the crossover)")

@@ -220,10 +220,12 @@ def test_a_following_train_runs_its_gap_behind_the_first_and_each_trains_footpri
     gaps = set()
     for scene, _, _, truth in s.frames[::9]:
         a, b = truth["trains"]
-        assert a["speed_mps"] == b["speed_mps"] < 0 and abs(a["speed_mps"]) <= 10.0  # towards the camera, together
         gap = b["front_chainage_m"] - a["front_chainage_m"] - length
         assert 40.0 <= gap <= 60.0
-        gaps.add(round(gap, 6))
+        assert a["speed_mps"] == b["speed_mps"] < 0  # towards the camera, together
+        # no faster than braking at 1 m/s^2 stops the second train in the gap: v^2 / (2 a) <= gap
+        assert a["speed_mps"] ** 2 / 2.0 <= gap + 1e-9
+        gaps.add(gap)
         # six bodies, car by car, each on T2 where its train's truth puts it (its centre half a car behind its front)
         assert scene.n_cars == 6 and len(scene.car_tracks) == 6
         want = a["car_centres_m"] + b["car_centres_m"]
@@ -231,10 +233,10 @@ def test_a_following_train_runs_its_gap_behind_the_first_and_each_trains_footpri
             mid = np.array([track.x_m, track.z_m]) - track.direction * GEOM.car_length_m / 2
             c, lat, _ = PATHS["T2"].nearest(*cam.to_ground(*mid))
             assert c == pytest.approx(centre, abs=1e-3) and lat == pytest.approx(0.0, abs=1e-6)
-        # a zone is occupied when either train's footprint lies in it: T2 45-75 m against each train's ends
+        # a zone is occupied when either train's footprint lies in it: T2-at-W2 covers T2 92-122 m, against each train's ends
         (z,) = [x for x in truth["zones"] if x["zone"] == "T2-at-W2"]
         in_w2 = [min(t["front_chainage_m"], t["rear_chainage_m"]) < 122.0 + 0.25 and
                  max(t["front_chainage_m"], t["rear_chainage_m"]) > 92.0 - 0.25 for t in (a, b)]
         assert z["occupied"] == any(in_w2)
-    assert len(gaps) == 1  # one gap for the whole run
+    assert max(gaps) - min(gaps) <= 2e-3  # one gap for the whole run (the truth keeps chainages to the mm)
     assert any(any(z["occupied"] for z in f[3]["zones"] if z["zone"] == "T2-at-W2") for f in s.frames)
