@@ -9,10 +9,11 @@ speeds within ``SPEED_TOL_MPS`` and twice their combined sigma; a train is a cha
 pairs, no longer than ``TRAIN_SPAN_M``. Tentative tracks belong to no train (they are not yet
 known to be cars).
 
-A train keeps its id from frame to frame: each group takes the id of the train of the frame
-before that held most of its cars (the older id on a tie), each id taken by one group at
-most; a group with no car of an earlier train, or whose train's id a larger group took (a
-train seen as one that turns out to be two), gets a new id. An id is never used twice.
+A train keeps its id from frame to frame: the pairs of a group and a train of the frame before
+that share cars are taken greedily, the pair sharing most cars first (then the larger group,
+then the older id), each group and each id in one pair at most; a group left without an id (a
+train seen as one that turns out to be two, or cars of no earlier train) gets a new one. An id
+is never used twice.
 """
 
 from __future__ import annotations
@@ -96,18 +97,21 @@ class TrainGrouper:
         """This frame's trains; each car track's ``train_id`` set (None for a track in no train)."""
         for t in tracks:
             t.train_id = None
-        groups = sorted(group_cars(tracks), key=len, reverse=True)  # (the larger group first takes an old id)
-        taken: set[int] = set()
+        groups = group_cars(tracks)
+        cars = [{t.track_id for t in g} for g in groups]
+        # each (group, earlier train) pair sharing cars, the most shared first, then the larger group, the older id
+        pairs = sorted(((len(ids & m), len(ids), -tid, k, tid) for k, ids in enumerate(cars)
+                        for tid, m in self._members.items() if ids & m), reverse=True)
+        ids_of: dict[int, int] = {}
+        for *_, k, tid in pairs:
+            if k not in ids_of and tid not in ids_of.values():
+                ids_of[k] = tid
         trains = []
-        for g in groups:
-            ids = {t.track_id for t in g}
-            shared = [(len(ids & m), -tid, tid) for tid, m in self._members.items() if tid not in taken and ids & m]
-            if shared:
-                train_id = max(shared)[2]
-            else:
-                train_id = self._next_id
+        for k, g in enumerate(groups):
+            if k not in ids_of:
+                ids_of[k] = self._next_id
                 self._next_id += 1
-            taken.add(train_id)
+            train_id = ids_of[k]
             for t in g:
                 t.train_id = train_id
             speeds = sorted(float(t.x[1]) for t in g)

@@ -105,3 +105,20 @@ def test_a_trains_speed_is_its_cars_median_and_its_state_is_rounded_to_a_millime
     (t,) = g.update([car(0, 100.0, v=-8.0), car(1, 122.8, v=-8.6), car(2, 145.6, v=-8.4), car(3, 168.4, v=-8.12345)])
     # four speeds: the upper of the two middle ones (-8.12345, not -8.4 or the mean)
     assert t.speed_mps == -8.12345 and t.state()["speed_mps"] == -8.123
+
+
+def test_an_id_goes_to_the_group_sharing_most_of_its_cars_not_to_the_larger_group_first():
+    g = TrainGrouper()
+    g.update([car(1, 100.0), car(2, 122.8), car(3, 145.6), car(4, 400.0)])  # trains 0 (cars 1-3) and 1 (car 4)
+    # now car 1 runs with car 4 and a new car 9 (three cars, one of train 0's, one of train 1's) and cars 2 and 3
+    # (two of train 0's) on their own: train 0's id goes with the two, the three keep train 1's, none is new
+    trains = g.update([car(1, 100.0), car(4, 122.8), car(9, 145.6), car(2, 300.0), car(3, 322.8)])
+    assert {t.cars: t.train_id for t in trains} == {(1, 4, 9): 1, (2, 3): 0}
+    # a group sharing no cars with any earlier train gets a new id even when old ids are free
+    (t,) = g.update([car(20, 100.0)])
+    assert t.train_id == 2
+    # a train seen as two that share its cars equally: the larger group keeps its id
+    g = TrainGrouper()
+    g.update([car(1, 100.0), car(2, 122.8), car(3, 145.6), car(4, 168.4)])
+    trains = g.update([car(1, 100.0), car(2, 122.8), car(3, 300.0), car(4, 322.8), car(9, 345.6)])
+    assert {t.cars: t.train_id for t in trains} == {(1, 2): 1, (3, 4, 9): 0}
