@@ -293,7 +293,8 @@ def main() -> int:
              f"over {sig.get('bands', 0)} tracks, {sig.get('band_z_rms_95', [float('nan')] * 2)[0]:.2f}-"
              f"{sig.get('band_z_rms_95', [float('nan')] * 2)[1]:.2f} were they honest. Trains (`estimator.trains`): "
              f"{tracks['train_id_switches']} train ids beyond one per true train (its cars in more than one train, "
-             "at once or in turn), not a target."]
+             f"at once or in turn), {tracks['train_merges']} true trains beyond one per train id (two trains' cars "
+             "taken for one train), not targets."]
     targets = [
         Target("false clear (zone-frames)", total["false_clear"], "<=", 0, "", "issue 18", ".0f"),
         Target("false occupied (share of the truly empty zone-frames)", fo, "<=", FALSE_OCCUPIED_MAX, "", "issue 18",

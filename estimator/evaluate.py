@@ -503,6 +503,7 @@ class TrackErrors:
 
     ids: dict = field(default_factory=dict)  # (train, car) -> the confirmed track ids matched to it
     train_ids: dict = field(default_factory=dict)  # train -> the train ids (``estimator.trains``) of its matched cars
+    true_trains: dict = field(default_factory=dict)  # train id -> the true trains its cars were matched to
     chainage: list = field(default_factory=list)  # centre errors beyond FAR_M
     speed: list = field(default_factory=list)  # speed errors after SETTLE_S
     paired: list = field(default_factory=list)  # (filtered, single-frame) centre errors beyond FAR_M
@@ -537,6 +538,7 @@ def track_errors(truth: list[dict], results: list[dict]) -> TrackErrors:
                 out.ids.setdefault((n, k), set()).add(s["id"])
                 if s.get("train") is not None:
                     out.train_ids.setdefault(n, set()).add(s["train"])
+                    out.true_trains.setdefault(s["train"], set()).add(n)
                 error = s["chainage_m"] - centre
                 if distance > FAR_M:
                     out.chainage.append(error)
@@ -556,6 +558,8 @@ def track_scores(truth: list[dict], results: list[dict] | None = None, runs: lis
 
     ``id_switches``: per true car, the track ids matched to it less one, summed (0: each car kept one id);
     ``train_id_switches``: per true train, the train ids of its matched cars' tracks less one, summed;
+    ``train_merges``: per train id, the true trains its cars were matched to less one, summed (0: no train id
+    ever held cars of two trains);
     ``chainage_rmse_beyond_45_m``: the matched tracks' centre error where the car is more than ``FAR_M`` from
     the camera; ``speed_rmse_mps``: their speed error after ``SETTLE_S``; ``matched``: the track-frames scored.
     Filtered against single frames, beyond ``FAR_M``: on the frames where a matched track was seen as a
@@ -573,6 +577,7 @@ def track_scores(truth: list[dict], results: list[dict] | None = None, runs: lis
     chainage, speed = [e for r in runs for e in r.chainage], [e for r in runs for e in r.speed]
     return {"id_switches": sum(len(v) - 1 for r in runs for v in r.ids.values()), "cars": sum(len(r.ids) for r in runs),
             "train_id_switches": sum(len(v) - 1 for r in runs for v in r.train_ids.values()),
+            "train_merges": sum(len(v) - 1 for r in runs for v in r.true_trains.values()),
             "matched": sum(r.matched for r in runs), "chainage_rmse_beyond_45_m": rms(chainage),
             "chainage_samples": len(chainage), "speed_rmse_mps": rms(speed), "speed_samples": len(speed),
             "filtered_rmse_beyond_45_m": rms(pairs[:, 0]), "single_frame_rmse_beyond_45_m": rms(pairs[:, 1]),

@@ -817,6 +817,28 @@ def test_track_errors_take_each_car_on_its_own_line_track_with_its_speed_and_dis
     assert e.chainage == pytest.approx([1.0, -1.0]) and e.speed == pytest.approx([0.5, 1.0])
 
 
+def test_a_train_id_holding_cars_of_two_true_trains_is_a_merge():
+    from estimator.evaluate import track_errors, track_scores
+
+    # two trains on T2, one car each (at 100 m and 160 m); frame 0: each its own train id; frame 1: one id for both
+    truth = [{"file": f"f{k}.jpg", "time_s": 2.0 + k, "camera_chainage_m": 0.0,
+              "trains": [{"line_track": "T2", "cars": [{"line_track": "T2", "centre_chainage_m": c, "speed_mps": -8.0,
+                                                          "distance_m": c}]} for c in (100.0, 160.0)]}
+             for k in range(2)]
+
+    def track(tid, s, train):
+        return {"id": tid, "confirmed": True, "line_track": "T2", "chainage_m": s, "speed_mps": -8.0,
+                "chainage_sigma_m": 0.5, "detection": None, "train": train}
+    results = [{"source": "f0.jpg", "tracks": [track(1, 100.0, 0), track(2, 160.0, 1)], "detections": []},
+               {"source": "f1.jpg", "tracks": [track(1, 100.0, 0), track(2, 160.0, 0)], "detections": []}]
+    e = track_errors(truth, results)
+    assert e.true_trains == {0: {0, 1}, 1: {1}} and e.train_ids == {0: {0}, 1: {0, 1}}
+    sc = track_scores(truth, runs=[e])
+    assert sc["train_merges"] == 1 and sc["train_id_switches"] == 1
+    sc = track_scores(truth, results[:1])  # kept apart: neither
+    assert sc["train_merges"] == 0 and sc["train_id_switches"] == 0
+
+
 def test_a_car_running_off_the_crossovers_end_goes_on_along_the_track_it_joins_with_its_id():
     from calib.config.files import load_line
 
