@@ -98,20 +98,20 @@ class TrainGrouper:
         for t in tracks:
             t.train_id = None
         groups = group_cars(tracks)
-        cars = [{t.track_id for t in g} for g in groups]
+        members = [{t.track_id for t in g} for g in groups]
         # each (group, earlier train) pair sharing cars, the most shared first, then the larger group, the older id
-        pairs = sorted(((len(ids & m), len(ids), -tid, k, tid) for k, ids in enumerate(cars)
+        pairs = sorted(((len(ids & m), len(ids), -tid, k, tid) for k, ids in enumerate(members)
                         for tid, m in self._members.items() if ids & m), reverse=True)
-        ids_of: dict[int, int] = {}
+        train_id_of_group: dict[int, int] = {}
         for *_, k, tid in pairs:
-            if k not in ids_of and tid not in ids_of.values():
-                ids_of[k] = tid
+            if k not in train_id_of_group and tid not in train_id_of_group.values():
+                train_id_of_group[k] = tid
         trains = []
         for k, g in enumerate(groups):
-            if k not in ids_of:
-                ids_of[k] = self._next_id
+            if k not in train_id_of_group:
+                train_id_of_group[k] = self._next_id
                 self._next_id += 1
-            train_id = ids_of[k]
+            train_id = train_id_of_group[k]
             for t in g:
                 t.train_id = train_id
             speeds = sorted(float(t.x[1]) for t in g)

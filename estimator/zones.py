@@ -26,8 +26,12 @@ while in a zone keeps it ``occupied`` ("lost inside") until the zone has been se
 ``lost_clear_s`` (a train does not vanish, and what shows it left is the zone seen empty), or
 until it has surely left: moved on with the cars of its train still tracked (confirmed tracks
 on its line track, on its side line, within a train's span), or, with none, by its own motion
-carried on with its growing sigma; in a zone the camera can never clear, also when it is seen again
-(a track started after the loss, within the tracker's gate of its prediction).
+carried on with its growing sigma. In a zone the camera can never clear, a car lost inside may be
+seen again (``_reacquired``: a confirmed track started within ``REACQUIRE_S`` of the loss, on its line
+track at its side or on a track a switch joins to it, its chainage and speed within the tracker's gate
+of the prediction): it then holds the zone ``unknown``, no longer ``occupied``, until it has left as
+above (such a zone is never seen clear from a standing camera: there its prediction's growing sigma
+takes it out).
 
 What is static for a standing camera (which points the camera sees, which are behind fixed
 occluders) is computed once (``ZoneView``); each frame adds the trains.
@@ -68,7 +72,8 @@ class ZoneSettings:
     occupied_probability: float = 0.5  # a confirmed track in the zone with this probability: occupied
     clear_max_probability: float = 0.01  # clear only when every track is in the zone with less
     clear_frames: int = 3  # frames in a row that would be clear before the zone is
-    lost_clear_s: float = 2.0  # a track lost inside: occupied until the zone has been seen clear this long ...
+    lost_clear_s: float = 2.0  # a track lost inside: held (occupied, or unknown when it may have been seen again)
+    # until the zone has been seen clear this long ...
     # ... or until its motion, carried on from when it was lost (its sigma growing), has taken it out
     end_margin_m: float = 1.0  # a car's footprint this much longer at each end (couplers; its centre's placing)
     min_band_height_px: float = 12.0  # the ranging reach: a band at least this tall in the image
@@ -230,14 +235,26 @@ class ZoneView:
                 out.append((t, min(total, 1.0), ev))
         return out
 
-    def hidden_by(self, tracks, paths: dict, car_length_m: float, body_half_width_m: float, cam) -> int | None:
+    def hidden_by(self, tracks, paths: dict, car_length_m: float, body_half_width_m: float, cam,
+                  cache: dict | None = None) -> int | None:
         """The id of a train whose footprint hides part of the zone from the camera, or None (a footprint wholly
-        beside the zone's bearings from the camera, or beyond its farthest point, is passed over: ``_may_hide``)."""
+        beside the zone's bearings from the camera, or beyond its farthest point, is passed over: first by the
+        circle about its centre that holds it, ``_circle_may_hide``, then by its polygon, ``_may_hide``).
+        ``cache``: this frame's footprint polygons by track, shared by the zones."""
         sector = self._sector(float(cam[0]), float(cam[1]))
+        cache = {} if cache is None else cache
         for t in tracks:
             path = paths[t.line_track]
             s = float(t.x[0])
-            foot = band_polygon(path, s - car_length_m / 2, s + car_length_m / 2, body_half_width_m, 2.0)
+            if sector is not None:
+                x, y, _ = path.pose(s)  # (every point of the footprint within half its length along the track of
+                reach = car_length_m / 2 + body_half_width_m  # its centre, and its half width across: in reach)
+                if not _circle_may_hide(sector, float(x), float(y), reach, cam):
+                    continue
+            key = ("foot", t.track_id)
+            if key not in cache:
+                cache[key] = band_polygon(path, s - car_length_m / 2, s + car_length_m / 2, body_half_width_m, 2.0)
+            foot = cache[key]
             if sector is not None and not _may_hide(sector, foot, cam):
                 continue
             inside = point_in_polygon(self.points[:, 0], self.points[:, 1], foot)
@@ -274,6 +291,20 @@ def _may_hide(sector, foot: np.ndarray, cam) -> bool:
     if float(rel.max() - rel.min()) >= np.pi / 2:  # (a car beside or behind the camera: judged in full)
         return True
     return _distance_to_polygon(foot, cx, cy) <= far and float(rel.max()) >= lo and float(rel.min()) <= hi
+
+
+def _circle_may_hide(sector, x_m: float, y_m: float, radius_m: float, cam) -> bool:
+    """``_may_hide`` for whatever lies within ``radius_m`` of ``(x_m, y_m)``: not wholly to one side of the zone's
+    bearings (the circle's bearings span ``asin(radius / distance)`` each side of its centre's), nor wholly
+    beyond the farthest of its points; a circle holding the camera may."""
+    ref, lo, hi, far = sector
+    dx, dy = x_m - float(cam[0]), y_m - float(cam[1])
+    d = math.hypot(dx, dy)
+    if d <= radius_m:
+        return True
+    half = math.asin(radius_m / d)
+    rel = (math.atan2(dy, dx) - ref + math.pi) % (2 * math.pi) - math.pi
+    return d - radius_m <= far and rel + half >= lo and rel - half <= hi
 
 
 def _distance_to_polygon(poly: np.ndarray, x_m: float, y_m: float) -> float:
@@ -424,34 +455,38 @@ class ZoneDecider:
             occ = view.occupancy([now], self.paths, self._footprint_m())
             if not occ or occ[0][1] < self.settings.clear_max_probability:
                 del st.lost[tid]
-            elif lost.seen_again is None and view.static_reason is not None and time_s - t_lost <= REACQUIRE_S:
-                lost.seen_again = self._reacquired(now, lost.newest, live)
+            elif view.static_reason is not None:
+                again = live.get(lost.seen_again) if lost.seen_again is not None else None
+                if again is not None and not self._may_be(now, again):  # it ran where the lost car cannot be:
+                    lost.seen_again = None  # not the lost car after all (held occupied again)
+                if lost.seen_again is None and time_s - t_lost <= REACQUIRE_S:
+                    lost.seen_again = self._reacquired(now, lost.newest, live)
 
     def _reacquired(self, now, newest: int, live: dict) -> int | None:
         """The id of a confirmed live track started after the loss (its id above ``newest``) that the lost car's
-        prediction ``now`` may have become: on its line track (its side within ``TRAIN_LATERAL_M`` of the lost
-        car's) or on one a switch joins to it, its chainage there (across a switch by the ground:
-        ``_chainage_on``) and its speed within the tracker's gate of the prediction's; None when none is."""
+        prediction ``now`` may have become (``_may_be``); None when none is."""
+        return next((t.track_id for t in live.values() if t.confirmed and t.track_id > newest and self._may_be(now, t)),
+                    None)
+
+    def _may_be(self, now, t) -> bool:
+        """Whether the track ``t`` may be the lost car predicted ``now``: on its line track (its side within
+        ``TRAIN_LATERAL_M`` of the lost car's) or on one a switch joins to it, its chainage there (across a switch
+        by the ground: ``_chainage_on``) and its speed within the tracker's gate of the prediction's."""
+        if t.line_track == now.line_track:
+            if abs(t.lateral_m - now.lateral_m) > TRAIN_LATERAL_M:
+                return False
+            s, v = float(t.x[0]), float(t.x[1])
+        else:
+            joins = self.sides.joins if self.sides is not None else ()
+            join = next((j for j in joins if {j.track_id, j.onto} == {now.line_track, t.line_track}), None)
+            if join is None:
+                return False
+            x, y, _ = self.paths[t.line_track].pose(float(t.x[0]))
+            s = _chainage_on(self.paths[now.line_track], float(x), float(y))
+            v = join.direction * join.beyond * float(t.x[1])
         gate = TrackerSettings.gate_sigmas**2
-        path = self.paths[now.line_track]
-        joins = self.sides.joins if self.sides is not None else ()
-        for t in live.values():
-            if not t.confirmed or t.track_id <= newest:
-                continue
-            if t.line_track == now.line_track:
-                if abs(t.lateral_m - now.lateral_m) > TRAIN_LATERAL_M:
-                    continue
-                s, v = float(t.x[0]), float(t.x[1])
-            else:
-                join = next((j for j in joins if {j.track_id, j.onto} == {now.line_track, t.line_track}), None)
-                if join is None:
-                    continue
-                x, y, _ = self.paths[t.line_track].pose(float(t.x[0]))
-                s, v = _chainage_on(path, float(x), float(y)), join.direction * join.beyond * float(t.x[1])
-            if (s - float(now.x[0])) ** 2 <= gate * (float(now.P[0, 0]) + float(t.P[0, 0])) \
-                    and (v - float(now.x[1])) ** 2 <= gate * (float(now.P[1, 1]) + float(t.P[1, 1])):
-                return t.track_id
-        return None
+        return ((s - float(now.x[0])) ** 2 <= gate * (float(now.P[0, 0]) + float(t.P[0, 0]))
+                and (v - float(now.x[1])) ** 2 <= gate * (float(now.P[1, 1]) + float(t.P[1, 1])))
 
     def _footprint_m(self) -> float:
         return self.car_length_m + 2 * self.settings.end_margin_m
@@ -483,7 +518,7 @@ class ZoneDecider:
         reason = frame_reason or view.static_reason
         if reason is None and cam is not None:
             hider = view.hidden_by([t for t in tracks if t.confirmed], self.paths, self.car_length_m,
-                                   self.body_half_width_m, cam)
+                                   self.body_half_width_m, cam, self._cache)
             if hider is not None:
                 reason = f"part of it is hidden by the train of track {hider}"
         entry.update(state="unknown" if reason else "clear", reason=reason)
@@ -507,7 +542,8 @@ class ZoneDecider:
             st.clear_run += 1
             st.seen_clear_since = time_s if st.seen_clear_since is None else st.seen_clear_since
             if st.lost and time_s - st.seen_clear_since < s.lost_clear_s:
-                tid = max(st.lost, key=lambda k: st.lost[k].t_lost)
+                held = {k: v for k, v in st.lost.items() if v.seen_again is None} or st.lost
+                tid = max(held, key=lambda k: held[k].t_lost)
                 again = st.lost[tid].seen_again
                 out.update(state="occupied" if again is None else "unknown",
                            reason=f"track {tid} was lost inside it{'' if again is None else f' (seen again as {again}?)'}"

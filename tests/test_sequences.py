@@ -224,7 +224,8 @@ def test_a_following_train_runs_its_gap_behind_the_first_and_each_trains_footpri
         assert 40.0 <= gap <= 60.0
         assert a["speed_mps"] == b["speed_mps"] < 0  # towards the camera, together
         # no faster than braking at 1 m/s^2 stops the second train in the gap: v^2 / (2 a) <= gap
-        assert a["speed_mps"] ** 2 / 2.0 <= gap + 1e-9
+        # (the truth keeps speeds to the mm/s and chainages to the mm: at the cap v^2 / 2 is the gap itself)
+        assert a["speed_mps"] ** 2 / 2.0 <= gap + abs(a["speed_mps"]) * 5e-4 + 2e-3
         gaps.add(gap)
         # six bodies, car by car, each on T2 where its train's truth puts it (its centre half a car behind its front)
         assert scene.n_cars == 6 and len(scene.car_tracks) == 6

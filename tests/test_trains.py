@@ -117,8 +117,11 @@ def test_an_id_goes_to_the_group_sharing_most_of_its_cars_not_to_the_larger_grou
     # a group sharing no cars with any earlier train gets a new id even when old ids are free
     (t,) = g.update([car(20, 100.0)])
     assert t.train_id == 2
-    # a train seen as two that share its cars equally: the larger group keeps its id
-    g = TrainGrouper()
-    g.update([car(1, 100.0), car(2, 122.8), car(3, 145.6), car(4, 168.4)])
-    trains = g.update([car(1, 100.0), car(2, 122.8), car(3, 300.0), car(4, 322.8), car(9, 345.6)])
-    assert {t.cars: t.train_id for t in trains} == {(1, 2): 1, (3, 4, 9): 0}
+    # a train seen as two that share its cars equally: the larger group keeps its id, whichever comes first
+    # along the track
+    for larger_first in (True, False):
+        g = TrainGrouper()
+        g.update([car(1, 100.0), car(2, 122.8), car(3, 145.6), car(4, 168.4)])
+        three, two = (100.0, 300.0) if larger_first else (300.0, 100.0)
+        trains = g.update([car(1, two), car(2, two + 22.8), car(3, three), car(4, three + 22.8), car(9, three + 45.6)])
+        assert {t.cars: t.train_id for t in trains} == {(1, 2): 1, (3, 4, 9): 0}

@@ -491,7 +491,7 @@ def test_a_car_just_past_a_branchs_end_keeps_its_share_of_the_branch_falling_off
             assert p_x1 == want_x1 and p == 0.0
 
 
-def test_a_car_lost_in_a_zone_the_camera_can_never_clear_is_let_go_when_it_is_seen_again():
+def test_a_car_lost_in_a_zone_the_camera_can_never_clear_and_seen_again_holds_it_unknown_not_occupied():
     # T2-at-W2 from T1:0 is never seen clear (end on): a car lost standing on X1 at 45 m is held there until a
     # track started after the loss lies within the tracker's gate (4 sigma) of its prediction, read on X1 across W2
     (spec,) = [ZoneSpec(z.zone_id, z.ground_polygon(PATHS)) for z in load_line(LINE).model.zones if z.zone_id == "T2-at-W2"]
@@ -507,7 +507,7 @@ def test_a_car_lost_in_a_zone_the_camera_can_never_clear_is_let_go_when_it_is_se
         return [d.decide(2.2 + k / 25, [new], conditions)[0] for k in range(3)]
 
     # seen again on T2 at 150 m (X1 57.2 m continued: 90.2 m, 45 m on) with a 12 m sigma: inside the gate of the
-    # prediction (2.1 s of 1 m/s^2: about 2.3 m sigma), the lost car is let go and the zone is unknown (the new
+    # prediction (2.1 s of 1 m/s^2: about 2.3 m sigma), the lost car holds the zone unknown (and the new
     # track's footprint may reach it), no longer held occupied
     assert [z["state"] for z in run(car(150.0, sigma=12.0, v=5.0, tid=9))] == ["unknown"] * 3
     # with an 8 m sigma that is outside the gate (4 sqrt(64 + 5.3) = 33 m < 45 m): held
@@ -594,7 +594,7 @@ def test_only_a_track_started_after_the_loss_and_inside_the_gate_is_the_lost_car
     assert 100.0 + bound - 12.0 > 122.0
     assert not held_after([car(100.0 + bound - 0.05, sigma=12.0, v=1.0, tid=9)])
     assert held_after([car(100.0 + bound + 0.05, sigma=12.0, v=1.0, tid=9)])
-    # an older track first, then one seen again: still let go (every live track is looked at)
+    # an older track first, then one seen again: still seen again (every live track is looked at)
     assert not held_after([car(300.0, sigma=0.5, tid=2), car(100.0 + bound - 0.05, sigma=12.0, v=1.0, tid=9)])
     # a track live at the loss (the newest id then: 7) is not one seen again, even inside the gate
     assert held_after([car(100.0 + bound - 0.05, sigma=12.0, v=1.0, tid=7)], other_at_loss=car(300.0, tid=7))
@@ -633,14 +633,14 @@ def test_a_zones_sector_is_its_points_bearings_and_farthest_distance_from_the_ca
     ring = ZoneView(v.spec, v.intervals, np.array([[10.0, 0.0], [0.0, 10.0], [-10.0, 0.0], [0.0, -10.0]]), None)
     assert ring._sector(0.0, 0.0) is None
     # a car nearer than the zone in its bearings may hide it; one beyond it, or beside its bearings, cannot; one
-    # beside the camera (its corners half a turn apart) is judged in full
+    # beside the camera (its vertices' bearings a quarter turn apart or more) is judged in full
     sector, cam = v._sector(cx, cy), np.array([cx, cy])
 
     def foot(path, s):
         return interval_polygon(path, s - CAR_M / 2, s + CAR_M / 2, HALF_W, 2.0)
     t1, t2 = PATHS["T1"], PATHS["T2"]
     assert _may_hide(sector, foot(t2, 40.0), cam)  # on T2 nearer, its near end in the bearings
-    assert not _may_hide(sector, foot(t2, 20.0), cam)  # on T2 nearer, all of it seen 4.5 deg or more off  # on T2 nearer: in the bearings (4 m off, 20 m on)
+    assert not _may_hide(sector, foot(t2, 20.0), cam)  # on T2 nearer, all of it seen 4.5 deg or more off
     assert not _may_hide(sector, foot(t2, 130.0), cam)  # beyond the zone's farthest point
     assert not _may_hide(sector, foot(t2, 15.0), cam)  # on T2 near, its inner edge 1 deg right of them
     assert not _may_hide(sector, foot(t1, 200.0), cam)  # on T1 far ahead: beside and beyond
@@ -740,3 +740,117 @@ def test_a_lost_car_is_seen_again_only_on_its_own_or_a_joined_track_at_its_side_
     assert state_after(car(140.0, sigma=12.0, v=4.5, tid=9))[0] == "occupied"
     # seen again too late after the loss
     assert state_after(car(140.0, sigma=12.0, v=1.0, tid=9), after_s=REACQUIRE_S + 0.5)[0] == "occupied"
+
+
+def test_a_car_lost_moving_along_the_crossover_is_seen_again_past_the_switch_only_at_its_speed_along_the_track_it_joins():
+    (spec,) = [ZoneSpec(z.zone_id, z.ground_polygon(PATHS)) for z in load_line(LINE).model.zones if z.zone_id == "T2-at-W2"]
+    zone = view(spec)
+    x1, t2 = PATHS["X1"], PATHS["T2"]
+    # the lost car runs at 2.5 m/s along X1 towards its end at W2 (lost at 50 m, inside the zone: held); a new
+    # track on T2 at 150 m with a 12 m sigma (its chainage within the gate; its footprint may reach the zone):
+    # the lost car's speed along T2 takes the sign of the two tracks' headings there
+    along = float(np.sign(np.cos(float(x1.pose(x1.chainage_end_m)[2]) - float(t2.pose(150.0)[2]))))
+
+    def after(new, at_s=1.0):
+        d = decider([zone])
+        for k in range(3):
+            d.decide(k / 25, [car(50.0 - 2.5 * (2 - k) / 25, sigma=0.2, v=2.5, tid=5, line_track="X1")], DARK)
+        d.decide(3 / 25, [], DARK)  # lost here
+        return d.decide(at_s, [new], DARK)[0]["state"]
+
+    assert after(car(150.0, sigma=12.0, v=2.5 * along, tid=9)) == "unknown"  # at its speed along T2: seen again
+    assert after(car(150.0, sigma=12.0, v=-2.5 * along, tid=9)) == "occupied"  # running the other way: not it
+    # within 5 s of the loss (the window written as seconds here, not read from the module): 4.9 s on, standing
+    # (its prediction's sigma grown by then), still; 5.1 s on, too late
+    def standing(at_s):
+        d = decider([zone])
+        for k in range(3):
+            d.decide(k / 25, [car(100.0, sigma=0.2, tid=5)], DARK)
+        d.decide(3 / 25, [], DARK)
+        return d.decide(3 / 25 + at_s, [car(160.0, sigma=12.0, v=0.0, tid=9)], DARK)[0]["state"]
+    assert standing(4.9) == "unknown" and standing(5.1) == "occupied"
+
+
+def test_a_lost_car_taken_for_a_track_that_then_runs_away_from_its_prediction_holds_its_zone_occupied_again():
+    (spec,) = [ZoneSpec(z.zone_id, z.ground_polygon(PATHS)) for z in load_line(LINE).model.zones if z.zone_id == "T2-at-W2"]
+    zone = view(spec)
+    d = decider([zone])
+    for k in range(3):
+        d.decide(k / 25, [car(100.0, sigma=0.2, tid=5)], DARK)
+    d.decide(3 / 25, [], DARK)  # lost here, standing
+    # a new track 40 m on with a 12 m sigma (within the gate of 4 sigma, its footprint may reach the zone)
+    assert d.decide(0.5, [car(140.0, sigma=12.0, tid=9)], DARK)[0]["state"] == "unknown"  # seen again
+    z = d.decide(0.54, [car(200.0, sigma=12.0, tid=9)], DARK)[0]  # 100 m off now, past the gate: not the lost car
+    assert z["state"] == "occupied" and z["lost_track"] == 5
+    # a frame no decision can use keeps the same rule: held occupied while a car lost inside is not seen again
+    assert [x["state"] for x in d.unknown("no frame")] == ["occupied"]
+    d = decider([zone])
+    for k in range(3):
+        d.decide(k / 25, [car(100.0, sigma=0.2, tid=5)], DARK)
+    d.decide(3 / 25, [], DARK)
+    d.decide(0.5, [car(140.0, sigma=12.0, tid=9)], DARK)
+    assert [x["state"] for x in d.unknown("no frame")] == ["unknown"]
+
+
+def test_a_car_seen_again_past_a_switch_where_the_branch_runs_against_the_joined_tracks_chainage():
+    # a branch B from (250, 6) ending on M (straight along x) at 150 m, running against M's chainage: a car
+    # running along B towards its end runs on along M the other way (its speed along M the negative of B's)
+    from calib.track_geometry import CameraOnTrack, TrackPath, join_at
+    from estimator.plausibility import TrackSides
+
+    m = TrackPath(0.0, 0.0, 0.0, 0.0, ((300.0, 0.0),))
+    b = TrackPath(250.0, 6.0, float(np.arctan2(-6.0, -100.0)), 0.0, ((float(np.hypot(100.0, 6.0)), 0.0),))
+    join = join_at("B", b, "end", "M", m, 150.0)
+    assert (join.beyond, join.direction) == (1.0, -1.0)
+    sides = TrackSides(CameraOnTrack(0.0, 0.0, 0.0), (("M", m), ("B", b)), joins=(join,))
+    spec = ZoneSpec("B-end", interval_polygon(b, 60.0, 100.0, 1.9))
+    intervals = ZoneView.track_intervals(spec, sides.tracks, HALF_W)
+    zone = ZoneView(spec, intervals, np.zeros((0, 2)), "never seen (this test's)")  # a zone it can never clear
+    assert "B" in intervals
+
+    def after(v_new):
+        d = decider([zone], sides=sides)
+        for k in range(3):
+            d.decide(k / 25, [car(80.0 - 2.5 * (2 - k) / 25, sigma=0.2, v=2.5, tid=5, line_track="B")], DARK)
+        d.decide(3 / 25, [], DARK)  # lost here
+        # a new track on M 20 m past the switch (B's 120 m continued, 38 m on), a 12 m sigma: within the gate
+        return d.decide(1.0, [car(130.0, sigma=12.0, v=v_new, tid=9, line_track="M")], DARK)[0]["state"]
+    assert after(-2.5) == "unknown" and after(2.5) == "occupied"
+
+
+def test_a_circle_may_hide_a_zone_unless_wholly_beside_its_bearings_or_beyond_its_farthest_point():
+    from estimator.zones import _circle_may_hide
+
+    sector, cam = (0.0, -0.1, 0.1, 100.0), np.zeros(2)  # bearings -0.1..0.1 rad about east, out to 100 m
+
+    def at(bearing, d, r=5.0):
+        return _circle_may_hide(sector, d * np.cos(bearing), d * np.sin(bearing), r, cam)
+    half = np.arcsin(5.0 / 50.0)  # a 5 m circle 50 m off spans this either side of its centre's bearing
+    assert at(0.1 + half - 1e-6, 50.0) and not at(0.1 + half + 1e-6, 50.0)  # beside: left of them
+    assert at(-0.1 - half + 1e-6, 50.0) and not at(-0.1 - half + 1e-6 - 2e-6, 50.0)  # right of them
+    assert at(0.0, 105.0 - 1e-6) and not at(0.0, 105.0 + 1e-6)  # its near edge within the farthest point, or not
+    assert at(np.pi, 4.0)  # holding the camera: may
+    assert not at(np.pi, 50.0) and not at(-np.pi / 2 + 0.01, 20.0)  # behind, or a quarter turn off
+    # the reference bearing counts: the same circle about a sector turned with it
+    turned = (2.0, -0.1, 0.1, 100.0)
+    assert _circle_may_hide(turned, 50 * np.cos(2.05), 50 * np.sin(2.05), 1.0, cam)
+    assert not _circle_may_hide(turned, 50 * np.cos(0.05), 50 * np.sin(0.05), 1.0, cam)
+
+
+def test_a_zone_seen_clear_with_cars_lost_inside_is_held_by_the_newest_not_seen_again_first():
+    from estimator.zones import _Lost, _ZoneState
+
+    d = decider([view(t2_zone(40.0, 75.0))])
+    clear = {"zone": "Z", "state": "clear", "reason": None}
+    st = _ZoneState(state="occupied")
+    st.lost = {3: _Lost(car(60.0, tid=3), 1.0, {}, 3), 4: _Lost(car(62.0, tid=4), 2.0, {}, 4, seen_again=8)}
+    z = d._held(st, clear, 2.5)
+    assert z["state"] == "occupied" and z["lost_track"] == 3  # the older one, not seen again, holds it
+    st = _ZoneState(state="occupied")
+    st.lost = {4: _Lost(car(62.0, tid=4), 2.0, {}, 4, seen_again=8)}
+    z = d._held(st, clear, 2.5)
+    assert z["state"] == "unknown" and z["lost_track"] == 4 and "seen again as 8" in z["reason"]
+    # held until seen clear for lost_clear_s (2 s): then clear (after the clear run), the lost cars forgotten
+    for k in range(1, 60):
+        z = d._held(st, clear, 2.5 + k / 25)
+    assert z["state"] == "clear" and not st.lost
