@@ -65,6 +65,9 @@ class Observation:
     track_probabilities: tuple[tuple[str, float], ...] = ()  # (line track, probability) of every track it may be on
     chainages: tuple[tuple[str, float], ...] = ()  # (line track, its centre's chainage there) of the same tracks
     anchored: bool = True  # its centre placed on a car's (a whole band, or one end seen), not anywhere along one
+    # the part of ``s_sigma_m`` its range's scale makes (along the rays): shared with the next frames' observations
+    # of the same car (a far band's height is misread alike from frame to frame), so no filtering averages it away
+    s_shared_sigma_m: float = 0.0
 
     def chainage_on(self, line_track: str) -> float | None:
         """The centre's chainage on ``line_track`` when it may be on it (``s_m`` on its own), else None."""
@@ -160,7 +163,7 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
     column_m = [_column_m(s, u, on, rows, end, inner) for end, inner in
                 ((first, np.minimum(first + 1, on.shape[1] - 1)), (last, np.maximum(last - 1, 0)))]
     ends_m = column_m[0] + column_m[1]
-    s_sigma = np.hypot(s_range, sides.yaw_std_rad * s_yaw)
+    s_sigma = s_shared = np.hypot(s_range, sides.yaw_std_rad * s_yaw)
     s_sigma = np.sqrt(s_sigma**2 + END_SIGMA_M**2 + (np.hypot(*column_m) / 4) ** 2
                       + sides.along_std_m**2)  # the camera's own place, too
     lat_sigma = np.sqrt(l_range**2 + sides.lateral_std_m**2 + l_yaw**2)
@@ -202,7 +205,7 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
             stock = ((det["stock"], 1.0),)
         out[i] = Observation(int(det.get("id", 0)), names[int(best[0][i])], centre, centre_sigma,
                              float(lateral[i]), float(lat_sigma[i]), bool(whole), stock, probabilities, chainages,
-                             anchored)
+                             anchored, float(s_shared[i]))
     return out
 
 
@@ -308,6 +311,7 @@ class CarTrack:
     detection: int | None = None  # the frame's detection it was seen as (its ``id``), None when unseen
     line_track_loglik: dict = field(default_factory=dict)  # each line track's summed log-probability
     train_id: int | None = None  # the train it is a car of this frame (``estimator.trains``), None: none known
+    shared_var: float = 0.0  # its latest observation's shared variance (``Observation.s_shared_sigma_m`` squared)
 
     @property
     def stock(self) -> str | None:
@@ -323,10 +327,16 @@ class CarTrack:
         (a track an observation did not hold scores ``LOG_FLOOR`` there), normalized."""
         return _normalized(self.line_track_loglik)
 
+    def chainage_var(self) -> float:
+        """The variance of its chainage: the filter's, but never under its latest observation's shared part (the
+        filter takes each frame's error as new; the part a band's range scale makes is the same frame after
+        frame, and no number of frames averages it away)."""
+        return max(float(self.P[0, 0]), self.shared_var)
+
     def state(self) -> dict:
         """The JSON-ready state (``tracks`` of a frame record)."""
         return {"id": self.track_id, "line_track": self.line_track, "confirmed": self.confirmed, "detection": self.detection,
-                "chainage_m": round(float(self.x[0]), 3), "chainage_sigma_m": round(float(np.sqrt(self.P[0, 0])), 3),
+                "chainage_m": round(float(self.x[0]), 3), "chainage_sigma_m": round(math.sqrt(self.chainage_var()), 3),
                 "speed_mps": round(float(self.x[1]), 3), "speed_sigma_mps": round(float(np.sqrt(self.P[1, 1])), 3),
                 "lateral_m": round(self.lateral_m, 3), "lateral_sigma_m": round(float(np.sqrt(self.lateral_var)), 3),
                 "last_seen_s": round(self.last_seen_s, 3), "stock": self.stock, "stock_scores": self.stock_scores(),
@@ -362,7 +372,7 @@ def track_range(track: CarTrack, sides: TrackSides) -> tuple[float, float]:
     d = np.array([x, y]) + track.lateral_m * n - np.array([sides.camera.x_m, sides.camera.y_m])
     r = float(np.hypot(*d))
     u = d / r
-    return r, float(np.sqrt(float(u @ t) ** 2 * track.P[0, 0] + float(u @ n) ** 2 * track.lateral_var))
+    return r, float(np.sqrt(float(u @ t) ** 2 * track.chainage_var() + float(u @ n) ** 2 * track.lateral_var))
 
 
 def run_on(t: CarTrack, joins) -> bool:
@@ -491,6 +501,7 @@ class Tracker:
             if t.last_seen_s > twin.last_seen_s or (t.last_seen_s == twin.last_seen_s and t.P[0, 0] < twin.P[0, 0]):
                 twin.x, twin.P, twin.last_seen_s, twin.detection = t.x, t.P, t.last_seen_s, t.detection
                 twin.lateral_m, twin.lateral_var = t.lateral_m, t.lateral_var
+                twin.shared_var = t.shared_var
             twin.hits = sorted(set(twin.hits) | set(t.hits))
             twin.placed = sorted(set(twin.placed) | set(t.placed))
             twin.confirmed = twin.confirmed or t.confirmed
@@ -506,6 +517,7 @@ class Tracker:
         t.lateral_m = (t.lateral_m / t.lateral_var + o.lateral_m * w) / (1.0 / t.lateral_var + w)
         t.lateral_var = 1.0 / (1.0 / t.lateral_var + w)
         t.last_seen_s = time_s
+        t.shared_var = o.s_shared_sigma_m**2
         t.hits.append(self._frame)
         if o.anchored:
             t.placed.append(self._frame)
@@ -517,7 +529,8 @@ class Tracker:
     def _start(self, o: Observation, time_s: float) -> None:
         t = CarTrack(self._next_id, o.track_id, np.array([o.s_m, 0.0]),
                      np.diag([o.s_sigma_m**2, self.settings.initial_speed_std_mps**2]), o.lateral_m,
-                     o.lateral_sigma_m**2, time_s, [self._frame], [self._frame] if o.anchored else [], detection=o.det_id)
+                     o.lateral_sigma_m**2, time_s, [self._frame], [self._frame] if o.anchored else [], detection=o.det_id,
+                     shared_var=o.s_shared_sigma_m**2)
         self._next_id += 1
         self._add_stock(t, o)
         self._add_track_probabilities(t, o)

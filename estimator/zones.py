@@ -210,7 +210,7 @@ class ZoneView:
                 sx, sy, _ = paths[t.line_track].pose(float(t.x[0]))
                 if cache is not None:
                     cache[key] = probs, sx, sy
-            sigma = math.sqrt(float(t.P[0, 0]))
+            sigma = math.sqrt(t.chainage_var())
             total, best = 0.0, None
             for tid, p_track in probs.items():
                 if tid not in self.intervals or p_track <= 0:

@@ -635,6 +635,9 @@ def test_a_bands_track_probabilities_and_sigmas_are_its_sides_misses_written_out
     s_sigma = np.sqrt(np.median(0.01 * r * x / r) ** 2 + (yaw * np.median(r * abs(y) / r)) ** 2 + 0.15**2)
     lat_sigma = np.sqrt(np.median(0.01 * r * abs(y) / r) ** 2 + SIDES.lateral_std_m**2 + np.median(yaw * r * x / r) ** 2)
     assert o.s_m == pytest.approx(200.0) and o.s_sigma_m == pytest.approx(s_sigma, rel=1e-9)
+    # its shared part: the range's and the yaw's, not the ends' (a frame's own)
+    shared = np.sqrt(np.median(0.01 * r * x / r) ** 2 + (yaw * np.median(r * abs(y) / r)) ** 2)
+    assert o.s_shared_sigma_m == pytest.approx(shared, rel=1e-9) and o.s_shared_sigma_m < o.s_sigma_m
     assert o.lateral_m == pytest.approx(1.55) and o.lateral_sigma_m == pytest.approx(lat_sigma, rel=1e-9)
 
 
@@ -896,3 +899,23 @@ def test_a_car_carried_onto_a_track_laid_the_other_way_turns_its_speed_and_its_s
     # a car short of the end, or on another track, stays
     u = CarTrack(4, "B", np.array([99.0, 6.0]), np.eye(2), 1.6, 0.01, 0.0, [0])
     assert not run_on(u, (j,)) and u.line_track == "B" and u.lateral_m == 1.6
+
+
+def test_a_tracks_chainage_sigma_never_falls_under_its_latest_observations_shared_part():
+    # a standing car seen 40 times to 0.5 m a frame, 0.3 m of it its range's scale (the same every frame): the
+    # filter's own sigma falls to 0.16 m (its process noise keeps it from 0.5 / sqrt(40)), the track's stays 0.3 m
+    tr = Tracker()
+    for k in range(40):
+        (t,) = tr.update(k / 25, [replace(obs_at(100.0, 0.5), s_shared_sigma_m=0.3)])
+    assert np.sqrt(t.P[0, 0]) < 0.2 and t.chainage_var() == pytest.approx(0.09)
+    assert t.state()["chainage_sigma_m"] == pytest.approx(0.3)
+    # a later observation with less shared error lowers it to the filter's own, never below
+    (t,) = tr.update(40 / 25, [replace(obs_at(100.0, 0.5), s_shared_sigma_m=0.01)])
+    assert t.chainage_var() == pytest.approx(float(t.P[0, 0])) and t.state()["chainage_sigma_m"] < 0.2
+    # a new track starts with its observation's; a car's range uses it (its sigma along the track)
+    (t,) = Tracker().update(0.0, [replace(obs_at(100.0, 0.5), s_shared_sigma_m=0.7)])
+    assert t.shared_var == pytest.approx(0.49) and t.chainage_var() == pytest.approx(0.49)
+    from estimator.tracking import track_range
+    r, sigma = track_range(t, SIDES)
+    r0, sigma0 = track_range(replace(t, shared_var=0.0), SIDES)
+    assert r == r0 and sigma > sigma0 * 1.2  # (the range runs nearly along the track there: most of it counts)

@@ -854,3 +854,19 @@ def test_a_zone_seen_clear_with_cars_lost_inside_is_held_by_the_newest_not_seen_
     for k in range(1, 60):
         z = d._held(st, clear, 2.5 + k / 25)
     assert z["state"] == "clear" and not st.lost
+
+
+def test_a_cars_shared_range_error_keeps_a_zone_beside_it_from_clear():
+    # a car standing on T2 with its footprint's front end (26 + 12 m) 2 m short of a visible zone at 40-75 m:
+    # with the filter's 0.3 m sigma the zone clears (2 m is 6.7 sigma); with 1.5 m of its range's shared error
+    # (2 m: 1.3 sigma, a probability of 0.09 >= 0.01) it stays unknown
+    zone = view(t2_zone(40.0, 75.0))
+    assert zone.static_reason is None
+
+    def states(shared_var):
+        d = decider([zone])
+        t = car(26.0, sigma=0.3)
+        t.shared_var = shared_var
+        return [d.decide(k / 25, [t], DARK)[0]["state"] for k in range(4)]
+    assert states(0.0)[-1] == "clear"
+    assert set(states(1.5**2)) == {"unknown"}
