@@ -46,7 +46,8 @@ _DETECTION = _obj(
      "out_of_view": {"type": "array", "maxItems": 2, "items": {"enum": ["left", "right"]}},
      "stock_confidence": {"type": "number", "minimum": 0, "maximum": 1},
      "observation": _obj({"line_track": {"type": "string"}, "chainage_m": _NUM, "chainage_sigma_m": _NONNEG,
-                          "whole": {"type": "boolean"}, "anchored": {"type": "boolean"}}),
+                          "whole": {"type": "boolean"}, "anchored": {"type": "boolean"}},
+                         {"chainage_shared_sigma_m": _NONNEG}),
      "candidates": {"type": "array", "items": _obj({"stock": {"type": "string"}, "range_m": _POS,
                                                     "score": {"type": "number", "minimum": 0, "maximum": 1}})}})
 _UNRANGED = _obj({"id": _INT0, "score": _NONNEG, "polygon": _POLYGON, "reason": {"type": "string"}})

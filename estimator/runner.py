@@ -172,7 +172,8 @@ def mark_observed(dets: list[dict], obs: list) -> None:
             d.pop("observation", None)
         else:
             d["observation"] = {"line_track": o.track_id, "chainage_m": round(o.s_m, 3),
-                                "chainage_sigma_m": round(o.s_sigma_m, 3), "whole": bool(o.whole),
+                                "chainage_sigma_m": round(o.s_sigma_m, 3),
+                                "chainage_shared_sigma_m": round(o.s_shared_sigma_m, 3), "whole": bool(o.whole),
                                 "anchored": bool(o.anchored)}
 
 

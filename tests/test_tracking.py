@@ -919,3 +919,18 @@ def test_a_tracks_chainage_sigma_never_falls_under_its_latest_observations_share
     r, sigma = track_range(t, SIDES)
     r0, sigma0 = track_range(replace(t, shared_var=0.0), SIDES)
     assert r == r0 and sigma > sigma0 * 1.2  # (the range runs nearly along the track there: most of it counts)
+
+
+def test_a_detections_observation_in_its_record_carries_its_shared_sigma_and_validates():
+    import estimator.records as records
+    from estimator.records import problems
+    from estimator.runner import mark_observed
+
+    dets = [{"id": 3}, {"id": 4, "observation": {"stale": True}}]
+    mark_observed(dets, [replace(obs_at(81.23456, 0.5, det_id=3), s_shared_sigma_m=0.31234)])
+    assert dets[0]["observation"] == {"line_track": "T2", "chainage_m": 81.235, "chainage_sigma_m": 0.5,
+                                      "chainage_shared_sigma_m": 0.312, "whole": True, "anchored": True}
+    assert "observation" not in dets[1]  # no observation this frame: none kept from before
+    schema = records._DETECTION["properties"]["observation"]  # the records' schema for it: valid, and strict
+    assert problems(dets[0]["observation"], schema) == []
+    assert problems({**dets[0]["observation"], "chainage_shared_sigma_m": -0.1}, schema)
