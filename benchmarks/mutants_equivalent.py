@@ -902,8 +902,33 @@ EQUIVALENT: dict[str, dict[str, str]] = {
     "estimator.zones.x__chainage_on": {
         "if abs(s - end) <= 1e-9:": _MEASURE_ZERO,
     },
-    "estimator.zones.xǁZoneDeciderǁ_reacquired": {
-        "if (s - float(now.x[0])) ** 2 < gate * (float(now.P[0, 0]) + float(t.P[0, 0])):": _MEASURE_ZERO,
+    "estimator.zones.xǁZoneDeciderǁ_may_be": {
+        "if abs(t.lateral_m - now.lateral_m) >= TRAIN_LATERAL_M:": _MEASURE_ZERO,
+        "return ((s - float(now.x[0])) ** 2 < gate * (float(now.P[0, 0]) + float(t.P[0, 0]))": _MEASURE_ZERO,
+        "and (v - float(now.x[1])) ** 2 < gate * (float(now.P[1, 1]) + float(t.P[1, 1])))": _MEASURE_ZERO,
+        "v = join.direction / join.beyond * float(t.x[1])": "a join's beyond is +1 or -1: dividing by it is multiplying",
+        "joins = self.sides.joins if (self.sides is not None) or True else ()":
+            "without the line's tracks (sides None) no track is ever in a zone (occupancy needs their paths): none is "
+            "lost inside, and this line is never reached",
+    },
+    "estimator.zones.xǁZoneViewǁhidden_by": {
+        "sector = None": "the sector only passes cars over before the full test: with none every car is judged in "
+            "full, the same answer (test_passing_over_cars_... compare the two over every car place)",
+        "cache = {} if (cache is None) or True else cache": "a fresh cache each call: each footprint built again, "
+            "the same polygons",
+        "reach = car_length_m * 2 + body_half_width_m  # its centre, and its half width across: in reach)":
+            "a larger circle passes fewer cars over: those it no longer skips are judged by their polygons, the same "
+            "answer",
+        'key = ("XXfootXX", t.track_id)': "another name for the key: still one footprint per track",
+        'key = ("FOOT", t.track_id)': "another name for the key: still one footprint per track",
+    },
+    "estimator.zones.x__circle_may_hide": {
+        "if d < radius_m:": _MEASURE_ZERO,
+        "return d - radius_m < far and rel + half >= lo and rel - half <= hi": _MEASURE_ZERO,
+        "return d - radius_m <= far and rel + half > lo and rel - half <= hi": _MEASURE_ZERO,
+        "return d - radius_m <= far and rel + half >= lo and rel - half < hi": _MEASURE_ZERO,
+        "rel = (math.atan2(dy, dx) - ref - math.pi) % (2 * math.pi) - math.pi":
+            "adding or taking away half a turn before wrapping by a whole turn gives the same angle",
     },
     "estimator.zones.xǁZoneDeciderǁ_release_the_gone": {
         "if not occ or occ[0][1] <= self.settings.clear_max_probability:": _MEASURE_ZERO,

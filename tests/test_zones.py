@@ -760,6 +760,12 @@ def test_a_car_lost_moving_along_the_crossover_is_seen_again_past_the_switch_onl
 
     assert after(car(150.0, sigma=12.0, v=2.5 * along, tid=9)) == "unknown"  # at its speed along T2: seen again
     assert after(car(150.0, sigma=12.0, v=-2.5 * along, tid=9)) == "occupied"  # running the other way: not it
+    # the speed gate: 4 sigma of the prediction's speed and the new track's (0.2 m/s) together, either side
+    from estimator.tracking import predicted
+    p11 = predicted(car(50.0, sigma=0.2, v=2.5, tid=5, line_track="X1"), 1.0 - 2 / 25).P[1, 1]
+    bound = 4.0 * np.sqrt(p11 + 0.2**2)
+    assert after(car(150.0, sigma=12.0, v=(2.5 + bound - 0.02) * along, tid=9)) == "unknown"
+    assert after(car(150.0, sigma=12.0, v=(2.5 + bound + 0.02) * along, tid=9)) == "occupied"
     # within 5 s of the loss (the window written as seconds here, not read from the module): 4.9 s on, standing
     # (its prediction's sigma grown by then), still; 5.1 s on, too late
     def standing(at_s):
@@ -835,6 +841,10 @@ def test_a_circle_may_hide_a_zone_unless_wholly_beside_its_bearings_or_beyond_it
     turned = (2.0, -0.1, 0.1, 100.0)
     assert _circle_may_hide(turned, 50 * np.cos(2.05), 50 * np.sin(2.05), 1.0, cam)
     assert not _circle_may_hide(turned, 50 * np.cos(0.05), 50 * np.sin(0.05), 1.0, cam)
+    # and the camera's place: the same circle and sector about a camera elsewhere
+    c2 = np.array([3.0, 7.0])
+    assert _circle_may_hide(sector, 3.0 + 50.0, 7.0 + 0.0, 5.0, c2)
+    assert not _circle_may_hide(sector, 3.0 + 50.0 * np.cos(0.5), 7.0 + 50.0 * np.sin(0.5), 5.0, c2)
 
 
 def test_a_zone_seen_clear_with_cars_lost_inside_is_held_by_the_newest_not_seen_again_first():
@@ -870,3 +880,30 @@ def test_a_cars_shared_range_error_keeps_a_zone_beside_it_from_clear():
         return [d.decide(k / 25, [t], DARK)[0]["state"] for k in range(4)]
     assert states(0.0)[-1] == "clear"
     assert set(states(1.5**2)) == {"unknown"}
+
+
+def test_which_car_hides_a_zone_worked_out_by_hand_with_the_camera_off_the_origin():
+    # the camera at (0, -8); the zone's side points at x 100-130 m, y -1.5; a middle track M along y = -4 and
+    # an outer one O along y = -12 (beyond the camera: no line of sight crosses it). A line of sight to
+    # (x, -1.5) crosses M's far body edge (y -2.45) at x 0.854 x and its near edge (y -5.55) at 0.377 x: a
+    # 22 m car on M hides the zone when it covers x 85.4-111 at its far edge or 37.7-49 at its near edge
+    from calib.track_geometry import TrackPath
+
+    paths = {"M": TrackPath(0.0, -4.0, 0.0, 0.0, ((300.0, 0.0),)), "O": TrackPath(0.0, -12.0, 0.0, 0.0, ((300.0, 0.0),))}
+    pts = np.stack([np.arange(100.0, 130.5, 1.0), np.full(31, -1.5)], 1)
+    v = ZoneView(ZoneSpec("far", np.array([[100.0, -3.0], [130.0, -3.0], [130.0, 0.0], [100.0, 0.0]])), {}, pts, None)
+    cam = np.array([0.0, -8.0])
+
+    def hider(*cars):
+        return v.hidden_by(list(cars), paths, 22.0, 1.55, cam)
+    # its rear end (120 - 11 = 109 m) just inside 111: hidden; 2.5 m further on it is not
+    assert hider(car(120.0, tid=2, line_track="M")) == 2 and hider(car(122.5, tid=2, line_track="M")) is None
+    # its front end (28 + 11 = 39 m) just past 37.7: hidden; 2 m back it is not
+    assert hider(car(28.0, tid=2, line_track="M")) == 2 and hider(car(26.0, tid=2, line_track="M")) is None
+    # cars passed over before it (beyond the zone; beside its bearings on O) leave it found
+    assert hider(car(250.0, tid=1, line_track="M"), car(120.0, tid=2, line_track="M")) == 2
+    assert hider(car(60.0, tid=1, line_track="O"), car(120.0, tid=2, line_track="M")) == 2
+    # one frame's footprints kept by track: another car's never taken for this one's
+    cache: dict = {}
+    assert v.hidden_by([car(60.0, tid=1, line_track="O")], paths, 22.0, 1.55, cam, cache) is None
+    assert v.hidden_by([car(120.0, tid=2, line_track="M")], paths, 22.0, 1.55, cam, cache) == 2
