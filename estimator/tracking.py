@@ -65,8 +65,9 @@ class Observation:
     track_probabilities: tuple[tuple[str, float], ...] = ()  # (line track, probability) of every track it may be on
     chainages: tuple[tuple[str, float], ...] = ()  # (line track, its centre's chainage there) of the same tracks
     anchored: bool = True  # its centre placed on a car's (a whole band, or one end seen), not anywhere along one
-    # the part of ``s_sigma_m`` its range's scale makes (along the rays): shared with the next frames' observations
-    # of the same car (a far band's height is misread alike from frame to frame), so no filtering averages it away
+    # the part of ``s_sigma_m`` shared with the next frames' observations of the same car (its range's scale along
+    # the track, the yaw's, the camera's place: a far band's height is misread alike frame after frame), which no
+    # filtering averages away
     s_shared_sigma_m: float = 0.0
 
     def chainage_on(self, line_track: str) -> float | None:
@@ -163,9 +164,9 @@ def observe_all(dets: list[dict], sides: TrackSides, bodies: list[tuple]) -> lis
     column_m = [_column_m(s, u, on, rows, end, inner) for end, inner in
                 ((first, np.minimum(first + 1, on.shape[1] - 1)), (last, np.maximum(last - 1, 0)))]
     ends_m = column_m[0] + column_m[1]
-    s_sigma = s_shared = np.hypot(s_range, sides.yaw_std_rad * s_yaw)
-    s_sigma = np.sqrt(s_sigma**2 + END_SIGMA_M**2 + (np.hypot(*column_m) / 4) ** 2
-                      + sides.along_std_m**2)  # the camera's own place, too
+    # shared from frame to frame: the range's scale and the yaw's along the track, and the camera's own place
+    s_shared = np.sqrt(s_range**2 + (sides.yaw_std_rad * s_yaw) ** 2 + sides.along_std_m**2)
+    s_sigma = np.sqrt(s_shared**2 + END_SIGMA_M**2 + (np.hypot(*column_m) / 4) ** 2)  # and each frame's own
     lat_sigma = np.sqrt(l_range**2 + sides.lateral_std_m**2 + l_yaw**2)
     hidden = _occluded_ends_of(np.stack([ray[rows, first], ray[rows, last]], 1), np.stack([r[rows, first], r[rows, last]], 1),
                                sides)
@@ -311,7 +312,9 @@ class CarTrack:
     detection: int | None = None  # the frame's detection it was seen as (its ``id``), None when unseen
     line_track_loglik: dict = field(default_factory=dict)  # each line track's summed log-probability
     train_id: int | None = None  # the train it is a car of this frame (``estimator.trains``), None: none known
-    shared_var: float = 0.0  # its latest observation's shared variance (``Observation.s_shared_sigma_m`` squared)
+    shared_var: float = 0.0  # its chainage's shared error (variance): its observations' shared sigmas as its gain
+    # weighed them (an error the same in every frame is not averaged down: each correction moves it by its gain),
+    # never under its latest observation's
 
     @property
     def stock(self) -> str | None:
@@ -328,9 +331,9 @@ class CarTrack:
         return _normalized(self.line_track_loglik)
 
     def chainage_var(self) -> float:
-        """The variance of its chainage: the filter's, but never under its latest observation's shared part (the
-        filter takes each frame's error as new; the part a band's range scale makes is the same frame after
-        frame, and no number of frames averages it away)."""
+        """The variance of its chainage: the filter's, but never under its shared part (``shared_var``: the filter
+        takes each frame's error as new; the part a band's range scale makes is the same frame after frame, and
+        no number of frames averages it away)."""
         return max(float(self.P[0, 0]), self.shared_var)
 
     def state(self) -> dict:
@@ -517,7 +520,11 @@ class Tracker:
         t.lateral_m = (t.lateral_m / t.lateral_var + o.lateral_m * w) / (1.0 / t.lateral_var + w)
         t.lateral_var = 1.0 / (1.0 / t.lateral_var + w)
         t.last_seen_s = time_s
-        t.shared_var = o.s_shared_sigma_m**2
+        # the shared error moves with the estimate: the gain-weighted mix of the old and the observation's (a
+        # fully correlated sum of sigmas, not of variances), and not under the observation's own (the range
+        # scale's error where the car is now: it grows as a car runs away)
+        mixed = (1.0 - float(K[0])) * math.sqrt(t.shared_var) + float(K[0]) * o.s_shared_sigma_m
+        t.shared_var = max(mixed, o.s_shared_sigma_m) ** 2
         t.hits.append(self._frame)
         if o.anchored:
             t.placed.append(self._frame)

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from statistics import NormalDist
 
 import numpy as np
 
@@ -236,24 +237,27 @@ class ZoneView:
         return out
 
     def hidden_by(self, tracks, paths: dict, car_length_m: float, body_half_width_m: float, cam,
-                  cache: dict | None = None) -> int | None:
+                  cache: dict | None = None, spread_sigmas: float = 0.0) -> int | None:
         """The id of a train whose footprint hides part of the zone from the camera, or None (a footprint wholly
         beside the zone's bearings from the camera, or beyond its farthest point, is passed over: first by the
         circle about its centre that holds it, ``_circle_may_hide``, then by its polygon, ``_may_hide``).
-        ``cache``: this frame's footprint polygons by track, shared by the zones."""
+        The footprint runs ``spread_sigmas`` of the track's chainage sigma further at each end (wherever the car
+        may be, it may hide what lies behind it). ``cache``: this frame's footprint polygons by track, shared by
+        the zones."""
         sector = self._sector(float(cam[0]), float(cam[1]))
         cache = {} if cache is None else cache
         for t in tracks:
             path = paths[t.line_track]
             s = float(t.x[0])
+            half = car_length_m / 2 + spread_sigmas * math.sqrt(t.chainage_var())
             if sector is not None:
                 x, y, _ = path.pose(s)  # (every point of the footprint within half its length along the track of
-                reach = car_length_m / 2 + body_half_width_m  # its centre, and its half width across: in reach)
+                reach = half + body_half_width_m  # its centre, and its half width across: in reach)
                 if not _circle_may_hide(sector, float(x), float(y), reach, cam):
                     continue
             key = ("foot", t.track_id)
             if key not in cache:
-                cache[key] = band_polygon(path, s - car_length_m / 2, s + car_length_m / 2, body_half_width_m, 2.0)
+                cache[key] = band_polygon(path, s - half, s + half, body_half_width_m, 2.0)
             foot = cache[key]
             if sector is not None and not _may_hide(sector, foot, cam):
                 continue
@@ -390,6 +394,8 @@ class ZoneDecider:
         self._last: dict[int, tuple[object, float]] = {}  # track id -> (a copy of it, the time) as last decided on
         self._confirmed: list = []  # the frame before's confirmed tracks (id, line track, lateral, chainage)
         self._cache: dict = {}
+        # a car this many sigmas off its estimate is that unlikely (``clear_max_probability``, one side)
+        self._clear_sigmas = NormalDist().inv_cdf(1.0 - settings.clear_max_probability)
 
     def move(self, sides: TrackSides) -> None:
         """The camera train has moved: the zones' views from its new place (rebuilt once it has moved
@@ -518,7 +524,7 @@ class ZoneDecider:
         reason = frame_reason or view.static_reason
         if reason is None and cam is not None:
             hider = view.hidden_by([t for t in tracks if t.confirmed], self.paths, self.car_length_m,
-                                   self.body_half_width_m, cam, self._cache)
+                                   self.body_half_width_m, cam, self._cache, self._clear_sigmas)
             if hider is not None:
                 reason = f"part of it is hidden by the train of track {hider}"
         entry.update(state="unknown" if reason else "clear", reason=reason)

@@ -498,6 +498,8 @@ def test_an_observations_sigmas_written_out_on_a_straight_track():
     o = observe(detection(80.0), sides, BAND_M)
     assert o.whole and o.s_m == pytest.approx(80.0)
     assert o.s_sigma_m == pytest.approx(np.sqrt(0.8**2 + (yaw * 2.45) ** 2 + 0.15**2 + along**2), rel=1e-3)
+    # shared from frame to frame: all of it but the ends' 0.15 m (the camera's own place is the same every frame)
+    assert o.s_shared_sigma_m == pytest.approx(np.sqrt(0.8**2 + (yaw * 2.45) ** 2 + along**2), rel=1e-3)
     assert o.lateral_sigma_m == pytest.approx(np.sqrt((0.01 * 2.45) ** 2 + lat**2 + (yaw * 80.0) ** 2), rel=1e-3)
     assert all(round(p, 4) == p for _, p in o.track_probabilities)
     # cut at both ends: half the band's length more doubt, exactly
@@ -901,7 +903,9 @@ def test_a_car_carried_onto_a_track_laid_the_other_way_turns_its_speed_and_its_s
     assert not run_on(u, (j,)) and u.line_track == "B" and u.lateral_m == 1.6
 
 
-def test_a_tracks_chainage_sigma_never_falls_under_its_latest_observations_shared_part():
+def test_a_tracks_chainage_sigma_never_falls_under_its_observations_shared_part_as_its_gain_weighed_them():
+    from estimator.tracking import predicted, track_range
+
     # a standing car seen 40 times to 0.5 m a frame, 0.3 m of it its range's scale (the same every frame): the
     # filter's own sigma falls to 0.16 m (its process noise keeps it from 0.5 / sqrt(40)), the track's stays 0.3 m
     tr = Tracker()
@@ -909,16 +913,38 @@ def test_a_tracks_chainage_sigma_never_falls_under_its_latest_observations_share
         (t,) = tr.update(k / 25, [replace(obs_at(100.0, 0.5), s_shared_sigma_m=0.3)])
     assert np.sqrt(t.P[0, 0]) < 0.2 and t.chainage_var() == pytest.approx(0.09)
     assert t.state()["chainage_sigma_m"] == pytest.approx(0.3)
-    # a later observation with less shared error lowers it to the filter's own, never below
+    # an observation with less shared error moves the shared part by the gain it gets, no more: the estimate
+    # still holds the earlier frames' error (K = P / (P + 0.25) of the prediction); one with more raises it to
+    # its own at once (the range scale's error where the car is now)
+    prior = predicted(t, 1 / 25)
+    gain = prior.P[0, 0] / (prior.P[0, 0] + 0.25)
     (t,) = tr.update(40 / 25, [replace(obs_at(100.0, 0.5), s_shared_sigma_m=0.01)])
-    assert t.chainage_var() == pytest.approx(float(t.P[0, 0])) and t.state()["chainage_sigma_m"] < 0.2
+    assert np.sqrt(t.shared_var) == pytest.approx((1 - gain) * 0.3 + gain * 0.01) and 0.2 < np.sqrt(t.shared_var) < 0.3
+    (t,) = tr.update(41 / 25, [replace(obs_at(100.0, 0.5), s_shared_sigma_m=0.45)])
+    assert np.sqrt(t.shared_var) == pytest.approx(0.45)
+    # 60 frames with a 3 m shared error, then a band that places no car (11 m sigma, 0.5 m shared): the
+    # estimate barely moves and its shared error stays near 3 m, not 0.5
+    tr = Tracker()
+    for k in range(60):
+        (t,) = tr.update(k / 25, [replace(obs_at(100.0, 1.0), s_shared_sigma_m=3.0)])
+    (t,) = tr.update(60 / 25, [replace(obs_at(100.0, 11.0, anchored=False), s_shared_sigma_m=0.5)])
+    assert 2.95 < t.state()["chainage_sigma_m"] <= 3.0
     # a new track starts with its observation's; a car's range uses it (its sigma along the track)
     (t,) = Tracker().update(0.0, [replace(obs_at(100.0, 0.5), s_shared_sigma_m=0.7)])
     assert t.shared_var == pytest.approx(0.49) and t.chainage_var() == pytest.approx(0.49)
-    from estimator.tracking import track_range
     r, sigma = track_range(t, SIDES)
     r0, sigma0 = track_range(replace(t, shared_var=0.0), SIDES)
     assert r == r0 and sigma > sigma0 * 1.2  # (the range runs nearly along the track there: most of it counts)
+
+
+def test_two_tracks_merged_keep_the_shared_error_of_the_one_seen_last():
+    tr = Tracker()
+    a = tr.update(0.0, [replace(obs_at(100.0, 0.5), s_shared_sigma_m=0.2)])[0]
+    b = replace(a, track_id=99, x=np.array([101.0, 0.0]), last_seen_s=0.04, shared_var=1.0, hits=[1], placed=[1])
+    tr.tracks.append(b)
+    tr._merge_duplicates()
+    (t,) = tr.tracks
+    assert t.track_id == a.track_id and t.shared_var == 1.0
 
 
 def test_a_detections_observation_in_its_record_carries_its_shared_sigma_and_validates():

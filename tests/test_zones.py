@@ -907,3 +907,17 @@ def test_which_car_hides_a_zone_worked_out_by_hand_with_the_camera_off_the_origi
     cache: dict = {}
     assert v.hidden_by([car(60.0, tid=1, line_track="O")], paths, 22.0, 1.55, cam, cache) is None
     assert v.hidden_by([car(120.0, tid=2, line_track="M")], paths, 22.0, 1.55, cam, cache) == 2
+    # a car 3.5 m past hiding it (its rear at 112.5 m), but with a 1 m chainage sigma: 2 sigma further at each
+    # end (110.5 m), it may hide it; 1 sigma (111.5 m) not
+    doubtful = car(123.5, sigma=1.0, tid=2, line_track="M")
+    assert v.hidden_by([doubtful], paths, 22.0, 1.55, cam, spread_sigmas=2.0) == 2
+    assert v.hidden_by([doubtful], paths, 22.0, 1.55, cam, spread_sigmas=1.0) is None
+    doubtful.shared_var = 2.0**2  # its shared error counts too (the larger of the two: 110.5 m again)
+    assert v.hidden_by([doubtful], paths, 22.0, 1.55, cam, spread_sigmas=1.0) == 2
+
+
+def test_the_decider_spreads_a_hiding_car_by_the_sigmas_that_leave_it_the_clear_probability():
+    from scipy.stats import norm
+
+    d = decider([view(t2_zone(40.0, 75.0))])
+    assert d._clear_sigmas == pytest.approx(norm.ppf(1 - ZoneSettings().clear_max_probability))
