@@ -903,7 +903,6 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         "if abs(s - end) <= 1e-9:": _MEASURE_ZERO,
     },
     "estimator.zones.xǁZoneDeciderǁ_may_be": {
-        "if abs(t.lateral_m - now.lateral_m) >= TRAIN_LATERAL_M:": _MEASURE_ZERO,
         "return ((s - float(now.x[0])) ** 2 < gate * (float(now.P[0, 0]) + float(t.P[0, 0]))": _MEASURE_ZERO,
         "and (v - float(now.x[1])) ** 2 < gate * (float(now.P[1, 1]) + float(t.P[1, 1])))": _MEASURE_ZERO,
         "v = join.direction / join.beyond * float(t.x[1])": "a join's beyond is +1 or -1: dividing by it is multiplying",

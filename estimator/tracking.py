@@ -36,7 +36,7 @@ from scipy.optimize import linear_sum_assignment
 
 from estimator.plausibility import ANY_BODY_HALF_WIDTH_M, BODY_SWAY_M, CAR_LENGTH_TOL, TrackSides, ground_rays_of, track_feet
 
-__all__ = ["ANY_BODY", "Observation", "TrackerSettings", "CarTrack", "Tracker", "observe", "observe_all", "occluded_ends", "predicted", "run_on", "snapshot", "track_range"]
+__all__ = ["ANY_BODY", "Observation", "TrackerSettings", "CarTrack", "Tracker", "observe", "observe_all", "occluded_ends", "on_one_side_line", "predicted", "run_on", "snapshot", "track_range"]
 
 LOG_FLOOR = 1e-3  # a candidate score's floor in the stock log-likelihood (one frame cannot veto a stock)
 END_SIGMA_M = 0.15  # a whole band's centre from its two ends (a window's corner, a column each), one sigma
@@ -44,6 +44,12 @@ WHOLE_SHARE = 0.9  # a band is a whole car's when it spans this share of the sto
 SEEN_END_SIGMA_M = 1.0  # a band's end in view as its car's end, one sigma (a pillar beside it may hide a window)
 TRAIN_LATERAL_M = 0.5  # cars whose sides lie this near one side line, on one line track, ...
 TRAIN_SPAN_M = 120.0  # ... and this near each other, are taken for cars of one train (they share its speed)
+
+
+def on_one_side_line(line_a: str, lateral_a_m: float, line_b: str, lateral_b_m: float) -> bool:
+    """Whether two cars' sides lie on one side line: on one line track, within ``TRAIN_LATERAL_M`` across it
+    (cars of one train, or one car seen twice)."""
+    return line_a == line_b and abs(lateral_a_m - lateral_b_m) <= TRAIN_LATERAL_M
 OCCLUDER_END_RAD = 0.004  # a fixed occluder this near a band's end in the view borders it (a mask's edge: a few px)
 MIN_ON_TRACK = 0.5  # a band may be on a track when this share of its feet lie inside the track's ends
 # a body of unknown stock: its half width (the middle of the plausible ones) and that half width's sigma (uniform)
@@ -468,7 +474,7 @@ class Tracker:
         """The confirmed tracks seen this frame that run beside ``t`` as cars of one train: on its line track,
         their sides on its side line (within ``TRAIN_LATERAL_M``), within ``TRAIN_SPAN_M`` of it."""
         return [k for k in self.tracks if k is not t and k.confirmed and k.detection is not None
-                and k.line_track == t.line_track and abs(k.lateral_m - t.lateral_m) <= TRAIN_LATERAL_M
+                and on_one_side_line(k.line_track, k.lateral_m, t.line_track, t.lateral_m)
                 and abs(k.x[0] - t.x[0]) <= TRAIN_SPAN_M]
 
     def _move_with_trains(self) -> None:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from estimator.tracking import TRAIN_LATERAL_M, TRAIN_SPAN_M, CarTrack
+from estimator.tracking import TRAIN_SPAN_M, CarTrack, on_one_side_line
 
 __all__ = ["LINK_M", "SPEED_TOL_MPS", "Train", "TrainGrouper", "group_cars"]
 
@@ -47,7 +47,7 @@ class Train:
 
 def _coupled(a: CarTrack, b: CarTrack) -> bool:
     speed_sigma = math.sqrt(float(a.P[1, 1]) + float(b.P[1, 1]))
-    return (a.line_track == b.line_track and abs(a.lateral_m - b.lateral_m) <= TRAIN_LATERAL_M
+    return (on_one_side_line(a.line_track, a.lateral_m, b.line_track, b.lateral_m)
             and abs(float(a.x[0]) - float(b.x[0])) <= LINK_M
             and abs(float(a.x[1]) - float(b.x[1])) <= SPEED_TOL_MPS + 2.0 * speed_sigma)
 

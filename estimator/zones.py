@@ -49,7 +49,7 @@ from calib.level import project_level_points
 from calib.track_geometry import band_polygon, body_in_polygon, point_in_polygon, segments_cross
 from estimator.bandgeometry import Calibration
 from estimator.plausibility import TrackSides
-from estimator.tracking import TRAIN_LATERAL_M, TRAIN_SPAN_M, TrackerSettings, predicted, run_on, snapshot
+from estimator.tracking import TRAIN_SPAN_M, TrackerSettings, on_one_side_line, predicted, run_on, snapshot
 
 __all__ = ["ZoneSpec", "ZoneSettings", "ZoneView", "ZoneDecider"]
 
@@ -413,7 +413,8 @@ class ZoneDecider:
     def decide(self, time_s: float, tracks, conditions: dict | None = None, age_s: float | None = None) -> list[dict]:
         """The zones' decisions (JSON-ready) at ``time_s`` from the live ``tracks`` and the frame's conditions."""
         cam = np.array([self.sides.camera.x_m, self.sides.camera.y_m]) if self.sides is not None else None
-        live_ids = {t.track_id for t in tracks}
+        live = {t.track_id: t for t in tracks}
+        live_ids = set(live)
         self._cache = {}  # this frame's tracks' line track probabilities and places, for every zone
         frame_reason = self._frame_reason(conditions, age_s)
         out = []
@@ -425,7 +426,7 @@ class ZoneDecider:
                 if tid not in live_ids and zid in zones:
                     track, t_lost = self._last[tid]
                     st.lost[tid] = _Lost(track, t_lost, self._companions(track), max(live_ids | {tid}))
-            self._release_the_gone(view, st, time_s, {t.track_id: t for t in tracks})
+            self._release_the_gone(view, st, time_s, live)
             raw = self._raw(view, tracks, frame_reason, cam, now_in)
             out.append(self._held(st, raw, time_s))
         self._previous = {tid: tuple(z) for tid, z in now_in.items()}
@@ -438,8 +439,8 @@ class ZoneDecider:
         track, their sides on its side line (within ``TRAIN_LATERAL_M``), within ``TRAIN_SPAN_M`` of it;
         ``{track id: chainage then}``."""
         return {tid: s for tid, line_track, lateral_m, s in self._confirmed
-                if tid != lost.track_id and line_track == lost.line_track
-                and abs(lateral_m - lost.lateral_m) <= TRAIN_LATERAL_M and abs(s - lost.x[0]) <= TRAIN_SPAN_M}
+                if tid != lost.track_id and on_one_side_line(line_track, lateral_m, lost.line_track, lost.lateral_m)
+                and abs(s - lost.x[0]) <= TRAIN_SPAN_M}
 
     def _release_the_gone(self, view: ZoneView, st: _ZoneState, time_s: float, live: dict) -> None:
         """Forget the tracks lost inside the zone that have surely left it (probability under
@@ -479,7 +480,7 @@ class ZoneDecider:
         ``TRAIN_LATERAL_M`` of the lost car's) or on one a switch joins to it, its chainage there (across a switch
         by the ground: ``_chainage_on``) and its speed within the tracker's gate of the prediction's."""
         if t.line_track == now.line_track:
-            if abs(t.lateral_m - now.lateral_m) > TRAIN_LATERAL_M:
+            if not on_one_side_line(t.line_track, t.lateral_m, now.line_track, now.lateral_m):
                 return False
             s, v = float(t.x[0]), float(t.x[1])
         else:
