@@ -899,6 +899,22 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         "for j in range(i + 1, ):": _PAIRS_ANY_ORDER,
         "for j in range(i - 1, len(cars)):": _PAIRS_ANY_ORDER,
     },
+    "calib.track_geometry.xǁJoinǁcarry": {
+        "return self.onto_chainage_m + self.direction * past, self.direction / self.beyond * speed_mps":
+            "a join's beyond is +1 or -1: dividing by it is multiplying",
+    },
+    "calib.track_geometry.x_join_at": {
+        "end = branch.chainage_end_m if beyond >= 0 else branch.chainage0_m": "beyond is +1 or -1, never 0",
+        "exit_heading = float(branch.pose(end)[2]) + (0.0 if beyond >= 0 else math.pi)": "beyond is +1 or -1, never 0",
+        "exit_heading = float(branch.pose(end)[2]) - (0.0 if beyond > 0 else math.pi)":
+            "a half turn either way: the same heading for the cosine that follows",
+        "direction = 1.0 if math.cos(exit_heading - float(onto.pose(chainage_m)[2])) >= 0 else -1.0": _MEASURE_ZERO,
+    },
+    "calib.track_geometry.xǁTrackPathǁpieces_between": {
+        "if b - a >= 1e-9:": _MEASURE_ZERO,
+        "return out if from_m < to_m else [(length, -k) for length, k in reversed(out)]":
+            "from_m equal to to_m covers no piece: an empty list either way",
+    },
     "estimator.zones.x__chainage_on": {
         "if abs(s - end) <= 1e-9:": _MEASURE_ZERO,
     },

@@ -313,3 +313,22 @@ def test_a_join_continues_a_branch_off_its_end_along_the_track_it_meets_either_w
     s2, v2 = k.carry(arriving.chainage_end_m + 4.0, 2.0)
     assert s2 == pytest.approx(k.onto_chainage_m - 4.0) and v2 == pytest.approx(-2.0)
     assert k.carry(arriving.chainage_end_m - 0.5, 2.0) is None
+
+
+def test_a_join_at_a_steep_angle_onto_a_track_not_laid_along_x_keeps_the_way_the_branch_points():
+    import math
+
+    from calib.track_geometry import TrackPath, join_at
+
+    # M runs at 1 rad from the ground x axis; B meets it at its 100 m, arriving 80 deg to its left (still
+    # ahead along M: cos 80 deg > 0), and left from its start it points the other way
+    m = TrackPath(0.0, 0.0, 1.0, 0.0, ((200.0, 0.0),))
+    h = 1.0 + math.radians(80.0)
+    ex, ey = 100.0 * math.cos(1.0), 100.0 * math.sin(1.0)
+    b = TrackPath(ex - 50.0 * math.cos(h), ey - 50.0 * math.sin(h), h, 0.0, ((50.0, 0.0),))
+    j = join_at("B", b, "end", "M", m, 100.0)
+    assert (j.beyond, j.direction, j.end_chainage_m) == (1.0, 1.0, 50.0)
+    # the same branch laid the other way (its start on M): past its start it runs against M's chainage
+    back = TrackPath(ex, ey, h + math.pi, 0.0, ((50.0, 0.0),))
+    j = join_at("B", back, "start", "M", m, 100.0)
+    assert (j.beyond, j.direction, j.end_chainage_m) == (-1.0, 1.0, 0.0)
