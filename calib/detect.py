@@ -4,13 +4,16 @@ One entry point, ``detect_corners``, for the three target types; it accepts
 8- and 16-bit, grey and colour images. Corner ids are those of
 ``calib.targets`` (so ``target_geometry(t).corner(id)`` is the board point).
 
-- checkerboard: OpenCV's classic detector, then ``cornerSubPix`` with a window
-  sized to the squares; the order may come out rotated by 180 degrees for
-  boards whose corner counts allow it (ids are then relative to that start).
-- charuco: ``CharucoDetector`` (absolute ids from the markers), then ``cornerSubPix``.
+- checkerboard: OpenCV's classic detector; the order may come out rotated by 180
+  degrees for boards whose corner counts allow it (ids are then relative to that start).
+- charuco: ``CharucoDetector`` (absolute ids from the markers).
 - aprilgrid: ArUco's AprilTag 36h11 detector with the target's tag border, tags
-  not on this grid ignored, every tag corner refined with ``cornerSubPix``:
-  OpenCV's tag corners sit about a pixel inside the true ones.
+  not on this grid ignored (OpenCV's tag corners sit about a pixel inside the true ones).
+
+Every corner is then refined: ``cornerSubPix`` brings it within a few tenths of a
+pixel, and the saddle-point fit of ``calib.saddle`` (a window as large as the
+target's clean area about the corner allows, at that corner's own scale) takes it
+the rest of the way. A corner the fit rejects (no X-junction in its window) is dropped.
 """
 
 from __future__ import annotations
@@ -21,9 +24,11 @@ import cv2
 import numpy as np
 
 from calib.config.schema import AprilGridTarget, CharucoTarget, CheckerboardTarget
-from calib.targets import APRILTAG_DICTIONARY, charuco_board
+from calib.aprilgrid import complete_grid
+from calib.saddle import prefilter, saddle_refine, window_radius_px
+from calib.targets import APRILTAG_DICTIONARY, charuco_board, target_geometry
 
-__all__ = ["Detection", "detect_corners", "to_gray8", "spec_hint"]
+__all__ = ["Detection", "detect_corners", "to_gray8", "to_gray_float", "spec_hint"]
 
 CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
 
@@ -42,16 +47,27 @@ class Detection:
         return len(self.ids)
 
 
-def to_gray8(img: np.ndarray) -> np.ndarray:
-    """Any 8/16-bit grey or colour image as 8-bit grey."""
+def _gray(img: np.ndarray) -> np.ndarray:
     if img.ndim == 3:
         img = cv2.cvtColor(img, cv2.COLOR_BGRA2GRAY if img.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
+    return img
+
+
+def to_gray_float(img: np.ndarray) -> np.ndarray:
+    """Any 8/16-bit grey or colour image as float32 grey on the 8-bit scale, with all its bits.
+
+    16-bit (often 10- or 12-bit data in a 16-bit file) is scaled by the largest value
+    present, so the picture keeps its own contrast.
+    """
+    f = _gray(img).astype(np.float32)
+    return f if img.dtype == np.uint8 else f * np.float32(255.0 / max(float(f.max()), 1.0))
+
+
+def to_gray8(img: np.ndarray) -> np.ndarray:
+    """Any 8/16-bit grey or colour image as 8-bit grey (what the detectors take)."""
     if img.dtype == np.uint8:
-        return img
-    # 16-bit (often 10- or 12-bit data in a 16-bit file): scale by the largest value
-    # present, so the picture keeps its own contrast
-    f = img.astype(np.float32)
-    return np.clip(np.rint(f * (255.0 / max(float(f.max()), 1.0))), 0, 255).astype(np.uint8)
+        return _gray(img)
+    return np.clip(np.rint(to_gray_float(img)), 0, 255).astype(np.uint8)
 
 
 def _refine(gray: np.ndarray, q: np.ndarray, spacing_px: float) -> np.ndarray:
@@ -60,6 +76,18 @@ def _refine(gray: np.ndarray, q: np.ndarray, spacing_px: float) -> np.ndarray:
     half = int(np.clip(round(spacing_px / 8.0), 2, 6))
     out = cv2.cornerSubPix(gray, q.reshape(-1, 1, 2).astype(np.float32), (half, half), (-1, -1), CRITERIA)
     return out.reshape(-1, 2).astype(np.float64)
+
+
+def _saddle(gray_f: np.ndarray, ids: np.ndarray, q: np.ndarray, target):
+    """``(ids, q, smoothed image)``: corners refined to their saddle points, those the fit rejects
+    dropped, and the image the fit read (None when there was nothing to refine)."""
+    if len(q) == 0:
+        return ids, q, None
+    geo = target_geometry(target)
+    radius = window_radius_px(target, np.array([geo.corner(int(i)) for i in ids]), q)
+    smooth = prefilter(gray_f, float(np.median(radius)))
+    refined, ok = saddle_refine(smooth, q, radius)
+    return ids[ok], refined[ok], smooth
 
 
 def _spacing(q: np.ndarray) -> float:
@@ -117,6 +145,11 @@ def detect_corners(image: np.ndarray, target) -> Detection:
         ids, q, tags = _aprilgrid(gray, target)
     else:
         raise TypeError(f"not a target: {type(target).__name__}")
+    gray_f = to_gray_float(image)
+    ids, q, smooth = _saddle(gray_f, ids, q, target)
+    if isinstance(target, AprilGridTarget) and smooth is not None:
+        ids, q, _ = complete_grid(gray_f, smooth, target, ids, q)
+        tags = int(np.sum(np.bincount(ids // 4, minlength=1) == 4))  # tags with all four corners
     h, w = gray.shape
     return Detection(ids=ids, q_px=q, tags=tags, image_size=(w, h))
 

@@ -86,6 +86,23 @@ def _april_layout(t: AprilGridTarget):
     return out
 
 
+def junction_clear_m(t: Target) -> float:
+    """Radius about each corner with no other edge in it (board metres): the room a corner refiner has.
+
+    Checkerboard: half a square. ChArUco: the white margin between a square's edge and
+    its marker. AprilGrid: the narrower of the tag's black border and the gap (the small
+    square in the gap and the border meet at the corner; data bits lie beyond).
+    """
+    if isinstance(t, CheckerboardTarget):
+        return 0.5 * min(t.rowSpacingMeters, t.colSpacingMeters)
+    if isinstance(t, CharucoTarget):
+        return 0.5 * (t.squareSize - t.markerSize)
+    if isinstance(t, AprilGridTarget):
+        bits = cv2.aruco.getPredefinedDictionary(APRILTAG_DICTIONARY).markerSize + 2 * t.tagBorderBits
+        return min(t.tagSize * t.tagBorderBits / bits, t.tagSpacing * t.tagSize)
+    raise TypeError(f"not a target: {type(t).__name__}")
+
+
 def target_geometry(t: Target) -> TargetGeometry:
     """Corner positions and ids of a target (see the module docstring for conventions)."""
     if isinstance(t, CheckerboardTarget):

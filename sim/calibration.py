@@ -29,7 +29,7 @@ from sim.rig import Rig
 from sim.sensor import Sensor, apply_sensor, lens_blur_supersampled
 
 __all__ = ["BoardPose", "Defects", "CalibView", "BoardTexture", "render_board_view", "session_views",
-           "SESSION_KINDS"]
+           "SESSION_KINDS", "HARD_CONDITIONS", "hard_view"]
 
 SESSION_KINDS = ("intrinsics", "plumb", "level")
 PLUMB_DISTANCE_M = (2.5, 4.5)  # close enough that the board's perspective shows its tilt
@@ -207,7 +207,8 @@ def _pose_centred(R_cam_board: np.ndarray, centre_cam: np.ndarray, geo: TargetGe
     return BoardPose(R_cam_board, centre_cam - R_cam_board @ c)
 
 
-def _intrinsics_view(rig: Rig, geo: TargetGeometry, rng: np.random.Generator, partial: bool) -> CalibView:
+def _intrinsics_view(rig: Rig, geo: TargetGeometry, rng: np.random.Generator, partial: bool,
+                     tilt_deg: tuple = (10, 35), light: tuple = (0.8, 1.15)) -> CalibView:
     w, h = rig.camera.image_size_px
     m = -0.15 if partial else 0.2  # centre well inside, or beyond the border for partial views
     u = rng.uniform(m * w, (1 - m) * w) if not partial else rng.choice([rng.uniform(-0.1, 0.12), rng.uniform(0.88, 1.1)]) * w
@@ -215,10 +216,35 @@ def _intrinsics_view(rig: Rig, geo: TargetGeometry, rng: np.random.Generator, pa
     dist = rng.uniform(2.5, 4.5)
     ray = unproject_points_z1(rig.camera, [u, v])
     ray = ray / np.linalg.norm(ray)
-    tilt = np.radians(rng.uniform(10, 35))
+    tilt = np.radians(rng.uniform(*tilt_deg))
     az = rng.uniform(0, 2 * np.pi)
     R = _rot("x", tilt * np.sin(az)) @ _rot("y", tilt * np.cos(az)) @ _rot("z", np.radians(rng.uniform(-15, 15)))
-    return CalibView(_pose_centred(R, dist * ray, geo), light=rng.uniform(0.8, 1.15))
+    return CalibView(_pose_centred(R, dist * ray, geo), light=rng.uniform(*light))
+
+
+#: hard capture conditions of a whole board in view (what public Kalibr datasets hold):
+#: board tilt range (deg), light range, sensor overrides
+HARD_CONDITIONS = {
+    "oblique": ((50, 62), (0.8, 1.1), {}),
+    "dim": ((10, 35), (0.06, 0.12), {}),
+    "raw16": ((10, 45), (0.15, 0.4), {"bits": 12, "gamma": 1.0}),
+}
+
+
+def hard_view(rig: Rig, geo: TargetGeometry, condition: str, rng: np.random.Generator) -> tuple[CalibView, Sensor]:
+    """A view of the whole board under one of ``HARD_CONDITIONS`` and the sensor that takes it:
+    ``oblique`` boards turned 50-62 deg; ``dim`` ones lit at 6-12 % (the noise of few electrons);
+    ``raw16`` linear 12-bit data in a 16-bit file, underexposed (no gamma: raw sensor values)."""
+    if condition not in HARD_CONDITIONS:
+        raise ValueError(f"condition: must be one of {', '.join(HARD_CONDITIONS)}, got {condition!r}")
+    tilt, light, sensor = HARD_CONDITIONS[condition]
+    w, h = rig.camera.image_size_px
+    while True:  # the whole board in view, clear of the borders
+        view = _intrinsics_view(rig, geo, rng, partial=False, tilt_deg=tilt, light=light)
+        R, t = view.pose.R_cam_board, view.pose.t_cam_board_m
+        q = project_points(rig.camera, geo.corners_m @ R.T + t)
+        if (q >= 12).all() and (q[:, 0] <= w - 13).all() and (q[:, 1] <= h - 13).all():
+            return view, Sensor(**sensor)
 
 
 def _bad(rng: np.random.Generator, kind: str) -> Defects:

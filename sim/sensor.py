@@ -4,7 +4,8 @@ Order (each step optional): lens blur (defocus, Gaussian of ``defocus_sigma_px``
 motion blur (a line kernel of ``motion_blur_px`` along ``motion_blur_deg``),
 vignetting (cos^4-like falloff), exposure, photon noise (Gaussian-approximated Poisson on
 ``full_well_e`` electrons at white), read noise (Gaussian, electrons), gamma,
-8-bit quantization; JPEG is a writer option. Randomness comes from the ``rng``
+quantization to ``bits`` (8: uint8; 10-16: uint16 holding that many bits, as
+machine-vision cameras write 12-bit data in 16-bit files); JPEG is a writer option. Randomness comes from the ``rng``
 argument only.
 """
 
@@ -30,6 +31,7 @@ class Sensor:
     read_noise_e: float = 6.0
     gamma: float = 1.0 / 2.2
     noise: bool = True
+    bits: int = 8  # output bit depth: 8 -> uint8, 9-16 -> uint16 with values up to 2**bits - 1
 
 
 def motion_kernel(length_px: float, angle_deg: float) -> np.ndarray:
@@ -69,7 +71,8 @@ def _vignette(h: int, w: int, strength: float) -> np.ndarray:
 
 
 def apply_sensor(radiance: np.ndarray, sensor: Sensor, rng: np.random.Generator) -> np.ndarray:
-    """Radiance (H, W) or (H, W, 3) float, 1.0 = white at exposure 1 -> uint8 image (BGR if colour)."""
+    """Radiance (H, W) or (H, W, 3) float, 1.0 = white at exposure 1 -> uint8 (uint16 when
+    ``sensor.bits`` > 8) image (BGR if colour)."""
     img = np.asarray(radiance, dtype=np.float32)
     if sensor.defocus_sigma_px > 0:
         img = cv2.GaussianBlur(img, (0, 0), sensor.defocus_sigma_px)
@@ -89,4 +92,7 @@ def apply_sensor(radiance: np.ndarray, sensor: Sensor, rng: np.random.Generator)
         img = (electrons + sigma * rng.standard_normal(img.shape, dtype=np.float32)) / sensor.full_well_e
     img = np.clip(img, 0.0, 1.0)
     img = np.power(img, sensor.gamma, dtype=np.float32)
-    return np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
+    if not 8 <= sensor.bits <= 16:
+        raise ValueError(f"bits: must be 8-16, got {sensor.bits}")
+    top = float(2**sensor.bits - 1)
+    return np.clip(np.rint(img * top), 0, top).astype(np.uint8 if sensor.bits == 8 else np.uint16)
