@@ -114,6 +114,6 @@ def detect_views(captures, target, min_corners: int = 8):
             skipped.append({"view": cap.name, "reason": f"{det.count} corners found, need {min_corners}"})
             continue
         rows = [index[int(k)] for k in det.ids]
-        views.append(View(cap.name, det.ids, geo.corners_m[rows], det.q_px))
+        views.append(View(cap.name, det.ids, geo.corners_m[rows], det.q_px, det.blur_px))
     hint = spec_hint(first_image, target) if first_image is not None and not views else None
     return views, skipped, detections, size, hint

@@ -25,7 +25,7 @@ import numpy as np
 
 from calib.config.schema import AprilGridTarget, CharucoTarget, CheckerboardTarget
 from calib.aprilgrid import complete_grid
-from calib.saddle import prefilter, saddle_refine, window_radius_px
+from calib.saddle import junction_blur_px, prefilter, prefilter_sigma_px, saddle_refine, window_radius_px
 from calib.targets import APRILTAG_DICTIONARY, charuco_board, target_geometry
 
 __all__ = ["Detection", "detect_corners", "to_gray8", "to_gray_float", "spec_hint"]
@@ -41,6 +41,7 @@ class Detection:
     q_px: np.ndarray
     tags: int  # markers found (charuco, aprilgrid); 0 for a checkerboard
     image_size: tuple[int, int]
+    blur_px: float = float("nan")  # median blur index of the corners (calib.saddle.junction_blur_px)
 
     @property
     def count(self) -> int:
@@ -79,15 +80,18 @@ def _refine(gray: np.ndarray, q: np.ndarray, spacing_px: float) -> np.ndarray:
 
 
 def _saddle(gray_f: np.ndarray, ids: np.ndarray, q: np.ndarray, target):
-    """``(ids, q, smoothed image)``: corners refined to their saddle points, those the fit rejects
-    dropped, and the image the fit read (None when there was nothing to refine)."""
+    """``(ids, q, smoothed image, blur index px)``: corners refined to their saddle points, those the
+    fit rejects dropped, the image the fit read (None when there was nothing to refine) and the
+    corners' median blur index."""
     if len(q) == 0:
-        return ids, q, None
+        return ids, q, None, float("nan")
     geo = target_geometry(target)
     radius = window_radius_px(target, np.array([geo.corner(int(i)) for i in ids]), q)
-    smooth = prefilter(gray_f, float(np.median(radius)))
+    r_med = float(np.median(radius))
+    smooth = prefilter(gray_f, r_med)
     refined, ok = saddle_refine(smooth, q, radius)
-    return ids[ok], refined[ok], smooth
+    blur = junction_blur_px(smooth, refined[ok], radius[ok], prefilter_sigma_px(r_med)) if ok.any() else np.array([])
+    return ids[ok], refined[ok], smooth, float(np.nanmedian(blur)) if np.isfinite(blur).any() else float("nan")
 
 
 def _spacing(q: np.ndarray) -> float:
@@ -146,12 +150,12 @@ def detect_corners(image: np.ndarray, target) -> Detection:
     else:
         raise TypeError(f"not a target: {type(target).__name__}")
     gray_f = to_gray_float(image)
-    ids, q, smooth = _saddle(gray_f, ids, q, target)
+    ids, q, smooth, blur = _saddle(gray_f, ids, q, target)
     if isinstance(target, AprilGridTarget) and smooth is not None:
         ids, q, _ = complete_grid(gray_f, smooth, target, ids, q)
         tags = int(np.sum(np.bincount(ids // 4, minlength=1) == 4))  # tags with all four corners
     h, w = gray.shape
-    return Detection(ids=ids, q_px=q, tags=tags, image_size=(w, h))
+    return Detection(ids=ids, q_px=q, tags=tags, image_size=(w, h), blur_px=blur)
 
 
 def spec_hint(image: np.ndarray, target) -> str | None:

@@ -2,6 +2,8 @@
 
 On top of ``cv2.calibrateCamera``:
 - focal length seeded from the lens (``lens_mm / pixel_um * 1000``) when known;
+- views far more blurred than the session's others rejected first (out of focus, or
+  moving): their corners are the least certain, and a tilted board's blur varies across it;
 - iterative rejection of outlier corners and views, each with its reason;
 - per-parameter standard deviations (``calibrateCameraExtended``);
 - the distortion model chosen from the data: candidates compared on held-out
@@ -21,6 +23,7 @@ import cv2
 import numpy as np
 
 from calib.camera import CameraModel, project_points, unproject_points_z1
+from calib.covariance import ParameterCovariance, intrinsics_covariance
 
 __all__ = ["View", "MODELS", "Solution", "CalibrationResult", "solve", "calibrate", "choose_model", "split_half",
            "coverage", "verdict"]
@@ -44,6 +47,7 @@ class View:
     ids: np.ndarray
     p_board: np.ndarray
     q_px: np.ndarray
+    blur_px: float | None = None  # the corners' blur index (calib.detect.Detection.blur_px), when measured
 
 
 @dataclass
@@ -56,6 +60,7 @@ class Solution:
     rvecs: list
     tvecs: list
     residuals: list  # per view (N, 2) observed - projected
+    covariance: ParameterCovariance | None = None  # of the model's free intrinsics (with_std only)
 
 
 @dataclass
@@ -110,7 +115,8 @@ def solve(views: list[View], image_size, model: str, f_init_px: float | None = N
         R, _ = cv2.Rodrigues(r)
         residuals.append(v.q_px - project_points(cam, v.p_board @ R.T + t.ravel()))
     view_rms = [float(np.sqrt((e**2).sum(axis=1).mean())) for e in residuals]
-    return Solution(cam, model, float(rms), std, view_rms, list(rvecs), list(tvecs), residuals)
+    cov = intrinsics_covariance(views, rvecs, tvecs, cam, model) if with_std else None
+    return Solution(cam, model, float(rms), std, view_rms, list(rvecs), list(tvecs), residuals, cov)
 
 
 def _fit_K_dist(views: list[View], image_size, model: str, f_init) -> tuple[np.ndarray, np.ndarray]:
@@ -277,7 +283,7 @@ def _reject_outliers(views: list[View], image_size, model: str, f_init_px, min_v
             if good.all() or off[i] > 0.1:  # a view largely off is a bad view, not a few bad corners
                 continue
             dropped += int((~good).sum())
-            current[i] = View(v.name, v.ids[good], v.p_board[good], v.q_px[good])
+            current[i] = View(v.name, v.ids[good], v.p_board[good], v.q_px[good], v.blur_px)
             changed = True
         if changed:
             continue
@@ -305,13 +311,38 @@ def _second_chance(sol: Solution, held_out: list[View]) -> tuple[list[View], lis
     return readmitted, rejected
 
 
+#: a view is blurred beyond the session when its blur index exceeds both this many times the
+#: session's median and the median plus ``BLUR_MARGIN_PX``
+BLUR_FACTOR = 2.0
+BLUR_MARGIN_PX = 1.0
+
+
+def blurred_views(views: list[View]) -> list[dict]:
+    """The views far more blurred than the session's median (``BLUR_FACTOR``, ``BLUR_MARGIN_PX``), with reasons."""
+    blur = np.array([np.nan if v.blur_px is None else v.blur_px for v in views], np.float64)
+    if np.isfinite(blur).sum() < 3:
+        return []
+    med = float(np.nanmedian(blur))
+    limit = max(BLUR_FACTOR * med, med + BLUR_MARGIN_PX)
+    return [{"view": v.name, "reason": f"blurred {b:.1f} px against the session's median {med:.1f} px (over {limit:.1f}): "
+                                       "out of focus or moving; recapture it sharp"}
+            for v, b in zip(views, blur) if np.isfinite(b) and b > limit]
+
+
 def calibrate(views: list[View], image_size, *, model: str | None = None, f_init_px: float | None = None,
               min_views: int = 4) -> CalibrationResult:
     """The whole procedure: reject, choose the model, solve, cross-validate, judge."""
+    blurred = blurred_views(views)
+    if len(views) - len(blurred) >= min_views:
+        gone = {b["view"] for b in blurred}
+        views = [v for v in views if v.name not in gone]
+    else:
+        blurred = []
     if len(views) < min_views:
         raise ValueError(f"views: need at least {min_views} usable views, got {len(views)}")
     sol, current, held_out, dropped = _reject_outliers(views, image_size, model or "k1k2p1p2k3", f_init_px, min_views)
     readmitted, rejected = _second_chance(sol, held_out)
+    rejected = blurred + rejected
     current += readmitted  # at least min_views: rejection holds out no view once min_views are left
     scores, fits = {}, {}
     if model is None:

@@ -25,15 +25,19 @@ import numpy as np
 
 from calib.targets import junction_clear_m
 
-__all__ = ["saddle_refine", "prefilter", "window_radius_px", "WINDOW_OF_CLEAR"]
+__all__ = ["saddle_refine", "prefilter", "prefilter_sigma_px", "junction_blur_px", "window_radius_px", "WINDOW_OF_CLEAR"]
 
 WINDOW_OF_CLEAR = 0.7  # the fit window's radius as a share of the corner's clean radius
 
 
+def prefilter_sigma_px(radius_px: float) -> float:
+    """The Gaussian smoothing ``prefilter`` applies for a window of ``radius_px``."""
+    return float(np.clip(0.3 * radius_px, 0.8, 1.5))
+
+
 def prefilter(gray: np.ndarray, radius_px: float) -> np.ndarray:
     """The image as float32, smoothed a little (noise) for a window of ``radius_px``."""
-    sigma = float(np.clip(0.3 * radius_px, 0.8, 1.5))
-    return cv2.GaussianBlur(np.asarray(gray, dtype=np.float32), (0, 0), sigma)
+    return cv2.GaussianBlur(np.asarray(gray, dtype=np.float32), (0, 0), prefilter_sigma_px(radius_px))
 
 
 def min_scale_px_per_m(p_board: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -71,6 +75,53 @@ def _projector(radius: int) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([x, y], axis=1), P
 
 
+def _fit(img: np.ndarray, c: np.ndarray, offsets: np.ndarray, P: np.ndarray):
+    """Patches about points ``c`` (k, 2), whether they lie inside the image, and the quadratic's coefficients."""
+    h, w = img.shape[:2]
+    pts = c[:, None, :] + offsets[None]  # (k, M, 2)
+    inside = ((pts[..., 0] >= 0) & (pts[..., 0] <= w - 1) & (pts[..., 1] >= 0) & (pts[..., 1] <= h - 1)).all(1)
+    patch = cv2.remap(img, pts[..., 0].astype(np.float32), pts[..., 1].astype(np.float32), cv2.INTER_LINEAR)
+    return patch, inside, (patch.astype(np.float64) @ P.T).T
+
+
+def _curvature_per_contrast(radius: int, sigma_px: np.ndarray) -> np.ndarray:
+    """The fit's saddle curvature ``sqrt(-det H)`` per unit contrast for an ideal X-junction
+    ``erf(x / (sqrt(2) s)) erf(y / (sqrt(2) s))`` blurred by each ``s`` of ``sigma_px``."""
+    from scipy.special import erf
+
+    offsets, P = _projector(radius)
+    s = np.asarray(sigma_px, np.float64)[:, None] * np.sqrt(2.0)
+    patch = erf(offsets[None, :, 0] / s) * erf(offsets[None, :, 1] / s)
+    a, b, c, _, _, _ = (patch @ P.T).T
+    return np.sqrt(np.clip(b * b - 4.0 * a * c, 0.0, None))
+
+
+def junction_blur_px(img: np.ndarray, q_px: np.ndarray, radius_px: float | np.ndarray, prefilter_px: float) -> np.ndarray:
+    """Each X-junction's blur (px, one Gaussian sigma), from the fit's saddle curvature against its contrast.
+
+    The same fit of an ideal blurred junction (``_curvature_per_contrast``) maps curvature
+    per contrast to blur one to one; ``prefilter_px`` (the smoothing ``img`` had) is taken
+    out in quadrature. Exact for square-on junctions, a fair index for oblique ones: for
+    comparing a session's views, not for measuring the lens.
+    """
+    q = np.asarray(q_px, dtype=np.float64).reshape(-1, 2)
+    radii = np.broadcast_to(np.maximum(np.rint(np.asarray(radius_px, dtype=float)), 2).astype(int), (len(q),))
+    out = np.full(len(q), np.nan)
+    grid = np.geomspace(0.2, 12.0, 200)
+    for r in np.unique(radii):
+        sel = np.flatnonzero(radii == r)
+        offsets, P = _projector(int(r))
+        patch, inside, (a, b, c, _, _, _) = _fit(img, q[sel], offsets, P)
+        contrast = 0.5 * (patch.max(axis=1) - patch.min(axis=1))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            k = np.sqrt(np.clip(b * b - 4.0 * a * c, 0.0, None)) / contrast
+        table = _curvature_per_contrast(int(r), grid)  # falls as the blur grows
+        total = np.interp(k, table[::-1], grid[::-1], left=np.nan, right=np.nan)
+        blur = np.sqrt(np.clip(total**2 - prefilter_px**2, 0.0, None))
+        out[sel] = np.where(inside & np.isfinite(k), blur, np.nan)
+    return out
+
+
 def saddle_refine(img: np.ndarray, q_px: np.ndarray, radius_px: float | np.ndarray, *, iterations: int = 12,
                   tol_px: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
     """Refine corners ``q_px`` (N, 2) to the saddle point of ``img`` (float, e.g. ``prefilter``'s).
@@ -84,7 +135,6 @@ def saddle_refine(img: np.ndarray, q_px: np.ndarray, radius_px: float | np.ndarr
     n = len(q0)
     radii = np.broadcast_to(np.maximum(np.rint(np.asarray(radius_px, dtype=float)), 2).astype(int), (n,))
     q, ok = q0.copy(), np.zeros(n, bool)
-    h, w = img.shape[:2]
     for r in np.unique(radii):
         sel = np.flatnonzero(radii == r)
         offsets, P = _projector(int(r))
@@ -95,10 +145,7 @@ def saddle_refine(img: np.ndarray, q_px: np.ndarray, radius_px: float | np.ndarr
             idx = np.flatnonzero(live & ~settled)
             if idx.size == 0:
                 break
-            pts = c[idx, None, :] + offsets[None]  # (k, M, 2)
-            inside = ((pts[..., 0] >= 0) & (pts[..., 0] <= w - 1) & (pts[..., 1] >= 0) & (pts[..., 1] <= h - 1)).all(1)
-            patch = cv2.remap(img, pts[..., 0].astype(np.float32), pts[..., 1].astype(np.float32), cv2.INTER_LINEAR)
-            a, b, cc, d, e, _ = (patch.astype(np.float64) @ P.T).T
+            _, inside, (a, b, cc, d, e, _) = _fit(img, c[idx], offsets, P)
             det = 4.0 * a * cc - b * b
             saddle = det < 0
             safe = np.where(saddle, det, -1.0)
