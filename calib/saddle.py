@@ -80,20 +80,29 @@ def _fit(img: np.ndarray, c: np.ndarray, offsets: np.ndarray, P: np.ndarray):
     h, w = img.shape[:2]
     pts = c[:, None, :] + offsets[None]  # (k, M, 2)
     inside = ((pts[..., 0] >= 0) & (pts[..., 0] <= w - 1) & (pts[..., 1] >= 0) & (pts[..., 1] <= h - 1)).all(1)
-    patch = cv2.remap(img, pts[..., 0].astype(np.float32), pts[..., 1].astype(np.float32), cv2.INTER_LINEAR)
-    return patch, inside, (patch.astype(np.float64) @ P.T).T
+    # bilinear in float64: cv2.remap quantizes positions to 1/32 px, a bias of up to 0.016 px here
+    x0 = np.clip(np.floor(c[:, 0]), 0, w - 2)[:, None] + offsets[None, :, 0]
+    y0 = np.clip(np.floor(c[:, 1]), 0, h - 2)[:, None] + offsets[None, :, 1]
+    fx = (c[:, 0] - np.clip(np.floor(c[:, 0]), 0, w - 2))[:, None]
+    fy = (c[:, 1] - np.clip(np.floor(c[:, 1]), 0, h - 2))[:, None]
+    xi = np.clip(x0, 0, w - 2).astype(np.intp)
+    yi = np.clip(y0, 0, h - 2).astype(np.intp)
+    f = np.asarray(img, np.float64)
+    patch = ((1 - fy) * ((1 - fx) * f[yi, xi] + fx * f[yi, xi + 1]) + fy * ((1 - fx) * f[yi + 1, xi] + fx * f[yi + 1, xi + 1]))
+    return patch, inside, (patch @ P.T).T
 
 
 def _curvature_per_contrast(radius: int, sigma_px: np.ndarray) -> np.ndarray:
-    """The fit's saddle curvature ``sqrt(-det H)`` per unit contrast for an ideal X-junction
-    ``erf(x / (sqrt(2) s)) erf(y / (sqrt(2) s))`` blurred by each ``s`` of ``sigma_px``."""
+    """The fit's saddle curvature ``sqrt(-det H)`` per half the window's range of values (what
+    ``junction_blur_px`` measures) for an ideal X-junction ``erf(x / (sqrt(2) s)) erf(y / (sqrt(2) s))``
+    blurred by each ``s`` of ``sigma_px``."""
     from scipy.special import erf
 
     offsets, P = _projector(radius)
     s = np.asarray(sigma_px, np.float64)[:, None] * np.sqrt(2.0)
     patch = erf(offsets[None, :, 0] / s) * erf(offsets[None, :, 1] / s)
     a, b, c, _, _, _ = (patch @ P.T).T
-    return np.sqrt(np.clip(b * b - 4.0 * a * c, 0.0, None))
+    return np.sqrt(np.clip(b * b - 4.0 * a * c, 0.0, None)) / (0.5 * (patch.max(axis=1) - patch.min(axis=1)))
 
 
 def junction_blur_px(img: np.ndarray, q_px: np.ndarray, radius_px: float | np.ndarray, prefilter_px: float) -> np.ndarray:

@@ -1,0 +1,81 @@
+"""The calibration's covariance: its sigmas are OpenCV's, its correlations what a Monte Carlo over
+sessions shows; the joint covariance with the mounting is what sampling the model gives; blurred views."""
+
+import numpy as np
+import pytest
+
+from calib.camera import CameraModel
+
+from calib.covariance import (INTRINSIC_NAMES, ParameterCovariance, intrinsic_vector, joint_with_mounting,
+                              with_intrinsics)
+from calib.intrinsics import View, blurred_views, solve
+from test_intrinsics import CAM, K_NAMES, views_for
+
+
+def test_the_covariance_s_sigmas_are_opencv_s():
+    sol = solve(views_for(CAM, 14, np.random.default_rng(4)), CAM.image_size_px, "k1k2p1p2k3", 2950.0)
+    cov = sol.covariance
+    assert cov.names == ("fx", "fy", "cx", "cy", *K_NAMES)
+    for name, s in zip(cov.names, cov.std):
+        assert s == pytest.approx(sol.std[name], rel=0.01)  # OpenCV's own computation (calibrateCameraExtended)
+
+
+def test_correlations_are_the_spread_over_sessions():
+    """fx with fy, and cx with p2 (decentering trades against the principal point), as 40 sessions show."""
+    est, cors = [], []
+    for i in range(40):
+        sol = solve(views_for(CAM, 12, np.random.default_rng(100 + i)), CAM.image_size_px, "k1k2p1p2k3", 2950.0)
+        est.append(intrinsic_vector(sol.camera, sol.covariance.names))
+        cors.append(sol.covariance.correlation)
+    empirical = np.corrcoef(np.array(est).T)
+    reported = np.median(cors, axis=0)
+    names = sol.covariance.names
+    for a, b in (("fx", "fy"), ("cx", "p2"), ("cy", "p1")):
+        i, j = names.index(a), names.index(b)
+        assert abs(reported[i, j]) > 0.5  # strong: a test of something
+        assert empirical[i, j] == pytest.approx(reported[i, j], abs=0.2)
+
+
+def test_the_joint_covariance_with_pitch_is_what_sampling_gives():
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(4, 4))
+    C = A @ A.T + 0.1 * np.eye(4)
+    G = rng.normal(size=(2, 4))
+    M = np.array([[0.3, 0.05], [0.05, 0.2]])
+    joint = joint_with_mounting(ParameterCovariance(("fx", "fy", "cx", "cy"), C), M, G)
+    theta = rng.multivariate_normal(np.zeros(4), C, 200000)
+    mount = theta @ G.T + rng.multivariate_normal(np.zeros(2), M, len(theta))
+    sample = np.cov(np.hstack([theta, mount]).T)
+    assert joint.names == ("fx", "fy", "cx", "cy", "pitch", "roll")
+    np.testing.assert_allclose(joint.matrix, sample, atol=0.03 * np.abs(sample).max())
+
+
+def test_std_and_correlation_rebuild_the_matrix():
+    cov = ParameterCovariance(("fx", "cy", "pitch"), np.array([[4.0, 1.2, 0.0], [1.2, 1.0, -0.3], [0.0, -0.3, 0.25]]))
+    again = ParameterCovariance.from_std_correlation(cov.names, cov.std, cov.correlation)
+    np.testing.assert_allclose(again.matrix, cov.matrix)
+    assert cov.sigma("cy") == 1.0 and cov.sigma("k1") == 0.0
+    assert cov.correlation[0, 1] == pytest.approx(0.6)
+
+
+def test_moving_one_intrinsic_leaves_the_others():
+    moved = with_intrinsics(CAM, ("cy", "k3"), (351.0, 0.01))
+    v0, v1 = intrinsic_vector(CAM, INTRINSIC_NAMES), intrinsic_vector(moved, INTRINSIC_NAMES)
+    changed = [n for n, a, b in zip(INTRINSIC_NAMES, v0, v1) if a != b]
+    assert changed == ["cy", "k3"] and moved.cy == 351.0 and moved.dist[4] == 0.01
+    four = CameraModel((640, 480), 500.0, 500.0, 320.0, 240.0, (0.1, 0.0, 0.0, 0.0))
+    assert with_intrinsics(four, ("k3",), (0.02,)).dist == (0.1, 0.0, 0.0, 0.0, 0.02)  # padded to reach k3
+
+
+def _view(name, blur):
+    return View(name, np.arange(4), np.zeros((4, 3)), np.zeros((4, 2)), blur)
+
+
+def test_a_view_blurred_beyond_twice_the_median_and_a_pixel_more_is_rejected():
+    views = [_view(f"v{i}", b) for i, b in enumerate((1.0, 1.0, 1.0, 0.9, 3.0, 2.05, 1.95))]
+    rejected = [r["view"] for r in blurred_views(views)]
+    assert rejected == ["v4", "v5"]  # median 1.0: over max(2.0, 2.0)
+    assert "blurred 3.0 px" in blurred_views(views)[0]["reason"]
+    sharp = [_view(f"v{i}", b) for i, b in enumerate((0.4, 0.45, 0.5, 1.3))]  # 1.3 < 0.45 + 1
+    assert blurred_views(sharp) == []
+    assert blurred_views([_view("a", 1.0), _view("b", None), _view("c", 9.0)]) == []  # too few measured
