@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup test demo docs bench bench-peer mutate model-data model clean
+.PHONY: setup test demo docs bench bench-peer report-check mutate model-data model clean
 
 setup: $(STAMP)
 
@@ -73,6 +73,22 @@ $(PEER_STAMP):
 bench-peer: setup $(PEER_STAMP)
 	$(PEER)/bin/python benchmarks/peer_export.py out/bench-peer/yolov8n-seg.onnx
 	$(PY) benchmarks/bench_peer.py out/bench-peer/yolov8n-seg.onnx
+
+# The commissioning report as an engineer's browser shows it: a rendered session is
+# calibrated with --report (intrinsics, then the pitch's part), headless Chromium (Debian's
+# package, installed here when missing) screenshots DIR/index.html, and every picture the
+# page embeds must be found in the screenshot (benchmarks/report_screenshot.py; exit 3 if not).
+REPORT := out/report-check
+report-check: setup
+	command -v chromium >/dev/null || (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium)
+	rm -rf $(REPORT) && mkdir -p $(REPORT) && cp -r fleet_configs $(REPORT)/fleet
+	$(VENV)/bin/synth calib --target $(APRIL) --kind intrinsics --views 16 --bad-views 2 --seed 1 --out $(REPORT)/intrinsics
+	$(VENV)/bin/synth calib --target $(APRIL) --kind plumb --views 6 --seed 2 --out $(REPORT)/plumb
+	$(VENV)/bin/calib intrinsics $(REPORT)/intrinsics --target $(APRIL) --train-config $(REPORT)/fleet/trains/TWL-EXAMPLE-A.yaml --report $(REPORT)/report
+	$(VENV)/bin/calib check-pitch $(REPORT)/plumb --target $(APRIL) --train-config $(REPORT)/fleet/trains/TWL-EXAMPLE-A.yaml --board plumb --write --report $(REPORT)/report
+	chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=1320,7000 \
+	  --screenshot=$(abspath $(REPORT))/screenshot.png file://$(abspath $(REPORT))/report/index.html
+	$(PY) benchmarks/report_screenshot.py $(REPORT)/screenshot.png $(REPORT)/report
 
 # The shipped segmentation model (estimator/models/bandnet, see its MODEL_CARD.md): render
 # the training set once (4 random-scene parts, 8 and 5 deg pitch, half of the frames

@@ -63,7 +63,7 @@ from sim.rig import default_rig  # noqa: E402
 from sim.scene import TrainGeometry  # noqa: E402
 
 GEOMETRY = TrainGeometry(window_height_m=0.793)
-STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
+STOCK = (StockCandidate.exact("mtr-m-train-twl", GEOMETRY),)  # the renderer builds its cars exactly
 PITCHES = (8.0, 5.0)
 FRAMES = 24  # per set and pitch
 REPEAT = 4  # each frame's time measured this often

@@ -64,7 +64,7 @@ from targets import Target, add_readme_flag, finish  # noqa: E402
 SCENES = ("parallel", "glare", "windows-only", "single-car")
 PAPER_RMSE_M = {"parallel": 0.7020, "glare": 1.0203, "windows-only": 1.2598, "single-car": 0.5239}
 GEOMETRY = TrainGeometry(window_height_m=0.793)  # the seed paper's stock; typical windows otherwise
-STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)  # the one stock the benchmarks range
+STOCK = (StockCandidate.exact("mtr-m-train-twl", GEOMETRY),)  # the one stock the benchmarks range, built exactly by the renderer
 METHODS = {"seed": ("seed", "approx"), "ours": ("subpixel", "exact")}
 
 

@@ -71,7 +71,7 @@ from sim.sequences import line_sequence  # noqa: E402
 
 EXAMPLE = Path(__file__).parents[1] / "fleet_configs" / "lines" / "turnout-example.yaml"
 GEOMETRY = TrainGeometry(window_height_m=0.793)
-STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
+STOCK = (StockCandidate.exact("mtr-m-train-twl", GEOMETRY),)  # the renderer builds its cars exactly
 PITCH = 5.0
 AT = ("T1", 0.0)
 FRAMES, FPS = 200, 25.0

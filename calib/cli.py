@@ -118,7 +118,8 @@ def intrinsics(
     model: Annotated[Optional[str], typer.Option(help="distortion model [default: chosen from the data]")] = None,
     every: Annotated[int, typer.Option(help="videos: use every Nth frame")] = 1,
     max_views: Annotated[Optional[int], typer.Option(help="use at most this many images/frames")] = None,
-    report: Annotated[Optional[Path], typer.Option("--report", help="write coverage and residual pictures and per-view errors here")] = None,
+    report: Annotated[Optional[Path], typer.Option("--report", help="write the report here: DIR/index.html (numbers, "
+                                                   "verdict, pictures), per-view errors, intrinsics.json")] = None,
     export: Annotated[Optional[list[str]], typer.Option("--export", help="also write opencv | ros | kalibr (repeatable)")] = None,
     export_dir: Annotated[Path, typer.Option(help="where --export writes camera_<format>.yaml")] = Path("."),
     fleet: Annotated[Optional[Path], typer.Option("--fleet", help="fleet directory")] = None,
@@ -158,7 +159,7 @@ def intrinsics(
         if report_dir is not None:
             from calib.report import write_intrinsics_report
 
-            report["report_files"] = [str(p) for p in write_intrinsics_report(result, views, report_dir)]
+            report["report_files"] = [str(p) for p in write_intrinsics_report(result, report_dir, report)]
         if loaded is not None:
             import dataclasses
 
@@ -239,6 +240,8 @@ def check_pitch(
     train_config: Annotated[Path, typer.Option("--train-config", help="the train whose camera is checked")],
     board: Annotated[str, typer.Option("--board", help="plumb | level")],
     write: Annotated[bool, typer.Option("--write", help="store the measurement in the train file (also when it fails)")] = False,
+    report: Annotated[Optional[Path], typer.Option("--report", help="add the pitch's part to the report in DIR "
+                                                   "(DIR/index.html, as calib intrinsics --report writes it)")] = None,
     fleet: Annotated[Optional[Path], typer.Option("--fleet", help="fleet directory")] = None,
     json_: JsonOpt = False,
 ):
@@ -248,6 +251,7 @@ def check_pitch(
     from calib.captures import detect_views, gather_captures
     from calib.config.files import utc_now_iso
     from calib.config.fleet import open_train_config, require_camera, save_train
+    from calib.config.schema import Covariance
     from calib.pitch import BOARDS, measure_pitch
 
     with reporting(json_):
@@ -262,20 +266,27 @@ def check_pitch(
         if size != cam.image_size_px:
             raise InputError(f"images are {size[0]}x{size[1]} but {train_config} was calibrated at "
                              f"{cam.image_size_px[0]}x{cam.image_size_px[1]}")
-        res = measure_pitch(views, cam, board, cy_std_px=cfg.std.cy if cfg.std else 0.0)
+        res = measure_pitch(views, cam, board,
+                            intrinsics_cov=cfg.covariance.parameter_covariance() if cfg.covariance else None)
         m = loaded.model.mounting
         within = abs(res.pitch_deg - m.nominal_pitch_deg) <= m.pitch_tolerance_deg
         if write:
             mount = dataclasses.replace(m, pitch_deg=round(res.pitch_deg, 5), roll_deg=round(res.roll_deg, 5),
                                         pitch_std_deg=round(res.pitch_std_deg, 5), roll_std_deg=round(res.roll_std_deg, 5),
-                                        method=board, measured_at=utc_now_iso(), intrinsics_id=cfg.intrinsics_id)
+                                        method=board, measured_at=utc_now_iso(), intrinsics_id=cfg.intrinsics_id,
+                                        covariance=Covariance.of(res.covariance) if res.covariance else None)
             save_train(loaded.path, dataclasses.replace(loaded.model, mounting=mount), command_line("calib"),
                        previous=loaded.model)
     out = {"ok": True, "pitch_deg": res.pitch_deg, "roll_deg": res.roll_deg, "pitch_std_deg": res.pitch_std_deg,
            "roll_std_deg": res.roll_std_deg, "views_used": res.views_used, "views_rejected": skipped + res.views_rejected,
            "nominal_pitch_deg": m.nominal_pitch_deg, "pitch_tolerance_deg": m.pitch_tolerance_deg,
            "within_tolerance": within, "horizon_row_px": res.horizon_row_px, "intrinsics_id": cfg.intrinsics_id,
-           "written": write}
+           "covariance": Covariance.of(res.covariance).as_dict() if res.covariance else None, "written": write}
+    if report is not None:
+        from calib.report import write_pitch_report
+
+        with reporting(json_):
+            out["report_files"] = [str(p) for p in write_pitch_report(res, report, out)]
     if json_:
         emit_json(out)
     else:
@@ -325,7 +336,9 @@ def check_telephoto(
         except ValueError as exc:
             raise InputError(f"{train_config}: {exc}") from None
         if plot is not None:
-            _plot_telephoto(res, cam, plot)
+            from calib.report import telephoto_picture
+
+            telephoto_picture(res, cam, plot)
     within = res.max_abs_error_m <= tol
     out = {"ok": True, "max_abs_rel_error": res.max_abs_rel_error, "p95_abs_rel_error": res.p95_abs_rel_error,
            "max_abs_error_m": res.max_abs_error_m, "worst_at": res.worst_at, "tolerance_m": tol,
@@ -341,23 +354,6 @@ def check_telephoto(
             + ("fine" if within else "TOO COARSE: range with exact geometry"))
     if not within:
         raise typer.Exit(3)
-
-
-def _plot_telephoto(res, cam, path: Path) -> None:
-    import cv2
-    import numpy as np
-
-    w, h = cam.image_size_px
-    img = np.zeros((h, w, 3), np.uint8)
-    scale = max(float(np.abs(res.rel_error).max()), 1e-6)
-    for (u, v), e in sorted(zip(res.q_centre_px, res.rel_error), key=lambda x: abs(x[1])):
-        x = abs(e) / scale
-        colour = (int(255 * (1 - x)), int(255 * (1 - abs(2 * x - 1))), int(255 * x))
-        cv2.circle(img, (int(u), int(v)), 3, colour, -1)
-    cv2.putText(img, f"|D approx - D| / D, max {scale:.2%} (red)", (20, 40), cv2.FONT_HERSHEY_SIMPLEX, 1.0,
-                (255, 255, 255), 2, cv2.LINE_AA)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(path), img)
 
 
 def main() -> None:

@@ -14,7 +14,7 @@ import cv2
 import calib
 from calib.captures import detect_views, gather_captures
 from calib.config.files import utc_now_iso
-from calib.config.schema import Camera, CameraStd
+from calib.config.schema import Camera, Covariance
 from calib.errors import InputError
 from calib.intrinsics import CalibrationResult, calibrate, coverage, solve, verdict
 
@@ -59,22 +59,21 @@ def run_intrinsics(inputs: list[str], target, *, model: str | None, f_init_px: f
 def camera_config(result: CalibrationResult, target_name: str) -> Camera:
     sol = result.solution
     cam = sol.camera
-    n = len(cam.dist)
-    dist_std = tuple(sol.std.get(k, 0.0) for k in ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")[:n])
     return Camera(image_size=tuple(cam.image_size_px), fx=cam.fx, fy=cam.fy, cx=cam.cx, cy=cam.cy, dist=cam.dist,
                   rms_px=round(sol.rms_px, 5), views=len(result.views_used), target=target_name,
                   calibrated_at=utc_now_iso(), tool_version=f"turnout-ranging {calib.__version__}",
-                  std=CameraStd(fx=sol.std.get("fx", 0.0), fy=sol.std.get("fy", 0.0), cx=sol.std.get("cx", 0.0),
-                                cy=sol.std.get("cy", 0.0), dist=dist_std))
+                  covariance=Covariance.of(sol.covariance))
 
 
 def intrinsics_report(result: CalibrationResult, camera: Camera, skipped: list) -> dict:
     ok, advice = verdict(result)
-    std = camera.std
+    cov = camera.covariance
     return {
         "camera": {"image_size": list(camera.image_size), "fx": camera.fx, "fy": camera.fy, "cx": camera.cx,
                    "cy": camera.cy, "dist": list(camera.dist)},
-        "std": {"fx": std.fx, "fy": std.fy, "cx": std.cx, "cy": std.cy, "dist": list(std.dist)},
+        "std": {"fx": cov.sigma("fx"), "fy": cov.sigma("fy"), "cx": cov.sigma("cx"), "cy": cov.sigma("cy"),
+                "dist": [cov.sigma(k) for k in ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")[:len(camera.dist)]]},
+        "covariance": cov.as_dict(),
         "intrinsics_id": camera.intrinsics_id,
         "model": result.solution.model,
         "model_scores_heldout_rms_px": result.model_scores,

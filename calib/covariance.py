@@ -1,10 +1,8 @@
-"""The calibration's full covariance: intrinsics from the corners' scatter, then pitch and roll with them.
+"""The calibration's full covariance: named parameters, intrinsics with pitch and roll.
 
-Intrinsics (what mrcal reports, and what OpenCV's ``calibrateCameraExtended`` reduces to
-standard deviations): the least-squares solution's covariance ``s^2 (J^T J)^-1`` over
-the free intrinsics and every view's pose, the poses eliminated by their Schur
-complement, ``s^2`` the residuals' variance. Only the parameters a distortion model
-leaves free are in it (a term held at zero has no uncertainty).
+The intrinsics' own comes from the corners' fit (``calib.intrinsics.intrinsics_covariance``);
+only the parameters a distortion model leaves free are in it (a term held at zero has no
+uncertainty).
 
 Pitch and roll are measured with those intrinsics, so they inherit their errors: the
 pitch absorbs most of an error of cy (the horizon row is what the plumb views fix).
@@ -21,11 +19,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
-__all__ = ["INTRINSIC_NAMES", "FREE_PARAMETERS", "ParameterCovariance", "intrinsics_covariance",
-           "joint_with_mounting", "intrinsic_vector", "with_intrinsics"]
+__all__ = ["INTRINSIC_NAMES", "FREE_PARAMETERS", "ParameterCovariance", "joint_with_mounting", "intrinsic_vector",
+           "with_intrinsics", "projection_sigma_px"]
 
 #: every intrinsic parameter in OpenCV's order (fx fy cx cy, then the distortion coefficients)
 INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
@@ -87,37 +84,33 @@ def with_intrinsics(camera, names, values):
     return CameraModel(tuple(camera.image_size_px), allv["fx"], allv["fy"], allv["cx"], allv["cy"], dist)
 
 
-def intrinsics_covariance(views, rvecs, tvecs, camera, model: str) -> ParameterCovariance:
-    """Covariance of the free intrinsics of ``model`` from a solution's views and poses.
-
-    ``views``: ``calib.intrinsics.View`` (board points, pixels); ``rvecs``, ``tvecs`` their
-    solved poses; ``camera`` the solved ``CameraModel``.
-    """
-    names = FREE_PARAMETERS[model]
-    cols = [6 + INTRINSIC_NAMES.index(n) for n in names]
-    n_dist = 8 if model == "rational" else 5
-    dist = np.zeros(n_dist)
-    dist[:len(camera.dist)] = camera.dist[:n_dist]
-    p = len(names)
-    A = np.zeros((p, p))
-    sq, n_res = 0.0, 0
-    for v, r, t in zip(views, rvecs, tvecs):
-        q, J = cv2.projectPoints(np.asarray(v.p_board, np.float64), np.asarray(r, np.float64),
-                                 np.asarray(t, np.float64), camera.K, dist)
-        e = v.q_px - q.reshape(-1, 2)
-        sq += float((e**2).sum())
-        n_res += e.size
-        Ji, Jp = J[:, cols], J[:, :6]
-        C = Jp.T @ Jp
-        B = Ji.T @ Jp
-        A += Ji.T @ Ji - B @ np.linalg.solve(C, B.T)
-    dof = max(n_res - p - 6 * len(views), 1)
-    return ParameterCovariance(names, np.linalg.inv(A) * (sq / dof))
-
-
 def joint_with_mounting(intr: ParameterCovariance, mounting_cov: np.ndarray, G: np.ndarray) -> ParameterCovariance:
     """Intrinsics and (pitch, roll) in one covariance (module docstring); ``G`` (2, P) in radians per unit."""
     C = intr.matrix
     top = np.hstack([C, C @ G.T])
     bottom = np.hstack([G @ C, G @ C @ G.T + np.asarray(mounting_cov)])
     return ParameterCovariance(intr.names + ("pitch", "roll"), np.vstack([top, bottom]))
+
+
+def projection_sigma_px(camera, cov: ParameterCovariance, q_px: np.ndarray) -> np.ndarray:
+    """One sigma (px, along the worst direction) of where the ray seen at each pixel ``q_px`` (N, 2) lands,
+    the camera's intrinsics drawn from ``cov`` (its intrinsic parameters; pitch and roll ignored).
+
+    The ray is held fixed in the camera frame, so a principal point's uncertainty shows in full
+    (mrcal's default holds a point of the boards' frame instead, which a rotation can absorb).
+    Finite differences of one sigma per parameter, then ``J C J^T`` per pixel.
+    """
+    from calib.camera import project_points, unproject_points_z1
+
+    q = np.asarray(q_px, np.float64).reshape(-1, 2)
+    keep = [k for k, n in enumerate(cov.names) if n in INTRINSIC_NAMES and cov.std[k] > 0]
+    if not keep:
+        return np.zeros(len(q))
+    rays = unproject_points_z1(camera, q)
+    base = project_points(camera, rays)
+    value = intrinsic_vector(camera, [cov.names[k] for k in keep])
+    J = np.stack([(project_points(with_intrinsics(camera, (cov.names[k],), (value[i] + cov.std[k],)), rays) - base)
+                  / cov.std[k] for i, k in enumerate(keep)], axis=-1)  # (N, 2, P)
+    C = cov.matrix[np.ix_(keep, keep)]
+    S = np.einsum("nip,pq,njq->nij", J, C, J)
+    return np.sqrt(np.clip(np.linalg.eigvalsh(S)[:, -1], 0.0, None))

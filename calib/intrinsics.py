@@ -23,10 +23,10 @@ import cv2
 import numpy as np
 
 from calib.camera import CameraModel, project_points, unproject_points_z1
-from calib.covariance import ParameterCovariance, intrinsics_covariance
+from calib.covariance import FREE_PARAMETERS, INTRINSIC_NAMES, ParameterCovariance
 
 __all__ = ["View", "MODELS", "Solution", "CalibrationResult", "solve", "calibrate", "choose_model", "split_half",
-           "coverage", "verdict"]
+           "coverage", "verdict", "intrinsics_covariance", "blurred_views"]
 
 #: candidate distortion models, simplest first: (OpenCV flags, number of coefficients written)
 MODELS = {
@@ -61,6 +61,7 @@ class Solution:
     tvecs: list
     residuals: list  # per view (N, 2) observed - projected
     covariance: ParameterCovariance | None = None  # of the model's free intrinsics (with_std only)
+    observed_px: list = field(default_factory=list)  # per view (N, 2): the corners the residuals belong to
 
 
 @dataclass
@@ -116,7 +117,41 @@ def solve(views: list[View], image_size, model: str, f_init_px: float | None = N
         residuals.append(v.q_px - project_points(cam, v.p_board @ R.T + t.ravel()))
     view_rms = [float(np.sqrt((e**2).sum(axis=1).mean())) for e in residuals]
     cov = intrinsics_covariance(views, rvecs, tvecs, cam, model) if with_std else None
-    return Solution(cam, model, float(rms), std, view_rms, list(rvecs), list(tvecs), residuals, cov)
+    return Solution(cam, model, float(rms), std, view_rms, list(rvecs), list(tvecs), residuals, cov,
+                    [v.q_px for v in views])
+
+
+def intrinsics_covariance(views, rvecs, tvecs, camera, model: str) -> ParameterCovariance:
+    """Covariance of the free intrinsics of ``model`` from a solution's views and poses.
+
+    What mrcal reports, and what OpenCV's ``calibrateCameraExtended`` reduces to standard
+    deviations: the least-squares covariance ``s^2 (J^T J)^-1`` over the free intrinsics
+    and every view's pose, the poses eliminated by their Schur complement, ``s^2`` the
+    residuals' variance.
+
+    ``views``: ``calib.intrinsics.View`` (board points, pixels); ``rvecs``, ``tvecs`` their
+    solved poses; ``camera`` the solved ``CameraModel``.
+    """
+    names = FREE_PARAMETERS[model]
+    cols = [6 + INTRINSIC_NAMES.index(n) for n in names]
+    n_dist = 8 if model == "rational" else 5
+    dist = np.zeros(n_dist)
+    dist[:len(camera.dist)] = camera.dist[:n_dist]
+    p = len(names)
+    A = np.zeros((p, p))
+    sq, n_res = 0.0, 0
+    for v, r, t in zip(views, rvecs, tvecs):
+        q, J = cv2.projectPoints(np.asarray(v.p_board, np.float64), np.asarray(r, np.float64),
+                                 np.asarray(t, np.float64), camera.K, dist)
+        e = v.q_px - q.reshape(-1, 2)
+        sq += float((e**2).sum())
+        n_res += e.size
+        Ji, Jp = J[:, cols], J[:, :6]
+        C = Jp.T @ Jp
+        B = Ji.T @ Jp
+        A += Ji.T @ Ji - B @ np.linalg.solve(C, B.T)
+    dof = max(n_res - p - 6 * len(views), 1)
+    return ParameterCovariance(names, np.linalg.inv(A) * (sq / dof))
 
 
 def _fit_K_dist(views: list[View], image_size, model: str, f_init) -> tuple[np.ndarray, np.ndarray]:

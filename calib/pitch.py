@@ -7,9 +7,11 @@ downward vertical in camera coordinates (docs/conventions.md)::
     g_cam = (cos(pitch) sin(roll), cos(pitch) cos(roll), sin(pitch))
 
 so ``pitch = asin(g_z)`` and ``roll = atan2(g_x, g_y)``. The views' values are
-combined robustly (median, outliers beyond 4 robust sigmas dropped), and the
-reported standard deviation adds the principal point's uncertainty: a pitch
-is only as good as the cy it was measured with.
+combined robustly (median, outliers beyond 4 robust sigmas dropped), then solved
+jointly. Given the intrinsics' covariance, the measurement is repeated with each
+intrinsic moved by its sigma, and the result carries the joint covariance of the
+intrinsics with pitch and roll (``calib.covariance.joint_with_mounting``): a pitch is
+only as good as the cy it was measured with, and its error follows cy's.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import cv2
 import numpy as np
 
 from calib.camera import CameraModel
+from calib.covariance import ParameterCovariance, intrinsic_vector, joint_with_mounting, with_intrinsics
 from calib.intrinsics import View
 
 __all__ = ["PitchResult", "measure_pitch", "gravity_from_pose", "BOARDS"]
@@ -37,6 +40,7 @@ class PitchResult:
     views_rejected: list
     per_view: list  # [{"view", "pitch_deg", "roll_deg"}]
     horizon_row_px: float  # row of the horizon at the principal point's column
+    covariance: ParameterCovariance | None = None  # intrinsics with pitch and roll (radians), when given theirs
 
 
 def gravity_from_pose(R_cam_board: np.ndarray, board: str) -> np.ndarray:
@@ -67,13 +71,16 @@ def _pose_ippe(v: View, camera: CameraModel):
     return cv2.Rodrigues(r)[0], t.ravel()
 
 
-def measure_pitch(views: list[View], camera: CameraModel, board: str, cy_std_px: float = 0.0) -> PitchResult:
+def measure_pitch(views: list[View], camera: CameraModel, board: str,
+                  intrinsics_cov: ParameterCovariance | None = None) -> PitchResult:
     """Pitch and roll solved jointly over all views, each board constrained plumb (or level).
 
     Every view's board may turn about the vertical (its yaw) and sit anywhere,
     but its y axis (plumb) or its normal (level) is gravity: 2 + 4 per view
     unknowns, not 6 per view, which matters with a telephoto lens, where one
     board's tilt is poorly seen. Views far from the others are dropped first.
+    ``intrinsics_cov``: the intrinsics' covariance; the result's sigmas and
+    ``covariance`` then hold what their errors do to pitch and roll.
     """
     from scipy.optimize import least_squares
 
@@ -115,28 +122,41 @@ def measure_pitch(views: list[View], camera: CameraModel, board: str, cy_std_px:
         bases.append(base)
         x0 += [np.arctan2(Rl[0, 2], Rl[2, 2]), *t]
 
-    def residuals(x):
-        R_lc = R_level_cam(x[0], x[1])
-        out = []
-        for k, i in enumerate(used):
-            psi, t = x[2 + 4 * k], x[3 + 4 * k: 6 + 4 * k]
-            R_cb = R_lc.T @ _Ry(psi) @ bases[k]
-            v = rows[i][0]
-            out.append((project_points(camera, v.p_board @ R_cb.T + t) - v.q_px).ravel())
-        return np.concatenate(out)
+    def solve(cam: CameraModel, start):
+        def residuals(x):
+            R_lc = R_level_cam(x[0], x[1])
+            out = []
+            for k, i in enumerate(used):
+                psi, t = x[2 + 4 * k], x[3 + 4 * k: 6 + 4 * k]
+                R_cb = R_lc.T @ _Ry(psi) @ bases[k]
+                v = rows[i][0]
+                out.append((project_points(cam, v.p_board @ R_cb.T + t) - v.q_px).ravel())
+            return np.concatenate(out)
 
-    sol = least_squares(residuals, np.array(x0), method="lm", x_scale="jac")
+        return least_squares(residuals, np.array(start), method="lm", x_scale="jac")
+
+    sol = solve(camera, x0)
     J = sol.jac
     dof = max(len(sol.fun) - len(sol.x), 1)
     s2 = float(sol.fun @ sol.fun / dof)
-    cov = np.linalg.pinv(J.T @ J) * s2
+    mount_cov = (np.linalg.pinv(J.T @ J) * s2)[:2, :2]  # pitch and roll with the intrinsics held
+    joint = None
+    if intrinsics_cov is not None:
+        # d(pitch, roll) / d(each intrinsic): the measurement repeated with it moved by its sigma
+        G = np.zeros((2, len(intrinsics_cov.names)))
+        value = intrinsic_vector(camera, intrinsics_cov.names)
+        for k, (name, sd) in enumerate(zip(intrinsics_cov.names, intrinsics_cov.std)):
+            if sd > 0:
+                moved = solve(with_intrinsics(camera, (name,), (value[k] + sd,)), sol.x)
+                G[:, k] = (moved.x[:2] - sol.x[:2]) / sd
+        joint = joint_with_mounting(intrinsics_cov, mount_cov, G)
+        mount_cov = joint.matrix[-2:, -2:]
     pitch, roll = float(np.degrees(sol.x[0])), float(np.degrees(sol.x[1]))
-    # the principal point trades against the rotation: its uncertainty is the pitch's too
-    pitch_std = float(np.hypot(np.degrees(np.sqrt(cov[0, 0])), np.degrees(cy_std_px / camera.fy)))
-    roll_std = float(np.degrees(np.sqrt(cov[1, 1])))
+    pitch_std = float(np.degrees(np.sqrt(mount_cov[0, 0])))
+    roll_std = float(np.degrees(np.sqrt(mount_cov[1, 1])))
     horizon = camera.cy - camera.fy * np.tan(sol.x[0])
     return PitchResult(pitch, roll, pitch_std, roll_std, [rows[i][0].name for i in used],
                        unsolved + [{"view": rows[i][0].name,
                                     "reason": f"alone it gives pitch {pitch0[i]:.2f} / roll {roll0[i]:.2f} deg, "
                                               "far from the other views"} for i in range(len(rows)) if not keep[i]],
-                       [{"view": r[0].name, "pitch_deg": r[1], "roll_deg": r[2]} for r in rows], float(horizon))
+                       [{"view": r[0].name, "pitch_deg": r[1], "roll_deg": r[2]} for r in rows], float(horizon), joint)

@@ -34,6 +34,7 @@ from calib.camera import (
     project_points,
     undistort_points_px,
 )
+from calib.covariance import INTRINSIC_NAMES, ParameterCovariance
 from calib.level import R_level_cam, depression_tan
 from calib.linefit import FitFailure, LineFit, fit_line_robust, fit_line_tls
 from calib.ranging import range_from_depression_tans, vertical_vanishing_point_h
@@ -64,8 +65,27 @@ class Calibration:
     fx_std_px: float = 0.0
     pitch_std_rad: float = 0.0
     roll_std_rad: float = 0.0
-    fy_std_px: float = 0.0  # 0: as fx's
+    fy_std_px: float = 0.0  # 0: as fx's, and moving with it
     dist_std: tuple[float, ...] = ()  # one per distortion coefficient
+    #: the whole calibration's covariance (``INTRINSIC_NAMES`` and "pitch", "roll" in radians); when given,
+    #: it is used in place of the sigmas above
+    covariance: ParameterCovariance | None = None
+
+    def parameter_covariance(self) -> ParameterCovariance:
+        """The calibration's covariance: ``covariance``, or the sigmas above (fx and fy moving together,
+        the rest independent)."""
+        if self.covariance is not None:
+            return self.covariance
+        names = ["fx", "fy", *INTRINSIC_NAMES[4:4 + len(self.dist_std)], "pitch", "roll"]
+        std = np.array([self.fx_std_px, self.fy_std_px or self.fx_std_px, *self.dist_std, self.pitch_std_rad,
+                        self.roll_std_rad], np.float64)
+        corr = np.eye(len(names))
+        corr[0, 1] = corr[1, 0] = 1.0
+        return ParameterCovariance.from_std_correlation(names, std, corr)
+
+    def sigma(self, name: str) -> float:
+        """One parameter's sigma (radians for "pitch", "roll"), 0 when not known."""
+        return self.parameter_covariance().sigma(name)
 
 
 @dataclass(frozen=True)
@@ -506,39 +526,42 @@ def _ranges(cal, lines: BandLines, top_ideal, mid_ideal, height_m, pitch, roll, 
     return distance_to_line(side.point, side.direction, az)[:, None] * az, side, bot_ideal
 
 
-def _intrinsics_rel_changes(cal: Calibration, q_px: np.ndarray, q_ideal_px: np.ndarray, height_m: float) -> np.ndarray:
-    """Relative range change (M, N) of each column's edge pair under each independent intrinsic one-sigma move.
+def _intrinsic_shift(cam: CameraModel, name: str, sd: float, xd: np.ndarray, xu: np.ndarray) -> np.ndarray:
+    """Change of the normalized distorted point ``xd`` (2N, 2) that the ideal point ``xu`` must still map
+    to when intrinsic ``name`` moves by ``sd``."""
+    if name == "fx":
+        return xd * [cam.fx / (cam.fx + sd) - 1.0, 0.0]
+    if name == "fy":
+        return xd * [0.0, cam.fy / (cam.fy + sd) - 1.0]
+    if name == "cx":
+        return np.broadcast_to([-sd / cam.fx, 0.0], xd.shape)
+    if name == "cy":
+        return np.broadcast_to([0.0, -sd / cam.fy], xd.shape)
+    dist = list(cam.dist)
+    dist[INTRINSIC_NAMES.index(name) - 4] += sd
+    return distort_normalized(cam.dist, xu) - distort_normalized(dist, xu)
+
+
+def _intrinsics_rel_changes(cal: Calibration, q_px: np.ndarray, q_ideal_px: np.ndarray, height_m: float,
+                            moves: list[tuple[str, float]]) -> np.ndarray:
+    """Relative range change (M, N) of each column's edge pair under each intrinsic move ``(name, sd)``.
 
     ``q_px (2N, 2)``: each column's top then bottom edge point (distorted
-    pixels), ``q_ideal_px`` the same undistorted. Moves: the focal lengths
-    together (they are correlated near 1), then each distortion coefficient.
-    The pair's range is taken as if vertically aligned (a sensitivity). The
-    moved points are the undistorted ones moved to first order: by the
-    distortion Jacobian's inverse applied to the change of the normalized
-    distorted point (focal lengths) or of the distortion at the ideal point
-    (a coefficient); second-order terms are below 1e-3 of the change.
-    ``(0, N)`` when the calibration has no intrinsics sigmas.
+    pixels), ``q_ideal_px`` the same undistorted. The pair's range is taken as
+    if vertically aligned (a sensitivity). The moved points are the undistorted
+    ones moved to first order: by the distortion Jacobian's inverse applied to
+    the change of the normalized distorted point (``_intrinsic_shift``);
+    second-order terms are below 1e-3 of the change. ``(0, N)`` without moves.
     """
     cam = cal.camera
+    n = len(q_px) // 2
+    if not moves:
+        return np.zeros((0, n))
     xd = np.stack([(q_px[:, 0] - cam.cx) / cam.fx, (q_px[:, 1] - cam.cy) / cam.fy], -1)
     xu = np.stack([(q_ideal_px[:, 0] - cam.cx) / cam.fx, (q_ideal_px[:, 1] - cam.cy) / cam.fy], -1)
-    shifts = []  # change of the distorted point the ideal one must still map to, per move
-    if cal.fx_std_px > 0 or cal.fy_std_px > 0:
-        fy_std = cal.fy_std_px or cal.fx_std_px
-        shifts.append(xd * [cam.fx / (cam.fx + cal.fx_std_px) - 1.0, cam.fy / (cam.fy + fy_std) - 1.0])
-    if any(sd > 0 for sd in cal.dist_std[:len(cam.dist)]):
-        d0 = distort_normalized(cam.dist, xu)
-        for i, sd in enumerate(cal.dist_std[:len(cam.dist)]):
-            if sd > 0:
-                dist = list(cam.dist)
-                dist[i] += sd
-                shifts.append(d0 - distort_normalized(dist, xu))
-    n = len(q_px) // 2
-    if not shifts:
-        return np.zeros((0, n))
     J = distortion_jacobian(cam.dist, xu)
     det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
-    S = np.stack(shifts)  # (M, 2N, 2)
+    S = np.stack([_intrinsic_shift(cam, name, sd, xd, xu) for name, sd in moves])  # (M, 2N, 2)
     dxu = np.stack([J[:, 1, 1] * S[..., 0] - J[:, 0, 1] * S[..., 1], J[:, 0, 0] * S[..., 1] - J[:, 1, 0] * S[..., 0]], -1) / det[:, None]
     X = np.concatenate([xu[None], xu[None] + dxu])  # (M + 1, 2N, 2): the camera as calibrated, then moved
     R = R_level_cam(cal.pitch_rad, cal.roll_rad)
@@ -560,14 +583,50 @@ def _row_sigma(line: LineFit, n: int, sigma_px: float, spread_px: float, q_ideal
 EDGE_SYSTEMATIC_PX = 0.005
 
 
+def calibration_range_var(cal: Calibration, lines: BandLines, q_px: np.ndarray, q_ideal_px: np.ndarray,
+                          top_ideal: np.ndarray, mid_ideal: np.ndarray, height_m: float, side: LineFit,
+                          rng: np.ndarray) -> np.ndarray:
+    """Each column's range variance from the calibration's covariance, correlations included.
+
+    One-sigma moves: pitch and roll by the whole computation repeated (the side line
+    refitted on the same inliers), each intrinsic by the relative change of the column's
+    edge pair (``_intrinsics_rel_changes``); then ``d^T C d`` with ``C`` the correlation
+    matrix: the pitch measured with these intrinsics follows cy's error, and the two cancel
+    in a range far better than either sigma alone says.
+    """
+    cov = cal.parameter_covariance()
+    std, corr = cov.std, cov.correlation
+    rows, keep = [], []
+    n_dist = len(cal.camera.dist)
+    moves = [(k, name, float(std[k])) for k, name in enumerate(cov.names) if std[k] > 0 and name in INTRINSIC_NAMES
+             and (INTRINSIC_NAMES.index(name) < 4 or INTRINSIC_NAMES.index(name) - 4 < n_dist)]
+    for rel in _intrinsics_rel_changes(cal, q_px, q_ideal_px, height_m, [(name, sd) for _, name, sd in moves]):
+        rows.append(rng * rel)
+    keep += [k for k, _, _ in moves]
+    for name in ("pitch", "roll"):
+        sd = cov.sigma(name)
+        if sd > 0:
+            pitch = cal.pitch_rad + (sd if name == "pitch" else 0.0)
+            roll = cal.roll_rad + (sd if name == "roll" else 0.0)
+            q, _, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, pitch, roll, side.inliers)
+            if q is not None:
+                rows.append(np.hypot(q[:, 0], q[:, 1]) - rng)
+                keep.append(cov.names.index(name))
+    if not rows:
+        return np.zeros_like(rng)
+    D = np.stack(rows)
+    C = corr[np.ix_(keep, keep)]
+    return np.einsum("kn,kl,ln->n", D, C, D)
+
+
 def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: float, *,
                 with_sigma: bool = True) -> BandRanges | FitFailure:
     """Samples at distorted columns ``u_px (N,)`` of a band whose edge lines are ``lines``.
 
     ``range_sigma_m`` combines the edge lines' fit uncertainty at each column
-    (relative: the band height's) with the calibration's focal length, pitch
-    and roll (propagated by finite differences); NaN with ``with_sigma=False``
-    (a first look at the band, faster).
+    (relative: the band height's) with the calibration's covariance
+    (``calibration_range_var``); NaN with ``with_sigma=False`` (a first look at
+    the band, faster).
     """
     u_px = np.asarray(u_px, np.float64)
     v_top = line_rows_at_columns(cal, lines.top, u_px)
@@ -599,16 +658,7 @@ def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: 
         s_bot = _row_sigma(lines.bottom, lines.n_bottom, lines.sigma_bottom_px, lines.spread_bottom_px, top_ideal)
         s_h = np.hypot(s_top, s_bot)
     var = (rng * np.hypot(s_h, np.sqrt(2.0) * EDGE_SYSTEMATIC_PX) / h_ideal) ** 2
-    # calibration: the same computation with pitch and roll moved by their sigmas
-    for sigma, pitch, roll in ((cal.pitch_std_rad, cal.pitch_rad + cal.pitch_std_rad, cal.roll_rad),
-                               (cal.roll_std_rad, cal.pitch_rad, cal.roll_rad + cal.roll_std_rad)):
-        if sigma > 0:
-            q, _, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, pitch, roll, side.inliers)
-            if q is not None:
-                var += (np.hypot(q[:, 0], q[:, 1]) - rng) ** 2
-    # ... and the intrinsics: the relative change of the band's range from its edge rows on each column
-    for rel in _intrinsics_rel_changes(cal, rows[:2 * n], ideal[:2 * n], height_m):
-        var += (rng * rel) ** 2
+    var += calibration_range_var(cal, lines, rows[:2 * n], ideal[:2 * n], top_ideal, mid_ideal, height_m, side, rng)
     good = np.isfinite(rng) & np.isfinite(var)
     return BandRanges(u=u_px[good], v_top=v_top[good], v_bottom=v_bot[good], range_m=rng[good],
                       range_sigma_m=np.sqrt(var[good]), p_xz_m=p[good], side=side)

@@ -673,7 +673,8 @@ class Estimator:
         image; ``estimator.corners``). Each edge point is moved back along
         the vertical by the predicted pull, then the lines are refitted (a
         point the model gets wrong stays an outlier). The sigma is relative
-        (of the range). Needs the stock's window width, pitch and corner
+        (of the range): the blur's, the windows' phase's, the corner radius's
+        (its tolerance) and the model's own share. Needs the stock's window width, pitch and corner
         radius; without them the lines are returned unchanged.
         """
         H = stock.window_height_m
@@ -689,8 +690,8 @@ class Estimator:
             return lines, 0.0
         phase = window_phase_m(at(cols, s_m), np.interp(cols, edges.u, edges.level), layout)
 
-        def pull_m(c, blur, ph):  # predicted pull (metres) of edge points at columns c; 0 where none
-            k = edge_cut_m(at(c, s_m), at(c, m_per_px), at(c, px_per_m), blur, layout, ph)
+        def pull_m(c, blur, ph, lay=layout):  # predicted pull (metres) of edge points at columns c; 0 where none
+            k = edge_cut_m(at(c, s_m), at(c, m_per_px), at(c, px_per_m), blur, lay, ph)
             return np.where(np.isfinite(k), k, 0.0)
 
         # both edges in one pass: the top edge's points move up, the bottom edge's down
@@ -722,11 +723,14 @@ class Estimator:
         mean2 = lambda a: float(np.mean(a[:nt]) + np.mean(a[nt:]))  # top edge's mean + bottom edge's
         d_blur = mean2(moved_pulls[:len(c)]) - mean2(base)
         d_phase = mean2(moved_pulls[len(c):]) - mean2(base)
+        # ... and when the corners' radius is off by its sigma (the stock's tolerance of it)
+        rounder = WindowLayout(layout.width_m, layout.pitch_m, layout.corner_radius_m + stock.sigma_m("window_corner_radius"))
+        d_radius = mean2(pull_m(c, blur, phase, rounder)) - mean2(base)
         # what the model itself may get wrong: a share of the pull most kept points have (where the
         # windows are narrow in the image, every column's; where they are wide, the few corner columns
         # the fits kept hardly move the lines)
         model = CORNER_MODEL_REL_SIGMA * float(np.median(base[:nt]) + np.median(base[nt:]))
-        return refit, float(np.sqrt(d_blur**2 + d_phase**2 + model**2)) / H
+        return refit, float(np.sqrt(d_blur**2 + d_phase**2 + d_radius**2 + model**2)) / H
 
     def _ranged(self, inst, u, keep, runs, occluded, lines, edges, H_img, may_split=False):
         s = self.settings
@@ -758,7 +762,9 @@ class Estimator:
         if inside.sum() < 2:
             return None
         rng = unit.range_m[inside] * height
-        sig = np.hypot(unit.range_sigma_m[inside] * height, rng * corner_rel_sigma)
+        # the stock's own uncertainty: its window height scales every range of the band
+        stock_rel_sigma = np.hypot(corner_rel_sigma, stock.sigma_m("window_height") / height)
+        sig = np.hypot(unit.range_sigma_m[inside] * height, rng * stock_rel_sigma)
         p = unit.p_xz_m[inside] * height
         ut, vt, vb = unit.u[inside], unit.v_top[inside], unit.v_bottom[inside]
         side = LineFit(unit.side.point * height, unit.side.direction, unit.side.rms * height, unit.side.inliers)

@@ -291,7 +291,7 @@ def height_rejection(u, v_top, v_bottom, range_m, rel_sigma: float, stock: Stock
         r, below = float(np.median(rng)), float(np.median(cam_h - h))  # range, and how far the edge lies below the camera
         # the range's sigma moves the edge's depth below the camera with it; the pitch's sigmas (the
         # measurement's, and the body's on its suspension in service) tilt the ray
-        pitch = np.hypot(cal.pitch_std_rad, limits.pitch_in_service_std_rad)
+        pitch = np.hypot(cal.sigma("pitch"), limits.pitch_in_service_std_rad)
         sigma = float(np.sqrt((below * rel) ** 2 + limits.camera_height_std_m**2 + (r * pitch) ** 2))
         off = float(np.median(h)) - nominal
         allowed = tol + HEIGHT_SIGMAS * sigma

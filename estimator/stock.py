@@ -11,7 +11,7 @@ window height need no decision: the range is the same.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -56,10 +56,24 @@ class StockCandidate:
     def of(cls, stock_id: str, geometry) -> StockCandidate:
         """The candidate from any object with the catalogue's window fields (a ``RollingStock``, a rendered train).
 
-        A field the object lacks (a rendered train has no tolerances) takes its default here.
+        A field the object lacks (a rendered train has no tolerances) takes its default here. A
+        catalogue entry's tolerances are the ones ranging allows (``RollingStock.tolerance_m``: at least
+        the documented floor for a figure whose source is only "typical").
         """
-        return cls(stock_id, **{f.name: getattr(geometry, f.name) for f in fields(cls)
-                                if f.name != "stock_id" and hasattr(geometry, f.name)})
+        values = {f.name: getattr(geometry, f.name) for f in fields(cls) if f.name != "stock_id" and hasattr(geometry, f.name)}
+        if hasattr(geometry, "tolerance_m"):
+            values.update({k: geometry.tolerance_m(k[:-len("_tol_m")]) for k in values if k.endswith("_tol_m")})
+        return cls(stock_id, **values)
+
+    @classmethod
+    def exact(cls, stock_id: str, geometry) -> StockCandidate:
+        """The candidate of cars built exactly to ``geometry``'s figures (a rendered train): no tolerance
+        of the figures a range scales with (window height, corner radius); the others as ``of`` gives."""
+        return replace(cls.of(stock_id, geometry), window_height_tol_m=0.0, window_corner_radius_tol_m=0.0)
+
+    def sigma_m(self, figure: str) -> float:
+        """One sigma of a figure (e.g. ``"window_height"``): its tolerance read as the bound of a uniform spread."""
+        return float(getattr(self, f"{figure}_tol_m")) / np.sqrt(3.0)
 
 
 @dataclass(frozen=True)

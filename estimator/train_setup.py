@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 from calib.config.files import load_line, read_config_text
 from calib.config.fleet import open_train_config, require_camera
+from calib.covariance import ParameterCovariance
 from calib.errors import InputError
 from calib.track_geometry import CameraOnTrack
 from estimator.bandgeometry import Calibration
@@ -43,10 +44,21 @@ def calibration_of(train, file: str) -> Calibration:
         raise InputError(f"{file}: mounting.intrinsics_id: the pitch was measured with other intrinsics "
                          f"({m.intrinsics_id}, now {c.intrinsics_id}); run `calib check-pitch --write` again")
     return Calibration(c.camera_model(), float(np.radians(m.pitch_deg)), float(np.radians(m.roll_deg or 0.0)),
-                       fx_std_px=c.std.fx if c.std else 0.0, fy_std_px=c.std.fy if c.std else 0.0,
-                       dist_std=tuple(c.std.dist) if c.std else (),
-                       pitch_std_rad=float(np.radians(m.pitch_std_deg or 0.0)),
-                       roll_std_rad=float(np.radians(m.roll_std_deg or 0.0)))
+                       covariance=calibration_covariance(c, m))
+
+
+def calibration_covariance(camera, mounting) -> ParameterCovariance:
+    """The covariance ranging uses: the mounting's joint one (intrinsics with the pitch measured with
+    them), else the camera's with the pitch and roll sigmas beside it, uncorrelated."""
+    if mounting.covariance is not None:
+        return mounting.covariance.parameter_covariance()
+    intr = camera.covariance.parameter_covariance() if camera.covariance else ParameterCovariance((), np.zeros((0, 0)))
+    n = len(intr.names)
+    matrix = np.zeros((n + 2, n + 2))
+    matrix[:n, :n] = intr.matrix
+    matrix[n, n] = np.radians(mounting.pitch_std_deg or 0.0) ** 2
+    matrix[n + 1, n + 1] = np.radians(mounting.roll_std_deg or 0.0) ** 2
+    return ParameterCovariance(intr.names + ("pitch", "roll"), matrix)
 
 
 def track_sides_of(line_path, at: str, mounting) -> tuple[TrackSides, dict]:

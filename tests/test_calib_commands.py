@@ -53,7 +53,7 @@ def test_intrinsics_recovers_truth_and_rejects_corrupt_views(sessions, train, fl
     assert set(bad) <= rejected, (bad, out["views_rejected"])
     assert out["rms_px"] < 0.1
     t = load_train(train).model
-    assert t.camera.fx == c["fx"] and t.camera.std.fx == s["fx"] and t.camera.target == "aprilgrid-6x6"
+    assert t.camera.fx == c["fx"] and t.camera.covariance.sigma("fx") == s["fx"] and t.camera.target == "aprilgrid-6x6"
     assert t.history and t.history[-1].camera is None  # the previous (uncalibrated) state is kept
     assert out["intrinsics_id"] == t.camera.intrinsics_id
 
@@ -71,6 +71,30 @@ def test_check_pitch_measures_and_writes(sessions, train):
     t = load_train(train).model
     assert t.mounting.pitch_deg == pytest.approx(out["pitch_deg"], abs=1e-4)
     assert t.mounting.intrinsics_id == t.camera.intrinsics_id and t.mounting.method == "plumb"
+    # the joint covariance: the camera's intrinsics and the pitch measured with them, cy and pitch correlated
+    cov = t.mounting.covariance
+    assert cov.parameters == t.camera.covariance.parameters + ("pitch_deg", "roll_deg")
+    assert cov.sigma("pitch_deg") == pytest.approx(out["pitch_std_deg"], rel=1e-4)
+    assert cov.std[:4] == pytest.approx(t.camera.covariance.std[:4], rel=1e-4)
+    p = cov.parameters
+    assert cov.correlation_matrix[p.index("cy"), p.index("pitch_deg")] > 0.5
+
+
+def test_check_pitch_adds_its_part_to_the_report(sessions, train, tmp_path):
+    root, _ = sessions
+    rep = tmp_path / "rep"
+    assert calib_cli("intrinsics", root / "intrinsics", "--target", APRIL, "--train-config", train, "--model", "k1k2",
+                     "--report", rep).exit_code == 0
+    r = calib_cli("check-pitch", root / "plumb", "--target", APRIL, "--train-config", train, "--board", "plumb",
+                  "--report", rep, "--json")
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert {"pitch.png", "pitch.json", "index.html"} <= {p.name for p in rep.iterdir()}
+    page = (rep / "index.html").read_text()
+    assert page.count('src="data:image/png;base64,') == 5 and "Verdict: within tolerance" in page
+    assert page.index("Intrinsics (") < page.index("Pitch and roll (")  # both parts, in order
+    assert f"{out['pitch_deg']:.4f} +- {out['pitch_std_deg']:.4f} deg" in page
+    assert "correlation of cy with the pitch" in page
 
 
 def test_check_pitch_out_of_tolerance_exits_3_and_still_records(sessions, train, fleet):
@@ -192,7 +216,13 @@ def test_intrinsics_report_export_and_video_input(sessions, tmp_path):
     assert r.exit_code == 0, r.stderr
     out = json.loads(r.stdout)
     assert all(v.startswith(str(tmp_path / "s.avi") + "#") for v in out["views_used"])
-    assert {p.name for p in (tmp_path / "rep").iterdir()} == {"coverage.png", "residuals.png", "views.csv"}
+    rep = tmp_path / "rep"
+    assert {p.name for p in rep.iterdir()} == {"coverage.png", "residuals.png", "residual_distribution.png",
+                                               "uncertainty.png", "views.csv", "intrinsics.json", "index.html"}
+    page = (rep / "index.html").read_text()
+    assert page.count('src="data:image/png;base64,') == 4  # the pictures inside the page: nothing to fetch
+    assert "http" not in page.replace("<!DOCTYPE html>", "") and "Verdict:" in page
+    assert f"{out['camera']['fx']:.3f} +- {out['std']['fx']:.3f} px" in page
     assert (tmp_path / "camera_ros.yaml").exists() and (tmp_path / "camera_opencv.yaml").exists()
     assert "fx:" in (tmp_path / "cam.yaml").read_text()
 

@@ -22,7 +22,7 @@ from sim.turnout import render_scene
 
 RIG = default_rig(8.0)
 GEOM = TrainGeometry(window_height_m=0.793)
-STOCK = (StockCandidate.of("s", GEOM),)
+STOCK = (StockCandidate.exact("s", GEOM),)  # the renderer builds its cars exactly
 CAL = Calibration(RIG.camera, RIG.pitch_rad, RIG.roll_rad)
 DARK = Lighting(ambient=0.0005, wall_lamps=False, own_headlights=False)
 

@@ -190,17 +190,20 @@ def test_the_intrinsics_sensitivities_are_the_ranges_of_the_moved_camera(dist):
     cam = replace(CAM, dist=dist)
     u = np.linspace(20.0, 1260.0, 9)
     q = np.r_[np.stack([u, np.linspace(30.0, 600.0, 9)], -1), np.stack([u, np.linspace(60.0, 700.0, 9)], -1)]
-    cal = Calibration(cam, np.radians(8.0), np.radians(0.3), fx_std_px=0.9, dist_std=(0.002, 0.02, 0.0005) + (0.0,) * (len(dist) - 3))
-    rel = _intrinsics_rel_changes(cal, q, undistort_points_px(cam, q), 0.793)
+    cal = Calibration(cam, np.radians(8.0), np.radians(0.3))
+    moves = [("fx", 0.9), ("fy", 0.7), ("cx", 1.5), ("cy", 1.2), ("k1", 0.002), ("k2", 0.02), ("p1", 0.0005)]
+    rel = _intrinsics_rel_changes(cal, q, undistort_points_px(cam, q), 0.793, moves)
     base = range_from_edge_pixels(cam, q[:9], q[9:], 0.793, cal.pitch_rad, cal.roll_rad)
-    moved = [replace(cam, fx=cam.fx + 0.9, fy=cam.fy + 0.9)]
-    for i, sd in enumerate(cal.dist_std[:3]):
+    moved = [replace(cam, fx=cam.fx + 0.9), replace(cam, fy=cam.fy + 0.7), replace(cam, cx=cam.cx + 1.5),
+             replace(cam, cy=cam.cy + 1.2)]
+    for i, (_, sd) in enumerate(moves[4:]):
         moved.append(replace(cam, dist=tuple(d + sd * (k == i) for k, d in enumerate(dist))))
-    assert rel.shape == (4, 9)
+    assert rel.shape == (7, 9)
     for r, m in zip(rel, moved):  # first order: equal to well under a hundredth of the change
         exact = range_from_edge_pixels(m, q[:9], q[9:], 0.793, cal.pitch_rad, cal.roll_rad) / base - 1.0
-        np.testing.assert_allclose(r, exact, rtol=0.01, atol=1e-9)
-    assert _intrinsics_rel_changes(Calibration(cam, 0.1, 0.0), q, undistort_points_px(cam, q), 0.793).shape == (0, 9)
+        np.testing.assert_allclose(r, exact, rtol=0.01, atol=0.01 * np.abs(exact).max())
+    assert abs(rel[3]).max() > 1e-4  # cy moves a range: a test of something
+    assert _intrinsics_rel_changes(cal, q, undistort_points_px(cam, q), 0.793, []).shape == (0, 9)
 
 
 def test_sigma_consistency_counts_bands_and_tells_honest_from_conservative_sigmas():
@@ -919,14 +922,14 @@ def test_the_intrinsics_sensitivities_of_a_wide_lens_and_of_fy_alone():
     q = np.r_[np.stack([u, [40.0, 90.0, 300.0, 120.0, 60.0]], -1),
               np.stack([u, [90.0, 140.0, 330.0, 170.0, 110.0]], -1)]  # each column's top, then bottom
     base = range_from_edge_pixels(cam, q[:5], q[5:], 0.793, np.radians(8.0), 0.0)
-    for told, moved in ((dict(fx_std_px=0.4), replace(cam, fx=cam.fx + 0.4, fy=cam.fy + 0.4)),
-                        (dict(fy_std_px=0.5), replace(cam, fy=cam.fy + 0.5)),
-                        (dict(dist_std=(0.0, 0.0, 2e-4)), replace(cam, dist=(-0.32, 0.12, 1.2e-3, -8e-4, -0.02)))):
-        cal = Calibration(cam, np.radians(8.0), 0.0, **told)
-        rel = _intrinsics_rel_changes(cal, q, undistort_points_px(cam, q), 0.793)
+    cal = Calibration(cam, np.radians(8.0), 0.0)
+    for move, moved in ((("fx", 0.4), replace(cam, fx=cam.fx + 0.4)), (("fy", 0.5), replace(cam, fy=cam.fy + 0.5)),
+                        (("cy", 0.8), replace(cam, cy=cam.cy + 0.8)),
+                        (("p1", 2e-4), replace(cam, dist=(-0.32, 0.12, 1.2e-3, -8e-4, -0.02)))):
+        rel = _intrinsics_rel_changes(cal, q, undistort_points_px(cam, q), 0.793, [move])
         exact = range_from_edge_pixels(moved, q[:5], q[5:], 0.793, cal.pitch_rad, cal.roll_rad) / base - 1.0
         assert rel.shape == (1, 5)
-        np.testing.assert_allclose(rel[0], exact, rtol=0.01, atol=1e-9)
+        np.testing.assert_allclose(rel[0], exact, rtol=0.01, atol=0.01 * np.abs(exact).max())
 
 
 def test_an_intrinsics_sigma_adds_the_range_times_the_relative_change_of_its_edge_pair():

@@ -24,7 +24,7 @@ from sim.turnout import render_scene
 RIG = default_rig(8.0)
 GEOMETRY = TrainGeometry(window_height_m=0.793)
 CAL = Calibration(RIG.camera, RIG.pitch_rad, RIG.roll_rad)
-STOCK = (StockCandidate.of("mtr-m-train-twl", GEOMETRY),)
+STOCK = (StockCandidate.exact("mtr-m-train-twl", GEOMETRY),)  # the renderer builds its cars exactly
 
 
 def estimate(*args):
@@ -187,7 +187,7 @@ def test_the_summary_counts_rejected_bands_by_check_and_the_records_list_them(sc
     assert s["detections"] == 0 and s["rejected"] == 3 and s["rejected_by_check"] == {"height": 3}
     recs = [json.loads(x) for x in (tmp_path / "b.jsonl").read_text().splitlines()]
     rej = [b for rec in recs for b in rec["rejected"]]
-    assert len(rej) == 3 and all(b["check"] == "height" and "above the stock's 1.85 m" in b["reason"] for b in rej)
+    assert len(rej) == 3 and all(b["check"] == "height" and "1.50 m above the stock's" in b["reason"] for b in rej)
     assert all(len(b["polygon"]) >= 4 and b["range_m"] > 0 for b in rej)
 
 

@@ -14,7 +14,7 @@ from conftest import REPO
 
 PACKAGES = ("calib", "sim", "estimator")
 PURE_GEOMETRY = ("calib.shapes", "calib.camera", "calib.level", "calib.ranging", "calib.linefit", "calib.telephoto",
-                 "calib.track_geometry",
+                 "calib.track_geometry", "calib.covariance",
                  "estimator.bandgeometry", "estimator.stock")
 PURE_ALLOWED = {"numpy", "scipy", "__future__", "dataclasses", "math", "typing", "enum", "functools"}
 FORBIDDEN = {"calib": {"sim", "estimator"}, "sim": {"estimator"}, "estimator": {"sim"}}

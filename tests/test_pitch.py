@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from calib.camera import CameraModel, project_points
+from calib.covariance import ParameterCovariance
 from calib.intrinsics import View
 from calib.level import R_level_cam
 from calib.pitch import gravity_from_pose, measure_pitch
@@ -83,18 +84,24 @@ def test_a_board_hung_off_plumb_is_rejected_and_does_not_bias_the_pitch():
 
 
 def test_the_principal_points_uncertainty_enters_the_pitch_sigma():
-    """Second method: move cy by its sigma and watch the pitch move."""
+    """Second method: move cy by its sigma and watch the pitch move; the joint covariance says so."""
     views = _views(8.0, 0.35)
     s_cy = 2.0
-    base = measure_pitch(views, CAM, "plumb", cy_std_px=0.0)
-    with_cy = measure_pitch(views, CAM, "plumb", cy_std_px=s_cy)
+    base = measure_pitch(views, CAM, "plumb")
+    with_cy = measure_pitch(views, CAM, "plumb", intrinsics_cov=ParameterCovariance(("cy",), np.array([[s_cy**2]])))
     moved_cam = CameraModel(CAM.image_size_px, CAM.fx, CAM.fy, CAM.cx, CAM.cy + s_cy, CAM.dist)
     moved = measure_pitch(views, moved_cam, "plumb")
     d_pitch = moved.pitch_deg - base.pitch_deg  # what a cy off by one sigma does to the pitch
     assert abs(d_pitch) > 5 * base.pitch_std_deg  # the cy term dominates
     added = np.sqrt(with_cy.pitch_std_deg**2 - base.pitch_std_deg**2)
     assert added == pytest.approx(abs(d_pitch), rel=0.1)
-    assert with_cy.roll_std_deg == pytest.approx(base.roll_std_deg, rel=1e-9)
+    # the joint covariance: cy and the pitch move together (cy larger: the horizon row held, the pitch larger)
+    joint = with_cy.covariance
+    assert joint.names == ("cy", "pitch", "roll")
+    cov_cy_pitch = joint.matrix[0, 1]
+    assert cov_cy_pitch == pytest.approx(np.radians(d_pitch) * s_cy, rel=0.1)
+    assert joint.correlation[0, 1] > 0.95
+    assert with_cy.roll_std_deg == pytest.approx(base.roll_std_deg, rel=0.02)  # cy barely moves the roll
 
 
 def test_reported_sigmas_match_the_spread_over_sessions():
@@ -162,9 +169,11 @@ def test_each_views_own_pitch_and_roll_are_reported():
         assert p["pitch_deg"] == pytest.approx(8.0, abs=0.1) and p["roll_deg"] == pytest.approx(0.6, abs=0.1)
 
 
-def test_without_a_cy_sigma_the_pitch_sigma_is_the_fits_alone():
+def test_without_the_intrinsics_covariance_the_pitch_sigma_is_the_fits_alone():
     views = _views(8.0, 0.35)
-    assert measure_pitch(views, CAM, "plumb").pitch_std_deg == measure_pitch(views, CAM, "plumb", 0.0).pitch_std_deg
+    alone = measure_pitch(views, CAM, "plumb")
+    zero = measure_pitch(views, CAM, "plumb", intrinsics_cov=ParameterCovariance(("cy",), np.zeros((1, 1))))
+    assert alone.covariance is None and alone.pitch_std_deg == pytest.approx(zero.pitch_std_deg, rel=1e-12)
 
 
 def test_a_board_hung_upside_down_is_one_more_plumb_board():

@@ -3,6 +3,7 @@
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 
 from calib.config.errors import ConfigErrors
@@ -11,7 +12,7 @@ from calib.config.files import load_stock, load_target, load_train, parse_config
 from calib.config.schema import (
     MIGRATIONS,
     Camera,
-    CameraStd,
+    Covariance,
     CharucoTarget,
     CheckerboardTarget,
     Mounting,
@@ -26,9 +27,14 @@ from test_broken_configs import GOOD_STOCK, GOOD_TRAIN, replace_line
 def camera(**kw):
     base = dict(image_size=(1280, 720), fx=2950.0, fy=2951.0, cx=640.2, cy=355.1,
                 dist=(-0.1, 0.3, 1e-4, -2e-4, 0.0), rms_px=0.04, views=24,
-                std=CameraStd(fx=0.9, fy=0.9, cx=0.7, cy=1.1, dist=(0.01, 0.2, 1e-5, 1e-5, 1.0)))
+                covariance=Covariance(parameters=("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"),
+                                      std=(0.9, 0.9, 0.7, 1.1, 0.01, 0.2, 1e-5, 1e-5, 1.0)))
     base.update(kw)
     return Camera(**base)
+
+
+def covariance(**kw):
+    return Covariance(**kw)
 
 
 def train(**kw):
@@ -45,7 +51,7 @@ def test_models_validate_when_built_in_code():
     with pytest.raises(ModelInvalid, match=r"fx: must be > 0.0 px, got -1.0"):
         camera(fx=-1.0)
     with pytest.raises(ModelInvalid, match=r"dist: must have 0 or 4 or 5 or 8 or 12 items, got 3"):
-        camera(dist=(0.1, 0.2, 0.3), std=None)
+        camera(dist=(0.1, 0.2, 0.3), covariance=None)
     with pytest.raises(ModelInvalid, match=r"cx: must lie inside the image"):
         camera(cx=1500.0)
     with pytest.raises(ModelInvalid, match=r"image_size\[1\]: must be > 0"):
@@ -64,7 +70,7 @@ def test_models_validate_when_built_in_code():
 def test_ints_given_for_floats_become_floats():
     m = Mounting(nominal_pitch_deg=8)
     assert isinstance(m.nominal_pitch_deg, float)
-    assert camera(dist=(0, 0, 0, 0, 0), std=None).dist == (0.0,) * 5
+    assert camera(dist=(0, 0, 0, 0, 0), covariance=None).dist == (0.0,) * 5
 
 
 @pytest.mark.parametrize("model", [
@@ -138,22 +144,22 @@ def test_a_plain_kalibr_target_file_loads(tmp_path):
 
 def test_newer_schema_version_is_refused(tmp_path):
     p = tmp_path / "s.yaml"
-    p.write_text("schema_version: 4\nstock_id: s\nname: n\nwindow_height_m: 0.8\n")
-    with pytest.raises(Exception, match=r"s.yaml:1: schema_version: is 4, newer than this tool reads \(3\)"):
+    p.write_text("schema_version: 5\nstock_id: s\nname: n\nwindow_height_m: 0.8\n")
+    with pytest.raises(Exception, match=r"s.yaml:1: schema_version: is 5, newer than this tool reads \(4\)"):
         load_stock(p)
 
 
-def test_a_version_1_stock_and_train_load_as_version_3_with_the_new_fields_at_their_defaults(tmp_path):
+def test_a_version_1_stock_and_train_load_as_version_4_with_the_new_fields_at_their_defaults(tmp_path):
     p = tmp_path / "s.yaml"
     p.write_text("schema_version: 1\nstock_id: s\nname: \"n\"\nwindow_height_m: 0.8\n")
     st = load_stock(p).model
-    assert st.schema_version == 3 and st.body_width_m is None
+    assert st.schema_version == 4 and st.body_width_m is None and st.window_corner_radius_source == "typical"
     assert (st.window_height_tol_m, st.window_bottom_above_rail_tol_m, st.window_width_tol_m, st.window_pitch_tol_m,
             st.window_corner_radius_tol_m) == (0.01, 0.06, 0.02, 0.01, 0.02)
     t = tmp_path / "t.yaml"
     t.write_text("schema_version: 1\ntrain_id: t\nstock: s\ntarget_stocks: [s]\n")
     tr = load_train(t).model
-    assert tr.schema_version == 3 and tr.mounting.height_above_rail_std_m == 0.05 and tr.max_lateral_offset_m == 8.0
+    assert tr.schema_version == 4 and tr.mounting.covariance is None and tr.mounting.height_above_rail_std_m == 0.05 and tr.max_lateral_offset_m == 8.0
     m = tr.mounting
     assert (m.lateral_offset_m, m.lateral_offset_std_m, m.yaw_deg, m.yaw_std_deg) == (0.0, 0.03, 0.0, 0.2)
 
@@ -250,12 +256,25 @@ EDGES = {
                            "window_width_m", "must be > 0.1 and <= 3.0 m, got 0.1"),
     "windows per car >= 1": (stock, dict(windows_per_car=1), dict(windows_per_car=0),
                              "windows_per_car", "must be >= 1 and <= 40, got 0"),
-    "std.dist one per coefficient": (camera, dict(std=CameraStd(fx=0.9, fy=0.9, cx=0.7, cy=1.1, dist=(0.01,) * 5)),
-                                     dict(std=CameraStd(fx=0.9, fy=0.9, cx=0.7, cy=1.1, dist=(0.01,) * 4)),
-                                     "std.dist", "must have one entry per distortion coefficient (5), got 4"),
-    "std.dist against no dist": (camera, dict(dist=(), std=CameraStd(fx=0.9, fy=0.9, cx=0.7, cy=1.1)),
-                                 dict(dist=(), std=CameraStd(fx=0.9, fy=0.9, cx=0.7, cy=1.1, dist=(0.01,) * 4)),
-                                 "std.dist", "must have one entry per distortion coefficient (0), got 4"),
+    "covariance: one sigma per parameter": (
+        covariance, dict(parameters=("fx", "cy"), std=(0.9, 1.1)), dict(parameters=("fx", "cy"), std=(0.9,)),
+        "std", "must have one entry per parameter (2), got 1"),
+    "covariance: one correlation per pair": (
+        covariance, dict(parameters=("fx", "fy", "cy"), std=(1.0, 1.0, 1.0), correlation=(0.9, 0.1, 0.1)),
+        dict(parameters=("fx", "fy", "cy"), std=(1.0, 1.0, 1.0), correlation=(0.9, 0.1)),
+        "correlation", "must have 3 entries (3 parameters: those above the diagonal) or none, got 2"),
+    "covariance: a correlation matrix": (
+        covariance, dict(parameters=("fx", "fy", "cy"), std=(1.0, 1.0, 1.0), correlation=(0.9, 0.9, 0.62)),
+        dict(parameters=("fx", "fy", "cy"), std=(1.0, 1.0, 1.0), correlation=(0.9, 0.9, 0.6)),
+        "correlation", "is not a correlation matrix (not positive semi-definite): copy it whole or not at all"),
+    "covariance: a parameter once": (
+        covariance, dict(parameters=("fx", "fy"), std=(1.0, 1.0)), dict(parameters=("fx", "fx"), std=(1.0, 1.0)),
+        "parameters", "lists a parameter twice: ['fx', 'fx']"),
+    "camera covariance: its own distortion terms": (
+        camera, dict(dist=(-0.1, 0.3, 0.0, 0.0), covariance=Covariance(parameters=("fx", "p2"), std=(1.0, 1e-4))),
+        dict(dist=(-0.1, 0.3, 0.0, 0.0), covariance=Covariance(parameters=("fx", "k3"), std=(1.0, 1e-4))),
+        "covariance.parameters", "k3: not parameters of these intrinsics (4 distortion coefficients; pitch and roll "
+        "belong in mounting.covariance)"),
     "cx >= -0.5": (camera, dict(cx=-0.5), dict(cx=-0.5078125), "cx", "must lie inside the image (-0.5 to 1279.5 px), got -0.5078125"),
     "cx <= w - 0.5": (camera, dict(cx=1279.5), dict(cx=1279.5078125), "cx",
                       "must lie inside the image (-0.5 to 1279.5 px), got 1279.5078125"),
@@ -299,13 +318,25 @@ def test_a_corner_radius_is_checked_against_the_height_without_a_width():
 
 # ------------------------------------------ the same rules through `fleet validate` on files
 
-STD_BLOCK = "  std:\n    fx: 0.9\n    fy: 0.9\n    cx: 0.7\n    cy: 1.1\n    dist: [{}]\n"
+STD_BLOCK = "  std:\n    fx: 0.9\n    fy: 0.8\n    cx: 0.7\n    cy: 1.1\n    dist: [{}]\n"
 
 
 def _with_std(train_text, n):
-    """The example train with a camera.std block whose dist has ``n`` entries (its dist has 5)."""
+    """The example train at version 3 with a camera.std block whose dist has ``n`` entries (its dist has 5)."""
     at = train_text.index("  target:")
-    return train_text[:at] + STD_BLOCK.format(", ".join(["0.01"] * n)) + train_text[at:]
+    text = train_text[:at] + STD_BLOCK.format(", ".join(["0.01"] * n)) + train_text[at:]
+    return text.replace("schema_version: 4", "schema_version: 3")
+
+
+def test_a_version_3_std_block_becomes_an_uncorrelated_covariance(tmp_path):
+    from calib.config.files import load_train
+
+    path = tmp_path / "TWL-EXAMPLE-A.yaml"
+    path.write_text(_with_std(GOOD_TRAIN, 5))
+    cam = load_train(path).model.camera
+    assert cam.covariance.parameters == ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+    assert cam.covariance.std == (0.9, 0.8, 0.7, 1.1, 0.01, 0.01, 0.01, 0.01, 0.01)
+    np.testing.assert_array_equal(cam.covariance.correlation_matrix, np.eye(9))
 
 
 # name -> (file, valid text on the edge, text past it, field, message); the example stock's window is
@@ -324,8 +355,9 @@ FILE_EDGES = {
                                  replace_line(GOOD_STOCK, "window_pitch_m", "window_pitch_m: 1.2"),
                                  replace_line(GOOD_STOCK, "window_pitch_m", "window_pitch_m: 1.19"),
                                  "window_pitch_m", "must be at least window_width_m (1.2 m), got 1.19"),
-    "std.dist one per coefficient": ("trains/TWL-EXAMPLE-A.yaml", _with_std(GOOD_TRAIN, 5), _with_std(GOOD_TRAIN, 4),
-                                     "camera.std.dist", "must have one entry per distortion coefficient (5), got 4"),
+    "version 3 std beyond the distortion": ("trains/TWL-EXAMPLE-A.yaml", _with_std(GOOD_TRAIN, 5), _with_std(GOOD_TRAIN, 6),
+                                            "camera.covariance.parameters", "k4: not parameters of these intrinsics "
+                                            "(5 distortion coefficients; pitch and roll belong in mounting.covariance)"),
 }
 
 
@@ -344,7 +376,7 @@ def test_fleet_validate_refuses_a_file_past_the_edge_and_accepts_it_on_it(name, 
 
 
 def test_the_camera_block_is_the_geometrys_camera_field_by_field():
-    cam = camera(fx=2950.0, fy=2962.0, cx=652.3, cy=349.8, dist=(-0.1, 0.3, 1e-4, -2e-4, 0.01), std=None)
+    cam = camera(fx=2950.0, fy=2962.0, cx=652.3, cy=349.8, dist=(-0.1, 0.3, 1e-4, -2e-4, 0.01), covariance=None)
     m = cam.camera_model()
     assert (m.image_size_px, m.fx, m.fy, m.cx, m.cy, m.dist) == ((1280, 720), 2950.0, 2962.0, 652.3, 349.8,
                                                                   (-0.1, 0.3, 1e-4, -2e-4, 0.01))

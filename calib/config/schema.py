@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib.camera import DIST_LENGTHS, CameraModel
+from calib.covariance import INTRINSIC_NAMES, ParameterCovariance
 from calib.track_geometry import TrackPath, band_polygon, join_at, polygon_is_simple, wrap_angle
 from calib.config.fields import Model, spec_field
 
@@ -32,7 +33,10 @@ __all__ = [
     "ID_PATTERN",
     "WriteRecord",
     "RollingStock",
-    "CameraStd",
+    "Covariance",
+    "COVARIANCE_PARAMETERS",
+    "SOURCE_KINDS",
+    "TYPICAL_TOLERANCE_M",
     "Camera",
     "Mounting",
     "HistoryEntry",
@@ -54,7 +58,7 @@ __all__ = [
 
 #: Version of the file formats written by this code. Older files are migrated
 #: on load by the functions in ``MIGRATIONS``; newer ones are refused.
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 
 ID_PATTERN = r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}"
 _ID_HELP = "must be 1-64 letters, digits, '_', '-' or '.', starting with a letter or digit"
@@ -77,6 +81,12 @@ class WriteRecord(Model):
 
 
 # ------------------------------------------------------------ rolling stock
+
+SOURCE_KINDS = ("drawing", "measured", "typical")
+#: the least tolerance a figure whose source is "typical" (not the vehicle's drawing, not measured on it)
+#: is given: metro cars differ by this much from one builder's figure to another's
+TYPICAL_TOLERANCE_M = {"window_height": 0.03, "window_bottom_above_rail": 0.10, "window_width": 0.10,
+                       "window_pitch": 0.05, "window_corner_radius": 0.06}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -112,9 +122,29 @@ class RollingStock(Model):
     window_pitch_tol_m: float = spec_field("tolerance of window_pitch_m", default=0.01, unit="m", ge=0.0, le=0.5)
     window_corner_radius_tol_m: float = spec_field("tolerance of window_corner_radius_m", default=0.02, unit="m",
                                                    ge=0.0, le=0.2)
+    # where each toleranced figure comes from (version 4): a "typical" figure's tolerance is taken as at least
+    # TYPICAL_TOLERANCE_M's (docs/configuration.md, "Stock tolerances"), whatever the file states
+    window_height_source: str = spec_field("kind of source of window_height_m and its tolerance", default="typical",
+                                           choices=("drawing", "measured", "typical"))
+    window_bottom_above_rail_source: str = spec_field("kind of source of window_bottom_above_rail_m",
+                                                      default="typical", choices=("drawing", "measured", "typical"))
+    window_width_source: str = spec_field("kind of source of window_width_m", default="typical",
+                                          choices=("drawing", "measured", "typical"))
+    window_pitch_source: str = spec_field("kind of source of window_pitch_m", default="typical",
+                                          choices=("drawing", "measured", "typical"))
+    window_corner_radius_source: str = spec_field("kind of source of window_corner_radius_m", default="typical",
+                                                  choices=("drawing", "measured", "typical"))
     source: str | None = spec_field("where the figures come from (drawing, paper, measurement)", default=None)
     notes: str | None = spec_field("free text", default=None)
     last_write: WriteRecord | None = spec_field("written by the tools", default=None, managed=True)
+
+    def tolerance_m(self, figure: str) -> float:
+        """The tolerance ranging allows ``figure`` (e.g. ``"window_height"``): the file's, and for a figure
+        whose source is "typical" at least ``TYPICAL_TOLERANCE_M[figure]``."""
+        tol = float(getattr(self, f"{figure}_tol_m"))
+        if getattr(self, f"{figure}_source") == "typical":
+            tol = max(tol, TYPICAL_TOLERANCE_M[figure])
+        return tol
 
     def check(self):
         if (self.window_corner_radius_m is not None and self.window_width_m is not None
@@ -134,15 +164,71 @@ class RollingStock(Model):
 # ------------------------------------------------------------------ trains
 
 
-@dataclass(frozen=True, kw_only=True)
-class CameraStd(Model):
-    """One-sigma uncertainties of the intrinsics, as the calibration estimated them."""
+#: what a calibration's covariance may hold: the intrinsics (OpenCV's order) and the mounting's pitch and roll
+COVARIANCE_PARAMETERS = INTRINSIC_NAMES + ("pitch_deg", "roll_deg")
 
-    fx: float = spec_field("std dev of fx", unit="px", ge=0.0)
-    fy: float = spec_field("std dev of fy", unit="px", ge=0.0)
-    cx: float = spec_field("std dev of cx", unit="px", ge=0.0)
-    cy: float = spec_field("std dev of cy", unit="px", ge=0.0)
-    dist: tuple[float, ...] = spec_field("std dev of each distortion coefficient", default=(), ge=0.0)
+
+@dataclass(frozen=True, kw_only=True)
+class Covariance(Model):
+    """A calibration's uncertainty (version 4): one sigma per parameter and the correlations between them."""
+
+    parameters: tuple[str, ...] = spec_field(
+        "the parameters, in order: of fx fy cx cy k1 k2 p1 p2 k3 k4 k5 k6 those the distortion model left free, "
+        "and pitch_deg roll_deg where the pitch was measured with these intrinsics", choices=COVARIANCE_PARAMETERS,
+        min_items=1)
+    std: tuple[float, ...] = spec_field(
+        "one sigma of each parameter, in its unit (fx fy cx cy: px; distortion coefficients: none; pitch, roll: deg)",
+        ge=0.0)
+    correlation: tuple[float, ...] = spec_field(
+        "correlation coefficients above the diagonal, row by row: (1,2) (1,3) ... (1,P) (2,3) ... (P-1,P); "
+        "empty: uncorrelated", default=(), ge=-1.0, le=1.0)
+
+    def check(self):
+        n = len(self.parameters)
+        if len(set(self.parameters)) != n:
+            yield "parameters", f"lists a parameter twice: {list(self.parameters)}"
+            return
+        if len(self.std) != n:
+            yield "std", f"must have one entry per parameter ({n}), got {len(self.std)}"
+            return
+        if self.correlation and len(self.correlation) != n * (n - 1) // 2:
+            yield "correlation", (f"must have {n * (n - 1) // 2} entries ({n} parameters: those above the diagonal) "
+                                  f"or none, got {len(self.correlation)}")
+            return
+        if np.linalg.eigvalsh(self.correlation_matrix).min() < -1e-6:
+            yield "correlation", "is not a correlation matrix (not positive semi-definite): copy it whole or not at all"
+
+    @property
+    def correlation_matrix(self) -> np.ndarray:
+        n = len(self.parameters)
+        c = np.eye(n)
+        if self.correlation:
+            iu = np.triu_indices(n, 1)
+            c[iu] = self.correlation
+            c[(iu[1], iu[0])] = self.correlation
+        return c
+
+    def sigma(self, name: str) -> float:
+        return float(self.std[self.parameters.index(name)]) if name in self.parameters else 0.0
+
+    def as_dict(self) -> dict:
+        """As the commands' JSON reports it (the file's fields)."""
+        return {"parameters": list(self.parameters), "std": list(self.std), "correlation": list(self.correlation)}
+
+    def parameter_covariance(self) -> ParameterCovariance:
+        """As ``calib.covariance.ParameterCovariance``: pitch and roll named "pitch", "roll", in radians."""
+        names = tuple({"pitch_deg": "pitch", "roll_deg": "roll"}.get(p, p) for p in self.parameters)
+        std = [np.radians(v) if p.endswith("_deg") else v for p, v in zip(self.parameters, self.std)]
+        return ParameterCovariance.from_std_correlation(names, std, self.correlation_matrix)
+
+    @classmethod
+    def of(cls, cov: ParameterCovariance) -> "Covariance":
+        """From ``calib.covariance.ParameterCovariance`` (pitch, roll in radians), rounded for the file."""
+        params = tuple({"pitch": "pitch_deg", "roll": "roll_deg"}.get(p, p) for p in cov.names)
+        std = [float(np.degrees(v)) if p.endswith("_deg") else float(v) for p, v in zip(params, cov.std)]
+        corr = cov.correlation[np.triu_indices(len(params), 1)]
+        return cls(parameters=params, std=tuple(float(f"{v:.6g}") for v in std),
+                   correlation=tuple(round(float(v), 6) for v in corr))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -161,7 +247,8 @@ class Camera(Model):
     target: str | None = spec_field("calibration target (name in targets/ or a file)", default=None)
     calibrated_at: str | None = spec_field("UTC time of the calibration", default=None, timestamp=True)
     tool_version: str | None = spec_field("version of the tool that calibrated", default=None)
-    std: CameraStd | None = spec_field("per-parameter standard deviations", default=None)
+    covariance: Covariance | None = spec_field(
+        "the intrinsics' uncertainty as the calibration estimated it (version 4; replaces std)", default=None)
     response_gamma: float = spec_field(
         "tone curve of the camera's 8-bit output: linear intensity = (pixel / 255) ** response_gamma; "
         "1 for a linear camera (sub-pixel edges are located on linear intensity)", default=2.2, gt=0.3, le=4.0)
@@ -171,8 +258,13 @@ class Camera(Model):
         for name, v, size in (("cx", self.cx, w), ("cy", self.cy, h)):
             if not -0.5 <= v <= size - 0.5:
                 yield name, f"must lie inside the image (-0.5 to {size - 0.5} px), got {v}"
-        if self.std is not None and self.std.dist and len(self.std.dist) != len(self.dist):
-            yield "std.dist", f"must have one entry per distortion coefficient ({len(self.dist)}), got {len(self.std.dist)}"
+        if self.covariance is not None:
+            extra = [p for p in self.covariance.parameters
+                     if p.endswith("_deg") or (p in INTRINSIC_NAMES[4:] and INTRINSIC_NAMES.index(p) - 4 >= len(self.dist))]
+            if extra:
+                yield "covariance.parameters", (f"{', '.join(extra)}: not parameters of these intrinsics "
+                                                f"({len(self.dist)} distortion coefficients; pitch and roll belong "
+                                                "in mounting.covariance)")
 
     def camera_model(self) -> CameraModel:
         """These intrinsics as the geometry's ``calib.camera.CameraModel``."""
@@ -226,8 +318,14 @@ class Mounting(Model):
                                     choices=("plumb", "level", "manual"))
     measured_at: str | None = spec_field("UTC time of the pitch measurement", default=None, timestamp=True)
     intrinsics_id: str | None = spec_field("camera.intrinsics_id the pitch was measured with", default=None)
+    covariance: Covariance | None = spec_field(
+        "the intrinsics and pitch_deg, roll_deg together as measured with them (version 4): the pitch "
+        "absorbs most of an error of cy, so the two are correlated; ranging uses it in place of "
+        "camera.covariance and the sigmas above", default=None)
 
     def check(self):
+        if self.covariance is not None and not {"pitch_deg", "roll_deg"} <= set(self.covariance.parameters):
+            yield "covariance.parameters", "must include pitch_deg and roll_deg (the intrinsics' alone: camera.covariance)"
         if (self.pitch_deg is None) != (self.roll_deg is None):
             yield ("roll_deg" if self.roll_deg is None else "pitch_deg"), "pitch_deg and roll_deg are measured together: set both or neither"
 
@@ -360,7 +458,8 @@ def _same(node):
     limit): a version-1 file means the same with them at their defaults. The version goes up so that an
     older tool refuses a file that uses them with one clear line ("newer than this tool reads").
     Version 3 adds the camera's lateral offset and yaw on its track (mounting) and the stock's body width,
-    and line files."""
+    and line files. Version 4 adds the stock's source kinds (default "typical") and, for trains, moves
+    camera.std into camera.covariance (``_train_v3_to_v4``)."""
     return node
 
 
@@ -599,7 +698,45 @@ class Line(Model):
                                           f"lines lie a gauge apart)")
 
 
+def _std_to_covariance(camera) -> None:
+    """A version-3 ``camera`` mapping node's ``std`` block as a version-4 ``covariance`` (uncorrelated)."""
+    from calib.config.strict_yaml import Mapping, Scalar, Sequence
+
+    if not isinstance(camera, Mapping) or not isinstance(camera.items.get("std"), Mapping):
+        return
+    std = camera.items.pop("std")
+    line = camera.key_lines.pop("std", None)
+    names, values = [], []
+    for k in ("fx", "fy", "cx", "cy"):
+        if k in std.items:
+            names.append(Scalar(k, True, line))
+            values.append(std.items[k])
+    dist = std.items.get("dist")
+    if isinstance(dist, Sequence):
+        for k, v in zip(INTRINSIC_NAMES[4:], dist.items):
+            names.append(Scalar(k, True, line))
+            values.append(v)
+    camera.items["covariance"] = Mapping({"parameters": Sequence(names, line, True), "std": Sequence(values, line, True)},
+                                         {"parameters": line, "std": line}, line)
+    camera.key_lines["covariance"] = line
+
+
+def _train_v3_to_v4(node):
+    """Version 4: camera.std (per-parameter sigmas) becomes camera.covariance, uncorrelated as std was
+    read; mounting.covariance and the stock's source kinds are new, with defaults."""
+    from calib.config.strict_yaml import Mapping, Sequence
+
+    _std_to_covariance(node.items.get("camera"))
+    history = node.items.get("history")
+    if isinstance(history, Sequence):
+        for entry in history.items:
+            if isinstance(entry, Mapping):
+                _std_to_covariance(entry.items.get("camera"))
+    return node
+
+
 #: ``MIGRATIONS[kind][n]`` turns a version-n mapping node into version n+1
 #: (kind: "train", "rolling_stock", "target", "line").
-MIGRATIONS: dict[str, dict] = {"train": {1: _same, 2: _same}, "rolling_stock": {1: _same, 2: _same},
-                               "target": {1: _same, 2: _same}, "line": {}}
+MIGRATIONS: dict[str, dict] = {"train": {1: _same, 2: _same, 3: _train_v3_to_v4},
+                               "rolling_stock": {1: _same, 2: _same, 3: _same},
+                               "target": {1: _same, 2: _same, 3: _same}, "line": {3: _same}}

@@ -1,7 +1,7 @@
 # Line: track geometry in a local ground frame, turnouts, protected zones, fixed occluders.
-# Schema version 3; field reference: docs/configuration.md.
+# Schema version 4; field reference: docs/configuration.md.
 # Comments are regenerated from the schema on each write: keep notes in a notes/description field.
-schema_version: 3  # file format version
+schema_version: 4  # file format version
 line_id: "turnout-example"  # line id; must match the file name
 name: "The rendered turnout: two parallel tracks 4 m apart and a 1:9 crossover"  # human-readable name
 ground_frame: "origin on track T1's centre line at chainage 0 m, at rail-top height; x along T1 in the direction of increasing chainage (the camera train's direction of travel in the presets); y to the left"  # where the ground frame's origin is and where its x points (a survey mark, a track plan's datum)
@@ -83,5 +83,5 @@ occluders:  # known fixed occluders
     top_m: 5.0
 source: "the renderer's presets (sim/presets.py: TRACK_SPACING_M 4 m, a 1:9 crossover); the crossover's switch curves of 190 m radius as a 1:9 turnout's"  # where the geometry comes from (track plan, survey)
 last_write:  # written by the tools
-  at: "2026-12-18T15:20:33Z"  # UTC time of the write
-  command: "hand-made for the rendered turnout (docs/lines.md)"  # the command line that wrote it
+  at: "2026-12-24T04:37:34Z"  # UTC time of the write
+  command: "schema version 4: camera.covariance replaces camera.std; mounting.covariance; the stock's source kinds"  # the command line that wrote it

@@ -1,7 +1,7 @@
 # Rolling stock: the window geometry that ranging relies on.
-# Schema version 3; field reference: docs/configuration.md.
+# Schema version 4; field reference: docs/configuration.md.
 # Comments are regenerated from the schema on each write: keep notes in a notes/description field.
-schema_version: 3  # file format version
+schema_version: 4  # file format version
 stock_id: "mtr-m-train-twl"  # stock id; must match the file name
 name: "MTR M-Train, Tsuen Wan Line"  # human-readable name
 window_height_m: 0.793  # [m] height of a side window (the ranging scale)
@@ -16,7 +16,12 @@ window_bottom_above_rail_tol_m: 0.06  # [m] tolerance of window_bottom_above_rai
 window_width_tol_m: 0.02  # [m] tolerance of window_width_m
 window_pitch_tol_m: 0.01  # [m] tolerance of window_pitch_m
 window_corner_radius_tol_m: 0.02  # [m] tolerance of window_corner_radius_m
-source: "window height and count: Hao, Tang & Gao, Sensors 2023, 23, 8778; window bottom height, width, pitch, corner radius and car length: typical values, to be confirmed from the vehicle drawing"  # where the figures come from (drawing, paper, measurement)
+window_height_source: "drawing"  # kind of source of window_height_m and its tolerance
+window_bottom_above_rail_source: "typical"  # kind of source of window_bottom_above_rail_m
+window_width_source: "typical"  # kind of source of window_width_m
+window_pitch_source: "typical"  # kind of source of window_pitch_m
+window_corner_radius_source: "typical"  # kind of source of window_corner_radius_m
+source: "window height and count: Hao, Tang & Gao, Sensors 2023, 23, 8778; window bottom height, width, pitch, corner radius and car length: typical values, to be confirmed from the vehicle drawing; window_height_source drawing: the builder's figure as the paper publishes it (to be confirmed from the drawing); the others typical"  # where the figures come from (drawing, paper, measurement)
 last_write:  # written by the tools
-  at: "2026-12-17T09:48:54Z"  # UTC time of the write
-  command: "schema version 2: as-built tolerances (typical values, to be confirmed from the vehicle drawing)"  # the command line that wrote it
+  at: "2026-12-24T04:37:34Z"  # UTC time of the write
+  command: "schema version 4: camera.covariance replaces camera.std; mounting.covariance; the stock's source kinds"  # the command line that wrote it

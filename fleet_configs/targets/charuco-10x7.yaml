@@ -1,5 +1,5 @@
 # Calibration target (Kalibr's target format).
-# Schema version 3; field reference: docs/configuration.md.
+# Schema version 4; field reference: docs/configuration.md.
 # Comments are regenerated from the schema on each write: keep notes in a notes/description field.
 target_type: "charuco"  # target family
 squaresX: 10  # squares across
@@ -8,5 +8,5 @@ squareSize: 0.05  # [m] edge of one square
 markerSize: 0.035  # [m] edge of one ArUco marker
 dictionary: "DICT_5X5_100"  # ArUco dictionary
 legacyPattern: false  # OpenCV < 4.6 layout (even row counts start with a marker)
-schema_version: 3  # file format version
+schema_version: 4  # file format version
 notes: "10 x 7 squares of 0.05 m, 0.035 m markers (0.5 x 0.35 m board)"  # free text

@@ -1,7 +1,7 @@
 # Train camera config: intrinsics, mounting, stocks it ranges against.
-# Schema version 3; field reference: docs/configuration.md.
+# Schema version 4; field reference: docs/configuration.md.
 # Comments are regenerated from the schema on each write: keep notes in a notes/description field.
-schema_version: 3  # file format version
+schema_version: 4  # file format version
 train_id: "TWL-EXAMPLE-A"  # train id; must match the file name
 stock: "mtr-m-train-twl"  # this train's own stock (rolling_stock/<id>.yaml)
 target_stocks: ["mtr-m-train-twl"]  # stocks this train may range against
@@ -36,5 +36,5 @@ max_lateral_offset_m: 8.0  # [m] farthest left or right of the camera a target's
 max_track_heading_deg: 8.0  # [deg] the steepest a track in this train's area diverges from its own (a 1:9 turnout: 6.3 deg): at depth Z a target's side may lie max_lateral_offset_m + Z tan(this) to either side
 history: []  # earlier calibrations, oldest first
 last_write:  # written by the tools
-  at: "2026-12-17T10:54:16Z"  # UTC time of the write
-  command: "schema version 2: mounting.height_above_rail_std_m, pitch_in_service_std_deg, max_lateral_offset_m and max_track_heading_deg (defaults)"  # the command line that wrote it
+  at: "2026-12-24T04:37:34Z"  # UTC time of the write
+  command: "schema version 4: camera.covariance replaces camera.std; mounting.covariance; the stock's source kinds"  # the command line that wrote it
