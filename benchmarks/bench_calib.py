@@ -14,7 +14,7 @@ renderer's truth (beside plain cornerSubPix on the same detections); the tags fo
 in rendered oblique, dim and 16-bit AprilGrid views (beside ArUco alone); the pitch
 measured with the intrinsics the clean AprilGrid session commissioned (its sigma from
 the joint covariance); and a Monte Carlo per judged target over re-rendered sessions
-of 20 views: each parameter's z RMS (error / reported sigma, fx fy cx cy k1 k2) against
+of 12 views (rendered at 2 x 2): each parameter's z RMS (error / reported sigma, fx fy cx cy k1 k2) against
 its 95 % interval for honest sigmas (chi-square with one degree per session).
 
     .venv/bin/python benchmarks/bench_calib.py [--monte-carlo N (default 30; 0 skips it)] [--json] [--no-readme]
@@ -78,7 +78,8 @@ LABELS = {"checkerboard-9x6": "checkerboard 9x6", "checkerboard-11x8": "checkerb
           "aprilgrid-6x6": "AprilGrid 6x6"}
 CLEAN_JUDGED = ("checkerboard-11x8", "charuco-10x7", "aprilgrid-6x6")  # the judged targets (issues 4 and 19)
 MC_PARAMS = ("fx", "fy", "cx", "cy", "k1", "k2")
-MC_VIEWS = 20
+MC_VIEWS = 12
+MC_SUPERSAMPLING = 2  # the Monte Carlo's sessions rendered at 2 x 2 (rendering is its cost)
 RIG = default_rig()
 TRUTH = RIG.camera
 
@@ -171,7 +172,7 @@ def monte_carlo(target, sessions: int, tmp: Path, name: str) -> dict:
     z = {k: [] for k in MC_PARAMS}
     for i in range(sessions):
         d = tmp / f"mc-{name}-{i}"
-        write_session(d, RIG, target, "intrinsics", MC_VIEWS, np.random.default_rng(1000 + i))
+        write_session(d, RIG, target, "intrinsics", MC_VIEWS, np.random.default_rng(1000 + i), ss=MC_SUPERSAMPLING)
         res, _, _, _ = run_intrinsics([str(d)], target, model=None, f_init_px=13.16 / 4.46 * 1000)
         cov = res.solution.covariance
         est = dict(zip(cov.names, intrinsic_vector(res.solution.camera, cov.names)))
@@ -383,7 +384,8 @@ def main() -> int:
     stream = sys.stderr if args.json else sys.stdout
     print(text, file=stream)
     note = (f"24-view sessions of the default rig, seed 11; hand-held: 5 of the 24 views corrupt; wall times the median of "
-            f"{args.timing_rounds} runs each; " + (f"Monte Carlo over {mc} sessions of {MC_VIEWS} views per judged target"
+            f"{args.timing_rounds} runs each; " + (f"Monte Carlo over {mc} sessions of {MC_VIEWS} views per judged target "
+                                                  f"(rendered at {MC_SUPERSAMPLING} x {MC_SUPERSAMPLING})"
                                                   if mc >= 2 else "no Monte Carlo"))
     code = finish("bench_calib", text, targets, readme=not args.no_readme, out=stream, note=note)
     if args.json:

@@ -72,8 +72,8 @@ class StockCandidate:
         return replace(cls.of(stock_id, geometry), window_height_tol_m=0.0, window_corner_radius_tol_m=0.0)
 
     def sigma_m(self, figure: str) -> float:
-        """One sigma of a figure (e.g. ``"window_height"``): its tolerance read as the bound of a uniform spread."""
-        return float(getattr(self, f"{figure}_tol_m")) / np.sqrt(3.0)
+        """One sigma of a figure (e.g. ``"window_height"``): its tolerance read as a 95 % bound (two sigmas)."""
+        return 0.5 * float(getattr(self, f"{figure}_tol_m"))
 
 
 @dataclass(frozen=True)

@@ -826,3 +826,22 @@ def test_a_moving_camera_train_is_placed_by_its_odometry_each_frame_and_a_gap_le
                  "--at", "T1:0", "--fps", 10, "--odometry", bad)
     assert r.exit_code == 1 and f"{bad}: line 2: time_s" in r.stderr and not (tmp_path / "x.jsonl").exists()
     assert estimate("run", d, "--train-config", train, "--out", out, "--odometry", bad).exit_code == 2
+
+
+def test_the_window_heights_tolerance_enters_every_range_s_sigma_and_a_typical_radius_more(scene_dir):
+    """Ranges scale with the window height: its sigma (the tolerance read as two sigmas) adds the range
+    times its relative sigma in quadrature. A looser corner radius only adds."""
+    import dataclasses
+
+    f = sorted(scene_dir.glob("frame_*.jpg"))[0]
+    base = STOCK[0]
+    runs = {}
+    for name, stock in (("exact", base), ("height", dataclasses.replace(base, window_height_tol_m=0.02)),
+                        ("radius", dataclasses.replace(base, window_corner_radius_tol_m=0.06))):
+        det = Estimator(EstimatorSettings(CAL, (stock,)), ClassicalSegmenter()).process(cv2.imread(str(f))).detections[0]
+        runs[name] = (np.array([s["range_m"] for s in det["samples"]]), np.array([s["range_sigma_m"] for s in det["samples"]]))
+    rng, s0 = runs["exact"]
+    _, s_h = runs["height"]
+    np.testing.assert_allclose(np.sqrt(s_h**2 - s0**2), rng * 0.01 / 0.793, rtol=0.02)
+    _, s_r = runs["radius"]
+    assert np.all(s_r >= s0 - 1e-9) and np.median(s_r - s0) > 0
