@@ -62,7 +62,8 @@ def complete_grid(img: np.ndarray, smooth: np.ndarray, target, ids: np.ndarray,
 
     ``img``: the float grey image (its bits are read there); ``smooth``: the same
     prefiltered for the saddle fit (``calib.saddle.prefilter``). Returns ``(ids, q_px,
-    tags added)``; corners already found are left as they are.
+    tags added)``; the corners of tags found whole are left as they are (a tag missing a
+    corner is predicted anew, all four).
     """
     geo = target_geometry(target)
     n_tags = target.tagCols * target.tagRows

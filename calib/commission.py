@@ -15,6 +15,7 @@ import calib
 from calib.captures import detect_views, gather_captures
 from calib.config.files import utc_now_iso
 from calib.config.schema import Camera, Covariance
+from calib.covariance import INTRINSIC_NAMES
 from calib.errors import InputError
 from calib.intrinsics import CalibrationResult, calibrate, coverage, solve, verdict
 
@@ -72,7 +73,7 @@ def intrinsics_report(result: CalibrationResult, camera: Camera, skipped: list) 
         "camera": {"image_size": list(camera.image_size), "fx": camera.fx, "fy": camera.fy, "cx": camera.cx,
                    "cy": camera.cy, "dist": list(camera.dist)},
         "std": {"fx": cov.sigma("fx"), "fy": cov.sigma("fy"), "cx": cov.sigma("cx"), "cy": cov.sigma("cy"),
-                "dist": [cov.sigma(k) for k in ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")[:len(camera.dist)]]},
+                "dist": [cov.sigma(k) for k in INTRINSIC_NAMES[4:4 + len(camera.dist)]]},
         "covariance": cov.as_dict(),
         "intrinsics_id": camera.intrinsics_id,
         "model": result.solution.model,

@@ -18,6 +18,7 @@ plumb views' scatter with the intrinsics held). Pure numerics, no I/O; radians i
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -44,11 +45,11 @@ class ParameterCovariance:
     names: tuple[str, ...]
     matrix: np.ndarray
 
-    @property
+    @cached_property
     def std(self) -> np.ndarray:
         return np.sqrt(np.clip(np.diag(self.matrix), 0.0, None))
 
-    @property
+    @cached_property
     def correlation(self) -> np.ndarray:
         s = self.std
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -74,14 +75,20 @@ def intrinsic_vector(camera, names) -> np.ndarray:
 
 
 def with_intrinsics(camera, names, values):
-    """A copy of ``camera`` with the parameters ``names`` set to ``values`` (distortion padded as needed)."""
+    """A copy of ``camera`` with the parameters ``names`` set to ``values`` (distortion padded as needed;
+    coefficients not named, thin-prism ones included, kept)."""
     from calib.camera import CameraModel
 
-    allv = dict(zip(INTRINSIC_NAMES, intrinsic_vector(camera, INTRINSIC_NAMES)))
-    allv.update(zip(names, (float(v) for v in values)))
-    n = max([len(camera.dist)] + [INTRINSIC_NAMES.index(k) - 3 for k in names if k in INTRINSIC_NAMES[4:]])
-    dist = tuple(allv[k] for k in INTRINSIC_NAMES[4:4 + n])
-    return CameraModel(tuple(camera.image_size_px), allv["fx"], allv["fy"], allv["cx"], allv["cy"], dist)
+    k = dict(zip(("fx", "fy", "cx", "cy"), (camera.fx, camera.fy, camera.cx, camera.cy)))
+    dist = list(camera.dist)
+    for name, v in zip(names, values):
+        if name in k:
+            k[name] = float(v)
+        else:
+            i = INTRINSIC_NAMES.index(name) - 4
+            dist += [0.0] * max(i + 1 - len(dist), 0)
+            dist[i] = float(v)
+    return CameraModel(tuple(camera.image_size_px), k["fx"], k["fy"], k["cx"], k["cy"], tuple(dist))
 
 
 def joint_with_mounting(intr: ParameterCovariance, mounting_cov: np.ndarray, G: np.ndarray) -> ParameterCovariance:

@@ -36,7 +36,7 @@ MODELS = {
     "k1k2p1p2k3": (0, 5),
     "rational": (cv2.CALIB_RATIONAL_MODEL, 8),
 }
-_STD_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
+_STD_NAMES = INTRINSIC_NAMES
 
 
 @dataclass
@@ -149,9 +149,9 @@ def intrinsics_covariance(views, rvecs, tvecs, camera, model: str) -> ParameterC
         Ji, Jp = J[:, cols], J[:, :6]
         C = Jp.T @ Jp
         B = Ji.T @ Jp
-        A += Ji.T @ Ji - B @ np.linalg.solve(C, B.T)
+        A += Ji.T @ Ji - B @ np.linalg.pinv(C) @ B.T
     dof = max(n_res - p - 6 * len(views), 1)
-    return ParameterCovariance(names, np.linalg.inv(A) * (sq / dof))
+    return ParameterCovariance(names, np.linalg.pinv(A) * (sq / dof))  # pinv: a degenerate session does not raise
 
 
 def _fit_K_dist(views: list[View], image_size, model: str, f_init) -> tuple[np.ndarray, np.ndarray]:

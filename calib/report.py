@@ -19,6 +19,7 @@ import numpy as np
 
 from calib.config.atomic import atomic_write_text
 from calib.covariance import projection_sigma_px
+from calib.errors import InputError
 from calib.intrinsics import CalibrationResult
 
 __all__ = ["write_intrinsics_report", "write_pitch_report", "render_index", "telephoto_picture", "PICTURES"]
@@ -136,8 +137,7 @@ def _uncertainty_picture(result: CalibrationResult, out: Path) -> Path:
 
 def write_intrinsics_report(result: CalibrationResult, out_dir: Path, report: dict) -> list[Path]:
     """The intrinsics' pictures, ``views.csv``, ``intrinsics.json`` (``report``) and ``index.html``."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _report_dir(out_dir)
     paths = _residual_pictures(result, out)
     paths.append(_coverage_picture(result, out))
     paths.append(_uncertainty_picture(result, out))
@@ -158,8 +158,7 @@ def write_intrinsics_report(result: CalibrationResult, out_dir: Path, report: di
 def write_pitch_report(res, out_dir: Path, report: dict) -> list[Path]:
     """``pitch.png``, ``pitch.json`` (``report``) and ``index.html`` anew."""
     plt = _pyplot()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _report_dir(out_dir)
     fig, axes = plt.subplots(1, 2, figsize=(12.8, 4.8))
     used = set(res.views_used)
     for ax, key, value, sd in ((axes[0], "pitch_deg", res.pitch_deg, res.pitch_std_deg),
@@ -177,6 +176,14 @@ def write_pitch_report(res, out_dir: Path, report: dict) -> list[Path]:
         ax.set_title(f"{key.replace('_deg', '')} {value:.4f} +- {sd:.4f} deg")
         ax.legend(fontsize=8)
     return [_save(fig, out / "pitch.png"), _write_part(out, "pitch", report), render_index(out)]
+
+
+def _report_dir(out_dir) -> Path:
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--report {out}: not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
 
 
 def _write_part(out: Path, part: str, report: dict) -> Path:
@@ -261,7 +268,11 @@ def render_index(out_dir: Path) -> Path:
         path = out / f"{part}.json"
         if not path.exists():
             continue
-        body.append(section(json.loads(path.read_text())))
+        try:
+            body.append(section(json.loads(path.read_text())))
+        except (ValueError, KeyError, TypeError, IndexError) as exc:
+            raise InputError(f"{path}: not a report part this tool wrote ({type(exc).__name__}: {exc}); "
+                             "give --report a directory of its own") from None
         body += [_img(out / name, cap) for name, cap in PICTURES[part] if (out / name).exists()]
     page = ("<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>Camera commissioning report</title>"
             f"<style>{_STYLE}</style></head><body><h1>Camera commissioning report</h1>"

@@ -125,7 +125,7 @@ def junction_blur_px(img: np.ndarray, q_px: np.ndarray, radius_px: float | np.nd
         with np.errstate(divide="ignore", invalid="ignore"):
             k = np.sqrt(np.clip(b * b - 4.0 * a * c, 0.0, None)) / contrast
         table = _curvature_per_contrast(int(r), grid)  # falls as the blur grows
-        total = np.interp(k, table[::-1], grid[::-1], left=np.nan, right=np.nan)
+        total = np.interp(k, table[::-1], grid[::-1], left=grid[-1], right=np.nan)  # flatter than the table: >= 12 px
         blur = np.sqrt(np.clip(total**2 - prefilter_px**2, 0.0, None))
         out[sel] = np.where(inside & np.isfinite(k), blur, np.nan)
     return out

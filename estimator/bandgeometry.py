@@ -24,6 +24,7 @@ distortion coefficients' through the rays of each column's edge rows.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -74,8 +75,10 @@ class Calibration:
     def parameter_covariance(self) -> ParameterCovariance:
         """The calibration's covariance: ``covariance``, or the sigmas above (fx and fy moving together,
         the rest independent)."""
-        if self.covariance is not None:
-            return self.covariance
+        return self.covariance if self.covariance is not None else self._from_sigmas
+
+    @cached_property
+    def _from_sigmas(self) -> ParameterCovariance:
         names = ["fx", "fy", *INTRINSIC_NAMES[4:4 + len(self.dist_std)], "pitch", "roll"]
         std = np.array([self.fx_std_px, self.fy_std_px or self.fx_std_px, *self.dist_std, self.pitch_std_rad,
                         self.roll_std_rad], np.float64)
@@ -106,6 +109,7 @@ class BandLines:
     spread_top_px: float  # RMS distance of the inliers from their centroid, along the line
     spread_bottom_px: float
     joint: JointFit | None = None  # the common-vanishing-point fit the lines come from, when it converged
+    points: tuple | None = None  # (top, bottom) ideal edge points the lines were fitted to (a refit's input)
 
 
 @dataclass(frozen=True)
@@ -207,7 +211,7 @@ def fit_band_lines(cal: Calibration, q_top_px, q_bottom_px, *, sigma_floor_px: f
         return float(np.sqrt(np.mean(along**2)))
 
     return BandLines(t, b, max(t.rms, sigma_floor_px), max(b.rms, sigma_floor_px), int(t.inliers.sum()),
-                     int(b.inliers.sum()), spread(t, q["top"]), spread(b, q["bottom"]), jf)
+                     int(b.inliers.sum()), spread(t, q["top"]), spread(b, q["bottom"]), jf, (q["top"], q["bottom"]))
 
 
 def _partner_line(cal: Calibration, fit: LineFit, q: np.ndarray, tol_px: float = 1.0) -> LineFit | None:
@@ -583,16 +587,35 @@ def _row_sigma(line: LineFit, n: int, sigma_px: float, spread_px: float, q_ideal
 EDGE_SYSTEMATIC_PX = 0.005
 
 
+def _rotation_moved_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: float, pitch: float,
+                           roll: float, n: int) -> np.ndarray | None:
+    """The band's ranges at columns ``u_px`` with the camera's pitch and roll moved, its edge lines' joint
+    fit redone through the moved horizon; None when the lines came from no joint fit or the refit fails."""
+    if lines.joint is None or lines.points is None:
+        return None
+    from dataclasses import replace
+
+    moved = replace(cal, pitch_rad=pitch, roll_rad=roll)
+    refit = fit_band_lines(moved, *lines.points, undistorted=True, start=(lines.top.inliers, lines.bottom.inliers))
+    if not refit or refit.joint is None:
+        return None
+    r = band_ranges(moved, refit, u_px, height_m, with_sigma=False)
+    if not r or len(r.u) != n:
+        return None
+    return r.range_m
+
+
 def calibration_range_var(cal: Calibration, lines: BandLines, q_px: np.ndarray, q_ideal_px: np.ndarray,
                           top_ideal: np.ndarray, mid_ideal: np.ndarray, height_m: float, side: LineFit,
-                          rng: np.ndarray) -> np.ndarray:
+                          rng: np.ndarray, u_px: np.ndarray) -> np.ndarray:
     """Each column's range variance from the calibration's covariance, correlations included.
 
-    One-sigma moves: pitch and roll by the whole computation repeated (the side line
-    refitted on the same inliers), each intrinsic by the relative change of the column's
-    edge pair (``_intrinsics_rel_changes``); then ``d^T C d`` with ``C`` the correlation
-    matrix: the pitch measured with these intrinsics follows cy's error, and the two cancel
-    in a range far better than either sigma alone says.
+    One-sigma moves: pitch and roll by the whole computation repeated (the edge lines'
+    common-vanishing-point fit redone with the moved horizon, where the lines came from
+    one, and the side line refitted on the same inliers), each intrinsic by the relative
+    change of the column's edge pair (``_intrinsics_rel_changes``); then ``d^T C d`` with
+    ``C`` the correlation matrix: the pitch measured with these intrinsics follows cy's
+    error, and the two cancel in a range far better than either sigma alone says.
     """
     cov = cal.parameter_covariance()
     std, corr = cov.std, cov.correlation
@@ -608,9 +631,12 @@ def calibration_range_var(cal: Calibration, lines: BandLines, q_px: np.ndarray, 
         if sd > 0:
             pitch = cal.pitch_rad + (sd if name == "pitch" else 0.0)
             roll = cal.roll_rad + (sd if name == "roll" else 0.0)
-            q, _, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, pitch, roll, side.inliers)
-            if q is not None:
-                rows.append(np.hypot(q[:, 0], q[:, 1]) - rng)
+            moved = _rotation_moved_ranges(cal, lines, u_px, height_m, pitch, roll, len(rng))
+            if moved is None:
+                q, _, _ = _ranges(cal, lines, top_ideal, mid_ideal, height_m, pitch, roll, side.inliers)
+                moved = None if q is None else np.hypot(q[:, 0], q[:, 1])
+            if moved is not None:
+                rows.append(moved - rng)
                 keep.append(cov.names.index(name))
     if not rows:
         return np.zeros_like(rng)
@@ -658,7 +684,8 @@ def band_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray, height_m: 
         s_bot = _row_sigma(lines.bottom, lines.n_bottom, lines.sigma_bottom_px, lines.spread_bottom_px, top_ideal)
         s_h = np.hypot(s_top, s_bot)
     var = (rng * np.hypot(s_h, np.sqrt(2.0) * EDGE_SYSTEMATIC_PX) / h_ideal) ** 2
-    var += calibration_range_var(cal, lines, rows[:2 * n], ideal[:2 * n], top_ideal, mid_ideal, height_m, side, rng)
+    var += calibration_range_var(cal, lines, rows[:2 * n], ideal[:2 * n], top_ideal, mid_ideal, height_m, side, rng,
+                                 u_px)
     good = np.isfinite(rng) & np.isfinite(var)
     return BandRanges(u=u_px[good], v_top=v_top[good], v_bottom=v_bot[good], range_m=rng[good],
                       range_sigma_m=np.sqrt(var[good]), p_xz_m=p[good], side=side)

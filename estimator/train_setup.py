@@ -49,10 +49,13 @@ def calibration_of(train, file: str) -> Calibration:
 
 def calibration_covariance(camera, mounting) -> ParameterCovariance:
     """The covariance ranging uses: the mounting's joint one (intrinsics with the pitch measured with
-    them), else the camera's with the pitch and roll sigmas beside it, uncorrelated."""
+    them), else the camera's with the pitch and roll sigmas beside it, uncorrelated, less the principal
+    point (a pitch measured before version 4 holds cy's part in its sigma already)."""
     if mounting.covariance is not None:
         return mounting.covariance.parameter_covariance()
     intr = camera.covariance.parameter_covariance() if camera.covariance else ParameterCovariance((), np.zeros((0, 0)))
+    rest = [k for k, name in enumerate(intr.names) if name not in ("cx", "cy")]
+    intr = ParameterCovariance(tuple(intr.names[k] for k in rest), intr.matrix[np.ix_(rest, rest)])
     n = len(intr.names)
     matrix = np.zeros((n + 2, n + 2))
     matrix[:n, :n] = intr.matrix

@@ -150,3 +150,11 @@ def test_a_12_bit_sensor_writes_16_bit_files_up_to_4095():
     assert int(img.max()) == int(img.min()) == round(0.5 * 4095)
     with pytest.raises(ValueError, match="bits"):
         apply_sensor(np.zeros((2, 2), np.float32), Sensor(bits=17), rng)
+
+
+def test_a_junction_blurred_beyond_the_table_reads_as_its_end_not_as_unknown():
+    c = np.array([20.0, 20.0])
+    radius = 2
+    img = prefilter(x_junction(c, (0, 90), 9.0, size=61), radius)
+    blur = junction_blur_px(img, c[None] + 10, radius, prefilter_sigma_px(radius))
+    assert np.isfinite(blur[0]) and blur[0] >= 6.0

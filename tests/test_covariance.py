@@ -79,3 +79,23 @@ def test_a_view_blurred_beyond_twice_the_median_and_a_pixel_more_is_rejected():
     sharp = [_view(f"v{i}", b) for i, b in enumerate((0.4, 0.45, 0.5, 1.3))]  # 1.3 < 0.45 + 1
     assert blurred_views(sharp) == []
     assert blurred_views([_view("a", 1.0), _view("b", None), _view("c", 9.0)]) == []  # too few measured
+
+
+def test_moving_an_intrinsic_keeps_a_thin_prism_camera_s_twelve_coefficients():
+    twelve = CameraModel((640, 480), 500.0, 500.0, 320.0, 240.0, tuple(0.01 * (i + 1) for i in range(12)))
+    moved = with_intrinsics(twelve, ("cy", "k6"), (241.0, 0.5))
+    assert moved.cy == 241.0 and moved.dist[7] == 0.5
+    assert moved.dist[:7] == twelve.dist[:7] and moved.dist[8:] == twelve.dist[8:]
+
+
+def test_a_pre_version_4_pitch_sigma_is_not_joined_by_the_principal_point_twice():
+    """A pitch measured before version 4 holds cy's part in its sigma: without mounting.covariance the
+    ranging covariance leaves cx and cy out (and keeps the rest, the pitch sigma as stated)."""
+    from calib.config.schema import Camera, Covariance, Mounting
+    from estimator.train_setup import calibration_covariance
+
+    cam = Camera(image_size=(1280, 720), fx=2950.0, fy=2950.0, cx=640.0, cy=360.0, dist=(-0.1, 0.2, 0.0, 0.0),
+                 covariance=Covariance(parameters=("fx", "fy", "cx", "cy", "k1", "k2"), std=(1.0, 1.0, 0.5, 0.6, 1e-3, 1e-2)))
+    cov = calibration_covariance(cam, Mounting(pitch_deg=8.0, roll_deg=0.1, pitch_std_deg=0.01, roll_std_deg=0.02))
+    assert cov.names == ("fx", "fy", "k1", "k2", "pitch", "roll")
+    assert cov.sigma("pitch") == pytest.approx(np.radians(0.01)) and cov.sigma("k2") == pytest.approx(1e-2)

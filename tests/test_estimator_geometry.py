@@ -312,14 +312,13 @@ def test_the_edge_lines_sigma_is_the_spread_of_noisy_edges():
     assert np.all((HONEST[0] < spread) & (spread < HONEST[1])), spread
 
 
-JOINT_FIT_GAP = ("issue 19: the calibration's sigmas are propagated with the edge lines held fixed, but the "
-                 "lines' common-vanishing-point fit moves with the pitch and the intrinsics: at 25-40 m the "
-                 "spread of ranges a pitch error causes is 2.7-11 times the reported term, and the focal and "
-                 "k1 terms are 0.65-1.6 times it across the band (without the joint fit: focal 1.06, pitch 0.3)")
+JOINT_FIT_GAP = ("issue 19: the intrinsics' sigmas are propagated through each column's edge pair with the edge "
+                 "lines held fixed, but the lines' common-vanishing-point fit moves with the intrinsics (the "
+                 "horizon moves with fx, cy, k1): the focal and k1 terms are 0.65-1.6 times the spread they "
+                 "cause across the band at 25-40 m (pitch and roll refit the joint lines, and are honest)")
 
 
-@pytest.mark.parametrize("which", ["roll",
-                                   pytest.param("pitch", marks=pytest.mark.xfail(strict=True, raises=AssertionError, reason=JOINT_FIT_GAP)),
+@pytest.mark.parametrize("which", ["roll", "pitch",
                                    pytest.param("focal", marks=pytest.mark.xfail(strict=True, raises=AssertionError, reason=JOINT_FIT_GAP)),
                                    pytest.param("k1", marks=pytest.mark.xfail(strict=True, raises=AssertionError, reason=JOINT_FIT_GAP))])
 def test_each_calibration_sigma_is_the_spread_of_ranges_it_causes(which):
@@ -347,7 +346,8 @@ def test_each_calibration_sigma_is_the_spread_of_ranges_it_causes(which):
 
 @pytest.mark.parametrize("field", ["pitch", "roll"])
 def test_a_rotation_sigma_adds_the_range_change_of_the_rotation_moved_by_it(field):
-    """Second route: range the same lines with the calibration moved by one sigma."""
+    """Second route: fit the band's edges afresh with the calibration moved by one sigma (the lines' joint
+    fit meets the moved horizon) and range them."""
     from dataclasses import replace
 
     sd = np.radians(0.05)
@@ -357,10 +357,11 @@ def test_a_rotation_sigma_adds_the_range_change_of_the_rotation_moved_by_it(fiel
     q_t, q_b, _, _ = _band_points(base, 2.45, 0.0, 25.0, 40.0, 1.7)
     lines = fit_band_lines(base, q_t, q_b)
     u = np.quantile(q_t[:, 0], [0.2, 0.5, 0.8])
-    b, t, m = (band_ranges(c, lines, u, H) for c in (base, told, moved))
+    b, t = (band_ranges(c, lines, u, H) for c in (base, told))
+    m = band_ranges(moved, fit_band_lines(moved, q_t, q_b), u, H)
     np.testing.assert_allclose(t.range_m, b.range_m, rtol=1e-12)
     added = np.sqrt(t.range_sigma_m**2 - b.range_sigma_m**2)
-    np.testing.assert_allclose(added, np.abs(m.range_m - b.range_m), rtol=1e-6)
+    np.testing.assert_allclose(added, np.abs(m.range_m - b.range_m), rtol=1e-3)
     assert np.all(added > 0.3 * b.range_sigma_m)  # large enough here to be seen
 
 
@@ -954,12 +955,14 @@ def test_a_rotation_sigma_of_a_band_of_two_columns_moves_its_two_point_side_line
     from dataclasses import replace
 
     cal, lines, u, _, _ = _band()
+    q_t, q_b, _, _ = _band_points(cal, 2.45, 0.0, 25.0, 40.0, 1.7)  # _band's edge points
     u = u[[0, 4]]
     b = band_ranges(cal, lines, u, H)
     t = band_ranges(replace(cal, pitch_std_rad=np.radians(0.05)), lines, u, H)
-    m = band_ranges(replace(cal, pitch_rad=cal.pitch_rad + np.radians(0.05)), lines, u, H)
+    moved = replace(cal, pitch_rad=cal.pitch_rad + np.radians(0.05))
+    m = band_ranges(moved, fit_band_lines(moved, q_t, q_b), u, H)
     assert len(t.u) == 2 and t.side.inliers.sum() == 2
-    np.testing.assert_allclose(np.sqrt(t.range_sigma_m**2 - b.range_sigma_m**2), np.abs(m.range_m - b.range_m), rtol=1e-6)
+    np.testing.assert_allclose(np.sqrt(t.range_sigma_m**2 - b.range_sigma_m**2), np.abs(m.range_m - b.range_m), rtol=1e-3)
 
 
 def test_the_joint_height_sigma_is_the_covariance_carried_through_the_heights_gradient():

@@ -328,6 +328,15 @@ def _with_std(train_text, n):
     return text.replace("schema_version: 4", "schema_version: 3")
 
 
+def test_a_version_3_std_of_null_is_no_covariance(tmp_path):
+    from calib.config.files import load_train
+
+    path = tmp_path / "TWL-EXAMPLE-A.yaml"
+    at = GOOD_TRAIN.index("  target:")
+    path.write_text((GOOD_TRAIN[:at] + "  std: null\n" + GOOD_TRAIN[at:]).replace("schema_version: 4", "schema_version: 3"))
+    assert load_train(path).model.camera.covariance is None
+
+
 def test_a_version_3_std_block_becomes_an_uncorrelated_covariance(tmp_path):
     from calib.config.files import load_train
 

@@ -702,17 +702,19 @@ def _std_to_covariance(camera) -> None:
     """A version-3 ``camera`` mapping node's ``std`` block as a version-4 ``covariance`` (uncorrelated)."""
     from calib.config.strict_yaml import Mapping, Scalar, Sequence
 
-    if not isinstance(camera, Mapping) or not isinstance(camera.items.get("std"), Mapping):
+    if not isinstance(camera, Mapping) or "std" not in camera.items:
         return
     std = camera.items.pop("std")
     line = camera.key_lines.pop("std", None)
+    if not isinstance(std, Mapping):  # std: null (or nothing usable): no uncertainty known
+        return
     names, values = [], []
     for k in ("fx", "fy", "cx", "cy"):
         if k in std.items:
             names.append(Scalar(k, True, line))
             values.append(std.items[k])
     dist = std.items.get("dist")
-    if isinstance(dist, Sequence):
+    if isinstance(dist, Sequence):  # thin-prism terms (s1-s4) have no name in a covariance: their sigmas go
         for k, v in zip(INTRINSIC_NAMES[4:], dist.items):
             names.append(Scalar(k, True, line))
             values.append(v)
