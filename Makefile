@@ -35,7 +35,7 @@ demo: setup
 	$(VENV)/bin/synth calib --target $(APRIL) --kind intrinsics --views 16 --bad-views 3 --seed 1 --out $(DEMO)/intrinsics
 	$(VENV)/bin/synth calib --target $(APRIL) --kind plumb --views 8 --seed 2 --out $(DEMO)/plumb
 	$(VENV)/bin/calib intrinsics $(DEMO)/intrinsics --target $(APRIL) --train-config $(TRAIN) --lens-mm 13.16 --pixel-um 4.46 --report $(DEMO)/report
-	$(VENV)/bin/calib check-pitch $(DEMO)/plumb --target $(APRIL) --train-config $(TRAIN) --board plumb --write
+	$(VENV)/bin/calib check-pitch $(DEMO)/plumb --target $(APRIL) --train-config $(TRAIN) --board plumb --write --report $(DEMO)/report
 	$(VENV)/bin/calib check-telephoto --train-config $(TRAIN) --plot $(DEMO)/telephoto.png || test $$? -eq 3
 	$(VENV)/bin/synth scene --preset parallel --frames 10 --format jpg --train-config $(TRAIN) --out $(DEMO)/scene
 	$(VENV)/bin/estimate run $(DEMO)/scene --train-config $(TRAIN) --out $(DEMO)/results.jsonl --annotate $(DEMO)/annotated \
