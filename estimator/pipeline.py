@@ -763,8 +763,8 @@ class Estimator:
             return None
         rng = unit.range_m[inside] * height
         # the stock's own uncertainty: its window height scales every range of the band
-        stock_rel_sigma = np.hypot(corner_rel_sigma, stock.sigma_m("window_height") / height)
-        sig = np.hypot(unit.range_sigma_m[inside] * height, rng * stock_rel_sigma)
+        rel_sigma = np.hypot(unit.range_sigma_m[inside] / unit.range_m[inside], corner_rel_sigma)  # but the height's
+        sig = rng * np.hypot(rel_sigma, stock.sigma_m("window_height") / height)
         p = unit.p_xz_m[inside] * height
         ut, vt, vb = unit.u[inside], unit.v_top[inside], unit.v_bottom[inside]
         side = LineFit(unit.side.point * height, unit.side.direction, unit.side.rms * height, unit.side.inliers)
@@ -791,8 +791,13 @@ class Estimator:
         if len(s.stocks) > 1:
             det["stock_confidence"] = round(confidence, 3)
             if confidence < DECISION_CONFIDENCE:
-                det["candidates"] = [{"stock": c.stock_id, "range_m": round(float(np.median(rng) / height * c.window_height_m), 3),
-                                      "score": round(sc, 3)} for c, sc in zip(s.stocks, scores)]
+                # each candidate's own range and sigma: its window height scales the range, its tolerance adds
+                rel = float(np.median(rel_sigma))
+                det["candidates"] = [
+                    {"stock": c.stock_id, "range_m": round(float(np.median(rng) / height * c.window_height_m), 3),
+                     "range_sigma_m": round(float(np.median(rng) / height * c.window_height_m
+                                                  * np.hypot(rel, c.sigma_m("window_height") / c.window_height_m)), 3),
+                     "score": round(sc, 3)} for c, sc in zip(s.stocks, scores)]
         return det
 
     def _evidence(self, unit: BandRanges, u, runs, occluded: bool, H_img: int) -> BandEvidence:

@@ -49,7 +49,8 @@ _DETECTION = _obj(
                           "whole": {"type": "boolean"}, "anchored": {"type": "boolean"}},
                          {"chainage_shared_sigma_m": _NONNEG}),
      "candidates": {"type": "array", "items": _obj({"stock": {"type": "string"}, "range_m": _POS,
-                                                    "score": {"type": "number", "minimum": 0, "maximum": 1}})}})
+                                                    "score": {"type": "number", "minimum": 0, "maximum": 1}},
+                                                   {"range_sigma_m": _NONNEG})}})
 _UNRANGED = _obj({"id": _INT0, "score": _NONNEG, "polygon": _POLYGON, "reason": {"type": "string"}})
 _REJECTED = _obj({"id": _INT0, "score": _NONNEG, "polygon": _POLYGON, "range_m": _NUM,
                   "check": {"enum": ["range", "lateral", "height", "length", "windows"]}, "reason": {"type": "string"}})

@@ -845,3 +845,20 @@ def test_the_window_heights_tolerance_enters_every_range_s_sigma_and_a_typical_r
     np.testing.assert_allclose(np.sqrt(s_h**2 - s0**2), rng * 0.01 / 0.793, rtol=0.02)
     _, s_r = runs["radius"]
     assert np.all(s_r >= s0 - 1e-9) and np.median(s_r - s0) > 0
+
+
+def test_an_undecided_band_lists_each_stock_with_its_own_range_and_sigma(scene_dir):
+    """Two stocks the band cannot tell apart (heights 2 % apart, the same windows): each candidate's range
+    scales with its height, and its sigma holds its own height tolerance (0 for one, 0.04 m for the other)."""
+    import dataclasses
+
+    a = dataclasses.replace(STOCK[0], stock_id="a")
+    b = dataclasses.replace(STOCK[0], stock_id="b", window_height_m=0.81, window_height_tol_m=0.04)
+    f = sorted(scene_dir.glob("frame_*.jpg"))[0]
+    det = Estimator(EstimatorSettings(CAL, (a, b)), ClassicalSegmenter()).process(cv2.imread(str(f))).detections[0]
+    assert det["stock_confidence"] < 0.8
+    c = {x["stock"]: x for x in det["candidates"]}
+    assert c["b"]["range_m"] == pytest.approx(c["a"]["range_m"] * 0.81 / 0.793, rel=2e-3)
+    rel_a = c["a"]["range_sigma_m"] / c["a"]["range_m"]
+    rel_b = c["b"]["range_sigma_m"] / c["b"]["range_m"]
+    assert rel_b**2 - rel_a**2 == pytest.approx((0.02 / 0.81) ** 2, rel=0.1)
