@@ -20,6 +20,8 @@ scale. Pure numerics, no I/O.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import cv2
 import numpy as np
 
@@ -92,6 +94,13 @@ def _fit(img: np.ndarray, c: np.ndarray, offsets: np.ndarray, P: np.ndarray):
     return patch, inside, (patch @ P.T).T
 
 
+@lru_cache(maxsize=16)
+def _blur_table(radius: int) -> tuple[np.ndarray, np.ndarray]:
+    """(blur grid px, ``_curvature_per_contrast`` on it) for one window radius: built once."""
+    grid = np.geomspace(0.2, 12.0, 200)
+    return grid, _curvature_per_contrast(radius, grid)
+
+
 def _curvature_per_contrast(radius: int, sigma_px: np.ndarray) -> np.ndarray:
     """The fit's saddle curvature ``sqrt(-det H)`` per half the window's range of values (what
     ``junction_blur_px`` measures) for an ideal X-junction ``erf(x / (sqrt(2) s)) erf(y / (sqrt(2) s))``
@@ -116,7 +125,6 @@ def junction_blur_px(img: np.ndarray, q_px: np.ndarray, radius_px: float | np.nd
     q = np.asarray(q_px, dtype=np.float64).reshape(-1, 2)
     radii = np.broadcast_to(np.maximum(np.rint(np.asarray(radius_px, dtype=float)), 2).astype(int), (len(q),))
     out = np.full(len(q), np.nan)
-    grid = np.geomspace(0.2, 12.0, 200)
     for r in np.unique(radii):
         sel = np.flatnonzero(radii == r)
         offsets, P = _projector(int(r))
@@ -124,7 +132,7 @@ def junction_blur_px(img: np.ndarray, q_px: np.ndarray, radius_px: float | np.nd
         contrast = 0.5 * (patch.max(axis=1) - patch.min(axis=1))
         with np.errstate(divide="ignore", invalid="ignore"):
             k = np.sqrt(np.clip(b * b - 4.0 * a * c, 0.0, None)) / contrast
-        table = _curvature_per_contrast(int(r), grid)  # falls as the blur grows
+        grid, table = _blur_table(int(r))  # the curvature falls as the blur grows
         total = np.interp(k, table[::-1], grid[::-1], left=grid[-1], right=np.nan)  # flatter than the table: >= 12 px
         blur = np.sqrt(np.clip(total**2 - prefilter_px**2, 0.0, None))
         out[sel] = np.where(inside & np.isfinite(k), blur, np.nan)
