@@ -256,7 +256,7 @@ def targets_of(report: dict) -> list[Target]:
                                   _pp(o), "<", _pp(p), "px", "issue 4", ".2f"))
             out.append(Target(f"{lab} {kind}: wall time, ours / plain script", o["seconds"] / p["seconds"], "<=", 2.0, "x",
                               "issue 4", ".2f"))
-    for name in CLEAN_JUDGED:
+    for name in report["corners"]:
         lab = LABELS[name]
         out.append(Target(f"{lab}: corner error on clean views, RMS", report["corners"][name]["ours_rms_px"], "<=", 0.02,
                           "px", "issue 19", ".4f"))

@@ -153,14 +153,20 @@ def test_estimator_sigma_target_both_bounds():
 
 
 def _calib_report(**ours_over):
-    ours = {"fx_rel": 0.0004, "fy_rel": -0.0004, "cx_px": 1.0, "cy_px": -1.4, "z": {"fx": 1.0, "fy": -1.0, "cx": 2.0, "cy": -2.9},
-            "std": {"fx": 1.5, "fy": 1.5, "cx": 0.7, "cy": 0.7}, "seconds": 1.9, "corrupt_views": [], "corrupt_rejected": []}
-    plain = {"fx_rel": 0.0004, "fy_rel": -0.0004, "cx_px": 1.0, "cy_px": -1.4, "seconds": 1.0}
-    hand = {**ours, "fx_rel": 0.0009, "cx_px": 1.9, "corrupt_views": ["a", "b"], "corrupt_rejected": ["a", "b"]}
+    """A report with every figure on its bound (issue 19's where it set one, issue 4's otherwise)."""
+    ours = {"fx_rel": 0.0001, "fy_rel": -0.0001, "cx_px": 0.5, "cy_px": -0.5, "z": {"fx": 1.0, "fy": -1.0, "cx": 2.0, "cy": -3.0},
+            "std": {"fx": 1.5, "fy": 1.5, "cx": 0.7, "cy": 0.7}, "seconds": 2.0, "corrupt_views": [], "corrupt_rejected": []}
+    plain = {"fx_rel": 0.0001, "fy_rel": -0.0001, "cx_px": 0.5, "cy_px": -0.5, "seconds": 1.0}
+    hand = {**ours, "fx_rel": 0.0005, "cx_px": 1.0, "corrupt_views": ["a", "b"], "corrupt_rejected": ["a", "b"]}
     hand_plain = {**plain, "fx_rel": 0.01, "cx_px": 40.0}
+    mc = {"sessions": 30, "z_rms": {"fx": 0.75, "fy": 1.25, "cx": 1.0, "cy": 1.0, "k1": 1.0, "k2": 1.0},
+          "n": dict.fromkeys(("fx", "fy", "cx", "cy", "k1", "k2"), 30)}
     return {"targets": {"aprilgrid-6x6": {"clean": {"ours": {**ours, **ours_over}, "plain_opencv": plain},
                                           "hand-held": {"ours": hand, "plain_opencv": hand_plain}}},
-            "monte_carlo": {"sessions": 20, "fx_ratio": 1.49, "cy_ratio": 0.67},
+            "corners": {"aprilgrid-6x6": {"ours_rms_px": 0.02}},
+            "hard_aprilgrid": {"oblique": {"ours": [36, 35], "aruco": [20, 30]}},
+            "monte_carlo": {"aprilgrid-6x6": mc},
+            "pitch_commissioned": {"pitch_error_deg": -0.01},
             "pitch": {"pitch_error_deg": -0.02, "roll_error_deg": 0.0, "horizon_error_px": 0.5, "views_used": 8}}
 
 
@@ -169,16 +175,42 @@ def test_calib_targets_met_at_their_bounds_and_missed_beyond():
 
     ts = targets_of(_calib_report())
     assert all(t.met for t in ts), [t.name for t in ts if not t.met]
-    for over, word in (({"fx_rel": 0.00051}, "fx, fy"), ({"cy_px": -1.51}, "cx, cy"), ({"z": {"fx": 0, "fy": 0, "cx": 0, "cy": 3.01}}, "sigma"),
-                       ({"seconds": 2.01}, "wall time")):
+    for over, word in (({"fx_rel": 0.000101}, "fx, fy"), ({"cy_px": -0.501}, "cx, cy"),
+                       ({"z": {"fx": 0, "fy": 0, "cx": 0, "cy": 3.01}}, "sigma"), ({"seconds": 2.01}, "wall time")):
         missed = [t.name for t in targets_of(_calib_report(**over)) if not t.met]
         assert len(missed) >= 1 and all(word in n for n in missed), (over, missed)
     r = _calib_report()
     r["targets"]["aprilgrid-6x6"]["hand-held"]["ours"]["corrupt_rejected"] = ["a"]
     assert [t.name for t in targets_of(r) if not t.met] == ["AprilGrid 6x6 hand-held: corrupt views not rejected (of 2)"]
     r = _calib_report()
-    r["monte_carlo"] = None  # --monte-carlo 0: not measured, missed
-    assert [t.measured for t in targets_of(r) if "Monte Carlo" in t.name] == [False, False]
+    r["targets"]["aprilgrid-6x6"]["hand-held"]["ours"]["fx_rel"] = 0.000501  # issue 19's 0.05 % on a judged target
+    assert [t.name for t in targets_of(r) if not t.met] == ["AprilGrid 6x6 hand-held: fx error"]
     r = _calib_report()
-    r["monte_carlo"]["cy_ratio"] = 0.66
-    assert [t.name for t in targets_of(r) if not t.met] == ["Monte Carlo: cy spread / reported sigma (20 sessions)"]
+    r["monte_carlo"] = None  # --monte-carlo 0: not measured, missed
+    assert [t.measured for t in targets_of(r) if "z RMS" in t.name] == [False] * 6
+    for key, path, value, word in (("monte_carlo", ("aprilgrid-6x6", "z_rms", "fy"), 1.26, "fy z RMS"),
+                                   ("corners", ("aprilgrid-6x6", "ours_rms_px"), 0.0201, "corner error"),
+                                   ("pitch_commissioned", ("pitch_error_deg",), 0.0101, "commissioned")):
+        r = _calib_report()
+        node = r[key]
+        for k in path[:-1]:
+            node = node[k]
+        node[path[-1]] = value
+        assert [t.name for t in targets_of(r) if not t.met] and all(word in t.name for t in targets_of(r) if not t.met)
+    r = _calib_report()
+    r["hard_aprilgrid"]["oblique"]["ours"] = [36, 34]
+    assert [t.name for t in targets_of(r) if not t.met] == ["AprilGrid 6x6 oblique views: fewest tags of 36 in a view (2 views)"]
+
+
+def test_sigmas_targets_read_the_trains_as_the_independent_draws():
+    from bench_sigmas import honest_intervals, targets_of
+
+    iv = honest_intervals(30)
+    assert iv["share_90"] == (0.9, 1.0)  # binomial 5-95 % of 30 draws at 0.9545: 27 to 30 of them
+    assert iv["z_rms_95"] == pytest.approx((0.748, 1.251), abs=1e-3)
+    part = {"within_2_sigma": 0.95, "band_z_rms": 1.0}
+    good = {"trains": 30, **{k: {"near": dict(part), "far": dict(part)} for k in ("true", "commissioned")}}
+    assert all(t.met for t in targets_of(good)) and len(targets_of(good)) == 8
+    bad = {**good, "commissioned": {"near": {"within_2_sigma": 0.89, "band_z_rms": 1.0}, "far": {"band_z_rms": 1.26}}}
+    missed = [t.name for t in targets_of(bad) if not t.met]
+    assert len(missed) == 3 and all(n.startswith("commissioned") for n in missed)
