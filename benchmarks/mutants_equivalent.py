@@ -30,6 +30,12 @@ _LMEDS_START = ("the start's threshold: the loop that follows re-judges every po
 _TRACE = ("the traced span and its sampling: the 20 px extension each side and a point every 8 px leave the rows "
           "exact to 1e-3 px (test_line_rows_are_the_lines_rows...) with any of these margins and densities")
 
+# calib/covariance.py's
+_COV_PAD = ("zip() stops at the 12 intrinsic names: padding the distortion beyond 8 coefficients, or taking 9 of them, "
+            "names no more values")
+_COV_FLOATS = ("sigmas, correlations, pixels and camera values are floats (or integers, promoted to float64 by the "
+               "float64 operands they meet): the dtype given or not, the same values")
+
 # estimator/bandgeometry.py's
 _CROSS_DTYPE = ("every component is a product of one of a's and one of b's, and the other operand is still float64: "
                 "numpy promotes each product to float64 (integers exact in it)")
@@ -313,6 +319,32 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             "np.argmin(None) is 0, and OpenCV returns IPPE's solutions sorted by reprojection error",
         "i = int(np.argmin(np.asarray(None).ravel()))":
             "np.argmin(None) is 0, and OpenCV returns IPPE's solutions sorted by reprojection error",
+    },
+    "calib.covariance.x_intrinsic_vector": {
+        "dist = list(camera.dist) + [0.0] * (8 + len(camera.dist))": _COV_PAD,
+        "dist = list(camera.dist) + [0.0] * (9 - len(camera.dist))": _COV_PAD,
+        "allv = dict(zip(INTRINSIC_NAMES, [camera.fx, camera.fy, camera.cx, camera.cy, *dist[:9]]))": _COV_PAD,
+        "return np.array([allv[n] for n in names], None)": _COV_FLOATS,
+        "return np.array([allv[n] for n in names], )": _COV_FLOATS,
+    },
+    "calib.covariance.x_projection_sigma_px": {
+        "q = np.asarray(q_px, None).reshape(-1, 2)": _COV_FLOATS,
+        "q = np.asarray(q_px, ).reshape(-1, 2)": _COV_FLOATS,
+        "q = np.asarray(q_px, np.float64).reshape(-2, 2)": _RESHAPE,
+        "J = np.stack([(project_points(with_intrinsics(camera, (cov.names[k],), (value[i] - cov.std[k],)), rays) - base)":
+            "a fixed ray's pixel is linear in each single intrinsic (fx, fy, cx, cy and every distortion coefficient "
+            "multiply or add): a step of -sigma gives the same Jacobian, negated, and J C J^T is unchanged",
+        'S = np.einsum("NIP,PQ,NJQ->NIJ", J, C, J)': _EINSUM,
+        "return np.sqrt(np.clip(np.linalg.eigvalsh(S)[:, -1], None, None))":
+            "the largest eigenvalue of J C J^T (C positive semi-definite) is not negative: no clip at 0 is needed",
+        "return np.sqrt(np.clip(np.linalg.eigvalsh(S)[:, +1], 0.0, None))":
+            "S is 2 x 2: eigenvalue 1 is eigenvalue -1, the larger",
+    },
+    "calib.covariance.xǁParameterCovarianceǁfrom_std_correlation": {
+        "s = np.asarray(std, None)": _COV_FLOATS,
+        "s = np.asarray(std, )": _COV_FLOATS,
+        "return cls(tuple(names), np.asarray(correlation, None) * np.outer(s, s))": _COV_FLOATS,
+        "return cls(tuple(names), np.asarray(correlation, ) * np.outer(s, s))": _COV_FLOATS,
     },
     "calib.pitch.x_gravity_from_pose": {
         "return g if g[1] >= 0 else -g  # a board's 180-degree ambiguity (checkerboards) flips its axes":

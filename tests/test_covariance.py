@@ -99,3 +99,29 @@ def test_a_pre_version_4_pitch_sigma_is_not_joined_by_the_principal_point_twice(
     cov = calibration_covariance(cam, Mounting(pitch_deg=8.0, roll_deg=0.1, pitch_std_deg=0.01, roll_std_deg=0.02))
     assert cov.names == ("fx", "fy", "k1", "k2", "pitch", "roll")
     assert cov.sigma("pitch") == pytest.approx(np.radians(0.01)) and cov.sigma("k2") == pytest.approx(1e-2)
+
+
+def test_the_projection_uncertainty_of_a_principal_point_and_a_focal_length():
+    """A pinhole: cx off by s moves every fixed ray's pixel by s; fx off by s moves the pixel at u by
+    (u - cx) s / fx; the two fully correlated add, opposed subtract (worst direction: u here)."""
+    from calib.covariance import projection_sigma_px
+
+    cam = CameraModel((640, 480), 500.0, 520.0, 320.0, 240.0, (0.0, 0.0, 0.0, 0.0, 0.0))
+    q = np.array([[100.0, 240.0], [320.0, 100.0], [600.0, 240.0]])
+    np.testing.assert_allclose(projection_sigma_px(cam, ParameterCovariance(("cx",), np.array([[0.25]])), q), 0.5, rtol=1e-6)
+    # pitch is no intrinsic: left out, its covariance with fx too
+    fx = projection_sigma_px(cam, ParameterCovariance(("fx", "pitch"), np.array([[4.0, 1e-3], [1e-3, 1e-6]])), q)
+    np.testing.assert_allclose(fx, np.abs(q[:, 0] - 320.0) * 2.0 / 500.0, rtol=1e-4, atol=1e-9)
+    for rho, sign in ((1.0, 1.0), (-1.0, -1.0)):
+        both = ParameterCovariance.from_std_correlation(("fx", "cx"), (2.0, 0.5), [[1.0, rho], [rho, 1.0]])
+        want = np.abs((q[:, 0] - 320.0) * 2.0 / 500.0 + sign * 0.5)
+        np.testing.assert_allclose(projection_sigma_px(cam, both, q), want, rtol=1e-4, atol=1e-6)
+    cy = projection_sigma_px(cam, ParameterCovariance(("cy", "k1"), np.diag([0.09, 0.0])), q)
+    np.testing.assert_allclose(cy, 0.3, rtol=1e-6)  # a sigma of 0 adds nothing (and is not divided by)
+    assert (projection_sigma_px(cam, ParameterCovariance(("pitch",), np.eye(1)), q) == 0).all()
+
+
+def test_missing_distortion_terms_read_and_are_set_as_zero():
+    none = CameraModel((640, 480), 500.0, 500.0, 320.0, 240.0, ())
+    assert intrinsic_vector(none, ("k3", "k6", "fx")).tolist() == [0.0, 0.0, 500.0]
+    assert with_intrinsics(none, ("k3",), (0.02,)).dist == (0.0, 0.0, 0.0, 0.0, 0.02)
