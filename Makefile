@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup test demo docs bench bench-peer report-check mutate model-data model clean
+.PHONY: setup test demo docs bench bench-peer bench-mrcal report-check mutate model-data model clean
 
 setup: $(STAMP)
 
@@ -73,6 +73,12 @@ $(PEER_STAMP):
 bench-peer: setup $(PEER_STAMP)
 	$(PEER)/bin/python benchmarks/peer_export.py out/bench-peer/yolov8n-seg.onnx
 	$(PY) benchmarks/bench_peer.py out/bench-peer/yolov8n-seg.onnx
+
+# Our intrinsics beside mrcal's (Debian's package, installed here when missing) on the same
+# rendered session and the same corners (benchmarks/bench_mrcal.py): a comparison, no target.
+bench-mrcal: setup
+	command -v mrcal-calibrate-cameras >/dev/null || (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mrcal python3-mrcal)
+	$(PY) benchmarks/bench_mrcal.py
 
 # The commissioning report as an engineer's browser shows it: a rendered session is
 # calibrated with --report (intrinsics, then the pitch's part), headless Chromium (Debian's
