@@ -73,6 +73,7 @@ def complete_grid(img: np.ndarray, smooth: np.ndarray, target, ids: np.ndarray,
     if len(tags) < 2:
         return ids, q_px, 0
     tag_rc = {t: divmod(t, target.tagCols) for t in range(n_tags)}
+    h, w = img.shape[:2]
     added, grew = 0, True
     while grew:  # a tag that failed may succeed once nearer tags are found: try again after growth
         grew = False
@@ -86,7 +87,6 @@ def complete_grid(img: np.ndarray, smooth: np.ndarray, target, ids: np.ndarray,
                 continue
             board = np.array([geo.corner(4 * t + k) for k in range(4)])
             guess = cv2.perspectiveTransform(board[None, :, :2], H)[0]
-            h, w = img.shape[:2]
             if not ((guess >= 2).all() and (guess[:, 0] <= w - 3).all() and (guess[:, 1] <= h - 3).all()):
                 continue
             radius = window_radius_px(target, np.vstack([src, board[:, :2]]), np.vstack([dst, guess]))[-4:]
@@ -102,8 +102,6 @@ def complete_grid(img: np.ndarray, smooth: np.ndarray, target, ids: np.ndarray,
             tags.add(t)
             added += 1
             grew = True
-        if not grew:
-            break
     order = sorted(have)
     return np.array(order, int), np.array([have[i] for i in order], np.float64).reshape(-1, 2), added
 

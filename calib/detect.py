@@ -66,9 +66,11 @@ def to_gray_float(img: np.ndarray) -> np.ndarray:
 
 def to_gray8(img: np.ndarray) -> np.ndarray:
     """Any 8/16-bit grey or colour image as 8-bit grey (what the detectors take)."""
-    if img.dtype == np.uint8:
-        return _gray(img)
-    return np.clip(np.rint(to_gray_float(img)), 0, 255).astype(np.uint8)
+    return _gray(img) if img.dtype == np.uint8 else _to8(to_gray_float(img))
+
+
+def _to8(gray_f: np.ndarray) -> np.ndarray:
+    return np.clip(np.rint(gray_f), 0, 255).astype(np.uint8)
 
 
 def _refine(gray: np.ndarray, q: np.ndarray, spacing_px: float) -> np.ndarray:
@@ -140,7 +142,8 @@ def _aprilgrid(gray, t: AprilGridTarget):
 
 def detect_corners(image: np.ndarray, target) -> Detection:
     """Corners of ``target`` in ``image`` (any bit depth, grey or colour)."""
-    gray = to_gray8(image)
+    gray_f = to_gray_float(image)  # the saddle fit reads all the bits; the detectors take 8
+    gray = _gray(image) if image.dtype == np.uint8 else _to8(gray_f)
     if isinstance(target, CheckerboardTarget):
         ids, q, tags = _checkerboard(gray, target)
     elif isinstance(target, CharucoTarget):
@@ -149,7 +152,6 @@ def detect_corners(image: np.ndarray, target) -> Detection:
         ids, q, tags = _aprilgrid(gray, target)
     else:
         raise TypeError(f"not a target: {type(target).__name__}")
-    gray_f = to_gray_float(image)
     ids, q, smooth, blur = _saddle(gray_f, ids, q, target)
     if isinstance(target, AprilGridTarget) and smooth is not None:
         ids, q, _ = complete_grid(gray_f, smooth, target, ids, q)

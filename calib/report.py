@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from calib.config.atomic import atomic_write_text
+from calib.config.schema import Covariance
 from calib.covariance import projection_sigma_px
 from calib.errors import InputError
 from calib.intrinsics import CalibrationResult
@@ -239,14 +240,11 @@ def _pitch_section(r: dict) -> str:
             ("roll", f"{r['roll_deg']:.4f} +- {r['roll_std_deg']:.4f} deg"),
             ("horizon row", f"{r['horizon_row_px']:.2f} px"), ("views used", str(len(r["views_used"]))),
             ("with intrinsics", r["intrinsics_id"]), ("written to the train", "yes" if r["written"] else "no")]
-    cov = r.get("covariance")
-    if cov:
-        p = cov["parameters"]
-        if "cy" in p:
-            n = len(p)
-            iu = list(zip(*np.triu_indices(n, 1)))
-            rho = cov["correlation"][iu.index((p.index("cy"), p.index("pitch_deg")))]
-            rows.append(("correlation of cy with the pitch", f"{rho:+.3f}"))
+    cov = Covariance(**r["covariance"]) if r.get("covariance") else None
+    if cov is not None and "cy" in cov.parameters:
+        p = cov.parameters
+        rho = cov.correlation_matrix[p.index("cy"), p.index("pitch_deg")]
+        rows.append(("correlation of cy with the pitch", f"{rho:+.3f}"))
     rejected = "".join(f"<li>{html.escape(v['view'])}: {html.escape(v['reason'])}</li>" for v in r["views_rejected"])
     ok = r["within_tolerance"]
     return ("<h2>Pitch and roll (<code>calib check-pitch</code>)</h2>"

@@ -23,7 +23,7 @@ distortion coefficients' through the rays of each column's edge rows.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -593,8 +593,6 @@ def _rotation_moved_ranges(cal: Calibration, lines: BandLines, u_px: np.ndarray,
     fit redone through the moved horizon; None when the lines came from no joint fit or the refit fails."""
     if lines.joint is None or lines.points is None:
         return None
-    from dataclasses import replace
-
     moved = replace(cal, pitch_rad=pitch, roll_rad=roll)
     refit = fit_band_lines(moved, *lines.points, undistorted=True, start=(lines.top.inliers, lines.bottom.inliers))
     if not refit or refit.joint is None:
