@@ -355,11 +355,11 @@ EQUIVALENT: dict[str, dict[str, str]] = {
             "the degrees of freedom are hundreds (108 residuals a view, 4 parameters a view and 2): the floor of 1 or 2 never applies",
         "base = _FLIP if R[1, 1] <= 0 else np.eye(3)":
             _MEASURE_ZERO,
-        "sol = least_squares(residuals, np.array(x0), method=\"lm\", x_scale=None)":
+        "return least_squares(residuals, np.array(start), method=\"lm\", x_scale=None)":
             _SAME_MINIMUM,
-        "sol = least_squares(residuals, np.array(x0), x_scale=\"jac\")":
+        "return least_squares(residuals, np.array(start), x_scale=\"jac\")":
             _SAME_MINIMUM,
-        "sol = least_squares(residuals, np.array(x0), method=\"lm\", )":
+        "return least_squares(residuals, np.array(start), method=\"lm\", )":
             _SAME_MINIMUM,
         "rows.append((v, float(np.degrees(np.arcsin(np.clip(g[2], None, 1)))), float(np.degrees(np.arctan2(g[0], g[1])))))":
             _UNIT_G,

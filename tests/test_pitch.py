@@ -222,3 +222,12 @@ def test_an_upside_down_board_seen_by_a_camera_pitched_up():
     res = measure_pitch(_views(-3.0, 0.2, upside_down=(1, 4)), CAM, "plumb")
     assert res.views_rejected == []
     assert res.pitch_deg == pytest.approx(-3.0, abs=0.01) and res.roll_deg == pytest.approx(0.2, abs=0.01)
+
+
+def test_a_principal_point_sigma_under_a_pixel_enters_the_pitch_sigma_too():
+    views = _views(8.0, 0.35)
+    base = measure_pitch(views, CAM, "plumb")
+    with_cy = measure_pitch(views, CAM, "plumb", intrinsics_cov=ParameterCovariance(("cy",), np.array([[0.25]])))
+    moved = measure_pitch(views, CameraModel(CAM.image_size_px, CAM.fx, CAM.fy, CAM.cx, CAM.cy + 0.5, CAM.dist), "plumb")
+    added = np.sqrt(with_cy.pitch_std_deg**2 - base.pitch_std_deg**2)
+    assert added == pytest.approx(abs(moved.pitch_deg - base.pitch_deg), rel=0.1)
