@@ -106,7 +106,6 @@ CUT_EDGE_RMS_PX = 0.5  # the one visible edge of a band cut by the border lies o
 CUT_EDGE_MATCH_PX = 2.0  # ... and on the same edge's line of a ranged car of its train within this
 DARK_BAND_REF = 1.1  # a dark band is ranged on this much of its surroundings' median level less its own
 VERTICAL_CHECK_DEG = 2.0  # warn when the image's verticals disagree with the calibration by more
-VERTICAL_CHECK_EVERY = 25  # frames between two checks (a camera's mounting moves slowly; about a second)
 
 
 @dataclass(frozen=True)
@@ -155,12 +154,13 @@ class FrameResult(NamedTuple):
     capped: dict | None = None  # {"candidates": n, "examined": k} when the frame held more instances than it examined
     budget: dict | None = None  # {"candidates": n, "examined": k} when a live frame's time budget ran out
     conditions: dict | None = None  # the frame's light and glare (estimator.conditions)
+    lean_check: dict | None = None  # {"seen_deg", "expected_deg"}: the windows' verticals checked in this frame
 
     def record(self, **fields) -> dict:
         """The frame's JSON object (docs/estimator.md): ``fields`` (frame, source, time) and the results."""
         out = {**fields, "detections": self.detections, "unranged": self.unranged, "rejected": self.rejected,
                "warnings": self.warnings}
-        for key in ("capped", "budget", "conditions"):
+        for key in ("capped", "budget", "conditions", "lean_check"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
         return out
@@ -394,8 +394,7 @@ class Estimator:
         self.settings = settings
         self.segmenter = segmenter
         self._lut = linearize_lut(settings.response_gamma)
-        self._frame = -1  # the frame being ranged (counted from 0), and the first whose verticals are checked
-        self._next_vertical_check = 0
+        self._lean_check = None  # the frame's check of the verticals, once one was made
         self._corner_model = any(c.has_window_layout for c in settings.stocks)
         self._edge_tolerance_px = int(getattr(segmenter, "edge_tolerance_px", 0))  # how coarse its masks are
         self._weights = np.float32([0.114, 0.587, 0.299])  # BGR luma weights, applied to linear values
@@ -426,10 +425,11 @@ class Estimator:
         (candidates, examined). The budget is checked between candidates: one candidate's ranging (its
         cuts between cars included) is not interrupted.
         Without one every instance is examined (file runs: the same results whatever the machine's load).
+        A frame's results depend on that frame alone (not on the frames ranged before it by this estimator).
         """
         warnings: list[str] = []
         found, unranged = [], []
-        self._frame += 1
+        self._lean_check = None
         cap = self.settings.max_candidates
         capped = None
         if len(instances) > cap:  # a frame full of lamps and signs: its best-scored candidates only
@@ -466,7 +466,8 @@ class Estimator:
             band["id"] = len(detections) + k  # ids are the frame's: ranged, unranged and rejected bands apart
         for k, band in enumerate(rejected):
             band["id"] = len(detections) + len(unranged) + k
-        return FrameResult(detections, warnings, unranged, rejected, capped, budget, frame_conditions(image_bgr))
+        return FrameResult(detections, warnings, unranged, rejected, capped, budget, frame_conditions(image_bgr),
+                           self._lean_check)
 
     def _rejection(self, det: dict, limits) -> tuple[str, str] | None:
         """The plausibility checks' verdict (``estimator.plausibility``): with several stocks, a band is
@@ -613,15 +614,15 @@ class Estimator:
         slope = np.interp(np.arange(len(u)), probe, d[:, 0] / d[:, 1])
         warnings = []
         seen_deg = None
-        # the check needs one band (the widest first), every VERTICAL_CHECK_EVERY frames or at the first
-        # band it can be made on after that: pitch and roll are the camera's, not the band's, and drift slowly
-        check = s.check_vertical and self._frame >= self._next_vertical_check
+        # the check needs one band a frame (the widest it can be made on): pitch and roll are the camera's, not
+        # the band's. Every frame's (about 2 ms), so that a frame's record is the same whichever process ranged it
+        check = s.check_vertical and self._lean_check is None
         if check or s.edge_method == "seed":
             gray_roi = cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY) if roi.ndim == 3 else roi
             seen_deg, n_seg = vertical_angle_from_image(gray_roi, mask, inst.polygon_px - [ou, ov])
             expected_deg = float(np.degrees(np.arctan(np.median(slope))))
             if check and seen_deg is not None and n_seg >= 3:
-                self._next_vertical_check = self._frame + VERTICAL_CHECK_EVERY
+                self._lean_check = {"seen_deg": round(seen_deg, 2), "expected_deg": round(expected_deg, 2)}
                 if abs(seen_deg - expected_deg) > VERTICAL_CHECK_DEG:
                     warnings.append(f"band at u={u[0]}..{u[-1]}: window edges lean {seen_deg:+.1f} deg, the calibration "
                                     f"says {expected_deg:+.1f} deg (check pitch and roll)")

@@ -87,6 +87,7 @@ FRAME_RECORD: dict = {
             "tracks": {"type": "array", "items": {"$ref": "#/$defs/track"}},
             "trains": {"type": "array", "items": {"$ref": "#/$defs/train"}},
             "zones": {"type": "array", "items": {"$ref": "#/$defs/zone"}}, "conditions": _CONDITIONS,
+            "lean_check": _obj({"seen_deg": _NUM, "expected_deg": _NUM}),
             "camera": _obj({"x_m": _NUM, "y_m": _NUM, "heading_deg": _NUM, "along_sigma_m": _NONNEG})}),
     "$defs": {"sample": _SAMPLE, "detection": _DETECTION, "unranged": _UNRANGED, "rejected": _REJECTED,
               "track": _TRACK, "train": _TRAIN, "zone": _ZONE},
