@@ -215,25 +215,34 @@ def run_batch(recordings: list[Recording], out_dir: str | os.PathLike, *, addres
     if progress:
         progress(len(summaries), len(recordings), frames)
     if todo:
-        started = not ray.is_initialized()
-        if started:
-            kw = ({"address": address} if address else  # "local": a Ray of this process's own, not a cluster found
-                  {"address": "local", "num_cpus": cpus or os.cpu_count(), "include_dashboard": False})
-            ray.init(**kw, log_to_driver=False, configure_logging=False)
-        try:
-            task = ray.remote(max_retries=TASK_RETRIES, num_cpus=1)(range_recording)
-            pending = {task.remote(asdict(recordings[k]), str(out_dir)): k for k in todo}
-            while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1)
-                for ref in ready:
-                    k = pending.pop(ref)
-                    summaries[k] = ray.get(ref)
-                    frames += summaries[k].get("frames", 0)
-                    if progress:
-                        progress(len(summaries), len(recordings), frames)
-        finally:
+        # Ray's driver prints what it hears of its workers (one died: retried) on stdout, which is the summary's
+        with contextlib.redirect_stdout(sys.stderr):
+            started = not ray.is_initialized()
             if started:
-                ray.shutdown()
+                kw = ({"address": address} if address else  # "local": a Ray of this process's own, not a cluster found
+                      {"address": "local", "num_cpus": cpus or os.cpu_count(), "include_dashboard": False})
+                ray.init(**kw, log_to_driver=False, configure_logging=False)
+            try:
+                task = ray.remote(max_retries=TASK_RETRIES, num_cpus=1)(range_recording)
+                pending = {task.remote(asdict(recordings[k]), str(out_dir)): k for k in todo}
+                while pending:
+                    ready, _ = ray.wait(list(pending), num_returns=1)
+                    for ref in ready:
+                        k = pending.pop(ref)
+                        try:
+                            summaries[k] = ray.get(ref)
+                        except ray.exceptions.RayError as exc:  # its worker died every time it was tried
+                            rec = recordings[k]
+                            summaries[k] = {"ok": False, "train_id": rec.train_id, "name": rec.name, "exit_code": 1,
+                                            "results": str(_paths(out_dir, rec)[0]),
+                                            "error": f"{type(exc).__name__} after {TASK_RETRIES} retries: "
+                                                     f"{str(exc).splitlines()[0] if str(exc) else ''}"}
+                        frames += summaries[k].get("frames", 0)
+                        if progress:
+                            progress(len(summaries), len(recordings), frames)
+            finally:
+                if started:
+                    ray.shutdown()
     return [summaries[k] for k in range(len(recordings))]
 
 

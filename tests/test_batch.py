@@ -120,3 +120,90 @@ def test_two_recordings_of_one_name_in_a_tree_are_refused(fleet_batch, tmp_path,
     monkeypatch.setenv("FLEET_CONFIGS", str(fleet_dir))
     with pytest.raises(InputError, match="its name 'cab' is"):
         read_manifest(tmp_path / "tree")
+
+
+def _task_pids(title: str) -> list[int]:
+    """The processes whose command line Ray set to ``title`` (a worker running that task: ``ray::<function>``)."""
+    from pathlib import Path
+
+    pids = []
+    for proc in Path("/proc").iterdir():
+        try:
+            if proc.name.isdigit() and (proc / "cmdline").read_bytes().startswith(title.encode()):
+                pids.append(int(proc.name))
+        except OSError:  # it ended meanwhile
+            pass
+    return pids
+
+
+def _long_recording(fleet_batch, tmp_path):
+    """A manifest of one recording of 60 frames (the single-car scene's, again and again); its results' path."""
+    import shutil
+
+    _, rec, fleet_dir = fleet_batch
+    long = tmp_path / "long"
+    long.mkdir()
+    frames = sorted((rec / "single-car").glob("frame_*.jpg"))
+    for k in range(60):
+        shutil.copy(frames[k % len(frames)], long / f"frame_{k:04d}.jpg")
+    manifest = tmp_path / "long.yaml"
+    manifest.write_text(yaml.safe_dump({"fleet": str(fleet_dir), "recordings": [
+        {"train": "TWL-EXAMPLE-A", "inputs": [str(long)]}]}))
+    return manifest, long, tmp_path / "batch" / "TWL-EXAMPLE-A" / "long.jsonl"
+
+
+def _batch_killing_its_worker(manifest, out, kill_when, times: int):
+    """`estimate batch MANIFEST --out OUT --cpus 1 --json` in a process of its own, its task's worker SIGKILLed
+    (up to ``times`` times) each time ``kill_when()`` holds while it runs; (exit code, summary, kills)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    batch = subprocess.Popen([sys.executable, "-c", "from estimator.cli import main; main()", "batch", str(manifest),
+                              "--out", str(out), "--cpus", "1", "--json"], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    kills = []
+    deadline = time.monotonic() + 240
+    while len(kills) < times and batch.poll() is None and time.monotonic() < deadline:
+        pids = _task_pids("ray::range_recording")
+        if pids and kill_when():
+            for pid in pids:
+                os.kill(pid, signal.SIGKILL)
+            kills.append(pids)
+            while any(p in _task_pids("ray::range_recording") for p in pids):  # gone before the next look
+                time.sleep(0.01)
+        time.sleep(0.02)
+    stdout, stderr = batch.communicate(timeout=300)
+    assert stdout, stderr[-3000:]  # Ray's word of the worker's death on stderr, the summary alone on stdout
+    return batch.returncode, json.loads(stdout), kills
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="finds Ray's workers in /proc")
+def test_a_killed_workers_recording_is_retried_and_goes_on_from_its_last_whole_record(fleet_batch, tmp_path):
+    """The worker ranging a recording SIGKILLed part way: Ray runs the task again, which resumes the recording's
+    results; they are a serial run's, every frame once."""
+    manifest, long, results = _long_recording(fleet_batch, tmp_path)
+    ten = lambda: results.is_file() and results.read_bytes().count(b"\n") >= 10
+    code, summary, kills = _batch_killing_its_worker(manifest, tmp_path / "batch", ten, 1)
+    assert len(kills) == 1, "the task ended before its worker could be killed"
+    assert code == 0 and summary["ok"]
+    got, = summary["recordings"]
+    assert got["frames"] == 60 and 10 <= got["resumed_frames"] < 60  # the retried task went on, not afresh
+    serial = tmp_path / "serial.jsonl"
+    assert estimate("run", long, "--train-config", fleet_batch[2] / "trains" / "TWL-EXAMPLE-A.yaml", "--out", serial,
+                    "--workers", 1).exit_code == 0
+    assert _records(results) == _records(serial)
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="finds Ray's workers in /proc")
+def test_a_recording_whose_worker_dies_at_every_try_is_reported_failed(fleet_batch, tmp_path):
+    from estimator.batch import TASK_RETRIES
+
+    manifest, _, _ = _long_recording(fleet_batch, tmp_path)
+    code, summary, kills = _batch_killing_its_worker(manifest, tmp_path / "batch", lambda: True, TASK_RETRIES + 1)
+    assert len(kills) == TASK_RETRIES + 1 and code == 1 and not summary["ok"]
+    got, = summary["recordings"]
+    assert got["exit_code"] == 1 and f"after {TASK_RETRIES} retries" in got["error"]
+    assert summary["trains"][0]["failed"] == 1
