@@ -82,3 +82,29 @@ def test_two_creators_of_one_train_at_once_one_wins_the_other_is_told(fleet_dir)
     assert codes == [0, 1]
     err = [p.stderr.read() for p in procs if p.returncode == 1][0]
     assert "already exists" in err and load_train(fleet_dir / "trains" / "TWL-NEW.yaml").model.train_id == "TWL-NEW"
+
+
+def test_a_reader_during_writes_always_reads_a_whole_file(fleet_dir):
+    """A process writes one train 300 times (each write a new description) while this one reads it as fast as
+    it can: every read is a whole train, the one before some write or after it (never a torn or empty file)."""
+    import time
+
+    path = fleet_dir / "trains" / "TWL-EXAMPLE-A.yaml"
+    first = load_train(path).model.description
+    writer = subprocess.Popen([sys.executable, "-c", (
+        "import dataclasses, sys\n"
+        "from pathlib import Path\n"
+        "from calib.config.fleet import update_train\n"
+        "p = Path(sys.argv[1])\n"
+        "for k in range(300):\n"
+        "    update_train(p, lambda l, k=k: dataclasses.replace(l.model, description=f'write {k}'), 'test')\n"),
+        str(path)], stderr=subprocess.PIPE, text=True)
+    seen, reads = set(), 0
+    while writer.poll() is None:
+        seen.add(load_train(path).model.description)  # a torn file raises here (not YAML, or a field missing)
+        reads += 1
+        time.sleep(0.001)
+    assert writer.returncode == 0, writer.stderr.read()
+    assert reads > 50 and len(seen) > 10  # reads met the writes
+    assert seen <= {first} | {f"write {k}" for k in range(300)}
+    assert load_train(path).model.description == "write 299"
