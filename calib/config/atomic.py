@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import tempfile
 from pathlib import Path
@@ -61,7 +62,7 @@ def config_lock(path: str | os.PathLike, holder: str, timeout_s: float | None = 
     longer than ``timeout_s`` (default ``LOCK_TIMEOUT_S``, or the
     ``LOCK_TIMEOUT_ENV`` variable) gives up with a ``ConfigError`` naming the
     holder. Readers take no lock: a write's rename gives them the old file or
-    the new.
+    the new. The temp files of writers killed before their rename are removed.
     """
     path = Path(path)
     if timeout_s is None:
@@ -79,6 +80,9 @@ def config_lock(path: str | os.PathLike, holder: str, timeout_s: float | None = 
                           "try again when it is done") from None
     try:
         who.write_text(f"pid {os.getpid()}: {holder}\n", encoding="utf-8")
+        for left in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):  # a killed writer's temp file (each
+            with contextlib.suppress(OSError):                              # writer of the file holds this lock)
+                left.unlink()
         yield
     finally:
         with contextlib.suppress(OSError):
