@@ -119,9 +119,34 @@ class LatestFrame:
     def ended(self) -> bool:
         return self._ended
 
-    def close(self) -> None:
+    def close(self, wait: bool = True) -> None:
+        """Stop reading (``wait``: for up to 2 s, for the reader to release the capture)."""
         self._stop = True
-        self._thread.join(timeout=2.0)
+        if wait:
+            self._thread.join(timeout=2.0)
+
+
+class _Opening:
+    """``reopen()`` in a thread of its own: ``done()`` once it returned, and then ``capture`` (None when it did
+    not open, or raised)."""
+
+    def __init__(self, reopen) -> None:
+        self.capture = None
+        self._thread = threading.Thread(target=self._open, args=(reopen,), daemon=True)
+        self._thread.start()
+
+    def _open(self, reopen) -> None:
+        try:
+            cap = reopen()
+        except Exception:  # a backend's failure to open is a try that failed
+            return
+        if cap.isOpened():
+            self.capture = cap
+        else:
+            cap.release()
+
+    def done(self) -> bool:
+        return not self._thread.is_alive()
 
 
 #: Waits before each try to reopen a live source that was lost (the last one repeats), and how many tries
@@ -129,6 +154,8 @@ RECONNECT_DELAYS_S = (0.5, 1.0, 2.0, 4.0, 8.0)
 RECONNECT_TRIES = 10
 #: A live source that delivers nothing for this long has stalled: it is reopened as if lost
 STALL_S = 5.0
+#: How often a live source that is away is looked at (the reopening's wait, its open, the heartbeats)
+AWAY_POLL_S = 0.02
 
 
 def _live(item: str, start: int, max_frames: int | None, capture=None, heartbeat_s: float | None = None,
@@ -180,24 +207,28 @@ def _live(item: str, start: int, max_frames: int | None, capture=None, heartbeat
                 yield frame(seq_base + seq + 1, t, f"the source was lost ({why}): reconnecting")
                 i += 1
                 seq_base += max(seq, 0) + 2
-                latest.close()
+                latest.close(wait=False)  # its reader may be stuck in a read: it releases the capture when back
                 latest = None
                 beat_t = time.perf_counter()
-                while tries < RECONNECT_TRIES and latest is None:
-                    until = time.perf_counter() + RECONNECT_DELAYS_S[min(tries, len(RECONNECT_DELAYS_S) - 1)]
-                    tries += 1
-                    while time.perf_counter() < until:  # heartbeats while it is away, one each heartbeat_s
-                        time.sleep(max(min(until, beat_t + (heartbeat_s or 0.05)) - time.perf_counter(), 0.0))
+
+                def away(done):  # heartbeats while it is away, one each heartbeat_s, until done()
+                    nonlocal beat_t, beats
+                    while not done():
+                        time.sleep(AWAY_POLL_S)
                         if heartbeat_s is not None and time.perf_counter() >= beat_t + heartbeat_s:
                             beat_t = time.perf_counter()
                             yield Frame(start + i + beats, f"{item}#heartbeat", beat_t - t0, None, live=True,
                                         heartbeat=True)
                             beats += 1
-                    cap = reopen()
-                    if cap.isOpened():
-                        latest = LatestFrame(cap)
-                    else:
-                        cap.release()
+
+                while tries < RECONNECT_TRIES and latest is None:
+                    until = time.perf_counter() + RECONNECT_DELAYS_S[min(tries, len(RECONNECT_DELAYS_S) - 1)]
+                    tries += 1
+                    yield from away(lambda: time.perf_counter() >= until)
+                    opening = _Opening(reopen)  # a stream's open can take its timeout (30 s): heartbeats go on
+                    yield from away(opening.done)
+                    if opening.capture is not None:
+                        latest = LatestFrame(opening.capture)
                 if latest is None:
                     yield frame("end", time.perf_counter(), f"the source did not come back ({RECONNECT_TRIES} tries)")
                     return

@@ -1023,6 +1023,35 @@ def _opened(cam, opened=True):
     return cam
 
 
+def test_heartbeats_go_on_while_a_lost_source_takes_long_to_reopen_and_a_reopening_that_raises_is_a_failed_try(
+        monkeypatch):
+    """The first reopening raises, the second takes 0.8 s to open (an RTSP open waits out its timeout): the
+    heartbeats (every 0.1 s) do not stop while it opens; then its frames come."""
+    import time
+
+    import estimator.sources as sources
+
+    monkeypatch.setattr(sources, "RECONNECT_DELAYS_S", (0.05,))
+    monkeypatch.setattr(sources, "RECONNECT_TRIES", 3)
+    image = np.zeros((4, 4, 3), np.uint8)
+    opened = []
+
+    def reopen():
+        opened.append(time.perf_counter())
+        if len(opened) == 2:
+            raise RuntimeError("backend failed to open")
+        if len(opened) == 3:
+            time.sleep(0.8)
+        return _opened(_FakeCamera(image, 0.02, 3), len(opened) in (1, 3))  # then gone for good
+
+    frames = list(sources._live("rtsp://cam", 0, None, heartbeat_s=0.1, reopen=reopen))
+    assert len(opened) == 3 + 3 and len([f for f in frames if f.image is not None]) == 6
+    lost = next(k for k, f in enumerate(frames) if f.problem and "reconnecting" in f.problem)
+    back = next(k for k, f in enumerate(frames) if k > lost and f.image is not None)
+    beats = [f.time_s for f in frames[lost:back] if f.heartbeat]
+    assert len(beats) >= 7 and max(np.diff(beats)) < 0.25  # 0.9 s away, a heartbeat every 0.1 s all along
+
+
 def test_a_live_source_that_stalls_is_reopened():
     import estimator.sources as sources
 
