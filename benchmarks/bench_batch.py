@@ -35,7 +35,10 @@ PORT = 6391
 
 
 def _records(path: Path) -> list[dict]:
-    return [{k: v for k, v in json.loads(x).items() if k != "process_ms"} for x in path.read_text().splitlines()]
+    from estimator.evaluate import read_jsonl
+    from estimator.records import without_timings
+
+    return [without_timings(r) for r in read_jsonl(path)]
 
 
 def _prepare(root: Path, n: int, frames: int):

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["FRAME_RECORD", "VALIDATE_ENV", "problems", "zone_timeline"]
+__all__ = ["FRAME_RECORD", "TIMING_FIELDS", "VALIDATE_ENV", "problems", "without_timings", "zone_timeline"]
 
 VALIDATE_ENV = "ESTIMATOR_VALIDATE_RECORDS"
 
@@ -24,6 +24,8 @@ _NUM = {"type": "number"}
 _NONNEG = {"type": "number", "minimum": 0}
 _POS = {"type": "number", "exclusiveMinimum": 0}
 _INT0 = {"type": "integer", "minimum": 0}
+#: the mark of a field that measures time: two runs of the same frames differ in it, and only in such fields
+_TIMING = {"$comment": "timing"}
 _POLYGON = {"type": "array", "minItems": 3, "items": {"type": "array", "prefixItems": [_NUM, _NUM], "minItems": 2,
                                                         "maxItems": 2}}
 _COUNT = {"type": "object", "additionalProperties": False, "required": ["candidates", "examined"],
@@ -76,12 +78,12 @@ FRAME_RECORD: dict = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "title": "estimate run: one frame's results",
     **_obj({"frame": _INT0, "source": {"type": "string"}, "time_s": {"type": ["number", "null"]},
-            "process_ms": _NONNEG,
+            "process_ms": {**_NONNEG, **_TIMING},
             "detections": {"type": "array", "items": {"$ref": "#/$defs/detection"}},
             "unranged": {"type": "array", "items": {"$ref": "#/$defs/unranged"}},
             "rejected": {"type": "array", "items": {"$ref": "#/$defs/rejected"}},
             "warnings": {"type": "array", "items": {"type": "string"}}},
-           {"seq": _INT0, "age_s": _NONNEG, "heartbeat": {"enum": [True]},
+           {"seq": _INT0, "age_s": {**_NONNEG, **_TIMING}, "heartbeat": {"enum": [True]},
             "line": _obj({"line_id": {"type": "string"}, "sha256": {"type": "string"}}),
             "capped": _COUNT, "budget": _COUNT, "dropped_before": {"type": "integer", "minimum": 1},
             "tracks": {"type": "array", "items": {"$ref": "#/$defs/track"}},
@@ -92,6 +94,16 @@ FRAME_RECORD: dict = {
     "$defs": {"sample": _SAMPLE, "detection": _DETECTION, "unranged": _UNRANGED, "rejected": _REJECTED,
               "track": _TRACK, "train": _TRAIN, "zone": _ZONE},
 }
+
+#: The record's fields the schema marks as timings (``"$comment": "timing"``)
+TIMING_FIELDS = frozenset(k for k, v in FRAME_RECORD["properties"].items() if v.get("$comment") == "timing")
+
+
+def without_timings(record: dict) -> dict:
+    """``record`` less its ``TIMING_FIELDS``: what two runs over the same frames agree on (a file run's, resumed
+    or not, in one process or several, on Ray or not)."""
+    return {k: v for k, v in record.items() if k not in TIMING_FIELDS}
+
 
 _TYPES = {"object": dict, "array": list, "string": str, "boolean": bool, "null": type(None)}
 

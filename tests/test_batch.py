@@ -8,6 +8,8 @@ import yaml
 
 from conftest import run_cli
 from estimator.cli import app
+from estimator.evaluate import read_jsonl
+from estimator.records import without_timings
 from sim.dataset import write_scene
 from sim.rig import default_rig
 from sim.scene import TrainGeometry
@@ -20,7 +22,7 @@ def estimate(*args):
 
 
 def _records(path):
-    return [{k: v for k, v in json.loads(x).items() if k != "process_ms"} for x in path.read_text().splitlines()]
+    return [without_timings(r) for r in read_jsonl(path)]
 
 
 @pytest.fixture

@@ -171,6 +171,7 @@ def test_estimate_run_killed_mid_run_and_resumed_writes_what_an_unbroken_run_doe
     record the unbroken run's (timings apart), tracks and zones included."""
     import json
 
+    from estimator.records import without_timings
     from sim.dataset import write_scene
     from sim.scene import TrainGeometry
 
@@ -193,7 +194,6 @@ def test_estimate_run_killed_mid_run_and_resumed_writes_what_an_unbroken_run_doe
         _kill_at_random(run(killed), seconds, rng)
         r = subprocess.run(run(killed, "--resume"), capture_output=True, text=True, timeout=300)
         assert r.returncode == 0, r.stderr
-        strip = lambda p: [{k: v for k, v in json.loads(x).items() if k not in ("process_ms", "age_s")}
-                           for x in p.read_text().splitlines()]
+        strip = lambda p: [without_timings(json.loads(x)) for x in p.read_text().splitlines()]
         assert strip(killed) == strip(whole)
         killed.unlink()

@@ -955,7 +955,9 @@ def test_a_results_reader_leaves_out_a_last_line_cut_short_and_refuses_a_broken_
 
 
 def _without_timings(records):
-    return [{k: v for k, v in r.items() if k not in ("process_ms", "age_s")} for r in records]
+    from estimator.records import without_timings
+
+    return [without_timings(r) for r in records]
 
 
 def test_a_resumed_run_writes_what_an_unbroken_one_does(tmp_path, train, fleet_dir):

@@ -146,3 +146,14 @@ def test_a_nullable_field_with_a_minimum_takes_null():
 
     s = {"type": "object", "properties": {"d": {"type": ["integer", "null"], "minimum": 0}}}
     assert problems({"d": None}, s) == [] and problems({"d": -1}, s) == ["$.d: -1 is below 0"]
+
+
+def test_the_schema_marks_the_timings_and_without_timings_leaves_out_those_alone():
+    from estimator.records import TIMING_FIELDS, without_timings
+
+    # the two fields the runner fills from clocks (perf_counter), and nothing else
+    assert TIMING_FIELDS == {"process_ms", "age_s"}
+    rec = {"frame": 3, "seq": 3, "source": "a.jpg", "time_s": 0.12, "process_ms": 41.0, "age_s": 0.2,
+           "detections": [], "unranged": [], "rejected": [], "warnings": []}
+    assert without_timings(rec) == {k: v for k, v in rec.items() if k not in ("process_ms", "age_s")}
+    assert "process_ms" in rec  # the record itself untouched
