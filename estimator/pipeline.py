@@ -106,6 +106,8 @@ CUT_EDGE_RMS_PX = 0.5  # the one visible edge of a band cut by the border lies o
 CUT_EDGE_MATCH_PX = 2.0  # ... and on the same edge's line of a ranged car of its train within this
 DARK_BAND_REF = 1.1  # a dark band is ranged on this much of its surroundings' median level less its own
 VERTICAL_CHECK_DEG = 2.0  # warn when the image's verticals disagree with the calibration by more
+VERTICAL_CHECK_EVERY = 25  # frames (by their index in the run) between two checks: a mounting moves slowly
+VERTICAL_CHECK_TRIES = 3  # bands of a checked frame the check is tried on, in the frame's order, at most
 
 
 @dataclass(frozen=True)
@@ -395,6 +397,7 @@ class Estimator:
         self.segmenter = segmenter
         self._lut = linearize_lut(settings.response_gamma)
         self._lean_check = None  # the frame's check of the verticals, once one was made
+        self._check_tries = 0  # ... and the bands it may still be tried on
         self._corner_model = any(c.has_window_layout for c in settings.stocks)
         self._edge_tolerance_px = int(getattr(segmenter, "edge_tolerance_px", 0))  # how coarse its masks are
         self._weights = np.float32([0.114, 0.587, 0.299])  # BGR luma weights, applied to linear values
@@ -414,7 +417,7 @@ class Estimator:
         return self.segmenter.segment(image_bgr)
 
     def range(self, image_bgr: np.ndarray, instances: list[Instance], deadline: float | None = None,
-              moving: bool = False, line: TrackSides | None = None) -> FrameResult:
+              moving: bool = False, line: TrackSides | None = None, frame: int | None = None) -> FrameResult:
         """The frame's results from its instances (the second half of ``process``).
 
         ``moving``: the camera train moves, and ``line`` is the line seen from where it was at this frame (None:
@@ -425,11 +428,15 @@ class Estimator:
         (candidates, examined). The budget is checked between candidates: one candidate's ranging (its
         cuts between cars included) is not interrupted.
         Without one every instance is examined (file runs: the same results whatever the machine's load).
-        A frame's results depend on that frame alone (not on the frames ranged before it by this estimator).
+        ``frame``: the frame's index in its run. The windows' verticals are checked against the calibration's
+        pitch and roll in the frames whose index is a multiple of ``VERTICAL_CHECK_EVERY`` (every frame
+        without one), so that a frame's results depend on that frame alone, not on the frames this
+        estimator ranged before it (in another worker process, or before a resumed run).
         """
         warnings: list[str] = []
         found, unranged = [], []
         self._lean_check = None
+        self._check_tries = VERTICAL_CHECK_TRIES if frame is None or frame % VERTICAL_CHECK_EVERY == 0 else 0
         cap = self.settings.max_candidates
         capped = None
         if len(instances) > cap:  # a frame full of lamps and signs: its best-scored candidates only
@@ -614,12 +621,13 @@ class Estimator:
         slope = np.interp(np.arange(len(u)), probe, d[:, 0] / d[:, 1])
         warnings = []
         seen_deg = None
-        # the check needs one band a frame (the widest it can be made on): pitch and roll are the camera's, not
-        # the band's. Every frame's (about 2 ms), so that a frame's record is the same whichever process ranged it
-        check = s.check_vertical and self._lean_check is None
+        # the check needs one band of a checked frame (the first of the frame's order it can be made on, of its
+        # first VERTICAL_CHECK_TRIES: 1-6 ms each): pitch and roll are the camera's, not the band's
+        check = s.check_vertical and self._lean_check is None and self._check_tries > 0
         if check or s.edge_method == "seed":
             gray_roi = cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY) if roi.ndim == 3 else roi
             seen_deg, n_seg = vertical_angle_from_image(gray_roi, mask, inst.polygon_px - [ou, ov])
+            self._check_tries -= check
             expected_deg = float(np.degrees(np.arctan(np.median(slope))))
             if check and seen_deg is not None and n_seg >= 3:
                 self._lean_check = {"seen_deg": round(seen_deg, 2), "expected_deg": round(expected_deg, 2)}

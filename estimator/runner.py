@@ -114,7 +114,7 @@ def _ranged(est: Estimator, fr, instances, seconds: float, problem, deadline: fl
     if problem is not None:
         return fr, None, 0.0, problem
     t0 = time.perf_counter()
-    result = est.range(fr.image, instances, deadline, fr.moving, fr.line)
+    result = est.range(fr.image, instances, deadline, fr.moving, fr.line, fr.index)
     return fr, result, seconds + time.perf_counter() - t0, None
 
 

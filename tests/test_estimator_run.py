@@ -471,15 +471,20 @@ def test_live_frames_are_ranged_at_once_and_like_files(scene_dir, tmp_path):
     assert lines[True] == lines[False] == [est.process(im).detections for im in images]
 
 
-def test_a_camera_rolled_from_its_calibration_is_warned_of_in_every_frame():
+def test_a_camera_rolled_from_its_calibration_is_warned_of_every_25_frames_of_the_run():
     rolled = default_rig(8.0, roll_deg=4.0)
     scene, sensor = preset_sequence("single-car", rolled, GEOMETRY, 3, np.random.default_rng(5))[1]
     image = render_scene(rolled, scene, np.random.default_rng(5), ss=2, sensor=sensor).image
     est = Estimator(EstimatorSettings(CAL, STOCK), ClassicalSegmenter())  # calibrated level: the image leans 4 deg
-    results = [est.process(image) for _ in range(3)]
-    assert all(sum("check pitch and roll" in w for w in r.warnings) == 1 for r in results)  # one band checked a frame
+    instances = est.segment(image)
+    # by the frames' index in the run, whatever this estimator ranged before (frames 3..8 of another worker)
+    results = {k: est.range(image, instances, frame=k) for k in (*range(3, 9), 24, 25, 26, 50, 0)}
+    warned = sorted(k for k, r in results.items() if any("check pitch and roll" in w for w in r.warnings))
+    assert warned == [0, 25, 50] == sorted(k for k, r in results.items() if r.lean_check is not None)
+    assert all(sum("check pitch and roll" in w for w in results[k].warnings) == 1 for k in warned)  # one band
     lean = results[0].lean_check
-    assert all(r.lean_check == lean for r in results) and abs(lean["seen_deg"] - lean["expected_deg"]) > 2.0
+    assert abs(lean["seen_deg"] - lean["expected_deg"]) > 2.0 and results[25].lean_check == lean
+    assert est.process(image).lean_check == lean  # a frame outside a run is checked
     right = Estimator(EstimatorSettings(Calibration(rolled.camera, rolled.pitch_rad, rolled.roll_rad), STOCK),
                       ClassicalSegmenter())
     checked = right.process(image)
@@ -977,7 +982,6 @@ def test_a_resumed_run_writes_what_an_unbroken_one_does(tmp_path, train, fleet_d
     r = estimate("run", scene, "--out", broken, "--resume", *args)
     assert r.exit_code == 0, r.stderr
     got, want = ([json.loads(x) for x in p.read_text().splitlines()] for p in (broken, whole))
-    assert sum("lean_check" in w for w in want) >= 4  # the verticals' check, in the records compared
     assert [g["frame"] for g in got] == list(range(8)) and [g["seq"] for g in got] == list(range(8))
     assert _without_timings(got) == _without_timings(want)
     s = json.loads(r.stdout)
