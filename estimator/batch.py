@@ -231,12 +231,8 @@ def run_batch(recordings: list[Recording], out_dir: str | os.PathLike, *, addres
                         k = pending.pop(ref)
                         try:
                             summaries[k] = ray.get(ref)
-                        except ray.exceptions.RayError as exc:  # its worker died every time it was tried
-                            rec = recordings[k]
-                            summaries[k] = {"ok": False, "train_id": rec.train_id, "name": rec.name, "exit_code": 1,
-                                            "results": str(_paths(out_dir, rec)[0]),
-                                            "error": f"{type(exc).__name__} after {TASK_RETRIES} retries: "
-                                                     f"{str(exc).splitlines()[0] if str(exc) else ''}"}
+                        except ray.exceptions.RayError as exc:  # its worker died every try, or Ray failed it
+                            summaries[k] = _failed(recordings[k], out_dir, exc)
                         frames += summaries[k].get("frames", 0)
                         if progress:
                             progress(len(summaries), len(recordings), frames)
@@ -244,6 +240,19 @@ def run_batch(recordings: list[Recording], out_dir: str | os.PathLike, *, addres
                 if started:
                     ray.shutdown()
     return [summaries[k] for k in range(len(recordings))]
+
+
+def _failed(rec: Recording, out_dir: Path, exc: Exception) -> dict:
+    """The summary of a recording whose task Ray failed: its worker died at every try (``WorkerCrashedError``,
+    ``OutOfMemoryError``), or the task raised outside ``estimate run`` (its results' folder not writable)."""
+    import ray.exceptions
+
+    lines = str(exc).strip().splitlines()
+    why = type(exc).__name__
+    if isinstance(exc, (ray.exceptions.WorkerCrashedError, ray.exceptions.OutOfMemoryError)):
+        why += f" after {TASK_RETRIES} retries"
+    return {"ok": False, "train_id": rec.train_id, "name": rec.name, "exit_code": 1,
+            "results": str(_paths(out_dir, rec)[0]), "error": f"{why}: {lines[-1] if lines else ''}".rstrip(": ")}
 
 
 def train_table(summaries: list[dict]) -> list[dict]:

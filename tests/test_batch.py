@@ -124,18 +124,31 @@ def test_two_recordings_of_one_name_in_a_tree_are_refused(fleet_batch, tmp_path,
         read_manifest(tmp_path / "tree")
 
 
-def _task_pids(title: str) -> list[int]:
-    """The processes whose command line Ray set to ``title`` (a worker running that task: ``ray::<function>``)."""
+def _task_pids(title: str, ancestor: int) -> list[int]:
+    """The processes descended from ``ancestor`` whose command line Ray set to ``title`` (a worker running that
+    task: ``ray::<function>``); not another run's (a benchmark's, another checkout's)."""
     from pathlib import Path
 
-    pids = []
+    parent, titled = {}, []
     for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
         try:
-            if proc.name.isdigit() and (proc / "cmdline").read_bytes().startswith(title.encode()):
-                pids.append(int(proc.name))
-        except OSError:  # it ended meanwhile
+            stat = (proc / "stat").read_text()
+            parent[int(proc.name)] = int(stat[stat.rindex(")") + 2:].split()[1])
+            if (proc / "cmdline").read_bytes().startswith(title.encode()):
+                titled.append(int(proc.name))
+        except (OSError, ValueError):  # it ended meanwhile
             pass
-    return pids
+
+    def descends(pid):
+        while pid in parent and pid > 1:
+            pid = parent[pid]
+            if pid == ancestor:
+                return True
+        return False
+
+    return [pid for pid in titled if descends(pid)]
 
 
 def _long_recording(fleet_batch, tmp_path):
@@ -168,17 +181,24 @@ def _batch_killing_its_worker(manifest, out, kill_when, times: int):
                              stderr=subprocess.PIPE, text=True)
     kills = []
     deadline = time.monotonic() + 240
-    while len(kills) < times and batch.poll() is None and time.monotonic() < deadline:
-        pids = _task_pids("ray::range_recording")
-        if pids and kill_when():
-            for pid in pids:
-                os.kill(pid, signal.SIGKILL)
-            kills.append(pids)
-            while any(p in _task_pids("ray::range_recording") for p in pids):  # gone before the next look
-                time.sleep(0.01)
-        time.sleep(0.02)
-    stdout, stderr = batch.communicate(timeout=300)
-    assert stdout, stderr[-3000:]  # Ray's word of the worker's death on stderr, the summary alone on stdout
+    try:
+        while len(kills) < times and batch.poll() is None and time.monotonic() < deadline:
+            pids = _task_pids("ray::range_recording", batch.pid)
+            if pids and kill_when():
+                for pid in pids:
+                    os.kill(pid, signal.SIGKILL)
+                kills.append(pids)
+                while any(p in _task_pids("ray::range_recording", batch.pid) for p in pids):  # gone before the
+                    time.sleep(0.01)                                                            # next look
+            time.sleep(0.02)
+        stdout, stderr = batch.communicate(timeout=300)
+    finally:
+        if batch.poll() is None:  # a hung batch: it and its Ray go, the test fails
+            batch.kill()
+            batch.wait()
+    assert stdout, stderr[-3000:]
+    # the summary alone on stdout, Ray's word of the deaths on stderr (not each: the last may come after its end)
+    assert not kills or "A worker died or was killed" in stderr, stderr[-3000:]
     return batch.returncode, json.loads(stdout), kills
 
 
@@ -209,3 +229,17 @@ def test_a_recording_whose_worker_dies_at_every_try_is_reported_failed(fleet_bat
     got, = summary["recordings"]
     assert got["exit_code"] == 1 and f"after {TASK_RETRIES} retries" in got["error"]
     assert summary["trains"][0]["failed"] == 1
+
+
+def test_a_task_ray_failed_is_said_as_it_failed(tmp_path):
+    """Retries are said only of a worker's death (Ray retries those alone); another failure in its own words."""
+    import ray.exceptions
+
+    from estimator.batch import TASK_RETRIES, Recording, _failed
+
+    rec = Recording("t.yaml", ("a.mp4",), "a", "T1")
+    died = _failed(rec, tmp_path, ray.exceptions.WorkerCrashedError())
+    assert died["error"].startswith(f"WorkerCrashedError after {TASK_RETRIES} retries: ") and died["exit_code"] == 1
+    assert died["results"] == str(tmp_path / "T1" / "a.jsonl") and (died["train_id"], died["name"]) == ("T1", "a")
+    cancelled = _failed(rec, tmp_path, ray.exceptions.TaskCancelledError())
+    assert cancelled["error"].startswith("TaskCancelledError") and "retries" not in cancelled["error"]

@@ -114,12 +114,13 @@ def test_the_next_writer_removes_a_killed_writers_temp_file(fleet_dir):
     """A writer SIGKILLed before its rename leaves its temp file beside the config; the next writer of that file
     (holding the lock no other writer of it can hold) removes it, and no other file's."""
     trains = fleet_dir / "trains"
-    left = trains / ".TWL-EXAMPLE-A.yaml.k1ll3d.tmp"
-    other = trains / ".TWL-EXAMPLE-B.yaml.k1ll3d.tmp"
-    for p in (left, other):
+    left = trains / ".TWL-EXAMPLE-A.yaml.k1ll3d_x.tmp"
+    other = trains / ".TWL-EXAMPLE-B.yaml.k1ll3d_x.tmp"
+    dotted = trains / ".TWL-EXAMPLE-A.yaml.x.yaml.k1ll3d_x.tmp"  # a train "TWL-EXAMPLE-A.yaml.x"'s, in its write
+    for p in (left, other, dotted):
         p.write_text("camera: {fx")
     p = _start(fleet_dir, "set", "TWL-EXAMPLE-A", "description=after a kill")
     p.wait(timeout=120)
     assert p.returncode == 0, p.stderr.read()
-    assert not left.exists() and other.exists()
+    assert not left.exists() and other.exists() and dotted.exists()
     assert not (trains / ".TWL-EXAMPLE-A.yaml.holder").exists()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import glob
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -18,6 +19,10 @@ __all__ = ["LOCK_TIMEOUT_ENV", "LOCK_TIMEOUT_S", "atomic_write_text", "config_lo
 LOCK_TIMEOUT_S = 10.0
 #: The environment variable that sets another wait, in seconds
 LOCK_TIMEOUT_ENV = "FLEET_LOCK_TIMEOUT_S"
+
+
+#: what ``tempfile.mkstemp`` puts between ``atomic_write_text``'s prefix and suffix
+_TEMP_NAME = re.compile(r"[a-z0-9_]{8}\.tmp")
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
@@ -80,9 +85,10 @@ def config_lock(path: str | os.PathLike, holder: str, timeout_s: float | None = 
                           "try again when it is done") from None
     try:
         who.write_text(f"pid {os.getpid()}: {holder}\n", encoding="utf-8")
-        for left in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):  # a killed writer's temp file (each
-            with contextlib.suppress(OSError):                              # writer of the file holds this lock)
-                left.unlink()
+        for left in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):  # a killed writer's temp file (every
+            if _TEMP_NAME.fullmatch(left.name[len(path.name) + 2:]):        # writer of the file holds this lock;
+                with contextlib.suppress(OSError):                          # not another file's: T1.yaml.x's)
+                    left.unlink()
         yield
     finally:
         with contextlib.suppress(OSError):
