@@ -123,30 +123,45 @@ class LatestFrame:
         """Stop reading (``wait``: for up to 2 s, for the reader to release the capture)."""
         self._stop = True
         if wait:
-            self._thread.join(timeout=2.0)
+            self.join()
+
+    def join(self, timeout_s: float = 2.0) -> None:
+        """Wait up to ``timeout_s`` for the reader to stop (and release the capture)."""
+        self._thread.join(timeout=timeout_s)
 
 
 class _Opening:
-    """``reopen()`` in a thread of its own: ``done()`` once it returned, and then ``capture`` (None when it did
-    not open, or raised)."""
+    """``reopen()`` in a thread of its own, after the lost source's reader (``before``: a ``LatestFrame``
+    closed) let its capture go, up to 2 s: ``done()`` once it returned, and then ``capture`` (None when it
+    did not open, or raised). An opening ``abandon()``-ed (its run ended, or it took too long) releases the
+    capture it opens."""
 
-    def __init__(self, reopen) -> None:
+    def __init__(self, reopen, before=None) -> None:
         self.capture = None
-        self._thread = threading.Thread(target=self._open, args=(reopen,), daemon=True)
+        self._abandoned = False
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._open, args=(reopen, before), daemon=True)
         self._thread.start()
 
-    def _open(self, reopen) -> None:
+    def _open(self, reopen, before) -> None:
+        if before is not None:
+            before.join()  # a camera device opens once its last reader has let it go
         try:
             cap = reopen()
         except Exception:  # a backend's failure to open is a try that failed
             return
-        if cap.isOpened():
-            self.capture = cap
-        else:
-            cap.release()
+        with self._lock:
+            if cap.isOpened() and not self._abandoned:
+                self.capture = cap
+                return
+        cap.release()
 
     def done(self) -> bool:
         return not self._thread.is_alive()
+
+    def abandon(self) -> None:
+        with self._lock:
+            self._abandoned = True
 
 
 #: Waits before each try to reopen a live source that was lost (the last one repeats), and how many tries
@@ -156,6 +171,8 @@ RECONNECT_TRIES = 10
 STALL_S = 5.0
 #: How often a live source that is away is looked at (the reopening's wait, its open, the heartbeats)
 AWAY_POLL_S = 0.02
+#: A reopening that has not returned after this long is a failed try (its capture released if it comes)
+OPEN_TIMEOUT_S = 60.0
 
 
 def _live(item: str, start: int, max_frames: int | None, capture=None, heartbeat_s: float | None = None,
@@ -178,6 +195,7 @@ def _live(item: str, start: int, max_frames: int | None, capture=None, heartbeat
     t0 = time.perf_counter()
     latest = LatestFrame(capture)
     i = misses = beats = tries = 0  # tries: reopenings since the last frame the source gave
+    opening = None
     seq_base = 0  # a reopened source counts its frames from 0 again: its frames go on from the last one's
 
     def frame(seq, t, problem):
@@ -208,7 +226,7 @@ def _live(item: str, start: int, max_frames: int | None, capture=None, heartbeat
                 i += 1
                 seq_base += max(seq, 0) + 2
                 latest.close(wait=False)  # its reader may be stuck in a read: it releases the capture when back
-                latest = None
+                lost_reader, latest = latest, None
                 beat_t = time.perf_counter()
 
                 def away(done):  # heartbeats while it is away, one each heartbeat_s, until done()
@@ -225,10 +243,13 @@ def _live(item: str, start: int, max_frames: int | None, capture=None, heartbeat
                     until = time.perf_counter() + RECONNECT_DELAYS_S[min(tries, len(RECONNECT_DELAYS_S) - 1)]
                     tries += 1
                     yield from away(lambda: time.perf_counter() >= until)
-                    opening = _Opening(reopen)  # a stream's open can take its timeout (30 s): heartbeats go on
-                    yield from away(opening.done)
+                    opening = _Opening(reopen, lost_reader)  # a stream's open can take its timeout (30 s):
+                    given_up = time.perf_counter() + OPEN_TIMEOUT_S  # heartbeats go on meanwhile
+                    yield from away(lambda: opening.done() or time.perf_counter() > given_up)
+                    opening.abandon()  # (a capture it opened is taken below; one it opens later, released)
                     if opening.capture is not None:
                         latest = LatestFrame(opening.capture)
+                    opening = None
                 if latest is None:
                     yield frame("end", time.perf_counter(), f"the source did not come back ({RECONNECT_TRIES} tries)")
                     return
@@ -246,6 +267,8 @@ def _live(item: str, start: int, max_frames: int | None, capture=None, heartbeat
     finally:
         if latest is not None:
             latest.close()
+        if opening is not None:  # the run ended while the source was being reopened
+            opening.abandon()
 
 
 def _decoded(item: str, start: int, left: int | None):

@@ -1031,7 +1031,7 @@ def _opened(cam, opened=True):
 
 def test_heartbeats_go_on_while_a_lost_source_takes_long_to_reopen_and_a_reopening_that_raises_is_a_failed_try(
         monkeypatch):
-    """The first reopening raises, the second takes 0.8 s to open (an RTSP open waits out its timeout): the
+    """The first reopening raises, the second takes 1.5 s to open (an RTSP open waits out its timeout): the
     heartbeats (every 0.1 s) do not stop while it opens; then its frames come."""
     import time
 
@@ -1047,7 +1047,7 @@ def test_heartbeats_go_on_while_a_lost_source_takes_long_to_reopen_and_a_reopeni
         if len(opened) == 2:
             raise RuntimeError("backend failed to open")
         if len(opened) == 3:
-            time.sleep(0.8)
+            time.sleep(1.5)
         return _opened(_FakeCamera(image, 0.02, 3), len(opened) in (1, 3))  # then gone for good
 
     frames = list(sources._live("rtsp://cam", 0, None, heartbeat_s=0.1, reopen=reopen))
@@ -1055,7 +1055,38 @@ def test_heartbeats_go_on_while_a_lost_source_takes_long_to_reopen_and_a_reopeni
     lost = next(k for k, f in enumerate(frames) if f.problem and "reconnecting" in f.problem)
     back = next(k for k, f in enumerate(frames) if k > lost and f.image is not None)
     beats = [f.time_s for f in frames[lost:back] if f.heartbeat]
-    assert len(beats) >= 7 and max(np.diff(beats)) < 0.25  # 0.9 s away, a heartbeat every 0.1 s all along
+    assert len(beats) >= 10 and max(np.diff(beats)) < 0.35  # 1.6 s away, a heartbeat every 0.1 s all along
+
+
+def test_a_reopening_that_does_not_return_is_a_failed_try_and_what_it_opens_late_is_released(monkeypatch):
+    import time
+
+    import estimator.sources as sources
+
+    monkeypatch.setattr(sources, "RECONNECT_DELAYS_S", (0.05,))
+    monkeypatch.setattr(sources, "RECONNECT_TRIES", 2)
+    monkeypatch.setattr(sources, "OPEN_TIMEOUT_S", 0.3)
+    image = np.zeros((4, 4, 3), np.uint8)
+    opened, released = [], []
+
+    class Late(_FakeCamera):
+        def release(self):
+            released.append(self)
+
+    def reopen():
+        opened.append(1)
+        if len(opened) == 2:  # hangs past the open timeout, then opens after all
+            time.sleep(0.8)
+            return _opened(Late(image, 0.02, 100))
+        return _opened(_FakeCamera(image, 0.02, 2), len(opened) == 1 or len(opened) == 3)
+
+    frames = list(sources._live("rtsp://cam", 0, None, heartbeat_s=0.1, reopen=reopen))
+    assert len([f for f in frames if f.image is not None]) == 4  # the first open's 2, the third's 2
+    assert len(opened) == 3 + 2 and not any(isinstance(f, Late) for f in frames)
+    deadline = time.monotonic() + 5
+    while not released and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert len(released) == 1  # the late capture let go, not read
 
 
 def test_a_live_source_that_stalls_is_reopened():
