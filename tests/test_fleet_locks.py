@@ -100,10 +100,16 @@ def test_a_reader_during_writes_always_reads_a_whole_file(fleet_dir):
         "    update_train(p, lambda l, k=k: dataclasses.replace(l.model, description=f'write {k}'), 'test')\n"),
         str(path)], stderr=subprocess.PIPE, text=True)
     seen, reads = set(), 0
-    while writer.poll() is None:
-        seen.add(load_train(path).model.description)  # a torn file raises here (not YAML, or a field missing)
-        reads += 1
-        time.sleep(0.001)
+    deadline = time.monotonic() + 300
+    try:
+        while writer.poll() is None and time.monotonic() < deadline:
+            seen.add(load_train(path).model.description)  # a torn file raises here (not YAML, a field missing)
+            reads += 1
+            time.sleep(0.001)
+    finally:
+        if writer.poll() is None:
+            writer.kill()
+            writer.wait()
     assert writer.returncode == 0, writer.stderr.read()
     assert reads > 50 and len(seen) > 10  # reads met the writes
     assert seen <= {first} | {f"write {k}" for k in range(300)}
