@@ -549,6 +549,9 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         "return v / np.sqrt(np.einsum(\"IJ,IJ->I\", v, v))[:, None]":
             _EINSUM,
     },
+    "calib.config.atomic.x_atomic_write_text": {
+        "with os.fdopen(fd, \"w\", encoding=\"UTF-8\") as f:": "Python's codec names are case-blind: UTF-8 is utf-8",
+    },
     "calib.config.roundtrip.x_merged_text": {
         "rt = YAML(typ=None)": "ruamel's YAML() with no typ is the round-trip one, 'rt'",
         "rt.width = 4097": "no config line is near 4096 characters: a width of 4096 or 4097 wraps none",

@@ -68,7 +68,7 @@ CORE: dict[str, tuple[str, ...]] = {
     "calib/config/fields.py": ("tests/test_fields.py", "tests/test_fields_loading.py", "tests/test_schema.py",
                                "tests/test_broken_configs.py", "tests/test_strict_yaml.py"),
     "estimator/yolov8.py": ("tests/test_yolov8.py",),
-    "calib/config/atomic.py": ("tests/test_fleet_locks.py", "tests/test_fleet_cli.py"),
+    "calib/config/atomic.py": ("tests/test_atomic.py", "tests/test_fleet_locks.py", "tests/test_fleet_cli.py"),
     "calib/config/roundtrip.py": ("tests/test_fleet_cli.py", "tests/test_roundtrip.py"),
 }
 
