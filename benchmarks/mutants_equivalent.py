@@ -552,6 +552,11 @@ EQUIVALENT: dict[str, dict[str, str]] = {
     "calib.config.atomic.x_atomic_write_text": {
         "with os.fdopen(fd, \"w\", encoding=\"UTF-8\") as f:": "Python's codec names are case-blind: UTF-8 is utf-8",
     },
+    "calib.config.strict_yaml.x_interpret_scalar": {
+        "digits = t.lstrip(\"XX+-XX\")": "the text matched _INT (digits after one sign): it holds no X to strip",
+        "return \"ambiguous\", f\"{t} (YAML 1.1 reads a leading zero as octal: {t} = {int(digits, 8) if set(digits) <= "
+        "set('XX01234567XX') else 'text'})\"": "digits are digits only (_INT): an X in the octal set changes no subset test",
+    },
     "calib.config.roundtrip.x_merged_text": {
         "rt = YAML(typ=None)": "ruamel's YAML() with no typ is the round-trip one, 'rt'",
         "rt.width = 4097": "no config line is near 4096 characters: a width of 4096 or 4097 wraps none",

@@ -74,3 +74,88 @@ def test_syntax_error_names_file_and_line():
 def test_empty_document_is_none():
     assert parse_yaml("", "f.yaml") is None
     assert parse_yaml("# only a comment\n", "f.yaml") is None
+
+
+@pytest.mark.parametrize("text, octal", [("-0123", "83"), ("+0017", "15"), ("00", "0"), ("001234567", "342391"),
+                                         ("089", "text"), ("0128", "text")])
+def test_a_leading_zero_is_explained_whatever_the_sign_and_digits(text, octal):
+    """What YAML 1.1 makes of it: the octal value of the digits (the sign apart), or text where a digit is 8 or
+    9; a lone 0 (signed or not) is zero."""
+    assert plain(text) == ("ambiguous", f"{text} (YAML 1.1 reads a leading zero as octal: {text} = {octal})")
+    assert plain("-0") == ("int", 0) and plain("+7") == ("int", 7)
+
+
+def test_a_number_too_large_for_a_float_is_ambiguous_not_infinite():
+    assert plain("1e999") == ("ambiguous", "1e999 (not a finite number)")
+    assert plain("-1e999") == ("ambiguous", "-1e999 (not a finite number)")
+
+
+def test_block_scalars_are_text_and_flow_sequences_are_marked():
+    node = parse_yaml("lit: |\n  NO\nfold: >\n  0123\nplain: NO\nflow: [1, 2]\nblock:\n  - 1\ndq: \"NO\"\n"
+                      "sq: 'NO'\nm:\n  k: 1\n", "f.yaml")
+    assert node.items["dq"] == Scalar("NO", True, 9) and node.items["sq"] == Scalar("NO", True, 10)
+    assert node.line == 1 and node.items["m"].line == 12  # a mapping's line: its first key's
+    assert node.items["lit"] == Scalar("NO\n", True, 1) and node.items["fold"] == Scalar("0123\n", True, 3)
+    assert node.items["plain"] == Scalar("NO", False, 5)
+    assert node.items["flow"].flow is True and node.items["block"].flow is False
+    assert node.items["flow"] == Sequence([Scalar("1", False, 6), Scalar("2", False, 6)], 6, True)
+
+
+def test_errors_deep_in_the_tree_name_the_file_and_the_line():
+    for text, line in (("a:\n  - 1\n  - {b: 1, b: 2}\n", 3), ("a:\n  b:\n    c: 1\n    c: 2\n", 4)):
+        with pytest.raises(ConfigError) as exc:
+            parse_yaml(text, "deep.yaml")
+        assert (exc.value.file, exc.value.line) == ("deep.yaml", line) and "duplicate key" in exc.value.message
+
+
+def test_a_key_that_is_not_a_plain_name_is_refused_at_its_line():
+    with pytest.raises(ConfigError) as exc:
+        parse_yaml("a: 1\n? [x, y]\n: 2\n", "k.yaml")
+    assert exc.value.as_dict() == {"file": "k.yaml", "line": 2, "field": None,
+                                   "message": "mapping keys must be plain names"}
+
+
+@pytest.mark.skipif(not hasattr(__import__("yaml"), "CSafeLoader"), reason="libyaml's words (the parser we use)")
+def test_a_syntax_error_says_libyamls_context_and_problem_at_the_problems_line():
+    with pytest.raises(ConfigError) as exc:
+        parse_yaml("a: 1\nb: 2\n  c: 3\n", "s.yaml")  # line 3: a mapping value where none may be
+    assert exc.value.as_dict() == {"file": "s.yaml", "line": 3, "field": None,
+                                   "message": "YAML syntax error: mapping values are not allowed in this context"}
+    with pytest.raises(ConfigError) as exc:
+        parse_yaml("a: [1, 2\nb: 3\n", "s.yaml")
+    assert exc.value.line == 2  # where the sequence should have ended
+    assert exc.value.message == ("YAML syntax error: while parsing a flow sequence did not find expected ',' or ']'")
+
+
+def test_an_unreadable_character_is_a_syntax_error_naming_the_file():
+    with pytest.raises(ConfigError) as exc:
+        parse_yaml("a: 1\x07\n", "c.yaml")
+    assert (exc.value.file, exc.value.line, exc.value.field) == ("c.yaml", None, None)
+    assert exc.value.message.startswith("YAML syntax error: unacceptable character #x0007")
+
+
+def test_a_node_of_no_known_kind_is_refused_at_its_line():
+    from types import SimpleNamespace
+
+    from calib.config.strict_yaml import _convert
+
+    for mark, line in ((SimpleNamespace(line=4), 5), (None, None)):
+        with pytest.raises(ConfigError) as exc:
+            _convert(SimpleNamespace(start_mark=mark), "n.yaml")
+        assert exc.value.as_dict() == {"file": "n.yaml", "line": line, "field": None,
+                                       "message": "unsupported YAML node SimpleNamespace"}
+
+
+def test_a_syntax_error_without_a_place_is_said_without_a_line(monkeypatch):
+    import yaml
+
+    from calib.config import strict_yaml
+
+    def compose(text, Loader):
+        raise yaml.MarkedYAMLError(context="while reading", problem="something broke")
+
+    monkeypatch.setattr(strict_yaml.yaml, "compose", compose)
+    with pytest.raises(ConfigError) as exc:
+        parse_yaml("a: 1\n", "p.yaml")
+    assert exc.value.as_dict() == {"file": "p.yaml", "line": None, "field": None,
+                                   "message": "YAML syntax error: while reading something broke"}
