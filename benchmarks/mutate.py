@@ -71,6 +71,7 @@ CORE: dict[str, tuple[str, ...]] = {
     "calib/config/atomic.py": ("tests/test_atomic.py", "tests/test_fleet_locks.py", "tests/test_fleet_cli.py"),
     "calib/config/roundtrip.py": ("tests/test_fleet_cli.py", "tests/test_roundtrip.py"),
     "calib/config/strict_yaml.py": ("tests/test_strict_yaml.py",),
+    "calib/captures.py": ("tests/test_captures.py",),
 }
 
 # mutmut's options for a module, beside the defaults: onnxruntime's threads do not survive
