@@ -243,16 +243,19 @@ def run_batch(recordings: list[Recording], out_dir: str | os.PathLike, *, addres
 
 
 def _failed(rec: Recording, out_dir: Path, exc: Exception) -> dict:
-    """The summary of a recording whose task Ray failed: its worker died at every try (``WorkerCrashedError``,
-    ``OutOfMemoryError``), or the task raised outside ``estimate run`` (its results' folder not writable)."""
+    """The summary of a recording whose task Ray failed: its worker died at every try (``WorkerCrashedError``:
+    ``max_retries`` spent), Ray's memory monitor killed it (``OutOfMemoryError``, retried on a count of Ray's
+    own), or the task raised outside ``estimate run`` (``RayTaskError``: its results' folder not writable)."""
     import ray.exceptions
 
     lines = str(exc).strip().splitlines()
     why = type(exc).__name__
-    if isinstance(exc, (ray.exceptions.WorkerCrashedError, ray.exceptions.OutOfMemoryError)):
+    if isinstance(exc, ray.exceptions.WorkerCrashedError):
         why += f" after {TASK_RETRIES} retries"
+    # a task's error ends with the exception it raised (after its traceback); Ray's own say why first
+    said = (lines[-1] if isinstance(exc, ray.exceptions.RayTaskError) else lines[0]) if lines else ""
     return {"ok": False, "train_id": rec.train_id, "name": rec.name, "exit_code": 1,
-            "results": str(_paths(out_dir, rec)[0]), "error": f"{why}: {lines[-1] if lines else ''}".rstrip(": ")}
+            "results": str(_paths(out_dir, rec)[0]), "error": f"{why}: {said}".rstrip(": ")}
 
 
 def train_table(summaries: list[dict]) -> list[dict]:

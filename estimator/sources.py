@@ -131,12 +131,12 @@ class LatestFrame:
 
 
 class _Opening:
-    """``reopen()`` in a thread of its own, after the lost source's reader (``before``: a ``LatestFrame``
-    closed) let its capture go, up to 2 s: ``done()`` once it returned, and then ``capture`` (None when it
-    did not open, or raised). An opening ``abandon()``-ed (its run ended, or it took too long) releases the
-    capture it opens."""
+    """``reopen()`` in a thread of its own, once those ``before`` it (the lost source's reader, a
+    ``LatestFrame`` closed, and an earlier opening given up) have let the source go, up to 2 s each:
+    ``done()`` once it returned, and then ``capture`` (None when it did not open, or raised). An opening
+    ``abandon()``-ed (its run ended, or it took too long) releases the capture it opens."""
 
-    def __init__(self, reopen, before=None) -> None:
+    def __init__(self, reopen, before=()) -> None:
         self.capture = None
         self._abandoned = False
         self._lock = threading.Lock()
@@ -144,8 +144,11 @@ class _Opening:
         self._thread.start()
 
     def _open(self, reopen, before) -> None:
-        if before is not None:
-            before.join()  # a camera device opens once its last reader has let it go
+        for other in before:  # a camera device opens once its last reader, or opener, has let it go
+            if other is not None:
+                other.join()
+        if self._abandoned:  # given up while it waited: no open at all
+            return
         try:
             cap = reopen()
         except Exception:  # a backend's failure to open is a try that failed
@@ -159,7 +162,11 @@ class _Opening:
     def done(self) -> bool:
         return not self._thread.is_alive()
 
+    def join(self, timeout_s: float = 2.0) -> None:
+        self._thread.join(timeout=timeout_s)
+
     def abandon(self) -> None:
+        """Give it up: a capture it opens from now on is released (one it opened already is its caller's)."""
         with self._lock:
             self._abandoned = True
 
@@ -239,17 +246,19 @@ def _live(item: str, start: int, max_frames: int | None, capture=None, heartbeat
                                         heartbeat=True)
                             beats += 1
 
+                last_opening = None  # the try before, given up and maybe still opening
                 while tries < RECONNECT_TRIES and latest is None:
                     until = time.perf_counter() + RECONNECT_DELAYS_S[min(tries, len(RECONNECT_DELAYS_S) - 1)]
                     tries += 1
                     yield from away(lambda: time.perf_counter() >= until)
-                    opening = _Opening(reopen, lost_reader)  # a stream's open can take its timeout (30 s):
-                    given_up = time.perf_counter() + OPEN_TIMEOUT_S  # heartbeats go on meanwhile
+                    # a stream's open can take its timeout (30 s): heartbeats go on meanwhile
+                    opening = _Opening(reopen, (lost_reader, last_opening))
+                    given_up = time.perf_counter() + OPEN_TIMEOUT_S
                     yield from away(lambda: opening.done() or time.perf_counter() > given_up)
                     opening.abandon()  # (a capture it opened is taken below; one it opens later, released)
                     if opening.capture is not None:
                         latest = LatestFrame(opening.capture)
-                    opening = None
+                    last_opening, opening = opening, None
                 if latest is None:
                     yield frame("end", time.perf_counter(), f"the source did not come back ({RECONNECT_TRIES} tries)")
                     return
@@ -269,6 +278,8 @@ def _live(item: str, start: int, max_frames: int | None, capture=None, heartbeat
             latest.close()
         if opening is not None:  # the run ended while the source was being reopened
             opening.abandon()
+            if opening.capture is not None:  # opened, not yet the source's
+                opening.capture.release()
 
 
 def _decoded(item: str, start: int, left: int | None):

@@ -68,11 +68,13 @@ def test_the_text_is_written_as_utf8_whatever_the_locale(tmp_path):
     UTF-8."""
     import locale
 
+    if sys.flags.utf8_mode:
+        pytest.skip("Python's UTF-8 mode: the default encoding is UTF-8 in every locale")
     target = tmp_path / "t.yaml"
     was = locale.setlocale(locale.LC_CTYPE)
     locale.setlocale(locale.LC_CTYPE, "C")
     try:
-        assert sys.flags.utf8_mode or locale.getpreferredencoding(False).lower() not in ("utf-8", "utf8")
+        assert locale.getpreferredencoding(False).lower() not in ("utf-8", "utf8")
         atomic_write_text(target, "description: pitch 8\u00b0 down\n")
     finally:
         locale.setlocale(locale.LC_CTYPE, was)

@@ -243,3 +243,10 @@ def test_a_task_ray_failed_is_said_as_it_failed(tmp_path):
     assert died["results"] == str(tmp_path / "T1" / "a.jsonl") and (died["train_id"], died["name"]) == ("T1", "a")
     cancelled = _failed(rec, tmp_path, ray.exceptions.TaskCancelledError())
     assert cancelled["error"].startswith("TaskCancelledError") and "retries" not in cancelled["error"]
+    oom = _failed(rec, tmp_path, ray.exceptions.OutOfMemoryError(
+        "Task was killed due to the node running low on memory.\nMemory on the node: 9 GB\nRefer to the docs"))
+    assert oom["error"] == "OutOfMemoryError: Task was killed due to the node running low on memory."
+    raised = _failed(rec, tmp_path, ray.exceptions.RayTaskError(
+        "range_recording", "Traceback (most recent call last):\n  File \"x.py\", line 1\nPermissionError: denied",
+        PermissionError("denied")))
+    assert raised["error"] == "RayTaskError: PermissionError: denied"

@@ -83,7 +83,7 @@ def test_a_videos_frames_every_nth_with_their_times_and_a_cap_across_inputs(tmp_
     w.release()
     caps = list(gather_captures([str(video)], every=3))
     assert [(c.name, c.time_s) for c in caps] == [(f"{video}#0", 0.0), (f"{video}#3", 0.3), (f"{video}#6", 0.6)]
-    assert [int(np.median(c.image)) // 10 for c in caps] == [0, 9, 18]  # frames 0, 3, 6
+    assert [round(float(np.median(c.image)) / 30) for c in caps] == [0, 3, 6]  # frames 0, 3, 6 (level 30 k)
     cv2.imwrite(str(tmp_path / "still.png"), np.zeros((24, 32, 3), np.uint8))
     capped = list(gather_captures([str(video), str(tmp_path / "still.png")], max_count=8))
     assert [c.name for c in capped] == [f"{video}#{k}" for k in range(7)] + [str(tmp_path / "still.png")]

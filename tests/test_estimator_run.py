@@ -1059,34 +1059,67 @@ def test_heartbeats_go_on_while_a_lost_source_takes_long_to_reopen_and_a_reopeni
 
 
 def test_a_reopening_that_does_not_return_is_a_failed_try_and_what_it_opens_late_is_released(monkeypatch):
+    """The first reopening hangs past the open timeout, then opens after all: that try failed, its capture is
+    released unread, the next try waits for it to let the source go and then opens the source again."""
     import time
 
     import estimator.sources as sources
 
     monkeypatch.setattr(sources, "RECONNECT_DELAYS_S", (0.05,))
-    monkeypatch.setattr(sources, "RECONNECT_TRIES", 2)
-    monkeypatch.setattr(sources, "OPEN_TIMEOUT_S", 0.3)
+    monkeypatch.setattr(sources, "RECONNECT_TRIES", 4)
+    monkeypatch.setattr(sources, "OPEN_TIMEOUT_S", 0.4)
     image = np.zeros((4, 4, 3), np.uint8)
     opened, released = [], []
 
     class Late(_FakeCamera):
         def release(self):
-            released.append(self)
+            released.append(time.perf_counter())
 
     def reopen():
-        opened.append(1)
+        opened.append(time.perf_counter())
         if len(opened) == 2:  # hangs past the open timeout, then opens after all
-            time.sleep(0.8)
-            return _opened(Late(image, 0.02, 100))
-        return _opened(_FakeCamera(image, 0.02, 2), len(opened) == 1 or len(opened) == 3)
+            time.sleep(1.0)
+            return _opened(Late(np.full((4, 4, 3), 255, np.uint8), 0.05, 100))
+        return _opened(_FakeCamera(image, 0.05, 2), len(opened) in (1, 3))
 
     frames = list(sources._live("rtsp://cam", 0, None, heartbeat_s=0.1, reopen=reopen))
-    assert len([f for f in frames if f.image is not None]) == 4  # the first open's 2, the third's 2
-    assert len(opened) == 3 + 2 and not any(isinstance(f, Late) for f in frames)
+    got = [f.image for f in frames if f.image is not None]
+    assert len(got) == 4 and all(g.max() == 0 for g in got)  # the first open's 2, the third's 2; none of Late's
     deadline = time.monotonic() + 5
     while not released and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert len(released) == 1  # the late capture let go, not read
+    assert len(released) == 1 and released[0] <= opened[2]  # let go before the source was opened again
+
+
+def test_a_lost_sources_reader_lets_its_capture_go_before_the_source_is_opened_again():
+    """A stalled reader is stuck in a read when the source is found lost: the reopening waits for it to come
+    back and release the capture (a camera device opens once its last reader has let it go)."""
+    import time
+
+    import estimator.sources as sources
+
+    image = np.zeros((4, 4, 3), np.uint8)
+    events = []
+
+    class Stuck(_FakeCamera):
+        def read(self):
+            if self.i >= 2:
+                time.sleep(1.2)  # stalled past the first reopening's delay, then back (the reader stops)
+                return False, None
+            return super().read()
+
+        def release(self):
+            events.append(("release", time.perf_counter()))
+
+    def reopen():
+        events.append(("open", time.perf_counter()))
+        return _opened(Stuck(image, 0.01, 100))
+
+    frames = list(sources._live("rtsp://cam", 0, 4, reopen=reopen, stall_s=0.2))
+    assert len([f for f in frames if f.image is not None]) >= 2
+    opens = [t for e, t in events if e == "open"]
+    releases = [t for e, t in events if e == "release"]
+    assert len(opens) >= 2 and releases and releases[0] <= opens[1]
 
 
 def test_a_live_source_that_stalls_is_reopened():
