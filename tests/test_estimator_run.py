@@ -511,6 +511,23 @@ class _LitterSegmenter:
         return self.inner.segment(image) + junk
 
 
+def test_a_checked_frame_tries_the_verticals_on_three_bands_at_most(scene_dir, monkeypatch):
+    """A frame of many bands on none of which the verticals can be seen: the check is tried on the first 3 (in the
+    frame's order) and then given up, in a checked frame (index 0, 25, ...) only."""
+    import estimator.pipeline as pipeline
+
+    calls = []
+    monkeypatch.setattr(pipeline, "vertical_angle_from_image", lambda *a, **k: calls.append(1) or (None, 0))
+    frame = cv2.imread(str(sorted(scene_dir.glob("frame_*.jpg"))[0]))
+    est = Estimator(EstimatorSettings(CAL, STOCK), _LitterSegmenter(8, 0.5))
+    instances = est.segment(frame)
+    assert len(instances) >= 8
+    for k, want in ((0, 3), (1, 0), (24, 0), (25, 3)):
+        calls.clear()
+        result = est.range(frame, instances, frame=k)
+        assert len(calls) == want and result.lean_check is None, k
+
+
 def test_a_frame_examines_at_most_its_cap_of_candidates_best_scored_first(scene_dir):
     """12 candidates a frame by default: with 20 junk instances scored below the car's, the car is still
     ranged and the frame records that the cap bit; with 12 junk scored above it, the car is not examined."""
