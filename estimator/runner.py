@@ -246,6 +246,26 @@ def zone_change(zone: dict, before: str | None, time_s: float | None) -> str:
     return f"zone {zone['zone']}: {before or 'start'} -> {zone['state']} at {when}{why}"
 
 
+class _Tally:
+    """A run's counts over its frame records (heartbeats apart): frames, detections, unranged and rejected
+    bands (by check), and each zone's frames by state."""
+
+    def __init__(self) -> None:
+        self.frames = self.detections = self.unranged = 0
+        self.rejected: dict[str, int] = {}
+        self.zone_frames: dict[str, dict[str, int]] = {}
+
+    def add(self, record: dict) -> None:
+        self.frames += 1
+        self.detections += len(record["detections"])
+        self.unranged += len(record["unranged"])
+        for band in record["rejected"]:
+            self.rejected[band["check"]] = self.rejected.get(band["check"], 0) + 1
+        for z in record.get("zones", ()):
+            counts = self.zone_frames.setdefault(z["zone"], {"occupied": 0, "clear": 0, "unknown": 0})
+            counts[z["state"]] += 1
+
+
 def _whole_records(out: Path) -> list[dict]:
     """The whole records of an earlier run's results ``out`` (none when there is no file). A last line cut
     short (the run was killed while writing it) is cut off the file, so that the run goes on after the
@@ -302,8 +322,8 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
         frames = _placed(frames, fps, placer)
     unplaced = 0
     writer = AnnotationWriter(annotate) if annotate else None
-    n = n_det = n_cut = dropped = over_budget = 0
-    rejected: dict[str, int] = {}
+    dropped = over_budget = 0
+    tally = _Tally()
     skipped = []
     latencies = []
     live = False
@@ -316,7 +336,6 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
     stocks = {c.stock_id: c for c in est.settings.stocks}
     track_ids: set[int] = set()
     untimed = 0
-    zone_frames: dict[str, dict[str, int]] = {}
     zone_states: dict[str, str] = {}
     beats = 0
     check_records = bool(os.environ.get(VALIDATE_ENV))  # the test suite's: every record against its schema
@@ -325,11 +344,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
         if rec.get("heartbeat"):
             beats += 1
             continue
-        n += 1
-        n_det += len(rec["detections"])
-        n_cut += len(rec["unranged"])
-        for band in rec["rejected"]:
-            rejected[band["check"]] = rejected.get(band["check"], 0) + 1
+        tally.add(rec)
         time_s = rec.get("time_s")
         if tracker is not None and time_s is None:
             untimed += 1
@@ -343,10 +358,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                 if placer is not None:
                     zones.move(place)
                 zones.decide(time_s, live_tracks, rec.get("conditions"), rec.get("age_s"))
-        for z in rec.get("zones", ()):
-            counts = zone_frames.setdefault(z["zone"], {"occupied": 0, "clear": 0, "unknown": 0})
-            counts[z["state"]] += 1
-    resumed = n  # the frames ranged by the earlier run: not in this run's timings
+    resumed = tally.frames  # the frames ranged by the earlier run: not in this run's timings
     with open(out, "a" if resume else "w") as f:
         budget_s = None if frame_budget_ms is None else frame_budget_ms / 1e3
         for fr, result, dt, problem in _processed(est, frames, workers, budget_s):
@@ -358,7 +370,7 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                 sys.stderr.write(f"\nskipped {fr.source}: {problem}\n")
                 continue
             if fr.heartbeat:
-                record = _heartbeat(fr, beats + n, zones, line_ref, heartbeat_s)
+                record = _heartbeat(fr, beats + tally.frames, zones, line_ref, heartbeat_s)
                 beats += 1
                 if zones is not None:
                     _say_zone_changes(record["zones"], zone_states, fr.time_s)
@@ -410,12 +422,9 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
                     if fr.moving:
                         zones.move(place)
                     extra["zones"] = zones.decide(time_s, live_tracks, result.conditions, age_s)
-                for z in extra["zones"]:
-                    counts = zone_frames.setdefault(z["zone"], {"occupied": 0, "clear": 0, "unknown": 0})
-                    counts[z["state"]] += 1
                 if live:
                     _say_zone_changes(extra["zones"], zone_states, time_s)
-            record = result.record(frame=fr.index, seq=n + beats, source=fr.source, time_s=time_s,
+            record = result.record(frame=fr.index, seq=tally.frames + beats, source=fr.source, time_s=time_s,
                                    process_ms=round(dt * 1e3, 2), **extra)
             over_budget += result.budget is not None
             if check_records:
@@ -426,18 +435,15 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             if writer is not None:
                 writer.write(fr.source, annotate_frame(fr.read().image, dets, result.warnings, result.unranged,
                                                        extra.get("tracks", ()), extra.get("zones", ())))
-            n += 1
-            n_det += len(dets)
-            n_cut += len(result.unranged)
-            for band in result.rejected:
-                rejected[band["check"]] = rejected.get(band["check"], 0) + 1
-            progress(n + len(skipped), n_det, dt * 1e3)
+            tally.add(record)
+            progress(tally.frames + len(skipped), tally.detections, dt * 1e3)
     if writer is not None:
         writer.close()
     if progress is not None:
         progress.close()
     wall = time.perf_counter() - t_start
     lat = sorted(latencies)
+    n = tally.frames
     ranged = n - resumed
     steady = (ranged - 1) / (t_last - t_first) if ranged > 2 and t_last > t_first else None
     timings = {"wall_s": round(wall, 3), "frames_per_s": round(ranged / wall, 2) if wall > 0 else None,
@@ -451,10 +457,10 @@ def run_frames(est: Estimator, frames, out: Path, annotate: str | None = None, w
             raise InputError("no frames were read from the inputs")
         said = "; ".join(f"{s['source']}: {s['reason']}" for s in skipped[:3])
         raise InputError(f"no frame could be ranged, {len(skipped)} skipped ({said}{'; ...' if len(skipped) > 3 else ''})")
-    return {"frames": n, "resumed_frames": resumed, "detections": n_det, "unranged": n_cut, "rejected": sum(rejected.values()),
-            "rejected_by_check": dict(sorted(rejected.items())), "skipped_frames": len(skipped), "skipped": skipped[:50],
+    return {"frames": n, "resumed_frames": resumed, "detections": tally.detections, "unranged": tally.unranged,
+            "rejected": sum(tally.rejected.values()), "rejected_by_check": dict(sorted(tally.rejected.items())), "skipped_frames": len(skipped), "skipped": skipped[:50],
             "dropped_stale_frames": dropped, "frames_over_budget": over_budget, "heartbeats": beats,
             "confirmed_tracks": len(track_ids) if tracker is not None else None, "untimed_frames": untimed,
             "unplaced_frames": unplaced if placer is not None else None,
-            "zone_frames": zone_frames if zones is not None else None,
+            "zone_frames": tally.zone_frames if zones is not None else None,
             "live": live, "workers": workers, "timings": timings}
