@@ -66,13 +66,14 @@ class Recording:
         return args
 
 
-def _fleet_dir(option: str | None, base: Path) -> Path:
-    from calib.config.fleet import resolve_fleet_dir
+def _fleet_dir(option: str | None, base: Path):
+    """The ``FleetDir`` a manifest names (relative to the manifest's folder ``base``), or the default one."""
+    from calib.config.fleet import FleetDir, resolve_fleet_dir
 
     if option is not None:
         p = Path(option)
-        return p if p.is_absolute() else base / p
-    return resolve_fleet_dir(None)[0]
+        return FleetDir((p if p.is_absolute() else base / p).resolve())
+    return FleetDir(resolve_fleet_dir(None)[0].resolve())
 
 
 def read_manifest(path: str | os.PathLike) -> list[Recording]:
@@ -92,7 +93,7 @@ def read_manifest(path: str | os.PathLike) -> list[Recording]:
     if not isinstance(doc, dict) or not isinstance(doc.get("recordings"), list) or not doc["recordings"]:
         raise InputError(f"{path}: recordings: expected a list of recordings")
     base = path.parent.resolve()  # every path the tasks get is absolute: a cluster's workers start elsewhere
-    fleet = _fleet_dir(doc.get("fleet"), base).resolve()
+    fleet = _fleet_dir(doc.get("fleet"), base)
     out, names = [], set()
     for k, r in enumerate(doc["recordings"]):
         where = f"{path}: recordings[{k}]"
@@ -101,7 +102,7 @@ def read_manifest(path: str | os.PathLike) -> list[Recording]:
         inputs = r["inputs"] if isinstance(r["inputs"], list) else [r["inputs"]]
         inputs = tuple(os.path.abspath(base / str(i)) if "://" not in str(i) else str(i) for i in inputs)
         train = str(r["train"])
-        train_path = Path(train) if train.endswith((".yaml", ".yml")) else fleet / "trains" / f"{train}.yaml"
+        train_path = Path(train) if train.endswith((".yaml", ".yml")) else fleet.train_path(train)
         if not train_path.is_absolute() and train.endswith((".yaml", ".yml")):
             train_path = base / train_path
         if not train_path.is_file():
@@ -115,7 +116,7 @@ def read_manifest(path: str | os.PathLike) -> list[Recording]:
         names.add((train_id, name))
         line = r.get("line")
         if line is not None and not Path(line).is_absolute():
-            line = str(fleet / line) if (fleet / line).is_file() else str(base / line)
+            line = str(fleet.root / line) if (fleet.root / line).is_file() else str(base / line)
         fps = r.get("fps")
         if fps is not None and not (isinstance(fps, (int, float)) and fps > 0):
             raise InputError(f"{where}: fps: expected a positive number, got {fps!r}")
@@ -125,12 +126,12 @@ def read_manifest(path: str | os.PathLike) -> list[Recording]:
 
 
 def _tree(root: Path) -> list[Recording]:
-    fleet = _fleet_dir(None, root).resolve()
+    fleet = _fleet_dir(None, root)
     out, names = [], {}
     for train_dir in sorted(p for p in root.iterdir() if p.is_dir()):
-        train_path = fleet / "trains" / f"{train_dir.name}.yaml"
+        train_path = fleet.train_path(train_dir.name)
         if not train_path.is_file():
-            raise InputError(f"{train_dir}: no train {train_dir.name!r} in the fleet {fleet}")
+            raise InputError(f"{train_dir}: no train {train_dir.name!r} in the fleet {fleet.root}")
         for rec in sorted(train_dir.iterdir()):
             if rec.is_dir() or rec.suffix.lower() in VIDEO_SUFFIXES + IMAGE_SUFFIXES:
                 other = names.setdefault((train_dir.name, rec.stem), rec)

@@ -208,6 +208,20 @@ def _live(item: str, start: int, max_frames: int | None, capture=None, heartbeat
     def frame(seq, t, problem):
         return Frame(start + i + beats, f"{item}#{seq}", t - t0, None, problem, True)
 
+    def heartbeat(t):
+        return Frame(start + i + beats, f"{item}#heartbeat", t - t0, None, live=True, heartbeat=True)
+
+    beat_t = t0  # the last heartbeat while the source is away
+
+    def away(done):  # heartbeats while it is away, one each heartbeat_s, until done()
+        nonlocal beat_t, beats
+        while not done():
+            time.sleep(AWAY_POLL_S)
+            if heartbeat_s is not None and time.perf_counter() >= beat_t + heartbeat_s:
+                beat_t = time.perf_counter()
+                yield heartbeat(beat_t)
+                beats += 1
+
     try:
         while max_frames is None or i < max_frames:
             wait = heartbeat_s if reopen is None else min(heartbeat_s or stall_s, stall_s)
@@ -216,8 +230,7 @@ def _live(item: str, start: int, max_frames: int | None, capture=None, heartbeat
             stalled = reopen is not None and time.perf_counter() - latest.last_ok_t > stall_s
             if got is None and not stalled:
                 if heartbeat_s is not None:
-                    yield Frame(start + i + beats, f"{item}#heartbeat", time.perf_counter() - t0, None, live=True,
-                                heartbeat=True)
+                    yield heartbeat(time.perf_counter())
                     beats += 1
                 continue
             ok, img, seq, dropped, t = got if got is not None else (False, None, -1, 0, time.perf_counter())
@@ -235,17 +248,6 @@ def _live(item: str, start: int, max_frames: int | None, capture=None, heartbeat
                 latest.close(wait=False)  # its reader may be stuck in a read: it releases the capture when back
                 lost_reader, latest = latest, None
                 beat_t = time.perf_counter()
-
-                def away(done):  # heartbeats while it is away, one each heartbeat_s, until done()
-                    nonlocal beat_t, beats
-                    while not done():
-                        time.sleep(AWAY_POLL_S)
-                        if heartbeat_s is not None and time.perf_counter() >= beat_t + heartbeat_s:
-                            beat_t = time.perf_counter()
-                            yield Frame(start + i + beats, f"{item}#heartbeat", beat_t - t0, None, live=True,
-                                        heartbeat=True)
-                            beats += 1
-
                 last_opening = None  # the try before, given up and maybe still opening
                 while tries < RECONNECT_TRIES and latest is None:
                     until = time.perf_counter() + RECONNECT_DELAYS_S[min(tries, len(RECONNECT_DELAYS_S) - 1)]
