@@ -27,6 +27,12 @@ _LMEDS_CANDIDATES = ("which candidate pairs (and scoring points) the least-media
 _LMEDS_START = ("the start's threshold: the loop that follows re-judges every point against 3 robust sigmas of its own "
                 "fit (or the given threshold), so a start a little wider or narrower ends on the same inliers")
 
+_NOT_INT_KIND = "a kind only compared with \"int\": any other name refuses the same non-scalar the same way"
+_LOADS_BACK_PATH = ("the path only names the file in the errors the load-back check swallows (it answers "
+                    "True or False): another name changes no answer")
+_LOADS_BACK_KIND = ("the kind picks the migrations, and the text the writer made is of the current schema "
+                    "version: none runs, whatever the kind")
+
 _TRACE = ("the traced span and its sampling: the 20 px extension each side and a point every 8 px leave the rows "
           "exact to 1e-3 px (test_line_rows_are_the_lines_rows...) with any of these margins and densities")
 
@@ -556,6 +562,28 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         "digits = t.lstrip(\"XX+-XX\")": "the text matched _INT (digits after one sign): it holds no X to strip",
         "return \"ambiguous\", f\"{t} (YAML 1.1 reads a leading zero as octal: {t} = {int(digits, 8) if set(digits) <= "
         "set('XX01234567XX') else 'text'})\"": "digits are digits only (_INT): an X in the octal set changes no subset test",
+    },
+    "calib.config.files.x__version": {
+        "kind, value = interpret_scalar(v) if isinstance(v, Scalar) else (\"XXotherXX\", None)": _NOT_INT_KIND,
+        "kind, value = interpret_scalar(v) if isinstance(v, Scalar) else (\"OTHER\", None)": _NOT_INT_KIND,
+    },
+    "calib.config.files.x__loads_back": {
+        "back, _, _ = load_model(type(model), parse_config_text(text, None, kind), str(path))": _LOADS_BACK_PATH,
+        "back, _, _ = load_model(type(model), parse_config_text(text, str(None), kind), str(path))": _LOADS_BACK_PATH,
+        "back, _, _ = load_model(type(model), parse_config_text(text, str(path), kind), str(None))": _LOADS_BACK_PATH,
+        "back, _, _ = load_model(type(model), parse_config_text(text, str(path), kind), None)": _LOADS_BACK_PATH,
+        "back, _, _ = load_model(type(model), parse_config_text(text, str(path), None), str(path))": _LOADS_BACK_KIND,
+    },
+    "calib.config.files.x_read_config_text": {
+        "return p.read_text(encoding=\"UTF-8\")": "Python's codec names are case-blind: UTF-8 is utf-8",
+    },
+    "calib.config.files.x_write_config": {
+        "if not _loads_back(None, text, model, kind):  # a writer bug, never user input": _LOADS_BACK_PATH,
+        "if merged is not None and _loads_back(None, merged, model, kind):": _LOADS_BACK_PATH,
+        "if not _loads_back(path, text, model, None):  # a writer bug, never user input": _LOADS_BACK_KIND,
+        "if merged is not None and _loads_back(path, merged, model, None):": _LOADS_BACK_KIND,
+        "merged = merged_text(Path(path).read_text(encoding=\"UTF-8\"), text)":
+            "Python's codec names are case-blind: UTF-8 is utf-8",
     },
     "calib.config.roundtrip.x_merged_text": {
         "rt = YAML(typ=None)": "ruamel's YAML() with no typ is the round-trip one, 'rt'",

@@ -72,8 +72,9 @@ CORE: dict[str, tuple[str, ...]] = {
     "calib/config/roundtrip.py": ("tests/test_fleet_cli.py", "tests/test_roundtrip.py"),
     "calib/config/strict_yaml.py": ("tests/test_strict_yaml.py",),
     "calib/captures.py": ("tests/test_captures.py",),
-    "calib/config/files.py": ("tests/test_fields_loading.py", "tests/test_fleet_cli.py", "tests/test_broken_configs.py",
-                              "tests/test_roundtrip.py", "tests/test_atomic.py"),
+    "calib/config/files.py": ("tests/test_config_files.py", "tests/test_fields_loading.py", "tests/test_fleet_cli.py",
+                              "tests/test_broken_configs.py", "tests/test_roundtrip.py", "tests/test_atomic.py",
+                              "tests/test_schema.py", "tests/test_lines.py", "tests/test_fields.py"),
     "calib/config/fleet.py": ("tests/test_fleet_cli.py", "tests/test_fields_loading.py"),
     "calib/fleet_cli.py": ("tests/test_fleet_cli.py",),
 }
