@@ -27,6 +27,7 @@ _LMEDS_CANDIDATES = ("which candidate pairs (and scoring points) the least-media
 _LMEDS_START = ("the start's threshold: the loop that follows re-judges every point against 3 robust sigmas of its own "
                 "fit (or the given threshold), so a start a little wider or narrower ends on the same inliers")
 
+_BEST_MATCH = "get_close_matches lists the best match first, however many it may list: only close[0] is said"
 _NOT_INT_KIND = "a kind only compared with \"int\": any other name refuses the same non-scalar the same way"
 _LOADS_BACK_PATH = ("the path only names the file in the errors the load-back check swallows (it answers "
                     "True or False): another name changes no answer")
@@ -562,6 +563,10 @@ EQUIVALENT: dict[str, dict[str, str]] = {
         "digits = t.lstrip(\"XX+-XX\")": "the text matched _INT (digits after one sign): it holds no X to strip",
         "return \"ambiguous\", f\"{t} (YAML 1.1 reads a leading zero as octal: {t} = {int(digits, 8) if set(digits) <= "
         "set('XX01234567XX') else 'text'})\"": "digits are digits only (_INT): an X in the octal set changes no subset test",
+    },
+    "calib.config.fleet.xǁFleetDirǁ_by_id": {
+        "close = difflib.get_close_matches(wanted, known, n=2)": _BEST_MATCH,
+        "close = difflib.get_close_matches(wanted, known, )": _BEST_MATCH,
     },
     "calib.config.files.x__version": {
         "kind, value = interpret_scalar(v) if isinstance(v, Scalar) else (\"XXotherXX\", None)": _NOT_INT_KIND,

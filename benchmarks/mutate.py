@@ -75,8 +75,9 @@ CORE: dict[str, tuple[str, ...]] = {
     "calib/config/files.py": ("tests/test_config_files.py", "tests/test_fields_loading.py", "tests/test_fleet_cli.py",
                               "tests/test_broken_configs.py", "tests/test_roundtrip.py", "tests/test_atomic.py",
                               "tests/test_schema.py", "tests/test_lines.py", "tests/test_fields.py"),
-    "calib/config/fleet.py": ("tests/test_fleet_cli.py", "tests/test_fields_loading.py"),
-    "calib/fleet_cli.py": ("tests/test_fleet_cli.py",),
+    "calib/config/fleet.py": ("tests/test_fleet_cli.py", "tests/test_fields_loading.py", "tests/test_broken_configs.py",
+                              "tests/test_schema.py", "tests/test_lines.py", "tests/test_config_files.py"),
+    "calib/fleet_cli.py": ("tests/test_fleet_cli.py", "tests/test_broken_configs.py", "tests/test_fields_loading.py"),
 }
 
 # mutmut's options for a module, beside the defaults: onnxruntime's threads do not survive

@@ -259,3 +259,108 @@ def test_a_write_keeps_the_comments_and_layout_people_added(fleet):
     assert load_train(path).model.mounting.height_above_rail_m is None
     assert fleet("set", "TWL-EXAMPLE-A", "mounting.height_above_rail_m=3.6").exit_code == 0
     assert re.search(r"height_above_rail_m: 3\.6 +# \[m\]", path.read_text())
+
+
+def test_list_prints_an_aligned_table_with_yes_no_and_dashes(fleet):
+    """The text table: a header, one row a train, each column as wide as its widest cell (two spaces between),
+    yes / no for true and false, - where nothing is known; no trailing spaces."""
+    r = fleet("list")
+    assert r.exit_code == 0
+    lines = r.stdout.rstrip("\n").splitlines()
+    header, *rows = lines
+    assert header.split() == ["train", "stock", "calibrated", "rms_px", "pitch_deg", "nominal_deg", "in_tol", "attention"]
+    assert [row.split()[0] for row in rows] == ["TWL-EXAMPLE-A", "TWL-EXAMPLE-B"]
+    assert all(line == line.rstrip() for line in lines)
+    starts = [header.index(c) for c in ("stock", "calibrated", "rms_px", "pitch_deg")]
+    assert starts[0] == len("TWL-EXAMPLE-A") + 2  # the id column as wide as its widest cell, then two spaces
+    for row in rows:  # every row's cells start under their header's
+        assert [row[s - 2:s] for s in starts] == ["  "] * 4 and all(row[s] != " " for s in starts)
+    a, b = rows
+    assert a[starts[1]:].split()[:1] == ["yes"] and b[starts[1]:].split()[:1] == ["no"]
+    assert b[starts[3]:].split()[:1] == ["-"]  # B's pitch not measured
+
+
+def test_new_says_the_file_it_created_and_diff_reads_files_of_each_kind(fleet):
+    r = fleet("new", "TWL-T7", "--stock", "mtr-m-train-twl")
+    assert r.exit_code == 0 and r.stdout.strip() == f"created {fleet.root / 'trains' / 'TWL-T7.yaml'}"
+    made = fleet.json("new", "TWL-T8", "--stock", "mtr-m-train-twl")
+    assert made["ok"] and made["file"] == str(fleet.root / "trains" / "TWL-T8.yaml")
+    assert made["train"]["train_id"] == "TWL-T8"
+    stock = fleet.root / "rolling_stock" / "mtr-m-train-twl.yaml"
+    target = fleet.root / "targets" / "checkerboard-9x6.yaml"
+    other = fleet.root / "targets" / "checkerboard-11x8.yaml"
+    assert fleet.json("diff", str(stock), str(stock))["differences"] == []
+    got = fleet.json("diff", str(target), str(other))["differences"]
+    assert {d["field"] for d in got} >= {"targetCols", "targetRows"}
+    # by id, through the fleet: the two new trains differ in their id alone (and their writes)
+    assert [d["field"] for d in fleet.json("diff", "TWL-T7", "TWL-T8")["differences"]] == ["train_id"]
+
+
+def test_validate_names_a_case_duplicate_a_broken_file_and_a_stray_file_each_once(fleet):
+    """One id, one file (ids compare case-blind, .yml too); a file that does not load is one error, not one
+    per train that names it; a file that is no YAML is a warning; the tools' hidden lock files are neither."""
+    trains, stock = fleet.root / "trains", fleet.root / "rolling_stock"
+    (trains / "twl-example-a.yml").write_text((trains / "TWL-EXAMPLE-A.yaml").read_text())
+    (trains / "notes.txt").write_text("bought 2026")
+    (trains / ".TWL-EXAMPLE-A.yaml.lock").write_text("")
+    (stock / "broken.yaml").write_text("stock_id: [")
+    r = fleet("validate", "--json")
+    out = json.loads(r.stdout)
+    assert r.exit_code == 1 and out["ok"] is False
+    assert out["checked"] == {"rolling_stock": 2, "trains": 3, "targets": 4, "lines": 1}
+    assert [(e["file"], e["line"], e["message"]) for e in out["errors"]] == [
+        (str(stock / "broken.yaml"), 2, "YAML syntax error: while parsing a flow node did not find expected node "
+                                        "content"),
+        (str(trains / "twl-example-a.yml"), None, "duplicate of TWL-EXAMPLE-A.yaml: one id, one file")]
+    assert out["warnings"] == [{"file": str(trains / "notes.txt"), "line": None, "field": None,
+                                "message": "not a .yaml file: ignored"}]
+
+
+def _error(r) -> dict:
+    """The one error a failed `--json` command reports."""
+    errors = json.loads(r.stdout)["errors"]
+    assert len(errors) == 1, errors
+    return errors[0]
+
+
+def test_history_holds_what_a_calibration_change_replaced_and_revert_keeps_it_all(fleet):
+    """History grows by one for a camera or mounting change, not for a note; a revert of the second of two
+    changes brings back the first's camera and mounting, keeps the older entry, and is stamped as a revert."""
+    path = fleet.root / "trains" / "TWL-EXAMPLE-A.yaml"
+    original = load_train(path).model
+    fleet.json("set", "TWL-EXAMPLE-A", "description=a note")
+    assert load_train(path).model.history == original.history  # no calibration changed
+    fleet.json("set", "TWL-EXAMPLE-A", "mounting.height_above_rail_m=3.61")
+    first = load_train(path).model
+    assert len(first.history) == len(original.history) + 1 and first.history[-1].mounting == original.mounting
+    fleet.json("set", "TWL-EXAMPLE-A", "camera.fx=2960.0", "camera.fy=2960.0")
+    second = load_train(path).model
+    assert len(second.history) == len(first.history) + 1
+    assert (second.history[-1].camera, second.history[-1].mounting) == (first.camera, first.mounting)
+    assert fleet("revert", "TWL-EXAMPLE-A").exit_code == 0
+    back = load_train(path).model
+    assert (back.camera, back.mounting) == (first.camera, first.mounting)
+    assert back.history[:-1] == second.history[:-1]  # the older entries kept, in order
+    assert (back.history[-1].camera, back.history[-1].mounting) == (second.camera, second.mounting)
+    assert back.last_write.command.startswith("fleet revert TWL-EXAMPLE-A")
+
+
+def test_errors_of_a_missing_train_or_a_taken_id_name_the_file(fleet):
+    trains = fleet.root / "trains"
+    r = fleet("set", "TWL-EXAMPL-A", "description=x", "--json")
+    assert r.exit_code == 1 and _error(r)["file"] == str(trains / "TWL-EXAMPL-A.yaml")
+    assert _error(r)["message"] == "no train 'TWL-EXAMPL-A' in this fleet (did you mean 'TWL-EXAMPLE-A'?)"
+    r = fleet("set", "QQQ", "description=x", "--json")
+    assert _error(r)["message"] == "no train 'QQQ' in this fleet (known: TWL-EXAMPLE-A, TWL-EXAMPLE-B)"
+    for p in trains.glob("*.yaml"):
+        p.unlink()
+    assert _error(fleet("set", "QQQ", "description=x", "--json"))["message"] == "no train 'QQQ' in this fleet"
+    fleet("new", "TWL-N1", "--stock", "mtr-m-train-twl")
+    r = fleet("new", "TWL-N1", "--stock", "mtr-m-train-twl", "--json")
+    assert r.exit_code == 1 and _error(r) == {"file": str(trains / "TWL-N1.yaml"), "line": None, "field": "train_id",
+                                              "message": "'TWL-N1' already exists"}
+    r = fleet("new", "TWL-N2", "--stock", "mtr-m-train-twl", "--nominal-pitch-deg", "95", "--json")
+    assert r.exit_code == 1 and _error(r)["file"] == str(trains / "TWL-N2.yaml") and not (trains / "TWL-N2.yaml").exists()
+    r = fleet("revert", "TWL-N1", "--json")
+    assert _error(r) == {"file": str(trains / "TWL-N1.yaml"), "line": None, "field": "history",
+                         "message": "is empty: nothing to revert to"}
