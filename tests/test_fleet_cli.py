@@ -364,3 +364,28 @@ def test_errors_of_a_missing_train_or_a_taken_id_name_the_file(fleet):
     r = fleet("revert", "TWL-N1", "--json")
     assert _error(r) == {"file": str(trains / "TWL-N1.yaml"), "line": None, "field": "history",
                          "message": "is empty: nothing to revert to"}
+
+
+def test_validate_names_each_broken_reference_of_a_train_at_its_line(fleet):
+    path = fleet.root / "trains" / "TWL-EXAMPLE-A.yaml"
+    text = path.read_text()
+    text = text.replace('stock: "mtr-m-train-twl"', 'stock: "mtr-x"', 1)
+    text = text.replace('target_stocks: ["mtr-m-train-twl"]', 'target_stocks:\n  - "mtr-m-train-twl"\n  - "mtr-m-train-tw"')
+    text = text.replace('  target: "aprilgrid-6x6"', '  target: "nowhere-board"')
+    path.write_text(text)
+    lines = text.splitlines()
+    at = lambda s: next(k for k, ln in enumerate(lines, 1) if ln.startswith(s))
+    out = json.loads(fleet("validate", "--json").stdout)
+    assert out["errors"] == [
+        {"file": str(path), "line": at("stock:"), "field": "stock",
+         "message": "names stock 'mtr-x', which is not in the fleet's rolling_stock/"},
+        {"file": str(path), "line": at('  - "mtr-m-train-tw"'), "field": "target_stocks[1]",
+         "message": "names stock 'mtr-m-train-tw', which is not in the fleet's rolling_stock/ (did you mean "
+                    "'mtr-m-train-twl'?)"}]
+    assert out["warnings"] == [{"file": str(path), "line": at('  target: "nowhere-board"'), "field": "camera.target",
+                                "message": "'nowhere-board' is neither in targets/ nor an existing file"}]
+    # a stock file that does not load is said once, not again for each train naming it
+    (fleet.root / "rolling_stock" / "mtr-x.yaml").write_text("stock_id: [")
+    out = json.loads(fleet("validate", "--json").stdout)
+    assert [e["file"] for e in out["errors"]] == [str(fleet.root / "rolling_stock" / "mtr-x.yaml"), str(path)]
+    assert out["errors"][1]["field"] == "target_stocks[1]"
